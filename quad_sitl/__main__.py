@@ -1,0 +1,3 @@
+from quad_sitl.cli.main import main
+
+raise SystemExit(main())

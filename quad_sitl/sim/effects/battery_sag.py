@@ -1,0 +1,27 @@
+"""Battery voltage sag: rotor speed scales with the loaded pack voltage.
+
+The base model's thrust coefficients hold at v_ref_v. At a fixed ESC command the motor
+speed is proportional to the voltage, so thrust and torque scale with (V / v_ref)^2.
+"""
+
+from __future__ import annotations
+
+from quad_sitl.sim.effects import register
+from quad_sitl.sim.effects.base import Effect, EffectParam
+
+
+@register
+class BatterySag(Effect):
+    name = "battery_sag"
+    params = (EffectParam("v_ref_v", "V", 12.6, 3.0, 60.0, "voltage at which the base thrust map holds"),)
+    channels = ("acc_z", "gyr_dot_z")
+    excited_by = "long hover and climbs (voltage falls and dips under current steps)"
+    confused_with = ("thrust_scale",)
+    doc = "T and Q multiplied by (V_batt / v_ref)^2"
+
+    def rotor(self, s, thrust_n, torque_nm):
+        k = s.voltage_v / self.v_ref_v
+        k = k * k
+        for i in range(4):
+            thrust_n[i] *= k
+            torque_nm[i] *= k

@@ -1,0 +1,49 @@
+"""ESC and motor: PWM to steady-state rotor speed, and rotor thrust/torque ~ omega^2.
+
+Steady state (no lag; the motor_lag effect adds the first-order response):
+  c   = (pwm - pwm_min) / (pwm_max - pwm_min), clipped to [0, 1]
+  c'  = (c - cmd_min) / (1 - cmd_min), clipped to [0, 1]       (ESC dead band)
+  T/Tmax = (1 - e) c' + e c'^2                                  (thrust curve, expo e)
+  omega = omega_max * sqrt(T/Tmax),  T = k_T omega^2,  Q = k_Q omega^2
+"""
+
+from __future__ import annotations
+
+import math
+
+# ArduPilot Quad X (AP_MotorsMatrix): angle from nose (deg, clockwise seen from above)
+# and spin: +1 = CCW seen from above (yaw factor +1), -1 = CW. Motor order 1..4.
+FRAME_MOTORS = {
+    "quad_x": ((45.0, 1), (-135.0, 1), (-45.0, -1), (135.0, -1)),
+    "quad_plus": ((90.0, 1), (-90.0, 1), (0.0, -1), (180.0, -1)),
+}
+
+
+def rotor_geometry(frame: str, arm_length_m: float):
+    """(x_m, y_m, spin_dir) tuples of the rotors in motor order."""
+    motors = FRAME_MOTORS[frame]
+    xs = tuple(arm_length_m * math.cos(math.radians(a)) for a, _ in motors)
+    ys = tuple(arm_length_m * math.sin(math.radians(a)) for a, _ in motors)
+    return xs, ys, tuple(float(d) for _, d in motors)
+
+
+class Esc:
+    """PWM -> commanded rotor speed for all four motors."""
+
+    def __init__(self, pwm_min_us, pwm_max_us, cmd_min, thrust_expo, omega_max_rad_s):
+        self.pwm_min_us = pwm_min_us
+        self.inv_range = 1.0 / (pwm_max_us - pwm_min_us)
+        self.cmd_min = cmd_min
+        self.inv_live = 1.0 / (1.0 - cmd_min)
+        self.expo = thrust_expo
+        self.omega_max = omega_max_rad_s
+
+    def omega_cmd(self, pwm_us: float) -> float:
+        c = (pwm_us - self.pwm_min_us) * self.inv_range
+        c = (c - self.cmd_min) * self.inv_live
+        if c <= 0.0:
+            return 0.0
+        if c > 1.0:
+            c = 1.0
+        e = self.expo
+        return self.omega_max * math.sqrt((1.0 - e) * c + e * c * c)

@@ -1,0 +1,174 @@
+"""The plant: ESC/motors -> rotor forces (base model plus effects) -> rigid body -> ground.
+
+One ``step(dt)`` is one physics substep (1/SIM_RATE_HZ). The ordered pipeline per step:
+  1. ESC: PWM -> commanded rotor speed
+  2. effect omega hooks (motor lag, motor failure)
+  3. base rotor model: T = k_T omega^2, Q = k_Q omega^2
+  4. effect rotor hooks (thrust/torque scales, mismatch, ground effect, battery sag)
+  5. effect wind hooks -> air-relative body velocity
+  6. base wrench (thrust along -z body, arm moments, drag torques) + effect wrenches
+  7. rigid-body RK4, ground contact
+  8. battery draw
+"""
+
+from __future__ import annotations
+
+import math
+
+from quad_sitl.sim.battery import Battery
+from quad_sitl.sim.motors import Esc, rotor_geometry
+from quad_sitl.sim.rigid_body import RigidBody, euler_from_quat, quat_from_euler, rotation
+from quad_sitl.sim.snapshot import PlantSnapshot
+
+
+class Plant:
+    def __init__(self, vehicle, effects=()):
+        v = vehicle
+        self.vehicle = v
+        self.esc = Esc(v.pwm_min_us, v.pwm_max_us, v.cmd_min, v.thrust_expo, v.omega_max_rad_s)
+        self.body = RigidBody(v.mass_kg, v.ixx_kgm2, v.iyy_kgm2, v.izz_kgm2, v.gravity_m_s2)
+        self.battery = Battery(v.cells, v.capacity_mah, v.cell_full_v, v.cell_empty_v,
+                               v.internal_resistance_ohm, v.initial_soc)
+        self.efficiency = v.efficiency
+        s = self.snap = PlantSnapshot()
+        s.mass_kg, s.ixx, s.iyy, s.izz = v.mass_kg, v.ixx_kgm2, v.iyy_kgm2, v.izz_kgm2
+        s.arm_length_m, s.radius_m = v.arm_length_m, v.radius_m
+        s.thrust_coeff, s.torque_coeff, s.rotor_inertia = v.thrust_coeff, v.torque_coeff, v.inertia_kgm2
+        s.gravity, s.air_density = v.gravity_m_s2, v.air_density_kg_m3
+        s.rotor_x_m, s.rotor_y_m, s.spin_dir = rotor_geometry(v.frame, v.arm_length_m)
+        s.voltage_v = self.battery.voltage_v
+        self.effects = list(effects)
+        self._by_hook = {h: [e for e in self.effects if h in e.hooks()] for h in
+                         ("omega", "rotor", "wind", "wrench", "imu")}
+        self.time_us = 0
+        # Specific force (m/s^2, body FRD) as an ideal accelerometer at the CG would read.
+        self.specific_force = (0.0, 0.0, -v.gravity_m_s2)
+        self.wrench = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        self.touchdown_speed_m_s = 0.0
+        self._sync_snapshot()
+
+    # --- set-up -------------------------------------------------------------------
+    def set_state(self, pn=0.0, pe=0.0, pd=0.0, vn=0.0, ve=0.0, vd=0.0,
+                  roll=0.0, pitch=0.0, yaw=0.0, p=0.0, q=0.0, r=0.0):
+        q0, q1, q2, q3 = quat_from_euler(roll, pitch, yaw)
+        self.body.state = [pn, pe, pd, vn, ve, vd, q0, q1, q2, q3, p, q, r]
+        self.snap.on_ground = pd >= 0.0
+        self._sync_snapshot()
+
+    def set_pwm(self, pwm_us):
+        self.snap.pwm_us = list(pwm_us)
+
+    def imu_effects(self):
+        return self._by_hook["imu"]
+
+    # --- one physics step -----------------------------------------------------------
+    def step(self, dt_s: float) -> None:
+        s = self.snap
+        s.dt_s = dt_s
+        esc = self.esc
+        cmd = [esc.omega_cmd(p) for p in s.pwm_us]
+        s.omega_cmd_rad_s = cmd
+        omega = list(cmd)
+        for e in self._by_hook["omega"]:
+            e.omega(s, omega, dt_s)
+        s.omega_rad_s = omega
+        kt, kq = s.thrust_coeff, s.torque_coeff
+        thrust = [kt * w * w for w in omega]
+        torque = [kq * w * w for w in omega]
+        for e in self._by_hook["rotor"]:
+            e.rotor(s, thrust, torque)
+        s.thrust_n, s.torque_nm = thrust, torque
+
+        wn = we = wd = 0.0
+        for e in self._by_hook["wind"]:
+            a, b, c = e.wind(s)
+            wn += a
+            we += b
+            wd += c
+        s.wn, s.we, s.wd = wn, we, wd
+        rn, re, rd = s.vn - wn, s.ve - we, s.vd - wd
+        s.ua = s.r11 * rn + s.r21 * re + s.r31 * rd
+        s.va = s.r12 * rn + s.r22 * re + s.r32 * rd
+        s.wa = s.r13 * rn + s.r23 * re + s.r33 * rd
+
+        xs, ys, dirs = s.rotor_x_m, s.rotor_y_m, s.spin_dir
+        fz = -(thrust[0] + thrust[1] + thrust[2] + thrust[3])
+        mx = -(ys[0] * thrust[0] + ys[1] * thrust[1] + ys[2] * thrust[2] + ys[3] * thrust[3])
+        my = xs[0] * thrust[0] + xs[1] * thrust[1] + xs[2] * thrust[2] + xs[3] * thrust[3]
+        mz = dirs[0] * torque[0] + dirs[1] * torque[1] + dirs[2] * torque[2] + dirs[3] * torque[3]
+        fx = fy = 0.0
+        for e in self._by_hook["wrench"]:
+            a, b, c, d, f, g = e.wrench(s)
+            fx += a
+            fy += b
+            fz += c
+            mx += d
+            my += f
+            mz += g
+        self.wrench = (fx, fy, fz, mx, my, mz)
+
+        st = self.body.step(dt_s, fx, fy, fz, mx, my, mz)
+        m = s.mass_kg
+        self.specific_force = (fx / m, fy / m, fz / m)
+        if st[2] >= 0.0:
+            self._ground_contact(st)
+        else:
+            s.on_ground = False
+
+        shaft_w = torque[0] * omega[0] + torque[1] * omega[1] + torque[2] * omega[2] + torque[3] * omega[3]
+        s.voltage_v = self.battery.update(shaft_w, self.efficiency, dt_s)
+        s.current_a = self.battery.current_a
+        self.time_us += int(round(dt_s * 1e6))
+        s.t_s = self.time_us * 1e-6
+        self._sync_snapshot()
+
+    def _ground_contact(self, st):
+        """Rest on flat ground at pd = 0: no sinking, no sliding, level on the gear."""
+        s = self.snap
+        g = s.gravity
+        r31, r32, r33 = s.r31, s.r32, s.r33
+        up_accel = -(r31 * self.wrench[0] + r32 * self.wrench[1] + r33 * self.wrench[2]) / s.mass_kg
+        if st[5] > 0.0 or up_accel <= g:
+            if not s.on_ground:
+                self.touchdown_speed_m_s = st[5]
+            _, _, yaw = euler_from_quat(st[6], st[7], st[8], st[9])
+            q0, q1, q2, q3 = quat_from_euler(0.0, 0.0, yaw)
+            st[2] = 0.0
+            st[3] = st[4] = st[5] = 0.0
+            st[6], st[7], st[8], st[9] = q0, q1, q2, q3
+            st[10] = st[11] = st[12] = 0.0
+            s.on_ground = True
+            self.specific_force = (0.0, 0.0, -g)
+        else:
+            s.on_ground = False
+
+    def _sync_snapshot(self):
+        s = self.snap
+        pn, pe, pd, vn, ve, vd, q0, q1, q2, q3, p, q, r = self.body.state
+        s.pn, s.pe, s.pd, s.vn, s.ve, s.vd = pn, pe, pd, vn, ve, vd
+        s.p, s.q, s.r = p, q, r
+        (s.r11, s.r12, s.r13, s.r21, s.r22, s.r23, s.r31, s.r32, s.r33) = rotation(q0, q1, q2, q3)
+        s.u = s.r11 * vn + s.r21 * ve + s.r31 * vd
+        s.v = s.r12 * vn + s.r22 * ve + s.r32 * vd
+        s.w = s.r13 * vn + s.r23 * ve + s.r33 * vd
+        s.height_agl_m = -pd
+
+    # --- truth accessors for sensors, logger and link -----------------------------------
+    def euler(self):
+        st = self.body.state
+        return euler_from_quat(st[6], st[7], st[8], st[9])
+
+    @property
+    def quaternion(self):
+        return tuple(self.body.state[6:10])
+
+    @property
+    def gyro(self):
+        st = self.body.state
+        return st[10], st[11], st[12]
+
+    def hover_thrust_fraction(self) -> float:
+        """Weight / (4 * max rotor thrust): the thrust demand needed to hover (no effects)."""
+        s = self.snap
+        t_max = s.thrust_coeff * self.esc.omega_max ** 2
+        return s.mass_kg * s.gravity / (4.0 * t_max)
