@@ -1,0 +1,1 @@
+"""Protocol and file-format definitions, declared as data (no behaviour)."""
