@@ -37,10 +37,16 @@ class Battery:
         self.soc = initial_soc
         self.current_a = 0.0
         self.consumed_mah = 0.0
+        self._v_oc_soc = -1.0
+        self._v_oc = 0.0
         self.voltage_v = self.resting_voltage()
 
     def resting_voltage(self) -> float:
-        return self.cells * cell_voltage(self.soc, self.cell_empty_v, self.cell_full_v)
+        # The table lookup is cached: SoC moves ~1e-6 per physics step.
+        if abs(self.soc - self._v_oc_soc) > 1e-5:
+            self._v_oc_soc = self.soc
+            self._v_oc = self.cells * cell_voltage(self.soc, self.cell_empty_v, self.cell_full_v)
+        return self._v_oc
 
     def update(self, shaft_power_w: float, efficiency: float, dt_s: float) -> float:
         """Draw the electrical power of the motors for dt; returns the loaded voltage."""

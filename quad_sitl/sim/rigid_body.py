@@ -52,43 +52,65 @@ class RigidBody:
         self.state = [0.0] * 13
         self.state[6] = 1.0
 
-    def _deriv(self, s, fx, fy, fz, mx, my, mz):
-        _, _, _, vn, ve, vd, q0, q1, q2, q3, p, q, r = s
-        inv_m = 1.0 / self.mass_kg
-        r11, r12, r13, r21, r22, r23, r31, r32, r33 = rotation(q0, q1, q2, q3)
-        an = (r11 * fx + r12 * fy + r13 * fz) * inv_m
-        ae = (r21 * fx + r22 * fy + r23 * fz) * inv_m
-        ad = (r31 * fx + r32 * fy + r33 * fz) * inv_m + self.gravity
-        ixx, iyy, izz = self.ixx, self.iyy, self.izz
-        return (
-            vn, ve, vd, an, ae, ad,
-            0.5 * (-q1 * p - q2 * q - q3 * r),
-            0.5 * (q0 * p + q2 * r - q3 * q),
-            0.5 * (q0 * q - q1 * r + q3 * p),
-            0.5 * (q0 * r + q1 * q - q2 * p),
-            (mx - (izz - iyy) * q * r) / ixx,
-            (my - (ixx - izz) * p * r) / iyy,
-            (mz - (iyy - ixx) * p * q) / izz,
-        )
-
     def step(self, dt, fx, fy, fz, mx, my, mz):
-        """Advance by dt with the body force (N) and moment (N.m) held constant."""
-        s0 = self.state
-        d = self._deriv
-        k1 = d(s0, fx, fy, fz, mx, my, mz)
+        """Advance by dt with the body force (N) and moment (N.m) held constant.
+
+        Written out in scalars: this runs 1200 times per simulated second.
+        """
+        pn, pe, pd, vn, ve, vd, q0, q1, q2, q3, p, q, r = self.state
+        inv_m = 1.0 / self.mass_kg
+        g = self.gravity
+        ixx, iyy, izz = self.ixx, self.iyy, self.izz
+        cx, cy, cz = (izz - iyy) / ixx, (ixx - izz) / iyy, (iyy - ixx) / izz
+        ax, ay, az = mx / ixx, my / iyy, mz / izz
+        fx *= inv_m
+        fy *= inv_m
+        fz *= inv_m
+
+        def deriv(q0, q1, q2, q3, p, q, r):
+            # Body specific force rotated to NED (columns of the rotation matrix), plus gravity.
+            q00, q11, q22, q33 = q0 * q0, q1 * q1, q2 * q2, q3 * q3
+            q01, q02, q03 = q0 * q1, q0 * q2, q0 * q3
+            q12, q13, q23 = q1 * q2, q1 * q3, q2 * q3
+            an = (q00 + q11 - q22 - q33) * fx + 2.0 * ((q12 - q03) * fy + (q13 + q02) * fz)
+            ae = 2.0 * (q12 + q03) * fx + (q00 - q11 + q22 - q33) * fy + 2.0 * (q23 - q01) * fz
+            ad = 2.0 * ((q13 - q02) * fx + (q23 + q01) * fy) + (q00 - q11 - q22 + q33) * fz + g
+            return (
+                an, ae, ad,
+                0.5 * (-q1 * p - q2 * q - q3 * r),
+                0.5 * (q0 * p + q2 * r - q3 * q),
+                0.5 * (q0 * q - q1 * r + q3 * p),
+                0.5 * (q0 * r + q1 * q - q2 * p),
+                ax - cx * q * r,
+                ay - cy * p * r,
+                az - cz * p * q,
+            )
+
         h = 0.5 * dt
-        s1 = [a + h * b for a, b in zip(s0, k1)]
-        k2 = d(s1, fx, fy, fz, mx, my, mz)
-        s2 = [a + h * b for a, b in zip(s0, k2)]
-        k3 = d(s2, fx, fy, fz, mx, my, mz)
-        s3 = [a + dt * b for a, b in zip(s0, k3)]
-        k4 = d(s3, fx, fy, fz, mx, my, mz)
+        a1, b1, c1, e1, f1, g1, h1, p1, s1, t1 = deriv(q0, q1, q2, q3, p, q, r)
+        a2, b2, c2, e2, f2, g2, h2, p2, s2, t2 = deriv(
+            q0 + h * e1, q1 + h * f1, q2 + h * g1, q3 + h * h1, p + h * p1, q + h * s1, r + h * t1)
+        a3, b3, c3, e3, f3, g3, h3, p3, s3, t3 = deriv(
+            q0 + h * e2, q1 + h * f2, q2 + h * g2, q3 + h * h2, p + h * p2, q + h * s2, r + h * t2)
+        a4, b4, c4, e4, f4, g4, h4, p4, s4, t4 = deriv(
+            q0 + dt * e3, q1 + dt * f3, q2 + dt * g3, q3 + dt * h3, p + dt * p3, q + dt * s3, r + dt * t3)
         w = dt / 6.0
-        s = [a + w * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(s0, k1, k2, k3, k4)]
-        n = 1.0 / math.sqrt(s[6] * s[6] + s[7] * s[7] + s[8] * s[8] + s[9] * s[9])
-        s[6] *= n
-        s[7] *= n
-        s[8] *= n
-        s[9] *= n
+        # Velocity stages: v(t + c*dt) = v0 + c*dt*a_prev, so position integrates exactly
+        # the RK4 combination of the stage velocities.
+        dvn = w * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        dve = w * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+        dvd = w * (c1 + 2.0 * c2 + 2.0 * c3 + c4)
+        pn += w * (6.0 * vn + dt * (a1 + a2 + a3))
+        pe += w * (6.0 * ve + dt * (b1 + b2 + b3))
+        pd += w * (6.0 * vd + dt * (c1 + c2 + c3))
+        q0 += w * (e1 + 2.0 * e2 + 2.0 * e3 + e4)
+        q1 += w * (f1 + 2.0 * f2 + 2.0 * f3 + f4)
+        q2 += w * (g1 + 2.0 * g2 + 2.0 * g3 + g4)
+        q3 += w * (h1 + 2.0 * h2 + 2.0 * h3 + h4)
+        n = 1.0 / math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
+        s = [pn, pe, pd, vn + dvn, ve + dve, vd + dvd, q0 * n, q1 * n, q2 * n, q3 * n,
+             p + w * (p1 + 2.0 * p2 + 2.0 * p3 + p4),
+             q + w * (s1 + 2.0 * s2 + 2.0 * s3 + s4),
+             r + w * (t1 + 2.0 * t2 + 2.0 * t3 + t4)]
         self.state = s
         return s

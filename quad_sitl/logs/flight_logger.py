@@ -1,0 +1,194 @@
+"""The flight logger: taps the tick and writes an ArduCopter-style DataFlash log.
+
+It only reads: the sensor frame, the flight controller's estimate and telemetry, and the
+plant's truth (SIM, SIM2, SIMX). Rates follow LOG_BITMASK as ArduCopter does: with
+ATTITUDE_FAST, ATT, RATE, PIDx and RCOU are written every 400 Hz tick; with IMU_FAST,
+IMU is too. RCIN is written at 50 Hz (ArduCopter: 10 Hz) so that logs can be replayed.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from mavlink_defs import log_formats as lf
+from quad_sitl import FIRMWARE_STRING
+from quad_sitl.logs.dataflash import DataFlashWriter, LogDirectory
+
+# LOG_BITMASK bits (ArduCopter defines.h)
+ATT_FAST, ATT_MED, GPS_BIT, CTUN_BIT, RCIN_BIT, IMU_BIT = 1 << 0, 1 << 1, 1 << 2, 1 << 4, 1 << 6, 1 << 7
+CURRENT_BIT, RCOUT_BIT, PID_BIT, COMPASS_BIT, MOTBATT_BIT, IMU_FAST = 1 << 9, 1 << 10, 1 << 12, 1 << 13, 1 << 17, 1 << 18
+
+TICK_HZ = 400
+RAD2DEG = 180.0 / math.pi
+
+
+def _every(hz: int) -> int:
+    return max(1, TICK_HZ // hz)
+
+
+class FlightLogger:
+    def __init__(self, log_dir, params, vehicle, seed: int = 0, path: Path | None = None):
+        self.params = params
+        self.dir = LogDirectory(log_dir)
+        self.path = Path(path) if path is not None else self.dir.new_log()
+        banner = [
+            FIRMWARE_STRING,
+            "quad_sitl lockstep SITL, seed %d" % seed,
+            "Vehicle: %s" % vehicle.name,
+            "Frame: QUAD/X" if vehicle.frame == "quad_x" else "Frame: QUAD/PLUS",
+        ]
+        self.writer = DataFlashWriter(self.path, params=list(params.log_rows()), messages=banner)
+        w = self.writer.writer_for
+        self._att, self._rate, self._imu = w("ATT"), w("RATE"), w("IMU")
+        self._rcin, self._rcou, self._ctun = w("RCIN"), w("RCOU"), w("CTUN")
+        self._pid = {n: w(n) for n in ("PIDR", "PIDP", "PIDY", "PIDA")}
+        self._baro, self._gps, self._bat = w("BARO"), w("GPS"), w("BAT")
+        self._motb, self._xkf1, self._vibe = w("MOTB"), w("XKF1"), w("VIBE")
+        self._mag, self._sim, self._sim2, self._simx = w("MAG"), w("SIM"), w("SIM2"), w("SIMX")
+        self._mode = None
+        self._armed = None
+        self._ticks = 0
+        self._vibe_mean = [0.0, 0.0, -9.80665]
+        self._vibe_sq = [0.0, 0.0, 0.0]
+        self.vehicle = vehicle
+        self._mask_version = None
+        self._refresh_mask()
+        params.subscribe(self._on_param)
+
+    def _on_param(self, name, value):
+        self.writer.write_parm(name, value, self.params.default(name))
+
+    def _refresh_mask(self):
+        self._mask_version = self.params.version
+        m = int(self.params.get("LOG_BITMASK"))
+        self.mask = m
+        att_every = 1 if m & ATT_FAST else (_every(10) if m & ATT_MED else 0)
+        self.att_every = att_every
+        self.imu_every = 1 if m & IMU_FAST else (_every(25) if m & IMU_BIT else 0)
+        self.rcou_every = att_every if m & RCOUT_BIT else 0
+        self.pid_every = att_every if m & PID_BIT else 0
+
+    def tick(self, sim) -> None:
+        if self.params.version != self._mask_version:
+            self._refresh_mask()
+        n = self._ticks
+        self._ticks = n + 1
+        t = sim.time_us
+        fc = sim.fc
+        frame = sim.frame
+        tel = fc.telemetry
+        est = fc.est
+        self._events(fc, t)
+
+        if self.att_every and n % self.att_every == 0:
+            self._att(t, tel.des_roll_deg, est.roll * RAD2DEG, tel.des_pitch_deg, est.pitch * RAD2DEG,
+                      tel.des_yaw_deg % 360.0, (est.yaw * RAD2DEG) % 360.0, 3)
+            self._rate(t, tel.rate_tar_x * RAD2DEG, est.gyro_x * RAD2DEG, tel.rate_out_x,
+                       tel.rate_tar_y * RAD2DEG, est.gyro_y * RAD2DEG, tel.rate_out_y,
+                       tel.rate_tar_z * RAD2DEG, est.gyro_z * RAD2DEG, tel.rate_out_z,
+                       tel.acc_z_des * 100.0, tel.acc_z * 100.0, tel.thr_out, tel.thr_out)
+        if self.pid_every and n % self.pid_every == 0:
+            for name, pid in (("PIDR", tel.pid_roll), ("PIDP", tel.pid_pitch),
+                              ("PIDY", tel.pid_yaw), ("PIDA", tel.pid_accz)):
+                self._pid[name](t, pid.target, pid.actual, pid.error, pid.P, pid.I, pid.D, pid.FF,
+                                pid.DFF, pid.Dmod, pid.slew_rate, int(pid.flags))
+        if self.imu_every and n % self.imu_every == 0:
+            self._imu(t, 0, frame.gyro_x, frame.gyro_y, frame.gyro_z, frame.acc_x, frame.acc_y,
+                      frame.acc_z, 0, 0, frame.imu_temp_c, 1, 1, 400, 400)
+        if self.rcou_every and n % self.rcou_every == 0:
+            pwm = sim.plant.snap.pwm_us
+            self._rcou(t, int(pwm[0]), int(pwm[1]), int(pwm[2]), int(pwm[3]), 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
+        self._vibe_update(frame)
+        if n % 8 == 0:
+            if self.mask & RCIN_BIT:
+                self._rcin(t, *sim.rc_channels[:14])
+            self._truth(sim, t)
+        if n % 16 == 0:
+            if self.mask & IMU_BIT:
+                self._baro(t, 0, frame.baro_alt_m, frame.baro_alt_m + self.vehicle.home_alt_m,
+                           frame.baro_press_pa, frame.baro_temp_c, -est.vd, t // 1000, 0.0,
+                           frame.baro_temp_c, 1, frame.baro_press_pa)
+            self._xkf1(t, 0, est.roll * RAD2DEG, est.pitch * RAD2DEG, (est.yaw * RAD2DEG) % 360.0,
+                       est.vn, est.ve, est.vd, est.vd, est.pn, est.pe, est.pd, 0.0, 0.0, 0.0, 0.0)
+        if n % 40 == 0:
+            self._ten_hz(sim, fc, frame, tel, t)
+        if frame.gps_new and self.mask & GPS_BIT:
+            spd = math.hypot(frame.gps_vn, frame.gps_ve)
+            crs = (math.degrees(math.atan2(frame.gps_ve, frame.gps_vn))) % 360.0
+            self._gps(t, 0, frame.gps_fix, frame.gps_week_ms, frame.gps_week, frame.gps_num_sats,
+                      frame.gps_hdop, frame.gps_lat_deg, frame.gps_lon_deg, frame.gps_alt_m, spd, crs,
+                      frame.gps_vd, 0.0, 1)
+        self.writer.maybe_flush(t)
+
+    def _ten_hz(self, sim, fc, frame, tel, t):
+        m = self.mask
+        if m & CTUN_BIT:
+            self._ctun(t, tel.thr_in, tel.angle_boost, tel.thr_out, tel.thr_hover, tel.des_alt_m, tel.alt_m,
+                       tel.baro_alt_m, 0.0, 0.0, tel.target_alt_m, int(round(tel.des_climb_m_s * 100.0)),
+                       int(round(tel.climb_m_s * 100.0)))
+        if m & MOTBATT_BIT:
+            self._motb(t, tel.lift_max, tel.bat_volt_filt_v, tel.th_limit, tel.thr_av_max,
+                       tel.thr_out_motors, int(tel.fail_flags))
+        if m & CURRENT_BIT:
+            cap = self.params.get("BATT_CAPACITY")
+            used = frame.batt_consumed_mah
+            rem = max(0.0, min(100.0, 100.0 * (1.0 - used / cap))) if cap > 0 else 0.0
+            r = self.vehicle.internal_resistance_ohm
+            self._bat(t, 0, frame.batt_voltage_v, frame.batt_voltage_v + frame.batt_current_a * r,
+                      frame.batt_current_a, used, used * frame.batt_voltage_v * 1e-3, 25.0, r,
+                      int(rem), 1, 0)
+        if m & IMU_BIT:
+            self._vibe(t, 0, math.sqrt(self._vibe_sq[0]), math.sqrt(self._vibe_sq[1]),
+                       math.sqrt(self._vibe_sq[2]), 0)
+        if m & COMPASS_BIT:
+            self._mag(t, 0, int(frame.mag_x * 1000), int(frame.mag_y * 1000), int(frame.mag_z * 1000),
+                      0, 0, 0, 0, 0, 0, 1, t)
+
+    def _truth(self, sim, t):
+        plant = sim.plant
+        s = plant.snap
+        roll, pitch, yaw = plant.euler()
+        q0, q1, q2, q3 = plant.quaternion
+        v = self.vehicle
+        lat = v.home_lat_deg + s.pn / 111319.49
+        lon = v.home_lon_deg + s.pe / (111319.49 * math.cos(math.radians(v.home_lat_deg)))
+        self._sim(t, roll * RAD2DEG, pitch * RAD2DEG, (yaw * RAD2DEG) % 360.0, v.home_alt_m - s.pd,
+                  lat, lon, q0, q1, q2, q3)
+        airspeed = math.sqrt(s.ua * s.ua + s.va * s.va + s.wa * s.wa)
+        self._sim2(t, s.pn, s.pe, s.pd, s.vn, s.ve, s.vd, airspeed)
+        w = s.omega_rad_s
+        self._simx(t, w[0], w[1], w[2], w[3])
+
+    def _vibe_update(self, frame):
+        # ArduPilot-style vibration level: RMS of accel about a 5 Hz mean, filtered at 2 Hz.
+        acc = (frame.acc_x, frame.acc_y, frame.acc_z)
+        for i in range(3):
+            mean = self._vibe_mean[i] + 0.0755 * (acc[i] - self._vibe_mean[i])
+            self._vibe_mean[i] = mean
+            d = acc[i] - mean
+            self._vibe_sq[i] += 0.0309 * (d * d - self._vibe_sq[i])
+
+    def _events(self, fc, t):
+        w = self.writer
+        if fc.mode_num != self._mode:
+            self._mode = fc.mode_num
+            w.write_mode(fc.mode_num, getattr(fc, "mode_reason", 0), t)
+        if fc.armed != self._armed:
+            self._armed = fc.armed
+            w.write("ARM", t, 1 if fc.armed else 0, int(self.params.get("ARMING_CHECK")), 0, 0)
+        events = fc.events
+        if events:
+            for ev in events:
+                w.write_event(ev, t)
+            events.clear()
+        msgs = fc.messages
+        if msgs:
+            for _, text in msgs:
+                w.write_msg(text, t)
+            # the link drains its own copy; the logger only consumes what it has written
+            fc.logged_messages = getattr(fc, "logged_messages", 0) + len(msgs)
+
+    def close(self) -> None:
+        self.params.unsubscribe(self._on_param)
+        self.writer.close()

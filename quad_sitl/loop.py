@@ -1,0 +1,156 @@
+"""Lockstep scheduler: the ordered 400 Hz tick over the 1200 Hz plant.
+
+Sim time is integer microseconds and never reads the wall clock. Pacing to a speedup
+is a separate object (Pacer) that sleeps off the difference, like ArduPilot's
+sleep-debt pacer in SIM_Aircraft.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+import time
+
+from quad_sitl.errors import InputError
+from quad_sitl.sim.effects import REGISTRY
+from quad_sitl.sim.plant import Plant
+from quad_sitl.vehicle import Vehicle, load_vehicle
+
+CONTROL_RATE_HZ = 400
+CONTROL_PERIOD_US = 1_000_000 // CONTROL_RATE_HZ
+
+
+def derive_seed(seed: int, label: str) -> int:
+    """Independent, deterministic child seed per component (no global RNG)."""
+    h = 1469598103934665603
+    for ch in f"{seed}:{label}".encode():
+        h = ((h ^ ch) * 1099511628211) & 0xFFFFFFFFFFFFFFFF
+    return h
+
+
+def build_effects(vehicle: Vehicle, seed: int):
+    return [REGISTRY[name](rng=random.Random(derive_seed(seed, "effect:" + name)), **params)
+            for name, params in vehicle.effects.items()]
+
+
+class Simulation:
+    """Vehicle + sensors + flight controller, stepped in lockstep.
+
+    ``tick()`` runs one 400 Hz control period: sensors -> FC (estimator, mode, control,
+    mixer, PWM) -> SIM_RATE_HZ/400 plant steps -> logger -> tick hooks.
+    """
+
+    def __init__(self, vehicle: Vehicle | str | None = None, params=None, seed: int = 0,
+                 logger=None, initial_state: dict | None = None):
+        from quad_sitl.fc.controller import FlightController
+        from quad_sitl.params.store import ParamStore
+        from quad_sitl.sim.sensors import SensorSuite
+
+        if not isinstance(vehicle, Vehicle):
+            vehicle = load_vehicle(vehicle)
+        self.vehicle = vehicle
+        self.params = params if params is not None else ParamStore()
+        self.seed = int(seed)
+        rate = int(self.params.get("SIM_RATE_HZ"))
+        if rate % CONTROL_RATE_HZ:
+            raise InputError("params", "SIM_RATE_HZ", rate, f"a multiple of the {CONTROL_RATE_HZ} Hz loop rate")
+        self.substeps = rate // CONTROL_RATE_HZ
+        self.physics_dt_s = 1.0 / rate
+        self.plant = Plant(vehicle, build_effects(vehicle, self.seed))
+        if initial_state:
+            self.plant.set_state(**initial_state)
+        self.sensors = SensorSuite(vehicle, self.params, derive_seed(self.seed, "sensors") & 0x7FFFFFFF)
+        home = (vehicle.home_lat_deg, vehicle.home_lon_deg, vehicle.home_alt_m)
+        self.fc = FlightController(self.params, home=home)
+        # RC in (us): sticks centred, throttle low, mode switch at position 1.
+        self.rc_channels = [1500, 1500, 1000, 1500, 1000] + [1500] * 11
+        self.time_us = 0
+        self.logger = logger
+        self.tick_hooks = []
+        self.frame = None
+
+    # --- the tick ----------------------------------------------------------------------
+    def tick(self) -> None:
+        plant = self.plant
+        self.frame = frame = self.sensors.sample(self.time_us, plant)
+        pwm = self.fc.update(self.time_us, frame, self.rc_channels)
+        plant.set_pwm(pwm)
+        dt = self.physics_dt_s
+        for _ in range(self.substeps):
+            plant.step(dt)
+        self.time_us += CONTROL_PERIOD_US
+        plant.time_us = self.time_us
+        if self.logger is not None:
+            self.logger.tick(self)
+        for hook in self.tick_hooks:
+            hook(self)
+
+    def run_for(self, seconds: float) -> None:
+        end = self.time_us + int(round(seconds * 1e6))
+        while self.time_us < end:
+            self.tick()
+
+    def run_until(self, predicate, timeout_s: float) -> bool:
+        """Tick until predicate(sim) is true; False on sim-time timeout."""
+        end = self.time_us + int(round(timeout_s * 1e6))
+        while self.time_us < end:
+            if predicate(self):
+                return True
+            self.tick()
+        return bool(predicate(self))
+
+    # --- convenience for scripts and tests ---------------------------------------------
+    @property
+    def time_s(self) -> float:
+        return self.time_us * 1e-6
+
+    def set_rc(self, channel: int, pwm_us: int) -> None:
+        self.rc_channels[channel - 1] = int(pwm_us)
+
+    def arm(self, force: bool = False):
+        return self.fc.arm(force=force, method="scenario")
+
+    def disarm(self, force: bool = False):
+        return self.fc.disarm(force=force, reason="scenario")
+
+    def set_mode(self, mode):
+        return self.fc.set_mode(mode, reason="scenario")
+
+    def altitude_m(self) -> float:
+        return -self.plant.snap.pd
+
+    def close(self) -> None:
+        if self.logger is not None:
+            self.logger.close()
+
+
+class Pacer:
+    """Sleep so sim time advances at ``speedup`` x wall time (None = flat out)."""
+
+    def __init__(self, speedup: float | None):
+        if speedup is not None and (not math.isfinite(speedup) or speedup <= 0):
+            raise InputError("--speedup", None, speedup, "a positive number or 'max'")
+        self.speedup = speedup
+        self.wall_start = time.perf_counter()
+        self.sim_start_us = None
+
+    def pace(self, sim_time_us: int) -> None:
+        if self.sim_start_us is None:
+            self.sim_start_us = sim_time_us
+            self.wall_start = time.perf_counter()
+            return
+        if self.speedup is None:
+            return
+        target_wall = (sim_time_us - self.sim_start_us) * 1e-6 / self.speedup
+        ahead = target_wall - (time.perf_counter() - self.wall_start)
+        if ahead > 0.002:
+            time.sleep(ahead)
+        elif ahead < -0.1:
+            # Too far behind (slow machine): forget the debt rather than sprint later.
+            self.wall_start = time.perf_counter() - target_wall - 0.1
+
+    def achieved(self, sim_time_us: int) -> float:
+        if self.sim_start_us is None:
+            return 0.0
+        wall = time.perf_counter() - self.wall_start
+        return (sim_time_us - self.sim_start_us) * 1e-6 / wall if wall > 0 else float("inf")
