@@ -1,0 +1,12 @@
+"""Arming check parameters (AP_Arming)."""
+
+from mavlink_defs.params.param import Param as P
+
+GROUP = "Arming"
+
+PARAMS = (
+    P("ARMING_CHECK", "INT32", 1, 0, 2147483647, "", "pre-arm checks bitmask: 1 = all, 0 = none (else individual check bits)"),
+    P("ARMING_RUDDER", "INT8", 2, 0, 2, "", "stick arming: 0 = off, 1 = arm only, 2 = arm and disarm"),
+    P("ARMING_ACCTHRESH", "FLOAT", 0.75, 0.25, 3.0, "m/s/s", "accelerometer consistency threshold for the pre-arm check"),
+    P("ARMING_OPTIONS", "INT32", 0, 0, 255, "", "arming options bitmask"),
+)

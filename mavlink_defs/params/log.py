@@ -1,0 +1,19 @@
+"""On-board (DataFlash) logging parameters (AP_Logger, ArduCopter LOG_BITMASK)."""
+
+from mavlink_defs.params.param import Param as P
+
+GROUP = "Logging"
+
+PARAMS = (
+    P("LOG_BITMASK", "INT32", 180222, 0, 2147483647, "",
+      "what to log: 1 = ATTITUDE_FAST (ATT/RATE at loop rate), 2 = ATTITUDE_MED, 4 = GPS, 8 = PM, 16 = CTUN, "
+      "32 = NTUN, 64 = RCIN, 128 = IMU, 256 = CMD, 512 = CURRENT, 1024 = RCOUT, 2048 = OPTFLOW, 4096 = PID, "
+      "8192 = COMPASS, 32768 = CAMERA, 131072 = MOTBATT, 262144 = IMU_FAST, 524288 = IMU_RAW"),
+    P("LOG_DISARMED", "INT8", 0, 0, 3, "", "log while disarmed: 0 = no, 1 = yes"),
+    P("LOG_BACKEND_TYPE", "INT8", 1, 0, 7, "", "log backends bitmask: 1 = file", reboot=True),
+    P("LOG_FILE_BUFSIZE", "INT16", 200, 4, 1000, "kB", "log write buffer size", reboot=True),
+    P("LOG_FILE_DSRMROT", "INT8", 0, 0, 1, "", "start a new log file at each disarm"),
+    P("LOG_FILE_TIMEOUT", "INT16", 5, 0, 60, "s", "close the log file after this long with no writes"),
+    P("LOG_FILE_RATEMAX", "FLOAT", 0.0, 0.0, 1000.0, "Hz", "maximum rate per streaming message; 0 = no limit"),
+    P("LOG_MAX_FILES", "INT16", 500, 2, 1000, "", "number of log files kept", reboot=True),
+)

@@ -1,0 +1,268 @@
+"""The parameter store: validated values, change notification and crash-safe persistence.
+
+Values live in a dict keyed by name (ints for integer types, floats for FLOAT). ``set``
+validates before it changes anything; ``version`` counts changes so consumers can cache
+derived gains and refresh when it moves. With a ``state_dir`` every explicitly set value is
+saved to ``state_dir/params.parm`` (like ArduPilot's eeprom.bin: only what was set, so a
+later defaults file still applies to the rest), written atomically.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import numbers
+import os
+import struct
+import threading
+from pathlib import Path
+from typing import Callable, Iterable, Iterator
+
+from mavlink_defs.params import INT_RANGE, MAV_TYPE, PARAMS, Param
+from quad_sitl.errors import InputError
+
+STATE_FILE = "params.parm"
+
+Subscriber = Callable[[str, float], None]
+_REQUIRED = object()
+
+
+class ParamError(InputError):
+    """A parameter write that was refused; the store is unchanged."""
+
+    def __init__(self, source: str, name: str, value: object, expected: str):
+        self.param = name
+        super().__init__(source, name, value, expected)
+
+
+class UnknownParamError(ParamError, KeyError):
+    """An unknown parameter name; also a KeyError so ``except KeyError`` fallbacks keep working."""
+
+    def __str__(self) -> str:  # KeyError would repr() the message
+        return self.message()
+
+
+def float32(x: float) -> float:
+    """The value as a C float, which is what ArduPilot stores and sends."""
+    return struct.unpack("<f", struct.pack("<f", float(x)))[0]
+
+
+def fmt_number(x: float) -> str:
+    """Exact, short text for a number: 1500 not 1500.0, 0.135 not 0.13500000536."""
+    x = float(x)
+    return str(int(x)) if x.is_integer() and abs(x) < 1e15 else repr(x)
+
+
+def ardupilot_int(value: float, type_name: str) -> int:
+    """AP_Param::set_float for integers: add +-0.01, truncate toward zero, clamp to the C type."""
+    v = value + (0.01 if value >= 0 else -0.01)
+    lo, hi = INT_RANGE[type_name]
+    return max(lo, min(hi, int(v)))
+
+
+class ParamStore:
+    """All parameters of one vehicle, in table order."""
+
+    def __init__(self, table: Iterable[Param] = PARAMS, state_dir: str | os.PathLike | None = None):
+        self.table: tuple[Param, ...] = tuple(table)
+        self._spec = {p.name: p for p in self.table}
+        self._index = {p.name: i for i, p in enumerate(self.table)}
+        self._defaults = {p.name: self._coerce(p, p.default) for p in self.table}
+        self.values: dict[str, float] = dict(self._defaults)
+        self._saved: set[str] = set()  # explicitly set names: what persistence keeps
+        self.version = 0
+        self.warnings: list[str] = []
+        self._subscribers: list[Subscriber] = []
+        self._lock = threading.RLock()
+        self.state_dir = Path(state_dir) if state_dir is not None else None
+        if self.state_dir is not None:
+            self.state_dir.mkdir(parents=True, exist_ok=True)
+            self._load_state()
+
+    # --- lookup ---------------------------------------------------------------------
+    @property
+    def count(self) -> int:
+        return len(self.table)
+
+    def __len__(self) -> int:
+        return len(self.table)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._index)
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._spec
+
+    def __getitem__(self, name: str) -> float:
+        return self.values[name]
+
+    def get(self, name: str, default=_REQUIRED) -> float:
+        """Current value; an unknown name returns ``default`` if given, else raises UnknownParamError."""
+        try:
+            return self.values[name]
+        except KeyError:
+            if default is not _REQUIRED:
+                return default
+            raise self._unknown("params", name, None) from None
+
+    def items(self) -> Iterator[tuple[str, float]]:
+        for p in self.table:
+            yield p.name, self.values[p.name]
+
+    def with_defaults(self) -> Iterator[tuple[str, float, float]]:
+        """(name, value, default) in table order, e.g. for PARM log records or param.pck."""
+        for p in self.table:
+            yield p.name, self.values[p.name], self._defaults[p.name]
+
+    def spec(self, name: str) -> Param:
+        return self._spec[name]
+
+    def index_of(self, name: str) -> int | None:
+        """Wire index (PARAM_VALUE.param_index), or None for an unknown name."""
+        return self._index.get(name)
+
+    def name_at(self, index: int) -> str | None:
+        return self.table[index].name if 0 <= index < len(self.table) else None
+
+    def defaults_for(self, name: str) -> float:
+        """Current default (the table's, or one loaded from a defaults file)."""
+        return self._defaults[name]
+
+    def mav_type(self, name: str) -> int:
+        """MAV_PARAM_TYPE: INT8 2, INT16 4, INT32 6, REAL32 9."""
+        return MAV_TYPE[self._spec[name].type]
+
+    def values_as_float(self, name: str) -> float:
+        """The value as the C float that PARAM_VALUE carries."""
+        return float32(self.values[name])
+
+    def is_saved(self, name: str) -> bool:
+        return name in self._saved
+
+    # --- validation -----------------------------------------------------------------
+    def validate(self, name: str, value: object, source: str = "mavlink") -> float:
+        """The value as it would be stored, or ParamError naming the param, value and range."""
+        p = self._spec.get(name)
+        if p is None:
+            raise self._unknown(source, name, value)
+        span = f"[{fmt_number(p.lo)}, {fmt_number(p.hi)}]" + (f" {p.units}" if p.units else "")
+        if isinstance(value, bool) or not isinstance(value, numbers.Real):
+            raise ParamError(source, name, value, f"a number in {span}")
+        v = float(value)
+        if not math.isfinite(v):
+            raise ParamError(source, name, v, f"a finite number in {span}")
+        if p.type == "FLOAT":
+            # compare as C floats: a GCS echoing float32(0.01) must pass a 0.01 bound
+            ok = float32(p.lo) <= float32(v) <= float32(p.hi)
+        else:
+            stored = int(v + (0.01 if v >= 0 else -0.01))
+            ok = p.lo <= stored <= p.hi
+        if not ok:
+            raise ParamError(source, name, v, f"a value in {span}")
+        return self._coerce(p, v)
+
+    @staticmethod
+    def _coerce(p: Param, v: float) -> float:
+        return float(v) if p.type == "FLOAT" else ardupilot_int(float(v), p.type)
+
+    def _unknown(self, source: str, name: str, value: object) -> UnknownParamError:
+        close = difflib.get_close_matches(str(name).upper(), self._spec, n=3, cutoff=0.7)
+        hint = f" (did you mean {', '.join(close)}?)" if close else " (see docs/params.md)"
+        return UnknownParamError(source, name, value, "a known ArduCopter 4.x parameter name" + hint)
+
+    # --- changes --------------------------------------------------------------------
+    def set(self, name: str, value: object, source: str = "mavlink") -> float:
+        """Validate and store one value; returns the stored value (ints rounded like ArduPilot)."""
+        return float(self.set_many([(name, value)], source)[0][1])
+
+    def set_many(self, items, source: str = "mavlink") -> list[tuple[str, float]]:
+        """Validate every (name, value) first, then apply all and save once; nothing applies on error."""
+        pairs = list(items.items()) if isinstance(items, dict) else list(items)
+        checked = [(name, self.validate(name, value, source)) for name, value in pairs]
+        changed = []
+        with self._lock:
+            newly_saved = {name for name, _ in checked} - self._saved
+            for name, v in checked:
+                if self.values[name] != v:
+                    self.values[name] = v
+                    changed.append((name, v))
+                self._saved.add(name)
+            self.version += len(changed)
+            if self.state_dir is not None and (changed or newly_saved):
+                self.save()
+        self._notify(changed)
+        return checked
+
+    def set_defaults(self, items, source: str = "defaults") -> list[tuple[str, float]]:
+        """Replace defaults (like ArduPilot --defaults): saved values still win; not persisted."""
+        pairs = list(items.items()) if isinstance(items, dict) else list(items)
+        checked = [(name, self.validate(name, value, source)) for name, value in pairs]
+        changed = []
+        with self._lock:
+            for name, v in checked:
+                self._defaults[name] = v
+                if name not in self._saved and self.values[name] != v:
+                    self.values[name] = v
+                    changed.append((name, v))
+            self.version += len(changed)
+        self._notify(changed)
+        return checked
+
+    def wipe(self) -> None:
+        """Back to the defaults; forget and delete the saved values (ArduPilot -w)."""
+        with self._lock:
+            changed = [(n, d) for n, d in self._defaults.items() if self.values[n] != d]
+            self.values = dict(self._defaults)
+            self._saved.clear()
+            self.version += len(changed)
+            if self.state_dir is not None:
+                try:
+                    (self.state_dir / STATE_FILE).unlink()
+                except FileNotFoundError:
+                    pass
+        self._notify(changed)
+
+    def subscribe(self, callback: Subscriber) -> Callable[[], None]:
+        """Call ``callback(name, value)`` after each change; returns an unsubscribe function."""
+        self._subscribers.append(callback)
+        return lambda: self._subscribers.remove(callback) if callback in self._subscribers else None
+
+    def _notify(self, changed: list[tuple[str, float]]) -> None:
+        for name, v in changed:
+            for cb in list(self._subscribers):
+                cb(name, v)
+
+    # --- persistence ----------------------------------------------------------------
+    def save(self) -> None:
+        """Write the explicitly set values to state_dir/params.parm, atomically."""
+        from quad_sitl.params.files import atomic_write_text, format_lines
+
+        if self.state_dir is None:
+            return
+        with self._lock:
+            lines = format_lines(self, [p.name for p in self.table if p.name in self._saved])
+            header = "# quad_sitl saved parameters (values set on this vehicle; defaults are not listed)\n"
+            atomic_write_text(self.state_dir / STATE_FILE, header + lines)
+
+    def _load_state(self) -> None:
+        from quad_sitl.params.files import parse_param_file, remove_stale_temp_files
+
+        assert self.state_dir is not None
+        remove_stale_temp_files(self.state_dir / STATE_FILE)
+        path = self.state_dir / STATE_FILE
+        if not path.exists():
+            return
+        for name, value, lineno in parse_param_file(path):
+            where = f"{path}:{lineno}"
+            if name not in self._spec:
+                self.warnings.append(f"{where}: unknown parameter {name} in the saved store, ignored")
+                continue
+            try:
+                v = self.validate(name, value, where)
+            except ParamError as e:
+                self.warnings.append(f"{e} (saved value ignored)")
+                continue
+            self.values[name] = v
+            self._saved.add(name)
+        if self._saved:
+            self.version += 1
