@@ -17,6 +17,9 @@ def register(cls: type[Effect]) -> type[Effect]:
 
 
 # Effect modules register themselves on import.
-from quad_sitl.sim.effects import motor_lag, battery_sag  # noqa: E402,F401
+from quad_sitl.sim.effects import (  # noqa: E402,F401
+    motor_lag, battery_sag, ground_effect, rotor_drag, parasitic_drag, gyroscopic, cg_offset,
+    motor_mismatch, tether, wind, vibration, thrust_scale, torque_scale,
+)
 
 __all__ = ["Effect", "EffectParam", "REGISTRY", "register"]
