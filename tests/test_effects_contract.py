@@ -44,10 +44,7 @@ ARRAY_NOOP = {"vibration"}
 # Effects that mutate caller-owned numpy arrays in array mode (``x *= k`` on a shared array,
 # or keeping references to the caller's arrays as filter state). Not fixed here because
 # these files belong to other owners; xfail so the bug stays visible.
-KNOWN_ALIASING = {
-    "battery_sag": "rotor hook uses thrust_n[i] *= k (mutates the caller's arrays)",
-    "motor_lag": "omega hook keeps the first call's arrays as state and updates them with +=",
-}
+KNOWN_ALIASING: dict[str, str] = {}
 # Values that make neutral-default effects do something in the plant test.
 ACTIVE = {
     "thrust_scale": {"scale": 0.1},

@@ -23,5 +23,6 @@ class BatterySag(Effect):
         k = s.voltage_v / self.v_ref_v
         k = k * k
         for i in range(4):
-            thrust_n[i] *= k
-            torque_nm[i] *= k
+            # rebind, never *=: in analysis mode the items are shared numpy arrays
+            thrust_n[i] = thrust_n[i] * k
+            torque_nm[i] = torque_nm[i] * k

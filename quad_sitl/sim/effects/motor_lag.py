@@ -32,5 +32,7 @@ class MotorLag(Effect):
         a = self._alpha
         state = self._omega
         for i in range(4):
-            state[i] += a * (omega_rad_s[i] - state[i])
-            omega_rad_s[i] = state[i]
+            # rebind, never +=: in analysis mode the items are numpy arrays owned by the caller
+            w = state[i] + a * (omega_rad_s[i] - state[i])
+            state[i] = w
+            omega_rad_s[i] = w
