@@ -1,0 +1,432 @@
+"""Attitude and rate control with the behaviour of ArduPilot AC_AttitudeControl(_Multi).
+
+Order per 400 Hz tick, as ArduCopter's fast loop:
+  1. ``rate_controller_run(gyro_x, gyro_y, gyro_z)``: three AC_PID rate loops on the body-rate
+     target of the previous attitude step -> ``motors.set_roll/pitch/yaw``
+  2. ``motors.output(...)``
+  3. ``update_ahrs(att_q, gyro)`` then the flight mode calls an ``input_*`` function
+     (which runs ``attitude_controller_run_quat``) and ``set_throttle_out``.
+
+Frames: ``att_q`` is the estimator's body->NED quaternion (w, x, y, z); rates are body FRD
+rad/s. ATC_* accelerations are cdeg/s^2, ATC_RATE_*_MAX deg/s, ANGLE_MAX cdeg.
+"""
+
+from __future__ import annotations
+
+import math
+
+from quad_sitl.fc.control_math import (
+    Q_IDENTITY, ang_vel_limit, ang_vel_to_euler_rate, euler_accel_limit, euler_rate_to_ang_vel,
+    input_shaping_ang_vel, input_shaping_angle, inv_sqrt_controller, q_from_rotation_vector,
+    q_from_euler, q_inv_mul, q_mul, q_normalize, q_rotate, q_to_euler, sqrt_controller,
+    thrust_vector_rotation_angles, wrap_pi)
+from quad_sitl.fc.pid import Pid, _param
+
+_rad = math.radians
+ACCEL_RP_CONTROLLER_MIN = _rad(40.0)    # AC_ATTITUDE_ACCEL_RP_CONTROLLER_MIN_RADSS
+ACCEL_RP_CONTROLLER_MAX = _rad(720.0)
+ACCEL_Y_CONTROLLER_MIN = _rad(10.0)
+ACCEL_Y_CONTROLLER_MAX = _rad(120.0)
+THRUST_ERROR_ANGLE = _rad(30.0)         # AC_ATTITUDE_THRUST_ERROR_ANGLE_RAD
+YAW_MAX_ERROR_ANGLE = _rad(45.0)        # AC_ATTITUDE_YAW_MAX_ERROR_ANGLE_RAD
+ANGLE_LIMIT_MIN = _rad(10.0)            # AC_ATTITUDE_CONTROL_ANGLE_LIMIT_MIN (copter)
+ANGLE_LIMIT_THROTTLE_MAX = 0.8
+THR_MIX_CEIL = 5.0                      # AC_ATTITUDE_CONTROL_MAX
+RATE_RELAX_TC = 0.16                    # AC_ATTITUDE_RATE_RELAX_TC
+
+DEFAULTS = {
+    "ATC_ANG_RLL_P": 4.5, "ATC_ANG_PIT_P": 4.5, "ATC_ANG_YAW_P": 4.5,
+    "ATC_ACCEL_R_MAX": 110000.0, "ATC_ACCEL_P_MAX": 110000.0, "ATC_ACCEL_Y_MAX": 27000.0,
+    "ATC_RATE_FF_ENAB": 1, "ATC_INPUT_TC": 0.15, "ATC_SLEW_YAW": 6000.0, "ATC_ANG_LIM_TC": 1.0,
+    "ATC_RATE_R_MAX": 0.0, "ATC_RATE_P_MAX": 0.0, "ATC_RATE_Y_MAX": 0.0,
+    "ATC_THR_MIX_MIN": 0.1, "ATC_THR_MIX_MAX": 0.5, "ATC_THR_MIX_MAN": 0.1, "ATC_ANGLE_BOOST": 1,
+    "ATC_LAND_R_MULT": 1.0, "ATC_LAND_P_MULT": 1.0, "ATC_LAND_Y_MULT": 1.0, "ANGLE_MAX": 3000.0,
+}
+RATE_PID_DEFAULTS = {
+    "ATC_RAT_RLL_": dict(P=0.135, I=0.135, D=0.0036, FF=0.0, IMAX=0.5, FLTT=20.0, FLTE=0.0, FLTD=20.0,
+                         SMAX=0.0, D_FF=0.0, PDMX=0.0),
+    "ATC_RAT_PIT_": dict(P=0.135, I=0.135, D=0.0036, FF=0.0, IMAX=0.5, FLTT=20.0, FLTE=0.0, FLTD=20.0,
+                         SMAX=0.0, D_FF=0.0, PDMX=0.0),
+    "ATC_RAT_YAW_": dict(P=0.18, I=0.018, D=0.0, FF=0.0, IMAX=0.5, FLTT=20.0, FLTE=2.5, FLTD=20.0,
+                         SMAX=0.0, D_FF=0.0, PDMX=0.0),
+}
+
+
+class AttitudeControl:
+    def __init__(self, params, dt: float = 0.0025, motors=None):
+        self.params = params
+        self.dt = dt
+        self.motors = motors
+        self.pid_roll, self.pid_pitch, self.pid_yaw = Pid(), Pid(), Pid()
+        self.use_sqrt_controller = True
+        self._att_target = Q_IDENTITY
+        self._euler_target = (0.0, 0.0, 0.0)
+        self._euler_rate_target = (0.0, 0.0, 0.0)
+        self._ang_vel_target = (0.0, 0.0, 0.0)    # feed-forward rate, target frame
+        self._ang_vel_body = (0.0, 0.0, 0.0)      # rate-controller target, body frame
+        self._att_ang_error = Q_IDENTITY
+        self._att_body = Q_IDENTITY
+        self._gyro = (0.0, 0.0, 0.0)
+        self._thrust_angle = self._thrust_error_angle = 0.0
+        self._feedforward_scalar = 1.0
+        self._throttle_in = 0.0
+        self.angle_boost = 0.0
+        self._throttle_rpy_mix = self._throttle_rpy_mix_desired = 0.5
+        self._althold_lean_angle_max = 0.0
+        self._landed_gain_ratio = 0.0
+        self._pd_scale = (1.0, 1.0, 1.0)
+        self._angle_p_scale = (1.0, 1.0, 1.0)
+        self.rate_rp_tc = 0.0       # ACRO roll/pitch rate shaping time constant (set by the mode)
+        self.rate_y_tc = 0.0        # yaw rate shaping time constant (PILOT_Y_RATE_TC / ACRO_Y_RATE_TC)
+        self._pver = object()
+        self._refresh()
+
+    # --- parameters ------------------------------------------------------------------------------
+    def _p(self, name):
+        v = _param(self.params, name)
+        return float(DEFAULTS[name] if v is None else v)
+
+    def _refresh(self):
+        self._pver = getattr(self.params, "version", None)
+        p = self._p
+        self.ang_p = (p("ATC_ANG_RLL_P"), p("ATC_ANG_PIT_P"), p("ATC_ANG_YAW_P"))
+        self.accel_max = (_rad(p("ATC_ACCEL_R_MAX") * 0.01), _rad(p("ATC_ACCEL_P_MAX") * 0.01),
+                          _rad(p("ATC_ACCEL_Y_MAX") * 0.01))
+        self.rate_max = (_rad(p("ATC_RATE_R_MAX")), _rad(p("ATC_RATE_P_MAX")), _rad(p("ATC_RATE_Y_MAX")))
+        self.rate_ff_enabled = bool(p("ATC_RATE_FF_ENAB"))
+        self.input_tc = p("ATC_INPUT_TC")
+        self.slew_yaw_rads = _rad(p("ATC_SLEW_YAW") * 0.01)
+        if self.rate_max[2] > 0.0:
+            self.slew_yaw_rads = min(self.slew_yaw_rads, self.rate_max[2])
+        self.angle_limit_tc = p("ATC_ANG_LIM_TC")
+        self.thr_mix = (p("ATC_THR_MIX_MIN"), p("ATC_THR_MIX_MAX"), p("ATC_THR_MIX_MAN"))
+        self.angle_boost_enabled = bool(p("ATC_ANGLE_BOOST"))
+        self.land_mult = (p("ATC_LAND_R_MULT"), p("ATC_LAND_P_MULT"), p("ATC_LAND_Y_MULT"))
+        self.angle_max_rad = _rad(p("ANGLE_MAX") * 0.01)
+        for pid, prefix in ((self.pid_roll, "ATC_RAT_RLL_"), (self.pid_pitch, "ATC_RAT_PIT_"),
+                            (self.pid_yaw, "ATC_RAT_YAW_")):
+            pid.load(self.params, prefix, RATE_PID_DEFAULTS[prefix])
+        ar, ap, ay = self.accel_max
+        self._sqrt_lim = (min(max(ar * 0.5, ACCEL_RP_CONTROLLER_MIN), ACCEL_RP_CONTROLLER_MAX),
+                          min(max(ap * 0.5, ACCEL_RP_CONTROLLER_MIN), ACCEL_RP_CONTROLLER_MAX),
+                          min(max(ay * 0.5, ACCEL_Y_CONTROLLER_MIN), ACCEL_Y_CONTROLLER_MAX))
+        # largest heading error the yaw loop may act on (saturation of the rate loop at zero rate)
+        kp_yaw = self.pid_yaw.kp
+        self._heading_error_max = None
+        if kp_yaw != 0.0 and self.ang_p[2] != 0.0:
+            self._heading_error_max = min(inv_sqrt_controller(1.0 / kp_yaw, self.ang_p[2], self._sqrt_lim[2]),
+                                          YAW_MAX_ERROR_ANGLE)
+
+    def _check_params(self):
+        if getattr(self.params, "version", None) != self._pver:
+            self._refresh()
+
+    # --- estimator input ----------------------------------------------------------------------------
+    def update_ahrs(self, att_q, gyro) -> None:
+        """Latest body->NED attitude quaternion and bias-corrected gyro (rad/s)."""
+        self._att_body = tuple(att_q)
+        self._gyro = tuple(gyro)
+
+    # --- input shaping (the mode's requests) ---------------------------------------------------------
+    def _update_attitude_target(self):
+        wx, wy, wz = self._ang_vel_target
+        dt = self.dt
+        if wx != 0.0 or wy != 0.0 or wz != 0.0:
+            self._att_target = q_normalize(q_mul(self._att_target, q_from_rotation_vector(wx * dt, wy * dt, wz * dt)))
+        self._euler_target = q_to_euler(self._att_target)
+
+    def _set_body_ff_from_euler_rate(self, roll, pitch, erx, ery, erz):
+        rmax = self.rate_max
+        w = ang_vel_limit(*euler_rate_to_ang_vel(roll, pitch, erx, ery, erz), rmax[0], rmax[1], rmax[2])
+        self._ang_vel_target = w
+        er = ang_vel_to_euler_rate(roll, pitch, w[0], w[1], w[2])
+        self._euler_rate_target = er if er is not None else (erx, ery, erz)
+
+    def input_euler_angle_roll_pitch_euler_rate_yaw(self, roll_rad: float, pitch_rad: float,
+                                                    yaw_rate_rad_s: float) -> None:
+        """STABILIZE / ALT_HOLD: lean angles (rad) and an earth-frame yaw rate (rad/s)."""
+        self._check_params()
+        self._update_attitude_target()
+        er, ep, ey = self._euler_target
+        dt = self.dt
+        if self.rate_ff_enabled:
+            ax, ay, az = euler_accel_limit(er, ep, *self.accel_max)
+            erx, ery, erz = self._euler_rate_target
+            erx = input_shaping_angle(wrap_pi(roll_rad - er), self.input_tc, ax, erx, dt)
+            ery = input_shaping_angle(wrap_pi(pitch_rad - ep), self.input_tc, ay, ery, dt)
+            erz = input_shaping_ang_vel(erz, yaw_rate_rad_s, az, dt, self.rate_y_tc)
+            self._set_body_ff_from_euler_rate(er, ep, erx, ery, erz)
+        else:
+            self._euler_target = (roll_rad, pitch_rad, ey + yaw_rate_rad_s * dt)
+            self._att_target = q_from_euler(*self._euler_target)
+            self._euler_rate_target = self._ang_vel_target = (0.0, 0.0, 0.0)
+        self.attitude_controller_run_quat()
+
+    def input_euler_angle_roll_pitch_yaw(self, roll_rad: float, pitch_rad: float, yaw_rad: float,
+                                         slew_yaw: bool = False) -> None:
+        """Absolute attitude request (rad); ``slew_yaw`` limits the yaw rate to ATC_SLEW_YAW."""
+        self._check_params()
+        self._update_attitude_target()
+        er, ep, ey = self._euler_target
+        dt, tc, smax = self.dt, self.input_tc, self.slew_yaw_rads
+        if self.rate_ff_enabled:
+            ax, ay, az = euler_accel_limit(er, ep, *self.accel_max)
+            erx, ery, erz = self._euler_rate_target
+            erx = input_shaping_angle(wrap_pi(roll_rad - er), tc, ax, erx, dt)
+            ery = input_shaping_angle(wrap_pi(pitch_rad - ep), tc, ay, ery, dt)
+            erz = input_shaping_angle(wrap_pi(yaw_rad - ey), tc, az, erz, dt)
+            if slew_yaw:
+                erz = max(-smax, min(smax, erz))
+            self._set_body_ff_from_euler_rate(er, ep, erx, ery, erz)
+        else:
+            if slew_yaw:
+                err = max(-smax * dt, min(smax * dt, wrap_pi(yaw_rad - ey)))
+                yaw_rad = wrap_pi(ey + err)
+            self._euler_target = (roll_rad, pitch_rad, yaw_rad)
+            self._att_target = q_from_euler(*self._euler_target)
+            self._euler_rate_target = self._ang_vel_target = (0.0, 0.0, 0.0)
+        self.attitude_controller_run_quat()
+
+    def input_rate_bf_roll_pitch_yaw(self, p_rad_s: float, q_rad_s: float, r_rad_s: float) -> None:
+        """ACRO: body-frame rate request (rad/s), with the attitude target integrated."""
+        self._check_params()
+        self._update_attitude_target()
+        dt = self.dt
+        if self.rate_ff_enabled:
+            ar, ap, ay = self.accel_max
+            wx, wy, wz = self._ang_vel_target
+            w = (input_shaping_ang_vel(wx, p_rad_s, ar, dt, self.rate_rp_tc),
+                 input_shaping_ang_vel(wy, q_rad_s, ap, dt, self.rate_rp_tc),
+                 input_shaping_ang_vel(wz, r_rad_s, ay, dt, self.rate_y_tc))
+            self._ang_vel_target = w
+            er = ang_vel_to_euler_rate(self._euler_target[0], self._euler_target[1], *w)
+            if er is not None:
+                self._euler_rate_target = er
+        else:
+            upd = q_from_rotation_vector(p_rad_s * dt, q_rad_s * dt, r_rad_s * dt)
+            self._att_target = q_normalize(q_mul(self._att_target, upd))
+            self._euler_rate_target = self._ang_vel_target = (0.0, 0.0, 0.0)
+        self.attitude_controller_run_quat()
+
+    # --- the attitude (angle) controller -----------------------------------------------------------------
+    def attitude_controller_run_quat(self, att_q=None, gyro=None) -> None:
+        """Target vs current attitude -> body-rate target (``rate_target_rad_s``)."""
+        if att_q is not None:
+            self.update_ahrs(att_q, gyro if gyro is not None else self._gyro)
+        body = self._att_body
+        target = self._att_target
+        corr, ex, ey, ez, self._thrust_angle, terr = thrust_vector_rotation_angles(target, body)
+        self._thrust_error_angle = terr
+        hmax = self._heading_error_max
+        if hmax is not None and abs(ez) > hmax:
+            ez = max(-hmax, min(hmax, wrap_pi(ez)))
+            target = q_mul(q_mul(body, corr), q_from_rotation_vector(0.0, 0.0, ez))
+            self._att_target = target
+        # angle error -> body rate (sqrt controller with ATC_ANG_*_P and ATC_ACCEL_*_MAX / 2)
+        (kr, kp, ky), (sx, sy, sz), (psx, psy, psz) = self.ang_p, self._sqrt_lim, self._angle_p_scale
+        dt = self.dt
+        am = self.accel_max
+        sq = self.use_sqrt_controller
+        wx = sqrt_controller(ex, kr * psx, sx, dt) if sq and am[0] != 0.0 else kr * psx * ex
+        wy = sqrt_controller(ey, kp * psy, sy, dt) if sq and am[1] != 0.0 else kp * psy * ey
+        wz = sqrt_controller(ez, ky * psz, sz, dt) if sq and am[2] != 0.0 else ky * psz * ez
+        rm = self.rate_max
+        wx, wy, wz = ang_vel_limit(wx, wy, wz, rm[0], rm[1], rm[2])
+        # feed-forward: the target's own rate, seen from the body
+        rot = q_inv_mul(body, target)
+        fx, fy, fz = q_rotate(rot, *self._ang_vel_target)
+        gz = self._gyro[2]
+        ffs = 1.0
+        if terr > 2.0 * THRUST_ERROR_ANGLE:
+            wz = gz
+        elif terr > THRUST_ERROR_ANGLE:
+            ffs = 1.0 - (terr - THRUST_ERROR_ANGLE) / THRUST_ERROR_ANGLE
+            wx += fx * ffs
+            wy += fy * ffs
+            wz += fz
+            wz = gz * (1.0 - ffs) + wz * ffs
+        else:
+            wx += fx
+            wy += fy
+            wz += fz
+        self._feedforward_scalar = ffs
+        self._att_ang_error = rot
+        self._ang_vel_body = (wx, wy, wz)
+
+    # --- the rate controller ---------------------------------------------------------------------------
+    def rate_controller_run(self, gyro_x: float, gyro_y: float, gyro_z: float, motors=None) -> None:
+        """Body-rate PIDs -> ``motors.set_roll/set_pitch/set_yaw``; I held when the mixer saturates."""
+        self._check_params()
+        m = motors if motors is not None else self.motors
+        self.update_throttle_rpy_mix(m)
+        tx, ty, tz = self._ang_vel_body
+        dt = self.dt
+        lrp = m.limit_roll_pitch
+        sx, sy, sz = self._pd_scale
+        m.set_roll(self.pid_roll.update_all(tx, gyro_x, dt, lrp, sx))
+        m.set_pitch(self.pid_pitch.update_all(ty, gyro_y, dt, lrp, sy))
+        yaw = self.pid_yaw.update_all(tz, gyro_z, dt, m.limit_yaw, sz)
+        if self._feedforward_scalar != 1.0:
+            yaw -= (1.0 - self._feedforward_scalar) * self.pid_yaw.get_ff()
+        m.set_yaw(yaw)
+        self._gyro = (gyro_x, gyro_y, gyro_z)
+
+    def update_throttle_rpy_mix(self, motors=None) -> None:
+        m = motors if motors is not None else self.motors
+        mix, want, dt = self._throttle_rpy_mix, self._throttle_rpy_mix_desired, self.dt
+        if mix < want:
+            mix += min(2.0 * dt, want - mix)
+        elif mix > want:
+            mix -= min(0.5 * dt, mix - want)
+            hover, thr_in = m.get_throttle_hover(), m.get_throttle()
+            thr_out = max(m.get_throttle_out(), thr_in)
+            if thr_out < hover:
+                used = (thr_out - thr_in) / (hover - thr_in)
+            else:
+                used = thr_out / hover
+            mix = min(mix, max(used, want))
+        self._throttle_rpy_mix = max(0.1, min(THR_MIX_CEIL, mix))
+
+    def set_throttle_mix_min(self) -> None:
+        self._throttle_rpy_mix_desired = self.thr_mix[0]
+
+    def set_throttle_mix_man(self) -> None:
+        self._throttle_rpy_mix_desired = self.thr_mix[2]
+
+    def set_throttle_mix_max(self, ratio: float = 1.0) -> None:
+        ratio = max(0.0, min(1.0, ratio))
+        self._throttle_rpy_mix_desired = (1.0 - ratio) * self.thr_mix[0] + ratio * self.thr_mix[1]
+
+    def set_throttle_mix_value(self, value: float) -> None:
+        self._throttle_rpy_mix_desired = self._throttle_rpy_mix = value
+
+    def get_throttle_mix(self) -> float:
+        return self._throttle_rpy_mix
+
+    def is_throttle_mix_min(self) -> bool:
+        return self._throttle_rpy_mix < 1.25 * self.thr_mix[0]
+
+    # --- throttle ---------------------------------------------------------------------------------
+    def set_throttle_out(self, throttle: float, apply_angle_boost: bool, filt_cutoff_hz: float,
+                         motors=None) -> None:
+        m = motors if motors is not None else self.motors
+        self._throttle_in = throttle
+        self._update_althold_lean_angle_max(throttle, m)
+        m.set_throttle_filter_cutoff(filt_cutoff_hz)
+        if apply_angle_boost:
+            throttle = self._throttle_boosted(throttle)
+        else:
+            self.angle_boost = 0.0
+        m.set_throttle(throttle)
+        t = max(throttle, self._throttle_in)
+        t = 0.0 if t < 0.0 else 1.0 if t > 1.0 else t
+        mix = self._throttle_rpy_mix
+        m.set_throttle_avg_max(max(t, t * max(0.0, 1.0 - mix) + m.get_throttle_hover() * mix))
+
+    def _throttle_boosted(self, throttle: float) -> float:
+        """throttle / cos(tilt) (tilt >= 84 deg: no boost; fades out towards 90 deg)."""
+        if not self.angle_boost_enabled:
+            self.angle_boost = 0.0
+            return throttle
+        q0, q1, q2, q3 = self._att_body
+        cos_tilt = 1.0 - 2.0 * (q1 * q1 + q2 * q2)       # cos(roll) cos(pitch)
+        inverted = max(0.0, min(1.0, 10.0 * cos_tilt))
+        boost = 1.0 / max(0.1, min(1.0, math.cos(self._thrust_angle)))
+        out = throttle * inverted * boost
+        self.angle_boost = max(-1.0, min(1.0, out - throttle))
+        return out
+
+    def _update_althold_lean_angle_max(self, throttle: float, m) -> None:
+        thr_max = m.get_throttle_thrust_max()
+        if thr_max == 0.0:
+            self._althold_lean_angle_max = 0.0
+            return
+        a = math.acos(max(0.0, min(1.0, throttle / (ANGLE_LIMIT_THROTTLE_MAX * thr_max))))
+        dt = self.dt
+        self._althold_lean_angle_max += (dt / (dt + self.angle_limit_tc)) * (a - self._althold_lean_angle_max)
+
+    def get_althold_lean_angle_max_rad(self) -> float:
+        return max(self._althold_lean_angle_max, ANGLE_LIMIT_MIN)
+
+    def get_throttle_in(self) -> float:
+        return self._throttle_in
+
+    def lean_angle_max_rad(self) -> float:
+        return self.angle_max_rad
+
+    # --- resets ----------------------------------------------------------------------------------------
+    def relax_attitude_controllers(self) -> None:
+        """Target = current attitude and rate, rate PID filters and I terms reset."""
+        self._att_target = self._att_body
+        self._euler_target = q_to_euler(self._att_target)
+        self._att_ang_error = Q_IDENTITY
+        self._ang_vel_target = self._gyro
+        er = ang_vel_to_euler_rate(self._euler_target[0], self._euler_target[1], *self._gyro)
+        self._euler_rate_target = er if er is not None else (0.0, 0.0, 0.0)
+        self._thrust_error_angle = 0.0
+        for pid in (self.pid_roll, self.pid_pitch, self.pid_yaw):
+            pid.reset_filter()
+        self.reset_rate_controller_I_terms()
+        self._ang_vel_body = self._gyro
+
+    def reset_rate_controller_I_terms(self) -> None:
+        for pid in (self.pid_roll, self.pid_pitch, self.pid_yaw):
+            pid.reset_I()
+
+    def reset_rate_controller_I_terms_smoothly(self) -> None:
+        for pid in (self.pid_roll, self.pid_pitch, self.pid_yaw):
+            pid.relax_integrator(0.0, self.dt, RATE_RELAX_TC)
+
+    def reset_target_and_rate(self, reset_rate: bool = True) -> None:
+        self._att_target = self._att_body
+        self._euler_target = q_to_euler(self._att_target)
+        if reset_rate:
+            self._ang_vel_target = self._euler_rate_target = (0.0, 0.0, 0.0)
+
+    def reset_yaw_target_and_rate(self, reset_rate: bool = True) -> None:
+        """Yaw target = current heading (keeps the lean target); yaw rate target zeroed."""
+        yaw = q_to_euler(self._att_body)[2]
+        shift = yaw - self._euler_target[2]
+        self._att_target = q_mul(q_from_rotation_vector(0.0, 0.0, shift), self._att_target)
+        if reset_rate:
+            erx, ery, _ = self._euler_rate_target
+            self._euler_rate_target = (erx, ery, 0.0)
+            r, p, _ = self._euler_target
+            self._ang_vel_target = euler_rate_to_ang_vel(r, p, erx, ery, 0.0)
+
+    def landed_gain_reduction(self, landed: bool) -> None:
+        """Blend the rate PD and angle P gains towards ATC_LAND_*_MULT while landed."""
+        tc = self.input_tc
+        if tc > 0.0:
+            step = self.dt / (2.0 * tc)
+            r = self._landed_gain_ratio + step if landed else self._landed_gain_ratio - step
+            self._landed_gain_ratio = max(0.0, min(1.0, r))
+        else:
+            self._landed_gain_ratio = 1.0 if landed else 0.0
+        g = self._landed_gain_ratio
+        s = tuple(1.0 - g + m * g for m in self.land_mult)
+        self._pd_scale = self._angle_p_scale = s
+
+    # --- read-outs --------------------------------------------------------------------------------------
+    @property
+    def rate_target_rad_s(self):
+        """Body-rate target (x, y, z) rad/s fed to the rate PIDs."""
+        return self._ang_vel_body
+
+    @property
+    def attitude_target(self):
+        return self._att_target
+
+    def get_att_target_euler_rad(self):
+        return self._euler_target
+
+    def get_att_error_angle_rad(self) -> float:
+        return self._thrust_error_angle
+
+    def get_thrust_angle_rad(self) -> float:
+        return self._thrust_angle
+
+    @property
+    def euler_rate_target(self):
+        return self._euler_rate_target
+
