@@ -1,0 +1,357 @@
+"""Expectation kinds: one small class each, with one interface.
+
+    exp = REGISTRY[kind](spec)      # spec: the validated [[expect]] table
+    exp.observe(sample)             # every tick: a Sample (or a Simulation, converted)
+    exp.result() -> Outcome         # (passed, measured, limit, text)
+
+``measured`` and ``limit`` are numbers (or [lo, hi] pairs) in ``units``, or None when there
+is nothing to measure; ``text`` says it in words. All judge the truth state of the plant
+(not the estimate); the desired attitude is the flight controller's (ATT.DesRoll...).
+Adding a kind: one class with ``kind``, ``keys``, ``doc``, ``units``, ``example`` and the
+two methods, then one line in REGISTRY; tests/test_scenario.py runs a contract test over
+every kind.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+from quad_sitl.scenario.schema import MAX_DURATION_S, REQUIRED, Key
+
+DEG = 180.0 / math.pi
+
+
+class Outcome(NamedTuple):
+    passed: bool
+    measured: float | list | None
+    limit: float | list | None
+    text: str
+
+
+@dataclass
+class Sample:
+    """What the expectations see of one tick (truth from the plant, targets from the FC)."""
+
+    t_s: float
+    alt_m: float
+    pn: float
+    pe: float
+    roll_deg: float
+    pitch_deg: float
+    yaw_deg: float
+    des_roll_deg: float
+    des_pitch_deg: float
+    des_yaw_deg: float
+    p_dps: float
+    q_dps: float
+    r_dps: float
+    armed: bool
+    on_ground: bool
+
+    @classmethod
+    def from_sim(cls, sim) -> "Sample":
+        snap = sim.plant.snap
+        roll, pitch, yaw = sim.plant.euler()
+        tel = sim.fc.telemetry
+        return cls(sim.time_us * 1e-6, -snap.pd, snap.pn, snap.pe,
+                   roll * DEG, pitch * DEG, yaw * DEG,
+                   tel.des_roll_deg, tel.des_pitch_deg, tel.des_yaw_deg,
+                   snap.p * DEG, snap.q * DEG, snap.r * DEG,
+                   bool(sim.fc.armed), bool(snap.on_ground))
+
+
+def wrap_deg(angle: float) -> float:
+    """Angle in [-180, 180)."""
+    return (angle + 180.0) % 360.0 - 180.0
+
+
+def _window_keys() -> tuple[Key, ...]:
+    return (Key("from_s", "number", 0.0, MAX_DURATION_S, 0.0, "window start, sim s"),
+            Key("to_s", "number", 0.0, MAX_DURATION_S, None, "window end, sim s (default: the end)"))
+
+
+def _base_keys(kind: str) -> tuple[Key, ...]:
+    return (Key("kind", "str", default=REQUIRED, choices=(kind,)),
+            Key("name", "str", doc="row label (default: the kind)"))
+
+
+AXES = ("roll", "pitch", "yaw")
+AXIS = Key("axis", "str", default="all", choices=AXES + ("all",))
+
+
+class Expectation:
+    kind = ""
+    keys: tuple[Key, ...] = ()
+    doc = ""
+    units = ""
+    example: dict = {}
+
+    def __init__(self, spec: dict):
+        self.spec = spec
+        self.name = spec.get("name") or self.kind
+        self.from_s = spec.get("from_s", 0.0) or 0.0
+        to_s = spec.get("to_s")
+        self.to_s = math.inf if to_s is None else to_s
+        self.samples = 0
+
+    def in_window(self, s: Sample) -> bool:
+        return self.from_s <= s.t_s <= self.to_s
+
+    def window_text(self) -> str:
+        end = "end" if self.to_s == math.inf else f"{self.to_s:g} s"
+        return f"{self.from_s:g} s..{end}"
+
+    def observe(self, s) -> None:
+        raise NotImplementedError
+
+    def result(self) -> Outcome:
+        raise NotImplementedError
+
+    def no_data(self, limit) -> Outcome:
+        return Outcome(False, None, limit, f"no samples in the window {self.window_text()}")
+
+
+def as_sample(s) -> Sample:
+    return s if isinstance(s, Sample) else Sample.from_sim(s)
+
+
+class AltitudeBand(Expectation):
+    kind = "altitude_band"
+    keys = _base_keys(kind) + (Key("min_m", "number", -1e4, 1e4, REQUIRED),
+                               Key("max_m", "number", -1e4, 1e4, REQUIRED)) + _window_keys()
+    doc = "Truth altitude above ground stays inside [min_m, max_m] over the whole window."
+    units = "m"
+    example = {"kind": kind, "min_m": 1.0, "max_m": 2.0}
+
+    def __init__(self, spec):
+        super().__init__(spec)
+        self.lo, self.hi = math.inf, -math.inf
+
+    def observe(self, s):
+        s = as_sample(s)
+        if self.in_window(s):
+            self.samples += 1
+            self.lo = min(self.lo, s.alt_m)
+            self.hi = max(self.hi, s.alt_m)
+
+    def result(self):
+        limit = [self.spec["min_m"], self.spec["max_m"]]
+        if not self.samples:
+            return self.no_data(limit)
+        ok = self.lo >= limit[0] and self.hi <= limit[1]
+        return Outcome(ok, [self.lo, self.hi], limit,
+                       f"altitude {self.lo:.2f}..{self.hi:.2f} m over {self.window_text()}")
+
+
+class AttitudeRms(Expectation):
+    kind = "attitude_rms"
+    keys = _base_keys(kind) + (AXIS, Key("max_deg", "number", 0.0, 360.0, REQUIRED)) + _window_keys()
+    doc = ("RMS of desired minus actual (truth) attitude over the window; yaw error wrapped to "
+           "+-180 deg; axis = all pools the three axes.")
+    units = "deg"
+    example = {"kind": kind, "axis": "roll", "max_deg": 2.0}
+
+    def __init__(self, spec):
+        super().__init__(spec)
+        self.axes = AXES if spec["axis"] == "all" else (spec["axis"],)
+        self.sum_sq = 0.0
+
+    def observe(self, s):
+        s = as_sample(s)
+        if self.in_window(s):
+            self.samples += 1
+            for axis in self.axes:
+                err = wrap_deg(getattr(s, "des_" + axis + "_deg") - getattr(s, axis + "_deg"))
+                self.sum_sq += err * err
+
+    def result(self):
+        limit = self.spec["max_deg"]
+        if not self.samples:
+            return self.no_data(limit)
+        rms = math.sqrt(self.sum_sq / (self.samples * len(self.axes)))
+        return Outcome(rms <= limit, rms, limit,
+                       f"{self.spec['axis']} tracking RMS {rms:.2f} deg over {self.window_text()}")
+
+
+class LandedDisarmed(Expectation):
+    kind = "landed_disarmed"
+    keys = _base_keys(kind) + (Key("by_s", "number", 0.0, MAX_DURATION_S, None,
+                                   "latest sim time (default: the end of the run)"),)
+    doc = "After flying, the vehicle is on the ground and disarmed by by_s, and stays so."
+    units = "s"
+    example = {"kind": kind, "by_s": 10.0}
+
+    def __init__(self, spec):
+        super().__init__(spec)
+        self.was_armed = False
+        self.down_at = None   # time of the last disarmed-on-the-ground transition
+
+    def observe(self, s):
+        s = as_sample(s)
+        self.samples += 1
+        if s.armed:
+            self.was_armed = True
+            self.down_at = None
+        elif s.on_ground and self.was_armed and self.down_at is None:
+            self.down_at = s.t_s
+
+    def result(self):
+        by_s = self.spec["by_s"]
+        limit = by_s
+        if not self.was_armed:
+            return Outcome(False, None, limit, "the vehicle never armed")
+        if self.down_at is None:
+            return Outcome(False, None, limit, "not landed and disarmed at the end")
+        ok = by_s is None or self.down_at <= by_s
+        return Outcome(ok, self.down_at, limit, f"landed and disarmed at {self.down_at:.2f} s")
+
+
+class MaxTilt(Expectation):
+    kind = "max_tilt"
+    keys = _base_keys(kind) + (Key("max_deg", "number", 0.0, 180.0, REQUIRED),) + _window_keys()
+    doc = "Truth tilt (angle between body z and vertical) stays below max_deg; a divergence check."
+    units = "deg"
+    example = {"kind": kind, "max_deg": 30.0}
+
+    def __init__(self, spec):
+        super().__init__(spec)
+        self.worst = 0.0
+
+    def observe(self, s):
+        s = as_sample(s)
+        if self.in_window(s):
+            self.samples += 1
+            c = math.cos(s.roll_deg / DEG) * math.cos(s.pitch_deg / DEG)
+            self.worst = max(self.worst, math.acos(max(-1.0, min(1.0, c))) * DEG)
+
+    def result(self):
+        limit = self.spec["max_deg"]
+        if not self.samples:
+            return self.no_data(limit)
+        return Outcome(self.worst <= limit, self.worst, limit,
+                       f"max tilt {self.worst:.1f} deg over {self.window_text()}")
+
+
+class MaxRate(Expectation):
+    kind = "max_rate"
+    keys = _base_keys(kind) + (AXIS, Key("max_dps", "number", 0.0, 5000.0, REQUIRED)) + _window_keys()
+    doc = "Truth body rate magnitude per axis stays below max_dps (catches a yaw spin-up)."
+    units = "deg/s"
+    example = {"kind": kind, "axis": "yaw", "max_dps": 200.0}
+    _FIELD = {"roll": "p_dps", "pitch": "q_dps", "yaw": "r_dps"}
+
+    def __init__(self, spec):
+        super().__init__(spec)
+        self.fields = [self._FIELD[a] for a in (AXES if spec["axis"] == "all" else (spec["axis"],))]
+        self.worst = 0.0
+
+    def observe(self, s):
+        s = as_sample(s)
+        if self.in_window(s):
+            self.samples += 1
+            for f in self.fields:
+                self.worst = max(self.worst, abs(getattr(s, f)))
+
+    def result(self):
+        limit = self.spec["max_dps"]
+        if not self.samples:
+            return self.no_data(limit)
+        return Outcome(self.worst <= limit, self.worst, limit,
+                       f"max {self.spec['axis']} rate {self.worst:.0f} deg/s over {self.window_text()}")
+
+
+class Reaches(Expectation):
+    kind = "reaches"
+    keys = _base_keys(kind) + (
+        Key("axis", "str", default=REQUIRED, choices=AXES),
+        Key("target_deg", "number", -720.0, 720.0, REQUIRED),
+        Key("within_s", "number", 0.0, MAX_DURATION_S, REQUIRED, "allowed time from after_s"),
+        Key("after_s", "number", 0.0, MAX_DURATION_S, 0.0, "when the step is commanded"),
+        Key("tol_pct", "number", 0.0, 100.0, 10.0, "tolerance, % of |target_deg|"),
+        Key("tol_deg", "number", 0.0, 180.0, None, "tolerance in deg (instead of tol_pct)"),
+        Key("relative", "bool", default=False,
+            doc="target is the change since after_s (yaw unwrapped), not the absolute angle"),
+    )
+    doc = ("Step response: the truth angle comes within the tolerance of target_deg within "
+           "within_s of after_s (thesis Ch. 5: roll 45 deg in 1.47 s, pitch in 2.3 s, yaw 180 deg "
+           "in 3.25 s).")
+    units = "s"
+    example = {"kind": kind, "axis": "roll", "target_deg": 45.0, "within_s": 2.0}
+
+    def __init__(self, spec):
+        super().__init__(spec)
+        self.field = spec["axis"] + "_deg"
+        target = spec["target_deg"]
+        self.tol = spec["tol_deg"] if spec["tol_deg"] is not None else spec["tol_pct"] / 100.0 * abs(target)
+        self.start = None     # angle at after_s (relative targets)
+        self.angle = None     # unwrapped angle
+        self.prev_raw = None
+        self.reached_at = None
+        self.closest = math.inf
+
+    def observe(self, s):
+        s = as_sample(s)
+        raw = getattr(s, self.field)
+        if self.prev_raw is None:
+            self.angle = raw
+        else:
+            self.angle += wrap_deg(raw - self.prev_raw)
+        self.prev_raw = raw
+        after = self.spec["after_s"]
+        if s.t_s < after or self.reached_at is not None:
+            return
+        if self.start is None:
+            self.start = self.angle if self.spec["relative"] else 0.0
+        if s.t_s > after + self.spec["within_s"]:
+            return
+        self.samples += 1
+        miss = abs(self.angle - self.start - self.spec["target_deg"])
+        self.closest = min(self.closest, miss)
+        if miss <= self.tol:
+            self.reached_at = s.t_s - after
+
+    def result(self):
+        limit = self.spec["within_s"]
+        what = f"{self.spec['axis']} {self.spec['target_deg']:g} deg +- {self.tol:.2g}"
+        if self.reached_at is not None:
+            return Outcome(True, self.reached_at, limit, f"{what} reached {self.reached_at:.2f} s "
+                           f"after {self.spec['after_s']:g} s")
+        if not self.samples:
+            return Outcome(False, None, limit, f"no samples after {self.spec['after_s']:g} s")
+        return Outcome(False, None, limit, f"{what} not reached in {limit:g} s "
+                       f"(closest {self.closest:.1f} deg away)")
+
+
+class FinalPosition(Expectation):
+    kind = "final_position"
+    keys = _base_keys(kind) + (
+        Key("max_dist_m", "number", 0.0, 1e5, REQUIRED, "horizontal distance"),
+        Key("pn", "number", -1e5, 1e5, 0.0, "target north of home, m"),
+        Key("pe", "number", -1e5, 1e5, 0.0, "target east of home, m"),
+    )
+    doc = "At the end of the run the truth position is within max_dist_m (horizontal) of (pn, pe)."
+    units = "m"
+    example = {"kind": kind, "max_dist_m": 1.0}
+
+    def __init__(self, spec):
+        super().__init__(spec)
+        self.last = None
+
+    def observe(self, s):
+        s = as_sample(s)
+        self.samples += 1
+        self.last = (s.pn, s.pe)
+
+    def result(self):
+        limit = self.spec["max_dist_m"]
+        if self.last is None:
+            return Outcome(False, None, limit, "no samples")
+        d = math.hypot(self.last[0] - self.spec["pn"], self.last[1] - self.spec["pe"])
+        return Outcome(d <= limit, d, limit, f"ended {d:.2f} m from ({self.spec['pn']:g}, "
+                       f"{self.spec['pe']:g}) m N/E")
+
+
+REGISTRY: dict[str, type[Expectation]] = {c.kind: c for c in (
+    AltitudeBand, AttitudeRms, LandedDisarmed, MaxTilt, MaxRate, Reaches, FinalPosition)}
