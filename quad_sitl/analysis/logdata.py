@@ -1,0 +1,415 @@
+"""Flight-log data layer for the model tools: a DataFlash .bin on one common time grid.
+
+    ld = load_log("00000001.BIN")           # LogData, arrays on a grid at the IMU rate
+    ld.require("accel")                     # InputError naming what is missing for a level
+    ld.rate_warnings("accel", ["motor_lag"])
+
+Reading: pymavlink's DFReader_binary does all the framing, FMT/FMTU parsing, bad-byte
+skipping and indexing (its ``offsets`` per message type). The records of each type we
+need are then unpacked in one numpy view per type with DFReader's own ``DFFormat``
+(its struct string and format-char multipliers), so the values are exactly what
+DFReader's message objects give (tests/test_analysis_compare.py checks this against
+``_parse_next``), at ~1/15 of the cost: a 5-minute 400 Hz log has ~1e6 records.
+``decode="dfreader"`` uses DFReader's per-message path instead.
+
+Only standard ArduPilot messages are read; the emulator's SIM/SIM2/SIMX truth never is.
+Times are log times in seconds (TimeUS / 1e6). Units: SI, body FRD, world NED.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import math
+import os
+import re
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from quad_sitl.errors import InputError
+
+# What we read (never SIM/SIM2/SIMX): message -> instance column to keep at 0, or None.
+STANDARD = {"IMU": "I", "ATT": None, "RATE": None, "RCOU": None, "RCIN": None, "BARO": "I",
+            "GPS": "I", "BAT": "Inst", "XKF1": "C", "NKF1": None, "POS": None, "CTUN": None,
+            "RFND": "Instance", "ESC": "Instance", "MOTB": None, "VIBE": "IMU", "PIDR": None,
+            "PIDP": None, "PIDY": None, "PIDA": None, "MODE": None, "EV": None, "ARM": None}
+# What each comparison level needs, and what it works without (with a warning).
+LEVEL_NEEDS = {"accel": ("IMU", "RCOU", "ATT"), "kstep": ("IMU", "RCOU", "ATT"),
+               "replay": ("RCIN", "ATT", "RCOU")}
+LEVEL_WANTS = {"accel": ("BAT", "XKF1|NKF1|POS|GPS"), "kstep": ("BAT", "XKF1|NKF1|GPS"),
+               "replay": ("RATE", "PARM", "MODE")}
+# Effects and the log signals they read (for rate warnings).
+EFFECT_NEEDS = {"motor_lag": ("RCOU", "IMU"), "battery_sag": ("BAT",), "ground_effect": ("height",),
+                "rotor_drag": ("velocity",), "parasitic_drag": ("velocity",), "wind": ("velocity",),
+                "tether": ("velocity", "position"), "gyroscopic": ("RCOU", "IMU")}
+FAST_HZ = 50.0          # "well above 50 Hz": lag/gyroscopic need RCOU and IMU faster than this
+MAX_GRID_HZ = 400.0
+SG_WINDOW_S = 0.025     # Savitzky-Golay window for the gyro derivative (~25 ms)
+SG_POLYORDER = 2
+
+_NP = {"b": "i1", "B": "u1", "h": "i2", "H": "u2", "i": "i4", "I": "u4", "q": "i8", "Q": "u8",
+       "f": "f4", "d": "f8", "e": "f2"}
+
+
+def _dtype(fmt) -> np.dtype:
+    """numpy dtype of one record body from DFReader's DFFormat.msg_struct ('<' packed)."""
+    codes = re.findall(r"(\d*)([a-zA-Z])", fmt.msg_struct.lstrip("<"))
+    names, types = [], []
+    for i, (count, code) in enumerate(codes):
+        col = fmt.columns[i] if i < len(fmt.columns) else f"_{i}"
+        names.append(col if col not in names else f"{col}_{i}")
+        types.append(f"S{count}" if code == "s" else "<" + _NP[code])
+    return np.dtype({"names": names, "formats": types})
+
+
+def _decode_bulk(dfr, mtype: int, offsets: np.ndarray) -> dict[str, np.ndarray]:
+    fmt = dfr.formats[mtype]
+    dt = _dtype(fmt)
+    body = fmt.len - 3
+    if dt.itemsize != body:
+        return _decode_dfreader(dfr, mtype, offsets)
+    buf = np.frombuffer(dfr.data_map, dtype=np.uint8)
+    out: dict[str, list] = {}
+    for lo in range(0, len(offsets), 65536):   # chunked: the byte index is 8x the data
+        idx = (offsets[lo:lo + 65536] + 3)[:, None] + np.arange(body)
+        rec = np.ascontiguousarray(buf[idx]).view(dt).ravel()
+        for i, name in enumerate(dt.names):
+            if i >= len(fmt.columns) or dt[name].kind == "S":
+                continue
+            v = rec[name].astype(np.float64)
+            mult = fmt.msg_mults[i]
+            if mult is not None:        # as DFMessage.__getattr__: divide for mult < 1
+                v = v / (1.0 / mult) if 0.0 < mult < 1.0 else v * mult
+            out.setdefault(fmt.columns[i], []).append(v)
+    return {k: np.concatenate(v) for k, v in out.items()}
+
+
+def _decode_dfreader(dfr, mtype: int, offsets: np.ndarray) -> dict[str, np.ndarray]:
+    fmt = dfr.formats[mtype]
+    rows = []
+    for ofs in offsets:
+        dfr.offset = int(ofs)
+        m = dfr._parse_next()
+        if m is not None:
+            rows.append([getattr(m, c) for c in fmt.columns])
+    cols = {}
+    for i, c in enumerate(fmt.columns):
+        if fmt.msg_fmts[i] in "nNZa":
+            continue
+        cols[c] = np.array([r[i] for r in rows], dtype=np.float64)
+    return cols
+
+
+@contextlib.contextmanager
+def _quiet():
+    """Silence DFReader: it prints every bad byte (C level, fd 2) and parse errors on stdout.
+    We report the stop point ourselves, and --json needs a clean stdout."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = []
+    try:
+        null = os.open(os.devnull, os.O_WRONLY)
+        for fd in (1, 2):
+            saved.append((fd, os.dup(fd)))
+            os.dup2(null, fd)
+        os.close(null)
+    except OSError:     # no real fds (embedded): just redirect Python's streams
+        pass
+    try:
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+            yield
+    finally:
+        for fd, copy in saved:
+            os.dup2(copy, fd)
+            os.close(copy)
+
+
+def _read(path: Path, decode: str):
+    from pymavlink.DFReader import DFReader_binary
+
+    try:
+        with _quiet():
+            dfr = DFReader_binary(str(path), zero_time_base=True)
+    except FileNotFoundError:
+        raise InputError(path, None, str(path), "an existing DataFlash .bin log") from None
+    except Exception as exc:  # DFReader raises bare Exceptions on garbage
+        raise InputError(path, None, f"{type(exc).__name__}: {exc}", "a readable DataFlash .bin log") from None
+    size = dfr.data_len
+    raw: dict[str, dict[str, np.ndarray]] = {}
+    ends = []      # (start, end) byte ranges of every complete record, for the stop point
+    for name, inst in STANDARD.items():
+        mtype = dfr.name_to_id.get(name)
+        if mtype is None or mtype not in dfr.formats:
+            continue
+        offs = np.asarray(dfr.offsets[mtype], dtype=np.int64)
+        flen = dfr.formats[mtype].len
+        offs = offs[offs + flen <= size]        # a record cut by the end of the file is dropped
+        if len(offs) == 0:
+            continue
+        ends.append((offs, offs + flen))
+        with _quiet():
+            cols = (_decode_bulk if decode == "bulk" else _decode_dfreader)(dfr, mtype, offs)
+        cols["_ofs"] = offs
+        if inst is not None and inst in cols:
+            cols = {k: v[cols[inst] == 0] for k, v in cols.items()}
+        if "TimeUS" in cols and len(cols["TimeUS"]):
+            cols["t_s"] = cols["TimeUS"] * 1e-6
+            raw[name] = cols
+    with _quiet():
+        params = {str(k): float(v) for k, v in dfr.params.items()}
+    truncated = _stop_point(dfr, raw, size)
+    dfr.close()
+    return raw, params, truncated, size
+
+
+def _stop_point(dfr, raw, size) -> dict | None:
+    """Where reading stopped: the first byte not covered by a complete record (None: whole file)."""
+    starts, ends = [], []
+    for mtype, offs in enumerate(dfr.offsets):
+        if offs and mtype in dfr.formats:
+            o = np.asarray(offs, dtype=np.int64)
+            o = o[o + dfr.formats[mtype].len <= size]
+            starts.append(o)
+            ends.append(o + dfr.formats[mtype].len)
+    if not starts:
+        return {"offset_bytes": 0, "file_bytes": int(size), "lost_bytes": int(size), "time_s": None,
+                "text": f"no complete record in {size} bytes"}
+    starts, ends = np.concatenate(starts), np.concatenate(ends)
+    order = np.argsort(starts, kind="stable")
+    starts, ends = starts[order], ends[order]
+    reach = np.maximum.accumulate(ends)
+    gaps = np.nonzero(starts[1:] > reach[:-1])[0]
+    stop = int(reach[gaps[0]]) if len(gaps) else int(reach[-1])
+    if stop >= size and not len(gaps):
+        return None
+    lost = int(starts[gaps[0] + 1] - stop) if len(gaps) else int(size - stop)
+    t_stop = None
+    for cols in raw.values():       # last log time before the stop point
+        t = cols["t_s"][cols["_ofs"] < stop] if "_ofs" in cols else cols["t_s"]
+        if len(t):
+            t_stop = float(t[-1]) if t_stop is None else max(t_stop, float(t[-1]))
+    text = (f"reading stopped at byte {stop} of {size} (log time {t_stop or 0.0:.2f} s): "
+            + (f"{lost} unreadable bytes skipped there, reading went on after them" if len(gaps)
+               else f"the last {lost} bytes are not a complete record"))
+    return {"offset_bytes": stop, "file_bytes": int(size), "lost_bytes": lost, "time_s": t_stop,
+            "resumed": bool(len(gaps)), "text": text}
+
+
+def _rate(t: np.ndarray) -> float:
+    if len(t) < 2:
+        return 0.0
+    d = np.diff(t)
+    d = d[d > 0]
+    return float(1.0 / np.median(d)) if len(d) else 0.0
+
+
+def _odd(n: int) -> int:
+    n = max(int(n), 5)
+    return n if n % 2 else n + 1
+
+
+class LogData:
+    """A log on a common grid. Arrays are (N,) or (N, k); None when the log lacks the message."""
+
+    def __init__(self, path, raw, params, truncated, file_bytes, rate_hz=None):
+        self.path = str(path)
+        self.raw = raw
+        self.params = params
+        self.truncated_at = truncated
+        self.file_bytes = file_bytes
+        self.messages_present = tuple(sorted(raw) + (["PARM"] if params else []))
+        self.rates = {k: round(_rate(v["t_s"]), 2) for k, v in raw.items()}
+        base = next((m for m in ("IMU", "ATT", "RATE", "RCOU") if m in raw), None)
+        if base is None:
+            raise InputError(path, None, "messages " + ", ".join(self.messages_present) or "none",
+                             "a log with IMU (or ATT) messages")
+        hz = rate_hz or min(self.rates[base] or MAX_GRID_HZ, MAX_GRID_HZ)
+        if not (hz > 0 and math.isfinite(hz)):
+            raise InputError(path, "rate_hz", rate_hz, "a positive grid rate in Hz")
+        t0 = max(raw[m]["t_s"][0] for m in ("IMU", "ATT", "RCOU") if m in raw)
+        t1 = min(raw[m]["t_s"][-1] for m in ("IMU", "ATT", "RCOU") if m in raw)
+        self.rate_hz = float(hz)
+        self.dt_s = 1.0 / self.rate_hz
+        self.t_s = t0 + np.arange(max(int(math.floor((t1 - t0) * hz)) + 1, 1)) * self.dt_s
+        tb = raw[base]["t_s"]
+        tb = tb[(tb >= t0) & (tb <= t1)]
+        if rate_hz is None and len(tb) > 2 and np.all(np.abs(np.diff(tb) * hz - 1.0) < 0.05):
+            self.t_s = tb.copy()     # regular IMU timing: use its own stamps (exact samples)
+        self.sg_window = _odd(round(SG_WINDOW_S * self.rate_hz))
+        self._fill()
+
+    # --- resampling ---------------------------------------------------------------------
+    def has(self, name: str) -> bool:
+        return name in self.raw and len(self.raw[name]["t_s"]) > 0
+
+    def grid(self, msg: str, field: str, hold: bool = False, unwrap_deg: bool = False):
+        """One logged field on the grid: linear interpolation, or the last value (hold)."""
+        if not self.has(msg) or field not in self.raw[msg]:
+            return None
+        t, v = self.raw[msg]["t_s"], self.raw[msg][field]
+        if unwrap_deg:
+            v = np.degrees(np.unwrap(np.radians(v)))
+        if hold:
+            # a command acts AFTER it is logged: take the last value logged strictly before
+            # each grid time (TimeUS is whole microseconds; 0.1 us tolerance)
+            i = np.clip(np.searchsorted(t, self.t_s - 1e-7, side="right") - 1, 0, len(t) - 1)
+            return v[i]
+        return np.interp(self.t_s, t, v)
+
+    def _stack(self, msg, fields, hold=False):
+        cols = [self.grid(msg, f, hold) for f in fields]
+        return None if any(c is None for c in cols) else np.column_stack(cols)
+
+    def _fill(self):
+        from scipy.signal import savgol_filter
+
+        self.gyro = self._stack("IMU", ("GyrX", "GyrY", "GyrZ"))
+        self.acc = self._stack("IMU", ("AccX", "AccY", "AccZ"))
+        self.gyro_dot = None
+        if self.gyro is not None and len(self.t_s) > self.sg_window:
+            self.gyro_dot = savgol_filter(self.gyro, self.sg_window, SG_POLYORDER, deriv=1,
+                                          delta=self.dt_s, axis=0, mode="interp")
+        self.roll = self.pitch = self.yaw = self.rot = None
+        if self.has("ATT"):
+            self.roll = np.radians(self.grid("ATT", "Roll"))
+            self.pitch = np.radians(self.grid("ATT", "Pitch"))
+            self.yaw = np.radians(self.grid("ATT", "Yaw", unwrap_deg=True))
+            self.rot = rotation_matrices(self.roll, self.pitch, self.yaw)
+        self.pwm = self._stack("RCOU", ("C1", "C2", "C3", "C4"), hold=True)
+        self.rcin = None
+        if self.has("RCIN"):
+            chans = [c for c in (f"C{i}" for i in range(1, 17)) if c in self.raw["RCIN"]]
+            self.rcin = self._stack("RCIN", chans, hold=True)
+        self.voltage_v = self.grid("BAT", "Volt")
+        self.current_a = self.grid("BAT", "Curr")
+        self.vel_ned, self.pos_ned, self.state_source = self._nav()
+        self.height_agl_m, self.height_source = self._height()
+
+    def _nav(self):
+        for ekf in ("XKF1", "NKF1"):
+            if self.has(ekf):
+                return (self._stack(ekf, ("VN", "VE", "VD")), self._stack(ekf, ("PN", "PE", "PD")), ekf)
+        vel = pos = None
+        src = None
+        if self.has("GPS"):
+            spd, crs = self.grid("GPS", "Spd"), np.radians(self.grid("GPS", "GCrs"))
+            vel = np.column_stack([spd * np.cos(crs), spd * np.sin(crs), self.grid("GPS", "VZ")])
+            src = "GPS"
+        for msg, alt in (("POS", "Alt"), ("GPS", "Alt")):
+            if self.has(msg):
+                lat, lon, h = self.grid(msg, "Lat"), self.grid(msg, "Lng"), self.grid(msg, alt)
+                k = 6378137.0 * math.pi / 180.0
+                pos = np.column_stack([(lat - lat[0]) * k, (lon - lon[0]) * k * math.cos(math.radians(lat[0])),
+                                       -(h - h[0])])
+                src = msg if src is None else src + "+" + msg
+                break
+        return vel, pos, src
+
+    def arm_time_s(self) -> float:
+        for msg, field in (("ARM", "ArmState"), ("EV", "Id")):
+            if self.has(msg):
+                sel = self.raw[msg][field] == (1 if msg == "ARM" else 10)
+                if sel.any():
+                    return float(self.raw[msg]["t_s"][sel][0])
+        return float(self.t_s[0])
+
+    def _height(self):
+        """Height above the take-off point (m, up): RFND when present, else XKF1 PD, else baro."""
+        if self.has("RFND"):
+            d = self.grid("RFND", "Dist")
+            if d is not None and self.rot is not None:
+                return d * np.clip(self.rot[:, 2, 2], 0.3, 1.0), "RFND"
+        t_arm = self.arm_time_s()
+        before = self.t_s <= t_arm
+        if self.pos_ned is not None:
+            pd = self.pos_ned[:, 2]
+            ref = float(np.median(pd[before][-400:])) if before.any() else float(pd[0])
+            return -(pd - ref), self.state_source
+        alt = self.grid("BARO", "Alt")
+        if alt is not None:
+            ref = float(np.median(alt[before][-400:])) if before.any() else float(alt[0])
+            return alt - ref, "BARO"
+        return None, None
+
+    # --- checks ----------------------------------------------------------------------------
+    def missing(self, level: str) -> list[str]:
+        need = LEVEL_NEEDS.get(level)
+        if need is None:
+            raise InputError("--level", None, level, "one of " + ", ".join(LEVEL_NEEDS))
+        return [m for m in need if not self.has(m)]
+
+    def require(self, level: str) -> None:
+        miss = self.missing(level)
+        if miss:
+            raise InputError(self.path, None, "messages " + ", ".join(self.messages_present),
+                             f"level {level} needs {' and '.join(LEVEL_NEEDS[level])}; missing "
+                             + ", ".join(miss))
+
+    def rate_warnings(self, level: str, effects=()) -> list[str]:
+        out = []
+        if self.truncated_at:
+            out.append(self.truncated_at["text"])
+        for want in LEVEL_WANTS.get(level, ()):
+            if not any(self.has(w) or (w == "PARM" and self.params) for w in want.split("|")):
+                out.append(f"level {level} works better with {want.replace('|', ' or ')}; this log has none")
+        for name in effects:
+            for sig in EFFECT_NEEDS.get(name, ()):
+                if sig in ("RCOU", "IMU") and name in ("motor_lag", "gyroscopic"):
+                    hz = self.rates.get(sig, 0.0)
+                    if hz < 2 * FAST_HZ:
+                        out.append(f"{name} needs RCOU and IMU well above {FAST_HZ:g} Hz; "
+                                   f"this log has {sig} at {hz:g} Hz")
+                elif sig == "height" and self.height_source in (None, "BARO"):
+                    out.append(f"{name} needs a reliable height above ground (RFND or EKF); "
+                               f"this log has {self.height_source or 'none'}")
+                elif sig in ("velocity", "position") and self.vel_ned is None:
+                    out.append(f"{name} needs the {sig} (XKF1, NKF1 or GPS); this log has none")
+                elif sig == "BAT" and not self.has("BAT"):
+                    out.append(f"{name} needs the battery voltage (BAT); this log has none")
+        return list(dict.fromkeys(out))
+
+    # --- helpers for the model code --------------------------------------------------------
+    def deriv(self, x: np.ndarray) -> np.ndarray:
+        """The same Savitzky-Golay derivative as gyro_dot (apply it to model outputs too)."""
+        from scipy.signal import savgol_filter
+        return savgol_filter(x, self.sg_window, SG_POLYORDER, deriv=1, delta=self.dt_s, axis=0, mode="interp")
+
+    def body_velocity(self):
+        if self.vel_ned is None or self.rot is None:
+            return None
+        return np.einsum("nji,nj->ni", self.rot, self.vel_ned)   # R^T v
+
+    def __len__(self):
+        return len(self.t_s)
+
+    def summary(self) -> dict:
+        return {"path": self.path, "samples": len(self), "rate_hz": self.rate_hz,
+                "t0_s": float(self.t_s[0]), "t1_s": float(self.t_s[-1]), "rates": self.rates,
+                "messages_present": list(self.messages_present), "truncated_at": self.truncated_at,
+                "height_source": self.height_source, "state_source": self.state_source}
+
+
+def rotation_matrices(roll, pitch, yaw) -> np.ndarray:
+    """(N, 3, 3) body(FRD) -> NED rotations from ZYX Euler angles (rad), as ArduPilot."""
+    cr, sr, cp, sp, cy, sy = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)
+    r = np.empty((len(roll), 3, 3))
+    r[:, 0, 0], r[:, 0, 1], r[:, 0, 2] = cp * cy, sr * sp * cy - cr * sy, cr * sp * cy + sr * sy
+    r[:, 1, 0], r[:, 1, 1], r[:, 1, 2] = cp * sy, sr * sp * sy + cr * cy, cr * sp * sy - sr * cy
+    r[:, 2, 0], r[:, 2, 1], r[:, 2, 2] = -sp, sr * cp, cr * cp
+    return r
+
+
+def load_log(path, rate_hz: float | None = None, decode: str = "bulk") -> LogData:
+    """Read a DataFlash .bin with DFReader and put the standard messages on one grid."""
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(str(path), None, str(path), "an existing DataFlash .bin log")
+    if decode not in ("bulk", "dfreader"):
+        raise InputError("decode", None, decode, "'bulk' or 'dfreader'")
+    raw, params, truncated, size = _read(p, decode)
+    if not raw:
+        raise InputError(str(path), None, f"{size} bytes", "a DataFlash log with standard messages "
+                         "(IMU, ATT, RCOU, ...)")
+    return LogData(p, raw, params, truncated, size, rate_hz)

@@ -1,0 +1,379 @@
+"""A model = a vehicle file (constants + enabled effects); its predictions over a whole log.
+
+    model = load_model("examples/models/thesis_model.toml")   # or a Vehicle, or a built-in name
+    pred = model.predict(ld)          # {"acc_x": array, ..., "gyr_dot_z": array}
+    res = residuals(model, ld)        # measured - predicted, same keys
+    m2 = model.with_effect("motor_lag", {"tau_s": 0.04})
+
+predict() is the plant pipeline of quad_sitl.sim.plant.Plant.step in array form, one row per
+log sample, driven by the LOGGED state (attitude, rates, velocity, height) and RCOU:
+ESC map -> effect omega hooks -> k_T w^2, k_Q w^2 -> rotor hooks -> wind -> base wrench +
+effect wrenches -> specific force F/m and angular acceleration I^-1 (M - w x I w). The
+effects run through their own hooks with ``s.xp = ARRAY_MATH``: the same code as the
+simulation. State that an array hook cannot carry (motor lag) is rebuilt over the whole
+series: by ``effect.reconstruct(s, omega, dt)`` when the effect has it, else by a
+reconstructor registered here under the effect's name (RECONSTRUCTORS).
+
+Measurement model: the logged IMU went through ArduPilot's INS low-pass filters
+(INS_ACCEL_FILTER / INS_GYRO_FILTER, from PARM) and gyro_dot through a Savitzky-Golay
+derivative; the predictions go through the same filters so that both have the same phase.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from pathlib import Path
+
+import numpy as np
+
+from quad_sitl.errors import InputError
+from quad_sitl.sim.effects import REGISTRY
+from quad_sitl.sim.effects.base import ARRAY_MATH, CHANNELS
+from quad_sitl.sim.motors import rotor_geometry
+from quad_sitl.sim.snapshot import PlantSnapshot
+from quad_sitl.vehicle.loader import Vehicle, load_vehicle
+from quad_sitl.vehicle.schema import FIELDS
+
+DEFAULT_INS_FILTER_HZ = 20.0   # ArduPilot's INS_GYRO_FILTER / INS_ACCEL_FILTER default
+
+
+# --- stateful effects over a whole series ---------------------------------------------------
+def _motor_lag_series(effect, s, omega, dt_s):
+    """Exact discretisation of d(w)/dt = (w_cmd - w)/tau with the command held per sample:
+    w[n] = w[n-1] + a (w_cmd[n] - w[n-1]), a = 1 - exp(-dt/tau); starts at steady state."""
+    from scipy.signal import lfilter
+
+    a = 1.0 - math.exp(-dt_s / effect.tau_s)
+    for i in range(4):
+        x = np.asarray(omega[i], dtype=float)
+        omega[i] = lfilter([a], [1.0, a - 1.0], x, zi=[(1.0 - a) * x[0]])[0]
+
+
+RECONSTRUCTORS = {"motor_lag": _motor_lag_series}
+
+
+def omega_cmd_array(vehicle, pwm_us: np.ndarray) -> np.ndarray:
+    """quad_sitl.sim.motors.Esc.omega_cmd for an (N, 4) PWM array, same constants."""
+    v = vehicle
+    c = (np.asarray(pwm_us, dtype=float) - v.pwm_min_us) / (v.pwm_max_us - v.pwm_min_us)
+    c = np.clip((c - v.cmd_min) / (1.0 - v.cmd_min), 0.0, 1.0)
+    e = v.thrust_expo
+    return v.omega_max_rad_s * np.sqrt((1.0 - e) * c + e * c * c)
+
+
+def lpf2p(x: np.ndarray, rate_hz: float, cutoff_hz: float) -> np.ndarray:
+    """ArduPilot LowPassFilter2p (as quad_sitl.sim.sensors) along axis 0, started at rest on x[0]."""
+    from scipy.signal import lfilter, lfilter_zi
+
+    if cutoff_hz <= 0.0 or cutoff_hz >= 0.5 * rate_hz:
+        return x
+    ohm = math.tan(math.pi * cutoff_hz / rate_hz)
+    c = 1.0 + 2.0 * math.cos(math.pi / 4.0) * ohm + ohm * ohm
+    b0 = ohm * ohm / c
+    b = [b0, 2.0 * b0, b0]
+    a = [1.0, 2.0 * (ohm * ohm - 1.0) / c, (1.0 - 2.0 * math.cos(math.pi / 4.0) * ohm + ohm * ohm) / c]
+    zi = lfilter_zi(b, a)
+    zi = np.outer(zi, x[0]) if x.ndim > 1 else zi * x[0]
+    return lfilter(b, a, x, axis=0, zi=zi)[0]
+
+
+class Model:
+    """Vehicle constants + effects, evaluated over a log in array form."""
+
+    def __init__(self, vehicle: Vehicle, name: str | None = None):
+        self.vehicle = vehicle
+        self.name = name or vehicle.name
+        self.path = vehicle.path
+
+    # --- identity and variants ------------------------------------------------------------
+    @property
+    def effects(self) -> dict[str, dict[str, float]]:
+        return {k: dict(v) for k, v in self.vehicle.effects.items()}
+
+    def build_effects(self, seed: int = 0):
+        """Fresh effect instances (hooks may keep state; never share them between runs)."""
+        return [REGISTRY[n](rng=random.Random(seed), **p) for n, p in self.vehicle.effects.items()]
+
+    def with_effect(self, name: str, params: dict | None = None) -> "Model":
+        """A new model with effect ``name`` on (params merged over the current or default values)."""
+        if name not in REGISTRY:
+            raise InputError("effect", None, name, "an effect name, one of " + ", ".join(sorted(REGISTRY)))
+        cls = REGISTRY[name]
+        v = self.vehicle.copy()
+        values = dict(v.effects.get(name) or {p.name: p.default for p in cls.params})
+        specs = {p.name: p for p in cls.params}
+        for k, val in (params or {}).items():
+            if k not in specs:
+                raise InputError(f"effects.{name}", k, val, "a parameter of " + name + ": " + ", ".join(specs))
+            values[k] = float(val)
+        v.effects[name] = values
+        return Model(v, self.name)
+
+    def without_effect(self, name: str) -> "Model":
+        v = self.vehicle.copy()
+        v.effects.pop(name, None)
+        return Model(v, self.name)
+
+    def with_values(self, **values: float) -> "Model":
+        """A new model with vehicle constants replaced (e.g. thrust_coeff=2.2e-5)."""
+        v = self.vehicle.copy()
+        for k, val in values.items():
+            if k not in v.values:
+                raise InputError("vehicle", k, val, "a vehicle constant")
+            v.values[k] = float(val)
+        return Model(v, self.name)
+
+    def describe(self) -> dict:
+        return {"name": self.name, "path": self.path, "effects": self.effects}
+
+    def check_log(self, ld) -> list[str]:
+        """Mismatches between model and log: InputError for the fatal ones, else warnings."""
+        out = []
+        frame_type = ld.params.get("FRAME_TYPE")
+        want = {"quad_x": 1.0, "quad_plus": 0.0}[self.vehicle.frame]
+        if frame_type is not None and frame_type in (0.0, 1.0) and frame_type != want:
+            raise InputError(self.path, "frame_layout", self.vehicle.frame,
+                             f"the log's frame (FRAME_TYPE={frame_type:g}, "
+                             f"{'quad_plus' if frame_type == 0 else 'quad_x'})")
+        fc = ld.params.get("FRAME_CLASS")
+        if fc is not None and fc not in (0.0, 1.0):
+            raise InputError(self.path, "frame_layout", self.vehicle.frame,
+                             f"a quad model for this log (FRAME_CLASS={fc:g} is not a quad)")
+        for p, key in (("MOT_PWM_MIN", "pwm_min_us"), ("MOT_PWM_MAX", "pwm_max_us")):
+            val = ld.params.get(p)
+            if val and abs(val - self.vehicle.values[key]) > 25.0:
+                out.append(f"model {key} = {self.vehicle.values[key]:g} us but the log has {p} = {val:g}")
+        return out
+
+    # --- the array pipeline -------------------------------------------------------------------
+    def snapshot(self, ld) -> PlantSnapshot:
+        """A PlantSnapshot whose state attributes are arrays (one row per log sample)."""
+        v = self.vehicle
+        n = len(ld)
+        s = PlantSnapshot()
+        s.xp = ARRAY_MATH
+        s.t_s, s.dt_s = ld.t_s, ld.dt_s
+        s.mass_kg, s.ixx, s.iyy, s.izz = v.mass_kg, v.ixx_kgm2, v.iyy_kgm2, v.izz_kgm2
+        s.arm_length_m, s.radius_m = v.arm_length_m, v.radius_m
+        s.thrust_coeff, s.torque_coeff, s.rotor_inertia = v.thrust_coeff, v.torque_coeff, v.inertia_kgm2
+        s.gravity, s.air_density = v.gravity_m_s2, v.air_density_kg_m3
+        s.rotor_x_m, s.rotor_y_m, s.spin_dir = rotor_geometry(v.frame, v.arm_length_m)
+        zeros = np.zeros(n)
+        pos = ld.pos_ned if ld.pos_ned is not None else np.zeros((n, 3))
+        vel = ld.vel_ned if ld.vel_ned is not None else np.zeros((n, 3))
+        s.pn, s.pe, s.pd = pos[:, 0], pos[:, 1], pos[:, 2]
+        s.vn, s.ve, s.vd = vel[:, 0], vel[:, 1], vel[:, 2]
+        r = ld.rot
+        (s.r11, s.r12, s.r13, s.r21, s.r22, s.r23, s.r31, s.r32, s.r33) = (
+            r[:, 0, 0], r[:, 0, 1], r[:, 0, 2], r[:, 1, 0], r[:, 1, 1], r[:, 1, 2],
+            r[:, 2, 0], r[:, 2, 1], r[:, 2, 2])
+        s.u = s.r11 * s.vn + s.r21 * s.ve + s.r31 * s.vd
+        s.v = s.r12 * s.vn + s.r22 * s.ve + s.r32 * s.vd
+        s.w = s.r13 * s.vn + s.r23 * s.ve + s.r33 * s.vd
+        s.ua, s.va, s.wa = s.u, s.v, s.w
+        s.wn = s.we = s.wd = zeros
+        s.p, s.q, s.r = ld.gyro[:, 0], ld.gyro[:, 1], ld.gyro[:, 2]
+        h = ld.height_agl_m if ld.height_agl_m is not None else np.full(n, 100.0)
+        s.height_agl_m = np.maximum(h, 0.0)
+        s.on_ground = ground_mask(ld)
+        pwm = ld.pwm
+        s.pwm_us = [pwm[:, i] for i in range(4)]
+        cmd = omega_cmd_array(v, pwm)
+        s.omega_cmd_rad_s = [cmd[:, i] for i in range(4)]
+        s.omega_rad_s = list(s.omega_cmd_rad_s)
+        s.thrust_n = [zeros] * 4
+        s.torque_nm = [zeros] * 4
+        volt = ld.voltage_v
+        s.voltage_v = volt if volt is not None else np.full(n, v.cells * v.cell_full_v)
+        cur = ld.current_a
+        s.current_a = cur if cur is not None else zeros
+        return s
+
+    def wrench(self, ld, s: PlantSnapshot | None = None, effects=None):
+        """Body force (N) and moment (N.m), (N, 6), and the filled snapshot: Plant.step in arrays."""
+        s = self.snapshot(ld) if s is None else s
+        effects = self.build_effects() if effects is None else effects
+        dt = ld.dt_s
+        omega = list(s.omega_cmd_rad_s)
+        for e in effects:
+            if "omega" not in e.hooks():
+                continue
+            fn = getattr(e, "reconstruct", None) or (
+                (lambda s_, w_, d_, e=e: RECONSTRUCTORS[e.name](e, s_, w_, d_)) if e.name in RECONSTRUCTORS else None)
+            (fn or e.omega)(s, omega, dt)
+        s.omega_rad_s = omega
+        kt, kq = s.thrust_coeff, s.torque_coeff
+        thrust = [kt * w * w for w in omega]
+        torque = [kq * w * w for w in omega]
+        for e in effects:
+            if "rotor" in e.hooks():
+                e.rotor(s, thrust, torque)
+        s.thrust_n, s.torque_nm = thrust, torque
+        wn = we = wd = 0.0
+        for e in effects:
+            if "wind" in e.hooks():
+                a, b, c = e.wind(s)
+                wn, we, wd = wn + a, we + b, wd + c
+        n = len(ld)
+        s.wn, s.we, s.wd = (np.broadcast_to(np.asarray(x, float), (n,)) for x in (wn, we, wd))
+        rn, re, rd = s.vn - s.wn, s.ve - s.we, s.vd - s.wd
+        s.ua = s.r11 * rn + s.r21 * re + s.r31 * rd
+        s.va = s.r12 * rn + s.r22 * re + s.r32 * rd
+        s.wa = s.r13 * rn + s.r23 * re + s.r33 * rd
+        xs, ys, dirs = s.rotor_x_m, s.rotor_y_m, s.spin_dir
+        out = np.zeros((n, 6))
+        out[:, 2] = -(thrust[0] + thrust[1] + thrust[2] + thrust[3])
+        out[:, 3] = -sum(ys[i] * thrust[i] for i in range(4))
+        out[:, 4] = sum(xs[i] * thrust[i] for i in range(4))
+        out[:, 5] = sum(dirs[i] * torque[i] for i in range(4))
+        for e in effects:
+            if "wrench" in e.hooks():
+                for k, val in enumerate(e.wrench(s)):
+                    out[:, k] += val
+        return out, s
+
+    def accelerations(self, ld, effects=None) -> np.ndarray:
+        """(N, 6): specific force (m/s^2, body) and angular acceleration (rad/s^2), unfiltered,
+        with the plant's ground contact (at rest on the ground: f = (0, 0, -g), w_dot = 0)."""
+        w, s = self.wrench(ld, effects=effects)
+        v = self.vehicle
+        out = np.empty_like(w)
+        out[:, :3] = w[:, :3] / v.mass_kg
+        p, q, r = s.p, s.q, s.r
+        ixx, iyy, izz = v.ixx_kgm2, v.iyy_kgm2, v.izz_kgm2
+        out[:, 3] = (w[:, 3] - (izz - iyy) * q * r) / ixx
+        out[:, 4] = (w[:, 4] - (ixx - izz) * p * r) / iyy
+        out[:, 5] = (w[:, 5] - (iyy - ixx) * p * q) / izz
+        up = -(s.r31 * out[:, 0] + s.r32 * out[:, 1] + s.r33 * out[:, 2])
+        s.on_ground = ground_mask(ld, up, v.gravity_m_s2)
+        self.last_ground = s.on_ground
+        rest = s.on_ground & (up <= v.gravity_m_s2)
+        out[rest] = (0.0, 0.0, -v.gravity_m_s2, 0.0, 0.0, 0.0)
+        return out
+
+    def predict(self, ld, filtered: bool = True, effects=None) -> dict[str, np.ndarray]:
+        """The six channels as the log measures them (INS filters and the same derivative)."""
+        a = self.accelerations(ld, effects=effects)
+        if filtered:
+            rate = ld.rate_hz     # ArduPilot filters at the sensor rate; the grid is the IMU rate
+            a[:, :3] = lpf2p(a[:, :3], rate, ins_filter_hz(ld, "INS_ACCEL_FILTER"))
+            wd = lpf2p(a[:, 3:], rate, ins_filter_hz(ld, "INS_GYRO_FILTER"))
+            # the SG derivative of the integral: the same operator the gyro went through
+            integ = np.concatenate([np.zeros((1, 3)), np.cumsum(0.5 * (wd[1:] + wd[:-1]), axis=0) * ld.dt_s])
+            a[:, 3:] = ld.deriv(integ)
+        return {ch: a[:, i] for i, ch in enumerate(CHANNELS)}
+
+
+def ins_filter_hz(ld, name: str) -> float:
+    v = ld.params.get(name)
+    return DEFAULT_INS_FILTER_HZ if v is None else float(v)
+
+
+def ground_mask(ld, up_accel: np.ndarray | None = None, gravity: float = 9.80665) -> np.ndarray:
+    """Samples at rest on the ground.
+
+    Disarmed, or landed (EV LAND_COMPLETE until NOT_LANDED), or low (< 5 cm) and still. With
+    ``up_accel`` (the model's upward specific force) also the touchdown before the land
+    detector fires: low (< 0.3 m), still, the IMU reads rest (|acc + g| < 0.3) while the
+    model makes less than 90 % of the weight -- only the ground can hold it up then.
+    """
+    n = len(ld)
+    t = ld.t_s
+    h = ld.height_agl_m if ld.height_agl_m is not None else np.full(n, 100.0)
+    still = np.linalg.norm(ld.gyro, axis=1) < 0.05 if ld.gyro is not None else np.ones(n, bool)
+    ground = (h < 0.05) & still
+    if ld.vel_ned is not None:
+        ground &= np.abs(ld.vel_ned[:, 2]) < 0.2
+    if up_accel is not None and ld.acc is not None:
+        rest = np.abs(np.linalg.norm(ld.acc, axis=1) - gravity) < 0.3
+        ground |= (h < 0.3) & still & rest & (up_accel < 0.9 * gravity)
+    # event state machines (ArduCopter EV ids; ARM.ArmState)
+    events = []
+    if ld.has("EV"):
+        ev = ld.raw["EV"]
+        table = {10: ("armed", 1), 11: ("armed", 0), 18: ("landed", 1), 28: ("landed", 0)}
+        events += [(float(ts), *table[int(i)]) for ts, i in zip(ev["t_s"], ev["Id"]) if int(i) in table]
+    if ld.has("ARM"):
+        events += [(float(ts), "armed", int(a != 0)) for ts, a in zip(ld.raw["ARM"]["t_s"], ld.raw["ARM"]["ArmState"])]
+    for key, initial in (("armed", 0), ("landed", 1)):
+        evs = sorted((ts, val) for ts, k, val in events if k == key)
+        if not evs:
+            continue
+        times = np.array([e[0] for e in evs])
+        vals = np.array([initial] + [e[1] for e in evs])
+        state = vals[np.searchsorted(times, t, side="right")]
+        ground |= (state == 0) if key == "armed" else (state == 1) & still
+    return ground
+
+
+def measured(ld) -> dict[str, np.ndarray]:
+    return {"acc_x": ld.acc[:, 0], "acc_y": ld.acc[:, 1], "acc_z": ld.acc[:, 2],
+            "gyr_dot_x": ld.gyro_dot[:, 0], "gyr_dot_y": ld.gyro_dot[:, 1], "gyr_dot_z": ld.gyro_dot[:, 2]}
+
+
+def residuals(model: "Model", ld, pred: dict | None = None) -> dict[str, np.ndarray]:
+    """Measured minus predicted, per channel (equation error)."""
+    pred = model.predict(ld) if pred is None else pred
+    meas = measured(ld)
+    return {ch: meas[ch] - pred[ch] for ch in CHANNELS}
+
+
+def load_model(path_or_vehicle=None) -> Model:
+    """A Model from a model/vehicle TOML path, a built-in vehicle name, a Vehicle or a Model."""
+    if isinstance(path_or_vehicle, Model):
+        return path_or_vehicle
+    if isinstance(path_or_vehicle, Vehicle):
+        return Model(path_or_vehicle)
+    return Model(load_vehicle(path_or_vehicle))
+
+
+def _toml_value(x) -> str:
+    if isinstance(x, bool):
+        return "true" if x else "false"
+    if isinstance(x, float) and x == int(x) and abs(x) < 1e15:
+        return f"{x:.1f}"
+    return repr(x) if isinstance(x, float) else f'"{x}"' if isinstance(x, str) else str(x)
+
+
+def model_toml(model: Model, header: str = "") -> str:
+    """The model as a model file (vehicle constants with units and sources + effects)."""
+    v = model.vehicle
+    lines = [f"# {ln}".rstrip() for ln in header.splitlines()] + ([""] if header else [])
+    lines += [f"name = {_toml_value(v.name)}", f"description = {_toml_value(v.description)}",
+              f"frame_layout = {_toml_value(v.frame)}"]
+    section = None
+    for f in FIELDS:
+        if f.section != section:
+            section = f.section
+            lines += ["", f"[{section}]"]
+        val = v.values[f.key]
+        val = int(val) if f.integer else float(val)
+        src = v.sources.get(f.key, "")
+        src = src.replace("\\", "\\\\").replace('"', '\\"')
+        lines.append(f'{f.key} = {{ value = {_toml_value(val)}, units = "{f.units}", source = "{src}" }}')
+    for name, params in v.effects.items():
+        lines += ["", f"[effects.{name}]", "enabled = true"]
+        units = {p.name: p.units for p in REGISTRY[name].params}
+        for k, val in params.items():
+            lines.append(f'{k} = {{ value = {_toml_value(float(val))}, units = "{units[k]}" }}')
+    return "\n".join(lines) + "\n"
+
+
+def save_model(model: Model, path, header: str = "") -> Path:
+    """Write a model file atomically (temp file + rename); it loads back with load_model."""
+    import os
+    import tempfile
+
+    path = Path(path)
+    text = model_toml(model, header)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=str(path.parent or "."))
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
