@@ -1,0 +1,415 @@
+"""The flight controller: ArduCopter's fast loop and the small supervisors around it.
+
+``update(time_us, frame, rc_channels)`` per 400 Hz tick, in this order:
+  estimator -> RC read (radio failsafe, mode switch, stick arming) -> auto-armed flag ->
+  flight mode run (attitude targets, throttle; PosControlZ in altitude modes) ->
+  rate controller -> motors.output (PWM) -> land detector -> throttle mix -> hover learning
+  -> crash check -> battery failsafe -> auto-disarm -> telemetry
+and returns the 4 motor PWMs (motor order 1..4).
+
+``messages`` (severity, text), ``events`` (EV ids), ``mode_changes`` (mode, ModeReason),
+``errors`` (ERR subsystem, code) and ``arm_records`` (ARM log rows) are appended to and left
+for the logger/link to drain (clear them; do not rebind).
+"""
+
+from __future__ import annotations
+
+import math
+
+from mavlink_defs import modes as M
+from mavlink_defs.log_formats import LogErrorSubsystem
+from quad_sitl.fc.arming import SEV_CRITICAL, SEV_WARNING, Arming
+from quad_sitl.fc.attitude import AttitudeControl
+from quad_sitl.fc.estimator import Estimator
+from quad_sitl.fc.land_detector import LARGE_ANGLE_ERROR_DEG, LARGE_ANGLE_REQUEST_DEG, LandDetector
+from quad_sitl.fc.modes import REGISTRY
+from quad_sitl.fc.motors import MotorsMatrix
+from quad_sitl.fc.pos_z import PosControlZ
+from quad_sitl.fc.rc_input import RcInput
+
+SEV_EMERGENCY = 0
+CRASH_TRIGGER_S = 2.0          # CRASH_CHECK_TRIGGER_SEC
+CRASH_ANGLE_DEVIATION_DEG = 30.0
+CRASH_ANGLE_MIN_DEG = 15.0
+CRASH_ACCEL_MAX = 3.0          # m/s^2
+LAND_CHECK_ACCEL_MOVING = 3.0  # m/s^2
+STICK_ARM_S = 2.0              # ARM_DELAY / DISARM_DELAY of arm_motors_check (20 x 0.1 s)
+MOTOR_TEST_TIMEOUT_S = 600.0
+FS_OPTION_CONTINUE_IF_LANDING = 8
+ERR_OCCURRED, ERR_RESOLVED, ERR_CRASH = 1, 0, 1
+FLT_EPSILON = 1.1920929e-07  # cm/s: the climb target must be exactly zero to learn the hover throttle
+
+
+class Telemetry:
+    """Values for the logger and MAVLink, refreshed every tick (see docs/ARCHITECTURE.md)."""
+
+    __slots__ = ("des_roll_deg", "des_pitch_deg", "des_yaw_deg",
+                 "rate_tar_x", "rate_tar_y", "rate_tar_z", "rate_out_x", "rate_out_y", "rate_out_z",
+                 "acc_z_des", "acc_z", "thr_out",
+                 "pid_roll", "pid_pitch", "pid_yaw", "pid_accz",
+                 "thr_in", "angle_boost", "thr_hover", "des_alt_m", "alt_m", "baro_alt_m",
+                 "des_climb_m_s", "climb_m_s", "target_alt_m",
+                 "lift_max", "bat_volt_filt_v", "th_limit", "thr_av_max", "thr_out_motors", "fail_flags")
+
+    def __init__(self):
+        for name in self.__slots__:
+            setattr(self, name, 0.0)
+
+
+class FlightController:
+    def __init__(self, params, home=(0.0, 0.0, 0.0), frame: str | None = None):
+        self.params = params
+        rate = float(params.get("SCHED_LOOP_RATE"))
+        self.dt = dt = 1.0 / rate
+        if frame is None:
+            frame = "quad_plus" if int(params.get("FRAME_TYPE")) == 0 else "quad_x"
+        self.est = Estimator(params, home[0], home[1], home[2])
+        self.rc = RcInput(params)
+        self.motors = MotorsMatrix(params, frame, rate)
+        self.attitude = AttitudeControl(params, dt, self.motors)
+        self.pos_z = PosControlZ(params, dt)
+        self.pos_z.bind(self.est, self.motors, self.attitude)
+        self.land = LandDetector(dt)
+        self.arming = Arming(params)
+        self.messages: list[tuple[int, str]] = []
+        self.events: list[int] = []
+        self.mode_changes: list[tuple[int, int]] = []
+        self.errors: list[tuple[int, int]] = []
+        self.arm_records = self.arming.records
+        self.telemetry = Telemetry()
+        t = self.telemetry
+        t.pid_roll, t.pid_pitch = self.attitude.pid_roll.info, self.attitude.pid_pitch.info
+        t.pid_yaw, t.pid_accz = self.attitude.pid_yaw.info, self.pos_z.accel_pid.info
+        self.time_us = 0
+        self.time_s = 0.0
+        self.auto_armed = False
+        self.failsafe_radio = False
+        self.failsafe_battery = 0          # 0 none, 1 low, 2 critical
+        self.batt_voltage_v = 0.0
+        self.batt_consumed_mah = 0.0
+        self._batt_low_t = self._batt_crt_t = 0.0
+        self._crash_t = 0.0
+        self._stick_arm_t = 0.0
+        self._motor_test = None            # (seq, pct, end_s)
+        self.modes = {n: cls() for n, cls in REGISTRY.items()}
+        self.mode = self.modes[M.STABILIZE]
+        self.mode.init(self, True)
+        self.mode_reason = M.MODE_REASONS["initialised"]    # ModeReason of the current mode
+        self.mode_changes.append((M.STABILIZE, self.mode_reason))
+
+    # --- state ------------------------------------------------------------------------------------
+    @property
+    def armed(self) -> bool:
+        return self.arming.armed
+
+    @property
+    def mode_num(self) -> int:
+        return self.mode.number
+
+    @property
+    def mode_name(self) -> str:
+        return self.mode.name
+
+    @property
+    def land_complete(self) -> bool:
+        return self.land.land_complete
+
+    @property
+    def land_complete_maybe(self) -> bool:
+        return self.land.land_complete_maybe
+
+    def set_land_complete(self, b: bool) -> None:
+        self.land.set_land_complete(b)
+
+    # --- commands ------------------------------------------------------------------------------------
+    def arm(self, force: bool = False, method: str = "rc"):
+        if self._motor_test is not None:
+            return False, "PreArm: Motor test running"
+        ok, reason = self.arming.arm(self, force, method)
+        if ok and not self.motors.armed:
+            self.motors.armed = True
+            self._crash_t = 0.0
+        self._drain()
+        return ok, reason
+
+    def disarm(self, force: bool = False, reason: str = "mavlink"):
+        ok, why = self.arming.disarm(self, force, reason)
+        if ok and self.motors.armed:
+            self.motors.armed = False
+            self.motors.save_learned_hover()
+            self.auto_armed = False
+            self.land.set_land_complete(True)
+        self._drain()
+        return ok, why
+
+    def set_mode(self, mode, reason: str = "gcs"):
+        """ArduCopter Copter::set_mode: number or name; (ok, reason text)."""
+        if isinstance(mode, str):
+            num = M.BY_NAME.get(mode.strip().upper().replace(" ", "_"))
+            if num is None:
+                return False, f"No such mode {mode}"
+        else:
+            num = int(mode)
+        if num == self.mode.number:
+            return True, ""
+        new = self.modes.get(num)
+        if new is None:
+            text = f"No such mode {num}" if num not in M.MODES else \
+                f"Mode change to {M.MODES[num]} failed: not implemented"
+            self.messages.append((SEV_WARNING, text))
+            return False, text
+        ignore_checks = not self.armed      # anything goes while disarmed; arming checks later
+        why = None
+        if not ignore_checks and new.requires_gps and not self.est.gps_ok:
+            why = "requires position"
+        elif not ignore_checks and not self.est.healthy and self.mode.has_manual_throttle \
+                and not new.has_manual_throttle:
+            why = "need alt estimate"
+        elif not new.init(self, ignore_checks):
+            why = "init failed"
+        if why:
+            text = f"Mode change to {new.name} failed: {why}"
+            self.messages.append((SEV_WARNING, text))
+            return False, text
+        self.mode.exit(self)
+        self.mode = new
+        self.mode_reason = M.MODE_REASONS.get(reason, 0)
+        self.mode_changes.append((num, self.mode_reason))
+        return True, ""
+
+    def motor_test(self, seq: int, throttle_pct: float, duration_s: float):
+        """MAV_CMD_DO_MOTOR_TEST (test order seq 1..4, percent throttle); disarmed and landed only."""
+        if self.armed:
+            return False, "Motor Test: vehicle armed"
+        if not 1 <= int(seq) <= self.motors.num_motors:
+            return False, "Motor Test: invalid motor"
+        if duration_s <= 0.0:
+            self._motor_test = None
+            return True, ""
+        end = self.time_s + min(float(duration_s), MOTOR_TEST_TIMEOUT_S)
+        self._motor_test = (int(seq), float(throttle_pct), end)
+        return True, ""
+
+    @property
+    def motor_test_active(self) -> bool:
+        return self._motor_test is not None
+
+    # --- the tick --------------------------------------------------------------------------------------
+    def update(self, time_us: int, frame, rc_channels) -> list:
+        dt, est, att, motors = self.dt, self.est, self.attitude, self.motors
+        self.time_us = time_us
+        self.time_s = self.pos_z.now_s = time_us * 1e-6
+        est.update(frame, dt)
+        self.batt_voltage_v = frame.batt_voltage_v
+        self.batt_consumed_mah = frame.batt_consumed_mah
+        att.update_ahrs((est.q0, est.q1, est.q2, est.q3), (est.gyro_x, est.gyro_y, est.gyro_z))
+        self.rc.read(rc_channels, dt, self.armed)
+        self._radio_failsafe_check()
+        pos = self.rc.read_mode_switch()
+        if pos is not None:
+            self.set_mode(int(self.params.get(f"FLTMODE{pos + 1}")), reason="rc")
+        self._stick_arming(dt)
+        self._update_auto_armed()
+        self.land.update_accel_filter(est, (frame.acc_x, frame.acc_y, frame.acc_z))
+        att.landed_gain_reduction(self.land_complete)
+        self.mode.run(self)
+        att.rate_controller_run(est.gyro_x, est.gyro_y, est.gyro_z, motors)
+        pwm = motors.output(self.batt_voltage_v, dt)
+        if self._motor_test is not None:
+            seq, pct, end = self._motor_test
+            if self.time_s >= end or self.armed:
+                self._motor_test = None
+            else:
+                pwm = motors.motor_test(seq, pct)
+        self.land.update(motors, est, self.mode.is_taking_off(self), att.is_throttle_mix_min(),
+                         self._lean_request_deg(), math.degrees(att.get_att_error_angle_rad()))
+        self._update_throttle_mix()
+        self._update_throttle_hover()
+        self._crash_check(dt)
+        self._battery_failsafe_check(dt)
+        self.arming.auto_disarm_check(self, dt)
+        self._drain()
+        self._update_telemetry(frame)
+        return pwm
+
+    def _drain(self) -> None:
+        for src, dst in ((self.arming.messages, self.messages), (self.arming.events, self.events),
+                         (self.land.events, self.events)):
+            if src:
+                dst.extend(src)
+                src.clear()
+
+    def _lean_request_deg(self) -> float:
+        r, p, _ = self.attitude.get_att_target_euler_rad()
+        return math.degrees(math.hypot(r, p))
+
+    # --- supervisors ---------------------------------------------------------------------------------
+    def _update_auto_armed(self) -> None:
+        """ap.auto_armed: armed and the throttle has been raised (manual modes: and not zero)."""
+        rc = self.rc
+        if self.auto_armed:
+            if not self.armed:
+                self.auto_armed = False
+            elif self.mode.has_manual_throttle and rc.throttle_zero and not self.failsafe_radio:
+                self.auto_armed = False
+        elif self.armed and not rc.throttle_zero:
+            self.auto_armed = True
+
+    def _stick_arming(self, dt: float) -> None:
+        """arm_motors_check: throttle down + full right yaw 2 s arms, full left 2 s disarms."""
+        rudder = int(self.params.get("ARMING_RUDDER"))
+        rc = self.rc
+        yaw = rc.yaw_in
+        if rudder == 0 or rc.throttle_in > 0 or rc.no_input() or abs(yaw) <= 4000:
+            self._stick_arm_t = 0.0
+            return
+        if yaw < 0 and (rudder != 2 or (not self.mode.has_manual_throttle and not self.land_complete)):
+            self._stick_arm_t = 0.0
+            return
+        before = self._stick_arm_t
+        self._stick_arm_t += dt
+        if before < STICK_ARM_S <= self._stick_arm_t:   # fire once per stick hold
+            if yaw > 0 and not self.armed:
+                if not self.arm(False, "rc")[0]:
+                    self._stick_arm_t = 0.0              # retry after another 2 s, as ArduPilot
+            elif yaw < 0 and self.armed:
+                self.disarm(False, "rc")
+
+    def _should_disarm_on_failsafe(self) -> bool:
+        if self.mode.number in (M.STABILIZE, M.ACRO):
+            return self.rc.throttle_zero or self.land_complete
+        return self.land_complete
+
+    def _failsafe_land(self, reason: str) -> None:
+        """set_mode_land_with_pause (RTL and SmartRTL need GPS modes not emulated -> LAND)."""
+        if self.set_mode(M.LAND, reason=reason)[0]:
+            self.modes[M.LAND].set_land_pause(True)
+
+    def _radio_failsafe_check(self) -> None:
+        fs = self.rc.failsafe
+        if fs == self.failsafe_radio:
+            return
+        self.failsafe_radio = fs
+        sub = int(LogErrorSubsystem.FAILSAFE_RADIO)
+        if not fs:
+            self.errors.append((sub, ERR_RESOLVED))
+            self.messages.append((SEV_WARNING, "Radio Failsafe Cleared"))
+            return
+        self.errors.append((sub, ERR_OCCURRED))
+        if not self.armed:
+            return
+        if self._should_disarm_on_failsafe():
+            self.messages.append((SEV_WARNING, "Radio Failsafe - Disarming"))
+            self.disarm(True, "radio_failsafe")
+        elif self.mode.is_landing and int(self.params.get("FS_OPTIONS")) & FS_OPTION_CONTINUE_IF_LANDING:
+            self.messages.append((SEV_WARNING, "Radio Failsafe - Continuing Landing"))
+        else:
+            self.messages.append((SEV_WARNING, "Radio Failsafe"))
+            if int(self.params.get("FS_THR_ENABLE")) != 0:
+                self._failsafe_land("radio_failsafe")
+
+    def _battery_failsafe_check(self, dt: float) -> None:
+        """AP_BattMonitor low/critical voltage for BATT_LOW_TIMER s -> BATT_FS_*_ACT (while armed)."""
+        p = self.params
+        if not self.armed or int(p.get("BATT_MONITOR")) == 0 or self.failsafe_battery == 2:
+            self._batt_low_t = self._batt_crt_t = 0.0
+            return
+        v, timer = self.batt_voltage_v, float(p.get("BATT_LOW_TIMER"))
+        low, crt = float(p.get("BATT_LOW_VOLT")), float(p.get("BATT_CRT_VOLT"))
+        self._batt_low_t = self._batt_low_t + dt if low > 0.0 and v < low else 0.0
+        self._batt_crt_t = self._batt_crt_t + dt if crt > 0.0 and v < crt else 0.0
+        level = 2 if self._batt_crt_t > timer else 1 if self._batt_low_t > timer else 0
+        if level <= self.failsafe_battery:
+            return
+        self.failsafe_battery = level
+        kind = "critical" if level == 2 else "low"
+        self.messages.append((SEV_CRITICAL, f"Battery 1 is {kind} {v:.2f}V used "
+                              f"{self.batt_consumed_mah:.0f} mAh"))
+        self.errors.append((int(LogErrorSubsystem.FAILSAFE_BATT), ERR_OCCURRED))
+        action = int(p.get("BATT_FS_CRT_ACT" if level == 2 else "BATT_FS_LOW_ACT"))
+        if self._should_disarm_on_failsafe():
+            self.messages.append((SEV_WARNING, "Battery Failsafe - Disarming"))
+            self.disarm(True, "battery_failsafe")
+            return
+        self.messages.append((SEV_WARNING, "Battery Failsafe"))
+        if action == 5:
+            self.disarm(True, "battery_failsafe")   # terminate
+        elif action != 0:
+            self._failsafe_land("battery_failsafe")
+
+    def _crash_check(self, dt: float) -> None:
+        """Lean > 15 deg, attitude error > 30 deg, not accelerating, for 2 s -> disarm."""
+        if (not self.armed or self.land_complete or int(self.params.get("FS_CRASH_CHECK")) == 0
+                or self.mode.number in (M.ACRO, M.FLIP)):
+            self._crash_t = 0.0
+            return
+        acc = self.land.accel_filt_length
+        lean = math.degrees(math.acos(max(-1.0, min(1.0, math.cos(self.est.roll) * math.cos(self.est.pitch)))))
+        err = math.degrees(self.attitude.get_att_error_angle_rad())
+        if acc >= CRASH_ACCEL_MAX or lean <= CRASH_ANGLE_MIN_DEG or err <= CRASH_ANGLE_DEVIATION_DEG:
+            self._crash_t = 0.0
+            return
+        self._crash_t += dt
+        if self._crash_t >= CRASH_TRIGGER_S:
+            self._crash_t = 0.0
+            self.errors.append((int(LogErrorSubsystem.CRASH_CHECK), ERR_CRASH))
+            self.messages.append((SEV_EMERGENCY, f"Crash: Disarming: AngErr={err:.0f}>"
+                                  f"{CRASH_ANGLE_DEVIATION_DEG:.0f}, Accel={acc:.1f}<{CRASH_ACCEL_MAX:.1f}"))
+            self.disarm(True, "crash")
+
+    def _update_throttle_mix(self) -> None:
+        """Copter::update_throttle_mix: favour attitude (mix max) unless landing or idle."""
+        att = self.attitude
+        if not self.armed or self.land_complete:
+            att.set_throttle_mix_min()
+        elif self.mode.has_manual_throttle:
+            if self.rc.throttle_in <= 0:
+                att.set_throttle_mix_min()
+            else:
+                att.set_throttle_mix_man()
+        else:
+            large_request = self._lean_request_deg() > LARGE_ANGLE_REQUEST_DEG
+            large_error = math.degrees(att.get_att_error_angle_rad()) > LARGE_ANGLE_ERROR_DEG
+            moving = self.land.accel_filt_length > LAND_CHECK_ACCEL_MOVING
+            no_descent = self.pos_z.vel_desired >= 0.0
+            if (large_request and not self.mode.is_landing) or large_error or moving or no_descent:
+                att.set_throttle_mix_max(self.pos_z.vel_z_control_ratio)
+            else:
+                att.set_throttle_mix_min()
+
+    def _update_throttle_hover(self) -> None:
+        """Copter::update_throttle_hover: learn MOT_THST_HOVER in level, steady, auto-throttle flight."""
+        if not self.armed or self.land_complete or self.mode.has_manual_throttle:
+            return
+        if abs(self.pos_z.vel_desired) >= FLT_EPSILON:   # is_zero() on a float32, as ArduPilot
+            return
+        est = self.est
+        if (self.motors.get_throttle() > 0.0 and abs(est.climb_m_s) < 0.6
+                and abs(est.roll) < math.radians(5.0) and abs(est.pitch) < math.radians(5.0)):
+            self.motors.update_throttle_hover(self.dt)
+
+    # --- telemetry ---------------------------------------------------------------------------------------
+    def _update_telemetry(self, frame) -> None:
+        t, att, m, pz, est = self.telemetry, self.attitude, self.motors, self.pos_z, self.est
+        r, p, y = att.get_att_target_euler_rad()
+        t.des_roll_deg, t.des_pitch_deg = math.degrees(r), math.degrees(p)
+        t.des_yaw_deg = math.degrees(y) % 360.0
+        t.rate_tar_x, t.rate_tar_y, t.rate_tar_z = att.rate_target_rad_s
+        t.rate_out_x, t.rate_out_y, t.rate_out_z = m.get_rpy()
+        t.acc_z_des = pz.accel_target_m_s2
+        t.acc_z = -est.accel_ef_z
+        t.thr_out = m.get_throttle()
+        t.thr_in = att.get_throttle_in()
+        t.angle_boost = att.angle_boost
+        t.thr_hover = m.get_throttle_hover()
+        t.des_alt_m = t.target_alt_m = pz.des_alt_m
+        t.alt_m = est.alt_m
+        t.baro_alt_m = frame.baro_alt_m
+        t.des_climb_m_s = pz.des_climb_m_s
+        t.climb_m_s = est.climb_m_s
+        t.lift_max = m.lift_max
+        t.bat_volt_filt_v = m.bat_volt_filt
+        t.th_limit = m.th_limit
+        t.thr_av_max = m.throttle_avg_max
+        t.thr_out_motors = m.get_throttle_out()
+        t.fail_flags = float(m.fail_flags)

@@ -1,0 +1,115 @@
+"""ArduCopter's land detector (ArduCopter/land_detector.cpp), run every 400 Hz tick.
+
+Landed when, for LAND_DETECTOR_TRIGGER_SEC (1 s; 0.5 s when the motors are not in
+THROTTLE_UNLIMITED, i.e. a ground test), all of these hold:
+  - motors at the lower limit: throttle lower limit with the mixer favouring attitude
+    (throttle-mix at minimum), or spooled down to GROUND_IDLE
+  - no large lean request (> 15 deg) and no large attitude error (> 30 deg)
+  - not accelerating: |1 Hz low-passed earth-frame acceleration| <= 1 m/s^2
+  - vertical speed below 1 m/s
+``land_complete_maybe`` is raised after 0.2 s of the same. Disarmed means landed.
+While landed, a throttle output above half the hover throttle in THROTTLE_UNLIMITED
+clears the flag (unless a mode's takeoff logic is handling it).
+
+The land detector deliberately ignores baro altitude, EKF altitude, gyros and the pilot
+throttle (ArduPilot's reasons: ground effect, impacts, uneven ground, slow descents).
+
+Events: LAND_COMPLETE (18), NOT_LANDED (28), LAND_COMPLETE_MAYBE (17) are appended to
+``events`` for the flight controller to forward.
+"""
+
+from __future__ import annotations
+
+import math
+
+from mavlink_defs.log_formats import LogEvent
+from quad_sitl.fc.control_math import lowpass_alpha
+from quad_sitl.fc.motors import SpoolState
+
+TRIGGER_S = 1.0              # LAND_DETECTOR_TRIGGER_SEC
+MAYBE_TRIGGER_S = 0.2        # LAND_DETECTOR_MAYBE_TRIGGER_SEC
+ACCEL_LPF_HZ = 1.0           # LAND_DETECTOR_ACCEL_LPF_CUTOFF
+ACCEL_MAX = 1.0              # LAND_DETECTOR_ACCEL_MAX (m/s^2)
+VEL_Z_MAX = 1.0              # LAND_DETECTOR_VEL_Z_MAX (m/s)
+LARGE_ANGLE_REQUEST_DEG = 15.0   # LAND_CHECK_LARGE_ANGLE_CD
+LARGE_ANGLE_ERROR_DEG = 30.0     # LAND_CHECK_ANGLE_ERROR_DEG
+GRAVITY = 9.80665
+
+
+class LandDetector:
+    def __init__(self, dt: float):
+        self.dt = dt
+        self.land_complete = True
+        self.land_complete_maybe = True
+        self.count = 0               # ticks with all landed criteria met
+        self.accel_filt = [0.0, 0.0, 0.0]   # earth-frame accel, gravity removed (m/s^2)
+        self.events: list[int] = []
+        # last evaluation, for logs and tests
+        self.motor_at_lower_limit = False
+        self.accel_stationary = True
+        self.descent_rate_low = True
+
+    def update_accel_filter(self, est, acc_body) -> None:
+        """1 Hz LPF of the earth-frame acceleration (also used by the crash check)."""
+        ax, ay, az = acc_body
+        q0, q1, q2, q3 = est.q0, est.q1, est.q2, est.q3
+        # rotate the body specific force to NED and add gravity
+        en = (1 - 2 * (q2 * q2 + q3 * q3)) * ax + 2 * (q1 * q2 - q0 * q3) * ay + 2 * (q1 * q3 + q0 * q2) * az
+        ee = 2 * (q1 * q2 + q0 * q3) * ax + (1 - 2 * (q1 * q1 + q3 * q3)) * ay + 2 * (q2 * q3 - q0 * q1) * az
+        ed = 2 * (q1 * q3 - q0 * q2) * ax + 2 * (q2 * q3 + q0 * q1) * ay + (1 - 2 * (q1 * q1 + q2 * q2)) * az
+        a = lowpass_alpha(self.dt, ACCEL_LPF_HZ)
+        f = self.accel_filt
+        f[0] += a * (en - f[0])
+        f[1] += a * (ee - f[1])
+        f[2] += a * (ed + GRAVITY - f[2])
+
+    @property
+    def accel_filt_length(self) -> float:
+        f = self.accel_filt
+        return math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2])
+
+    def set_land_complete(self, b: bool) -> bool:
+        """Set the flag; returns True when it changed (an event was queued)."""
+        if self.land_complete == b:
+            return False
+        self.count = 0
+        self.land_complete = b
+        self.events.append(int(LogEvent.LAND_COMPLETE if b else LogEvent.NOT_LANDED))
+        return True
+
+    def _set_maybe(self, b: bool) -> None:
+        if self.land_complete_maybe == b:
+            return
+        if b:
+            self.events.append(int(LogEvent.LAND_COMPLETE_MAYBE))
+        self.land_complete_maybe = b
+
+    def update(self, motors, est, taking_off: bool, throttle_mix_min: bool,
+               lean_request_deg: float, angle_error_deg: float) -> bool:
+        """One tick. Returns True when land_complete changed this tick."""
+        changed = False
+        spool = motors.spool_state
+        if not motors.armed:
+            changed = self.set_land_complete(True)
+        elif self.land_complete:
+            hover = motors.get_throttle_hover()
+            if (not taking_off and motors.get_throttle_out() > max(0.0, hover * 0.5)
+                    and spool == SpoolState.THROTTLE_UNLIMITED):
+                changed = self.set_land_complete(False)
+        else:
+            trigger_s = TRIGGER_S if spool == SpoolState.THROTTLE_UNLIMITED else TRIGGER_S * 0.5
+            self.motor_at_lower_limit = ((throttle_mix_min and motors.limit_throttle_lower)
+                                         or spool == SpoolState.GROUND_IDLE)
+            self.accel_stationary = self.accel_filt_length <= ACCEL_MAX
+            self.descent_rate_low = abs(est.climb_m_s) < VEL_Z_MAX
+            if (self.motor_at_lower_limit and lean_request_deg <= LARGE_ANGLE_REQUEST_DEG
+                    and angle_error_deg <= LARGE_ANGLE_ERROR_DEG
+                    and self.accel_stationary and self.descent_rate_low):
+                if self.count < trigger_s / self.dt:
+                    self.count += 1
+                else:
+                    changed = self.set_land_complete(True)
+            else:
+                self.count = 0
+        self._set_maybe(self.land_complete or self.count >= MAYBE_TRIGGER_S / self.dt)
+        return changed

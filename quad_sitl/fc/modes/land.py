@@ -1,0 +1,89 @@
+"""LAND (ArduCopter/mode_land.cpp, no-GPS branch; Mode::land_run_vertical_control).
+
+Descent rate: above LAND_ALT_LOW the sqrt controller aims at LAND_ALT_LOW, capped by
+LAND_SPEED_HIGH (or WPNAV_SPEED_DN when 0); below it, LAND_SPEED. Once the land detector
+says "maybe" (or below LAND_ALT_LOW) the position controller may push the throttle to the
+lower limit so the land detector can confirm. Landed + ground idle -> disarm.
+Pilot roll/pitch reposition with LAND_REPOSITION; yaw stick always. High throttle leaves
+for ALT_HOLD if PILOT_THR_BHV bit 2 is set. ``land_pause`` (set by failsafes) holds
+altitude for 4 s first. Without a horizontal position controller the GPS branch is
+not emulated: LAND always flies the no-GPS branch.
+"""
+
+from __future__ import annotations
+
+from mavlink_defs import modes as M
+from quad_sitl.fc.control_math import sqrt_controller
+from quad_sitl.fc.modes.base import Mode
+from quad_sitl.fc.motors import DesiredSpoolState, SpoolState
+
+LAND_WITH_DELAY_S = 4.0        # LAND_WITH_DELAY_MS
+LAND_CANCEL_TRIGGER_THR = 700  # throttle control_in that cancels a landing
+THR_BEHAVE_HIGH_THROTTLE_CANCELS_LAND = 2
+
+
+class Land(Mode):
+    number = M.LAND
+    name = M.MODES[M.LAND]
+    allows_arming = False
+    is_landing = True
+
+    def __init__(self):
+        super().__init__()
+        self.land_pause = False
+        self.start_s = 0.0
+        self.descent_cms = 0.0
+
+    def set_land_pause(self, b: bool) -> None:
+        self.land_pause = b
+
+    def init(self, fc, ignore_checks: bool) -> bool:
+        p, pz = fc.params, fc.pos_z
+        if not pz.is_active_z():
+            pz.init_z_controller()
+        pz.set_max_speed_accel_z(-float(p.get("WPNAV_SPEED_DN")), float(p.get("WPNAV_SPEED_UP")),
+                                 float(p.get("WPNAV_ACCEL_Z")))
+        self.start_s = fc.time_s
+        self.land_pause = False
+        fc.attitude.rate_y_tc = float(p.get("PILOT_Y_RATE_TC"))
+        return True
+
+    def run(self, fc) -> None:
+        att, rc, p, m = fc.attitude, fc.rc, fc.params, fc.motors
+        roll = pitch = 0.0
+        if not rc.failsafe:
+            if (int(p.get("PILOT_THR_BHV")) & THR_BEHAVE_HIGH_THROTTLE_CANCELS_LAND
+                    and rc.throttle_in > LAND_CANCEL_TRIGGER_THR):
+                fc.set_mode(M.ALT_HOLD, reason="throttle_land_escape")
+                return
+            if int(p.get("LAND_REPOSITION")):
+                roll, pitch = rc.get_pilot_desired_lean_angles(att.lean_angle_max_rad(),
+                                                               att.get_althold_lean_angle_max_rad())
+        yaw_rate = rc.get_pilot_desired_yaw_rate()
+        if fc.land_complete and m.spool_state == SpoolState.GROUND_IDLE:
+            fc.disarm(force=True, reason="landed")
+        if self.is_disarmed_or_landed(fc):
+            self.make_safe_ground_handling(fc)
+            return
+        m.set_desired_spool_state(DesiredSpoolState.THROTTLE_UNLIMITED)
+        if self.land_pause and fc.time_s - self.start_s >= LAND_WITH_DELAY_S:
+            self.land_pause = False
+        self.land_run_vertical_control(fc, self.land_pause)
+        att.input_euler_angle_roll_pitch_euler_rate_yaw(roll, pitch, yaw_rate)
+
+    def land_run_vertical_control(self, fc, pause: bool) -> None:
+        p, pz = fc.params, fc.pos_z
+        rate, ignore_limit = 0.0, False
+        if not pause:
+            alt_low = max(float(p.get("LAND_ALT_LOW")), 100.0)
+            alt_cm = fc.est.alt_m * 100.0     # no rangefinder/terrain: height above home
+            ignore_limit = alt_low > alt_cm or fc.land_complete_maybe
+            high = float(p.get("LAND_SPEED_HIGH"))
+            v_max = -high if high > 0.0 else pz.speed_down
+            land_speed = abs(float(p.get("LAND_SPEED")))
+            v_max = min(v_max, -land_speed)   # never slower than LAND_SPEED up high
+            rate = sqrt_controller(alt_low - alt_cm, pz.kp_pos, pz.max_accel_z_cmss, fc.dt)
+            rate = min(max(rate, v_max), -land_speed)
+        self.descent_cms = rate
+        pz.land_at_climb_rate_cm(rate, ignore_limit)
+        pz.update_z_controller()

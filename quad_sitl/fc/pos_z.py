@@ -1,0 +1,240 @@
+"""Vertical position controller with the structure and units of ArduPilot's AC_PosControl (Z).
+
+Units are ArduPilot's: cm, cm/s, cm/s^2, up positive, so the default PSC_* gains work:
+
+  kinematic path:  pos_target, vel_desired, accel_desired shaped from the requested climb
+                   rate with the accel limit (PILOT_ACCEL_Z) and jerk limit (PSC_JERK_Z)
+                   (shape_vel_accel + update_pos_vel_accel of AP_Math/control.cpp)
+  position:        vel_target   = sqrt_controller(pos_err, PSC_POSZ_P, accel_max) + vel_desired
+  velocity:        accel_target = PID_VELZ(vel_target, climb) + accel_desired
+  acceleration:    throttle     = PID_ACCZ(accel_target, accel_up) * 0.001 + MOT_THST_HOVER
+                   -> attitude.set_throttle_out(throttle, apply_angle_boost=True, 2 Hz)
+
+The accel PID output is in 1/1000 of throttle per cm/s^2 error (PSC_ACCZ_IMAX 800 = 0.8
+throttle). The integrators stop growing when the motors report a throttle limit.
+
+``now_s`` must be advanced by the owner (FlightController sets it every tick) so that
+``is_active_z`` can tell whether a mode ran the controller in the last 200 ms.
+"""
+
+from __future__ import annotations
+
+from quad_sitl.fc.control_math import inv_sqrt_controller, sqrt_controller
+from quad_sitl.fc.pid import Pid
+
+THROTTLE_CUTOFF_HZ = 2.0      # POSCONTROL_THROTTLE_CUTOFF_FREQ_HZ
+RELAX_TC = 0.16               # POSCONTROL_RELAX_TC: throttle decay when relaxed (s)
+ACTIVE_TIMEOUT_S = 0.2        # POSCONTROL_ACTIVE_TIMEOUT_MS
+ACCEL_DOWN_MAX = 750.0        # cm/s^2: the downward acceleration limit never exceeds this
+
+
+def shape_vel_accel(vel_input: float, accel_input: float, vel: float, accel: float,
+                    accel_min: float, accel_max: float, jerk_max: float, dt: float,
+                    limit_total: bool) -> float:
+    """New desired acceleration moving ``vel`` toward ``vel_input`` within the accel and
+    jerk limits (AP_Math shape_vel_accel)."""
+    if not (accel_min < 0.0 < accel_max) or jerk_max <= 0.0:
+        return accel
+    err = vel_input - vel
+    kpa = jerk_max / accel_max if err > 0.0 else jerk_max / -accel_min
+    a = sqrt_controller(err, kpa, jerk_max, dt)
+    a = accel_min if a < accel_min else accel_max if a > accel_max else a
+    a += accel_input
+    if limit_total:
+        a = accel_min if a < accel_min else accel_max if a > accel_max else a
+    da = a - accel
+    step = jerk_max * dt
+    da = -step if da < -step else step if da > step else da
+    return accel + da
+
+
+class PosControlZ:
+    def __init__(self, params, dt: float):
+        self.params = params
+        self.dt = dt
+        self.vel_pid = Pid()
+        self.accel_pid = Pid()
+        self._version = None
+        self.est = self.motors = self.attitude = None
+        self.now_s = 0.0
+        self._last_update_s = -1e9
+        # kinematic path and controller targets (cm, cm/s, cm/s^2, up positive)
+        self.pos_target = 0.0
+        self.vel_desired = self.accel_desired = 0.0
+        self.vel_target = self.accel_target = 0.0
+        self.pos_error = 0.0
+        self.limit_z = 0.0          # +1 throttle at upper limit, -1 at lower limit
+        self.throttle_out = 0.0
+        self._vel_z_ratio = 2.0
+        self.speed_up = 250.0
+        self.speed_down = -250.0    # negative (down)
+        self.accel_max = 250.0
+        self._refresh()
+        self.set_max_speed_accel_z(-float(params.get("PILOT_SPEED_UP")),
+                                   float(params.get("PILOT_SPEED_UP")),
+                                   float(params.get("PILOT_ACCEL_Z")))
+
+    def _refresh(self) -> None:
+        p = self.params
+        self._version = getattr(p, "version", None)
+        self.kp_pos = float(p.get("PSC_POSZ_P"))
+        self.vel_pid.load(p, "PSC_VELZ_")
+        self.accel_pid.load(p, "PSC_ACCZ_")
+        self.jerk_z = float(p.get("PSC_JERK_Z")) * 100.0
+        self._update_jerk()
+
+    def bind(self, est, motors, attitude) -> None:
+        """Give the controller its estimator, motors and attitude controller."""
+        self.est, self.motors, self.attitude = est, motors, attitude
+
+    # --- limits -------------------------------------------------------------------------------
+    def set_max_speed_accel_z(self, speed_down: float, speed_up: float, accel: float) -> None:
+        """cm/s (down negative), cm/s^2: limits of the kinematic path."""
+        self.speed_down = -abs(speed_down) if speed_down != 0.0 else -abs(speed_up)
+        self.speed_up = abs(speed_up)
+        self.accel_max = abs(accel) if accel != 0.0 else 250.0
+        self._update_jerk()
+
+    def _update_jerk(self) -> None:
+        # as AC_PosControl: the jerk must not be limited by the accel PID's filters
+        j = self.jerk_z
+        a = min(980.665, getattr(self, "accel_max", 250.0))
+        for f in (self.accel_pid.filt_t_hz, self.accel_pid.filt_e_hz):
+            if f > 0.0:
+                j = min(j, a * 6.283185307179586 * f / 5.0)
+        self.jerk_max = j
+
+    # --- inputs from the modes -------------------------------------------------------------------
+    def _advance_path(self) -> None:
+        """update_pos_vel_accel: move the targets forward, not into a throttle limit."""
+        dt, lim = self.dt, self.limit_z
+        dv = self.accel_desired * dt
+        if not (dv * lim > 0.0 and self.vel_pid.error * lim > 0.0):
+            self.vel_desired += dv
+        dp = self.vel_desired * dt + 0.5 * self.accel_desired * dt * dt
+        if not (dp * lim > 0.0 and self.pos_error * lim > 0.0):
+            self.pos_target += dp
+
+    def input_vel_accel_z(self, vel: float, accel: float = 0.0, limit_output: bool = True) -> None:
+        self._advance_path()
+        amin = -min(self.accel_max, ACCEL_DOWN_MAX)
+        self.accel_desired = shape_vel_accel(vel, accel, self.vel_desired, self.accel_desired,
+                                             amin, self.accel_max, self.jerk_max, self.dt, limit_output)
+
+    def set_pos_target_z_from_climb_rate_cm(self, climb_cms: float) -> None:
+        """Follow a climb rate (cm/s) smoothly (AC_PosControl set_pos_target_U_from_climb_rate_cm)."""
+        self.input_vel_accel_z(climb_cms, 0.0, True)
+
+    def land_at_climb_rate_cm(self, climb_cms: float, ignore_descent_limit: bool) -> None:
+        """Descend; with ``ignore_descent_limit`` keep pushing down at the lower throttle limit
+        so that the throttle can reach zero and the land detector can trigger."""
+        self.input_vel_accel_z(climb_cms, 0.0, True)
+        if ignore_descent_limit and self.limit_z < 0.0:
+            self.limit_z = 0.0
+
+    # --- state resets --------------------------------------------------------------------------
+    def _z_accel_meas(self) -> float:
+        return -self.est.accel_ef_z * 100.0  # NED, gravity removed -> cm/s^2 up
+
+    def measured_accel_z_cmss(self) -> float:
+        return self._z_accel_meas()
+
+    def init_z_controller(self) -> None:
+        """Targets to the current altitude/climb/accel; accel I set to give the current throttle."""
+        est = self.est
+        self.pos_target = est.alt_m * 100.0
+        self.pos_error = 0.0
+        v = est.climb_m_s * 100.0
+        self.vel_desired = self.vel_target = v
+        self.vel_pid.reset_filter()
+        self.vel_pid.set_integrator(0.0)
+        a_meas = self._z_accel_meas()
+        a = min(max(a_meas, -self.accel_max), self.accel_max)
+        self.accel_desired = self.accel_target = a
+        self.accel_pid.reset_filter()
+        hover = self.motors.get_throttle_hover()
+        self._ensure_imax(hover)
+        self.accel_pid.set_integrator((self.attitude.get_throttle_in() - hover) * 1000.0
+                                      - self.accel_pid.kp * (a - a_meas))
+        self._last_update_s = self.now_s
+
+    def relax_z_controller(self, throttle_setting: float) -> None:
+        """Hold the controller at the current state and let the throttle decay to the setting."""
+        self.init_z_controller()
+        hover = self.motors.get_throttle_hover()
+        self.accel_pid.relax_integrator((throttle_setting - hover) * 1000.0, self.dt, RELAX_TC)
+
+    def is_active_z(self) -> bool:
+        return self.now_s - self._last_update_s <= ACTIVE_TIMEOUT_S
+
+    def _ensure_imax(self, hover: float) -> None:
+        # the accel I term must always be able to cancel the hover throttle
+        if hover * 1000.0 > self.accel_pid.imax:
+            self.accel_pid.imax = hover * 1000.0
+
+    # --- the controller ----------------------------------------------------------------------------
+    def update_z_controller(self, est=None, motors=None, attitude=None) -> float:
+        """Run position -> velocity -> acceleration -> throttle; returns the throttle sent."""
+        if est is not None:
+            self.bind(est, motors, attitude)
+        if getattr(self.params, "version", None) != self._version:
+            self._refresh()
+        est, motors, dt = self.est, self.motors, self.dt
+        if not self.is_active_z():
+            self.init_z_controller()
+        self._last_update_s = self.now_s
+        curr_alt = est.alt_m * 100.0
+        # position: the error is bounded so the sqrt controller never asks beyond the speed limits
+        err = self.pos_target - curr_alt
+        emax = inv_sqrt_controller(self.speed_up, self.kp_pos, self.accel_max)
+        emin = -inv_sqrt_controller(-self.speed_down, self.kp_pos, self.accel_max)
+        if emax > 0.0 and err > emax:
+            err = emax
+            self.pos_target = curr_alt + err
+        elif emin < 0.0 and err < emin:
+            err = emin
+            self.pos_target = curr_alt + err
+        self.pos_error = err
+        self.vel_target = sqrt_controller(err, self.kp_pos, self.accel_max, dt) + self.vel_desired
+        # velocity
+        lim_lo, lim_hi = motors.limit_throttle_lower, motors.limit_throttle_upper
+        climb = est.climb_m_s * 100.0
+        self.accel_target = self.vel_pid.update_all(self.vel_target, climb, dt, lim_lo or lim_hi) \
+            + self.accel_desired
+        # acceleration -> throttle (the PID output is thousandths of throttle)
+        hover = motors.get_throttle_hover()
+        self._ensure_imax(hover)
+        thr = self.accel_pid.update_all(self.accel_target, self._z_accel_meas(), dt,
+                                        lim_lo or lim_hi) * 0.001 + hover
+        self.throttle_out = thr
+        self.attitude.set_throttle_out(thr, True, THROTTLE_CUTOFF_HZ)
+        self.limit_z = 1.0 if lim_hi else -1.0 if lim_lo else 0.0
+        # health of the vertical controller (used by the throttle-mix logic)
+        r = self._vel_z_ratio + dt * 0.1 * (0.5 - self.vel_pid.error / abs(self.speed_down))
+        self._vel_z_ratio = 0.0 if r < 0.0 else 2.0 if r > 2.0 else r
+        return thr
+
+    @property
+    def vel_z_control_ratio(self) -> float:
+        return min(max(self._vel_z_ratio, 0.0), 1.0)
+
+    # --- telemetry (CTUN / PIDA) ------------------------------------------------------------------
+    @property
+    def des_alt_m(self) -> float:
+        return self.pos_target * 0.01
+
+    @property
+    def des_climb_m_s(self) -> float:
+        return self.vel_desired * 0.01
+
+    @property
+    def accel_target_m_s2(self) -> float:
+        return self.accel_target * 0.01
+
+    @property
+    def max_speed_up_cms(self) -> float:
+        return self.speed_up
+
+    @property
+    def max_accel_z_cmss(self) -> float:
+        return self.accel_max

@@ -1,0 +1,257 @@
+"""Pilot input as ArduCopter reads it (RC_Channel, radio.cpp, mode.cpp, AP_Math/control.cpp).
+
+Channels are 16 PWM values (us); 0 means "no pulse". RCMAP_* picks the roll/pitch/throttle/yaw
+channels. Roll, pitch and yaw are ANGLE channels: ``control_in`` in -4500..4500 with a dead
+zone RCn_DZ around RCn_TRIM (``norm`` is the same as -1..1). Throttle is a RANGE channel:
+0..1000 above RCn_MIN + RCn_DZ. RCn_REVERSED flips a channel.
+
+The pilot-demand helpers reproduce ArduCopter's shapes:
+- lean angles: stick -> tan(angle) thrust vector, circular limit, -> euler (rc_input_to_roll_pitch)
+- yaw rate: PILOT_Y_RATE x input_expo(stick, PILOT_Y_EXPO)
+- throttle: piecewise-linear around mid stick, then a cubic expo that puts MOT_THST_HOVER at
+  mid stick (Mode::get_pilot_desired_throttle)
+- climb rate: THR_DZ dead band around mid stick, PILOT_SPEED_UP / PILOT_SPEED_DN outside
+
+The radio failsafe follows radio.cpp: three consecutive throttle PWMs below FS_THR_VALUE set
+it (only once a receiver has been seen or while armed), three good ones clear it.
+"""
+
+from __future__ import annotations
+
+import math
+
+ROLL_PITCH_YAW_INPUT_MAX = 4500.0
+THROTTLE_RANGE = 1000
+FS_COUNTER = 3                 # radio.cpp: low throttle samples before the failsafe
+SWITCH_DEBOUNCE_S = 0.2        # RC_Channel SWITCH_DEBOUNCE_TIME_MS
+THROTTLE_ZERO_DEBOUNCE_S = 0.4  # radio.cpp THROTTLE_ZERO_DEBOUNCE_TIME_MS
+# Mode switch PWM bands (RC_Channel::read_mode_switch): upper edges of positions 0..4.
+MODE_SWITCH_EDGES = (1231, 1361, 1491, 1621, 1750)
+
+
+def input_expo(x: float, expo: float) -> float:
+    """AP_Math input_expo: (1-e) x / (1 - e|x|), identity for e >= 0.95."""
+    x = -1.0 if x < -1.0 else 1.0 if x > 1.0 else x
+    if expo < 0.95:
+        return (1.0 - expo) * x / (1.0 - expo * abs(x))
+    return x
+
+
+def rc_input_to_roll_pitch(roll_in: float, pitch_in: float, angle_max_deg: float,
+                           angle_limit_deg: float):
+    """Normalised sticks -> (roll, pitch) rad. Sticks set the thrust vector's horizontal
+    components (tan of the angle) so a diagonal stick leans no further than angle_limit."""
+    angle_max_deg = min(angle_max_deg, 85.0)
+    k = math.radians(angle_max_deg)
+    tx = -math.tan(k * pitch_in)
+    ty = math.tan(k * roll_in)
+    angle_limit_deg = min(max(angle_limit_deg, 10.0), angle_max_deg)
+    lim = math.tan(math.radians(angle_limit_deg))
+    n = math.hypot(tx, ty)
+    if n > lim:
+        tx *= lim / n
+        ty *= lim / n
+    pitch = -math.atan(tx)
+    roll = math.atan(math.cos(pitch) * ty)
+    return roll, pitch
+
+
+class _Channel:
+    """Calibration of one input channel (RCn_MIN/TRIM/MAX/DZ/REVERSED)."""
+
+    __slots__ = ("n", "rmin", "rtrim", "rmax", "dz", "rev")
+
+    def __init__(self, params, n: int):
+        self.n = n
+        self.rmin = int(params.get(f"RC{n}_MIN"))
+        self.rtrim = int(params.get(f"RC{n}_TRIM"))
+        self.rmax = int(params.get(f"RC{n}_MAX"))
+        self.dz = int(params.get(f"RC{n}_DZ"))
+        self.rev = bool(params.get(f"RC{n}_REVERSED"))
+
+    def angle(self, pwm: int) -> int:
+        """pwm_to_angle_dz_trim: -4500..4500 (integer, truncated as the C code does)."""
+        r = min(max(pwm, self.rmin), self.rmax)
+        hi, lo = self.rtrim + self.dz, self.rtrim - self.dz
+        sign = -1 if self.rev else 1
+        if r > hi and self.rmax != hi:
+            return sign * int(4500 * (r - hi) / (self.rmax - hi))
+        if r < lo and lo != self.rmin:
+            return sign * int(4500 * (r - lo) / (lo - self.rmin))
+        return 0
+
+    def range(self, pwm: int) -> int:
+        """pwm_to_range_dz: 0..1000 above RCn_MIN + RCn_DZ."""
+        r = min(max(pwm, self.rmin), self.rmax)
+        if self.rev:
+            r = self.rmax - (r - self.rmin)
+        low = self.rmin + self.dz
+        if r > low and self.rmax != low:
+            return int(THROTTLE_RANGE * (r - low) / (self.rmax - low))
+        return 0
+
+    def range_mid(self) -> int:
+        """get_control_mid: the control_in of the middle of the PWM range."""
+        low = self.rmin + self.dz
+        if self.rmax == low:
+            return 500
+        return int(THROTTLE_RANGE * ((self.rmin + self.rmax) // 2 - low) / (self.rmax - low))
+
+
+class RcInput:
+    """Reads the RC channels once per tick and answers the pilot-demand questions."""
+
+    def __init__(self, params):
+        self.params = params
+        self._version = None
+        self.roll_in = self.pitch_in = self.yaw_in = 0      # control_in, -4500..4500
+        self.roll = self.pitch = self.yaw = 0.0             # normalised -1..1 (with dead zone)
+        self.throttle_in = 0                                # control_in, 0..1000
+        self.throttle_pwm = 0
+        self.channels = [0] * 16
+        self.has_seen_rc = False       # rc().has_ever_seen_rc_input()
+        self.failsafe = False          # failsafe.radio
+        self._fs_counter = 0
+        self.throttle_zero = True      # ap.throttle_zero (debounced)
+        self._t = 0.0
+        self._last_nonzero_t = -1e9
+        self._sw_current = -1          # mode switch position (-1 = not read yet)
+        self._sw_debounce = -1
+        self._sw_edge_t = 0.0
+        self._refresh()
+
+    def _refresh(self) -> None:
+        p = self.params
+        self._version = getattr(p, "version", None)
+        self.ch_roll = _Channel(p, int(p.get("RCMAP_ROLL")))
+        self.ch_pitch = _Channel(p, int(p.get("RCMAP_PITCH")))
+        self.ch_thr = _Channel(p, int(p.get("RCMAP_THROTTLE")))
+        self.ch_yaw = _Channel(p, int(p.get("RCMAP_YAW")))
+        self.fltmode_ch = int(p.get("FLTMODE_CH"))
+        self.fs_thr_enable = int(p.get("FS_THR_ENABLE"))
+        self.fs_thr_value = float(p.get("FS_THR_VALUE"))
+        self.thr_dz = min(max(int(p.get("THR_DZ")), 0), 400)
+        self.speed_up = float(p.get("PILOT_SPEED_UP"))
+        dn = float(p.get("PILOT_SPEED_DN"))
+        self.speed_dn = abs(dn) if dn != 0.0 else abs(self.speed_up)
+        self.y_rate = float(p.get("PILOT_Y_RATE"))
+        self.y_expo = float(p.get("PILOT_Y_EXPO"))
+        self.throttle_mid = self.ch_thr.range_mid() or 500
+
+    # --- per-tick read -------------------------------------------------------------------
+    def read(self, channels, dt: float, armed: bool) -> None:
+        """Decode the channels (radio.cpp read_radio); ``armed`` gates the failsafe."""
+        if getattr(self.params, "version", None) != self._version:
+            self._refresh()
+        self._t += dt
+        ch = list(channels[:16])
+        if len(ch) < 16:
+            ch.extend([0] * (16 - len(ch)))
+        self.channels = ch
+        thr_pwm = self._pwm(self.ch_thr.n)
+        self.throttle_pwm = thr_pwm
+        if thr_pwm > 0:
+            self.has_seen_rc = True
+        self._update_failsafe(thr_pwm, armed)
+        self.roll_in = self.ch_roll.angle(self._pwm(self.ch_roll.n, 1500))
+        self.pitch_in = self.ch_pitch.angle(self._pwm(self.ch_pitch.n, 1500))
+        self.yaw_in = self.ch_yaw.angle(self._pwm(self.ch_yaw.n, 1500))
+        # no pulses: throttle reads as RCn_MIN (control_in 0), as a receiver without signal
+        self.throttle_in = self.ch_thr.range(thr_pwm if thr_pwm > 0 else self.ch_thr.rmin)
+        k = 1.0 / ROLL_PITCH_YAW_INPUT_MAX
+        self.roll, self.pitch, self.yaw = self.roll_in * k, self.pitch_in * k, self.yaw_in * k
+        # ap.throttle_zero: immediately false on throttle, true after 400 ms at zero
+        if self.throttle_in > 0:
+            self._last_nonzero_t = self._t
+            self.throttle_zero = False
+        elif self._t - self._last_nonzero_t > THROTTLE_ZERO_DEBOUNCE_S:
+            self.throttle_zero = True
+
+    def _pwm(self, n: int, missing: int = 0) -> int:
+        v = int(self.channels[n - 1]) if 1 <= n <= 16 else 0
+        return v if v > 0 else missing
+
+    def _update_failsafe(self, thr_pwm: int, armed: bool) -> None:
+        if self.fs_thr_enable == 0:
+            self.failsafe = False
+            self._fs_counter = 0
+            return
+        if thr_pwm < self.fs_thr_value:
+            if self.failsafe or not (self.has_seen_rc or armed):
+                return
+            self._fs_counter = min(self._fs_counter + 1, FS_COUNTER)
+            if self._fs_counter >= FS_COUNTER:
+                self.failsafe = True
+        else:
+            self._fs_counter = max(self._fs_counter - 1, 0)
+            if self._fs_counter == 0:
+                self.failsafe = False
+
+    def read_mode_switch(self):
+        """New switch position 0..5 once it has been stable for 200 ms, else None."""
+        if self.fltmode_ch <= 0:
+            return None
+        pwm = self._pwm(self.fltmode_ch)
+        if pwm <= 900 or pwm >= 2200:
+            return None   # no signal or out of range: keep the mode
+        pos = 5
+        for i, edge in enumerate(MODE_SWITCH_EDGES):
+            if pwm < edge:
+                pos = i
+                break
+        if pos == self._sw_current:
+            self._sw_debounce = pos
+            return None
+        if pos != self._sw_debounce:
+            self._sw_debounce = pos
+            self._sw_edge_t = self._t
+            return None
+        if self._t - self._sw_edge_t >= SWITCH_DEBOUNCE_S - 1e-9:
+            self._sw_current = pos
+            return pos
+        return None
+
+    # --- pilot demands ----------------------------------------------------------------------
+    def no_input(self) -> bool:
+        return self.failsafe or not self.has_seen_rc
+
+    def get_pilot_desired_lean_angles(self, angle_max_rad: float, angle_limit_rad: float):
+        """(roll, pitch) rad from the sticks; ANGLE_MAX at full stick, circular limit."""
+        if self.no_input():
+            return 0.0, 0.0
+        return rc_input_to_roll_pitch(self.roll, self.pitch, math.degrees(angle_max_rad),
+                                      math.degrees(angle_limit_rad))
+
+    def get_pilot_desired_yaw_rate(self) -> float:
+        """rad/s: PILOT_Y_RATE at full stick, shaped by PILOT_Y_EXPO."""
+        if self.no_input():
+            return 0.0
+        return math.radians(self.y_rate) * input_expo(self.yaw, self.y_expo)
+
+    def get_pilot_desired_throttle(self, thr_hover: float, mid_stick: float = 0.0) -> float:
+        """0..1 throttle for manual-throttle modes; mid stick gives ``thr_hover``."""
+        mid = mid_stick if mid_stick > 0.0 else float(self.throttle_mid)
+        if mid <= 0.0:
+            mid = 500.0
+        tc = min(max(self.throttle_in, 0), THROTTLE_RANGE)
+        if tc < mid:
+            t_in = tc * 0.5 / mid
+        else:
+            t_in = 0.5 + (tc - mid) * 0.5 / (THROTTLE_RANGE - mid)
+        # cubic expo chosen so that t_in = 0.5 maps onto the hover throttle
+        expo = min(max(-(thr_hover - 0.5) / 0.375, -0.5), 1.0)
+        return t_in * (1.0 - expo) + expo * t_in * t_in * t_in
+
+    def get_pilot_desired_climb_rate(self, throttle_control=None) -> float:
+        """cm/s (up positive): zero inside THR_DZ around mid stick."""
+        if self.no_input():
+            return 0.0
+        tc = float(self.throttle_in if throttle_control is None else throttle_control)
+        tc = min(max(tc, 0.0), float(THROTTLE_RANGE))
+        mid = float(self.throttle_mid)
+        top, bottom = mid + self.thr_dz, mid - self.thr_dz
+        if tc < bottom:
+            return self.speed_dn * (tc - bottom) / bottom if bottom > 0.0 else 0.0
+        if tc > top:
+            return self.speed_up * (tc - top) / (THROTTLE_RANGE - top)
+        return 0.0
