@@ -7,6 +7,7 @@ example scenarios) run the full emulator with --speedup max.
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -15,7 +16,7 @@ import pytest
 from quad_sitl.cli.main import main
 from quad_sitl.errors import InputError
 from quad_sitl.scenario import signals
-from quad_sitl.scenario.expectations import REGISTRY, Outcome, Sample
+from quad_sitl.scenario.expectations import REGISTRY, Outcome, Sample, wrap_deg
 from quad_sitl.scenario.loader import parse_scenario, read_rcin_bin, read_rcin_csv
 from quad_sitl.scenario.runner import Scenario, Timeline
 from quad_sitl.scenario.schema import check, reference_markdown
@@ -111,8 +112,7 @@ def test_key_reference_covers_every_expectation_kind():
 
 # --- signals ----------------------------------------------------------------------------
 def sig(kind, **kw):
-    table = {"kind": kind, **kw}
-    return signals.from_table(table)
+    return signals.from_table({"kind": kind, **kw})
 
 
 def test_doublet_values():
@@ -221,14 +221,10 @@ def test_reaches_absolute_and_relative_yaw():
     assert ok.passed and ok.measured == pytest.approx(1.4)   # first within 10 %: 42 deg at t = 1.4
     assert not feed(make("reaches", axis="roll", target_deg=45.0, within_s=1.0), roll).passed
     # yaw from 100 deg turning +180 (through the +-180 wrap) starting at t = 1
-    yaw = [sample(i * 0.1, yaw_deg=signals_wrap(100.0 + max(0.0, (i * 0.1 - 1.0)) * 90.0)) for i in range(60)]
+    yaw = [sample(i * 0.1, yaw_deg=wrap_deg(100.0 + max(0.0, (i * 0.1 - 1.0)) * 90.0)) for i in range(60)]
     rel = feed(make("reaches", axis="yaw", target_deg=180.0, within_s=3.0, after_s=1.0, relative=True,
                     tol_deg=5.0), yaw)
     assert rel.passed and rel.measured == pytest.approx(1.95, abs=0.06)
-
-
-def signals_wrap(a):
-    return (a + 180.0) % 360.0 - 180.0
 
 
 def test_final_position():
@@ -382,7 +378,6 @@ def test_fly_exit_1_on_an_impossible_expectation(tmp_path, capsys):
     path = write(tmp_path, SHORT + '\n[[expect]]\nname = "to the moon"\nkind = "altitude_band"\n'
                  'min_m = 100.0\nmax_m = 200.0\nfrom_s = 7.0\n')
     assert main(["fly", str(path), "--json"]) == 1
-    import json
     result = json.loads(capsys.readouterr().out)
     rows = {r["name"]: r for r in result["rows"]}
     assert result["passed"] is False and rows["to the moon"]["passed"] is False

@@ -319,7 +319,7 @@ class Scenario:
                     break
                 if progress and sample.t_s >= next_progress:
                     next_progress += 5.0
-                    print(f"  t={sample.t_s:6.1f} s  alt={sample.alt_m:6.2f} m  {sim.fc.mode_name:<9} "
+                    print(f"  t={sample.t_s:6.1f} s  alt={sample.alt_m + 0.0:6.2f} m  {sim.fc.mode_name:<9} "
                           f"{'armed' if sim.fc.armed else 'disarmed'}", file=sys.stderr)
                 if timeline.done and not sim.fc.armed:
                     break
