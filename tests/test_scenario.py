@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
@@ -239,6 +240,7 @@ class FakeSim:
 
     def __init__(self):
         self.time_us = 0
+        self.fc = SimpleNamespace(mode_num=0, mode_name="STABILIZE", armed=False)
         self.rc_channels = [1500, 1500, 1000, 1500, 1000] + [1500] * 11
 
     def step(self, timeline, seconds):
@@ -328,40 +330,17 @@ SHORT = """
 name = "short"
 duration_s = 8.0
 seed = 7
-
-[[timeline]]
-at_s = 0.5
-mode = "ALT_HOLD"
-
-[[timeline]]
-at_s = 1.5
-action = "arm"
-
-[[timeline]]
-at_s = 2.0
-action = "rc"
-channel = 3
-pwm = 1800
-
-[[timeline]]
-action = "wait"
-until = "altitude"
-above_m = 1.0
-timeout_s = 5.0
-
-[[timeline]]
-action = "rc"
-channel = 3
-pwm = 1500
-
-[[expect]]
-kind = "max_tilt"
-max_deg = 10.0
-
-[[expect]]
-kind = "attitude_rms"
-max_deg = 5.0
-from_s = 1.0
+timeline = [
+    { at_s = 0.5, mode = "ALT_HOLD" },
+    { at_s = 1.5, action = "arm" },
+    { at_s = 2.0, action = "rc", channel = 3, pwm = 1800 },
+    { action = "wait", until = "altitude", above_m = 1.0, timeout_s = 5.0 },
+    { action = "rc", channel = 3, pwm = 1500 },
+]
+expect = [
+    { kind = "max_tilt", max_deg = 10.0 },
+    { kind = "attitude_rms", max_deg = 5.0, from_s = 1.0 },
+]
 """
 
 
@@ -375,8 +354,8 @@ def test_fly_exit_0_and_writes_a_log(tmp_path, capsys):
 
 
 def test_fly_exit_1_on_an_impossible_expectation(tmp_path, capsys):
-    path = write(tmp_path, SHORT + '\n[[expect]]\nname = "to the moon"\nkind = "altitude_band"\n'
-                 'min_m = 100.0\nmax_m = 200.0\nfrom_s = 7.0\n')
+    moon = '{ name = "to the moon", kind = "altitude_band", min_m = 100.0, max_m = 200.0, from_s = 7.0 },'
+    path = write(tmp_path, SHORT.replace("expect = [", "expect = [\n    " + moon))
     assert main(["fly", str(path), "--json"]) == 1
     result = json.loads(capsys.readouterr().out)
     rows = {r["name"]: r for r in result["rows"]}
@@ -404,6 +383,13 @@ def test_fly_exit_2_on_missing_file_and_bad_speedup(tmp_path, capsys):
     assert "nope.toml" in capsys.readouterr().err
     assert main(["fly", str(write(tmp_path, SHORT)), "--speedup", "fast"]) == 2
     assert "--speedup: got 'fast', expected a positive number or 'max'" in capsys.readouterr().err
+
+
+def test_rc_loss_fault_triggers_the_radio_failsafe_landing(tmp_path):
+    doc = SHORT.replace("duration_s = 8.0", "duration_s = 40.0\nfaults = [{ at_s = 5.0, kind = \"rc_loss\" }]")
+    result = Scenario.from_file(write(tmp_path, doc.replace("expect = [", 'expect = [{ kind = "landed_disarmed" },'))).run()
+    assert result.passed, result.summary()
+    assert (5.0, "fault rc_loss") in result.events and any("FC: now LAND" in e for _, e in result.events)
 
 
 def numbers(result) -> list:

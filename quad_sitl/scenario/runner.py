@@ -73,6 +73,7 @@ class Timeline:
         self.signals: dict[int, tuple[Signal, float]] = {}   # channel -> (bound signal, start s)
         self.replays: list[tuple[object, list[int], float, float, float]] = []
         self.rc_lost = False
+        self._seen = None            # (mode, armed) last noted
         self.problems: list[str] = []
         self.events: list[tuple[float, str]] = []
 
@@ -82,9 +83,18 @@ class Timeline:
 
     def __call__(self, sim) -> None:
         t = sim.time_us * 1e-6
+        self._watch(sim, t)
         while not self.done and self._advance(sim, t):
             pass
         self._drive_rc(sim, t)
+        self._seen = (sim.fc.mode_num, bool(sim.fc.armed))   # the timeline's own changes are logged
+
+    def _watch(self, sim, t: float) -> None:
+        """Note mode and arming changes the FC made itself (failsafes, auto-disarm)."""
+        fc = sim.fc
+        now = (fc.mode_num, bool(fc.armed))
+        if self._seen is not None and self._seen != now:
+            self.log_event(t, f"FC: now {fc.mode_name}, {'armed' if now[1] else 'disarmed'}")
 
     def log_event(self, t: float, text: str, problem: bool = False) -> None:
         self.events.append((round(t, 6), text))
