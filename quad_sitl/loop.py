@@ -84,6 +84,14 @@ class Simulation:
             self.logger.tick(self)
         for hook in self.tick_hooks:
             hook(self)
+        self._drain_fc_queues()
+
+    def _drain_fc_queues(self) -> None:
+        """The logger and the link read the FC's queues during the tick; empty them after."""
+        fc = self.fc
+        for queue in (fc.messages, fc.events, fc.mode_changes, fc.errors, fc.arm_records):
+            if queue:
+                queue.clear()
 
     def run_for(self, seconds: float) -> None:
         end = self.time_us + int(round(seconds * 1e6))

@@ -47,7 +47,7 @@ def test_table_is_unique_and_grouped():
 
 
 @pytest.mark.parametrize("name,default", [
-    ("LOG_BITMASK", 180222), ("SCHED_LOOP_RATE", 400), ("SIM_RATE_HZ", 1200), ("FRAME_TYPE", 1),
+    ("LOG_BITMASK", 442367), ("SCHED_LOOP_RATE", 400), ("SIM_RATE_HZ", 1200), ("FRAME_TYPE", 1),
     ("RC3_TRIM", 1100), ("RC1_TRIM", 1500), ("RC3_DZ", 30), ("RC2_DZ", 20), ("RC5_DZ", 0),
     ("ATC_RAT_RLL_P", 0.135), ("ATC_RAT_YAW_FLTE", 2.5), ("ATC_INPUT_TC", 0.15),
     ("PSC_ACCZ_IMAX", 800), ("MOT_THST_HOVER", 0.35), ("MOT_SPIN_MIN", 0.15), ("ANGLE_MAX", 3000),

@@ -51,6 +51,7 @@ def run(seconds: float, log: bool, tmp: str):
     params = ParamStore()
     logger = FlightLogger(tmp, params, vehicle, seed=1) if log else None
     sim = Simulation(vehicle, params, seed=1, logger=logger)
+    sim.run_for(3.0)  # boot: gyro calibration, estimator settles
     sim.set_mode("ALT_HOLD")
     ok, why = sim.arm()
     if not ok:

@@ -5,8 +5,10 @@ from mavlink_defs.params.param import Param as P
 GROUP = "Logging"
 
 PARAMS = (
-    P("LOG_BITMASK", "INT32", 180222, 0, 2147483647, "",
-      "what to log: 1 = ATTITUDE_FAST (ATT/RATE at loop rate), 2 = ATTITUDE_MED, 4 = GPS, 8 = PM, 16 = CTUN, "
+    # ArduCopter's default 180222 plus ATTITUDE_FAST and IMU_FAST: IMU, RATE, ATT, PIDs and RCOU
+    # at the 400 Hz loop rate, so logs are fit for model identification.
+    P("LOG_BITMASK", "INT32", 442367, 0, 2147483647, "",
+      "what to log (default: ArduCopter's 180222 + ATTITUDE_FAST + IMU_FAST): 1 = ATTITUDE_FAST (ATT/RATE at loop rate), 2 = ATTITUDE_MED, 4 = GPS, 8 = PM, 16 = CTUN, "
       "32 = NTUN, 64 = RCIN, 128 = IMU, 256 = CMD, 512 = CURRENT, 1024 = RCOUT, 2048 = OPTFLOW, 4096 = PID, "
       "8192 = COMPASS, 32768 = CAMERA, 131072 = MOTBATT, 262144 = IMU_FAST, 524288 = IMU_RAW"),
     P("LOG_DISARMED", "INT8", 0, 0, 3, "", "log while disarmed: 0 = no, 1 = yes"),

@@ -38,7 +38,7 @@ class FlightLogger:
             "Vehicle: %s" % vehicle.name,
             "Frame: QUAD/X" if vehicle.frame == "quad_x" else "Frame: QUAD/PLUS",
         ]
-        self.writer = DataFlashWriter(self.path, params=list(params.log_rows()), messages=banner)
+        self.writer = DataFlashWriter(self.path, params=list(params.with_defaults()), messages=banner)
         w = self.writer.writer_for
         self._att, self._rate, self._imu = w("ATT"), w("RATE"), w("IMU")
         self._rcin, self._rcou, self._ctun = w("RCIN"), w("RCOU"), w("CTUN")
@@ -46,18 +46,16 @@ class FlightLogger:
         self._baro, self._gps, self._bat = w("BARO"), w("GPS"), w("BAT")
         self._motb, self._xkf1, self._vibe = w("MOTB"), w("XKF1"), w("VIBE")
         self._mag, self._sim, self._sim2, self._simx = w("MAG"), w("SIM"), w("SIM2"), w("SIMX")
-        self._mode = None
-        self._armed = None
         self._ticks = 0
         self._vibe_mean = [0.0, 0.0, -9.80665]
         self._vibe_sq = [0.0, 0.0, 0.0]
         self.vehicle = vehicle
         self._mask_version = None
         self._refresh_mask()
-        params.subscribe(self._on_param)
+        self._unsubscribe = params.subscribe(self._on_param)
 
     def _on_param(self, name, value):
-        self.writer.write_parm(name, value, self.params.default(name))
+        self.writer.write_parm(name, value, self.params.defaults_for(name))
 
     def _refresh_mask(self):
         self._mask_version = self.params.version
@@ -170,25 +168,19 @@ class FlightLogger:
             self._vibe_sq[i] += 0.0309 * (d * d - self._vibe_sq[i])
 
     def _events(self, fc, t):
+        """Write what the FC queued this tick; Simulation clears the queues after the tick."""
         w = self.writer
-        if fc.mode_num != self._mode:
-            self._mode = fc.mode_num
-            w.write_mode(fc.mode_num, getattr(fc, "mode_reason", 0), t)
-        if fc.armed != self._armed:
-            self._armed = fc.armed
-            w.write("ARM", t, 1 if fc.armed else 0, int(self.params.get("ARMING_CHECK")), 0, 0)
-        events = fc.events
-        if events:
-            for ev in events:
-                w.write_event(ev, t)
-            events.clear()
-        msgs = fc.messages
-        if msgs:
-            for _, text in msgs:
-                w.write_msg(text, t)
-            # the link drains its own copy; the logger only consumes what it has written
-            fc.logged_messages = getattr(fc, "logged_messages", 0) + len(msgs)
+        for mode_num, reason in fc.mode_changes:
+            w.write_mode(mode_num, reason, t)
+        for arm_state, checks, forced, method in fc.arm_records:
+            w.write("ARM", t, arm_state, checks, forced, method)
+        for ev in fc.events:
+            w.write_event(ev, t)
+        for sub, code in fc.errors:
+            w.write("ERR", t, sub, code)
+        for _, text in fc.messages:
+            w.write_msg(text, t)
 
     def close(self) -> None:
-        self.params.unsubscribe(self._on_param)
+        self._unsubscribe()
         self.writer.close()
