@@ -18,6 +18,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from mavlink_defs.modes import MODES
+from quad_sitl.errors import InputError
 from quad_sitl.scenario.expectations import REGISTRY as EXPECTATIONS
 from quad_sitl.scenario.expectations import Sample
 from quad_sitl.scenario.loader import ScenarioSpec, load_scenario, parse_scenario
@@ -304,7 +305,10 @@ class Scenario:
         logger = None
         if log_dir is not None:
             from quad_sitl.logs.flight_logger import FlightLogger
-            logger = FlightLogger(log_dir, params, spec.vehicle, seed)
+            try:
+                logger = FlightLogger(log_dir, params, spec.vehicle, seed)
+            except OSError as exc:
+                raise InputError("--log-dir", None, str(log_dir), f"a writable directory ({exc.strerror})") from None
         sim = Simulation(spec.vehicle, params, seed=seed, logger=logger, initial_state=spec.initial)
         timeline = Timeline(spec)
         faults = Faults(spec, timeline)
