@@ -1,0 +1,178 @@
+"""MAVLink transports, named like pymavlink/MAVProxy connection strings, all non-blocking.
+
+``udpout:HOST:PORT`` send there (replies are read, the address is never re-learned);
+``udpin:HOST:PORT`` / ``udp:`` listen, one link per peer address seen; ``tcpin:HOST:PORT`` listen,
+one link per accepted client; ``tcp:HOST:PORT`` connect out, reconnecting every second on
+failure; ``/dev/ttyX[:BAUD]`` or ``serial:/dev/ttyX:BAUD`` (also ``,BAUD``) via pyserial.
+
+The server polls each endpoint once per tick: at most ``RX_BUDGET_BYTES`` are read per link per
+tick and every link has a capped outgoing queue (the oldest packets are dropped and counted), so
+a slow or hostile peer can never stall the simulation. Listeners bind 127.0.0.1 unless the spec
+names a host; ``bind_host`` (``--bind``) overrides the host of every listener.
+"""
+
+from __future__ import annotations
+
+import socket
+
+from quad_sitl.errors import InputError
+from quad_sitl.link.links import (RX_BUDGET_BYTES, TX_QUEUE_MAX_BYTES, Endpoint, Link,
+                                  LinkStats, resolve)
+from quad_sitl.link.stream_endpoints import SerialPort, TcpIn, TcpOut
+
+__all__ = ["Endpoint", "Link", "LinkStats", "TX_QUEUE_MAX_BYTES", "RX_BUDGET_BYTES", "UdpOut", "UdpIn", "TcpIn",
+           "TcpOut", "SerialPort", "KINDS", "parse_endpoint", "open_endpoint"]
+
+DATAGRAM_MAX = 1400          # UDP: packets are coalesced up to this size per datagram
+MAX_UDP_PEERS = 16           # per udpin endpoint
+DEFAULT_BAUD = 115200
+DEFAULT_LISTEN_HOST = "127.0.0.1"
+SPEC_HELP = "udpout:HOST:PORT, udpin:HOST:PORT, udp:HOST:PORT, tcpin:HOST:PORT, tcp:HOST:PORT or /dev/ttyX[:BAUD]"
+
+
+def _send_datagrams(sock, link: Link, addr) -> None:
+    packets = link.take_queue()
+    i, n = 0, len(packets)
+    while i < n:
+        chunk, size = [], 0
+        while i < n and (not chunk or size + len(packets[i]) <= DATAGRAM_MAX):
+            chunk.append(packets[i])
+            size += len(packets[i])
+            i += 1
+        try:
+            sock.sendto(b"".join(chunk), addr)
+        except (BlockingIOError, InterruptedError):
+            link.stats.tx_drops += n - i + len(chunk)
+            return
+        except OSError:
+            link.stats.tx_errors += 1
+
+
+def _recv_datagrams(sock):
+    """Yield (data, addr) until the socket is empty or the per-tick budget is spent."""
+    got = 0
+    while got < RX_BUDGET_BYTES:
+        try:
+            data, addr = sock.recvfrom(65535)
+        except (BlockingIOError, InterruptedError):
+            return
+        except OSError:          # e.g. ICMP port unreachable surfaced on Linux
+            return
+        got += len(data)
+        yield data, addr
+
+
+class UdpOut(Endpoint):
+    kind = "udpout"
+
+    def open(self) -> None:
+        self.addr = resolve(self.host, self.port, self.spec)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setblocking(False)
+        if self.host.endswith(".255"):
+            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_BROADCAST, 1)
+        self.link = self._new_link(self.spec, self.addr)
+
+    def fds(self) -> list:
+        return [self.sock.fileno()]
+
+    def poll(self, ready=None) -> list:
+        if ready is not None and self.sock.fileno() not in ready:
+            return []
+        return [(self.link, data) for data, _ in _recv_datagrams(self.sock)]
+
+    def flush(self) -> None:
+        if self.link._q:
+            _send_datagrams(self.sock, self.link, self.addr)
+
+    def close(self) -> None:
+        super().close()
+        self.sock.close()
+
+
+class UdpIn(Endpoint):
+    kind = "udpin"
+    listener = True
+
+    def open(self) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            self.sock.bind((self.host, self.port))
+        except OSError as e:
+            self.sock.close()
+            raise InputError(self.spec, None, f"{self.host}:{self.port}", f"a free UDP port ({e.strerror})") from None
+        self.sock.setblocking(False)
+        self.port = self.sock.getsockname()[1]
+        self.peers: dict = {}
+
+    def fds(self) -> list:
+        return [self.sock.fileno()]
+
+    def poll(self, ready=None) -> list:
+        if ready is not None and self.sock.fileno() not in ready:
+            return []
+        out = []
+        for data, addr in _recv_datagrams(self.sock):
+            link = self.peers.get(addr)
+            if link is None:
+                if len(self.peers) >= MAX_UDP_PEERS:
+                    self.refused_peers += 1
+                    continue
+                link = self.peers[addr] = self._new_link(f"{self.kind}:{self.host}:{self.port} <- {addr[0]}:{addr[1]}", addr)
+            out.append((link, data))
+        return out
+
+    def flush(self) -> None:
+        for addr, link in self.peers.items():
+            if link._q:
+                _send_datagrams(self.sock, link, addr)
+
+    def close(self) -> None:
+        super().close()
+        self.peers.clear()
+        self.sock.close()
+
+
+KINDS = {"udpout": UdpOut, "udpin": UdpIn, "udp": UdpIn, "tcpin": TcpIn, "tcp": TcpOut, "serial": SerialPort}
+
+
+def parse_endpoint(spec: str, default_kind: str = "udpout", bind_host: str | None = None):
+    """(class, host, port) of one connection string; InputError naming it when malformed."""
+    s = str(spec).strip()
+    kind, rest = (s.split(":", 1) if ":" in s and s.split(":", 1)[0] in KINDS else (None, s))
+    if kind is None and (s.startswith("/") or s.upper().startswith("COM")):
+        kind, rest = "serial", s
+    if kind == "serial":
+        dev, _, baud = rest.replace(",", ":").partition(":")
+        try:
+            baud_i = int(baud) if baud else DEFAULT_BAUD
+        except ValueError:
+            raise InputError(spec, None, baud, "a baud rate (integer), e.g. /dev/ttyUSB0:57600") from None
+        if not dev or baud_i <= 0:
+            raise InputError(spec, None, spec, SPEC_HELP)
+        return SerialPort, dev, baud_i
+    kind = kind or default_kind
+    host, sep, port = rest.rpartition(":")
+    if not sep:
+        host, port = "", rest
+    try:
+        port_i = int(port)
+    except ValueError:
+        raise InputError(spec, None, spec, SPEC_HELP) from None
+    if not 0 <= port_i <= 65535 or (port_i == 0 and kind in ("udpout", "tcp")):
+        raise InputError(spec, None, port_i, "a port number 1..65535")
+    cls = KINDS[kind]
+    if cls in (UdpIn, TcpIn):
+        host = bind_host if bind_host is not None else (host or DEFAULT_LISTEN_HOST)
+    elif not host:
+        host = "127.0.0.1"
+    return cls, host, port_i
+
+
+def open_endpoint(spec: str, channel: int, on_link=None, on_close=None, default_kind: str = "udpout",
+                  bind_host: str | None = None) -> Endpoint:
+    cls, host, port = parse_endpoint(spec, default_kind, bind_host)
+    ep = cls(spec, host, port, channel, on_link, on_close)
+    ep.open()
+    return ep

@@ -1,0 +1,30 @@
+"""Registry of MAVLink protocol units (see base.py for the interface).
+
+Order matters only when two units handle the same message type: all of them are called, in
+this order. Each unit is one module with one class; a module that is not there yet is simply
+not imported. To add a unit: create ``protocols/<name>.py`` and append one import line and one
+REGISTRY entry below (other engineers append theirs: params, commands, log_transfer, ftp,
+mission, rc_override).
+"""
+
+from __future__ import annotations
+
+from quad_sitl.link.protocols.heartbeat import Heartbeat
+from quad_sitl.link.protocols.identity import Identity
+from quad_sitl.link.protocols.streams import Streams
+from quad_sitl.link.protocols.timesync import Timesync
+from quad_sitl.link.protocols.setup_signing import SetupSigning
+
+REGISTRY: list[type] = [
+    Heartbeat,
+    Identity,
+    Timesync,
+    Streams,
+    SetupSigning,
+]
+
+# --- other units: append an import and a REGISTRY.append(...) line per module -------------
+from quad_sitl.link.protocols.log_transfer import LogTransfer  # noqa: E402
+REGISTRY.append(LogTransfer)
+from quad_sitl.link.protocols.ftp import Ftp  # noqa: E402
+REGISTRY.append(Ftp)

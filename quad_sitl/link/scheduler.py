@@ -1,0 +1,104 @@
+"""The per-link message scheduler (a mixin of MavlinkServer), in sim time.
+
+Protocol units register a builder per message id (``builder(link) -> msg | None``) with an
+optional default interval (HEARTBEAT: 1 s). Each link then holds ``intervals`` (msg id -> us)
+and ``next_due``; ``_run_schedule(now)`` sends what is due every tick (a link whose earliest
+due time is in the future costs one comparison). The same builders serve REQUEST_MESSAGE
+(``send_now``) and SET_MESSAGE_INTERVAL (``set_interval``); the stream logic is in
+protocols/streams.py.
+"""
+
+from __future__ import annotations
+
+import logging
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+log = logging.getLogger("quad_sitl.link")
+
+TICK_US = 2500              # the 400 Hz loop: no message can be scheduled faster
+_NEVER = 1 << 62
+
+
+def msg_id(name_or_id) -> int | None:
+    """MAVLink message id from a name ("ATTITUDE") or an id; None when the dialect lacks it."""
+    if isinstance(name_or_id, int):
+        return name_or_id if name_or_id in mavlink2.mavlink_map else None
+    return getattr(mavlink2, "MAVLINK_MSG_ID_" + str(name_or_id).upper(), None)
+
+
+def msg_name(mid: int) -> str:
+    cls = mavlink2.mavlink_map.get(mid)
+    return cls.msgname if cls is not None else f"UNKNOWN_{mid}"
+
+
+class Scheduler:
+    """Needs ``self.sim`` (time_us), ``self.endpoints``, ``self.send(link, msg)``,
+    ``self.internal_errors`` and ``self._builders`` / ``self._defaults`` dicts."""
+
+    def register_message(self, name_or_id, builder, default_interval_us: int = 0) -> int:
+        """``builder(link) -> msg | None`` serves REQUEST_MESSAGE and periodic sending of that id."""
+        mid = msg_id(name_or_id)
+        if mid is None:
+            raise ValueError(f"{name_or_id!r} is not a message of the ardupilotmega dialect")
+        self._builders[mid] = builder
+        if default_interval_us > 0:
+            self._defaults[mid] = int(default_interval_us)
+        return mid
+
+    def has_message(self, mid: int) -> bool:
+        return mid in self._builders
+
+    def default_interval(self, mid: int) -> int:
+        return self._defaults.get(mid, 0)
+
+    def interval(self, link, mid: int) -> int:
+        """Current interval (us) of a message on a link; 0 when it is not sent periodically."""
+        return link.intervals.get(mid, 0)
+
+    def set_interval(self, link, mid: int, interval_us: int) -> None:
+        """Send ``mid`` every ``interval_us`` on ``link`` (<= 0 stops it); first one at the next tick."""
+        if interval_us <= 0:
+            link.intervals.pop(mid, None)
+            link.next_due.pop(mid, None)
+            return
+        interval_us = max(int(interval_us), TICK_US)
+        if link.intervals.get(mid) != interval_us:
+            link.intervals[mid] = interval_us
+            link.next_due[mid] = self.sim.time_us
+            link.next_wake = 0
+
+    def build(self, link, mid: int):
+        builder = self._builders.get(mid)
+        if builder is None:
+            return None
+        try:
+            return builder(link)
+        except Exception:
+            self.internal_errors += 1
+            link.stats.errors["builder"] = link.stats.errors.get("builder", 0) + 1
+            log.exception("building %s", msg_name(mid))
+            return None
+
+    def send_now(self, link, mid: int) -> bool:
+        msg = self.build(link, mid)
+        return msg is not None and self.send(link, msg)
+
+    def _run_schedule(self, now: int) -> None:
+        for ep in self.endpoints:
+            for link in ep.links:
+                if now < link.next_wake:
+                    continue
+                nxt = _NEVER
+                due_map, intervals = link.next_due, link.intervals
+                for mid, due in due_map.items():
+                    if due <= now:
+                        self.send_now(link, mid)
+                        iv = intervals[mid]
+                        due += iv
+                        if due <= now:       # fell behind (slow sim start, reboot): no burst
+                            due = now + iv
+                        due_map[mid] = due
+                    if due < nxt:
+                        nxt = due
+                link.next_wake = nxt

@@ -1,0 +1,389 @@
+"""MavlinkServer: endpoints + parsing + routing + protocol units + a per-link message scheduler.
+
+Installed as a tick hook (``sim.tick_hooks.append(server.tick)``); each 400 Hz tick it
+1. polls every endpoint (bounded bytes per link), parses with the link's own pymavlink
+   instance (robust parsing), counts bad data / CRC / unknown ids / signature rejects;
+2. routes messages addressed to us (target_system 0 or SYSID_THISMAV; target_component 0 or
+   ours) to the protocol units listing their type; others are only counted;
+3. sends the flight controller's new STATUSTEXTs, runs every unit's ``update(now_us)`` and the
+   scheduler (HEARTBEAT 1 Hz, stream rates, SET_MESSAGE_INTERVAL), then flushes the queues.
+Nothing here blocks, reads the wall clock for sim purposes, or lets an exception escape.
+"""
+
+from __future__ import annotations
+
+import logging
+import select
+import traceback
+from collections import deque
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from quad_sitl.link.endpoints import open_endpoint
+from quad_sitl.link.scheduler import TICK_US, Scheduler, msg_id, msg_name
+
+__all__ = ["MavlinkServer", "TICK_US", "msg_id", "msg_name"]
+
+log = logging.getLogger("quad_sitl.link")
+
+MAX_CHANNEL = 6             # SR0_..SR6_
+STATUSTEXT_LEN = 50
+STATUSTEXT_MAX = 200        # longer texts are cut (4 chunks)
+
+
+def _classify(reason: str) -> str:
+    r = reason.lower()
+    if "signature" in r:
+        return "signature"
+    if "crc" in r:
+        return "bad_crc"
+    if "prefix" in r:
+        return "garbage"
+    return "bad_data"
+
+
+class MavlinkServer(Scheduler):
+    def __init__(self, sim, endpoints, signing_key=None, require_signing: bool = False,
+                 bind_host: str | None = None, protocols=None, state_dir=None):
+        from quad_sitl.link.signing import Signing
+
+        self.sim = None
+        self.state_dir = state_dir
+        self.endpoints = []
+        self.compid = 1
+        self.encoder = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)   # for *_encode only
+        self.handler_errors = deque(maxlen=20)    # (link name, message type, traceback)
+        self.internal_errors = 0
+        self.unhandled: dict[str, int] = {}
+        self.reboot_requested = False
+        self._protocol_classes = protocols
+        self.protocols: list = []
+        self._by_name: dict = {}
+        self._dispatch: dict = {}
+        self._builders: dict = {}
+        self._defaults: dict = {}
+        self._statustext_id = 0
+        self._ticks = 0
+        self._unsubscribe = None
+        self._fd_versions = None
+        self._poller = None
+        self._links = None
+        self._updaters = []
+        self.signing = Signing(self, signing_key, require_signing)
+        self.attach(sim)
+        try:
+            for i, spec in enumerate(endpoints):
+                self.endpoints.append(open_endpoint(spec, min(i, MAX_CHANNEL), self._on_link,
+                                                    self._on_link_closed, bind_host=bind_host))
+                self._links = None
+        except Exception:
+            self.close()
+            raise
+
+    # --- vehicle binding (construction and reboot) ---------------------------------------
+    def attach(self, sim) -> None:
+        """Bind to a (new) Simulation: fresh protocol units, schedules and FC message index."""
+        if self.sim is not None:
+            self._close_protocols()
+            if self.tick in self.sim.tick_hooks:
+                self.sim.tick_hooks.remove(self.tick)
+            if self._unsubscribe:
+                self._unsubscribe()
+        self.sim = sim
+        self.reboot_requested = False
+        self._msg_list, self._msg_seen, self._msg_last = None, 0, None
+        self._builders, self._defaults = {}, {}
+        self._unsubscribe = sim.params.subscribe(self._on_param) if hasattr(sim.params, "subscribe") else None
+        self.sysid = self._read_sysid()
+        self.encoder.srcSystem = self.sysid
+        self._install_fc_sink()
+        if self._protocol_classes is None:
+            from quad_sitl.link.protocols import REGISTRY
+            classes = list(REGISTRY)
+        else:
+            classes = list(self._protocol_classes)
+        self.protocols, self._by_name, self._dispatch = [], {}, {}
+        for cls in classes:
+            unit = cls(self)
+            self.protocols.append(unit)
+            self._by_name[unit.name] = unit
+            for t in unit.handles:
+                self._dispatch.setdefault(t, []).append(unit)
+        from quad_sitl.link.protocols.base import Protocol   # here: the registry imports this module
+        self._updaters = [(u.name, u.update) for u in self.protocols if type(u).update is not Protocol.update]
+        sim.tick_hooks.append(self.tick)
+        for link in self.links:
+            link.intervals.clear()
+            link.next_due.clear()
+            link.next_wake = 0
+            link.last_heartbeat_us = link.last_rx_us = None
+            link.data.clear()
+            self._setup_link(link)
+
+    def request_reboot(self) -> None:
+        """Ask the run loop to rebuild the vehicle from the saved params (MAV_CMD_PREFLIGHT_REBOOT)."""
+        self.reboot_requested = True
+
+    def _read_sysid(self) -> int:
+        try:
+            return int(self.sim.params.get("SYSID_THISMAV"))
+        except Exception:
+            return 1
+
+    def _on_param(self, name, value) -> None:
+        if name == "SYSID_THISMAV":
+            self.sysid = int(value)
+            self.encoder.srcSystem = self.sysid
+            for link in self.links:
+                link.mav.srcSystem = self.sysid
+
+    def _install_fc_sink(self) -> None:
+        add = getattr(self.sim.fc, "add_message_sink", None)
+        self._fc_sink = callable(add)
+        if self._fc_sink:
+            add(lambda severity, text: self.statustext(severity, text))
+
+    # --- API for protocol units -------------------------------------------------------------
+    @property
+    def params(self):
+        return self.sim.params
+
+    @property
+    def fc(self):
+        return self.sim.fc
+
+    @property
+    def time_us(self) -> int:
+        return self.sim.time_us
+
+    def boot_time_ms(self) -> int:
+        return (self.sim.time_us // 1000) & 0xFFFFFFFF
+
+    @property
+    def links(self) -> list:
+        """Every live link (a cached list: do not mutate)."""
+        if self._links is None:
+            self._links = [link for ep in self.endpoints for link in ep.links]
+        return self._links
+
+    def protocol(self, name: str):
+        return self._by_name.get(name)
+
+    def send(self, link, msg) -> bool:
+        """Pack ``msg`` for this link (its seq, v1/v2, signing) and queue it; False if impossible."""
+        if link.closed or (link.mavlink1 and msg.id > 255):
+            return False
+        try:
+            link.mav.send(msg, force_mavlink1=link.mavlink1)
+        except Exception:
+            link.stats.tx_errors += 1
+            self.internal_errors += 1
+            log.exception("packing %s for %s", msg.get_type(), link.name)
+            return False
+        return True
+
+    def broadcast(self, msg) -> None:
+        for link in self.links:
+            self.send(link, msg)
+
+    def statustext(self, severity: int, text: str, link=None) -> None:
+        """STATUSTEXT to one link or all; > 50 chars are chunked with id/chunk_seq as ArduPilot."""
+        raw = str(text).encode("ascii", "replace")[:STATUSTEXT_MAX]
+        if len(raw) <= STATUSTEXT_LEN:
+            pieces, sid = [raw], 0
+        else:
+            pieces = [raw[i:i + STATUSTEXT_LEN] for i in range(0, len(raw), STATUSTEXT_LEN)]
+            if len(raw) % STATUSTEXT_LEN == 0:
+                pieces.append(b"")          # MAVLink: a chunked text ends with a short chunk
+            self._statustext_id = self._statustext_id % 0xFFFF + 1
+            sid = self._statustext_id
+        targets = [link] if link is not None else self.links
+        for seq, piece in enumerate(pieces):
+            msg = self.encoder.statustext_encode(int(severity), piece, sid, seq)
+            for target in targets:
+                self.send(target, msg)
+
+    # --- the tick -------------------------------------------------------------------------
+    def _ready_fds(self) -> set:
+        """One poll(2) over every endpoint fd; re-registered when an endpoint's fds change."""
+        versions = [ep.fds_version for ep in self.endpoints]
+        if versions != self._fd_versions:
+            self._poller = select.poll()
+            for ep in self.endpoints:
+                for fd in ep.fds():
+                    self._poller.register(fd, select.POLLIN | select.POLLPRI)
+            self._fd_versions = versions
+        try:
+            return {fd for fd, _ in self._poller.poll(0)}
+        except (OSError, ValueError):
+            self._fd_versions = None
+            return set()
+
+    def tick(self, sim=None) -> None:
+        now = self.sim.time_us
+        ready = self._ready_fds()
+        for ep in self.endpoints:
+            if not ready and not ep.always_poll:
+                continue
+            try:
+                items = ep.poll(ready)
+            except Exception:
+                self.internal_errors += 1
+                log.exception("polling %s", ep.spec)
+                continue
+            for link, data in items:
+                self._receive(link, data, now)
+        if not self._fc_sink:
+            self._drain_fc_messages()
+        for name, update in self._updaters:
+            try:
+                update(now)
+            except Exception:
+                self.internal_errors += 1
+                self.handler_errors.append(("-", name + ".update", traceback.format_exc()))
+                log.exception("%s.update", name)
+        self._run_schedule(now)
+        self._ticks += 1
+        refresh = self._ticks % 40 == 0
+        for ep in self.endpoints:
+            if refresh:
+                for link in ep.links:
+                    link.stats.update_rates(now)
+                    self.signing.refresh(link)
+            try:
+                ep.flush()
+            except Exception:
+                self.internal_errors += 1
+                log.exception("flushing %s", ep.spec)
+
+    def _receive(self, link, data: bytes, now: int) -> None:
+        link.stats.rx_bytes += len(data)
+        try:
+            msgs = link.mav.parse_buffer(data)
+        except Exception:
+            link.stats.error("parse_exception")
+            link.reset_parser()
+            return
+        for msg in msgs or ():
+            self._on_message(link, msg, now)
+
+    def _on_message(self, link, msg, now: int) -> None:
+        t = msg.get_type()
+        stats = link.stats
+        if t == "BAD_DATA":
+            kind = _classify(str(getattr(msg, "reason", "")))
+            stats.error(kind)
+            if kind == "signature":
+                self.signing.rejected += 1
+            return
+        if t.startswith("UNKNOWN_"):
+            stats.error("unknown_msg")
+            return
+        stats.rx_packets += 1
+        src, comp = msg.get_srcSystem(), msg.get_srcComponent()
+        if src == self.sysid and comp == self.compid:
+            stats.rx_other_target += 1          # our own packets looped back by a router
+            return
+        link.last_rx_us = now
+        buf = msg.get_msgbuf()
+        if buf and buf[0] == 0xFE:
+            if not link.seen_v2:
+                link.mavlink1 = True
+        else:
+            link.seen_v2 = True
+            link.mavlink1 = False
+        if t == "HEARTBEAT":
+            link.sysid, link.compid, link.peer_type = src, comp, msg.type
+            link.last_heartbeat_us = now
+        elif link.sysid is None:
+            link.sysid, link.compid = src, comp
+        ts = getattr(msg, "target_system", None)
+        if ts is not None and ts != 0:
+            tc = getattr(msg, "target_component", 0)
+            if ts != self.sysid or (tc not in (0, self.compid)):
+                stats.rx_other_target += 1
+                return
+        units = self._dispatch.get(t)
+        if not units:
+            self.unhandled[t] = self.unhandled.get(t, 0) + 1
+            return
+        for unit in units:
+            try:
+                unit.handle(link, msg)
+            except Exception:
+                stats.error("handler")
+                self.handler_errors.append((link.name, t, traceback.format_exc()))
+                log.debug("handler %s failed on %s", unit.name, t, exc_info=True)
+
+    def _drain_fc_messages(self) -> None:
+        """Send FC messages appended since the last tick (the list is shared with the logger)."""
+        msgs = getattr(self.sim.fc, "messages", None)
+        if not msgs:
+            self._msg_list, self._msg_seen, self._msg_last = msgs, 0, None
+            return
+        i = self._msg_seen
+        if msgs is not self._msg_list or i > len(msgs) or (i and msgs[i - 1] is not self._msg_last):
+            self._msg_list, i = msgs, 0       # list replaced or cleared and refilled
+            for j in range(len(msgs) - 1, -1, -1):
+                if msgs[j] is self._msg_last:
+                    i = j + 1
+                    break
+        for item in msgs[i:]:
+            try:
+                severity, text = item
+            except (TypeError, ValueError):
+                continue
+            self.statustext(severity, text)
+        self._msg_seen, self._msg_last = len(msgs), msgs[-1]
+
+    # --- links ----------------------------------------------------------------------------
+    def _setup_link(self, link) -> None:
+        link.mav.srcSystem, link.mav.srcComponent = self.sysid, self.compid
+        self.signing.setup_link(link)
+        for mid, iv in self._defaults.items():
+            self.set_interval(link, mid, iv)
+        for unit in self.protocols:
+            try:
+                unit.on_link(link)
+            except Exception:
+                self.internal_errors += 1
+                log.exception("%s.on_link", unit.name)
+
+    def _on_link(self, link) -> None:
+        log.info("new link %s", link.name)
+        self._links = None
+        self._setup_link(link)
+
+    def _on_link_closed(self, link) -> None:
+        log.info("link closed %s", link.name)
+        self._links = None
+        for unit in self.protocols:
+            try:
+                unit.on_link_closed(link)
+            except Exception:
+                self.internal_errors += 1
+
+    def _close_protocols(self) -> None:
+        for unit in self.protocols:
+            try:
+                unit.close()
+            except Exception:
+                self.internal_errors += 1
+
+    def close(self) -> None:
+        """Flush what is queued, close the units and every endpoint, unhook from the sim."""
+        self._close_protocols()
+        for ep in self.endpoints:
+            try:
+                ep.flush()
+                ep.close()
+            except Exception:
+                pass
+        self.endpoints = []
+        self._links = None
+        if self.sim is not None and self.tick in self.sim.tick_hooks:
+            self.sim.tick_hooks.remove(self.tick)
+
+    def stats(self) -> list[dict]:
+        return [{"name": link.name, "channel": link.channel, "mavlink": 1 if link.mavlink1 else 2,
+                 "peer_sysid": link.sysid, **link.stats.as_dict()} for link in self.links]
