@@ -80,6 +80,7 @@ class Simulation:
             plant.step(dt)
         self.time_us += CONTROL_PERIOD_US
         plant.time_us = self.time_us
+        plant.snap.t_s = self.time_us * 1e-6  # re-anchor: no float drift over long runs
         if self.logger is not None:
             self.logger.tick(self)
         for hook in self.tick_hooks:

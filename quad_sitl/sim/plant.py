@@ -17,7 +17,7 @@ import math
 
 from quad_sitl.sim.battery import Battery
 from quad_sitl.sim.motors import Esc, rotor_geometry
-from quad_sitl.sim.rigid_body import RigidBody, euler_from_quat, quat_from_euler, rotation
+from quad_sitl.sim.rigid_body import RigidBody, euler_from_quat, quat_from_euler
 from quad_sitl.sim.snapshot import PlantSnapshot
 
 
@@ -56,7 +56,11 @@ class Plant:
         self._sync_snapshot()
 
     def set_pwm(self, pwm_us):
-        self.snap.pwm_us = list(pwm_us)
+        """Latch the motor PWM; the ESC map is evaluated here, once per control tick."""
+        s = self.snap
+        s.pwm_us = list(pwm_us)
+        esc = self.esc
+        s.omega_cmd_rad_s = [esc.omega_cmd(p) for p in s.pwm_us]
 
     def imu_effects(self):
         return self._by_hook["imu"]
@@ -65,39 +69,43 @@ class Plant:
     def step(self, dt_s: float) -> None:
         s = self.snap
         s.dt_s = dt_s
-        esc = self.esc
-        cmd = [esc.omega_cmd(p) for p in s.pwm_us]
-        s.omega_cmd_rad_s = cmd
-        omega = list(cmd)
-        for e in self._by_hook["omega"]:
+        hooks = self._by_hook
+        omega = list(s.omega_cmd_rad_s)
+        for e in hooks["omega"]:
             e.omega(s, omega, dt_s)
         s.omega_rad_s = omega
+        w0, w1, w2, w3 = omega
         kt, kq = s.thrust_coeff, s.torque_coeff
-        thrust = [kt * w * w for w in omega]
-        torque = [kq * w * w for w in omega]
-        for e in self._by_hook["rotor"]:
+        thrust = [kt * w0 * w0, kt * w1 * w1, kt * w2 * w2, kt * w3 * w3]
+        torque = [kq * w0 * w0, kq * w1 * w1, kq * w2 * w2, kq * w3 * w3]
+        for e in hooks["rotor"]:
             e.rotor(s, thrust, torque)
         s.thrust_n, s.torque_nm = thrust, torque
 
-        wn = we = wd = 0.0
-        for e in self._by_hook["wind"]:
-            a, b, c = e.wind(s)
-            wn += a
-            we += b
-            wd += c
-        s.wn, s.we, s.wd = wn, we, wd
-        rn, re, rd = s.vn - wn, s.ve - we, s.vd - wd
-        s.ua = s.r11 * rn + s.r21 * re + s.r31 * rd
-        s.va = s.r12 * rn + s.r22 * re + s.r32 * rd
-        s.wa = s.r13 * rn + s.r23 * re + s.r33 * rd
+        wind_fx = hooks["wind"]
+        if wind_fx:
+            wn = we = wd = 0.0
+            for e in wind_fx:
+                a, b, c = e.wind(s)
+                wn += a
+                we += b
+                wd += c
+            s.wn, s.we, s.wd = wn, we, wd
+            rn, re, rd = s.vn - wn, s.ve - we, s.vd - wd
+            s.ua = s.r11 * rn + s.r21 * re + s.r31 * rd
+            s.va = s.r12 * rn + s.r22 * re + s.r32 * rd
+            s.wa = s.r13 * rn + s.r23 * re + s.r33 * rd
+        else:
+            s.ua, s.va, s.wa = s.u, s.v, s.w
 
+        t0, t1, t2, t3 = thrust
         xs, ys, dirs = s.rotor_x_m, s.rotor_y_m, s.spin_dir
-        fz = -(thrust[0] + thrust[1] + thrust[2] + thrust[3])
-        mx = -(ys[0] * thrust[0] + ys[1] * thrust[1] + ys[2] * thrust[2] + ys[3] * thrust[3])
-        my = xs[0] * thrust[0] + xs[1] * thrust[1] + xs[2] * thrust[2] + xs[3] * thrust[3]
+        fz = -(t0 + t1 + t2 + t3)
+        mx = -(ys[0] * t0 + ys[1] * t1 + ys[2] * t2 + ys[3] * t3)
+        my = xs[0] * t0 + xs[1] * t1 + xs[2] * t2 + xs[3] * t3
         mz = dirs[0] * torque[0] + dirs[1] * torque[1] + dirs[2] * torque[2] + dirs[3] * torque[3]
         fx = fy = 0.0
-        for e in self._by_hook["wrench"]:
+        for e in hooks["wrench"]:
             a, b, c, d, f, g = e.wrench(s)
             fx += a
             fy += b
@@ -115,11 +123,10 @@ class Plant:
         else:
             s.on_ground = False
 
-        shaft_w = torque[0] * omega[0] + torque[1] * omega[1] + torque[2] * omega[2] + torque[3] * omega[3]
+        shaft_w = torque[0] * w0 + torque[1] * w1 + torque[2] * w2 + torque[3] * w3
         s.voltage_v = self.battery.update(shaft_w, self.efficiency, dt_s)
         s.current_a = self.battery.current_a
-        self.time_us += int(round(dt_s * 1e6))
-        s.t_s = self.time_us * 1e-6
+        s.t_s += dt_s
         self._sync_snapshot()
 
     def _ground_contact(self, st):
@@ -137,6 +144,7 @@ class Plant:
             st[3] = st[4] = st[5] = 0.0
             st[6], st[7], st[8], st[9] = q0, q1, q2, q3
             st[10] = st[11] = st[12] = 0.0
+            self.body.state = st
             s.on_ground = True
             self.specific_force = (0.0, 0.0, -g)
         else:
@@ -147,10 +155,21 @@ class Plant:
         pn, pe, pd, vn, ve, vd, q0, q1, q2, q3, p, q, r = self.body.state
         s.pn, s.pe, s.pd, s.vn, s.ve, s.vd = pn, pe, pd, vn, ve, vd
         s.p, s.q, s.r = p, q, r
-        (s.r11, s.r12, s.r13, s.r21, s.r22, s.r23, s.r31, s.r32, s.r33) = rotation(q0, q1, q2, q3)
-        s.u = s.r11 * vn + s.r21 * ve + s.r31 * vd
-        s.v = s.r12 * vn + s.r22 * ve + s.r32 * vd
-        s.w = s.r13 * vn + s.r23 * ve + s.r33 * vd
+        q00, q11, q22, q33 = q0 * q0, q1 * q1, q2 * q2, q3 * q3
+        q01, q02, q03 = q0 * q1, q0 * q2, q0 * q3
+        q12, q13, q23 = q1 * q2, q1 * q3, q2 * q3
+        r11 = s.r11 = q00 + q11 - q22 - q33
+        r12 = s.r12 = 2.0 * (q12 - q03)
+        r13 = s.r13 = 2.0 * (q13 + q02)
+        r21 = s.r21 = 2.0 * (q12 + q03)
+        r22 = s.r22 = q00 - q11 + q22 - q33
+        r23 = s.r23 = 2.0 * (q23 - q01)
+        r31 = s.r31 = 2.0 * (q13 - q02)
+        r32 = s.r32 = 2.0 * (q23 + q01)
+        r33 = s.r33 = q00 - q11 - q22 + q33
+        s.u = r11 * vn + r21 * ve + r31 * vd
+        s.v = r12 * vn + r22 * ve + r32 * vd
+        s.w = r13 * vn + r23 * ve + r33 * vd
         s.height_agl_m = -pd
 
     # --- truth accessors for sensors, logger and link -----------------------------------

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import math
 
+from quad_sitl.sim import rk4_jit
+
 
 def rotation(q0, q1, q2, q3):
     """Body->NED rotation matrix (row-major 9-tuple) of a unit quaternion."""
@@ -45,14 +47,37 @@ def quat_from_euler(roll, pitch, yaw):
 
 
 class RigidBody:
-    def __init__(self, mass_kg, ixx, iyy, izz, gravity):
+    """13-state rigid body. ``state`` is a plain list; assign a new list to change it."""
+
+    def __init__(self, mass_kg, ixx, iyy, izz, gravity, use_jit: bool | None = None):
         self.mass_kg = mass_kg
         self.ixx, self.iyy, self.izz = ixx, iyy, izz
         self.gravity = gravity
-        self.state = [0.0] * 13
-        self.state[6] = 1.0
+        self._jit = rk4_jit.available() if use_jit is None else use_jit
+        self._arr = rk4_jit.new_state() if self._jit else None
+        self.state = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+
+    @property
+    def state(self) -> list:
+        return self._state
+
+    @state.setter
+    def state(self, values) -> None:
+        self._state = list(values)
+        if self._jit:
+            self._arr[:] = self._state
 
     def step(self, dt, fx, fy, fz, mx, my, mz):
+        """Advance by dt with the body force (N) and moment (N.m) held constant."""
+        if self._jit:
+            arr = self._arr
+            rk4_jit.step(arr, dt, fx, fy, fz, mx, my, mz, 1.0 / self.mass_kg, self.gravity,
+                         self.ixx, self.iyy, self.izz)
+            s = self._state = arr.tolist()
+            return s
+        return self.step_python(dt, fx, fy, fz, mx, my, mz)
+
+    def step_python(self, dt, fx, fy, fz, mx, my, mz):
         """Advance by dt with the body force (N) and moment (N.m) held constant.
 
         Written out in scalars: this runs 1200 times per simulated second.
@@ -113,4 +138,4 @@ class RigidBody:
              q + w * (s1 + 2.0 * s2 + 2.0 * s3 + s4),
              r + w * (t1 + 2.0 * t2 + 2.0 * t3 + t4)]
         self.state = s
-        return s
+        return self._state
