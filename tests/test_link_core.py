@@ -364,7 +364,26 @@ def test_statustext_chunks_and_fc_messages(make):
     parts = [m for _, m in collect(c, st, 0.5, "STATUSTEXT")]
     assert len(parts) == 3 and len({m.id for m in parts}) == 1 and parts[0].id != 0
     assert "".join(m.text for m in sorted(parts, key=lambda m: m.chunk_seq)) == text
-    with st.lock:
-        st.sim.fc.messages.append((mavlink2.MAV_SEVERITY_WARNING, "PreArm: test message"))
-    m = c.recv_match(type="STATUSTEXT", blocking=True, timeout=10)
-    assert m.text == "PreArm: test message" and m.severity == mavlink2.MAV_SEVERITY_WARNING
+    with st.lock:                                   # a real FC message: the arming result text
+        ok, reason = st.sim.fc.arm(method="mavlink")
+    want = "Arming motors" if ok else reason
+    texts = [m.text for _, m in collect(c, st, 0.5, "STATUSTEXT")]
+    assert texts.count(want) == 1, (want, texts)
+
+
+def test_slow_peer_drops_oldest_never_stalls(make, monkeypatch):
+    import quad_sitl.link.links as links
+    monkeypatch.setattr(links, "TX_QUEUE_MAX_BYTES", 4096)
+    st = make(["tcpin:127.0.0.1:0"], speedup=20.0)
+    t = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    t.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    t.connect(("127.0.0.1", st.port()))
+    mav = mavlink2.MAVLink(None, 255, 190)
+    t.sendall(mav.request_data_stream_encode(1, 1, ALL_STREAMS, 50, 1).pack(mav))   # then never read
+    st.wait_sim(0.5)
+    st.server.endpoints[0].clients[st.server.links[0]].setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 4096)
+    t0 = st.sim.time_us
+    st.wait_sim(6.0)
+    link = st.server.links[0]
+    assert link.stats.tx_drops > 0 and link.queued_bytes <= 2 * 4096 + 300 and st.sim.time_us - t0 >= 6e6
+    t.close()

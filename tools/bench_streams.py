@@ -1,6 +1,6 @@
 """Benchmark: 50 Hz ATTITUDE to two ground stations while flying at 10x; target vs achieved speed.
 
-    python tools/bench_streams.py [--speedup 10] [--sim-s 20] [--rate 50] [--json]
+    python tools/bench_streams.py [--speedup 10] [--sim-s 20] [--rate 50] [--flood 5000] [--json]
 
 1. Baseline: the same flight (ALT_HOLD take-off and hover) with no MAVLink server, flat out:
    the machine's ceiling for this sim.
@@ -8,6 +8,8 @@
    pymavlink ground stations in separate processes (one UDP, one TCP) send HEARTBEATs and
    MAV_CMD_SET_MESSAGE_INTERVAL(ATTITUDE, 1e6/rate) (falls back to the server-side helper when
    no commands unit is loaded, and says so), and count what arrives.
+3. Flood: a burst of --flood PARAM_REQUEST_LIST + as many HEARTBEATs over TCP during 5 s of
+   paced sim time: how much the sim is slowed and the worst single server tick.
 Reported: target and achieved speedup, the ceiling, each GCS's ATTITUDE rate in sim time
 (from time_boot_ms) and in wall time, the link counters (tx packets, drops, rx errors).
 """
@@ -74,11 +76,58 @@ def baseline(sim_s: float) -> float:
     return sim_s / (time.perf_counter() - t0)
 
 
+def flood(speedup: float, n: int, sim_s: float = 5.0) -> dict:
+    """A burst of n PARAM_REQUEST_LIST + n HEARTBEAT over TCP while the sim runs paced."""
+    import socket
+
+    from pymavlink.dialects.v20 import ardupilotmega as m2
+
+    from quad_sitl.link.server import MavlinkServer
+    from quad_sitl.loop import Pacer, Simulation
+
+    sim = Simulation(seed=1)
+    server = MavlinkServer(sim, ["tcpin:127.0.0.1:0"])
+    worst = [0.0]
+
+    def timed_tick(s, _tick=server.tick):
+        t = time.perf_counter()
+        _tick(s)
+        worst[0] = max(worst[0], time.perf_counter() - t)
+
+    sim.tick_hooks[sim.tick_hooks.index(server.tick)] = timed_tick
+    mav = m2.MAVLink(None, 255, 190)
+    burst = b"".join(mav.param_request_list_encode(1, 1).pack(mav) for _ in range(n))
+    burst += b"".join(mav.heartbeat_encode(6, 8, 0, 0, 0).pack(mav) for _ in range(n))
+    sock = socket.create_connection(("127.0.0.1", server.endpoints[0].port))
+    sock.setblocking(False)
+    for _ in range(40):
+        sim.tick()
+    pacer = Pacer(speedup)
+    t0, start = time.perf_counter(), sim.time_us
+    sent = 0
+    while sim.time_us - start < sim_s * 1e6:
+        if sent < len(burst):
+            try:
+                sent += sock.send(burst[sent:])
+            except BlockingIOError:
+                pass
+        sim.tick()
+        pacer.pace(sim.time_us)
+    wall = time.perf_counter() - t0
+    rx = server.links[0].stats.rx_packets if server.links else 0
+    server.close()
+    sock.close()
+    return {"flood_messages": 2 * n, "received": rx, "sim_s": sim_s, "wall_s": round(wall, 3),
+            "achieved_speedup": round(sim_s / wall, 2), "target_speedup": speedup,
+            "worst_server_tick_ms": round(worst[0] * 1e3, 2)}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--speedup", type=float, default=10.0)
     ap.add_argument("--sim-s", type=float, default=20.0, help="sim seconds of the paced run")
     ap.add_argument("--rate", type=float, default=50.0, help="ATTITUDE rate asked by each GCS, Hz")
+    ap.add_argument("--flood", type=int, default=5000, help="burst size of the flood run (0: skip)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
 
@@ -90,12 +139,13 @@ def main(argv=None) -> int:
     ceiling = baseline(min(a.sim_s, 10.0))
     sim = Simulation(seed=1)
     server = MavlinkServer(sim, ["udpin:127.0.0.1:0", "tcpin:127.0.0.1:0"])
-    cost = [0.0, 0]                     # wall seconds spent in server.tick, ticks
+    cost = [0.0, 0, 0.0]                # wall s in server.tick, ticks, CPU s (this thread) in server.tick
 
     def timed_tick(s, _tick=server.tick):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.thread_time()
         _tick(s)
         cost[0] += time.perf_counter() - t
+        cost[2] += time.thread_time() - c
         cost[1] += 1
 
     sim.tick_hooks[sim.tick_hooks.index(server.tick)] = timed_tick
@@ -125,6 +175,7 @@ def main(argv=None) -> int:
                     fallback = True
     achieved = pacer.achieved(sim.time_us)
     link_us = cost[0] / max(cost[1], 1) * 1e6
+    link_cpu_us = cost[2] / max(cost[1], 1) * 1e6
     stats = server.stats()
     alt = sim.altitude_m()
     # keep ticking (unpaced, no sends needed) until the clients finish, then collect
@@ -132,19 +183,22 @@ def main(argv=None) -> int:
     for p in procs:
         p.join(10)
     server.close()
+    flooded = flood(a.speedup, a.flood) if a.flood > 0 else None
     report = {
         "target_speedup": a.speedup, "achieved_speedup": round(achieved, 2),
-        "ceiling_no_link_speedup": round(ceiling, 2), "link_us_per_tick": round(link_us, 1), "sim_s": a.sim_s, "altitude_end_m": round(alt, 2),
+        "ceiling_no_link_speedup": round(ceiling, 2), "link_us_per_tick": round(link_us, 1),
+        "link_cpu_us_per_tick": round(link_cpu_us, 1), "sim_s": a.sim_s, "altitude_end_m": round(alt, 2),
         "attitude_rate_asked_hz": a.rate, "set_message_interval_via": "server helper (no commands unit)"
         if fallback else "MAV_CMD_SET_MESSAGE_INTERVAL", "gcs": sorted(results, key=lambda r: r["gcs"]),
         "links": [{k: s[k] for k in ("name", "tx_packets", "tx_drops", "rx_packets", "rx_errors")} for s in stats],
-        "cpu": os.cpu_count(), "python": sys.version.split()[0],
+        "flood": flooded, "cpu": os.cpu_count(), "python": sys.version.split()[0],
     }
     if a.json:
         print(json.dumps(report, indent=2))
     else:
         print(f"speed: target {a.speedup:g}x, achieved {achieved:.2f}x (no-link ceiling {ceiling:.1f}x), "
-              f"{a.sim_s:g} s sim, end altitude {alt:.1f} m; server.tick {link_us:.1f} us per 400 Hz tick")
+              f"{a.sim_s:g} s sim, end altitude {alt:.1f} m; server.tick {link_us:.1f} us wall "
+              f"({link_cpu_us:.1f} us CPU) per 400 Hz tick")
         print(f"ATTITUDE asked at {a.rate:g} Hz via {report['set_message_interval_via']}")
         for r in report["gcs"]:
             print(f"  gcs {r['gcs']}: {r['attitude_received']} ATTITUDE, {r['rate_sim_hz']:.1f} Hz sim time, "
@@ -152,6 +206,11 @@ def main(argv=None) -> int:
         for s in report["links"]:
             print(f"  link {s['name']}: tx {s['tx_packets']} (drops {s['tx_drops']}), rx {s['rx_packets']} "
                   f"(errors {s['rx_errors']})")
+        if flooded:
+            f = flooded
+            print(f"flood: {f['flood_messages']} msgs burst over TCP, {f['received']} parsed; {f['sim_s']:g} s sim "
+                  f"in {f['wall_s']:.2f} s wall = {f['achieved_speedup']:.2f}x (target {f['target_speedup']:g}x), "
+                  f"worst server tick {f['worst_server_tick_ms']:.1f} ms")
     return 0
 
 

@@ -16,7 +16,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from quad_sitl.errors import InputError
 
-RX_BUDGET_BYTES = 65536      # per link per tick
+RX_BUDGET_BYTES = 16384      # per link per tick (400 Hz: 6.5 MB/s of sim time, far above real MAVLink)
 TX_QUEUE_MAX_BYTES = 262144  # per link; beyond it the oldest packets are dropped
 
 

@@ -91,7 +91,7 @@ class MavlinkServer(Scheduler):
                 self._unsubscribe()
         self.sim = sim
         self.reboot_requested = False
-        self._msg_list, self._msg_seen, self._msg_last = None, 0, None
+        self._msg_list, self._msg_seen, self._msg_last, self._msg_tick = None, 0, None, None
         self._builders, self._defaults = {}, {}
         self._unsubscribe = sim.params.subscribe(self._on_param) if hasattr(sim.params, "subscribe") else None
         self.sysid = self._read_sysid()
@@ -316,8 +316,23 @@ class MavlinkServer(Scheduler):
                 log.debug("handler %s failed on %s", unit.name, t, exc_info=True)
 
     def _drain_fc_messages(self) -> None:
-        """Send FC messages appended since the last tick (the list is shared with the logger)."""
+        """Send the FC's new STATUSTEXTs. The list is shared with the logger and never cleared here.
+
+        A Simulation that empties the FC queues after every tick (loop.Simulation does, after the
+        hooks) leaves exactly this tick's messages in the list: send them all, once per sim tick.
+        Otherwise the list only grows: send what was appended since the last look (by index, with
+        an identity check in case it was cleared and refilled meanwhile).
+        """
         msgs = getattr(self.sim.fc, "messages", None)
+        per_tick = getattr(self.sim, "drains_fc_queues", None)
+        if per_tick is None:
+            per_tick = callable(getattr(self.sim, "_drain_fc_queues", None))
+        if per_tick:
+            now = self.sim.time_us
+            if msgs and now != self._msg_tick:
+                self._msg_tick = now
+                self._send_fc(msgs)
+            return
         if not msgs:
             self._msg_list, self._msg_seen, self._msg_last = msgs, 0, None
             return
@@ -328,13 +343,16 @@ class MavlinkServer(Scheduler):
                 if msgs[j] is self._msg_last:
                     i = j + 1
                     break
-        for item in msgs[i:]:
+        self._send_fc(msgs[i:])
+        self._msg_seen, self._msg_last = len(msgs), msgs[-1]
+
+    def _send_fc(self, items) -> None:
+        for item in items:
             try:
                 severity, text = item
             except (TypeError, ValueError):
                 continue
             self.statustext(severity, text)
-        self._msg_seen, self._msg_last = len(msgs), msgs[-1]
 
     # --- links ----------------------------------------------------------------------------
     def _setup_link(self, link) -> None:

@@ -17,21 +17,37 @@ RECONNECT_S = 1.0            # tcp: out, wall seconds between attempts
 _SOFT_ERRNOS = (errno.EAGAIN, errno.EWOULDBLOCK, errno.EINTR)
 
 
-def _stream_flush(link: Link, write) -> bool:
-    """Write the queue through ``write(bytes) -> n``; False when the peer is gone."""
-    if not link._partial and not link._q:
-        return True
-    data = link._partial + b"".join(link.take_queue())
+def _write_some(write, data: bytes):
+    """Bytes written by ``write(data)`` (0 when it would block); None when the peer is gone."""
     try:
         n = write(data)
     except (BlockingIOError, InterruptedError):
-        n = 0
+        return 0
     except OSError as e:
-        if e.errno in _SOFT_ERRNOS:
-            n = 0
-        else:
+        return 0 if e.errno in _SOFT_ERRNOS else None
+    return n or 0
+
+
+def _stream_flush(link: Link, write) -> bool:
+    """Write the queue through ``write(bytes) -> n``; False when the peer is gone.
+
+    A half-written buffer is finished first; until it is, new packets wait in the (capped)
+    queue, so a peer that stops reading costs dropped packets, never memory or time.
+    """
+    if link._partial:
+        n = _write_some(write, link._partial)
+        if n is None:
             return False
-    link._partial = data[n:] if n is not None and n < len(data) else b""
+        link._partial = link._partial[n:]
+        if link._partial:
+            return True
+    if not link._q:
+        return True
+    data = b"".join(link.take_queue())
+    n = _write_some(write, data)
+    if n is None:
+        return False
+    link._partial = data[n:]
     return True
 
 

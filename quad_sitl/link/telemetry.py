@@ -133,14 +133,25 @@ class Telemetry:
             self._prearm = (now, ok)
         est = fc.est
         mode = int(getattr(fc, "mode_num", 0))
-        enabled = SENSORS
+        present = SENSORS
+        if self.server.sim.logger is not None:
+            present |= S.MAV_SYS_STATUS_LOGGING
+        try:
+            if float(self.server.params.get("FENCE_ENABLE")) > 0:
+                present |= S.MAV_SYS_STATUS_GEOFENCE
+        except Exception:
+            pass
+        enabled = present
         if mode in MANUAL_THROTTLE_MODES:
             enabled &= ~S.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
         if not fc_position_control(fc):
             enabled &= ~S.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
         if not getattr(fc, "armed", False):
             enabled &= ~S.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-        health = SENSORS
+        # health as GCS_MAVLINK::update_sensor_status_flags: GEOFENCE healthy unless breached
+        health = present | S.MAV_SYS_STATUS_GEOFENCE
+        if getattr(fc, "fence_breached", False):
+            health &= ~S.MAV_SYS_STATUS_GEOFENCE
         if f.gps_fix < 3:
             health &= ~S.MAV_SYS_STATUS_SENSOR_GPS
         if not est.healthy:
@@ -156,7 +167,7 @@ class Telemetry:
         drop = u16(10000.0 * st.rx_errors / total) if total else 0
         load = clamp_int(getattr(self.server, "load_permille", 0), 0, 1000)
         return link.mav.sys_status_encode(
-            SENSORS, enabled, health, load, u16(f.batt_voltage_v * 1000.0), i16(f.batt_current_a * 100.0),
+            present, enabled, health, load, u16(f.batt_voltage_v * 1000.0), i16(f.batt_current_a * 100.0),
             self._remaining_pct(f), drop, u16(st.rx_errors), 0, 0, 0, u16(self.server.internal_errors))
 
     def power_status(self, link):
