@@ -123,6 +123,9 @@ def _replay_inputs(ld: LogData):
     elif ld.has("EV"):
         events += [(float(t), "arm", int(i == 10)) for t, i in zip(ld.raw["EV"]["t_s"], ld.raw["EV"]["Id"])
                    if int(i) in (10, 11)]
+    arms = [e for e in events if e[1] == "arm"]
+    if arms and arms[0][2] == 0:        # the log starts armed (or lost its arming record)
+        events.insert(0, (t_ref, "arm", 1))
     if ld.has("MODE"):
         events += [(float(t), "mode", int(m)) for t, m in zip(ld.raw["MODE"]["t_s"], ld.raw["MODE"]["ModeNum"])]
     return t_ref, sorted(events, key=lambda e: e[0])
@@ -155,12 +158,15 @@ def _replay(ld: LogData, model: Model, progress=None) -> Evaluation:
     rec = np.empty((n_ticks, 12))
     ev_i = 0
     refused = []
+    pending = []        # refused actions are retried every tick until a newer one replaces them
     period = CONTROL_PERIOD_US * 1e-6
     for k in range(n_ticks):
         t_log = t_ref + sim.time_us * 1e-6 + period    # log time at the end of this tick
         while ev_i < len(events) and events[ev_i][0] <= t_log + 1e-9:
-            _, kind, val = events[ev_i]
+            pending = [p for p in pending if p[1] != events[ev_i][1]] + [events[ev_i]]
             ev_i += 1
+        for item in list(pending):
+            t_ev, kind, val = item
             if kind == "mode":
                 ok, why = sim.set_mode(val)
             elif val and not sim.fc.armed:
@@ -169,8 +175,13 @@ def _replay(ld: LogData, model: Model, progress=None) -> Evaluation:
                 ok, why = sim.disarm(force=True)
             else:
                 ok, why = True, ""
-            if not ok:
-                refused.append(f"{kind} {val} at {t_log:.2f} s: {why}")
+            if ok:
+                pending.remove(item)
+                if t_log - t_ev > 0.5:
+                    refused.append(f"{kind} {val} of {t_ev:.2f} s done only at {t_log:.2f} s")
+            elif t_log - t_ev > 10.0:
+                pending.remove(item)
+                refused.append(f"{kind} {val} at {t_ev:.2f} s: {why}")
         i = max(int(np.searchsorted(rc_t, t_log + 1e-9, side="right")) - 1, 0)
         for c in range(4):
             if rc[c] is not None:
@@ -183,7 +194,7 @@ def _replay(ld: LogData, model: Model, progress=None) -> Evaluation:
         if progress is not None and k % 4000 == 0:
             progress(k / max(n_ticks, 1))
     if refused:
-        notes.append("replay: refused " + "; ".join(refused[:5]))
+        notes.append("replay: " + "; ".join(refused[:5]))
     t = ld.t_s
     deg = np.degrees
     pred = {"roll": deg(np.interp(t, rec[:, 0], rec[:, 1])), "pitch": deg(np.interp(t, rec[:, 0], rec[:, 2])),
@@ -274,7 +285,7 @@ def run_compare(log, model=None, baseline=None, level: str = "accel", k_s: float
         evs.append(evaluate(ld, m, level, k_s, progress=lambda f, lb=label: step(f"replay: {lb}", f)))
     main = summarize(evs[0], ld)
     for ch, m in main["channels"].items():
-        if m["low_signal"]:
+        if m.get("low_signal"):
             warnings.append(f"{ch}: the log carries almost no signal beyond sensor noise (std "
                             f"{m['signal_std']:.3g} {m['units']}, lag-1 correlation {m['signal_acf1']:.2f}): "
                             "its fit % is not meaningful")

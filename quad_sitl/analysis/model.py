@@ -296,12 +296,13 @@ def ground_mask(ld, up_accel: np.ndarray | None = None, gravity: float = 9.80665
         events += [(float(ts), *table[int(i)]) for ts, i in zip(ev["t_s"], ev["Id"]) if int(i) in table]
     if ld.has("ARM"):
         events += [(float(ts), "armed", int(a != 0)) for ts, a in zip(ld.raw["ARM"]["t_s"], ld.raw["ARM"]["ArmState"])]
-    for key, initial in (("armed", 0), ("landed", 1)):
+    for key in ("armed", "landed"):
         evs = sorted((ts, val) for ts, k, val in events if k == key)
         if not evs:
             continue
         times = np.array([e[0] for e in evs])
-        vals = np.array([initial] + [e[1] for e in evs])
+        # records mark changes: before the first one the state was the opposite
+        vals = np.array([1 - evs[0][1]] + [e[1] for e in evs])
         state = vals[np.searchsorted(times, t, side="right")]
         ground |= (state == 0) if key == "armed" else (state == 1) & still
     return ground
