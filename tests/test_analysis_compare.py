@@ -300,3 +300,12 @@ def test_run_compare_returns_series_for_plots(sysid_log):
     result, evs, ld = run_compare(sysid_log, "thesis_f450")
     ev = evs[0]
     assert len(ev.t_s) == len(ld) and set(ev.measured) == set(CH6) and ev.used.sum() == result["samples"]["used"]
+
+
+def test_help_and_usage_errors(monkeypatch, capsys):
+    assert cli(["model", "--help"], monkeypatch) == 0
+    assert cli(["model", "compare", "--help"], monkeypatch) == 0
+    assert "--baseline" in capsys.readouterr().out
+    assert cli(["model", "compare", "x.bin", "--level", "sideways"], monkeypatch) == 2
+    assert cli(["model", "compare", "no_such.bin"], monkeypatch) == 2
+    assert capsys.readouterr().err.strip().splitlines()[-1].startswith("error:")

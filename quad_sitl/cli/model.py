@@ -24,7 +24,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                               description="Model vs measurement: compare a model file with a DataFlash "
                               "log, see where it fails, list the effects that may be missing.")
     sub = p.add_subparsers(dest="model_command", metavar="COMMAND", required=True)
-    c = sub.add_parser("compare", help="fit %, RMS, bias and whiteness per channel; by regime; worst windows",
+    c = sub.add_parser("compare", help="fit %%, RMS, bias and whiteness per channel; by regime; worst windows",
                        description="Compare a model with a log. Levels: accel = equation error (specific "
                        "force and angular acceleration from the logged state and RCOU), kstep = the "
                        "model integrated from the logged state every --k seconds, replay = the logged "
