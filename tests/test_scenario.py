@@ -421,7 +421,7 @@ def test_replay_of_a_flown_log_reproduces_its_rc_input(tmp_path):
     times = [t for t in b.times_s if 2.1 <= t <= 7.9]
     same = sum([a.value(ch, t) for ch in (1, 2, 3, 4)] == [b.value(ch, t) for ch in (1, 2, 3, 4)] for t in times)
     assert len(times) > 200 and same >= 0.97 * len(times)   # edges may shift by one RCIN sample
-    assert len({a.value(1, t) for t in times}) == 3         # the doublet is in there
+    assert {a.value(3, t) for t in times} >= {1400, 1500, 1600}   # the throttle doublet is in there
 
 
 @pytest.mark.parametrize("example", sorted(p.name for p in EXAMPLES.glob("*.toml")))
