@@ -135,3 +135,25 @@ def test_reboot_rebuilds_vehicle_keeps_links(tmp_path):
     assert runner.reboots == 1 and runner.sim is not first and runner.server.endpoints == []
     assert runner.sim.time_us == 1_500_000                   # 0.5 s before + the remaining 1.5 s
     assert endpoints and runner.server.sim is runner.sim
+
+
+def test_status_panel_renders(tmp_path):
+    import io
+
+    from rich.console import Console
+
+    from quad_sitl.cli.status_panel import StatusPanel
+    args = parser().parse_args(["run", "--speedup", "max", "--quiet", "--no-log", "--state-dir", str(tmp_path),
+                                "--master", "udpin:127.0.0.1:0", "--out", "none"])
+    runner = run_cli.Runner(args)
+    from quad_sitl.loop import Pacer
+    runner.pacer = Pacer(None)
+    for _ in range(400):
+        runner.sim.tick()
+    out = io.StringIO()
+    console = Console(file=out, force_terminal=True, width=120)
+    console.print(StatusPanel(runner, console=console).render())
+    runner.server.close()
+    runner.sim.close()
+    text = out.getvalue()
+    assert "STABILIZE" in text and "disarmed" in text and "udpin:127.0.0.1:" in text and "battery" in text
