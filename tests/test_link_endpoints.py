@@ -88,3 +88,53 @@ def _recv(sock):
         return sock.recv(65535)
     except OSError:
         return None
+
+
+def test_tcp_out_connects_late_and_reconnects():
+    import socket
+    import time
+
+    from quad_sitl.link.server import MavlinkServer
+    from quad_sitl.loop import Simulation
+
+    probe = socket.socket()
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()                                  # nobody listens yet: connects are refused
+    sim = Simulation(seed=1)
+    server = MavlinkServer(sim, [f"tcp:127.0.0.1:{port}"])
+    ep = server.endpoints[0]
+
+    def tick_until(pred, wall_s):
+        end = time.monotonic() + wall_s
+        while time.monotonic() < end and not pred():
+            sim.tick()
+        return pred()
+
+    try:
+        assert not tick_until(lambda: ep.connected, 0.3)
+        gcs = socket.socket()
+        gcs.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        gcs.bind(("127.0.0.1", port))
+        gcs.listen(1)
+        assert tick_until(lambda: ep.connected, 5.0)
+        conn, _ = gcs.accept()
+        conn.setblocking(False)
+        got = bytearray()
+
+        def heard():
+            try:
+                got.extend(conn.recv(4096))
+            except OSError:
+                pass
+            return len(got) > 0
+        assert tick_until(heard, 5.0) and got[0] == 0xFD          # our HEARTBEAT, MAVLink2
+        conn.close()                                              # the GCS goes away ...
+        assert tick_until(lambda: not ep.connected, 5.0)
+        assert tick_until(lambda: ep.connected, 5.0)              # ... and we dial again
+        gcs.accept()[0].close()
+        gcs.close()
+        assert ep.link.stats.tx_packets > 0 and server.links == [ep.link]
+    finally:
+        server.close()
+        sim.close()
