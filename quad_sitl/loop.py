@@ -67,13 +67,17 @@ class Simulation:
         self.time_us = 0
         self.logger = logger
         self.tick_hooks = []
+        self.fc_sinks = []
         self.frame = None
+        if logger is not None:
+            self.add_fc_sink(logger.fc_events)
 
     # --- the tick ----------------------------------------------------------------------
     def tick(self) -> None:
         plant = self.plant
         self.frame = frame = self.sensors.sample(self.time_us, plant)
         pwm = self.fc.update(self.time_us, frame, self.rc_channels)
+        self._publish_fc_queues()
         plant.set_pwm(pwm)
         dt = self.physics_dt_s
         for _ in range(self.substeps):
@@ -85,14 +89,22 @@ class Simulation:
             self.logger.tick(self)
         for hook in self.tick_hooks:
             hook(self)
-        self._drain_fc_queues()
+            self._publish_fc_queues()  # a hook may arm, change mode, ...
 
-    def _drain_fc_queues(self) -> None:
-        """The logger and the link read the FC's queues during the tick; empty them after."""
+    def add_fc_sink(self, sink) -> None:
+        """sink(fc, time_us) is called whenever the FC has queued messages, events, mode
+        changes, errors or ARM records; the queues are emptied after every sink has run."""
+        self.fc_sinks.append(sink)
+
+    def _publish_fc_queues(self) -> None:
         fc = self.fc
-        for queue in (fc.messages, fc.events, fc.mode_changes, fc.errors, fc.arm_records):
-            if queue:
-                queue.clear()
+        queues = (fc.messages, fc.events, fc.mode_changes, fc.errors, fc.arm_records)
+        if not any(queues):
+            return
+        for sink in self.fc_sinks:
+            sink(fc, self.time_us)
+        for queue in queues:
+            queue.clear()
 
     def run_for(self, seconds: float) -> None:
         end = self.time_us + int(round(seconds * 1e6))

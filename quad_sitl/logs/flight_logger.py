@@ -77,8 +77,6 @@ class FlightLogger:
         frame = sim.frame
         tel = fc.telemetry
         est = fc.est
-        self._events(fc, t)
-
         if self.att_every and n % self.att_every == 0:
             self._att(t, tel.des_roll_deg, est.roll * RAD2DEG, tel.des_pitch_deg, est.pitch * RAD2DEG,
                       tel.des_yaw_deg % 360.0, (est.yaw * RAD2DEG) % 360.0, 3)
@@ -96,7 +94,7 @@ class FlightLogger:
                       frame.acc_z, 0, 0, frame.imu_temp_c, 1, 1, 400, 400)
         if self.rcou_every and n % self.rcou_every == 0:
             pwm = sim.plant.snap.pwm_us
-            self._rcou(t, int(pwm[0]), int(pwm[1]), int(pwm[2]), int(pwm[3]), 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
+            self._rcou(t, round(pwm[0]), round(pwm[1]), round(pwm[2]), round(pwm[3]), 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
         self._vibe_update(frame)
         if n % 8 == 0:
             if self.mask & RCIN_BIT:
@@ -167,8 +165,8 @@ class FlightLogger:
             d = acc[i] - mean
             self._vibe_sq[i] += 0.0309 * (d * d - self._vibe_sq[i])
 
-    def _events(self, fc, t):
-        """Write what the FC queued this tick; Simulation clears the queues after the tick."""
+    def fc_events(self, fc, t):
+        """Simulation sink: write what the FC queued (MODE, ARM, EV, ERR, MSG) at time t."""
         w = self.writer
         for mode_num, reason in fc.mode_changes:
             w.write_mode(mode_num, reason, t)
