@@ -104,7 +104,14 @@ class MavlinkServer(Scheduler):
             classes = list(self._protocol_classes)
         self.protocols, self._by_name, self._dispatch = [], {}, {}
         for cls in classes:
-            unit = cls(self)
+            try:
+                unit = cls(self)
+            except Exception:             # a broken unit is left out, the others still run
+                self.internal_errors += 1
+                self.handler_errors.append(("-", getattr(cls, "name", cls.__name__) + ".__init__",
+                                            traceback.format_exc()))
+                log.exception("protocol unit %s failed to start", cls.__name__)
+                continue
             self.protocols.append(unit)
             self._by_name[unit.name] = unit
             for t in unit.handles:

@@ -6,7 +6,8 @@ unit's ``update(now_us)`` once per tick. A unit never blocks and never raises in
 server catches, counts (``link.stats.errors["handler"]``) and logs any exception.
 
 Per-link state goes in ``link.data[self.name]``; per-vehicle state in the instance (a reboot
-builds fresh units). Periodic messages are best registered with the server's scheduler
+builds fresh units). Units are built in registry order: look other units up with
+``server.protocol(name)`` when handling, not in ``__init__`` (a later one may not exist yet). Periodic messages are best registered with the server's scheduler
 (``server.register_message``), which then also serves SET_MESSAGE_INTERVAL / REQUEST_MESSAGE.
 
 Template::
