@@ -90,6 +90,18 @@ def test_legacy_thesis_gains_are_converted_for_the_x_frame():
     assert dict(spec.params) == {"ATC_RAT_RLL_P": pytest.approx(0.1476), "ANGLE_MAX": 4500}
 
 
+def test_params_file_initial_state_and_overrides(tmp_path):
+    write(tmp_path, "RATE_PIT_P 0.2\nANGLE_MAX 4000\n", "thesis.parm")
+    spec = parse_scenario({"duration_s": 1.0, "params_file": "thesis.parm", "params": {"ANGLE_MAX": 4500},
+                           "initial": {"alt_m": 2.0, "yaw_deg": 90.0},
+                           "vehicle_overrides": {"frame": {"mass_kg": 1.1}, "effects": {"ground_effect": {"k": 2.0}}}},
+                          str(tmp_path / "p.toml"), tmp_path)
+    store = spec.build_params()
+    assert store.get("ATC_RAT_PIT_P") == pytest.approx(0.18) and store.get("ANGLE_MAX") == 4500
+    assert spec.initial["pd"] == -2.0 and spec.initial["yaw"] == pytest.approx(math.pi / 2)
+    assert spec.vehicle.mass_kg == 1.1 and spec.vehicle.effects["ground_effect"]["k"] == 2.0
+
+
 def test_wind_table_enables_wind_and_a_drag_effect():
     spec = parse_scenario({"duration_s": 1.0, "wind": {"speed_m_s": 4.0, "direction_deg": 90.0}}, "w.toml")
     assert spec.vehicle.effects["wind"]["speed_m_s"] == 4.0
