@@ -85,13 +85,12 @@ class MavlinkServer(Scheduler):
         """Bind to a (new) Simulation: fresh protocol units, schedules and FC message index."""
         if self.sim is not None:
             self._close_protocols()
-            if self.tick in self.sim.tick_hooks:
-                self.sim.tick_hooks.remove(self.tick)
+            self._detach_sim()
             if self._unsubscribe:
                 self._unsubscribe()
         self.sim = sim
         self.reboot_requested = False
-        self._msg_list, self._msg_seen, self._msg_last, self._msg_tick = None, 0, None, None
+        self._msg_list, self._msg_seen, self._msg_last = None, 0, None
         self._builders, self._defaults = {}, {}
         self._unsubscribe = sim.params.subscribe(self._on_param) if hasattr(sim.params, "subscribe") else None
         self.sysid = self._read_sysid()
@@ -145,10 +144,22 @@ class MavlinkServer(Scheduler):
                 link.mav.srcSystem = self.sysid
 
     def _install_fc_sink(self) -> None:
-        add = getattr(self.sim.fc, "add_message_sink", None)
-        self._fc_sink = callable(add)
-        if self._fc_sink:
-            add(lambda severity, text: self.statustext(severity, text))
+        """FC STATUSTEXTs: the Simulation's FC-queue sinks (called before the queues are emptied),
+        else an FC message sink, else ``_drain_fc_messages`` each tick."""
+        add_sim = getattr(self.sim, "add_fc_sink", None)
+        add_fc = getattr(self.sim.fc, "add_message_sink", None)
+        self._fc_sink = callable(add_sim) or callable(add_fc)
+        if callable(add_sim):
+            add_sim(self._on_fc_queues)
+        elif callable(add_fc):
+            add_fc(lambda severity, text: self.statustext(severity, text))
+
+    def _on_fc_queues(self, fc, time_us) -> None:
+        try:
+            self._send_fc(fc.messages)
+        except Exception:
+            self.internal_errors += 1
+            log.exception("sending FC messages")
 
     # --- API for protocol units -------------------------------------------------------------
     @property
@@ -323,23 +334,9 @@ class MavlinkServer(Scheduler):
                 log.debug("handler %s failed on %s", unit.name, t, exc_info=True)
 
     def _drain_fc_messages(self) -> None:
-        """Send the FC's new STATUSTEXTs. The list is shared with the logger and never cleared here.
-
-        A Simulation that empties the FC queues after every tick (loop.Simulation does, after the
-        hooks) leaves exactly this tick's messages in the list: send them all, once per sim tick.
-        Otherwise the list only grows: send what was appended since the last look (by index, with
-        an identity check in case it was cleared and refilled meanwhile).
-        """
+        """Without FC sinks: send what was appended to ``fc.messages`` since the last look (by
+        index, with an identity check in case the list was cleared and refilled meanwhile)."""
         msgs = getattr(self.sim.fc, "messages", None)
-        per_tick = getattr(self.sim, "drains_fc_queues", None)
-        if per_tick is None:
-            per_tick = callable(getattr(self.sim, "_drain_fc_queues", None))
-        if per_tick:
-            now = self.sim.time_us
-            if msgs and now != self._msg_tick:
-                self._msg_tick = now
-                self._send_fc(msgs)
-            return
         if not msgs:
             self._msg_list, self._msg_seen, self._msg_last = msgs, 0, None
             return
@@ -406,8 +403,15 @@ class MavlinkServer(Scheduler):
                 pass
         self.endpoints = []
         self._links = None
-        if self.sim is not None and self.tick in self.sim.tick_hooks:
+        if self.sim is not None:
+            self._detach_sim()
+
+    def _detach_sim(self) -> None:
+        if self.tick in self.sim.tick_hooks:
             self.sim.tick_hooks.remove(self.tick)
+        sinks = getattr(self.sim, "fc_sinks", None)
+        if isinstance(sinks, list) and self._on_fc_queues in sinks:
+            sinks.remove(self._on_fc_queues)
 
     def stats(self) -> list[dict]:
         return [{"name": link.name, "channel": link.channel, "mavlink": 1 if link.mavlink1 else 2,
