@@ -215,7 +215,7 @@ def test_set_message_interval_and_request_message(make):
     c.mav.command_long_send(1, 1, mavlink2.MAV_CMD_REQUEST_MESSAGE, 0,
                             mavlink2.MAVLINK_MSG_ID_HOME_POSITION, 0, 0, 0, 0, 0, 0)
     home = c.recv_match(type="HOME_POSITION", blocking=True, timeout=10)
-    assert abs(home.latitude * 1e-7 - st.sim.vehicle.home_lat_deg) < 1e-6
+    assert abs(home.latitude * 1e-7 - st.sim.vehicle.home_lat_deg) < 1e-4          # first fix, +-10 m
 
 
 def test_timesync_reply(make):

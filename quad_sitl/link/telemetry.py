@@ -13,7 +13,8 @@ import math
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from mavlink_defs import modes as M
-from quad_sitl.link.vehicle_state import MANUAL_THROTTLE_MODES, fc_position_control, fc_prearm_ok, home
+from quad_sitl.link.vehicle_state import (MANUAL_THROTTLE_MODES, fc_position_control, fc_prearm_ok, home, home_ned,
+                                          origin)
 
 G = 9.80665
 RAD2DEG = 180.0 / math.pi
@@ -110,7 +111,7 @@ class Telemetry:
         return self.server.fc.est
 
     def _amsl_m(self) -> float:
-        return home(self.server)[2] + self._est.alt_m
+        return origin(self.server)[2] + self._est.alt_m     # est.alt_m is above the EKF origin
 
     def _remaining_pct(self, f) -> int:
         try:
@@ -184,7 +185,8 @@ class Telemetry:
         state = S.MISSION_STATE_NO_MISSION if count <= 1 else (
             S.MISSION_STATE_ACTIVE if int(getattr(fc, "mode_num", 0)) == M.AUTO else S.MISSION_STATE_NOT_STARTED)
         auto = 1 if int(getattr(fc, "mode_num", 0)) == M.AUTO else 0
-        return link.mav.mission_current_encode(u16(seq), u16(max(count - 1, 0)), state, auto)
+        total = u16(count - 1) if count > 1 else UINT16_MAX          # home (item 0) excluded
+        return link.mav.mission_current_encode(u16(seq), total, state, auto)
 
     def gps_raw_int(self, link):
         f = self.server.sim.frame
@@ -259,7 +261,7 @@ class Telemetry:
         e = self._est
         return link.mav.global_position_int_encode(
             self.server.boot_time_ms(), e7(e.lat_deg), e7(e.lon_deg), i32(self._amsl_m() * 1000.0),
-            i32(e.alt_m * 1000.0), i16(e.vn * 100.0), i16(e.ve * 100.0), i16(e.vd * 100.0),
+            i32((self._amsl_m() - home(self.server)[2]) * 1000.0), i16(e.vn * 100.0), i16(e.ve * 100.0), i16(e.vd * 100.0),
             heading_cdeg(e.yaw))
 
     def local_position_ned(self, link):
@@ -278,7 +280,7 @@ class Telemetry:
         ax, ay, az = plant.specific_force
         p, q, r = plant.gyro
         s = plant.snap
-        lat0, lon0, _ = home(self.server)
+        lat0, lon0, _ = origin(self.server)
         lat = lat0 + s.pn * 180.0 / (math.pi * 6378137.0)
         lon = lon0 + s.pe * 180.0 / (math.pi * 6378137.0 * math.cos(math.radians(lat0)))
         return link.mav.simstate_encode(roll, pitch, yaw, ax, ay, az, p, q, r, e7(lat), e7(lon))
@@ -343,11 +345,12 @@ class Telemetry:
     # --- on request -------------------------------------------------------------------------
     def home_position(self, link):
         lat, lon, alt = home(self.server)
-        return link.mav.home_position_encode(e7(lat), e7(lon), i32(alt * 1000.0), 0.0, 0.0, 0.0,
+        n, e, d = home_ned(self.server)
+        return link.mav.home_position_encode(e7(lat), e7(lon), i32(alt * 1000.0), n, e, d,
                                              [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, self.server.time_us)
 
     def gps_global_origin(self, link):
-        lat, lon, alt = home(self.server)
+        lat, lon, alt = origin(self.server)
         return link.mav.gps_global_origin_encode(e7(lat), e7(lon), i32(alt * 1000.0), self.server.time_us)
 
     def extended_sys_state(self, link):

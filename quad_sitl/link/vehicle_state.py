@@ -52,13 +52,28 @@ def fc_prearm_ok(fc) -> bool:
     return True
 
 
-def home(server) -> tuple[float, float, float]:
-    fc = server.fc
-    h = getattr(fc, "home", None)
-    if h is not None and len(h) >= 3:
-        return float(h[0]), float(h[1]), float(h[2])
-    est = getattr(fc, "est", None)
+def origin(server) -> tuple[float, float, float]:
+    """The EKF origin (lat, lon, alt AMSL): the frame of est.pn/pe/pd and of the plant's truth."""
+    est = getattr(server.fc, "est", None)
     if est is not None and hasattr(est, "home_lat_deg"):
         return est.home_lat_deg, est.home_lon_deg, est.home_alt_m
     v = server.sim.vehicle
     return v.home_lat_deg, v.home_lon_deg, v.home_alt_m
+
+
+def home(server) -> tuple[float, float, float]:
+    """Home (lat, lon, alt AMSL): ``fc.home`` once set (first fix, arming, DO_SET_HOME), else the origin."""
+    h = getattr(server.fc, "home", None)
+    if h is not None and len(h) >= 3:
+        return float(h[0]), float(h[1]), float(h[2])
+    return origin(server)
+
+
+def home_set(server) -> bool:
+    return getattr(server.fc, "home", None) is not None
+
+
+def home_ned(server) -> tuple[float, float, float]:
+    """Home from the origin, NED metres (HOME_POSITION x, y, z)."""
+    f = getattr(server.fc, "home_ned", None)
+    return tuple(f()) if callable(f) else (0.0, 0.0, 0.0)

@@ -23,7 +23,7 @@ from mavlink_defs.streams import ALL_EXCEPT_PARAMS, BY_ID, MAV_DATA_STREAM_ALL, 
 from quad_sitl.link.protocols.base import Protocol
 from quad_sitl.link.scheduler import msg_id as to_msg_id
 from quad_sitl.link.telemetry import Telemetry
-from quad_sitl.link.vehicle_state import home
+from quad_sitl.link.vehicle_state import home, home_set
 
 R = mavlink2
 MAX_INTERVAL_US = 60_000_000
@@ -205,9 +205,7 @@ class Streams(Protocol):
 
     def _watch_home(self) -> None:
         """HOME_POSITION + GPS_GLOBAL_ORIGIN to every link when home is (re)set, as send_home_all."""
-        fc = self.server.fc
-        est = getattr(fc, "est", None)
-        if est is None or not getattr(est, "gps_ok", False):
+        if not home_set(self.server):
             return
         h = home(self.server)
         if h == self._home_seen:
