@@ -18,11 +18,13 @@ import math
 from quad_sitl.fc.control_math import (
     Q_IDENTITY, ang_vel_limit, ang_vel_to_euler_rate, euler_accel_limit, euler_rate_to_ang_vel,
     input_shaping_ang_vel, input_shaping_angle, inv_sqrt_controller, q_from_rotation_vector,
-    q_from_euler, q_inv_mul, q_mul, q_normalize, q_rotate, q_to_euler, sqrt_controller,
-    thrust_vector_rotation_angles, wrap_pi)
+    q_from_euler, q_inv_mul, q_mul, q_normalize, q_to_euler, sqrt_controller, thrust_heading_split,
+    wrap_pi)
 from quad_sitl.fc.pid import Pid, _param
 
 _rad = math.radians
+_sin, _cos, _sqrt, _acos = math.sin, math.cos, math.sqrt, math.acos
+PI = math.pi
 ACCEL_RP_CONTROLLER_MIN = _rad(40.0)    # AC_ATTITUDE_ACCEL_RP_CONTROLLER_MIN_RADSS
 ACCEL_RP_CONTROLLER_MAX = _rad(720.0)
 ACCEL_Y_CONTROLLER_MIN = _rad(10.0)
@@ -74,6 +76,7 @@ class AttitudeControl:
         self._throttle_rpy_mix = self._throttle_rpy_mix_desired = 0.5
         self._althold_lean_angle_max = 0.0
         self._landed_gain_ratio = 0.0
+        self._landed_scale_key = None            # (ratio, land_mult) the scales were made from
         self._pd_scale = (1.0, 1.0, 1.0)
         self._angle_p_scale = (1.0, 1.0, 1.0)
         self.rate_rp_tc = 0.0       # ACRO roll/pitch rate shaping time constant (set by the mode)
@@ -130,9 +133,27 @@ class AttitudeControl:
     # --- input shaping (the mode's requests) ---------------------------------------------------------
     def _update_attitude_target(self):
         wx, wy, wz = self._ang_vel_target
-        dt = self.dt
         if wx != 0.0 or wy != 0.0 or wz != 0.0:
-            self._att_target = q_normalize(q_mul(self._att_target, q_from_rotation_vector(wx * dt, wy * dt, wz * dt)))
+            dt = self.dt
+            vx, vy, vz = wx * dt, wy * dt, wz * dt
+            theta = _sqrt(vx * vx + vy * vy + vz * vz)
+            if theta == 0.0:
+                self._att_target = q_normalize(q_mul(self._att_target, Q_IDENTITY))
+            else:
+                # q_normalize(q_mul(target, q_from_rotation_vector(v))), inlined (400 Hz)
+                k = _sin(0.5 * theta) / theta
+                b0, b1, b2, b3 = _cos(0.5 * theta), vx * k, vy * k, vz * k
+                a0, a1, a2, a3 = self._att_target
+                q0 = a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3
+                q1 = a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2
+                q2 = a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1
+                q3 = a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0
+                n = _sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
+                if n == 0.0:
+                    self._att_target = Q_IDENTITY
+                else:
+                    n = 1.0 / n
+                    self._att_target = (q0 * n, q1 * n, q2 * n, q3 * n)
         self._euler_target = q_to_euler(self._att_target)
 
     def _set_body_ff_from_euler_rate(self, roll, pitch, erx, ery, erz):
@@ -149,17 +170,84 @@ class AttitudeControl:
         self._update_attitude_target()
         er, ep, ey = self._euler_target
         dt = self.dt
-        if self.rate_ff_enabled:
-            ax, ay, az = euler_accel_limit(er, ep, *self.accel_max)
-            erx, ery, erz = self._euler_rate_target
-            erx = input_shaping_angle(wrap_pi(roll_rad - er), self.input_tc, ax, erx, dt)
-            ery = input_shaping_angle(wrap_pi(pitch_rad - ep), self.input_tc, ay, ery, dt)
-            erz = input_shaping_ang_vel(erz, yaw_rate_rad_s, az, dt, self.rate_y_tc)
-            self._set_body_ff_from_euler_rate(er, ep, erx, ery, erz)
-        else:
+        if not self.rate_ff_enabled:
             self._euler_target = (roll_rad, pitch_rad, ey + yaw_rate_rad_s * dt)
             self._att_target = q_from_euler(*self._euler_target)
             self._euler_rate_target = self._ang_vel_target = (0.0, 0.0, 0.0)
+            self.attitude_controller_run_quat()
+            return
+        # The control_math helpers (euler_accel_limit, input_shaping_angle/_ang_vel,
+        # euler_rate_to_ang_vel, ang_vel_limit, ang_vel_to_euler_rate) inlined with the same
+        # arithmetic; the sin/cos of the target roll and pitch are shared by all of them.
+        sr, cr, st, ct = _sin(er), _cos(er), _sin(ep), _cos(ep)
+        ax, ay, az = self.accel_max
+        if not (ax <= 0.0 or ay <= 0.0 or az <= 0.0):   # euler_accel_limit
+            a = abs(sr)
+            a = 0.1 if 0.1 > a else a
+            sp_ = 1.0 if 1.0 < a else a
+            a = abs(cr)
+            a = 0.1 if 0.1 > a else a
+            cp_ = 1.0 if 1.0 < a else a
+            a = abs(st)
+            a = 0.1 if 0.1 > a else a
+            st_ = 1.0 if 1.0 < a else a
+            a = abs(ct)
+            a = 0.1 if 0.1 > a else a
+            ct_ = 1.0 if 1.0 < a else a
+            a, b = ay / cp_, az / sp_
+            ay_ = b if b < a else a
+            a, b, c = ax / st_, ay / (sp_ * ct_), az / (cp_ * ct_)
+            a = b if b < a else a
+            az = c if c < a else a
+            ay = ay_
+        erx, ery, erz = self._euler_rate_target
+        tc = self.input_tc
+        kp = 1.0 / (0.01 if 0.01 > tc else tc)
+        e = roll_rad - er                               # input_shaping_angle (roll)
+        if not -PI <= e <= PI:
+            e = wrap_pi(e)
+        d = 0.0 + sqrt_controller(e, kp, ax, dt)
+        if ax > 0.0:
+            lim = ax * dt
+            if d > erx + lim:
+                d = erx + lim
+            elif d < erx - lim:
+                d = erx - lim
+        erx = d
+        e = pitch_rad - ep                              # input_shaping_angle (pitch)
+        if not -PI <= e <= PI:
+            e = wrap_pi(e)
+        d = 0.0 + sqrt_controller(e, kp, ay, dt)
+        if ay > 0.0:
+            lim = ay * dt
+            if d > ery + lim:
+                d = ery + lim
+            elif d < ery - lim:
+                d = ery - lim
+        ery = d
+        d = yaw_rate_rad_s                              # input_shaping_ang_vel (yaw)
+        ytc = self.rate_y_tc
+        if ytc > 0.0:
+            d = erz + sqrt_controller(d - erz, 1.0 / (0.01 if 0.01 > ytc else ytc), 0.0, dt) * dt
+        if az > 0.0:
+            lim = az * dt
+            if d > erz + lim:
+                d = erz + lim
+            elif d < erz - lim:
+                d = erz - lim
+        erz = d
+        # _set_body_ff_from_euler_rate: Euler rates -> body rates, limited, and back
+        wx, wy, wz = erx - st * erz, cr * ery + sr * ct * erz, -sr * ery + ct * cr * erz
+        rm = self.rate_max
+        if rm[0] != 0.0 or rm[1] != 0.0 or rm[2] != 0.0:
+            wx, wy, wz = ang_vel_limit(wx, wy, wz, rm[0], rm[1], rm[2])
+        self._ang_vel_target = (wx, wy, wz)
+        if ct == 0.0:
+            self._euler_rate_target = (erx, ery, erz)
+        else:
+            tt = st / ct
+            self._euler_rate_target = (wx + sr * tt * wy + cr * tt * wz, cr * wy - sr * wz,
+                                       (sr * wy + cr * wz) / ct)
         self.attitude_controller_run_quat()
 
     def input_euler_angle_roll_pitch_yaw(self, roll_rad: float, pitch_rad: float, yaw_rad: float,
@@ -215,13 +303,14 @@ class AttitudeControl:
             self.update_ahrs(att_q, gyro if gyro is not None else self._gyro)
         body = self._att_body
         target = self._att_target
-        corr, ex, ey, ez, self._thrust_angle, terr = thrust_vector_rotation_angles(target, body)
+        corr, ex, ey, ez, self._thrust_angle, terr, r0, r1, r2, r3 = thrust_heading_split(target, body)
         self._thrust_error_angle = terr
         hmax = self._heading_error_max
         if hmax is not None and abs(ez) > hmax:
             ez = max(-hmax, min(hmax, wrap_pi(ez)))
             target = q_mul(q_mul(body, corr), q_from_rotation_vector(0.0, 0.0, ez))
             self._att_target = target
+            r0, r1, r2, r3 = q_inv_mul(body, target)
         # angle error -> body rate (sqrt controller with ATC_ANG_*_P and ATC_ACCEL_*_MAX / 2)
         (kr, kp, ky), (sx, sy, sz), (psx, psy, psz) = self.ang_p, self._sqrt_lim, self._angle_p_scale
         dt = self.dt
@@ -231,10 +320,16 @@ class AttitudeControl:
         wy = sqrt_controller(ey, kp * psy, sy, dt) if sq and am[1] != 0.0 else kp * psy * ey
         wz = sqrt_controller(ez, ky * psz, sz, dt) if sq and am[2] != 0.0 else ky * psz * ez
         rm = self.rate_max
-        wx, wy, wz = ang_vel_limit(wx, wy, wz, rm[0], rm[1], rm[2])
-        # feed-forward: the target's own rate, seen from the body
-        rot = q_inv_mul(body, target)
-        fx, fy, fz = q_rotate(rot, *self._ang_vel_target)
+        if rm[0] != 0.0 or rm[1] != 0.0 or rm[2] != 0.0:    # all zero: ang_vel_limit is a no-op
+            wx, wy, wz = ang_vel_limit(wx, wy, wz, rm[0], rm[1], rm[2])
+        # feed-forward: the target's own rate, seen from the body (q_rotate(rot, v) inlined)
+        vx, vy, vz = self._ang_vel_target
+        qx = 2.0 * (r2 * vz - r3 * vy)
+        qy = 2.0 * (r3 * vx - r1 * vz)
+        qz = 2.0 * (r1 * vy - r2 * vx)
+        fx = vx + r0 * qx + r2 * qz - r3 * qy
+        fy = vy + r0 * qy + r3 * qx - r1 * qz
+        fz = vz + r0 * qz + r1 * qy - r2 * qx
         gz = self._gyro[2]
         ffs = 1.0
         if terr > 2.0 * THRUST_ERROR_ANGLE:
@@ -250,7 +345,7 @@ class AttitudeControl:
             wy += fy
             wz += fz
         self._feedforward_scalar = ffs
-        self._att_ang_error = rot
+        self._att_ang_error = (r0, r1, r2, r3)
         self._ang_vel_body = (wx, wy, wz)
 
     # --- the rate controller ---------------------------------------------------------------------------
@@ -274,18 +369,24 @@ class AttitudeControl:
     def update_throttle_rpy_mix(self, motors=None) -> None:
         m = motors if motors is not None else self.motors
         mix, want, dt = self._throttle_rpy_mix, self._throttle_rpy_mix_desired, self.dt
+        # min()/max() written out as comparisons (same results, incl. ties) in the 400 Hz path
         if mix < want:
-            mix += min(2.0 * dt, want - mix)
+            step, d = 2.0 * dt, want - mix
+            mix += d if d < step else step
         elif mix > want:
-            mix -= min(0.5 * dt, mix - want)
+            step, d = 0.5 * dt, mix - want
+            mix -= d if d < step else step
             hover, thr_in = m.get_throttle_hover(), m.get_throttle()
-            thr_out = max(m.get_throttle_out(), thr_in)
+            thr_out = m.get_throttle_out()
+            thr_out = thr_in if thr_in > thr_out else thr_out
             if thr_out < hover:
                 used = (thr_out - thr_in) / (hover - thr_in)
             else:
                 used = thr_out / hover
-            mix = min(mix, max(used, want))
-        self._throttle_rpy_mix = max(0.1, min(THR_MIX_CEIL, mix))
+            used = want if want > used else used
+            mix = used if used < mix else mix
+        mix = mix if mix < THR_MIX_CEIL else THR_MIX_CEIL
+        self._throttle_rpy_mix = mix if mix > 0.1 else 0.1
 
     def set_throttle_mix_min(self) -> None:
         self._throttle_rpy_mix_desired = self.thr_mix[0]
@@ -310,7 +411,7 @@ class AttitudeControl:
     def set_throttle_out(self, throttle: float, apply_angle_boost: bool, filt_cutoff_hz: float,
                          motors=None) -> None:
         m = motors if motors is not None else self.motors
-        self._throttle_in = throttle
+        self._throttle_in = thr_in = throttle
         self._update_althold_lean_angle_max(throttle, m)
         m.set_throttle_filter_cutoff(filt_cutoff_hz)
         if apply_angle_boost:
@@ -318,10 +419,12 @@ class AttitudeControl:
         else:
             self.angle_boost = 0.0
         m.set_throttle(throttle)
-        t = max(throttle, self._throttle_in)
+        t = thr_in if thr_in > throttle else throttle
         t = 0.0 if t < 0.0 else 1.0 if t > 1.0 else t
         mix = self._throttle_rpy_mix
-        m.set_throttle_avg_max(max(t, t * max(0.0, 1.0 - mix) + m.get_throttle_hover() * mix))
+        k = 1.0 - mix
+        v = t * (k if k > 0.0 else 0.0) + m.get_throttle_hover() * mix
+        m.set_throttle_avg_max(v if v > t else t)
 
     def _throttle_boosted(self, throttle: float) -> float:
         """throttle / cos(tilt) (tilt >= 84 deg: no boost; fades out towards 90 deg)."""
@@ -330,10 +433,16 @@ class AttitudeControl:
             return throttle
         q0, q1, q2, q3 = self._att_body
         cos_tilt = 1.0 - 2.0 * (q1 * q1 + q2 * q2)       # cos(roll) cos(pitch)
-        inverted = max(0.0, min(1.0, 10.0 * cos_tilt))
-        boost = 1.0 / max(0.1, min(1.0, math.cos(self._thrust_angle)))
+        x = 10.0 * cos_tilt                               # max(lo, min(hi, x)) as comparisons
+        x = x if x < 1.0 else 1.0
+        inverted = x if x > 0.0 else 0.0
+        x = _cos(self._thrust_angle)
+        x = x if x < 1.0 else 1.0
+        boost = 1.0 / (x if x > 0.1 else 0.1)
         out = throttle * inverted * boost
-        self.angle_boost = max(-1.0, min(1.0, out - throttle))
+        x = out - throttle
+        x = x if x < 1.0 else 1.0
+        self.angle_boost = x if x > -1.0 else -1.0
         return out
 
     def _update_althold_lean_angle_max(self, throttle: float, m) -> None:
@@ -341,7 +450,9 @@ class AttitudeControl:
         if thr_max == 0.0:
             self._althold_lean_angle_max = 0.0
             return
-        a = math.acos(max(0.0, min(1.0, throttle / (ANGLE_LIMIT_THROTTLE_MAX * thr_max))))
+        a = throttle / (ANGLE_LIMIT_THROTTLE_MAX * thr_max)
+        a = a if a < 1.0 else 1.0
+        a = _acos(a if a > 0.0 else 0.0)
         dt = self.dt
         self._althold_lean_angle_max += (dt / (dt + self.angle_limit_tc)) * (a - self._althold_lean_angle_max)
 
@@ -400,12 +511,17 @@ class AttitudeControl:
         if tc > 0.0:
             step = self.dt / (2.0 * tc)
             r = self._landed_gain_ratio + step if landed else self._landed_gain_ratio - step
-            self._landed_gain_ratio = max(0.0, min(1.0, r))
+            r = r if r < 1.0 else 1.0
+            self._landed_gain_ratio = g = r if r > 0.0 else 0.0
         else:
-            self._landed_gain_ratio = 1.0 if landed else 0.0
-        g = self._landed_gain_ratio
-        s = tuple(1.0 - g + m * g for m in self.land_mult)
-        self._pd_scale = self._angle_p_scale = s
+            self._landed_gain_ratio = g = 1.0 if landed else 0.0
+        # the scales only change with the ratio (0 all flight long) or ATC_LAND_*_MULT
+        mult = self.land_mult
+        key = self._landed_scale_key
+        if key is None or key[0] != g or key[1] is not mult:
+            self._landed_scale_key = (g, mult)
+            s = tuple(1.0 - g + m * g for m in mult)
+            self._pd_scale = self._angle_p_scale = s
 
     # --- read-outs --------------------------------------------------------------------------------------
     @property

@@ -269,6 +269,13 @@ def thrust_vector_rotation_angles(target, body):
     the target's, err_z is the remaining rotation about body z; thrust_angle is the
     current lean angle (rad).
     """
+    return thrust_heading_split(target, body)[:6]
+
+
+def thrust_heading_split(target, body):
+    """``thrust_vector_rotation_angles`` plus conj(body) * target (w, x, y, z) as items 6..9,
+    which the attitude controller reuses. The quaternion helpers are inlined (same
+    arithmetic, same order) because this runs every 400 Hz tick."""
     t0, t1, t2, t3 = target
     b0, b1, b2, b3 = body
     # thrust vectors (0,0,-1) of each frame expressed in NED: minus the third column of R
@@ -281,12 +288,37 @@ def thrust_vector_rotation_angles(target, body):
     err_angle = _acos(-1.0 if d < -1.0 else 1.0 if d > 1.0 else d)
     n = _sqrt(cx * cx + cy * cy + cz * cz)
     if n == 0.0 or err_angle == 0.0:
-        corr = Q_IDENTITY
+        c0, c1, c2, c3 = corr = Q_IDENTITY
         ex = ey = 0.0
     else:
-        ax, ay, az = q_inv_rotate(body, cx / n, cy / n, cz / n)
-        corr = q_from_axis_angle(ax, ay, az, err_angle)
+        # axis = q_inv_rotate(body, c/|c|), i.e. q_rotate with the conjugate (w, x, y, z)
+        vx, vy, vz = cx / n, cy / n, cz / n
+        x, y, z = -b1, -b2, -b3
+        rx = 2.0 * (y * vz - z * vy)
+        ry = 2.0 * (z * vx - x * vz)
+        rz = 2.0 * (x * vy - y * vx)
+        ax = vx + b0 * rx + y * rz - z * ry
+        ay = vy + b0 * ry + z * rx - x * rz
+        az = vz + b0 * rz + x * ry - y * rx
+        s = _sin(0.5 * err_angle)          # q_from_axis_angle (err_angle != 0 here)
+        c0, c1, c2, c3 = corr = (_cos(0.5 * err_angle), ax * s, ay * s, az * s)
         ex, ey = ax * err_angle, ay * err_angle
-    heading = q_inv_mul(corr, q_inv_mul(body, target))
-    ez = q_to_rotation_vector(heading)[2]
-    return corr, ex, ey, ez, thrust_angle, err_angle
+    # rot = q_inv_mul(body, target); heading = q_inv_mul(corr, rot)
+    r0 = b0 * t0 + b1 * t1 + b2 * t2 + b3 * t3
+    r1 = b0 * t1 - b1 * t0 - b2 * t3 + b3 * t2
+    r2 = b0 * t2 + b1 * t3 - b2 * t0 - b3 * t1
+    r3 = b0 * t3 - b1 * t2 + b2 * t1 - b3 * t0
+    h0 = c0 * r0 + c1 * r1 + c2 * r2 + c3 * r3
+    h1 = c0 * r1 - c1 * r0 - c2 * r3 + c3 * r2
+    h2 = c0 * r2 + c1 * r3 - c2 * r0 - c3 * r1
+    h3 = c0 * r3 - c1 * r2 + c2 * r1 - c3 * r0
+    # ez = q_to_rotation_vector(heading)[2]
+    ln = _sqrt(h1 * h1 + h2 * h2 + h3 * h3)
+    if ln == 0.0:
+        ez = h3
+    else:
+        a = 2.0 * _atan2(ln, h0)
+        if not -PI <= a <= PI:
+            a = wrap_pi(a)
+        ez = h3 * (a / ln)
+    return corr, ex, ey, ez, thrust_angle, err_angle, r0, r1, r2, r3

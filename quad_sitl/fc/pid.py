@@ -167,60 +167,67 @@ class Pid:
     # --- the controller ----------------------------------------------------------------------
     def update_all(self, target: float, measurement: float, dt: float, limit: bool = False,
                    pd_scale: float = 1.0, i_scale: float = 1.0) -> float:
-        if not (math.isfinite(target) and math.isfinite(measurement)):
+        # x - x is 0.0 for a finite x and NaN for +-inf/NaN: math.isfinite without two calls
+        if target - target != 0.0 or measurement - measurement != 0.0:
             return 0.0
         info = self.info
-        info.reset = self._reset_filter
         if self._reset_filter:
+            info.reset = True
             self._reset_filter = False
-            self._target = target
-            self._error = target - measurement
-            self._derivative = self._target_derivative = 0.0
+            self._target = t = target
+            self._error = err = target - measurement
+            self._derivative = self._target_derivative = deriv = tderiv = 0.0
         else:
+            info.reset = False
             if dt != self._alpha_dt:
                 self._alphas(dt)
             target_last, error_last = self._target, self._error
             self._target = t = target_last + self._at * (target - target_last)
-            self._error = error_last + self._ae * ((t - measurement) - error_last)
+            self._error = err = error_last + self._ae * ((t - measurement) - error_last)
             if dt > 0.0:
-                self._derivative += self._ad * ((self._error - error_last) / dt - self._derivative)
-                self._target_derivative = (t - target_last) / dt
-        err = self._error
+                deriv = self._derivative
+                self._derivative = deriv = deriv + self._ad * ((err - error_last) / dt - deriv)
+                self._target_derivative = tderiv = (t - target_last) / dt
+            else:
+                deriv, tderiv = self._derivative, self._target_derivative
         # integrator with anti-windup: when limited it may only shrink
-        if self.ki != 0.0 and dt > 0.0:
+        ki = self.ki
+        if ki != 0.0 and dt > 0.0:
             i = self._integrator
             if not limit or (i > 0.0 and err < 0.0) or (i < 0.0 and err > 0.0):
-                i += err * self.ki * i_scale * dt
+                i += err * ki * i_scale * dt
                 imax = self.imax
-                self._integrator = imax if i > imax else -imax if i < -imax else i
+                self._integrator = i = imax if i > imax else -imax if i < -imax else i
         else:
-            self._integrator = 0.0
+            self._integrator = i = 0.0
         p_out = err * self.kp
-        d_out = self._derivative * self.kd
-        if self.slew.slew_rate_max > 0.0:
-            dmod = self.slew.modifier(info.P + info.D, dt)
+        d_out = deriv * self.kd
+        slew = self.slew
+        if slew.slew_rate_max > 0.0:
+            dmod = slew.modifier(info.P + info.D, dt)
             p_out *= dmod
             d_out *= dmod
-            info.Dmod, info.slew_rate = dmod, self.slew.slew_rate
+            info.Dmod, info.slew_rate = dmod, slew._filt
         if pd_scale != 1.0:
             p_out *= pd_scale
             d_out *= pd_scale
+        pdmax = self.kpdmax
         info.PD_limit = False
-        if self.kpdmax > 0.0:
+        if pdmax > 0.0:
             s = abs(p_out + d_out)
-            if s > self.kpdmax:
-                k = self.kpdmax / s
+            if s > pdmax:
+                k = pdmax / s
                 p_out *= k
                 d_out *= k
                 info.PD_limit = True
-        ff = self._target * self.kff
-        dff = self._target_derivative * self.kdff
-        info.target, info.actual, info.error = self._target, measurement, err
-        info.P, info.I, info.D, info.FF, info.DFF = p_out, self._integrator, d_out, ff, dff
+        ff = t * self.kff
+        dff = tderiv * self.kdff
+        info.target, info.actual, info.error = t, measurement, err
+        info.P, info.I, info.D, info.FF, info.DFF = p_out, i, d_out, ff, dff
         info.limit = limit
         info.I_term_set = self._i_set
         self._i_set = False
-        return p_out + self._integrator + d_out + ff + dff
+        return p_out + i + d_out + ff + dff
 
     def update_error(self, error: float, dt: float, limit: bool = False) -> float:
         """Error-only input (target 0): as AC_PID::update_error."""
