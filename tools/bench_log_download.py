@@ -349,8 +349,8 @@ def main(argv=None) -> int:
                     results.append(r)
             achieved = emu._pacer.achieved(emu.sim.time_us)
             lt = emu.server.protocol("log_transfer")
-            server_stats = {"log_transfer": dict(lt.stats), "log_pacer": {"losses": lt._pacer.losses,
-                            "rate_B_s": round(lt._pacer.rate)},
+            server_stats = {"log_transfer": dict(lt.stats), "log_pacer": {"losses": lt.pacer.losses,
+                            "rate_B_s": round(lt.pacer.rate)},
                             "ftp_bytes": emu.server.protocol("ftp").stats["bytes"],
                             "ftp_pacers": [{"losses": p.losses, "rate_B_s": round(p.rate)} for p in
                                            (link.data.get("ftp") for link in emu.server.links) if p],

@@ -115,6 +115,40 @@ class ParamFile:
         self.data = None
 
 
+class ParamUpload:
+    """A write to @PARAM/param.pck, applied to the store when the file is closed."""
+
+    def __init__(self):
+        self.buf = bytearray()
+
+    def write(self, offset: int, data: bytes) -> bool:
+        if offset + len(data) > 0xFFFF:   # the upload header holds the length in a uint16
+            return False
+        if len(self.buf) < offset + len(data):
+            self.buf.extend(bytes(offset + len(data) - len(self.buf)))
+        self.buf[offset:offset + len(data)] = data
+        return True
+
+    def apply(self, params) -> str:
+        """Set every known param of the upload, all or nothing; ValueError saying why not.
+
+        Unknown names are skipped, as ArduPilot does; values are validated by the store."""
+        try:
+            rows = param_pck.parse_upload(bytes(self.buf))
+        except ValueError as e:
+            raise ValueError(f"param.pck upload rejected: {e}") from None
+        known = [(name, value) for name, _, value in rows if name in params]
+        try:
+            params.set_many(known, source="param.pck")
+        except Exception as e:   # ParamError
+            raise ValueError(f"param.pck upload rejected, nothing set: {e}") from None
+        skipped = len(rows) - len(known)
+        return f"param.pck upload: set {len(known)} params" + (f", {skipped} unknown skipped" if skipped else "")
+
+    def close(self) -> None:
+        pass
+
+
 class VirtualFS:
     def __init__(self, params, log_dir=None):
         self.params = params

@@ -23,9 +23,8 @@ import struct
 from collections import Counter
 from typing import NamedTuple
 
-from quad_sitl.link import param_pck
-from quad_sitl.link.file_serving import (PARAM_FILE, FileTransferMsg, FsError, Pacer, VirtualFS,  # noqa: F401
-                                         crc32_ardupilot, log_dir_of)
+from quad_sitl.link.file_serving import (PARAM_FILE, FileTransferMsg, FsError, Pacer, ParamUpload,  # noqa: F401
+                                         VirtualFS, crc32_ardupilot, log_dir_of)
 
 from quad_sitl.link.protocols.base import Protocol
 
@@ -86,23 +85,6 @@ def pack(seq, session, opcode, req_opcode, offset=0, data=b"", burst_complete=0,
     size = len(data) if size is None else size
     return (HEADER.pack(seq & 0xFFFF, session, opcode, size, req_opcode, burst_complete, 0, offset)
             + data).ljust(PAYLOAD_LEN, b"\0")
-
-
-class Upload:
-    """A write of @PARAM/param.pck, applied when its session is terminated."""
-
-    def __init__(self):
-        self.buf = bytearray()
-
-    def write(self, offset: int, data: bytes) -> None:
-        if offset + len(data) > 0xFFFF:  # the upload header holds the length in a uint16
-            raise FtpError(ERR_FAIL_ERRNO, EINVAL)
-        if len(self.buf) < offset + len(data):
-            self.buf.extend(bytes(offset + len(data) - len(self.buf)))
-        self.buf[offset:offset + len(data)] = data
-
-    def close(self) -> None:
-        pass
 
 
 class Session:
@@ -204,7 +186,7 @@ class FtpServer:
             f = s.file
             s.file = None
             s.close()
-            if isinstance(f, Upload):
+            if isinstance(f, ParamUpload):
                 self._apply_upload(f)
             return OP_ACK, 0, b""
         if op == OP_LIST:
@@ -226,7 +208,7 @@ class FtpServer:
             f = s.file
             if f is None:
                 raise FtpError(ERR_FILE_NOT_FOUND)
-            if isinstance(f, Upload):
+            if isinstance(f, ParamUpload):
                 raise FtpError(ERR_FAIL)
             if op == OP_BURST:
                 max_read = min(req.size or MAX_DATA, MAX_DATA)
@@ -244,12 +226,13 @@ class FtpServer:
                 return self._refuse(op, path)
             if s.file is not None:
                 raise FtpError(ERR_FAIL)
-            s.file = Upload()
+            s.file = ParamUpload()
             return OP_ACK, 0, b""
         if op == OP_WRITE:
-            if not isinstance(s.file, Upload):
+            if not isinstance(s.file, ParamUpload):
                 raise FtpError(ERR_FILE_NOT_FOUND if s.file is None else ERR_FAIL)
-            s.file.write(req.offset, req.data[:req.size])
+            if not s.file.write(req.offset, req.data[:req.size]):
+                raise FtpError(ERR_FAIL_ERRNO, EINVAL)
             return OP_ACK, req.offset, b""
         if op in (OP_REMOVE, OP_MKDIR, OP_RMDIR, OP_RENAME):
             return self._refuse(op, req.data[:req.size].split(b"\0")[0].decode("ascii", "replace"))
@@ -283,21 +266,12 @@ class FtpServer:
             raise FtpError(ERR_EOF)
         return bytes(out)
 
-    def _apply_upload(self, up: Upload) -> None:
+    def _apply_upload(self, up: ParamUpload) -> None:
         try:
-            rows = param_pck.parse_upload(bytes(up.buf))
-        except ValueError as e:
-            self.messages.append(f"param.pck upload rejected: {e}")
+            self.messages.append(up.apply(self.params))
+        except ValueError as e:   # nothing was set
+            self.messages.append(str(e))
             raise FtpError(ERR_FAIL_ERRNO, EINVAL) from None
-        known = [(n, v) for n, _, v in rows if n in self.params]
-        skipped = len(rows) - len(known)
-        try:
-            self.params.set_many(known, source="param.pck")
-        except Exception as e:  # ParamError: nothing was applied
-            self.messages.append(f"param.pck upload rejected, nothing set: {e}")
-            raise FtpError(ERR_FAIL_ERRNO, EINVAL) from None
-        self.messages.append(f"param.pck upload: set {len(known)} params"
-                             + (f", {skipped} unknown skipped" if skipped else ""))
 
     # bursts ---------------------------------------------------------------------------
     def bursts(self) -> list[Session]:

@@ -15,22 +15,26 @@
 * LOG_REQUEST_END ends any transfer. LOG_ERASE deletes every log except the one open for
   writing (ArduPilot erases all and restarts logging; here the flight logger keeps its file),
   and says what it did in a STATUSTEXT.
-* Sending pauses while the requesting link has sent no HEARTBEAT for 3 s (sim time), like
-  ArduPilot. Pace: ArduPilot SITL sends 40 LOG_DATA per 400 Hz call (1.4 MB/s at most); here
-  a wall-clock token bucket (``RATE_BYTES_S``) capped by the link's queue room decides, so
-  the download runs at several MB/s on loopback without flooding a UDP receiver.
+* Sending pauses while the requesting link has sent no HEARTBEAT for 3 s ("give a heartbeat a
+  chance"). ArduPilot counts its own clock, which in SITL is sim time; here it is wall time,
+  so a 1 Hz GCS is not starved when the emulator runs faster than real time.
+* Pace: ArduPilot SITL sends 40 LOG_DATA per 400 Hz call (1.4 MB/s at most). Here a wall-clock
+  token bucket capped by the link's queue room decides (``file_serving.Pacer``: start 3.3 MB/s
+  on the wire, cut when the client asks again for data already sent), so a download runs at
+  several MB/s on loopback without flooding a UDP receiver.
 """
 
 from __future__ import annotations
 
 import os
+import time
 
 from quad_sitl.link.file_serving import DiskFile, LogDataMsg, Pacer, list_logs, log_dir_of, open_log_path
 from quad_sitl.link.protocols.base import Protocol
 
 MAV_SEVERITY_ERROR, MAV_SEVERITY_INFO = 3, 6
 DATA_LEN = 90
-HEARTBEAT_TIMEOUT_US = 3_000_000
+HEARTBEAT_TIMEOUT_S = 3.0        # wall time since the requester's last HEARTBEAT
 
 
 class LogTransfer(Protocol):
@@ -51,7 +55,8 @@ class LogTransfer(Protocol):
         self._id = 0
         self._ofs = self._remaining = 0
         self._hw = 0                # end of the furthest LOG_DATA sent from the open file
-        self._pacer = Pacer(*self.RATE_BYTES_S)
+        self.pacer = Pacer(*self.RATE_BYTES_S)
+        self._hb_seen = (None, 0.0)  # (link.last_heartbeat_us, wall time it was first seen)
 
     # --- requests -------------------------------------------------------------------------
     def handle(self, link, msg) -> None:
@@ -94,7 +99,7 @@ class LogTransfer(Protocol):
     def _request_data(self, link, log_id: int, ofs: int, count: int) -> None:
         restart = ofs == 0 and count == 0xFFFFFFFF   # a new download, not a gap fill
         if log_id == self._id and ofs < self._hw and not restart and self.link in (None, link):
-            self._pacer.loss()      # asked again for data already sent: the client lost some
+            self.pacer.loss()      # asked again for data already sent: the client lost some
         if self.link is not None:
             if self.link is not link:
                 self._busy(link)
@@ -157,8 +162,13 @@ class LogTransfer(Protocol):
         if self.server.fc.armed:
             return
         hb = link.last_heartbeat_us
-        if hb is None or self.server.time_us - hb > HEARTBEAT_TIMEOUT_US:
+        if hb is None:
             return  # "give a heartbeat a chance"
+        now = time.monotonic()
+        if hb != self._hb_seen[0]:
+            self._hb_seen = (hb, now)
+        elif now - self._hb_seen[1] > HEARTBEAT_TIMEOUT_S:
+            return
         if self.activity == "list":
             self._send_list(link)
         else:
@@ -167,14 +177,14 @@ class LogTransfer(Protocol):
     def _send_list(self, link) -> None:
         mav = link.mav
         while self._list:
-            if link.queued_bytes > self._pacer.queue_cap // 2:
+            if link.queued_bytes > self.pacer.queue_cap // 2:
                 return
             self.server.send(link, mav.log_entry_encode(*self._list.pop(0)))
             self.stats["entries"] += 1
         self.link = self.activity = None
 
     def _send_data(self, link) -> None:
-        n = self._pacer.budget(link, self.PACKET_BYTES)
+        n = self.pacer.budget(link, self.PACKET_BYTES)
         if n <= 0:
             return
         f, ofs, remaining = self._file, self._ofs, self._remaining
@@ -189,7 +199,7 @@ class LogTransfer(Protocol):
             sent += 1
             pos += count
             done = count < DATA_LEN or pos >= remaining
-        self._pacer.spend(sent * self.PACKET_BYTES)
+        self.pacer.spend(sent * self.PACKET_BYTES)
         self.stats["packets"] += sent
         self.stats["bytes"] += pos
         self._ofs, self._remaining = ofs + pos, remaining - pos
