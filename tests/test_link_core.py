@@ -182,6 +182,7 @@ def test_request_data_stream_all_4hz(make):
     assert 9000 < bat.voltages[0] < 26000 and bat.voltages[1] == 65535
     streams = st.server.protocol("streams")
     assert streams.stream_rate(st.server.links[0], "EXTRA1") == 4
+    assert st.sim.params.get("SR0_EXTRA1") == 4 and not st.sim.params.is_saved("SR0_EXTRA1")   # not persisted
     c.mav.request_data_stream_send(1, 1, ALL_STREAMS, 0, 0)          # stop
     st.wait_sim(0.3)
     drain(c)
