@@ -199,3 +199,33 @@ def test_refusals_and_unknown_commands(srv):
     assert c.one(ftp.OP_OPEN_RO, b"/logs/../../etc/passwd")[1] == bytes([ftp.ERR_FILE_NOT_FOUND])
     assert c.one(ftp.OP_OPEN_RO, b"@PARAM/param.pck?withdefaults=5") == (ftp.OP_NACK, bytes([ftp.ERR_FAIL_ERRNO, 22]))
     assert c.one(ftp.OP_OPEN_RO, b"/logs/x", size=3)[1] == bytes([ftp.ERR_INVALID_DATA_SIZE])
+
+
+def test_fast_framing_is_byte_identical_to_pymavlink():
+    import os
+
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+    from quad_sitl.link.file_serving import FileTransferMsg, LogDataMsg
+
+    class Sink:
+        def __init__(self):
+            self.out = []
+
+        def write(self, b):
+            self.out.append(bytes(b))
+
+    fast, std = (mavlink2.MAVLink(Sink(), 7, 1) for _ in range(2))
+    for signed in (False, True):
+        if signed:
+            for mav in (fast, std):
+                mav.signing.secret_key, mav.signing.sign_outgoing = bytes(range(32)), True
+                mav.signing.timestamp, mav.signing.link_id = 12345, 2
+        for v1 in (False, True):
+            for p in (bytes(251), os.urandom(251), os.urandom(20).ljust(251, b"\0")):
+                fast.send(FileTransferMsg(255, 190, p), force_mavlink1=v1)
+                std.send(std.file_transfer_protocol_encode(0, 255, 190, p), force_mavlink1=v1)
+            for d in (bytes(90), os.urandom(90), os.urandom(30).ljust(90, b"\0")):
+                fast.send(LogDataMsg(3, 900, 30, d), force_mavlink1=v1)
+                std.send(std.log_data_encode(3, 900, 30, d), force_mavlink1=v1)
+    assert fast.file.out == std.file.out and len(fast.file.out) == 24

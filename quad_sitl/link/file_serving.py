@@ -279,6 +279,11 @@ from pymavlink.dialects.v20 import ardupilotmega as _mavlink2  # noqa: E402
 
 _V2_HEADER = struct.Struct("<BBBBBBBHB")
 _CRC16 = struct.Struct("<H")
+_MCRF4XX = getattr(_mavlink2, "mcrf4xx", None)   # fastcrc's CRC-16/MCRF4XX when installed
+
+
+def _x25(data: bytes) -> int:
+    return _MCRF4XX(data, 0xFFFF) if _MCRF4XX is not None else _mavlink2.x25crc(data).crc
 
 
 class _RawPayloadMsg:
@@ -292,12 +297,12 @@ class _RawPayloadMsg:
         mid = self._header.msgId   # not self.id: LOG_DATA has a field called id
         frame = _V2_HEADER.pack(0xFD, len(payload), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent,
                                 mid & 0xFFFF, mid >> 16) + payload
-        crc = _mavlink2.x25crc(frame[1:])
-        crc.accumulate(bytes((self.crc_extra,)))
-        return frame + _CRC16.pack(crc.crc)
+        return frame + _CRC16.pack(_x25(frame[1:] + self._extra))
 
 
 class FileTransferMsg(_RawPayloadMsg, _mavlink2.MAVLink_file_transfer_protocol_message):
+    _extra = bytes((_mavlink2.MAVLink_file_transfer_protocol_message.crc_extra,))
+
     def __init__(self, target_system: int, target_component: int, payload: bytes):
         _mavlink2.MAVLink_file_transfer_protocol_message.__init__(self, 0, target_system, target_component, payload)
         self._raw = bytes((0, target_system, target_component)) + payload
@@ -307,6 +312,8 @@ _LOG_DATA_HEAD = struct.Struct(_mavlink2.MAVLink_log_data_message.unpacker.forma
 
 
 class LogDataMsg(_RawPayloadMsg, _mavlink2.MAVLink_log_data_message):
+    _extra = bytes((_mavlink2.MAVLink_log_data_message.crc_extra,))
+
     def __init__(self, log_id: int, ofs: int, count: int, data90: bytes):
         _mavlink2.MAVLink_log_data_message.__init__(self, log_id, ofs, count, data90)
         self._raw = _LOG_DATA_HEAD.pack(ofs, log_id, count) + data90

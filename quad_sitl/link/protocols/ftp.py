@@ -6,9 +6,10 @@ by (link, sysid, compid, session id); a session idle for 3 s may be taken over, 
 20 s is closed; a repeated request (same seq) gets the cached reply again; a burst read
 streams up to 2000 packets (the last flagged ``burst_complete``), a read of 0 bytes ends it
 with Nack EndOfFile. Deviations: the session id the client picks is kept (ArduPilot master
-renumbers session 0 on open, which MAVProxy's session router does not expect), and a burst
-is sent across ticks, as much per tick as the link's queue has room for. ReadFile requests
-are answered while a burst runs (gap fills); a new burst, open or terminate replaces it.
+renumbers session 0 on open, which MAVProxy's session router does not expect); session
+timeouts run on the wall clock; a burst is sent across ticks, paced (``file_serving.Pacer``)
+and within the link's queue room, and ReadFile gap fills are answered while it runs (a new
+burst, open or terminate replaces it).
 
 Files: ``/`` lists ``@PARAM`` and ``logs``; ``@PARAM/param.pck[?withdefaults=1&start=&count=]``
 is the parameter table (see ``quad_sitl.link.param_pck``); ``/logs/<name>`` are the files of
@@ -20,6 +21,7 @@ its known params through the store at TerminateSession, all or nothing.
 from __future__ import annotations
 
 import struct
+import time
 from collections import Counter
 from typing import NamedTuple
 
@@ -308,6 +310,12 @@ class FtpServer:
 
 
 # --- the protocol unit -----------------------------------------------------------------------
+def _wall_us() -> int:
+    """Session timeouts are about the client's behaviour, so they run on the wall clock (a sim
+    at 10x real time would otherwise drop a session after 2 s of a slow GCS)."""
+    return time.monotonic_ns() // 1000
+
+
 class Ftp(Protocol):
     """FILE_TRANSFER_PROTOCOL for the server; the logic is ``FtpServer`` (``self.core``).
 
@@ -330,7 +338,7 @@ class Ftp(Protocol):
         self._links[id(link)] = link
         self.core.fs.log_dir = log_dir_of(self.server)   # the logger may start after us
         sysid, compid = msg.get_srcSystem(), msg.get_srcComponent()
-        for payload in self.core.handle(id(link), sysid, compid, msg.payload, self.server.time_us):
+        for payload in self.core.handle(id(link), sysid, compid, msg.payload, _wall_us()):
             self._send(link, sysid, compid, payload)
         s = self.core.sessions.get((id(link), sysid, compid, msg.payload[2]))
         if s is not None and s.lost:
@@ -372,7 +380,7 @@ class Ftp(Protocol):
     def update(self, now_us: int) -> None:
         if self.core.sessions:
             self._pump()
-            self.core.expire(now_us)
+            self.core.expire(_wall_us())
 
     def on_link_closed(self, link) -> None:
         origin = id(link)
