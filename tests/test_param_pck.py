@@ -162,6 +162,12 @@ def test_bursts_end_with_burst_complete_and_param_reads_are_stable(srv):
     replies += [ftp.Request.parse(p) for p in srv.burst_packets(s, 10**6)]
     assert len(replies) == ftp.BURST_PACKETS and [r.burst_complete for r in replies[-2:]] == [0, 1]
     assert [r.offset for r in replies] == list(range(ftp.BURST_PACKETS)) and not srv.bursts()
+    b = Client(srv, session=5)   # a burst of param.pck: its packet size is the block size
+    b.one(ftp.OP_OPEN_RO, b"@PARAM/param.pck?withdefaults=1")
+    b.req(ftp.OP_BURST, size=80)
+    got = [ftp.Request.parse(p) for p in srv.burst_packets(srv.bursts()[0], 10**6)]
+    pck = b"".join(r.data[:r.size] for r in got if r.opcode == ftp.OP_ACK)
+    assert pck == pp.encode_store(srv.params, pp.Options(with_defaults=True), block_size=80)
     d = Client(srv, session=4)
     d.one(ftp.OP_OPEN_RO, b"@PARAM/param.pck?withdefaults=1")
     replies = [d.one(ftp.OP_READ, offset=o, size=80) for o in range(0, 8000, 80)]

@@ -105,10 +105,14 @@ class ParamFile:
         self.size = param_pck.size_estimate(store)
         self.data: bytes | None = None
 
-    def read(self, offset: int, n: int) -> bytes:
+    def render(self, block_size: int) -> None:
+        """Fix the block size (the first one wins) and take the snapshot."""
         if self.data is None:
-            self.data = param_pck.encode_store(self.store, self.options, block_size=max(1, n))
+            self.data = param_pck.encode_store(self.store, self.options, block_size=max(1, block_size))
             self.size = len(self.data)
+
+    def read(self, offset: int, n: int) -> bytes:
+        self.render(n)
         return self.data[offset:offset + n]
 
     def close(self) -> None:

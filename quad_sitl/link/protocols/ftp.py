@@ -25,8 +25,8 @@ import time
 from collections import Counter
 from typing import NamedTuple
 
-from quad_sitl.link.file_serving import (PARAM_FILE, FileTransferMsg, FsError, Pacer, ParamUpload,  # noqa: F401
-                                         VirtualFS, crc32_ardupilot, log_dir_of)
+from quad_sitl.link.file_serving import (PARAM_FILE, FileTransferMsg, FsError, Pacer, ParamFile,  # noqa: F401
+                                         ParamUpload, VirtualFS, crc32_ardupilot, log_dir_of)
 
 from quad_sitl.link.protocols.base import Protocol
 
@@ -214,6 +214,8 @@ class FtpServer:
                 raise FtpError(ERR_FAIL)
             if op == OP_BURST:
                 max_read = min(req.size or MAX_DATA, MAX_DATA)
+                if isinstance(f, ParamFile):
+                    f.render(max_read)   # the packet size is the block size, not a tick's read
                 s.burst = [req.offset, max_read, (req.seq + 1) & 0xFFFF, BURST_PACKETS]
                 return None
             data = f.read(req.offset, min(req.size, MAX_DATA))
@@ -367,9 +369,12 @@ class Ftp(Protocol):
                 s.burst = None
                 continue
             pacer = self._pacer(link)
-            for payload in self.core.burst_packets(s, pacer.budget(link, self.PACKET_BYTES)):
+            packets = self.core.burst_packets(s, pacer.budget(link, self.PACKET_BYTES))
+            for payload in packets:
                 self._send(link, sysid, compid, payload)
-                pacer.spend(self.PACKET_BYTES)
+            if packets:
+                pacer.spend(len(packets) * self.PACKET_BYTES)
+                s.last_us = _wall_us()   # a session sending a burst is active (ArduPilot: last_send_ms)
 
     def _pacer(self, link) -> Pacer:
         pacer = link.data.get(self.name)
