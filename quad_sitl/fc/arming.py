@@ -55,6 +55,7 @@ class Arming:
         # ARM log records: (arm_state, arming_checks, forced, method_id)
         self.records: list[tuple[int, int, int, int]] = []
         self._disarm_timer = 0.0
+        self._pver = object()       # params.version of the cached auto-disarm parameters
 
     def _check(self, bit: int) -> bool:
         checks = int(self.params.get("ARMING_CHECK"))
@@ -213,12 +214,17 @@ class Arming:
 
     def auto_disarm_check(self, fc, dt: float) -> bool:
         """Disarm after DISARM_DELAY s landed with the throttle low; True when it disarmed."""
-        delay = min(max(float(self.params.get("DISARM_DELAY")), 0.0), 127.0)
+        v = getattr(self.params, "version", None)
+        if v is None or v != self._pver:        # runs every tick: params cached per version
+            self._pver = v
+            self._delay = min(max(float(self.params.get("DISARM_DELAY")), 0.0), 127.0)
+            self._thr_bhv = int(self.params.get("PILOT_THR_BHV"))
+        delay = self._delay
         if not self.armed or delay == 0.0:
             self._disarm_timer = 0.0
             return False
         rc = fc.rc
-        if fc.mode.has_manual_throttle or not (int(self.params.get("PILOT_THR_BHV")) & 1):
+        if fc.mode.has_manual_throttle or not (self._thr_bhv & 1):
             thr_low = rc.throttle_zero
         else:   # sprung throttle stick: anything up to the top of the dead band counts as low
             thr_low = rc.throttle_in <= rc.throttle_mid + rc.thr_dz

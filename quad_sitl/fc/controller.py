@@ -38,6 +38,8 @@ MOTOR_TEST_TIMEOUT_S = 600.0
 FS_OPTION_CONTINUE_IF_LANDING = 8
 ERR_OCCURRED, ERR_RESOLVED, ERR_CRASH = 1, 0, 1
 FLT_EPSILON = 1.1920929e-07  # cm/s: the climb target must be exactly zero to learn the hover throttle
+RAD2DEG = 180.0 / math.pi    # x * RAD2DEG == math.degrees(x), bit for bit, without the call
+HOVER_LEARN_MAX_TILT = math.radians(5.0)
 
 
 class Telemetry:
@@ -91,11 +93,30 @@ class FlightController:
         self._crash_t = 0.0
         self._stick_arm_t = 0.0
         self._motor_test = None            # (seq, pct, end_s)
+        self._cfg_version = object()       # params.version the cached supervisor params are from
+        self._load_cfg()
         self.modes = {n: cls() for n, cls in REGISTRY.items()}
         self.mode = self.modes[M.STABILIZE]
         self.mode.init(self, True)
         self.mode_reason = M.MODE_REASONS["initialised"]    # ModeReason of the current mode
         self.mode_changes.append((M.STABILIZE, self.mode_reason))
+
+    def _load_cfg(self) -> None:
+        """Parameters the per-tick supervisors read, cached until ``params.version`` moves
+        (a params object without ``version`` is re-read every tick)."""
+        p = self.params
+        self._cfg_version = getattr(p, "version", None)
+        self._arming_rudder = int(p.get("ARMING_RUDDER"))
+        self._fs_crash_check = int(p.get("FS_CRASH_CHECK"))
+        self._batt_monitor = int(p.get("BATT_MONITOR"))
+        self._batt_low_timer = float(p.get("BATT_LOW_TIMER"))
+        self._batt_low_volt = float(p.get("BATT_LOW_VOLT"))
+        self._batt_crt_volt = float(p.get("BATT_CRT_VOLT"))
+
+    def _check_cfg(self) -> None:
+        v = getattr(self.params, "version", None)
+        if v is None or v != self._cfg_version:
+            self._load_cfg()
 
     # --- state ------------------------------------------------------------------------------------
     @property
@@ -196,36 +217,43 @@ class FlightController:
 
     # --- the tick --------------------------------------------------------------------------------------
     def update(self, time_us: int, frame, rc_channels) -> list:
-        dt, est, att, motors = self.dt, self.est, self.attitude, self.motors
+        dt, est, att, motors, land, rc = self.dt, self.est, self.attitude, self.motors, self.land, self.rc
+        self._check_cfg()
         self.time_us = time_us
         self.time_s = self.pos_z.now_s = time_us * 1e-6
         est.update(frame, dt)
         self.batt_voltage_v = frame.batt_voltage_v
         self.batt_consumed_mah = frame.batt_consumed_mah
         att.update_ahrs((est.q0, est.q1, est.q2, est.q3), (est.gyro_x, est.gyro_y, est.gyro_z))
-        self.rc.read(rc_channels, dt, self.armed)
-        self._radio_failsafe_check()
-        pos = self.rc.read_mode_switch()
+        rc.read(rc_channels, dt, self.arming.armed)
+        if rc.failsafe != self.failsafe_radio:
+            self._radio_failsafe_check()
+        pos = rc.read_mode_switch()
         if pos is not None:
             self.set_mode(int(self.params.get(f"FLTMODE{pos + 1}")), reason="rc")
         self._stick_arming(dt)
         self._update_auto_armed()
-        self.land.update_accel_filter(est, (frame.acc_x, frame.acc_y, frame.acc_z))
-        att.landed_gain_reduction(self.land_complete)
-        self.mode.run(self)
+        land.update_accel_filter(est, (frame.acc_x, frame.acc_y, frame.acc_z))
+        att.landed_gain_reduction(land.land_complete)
+        mode = self.mode
+        mode.run(self)
         att.rate_controller_run(est.gyro_x, est.gyro_y, est.gyro_z, motors)
         pwm = motors.output(self.batt_voltage_v, dt)
         if self._motor_test is not None:
             seq, pct, end = self._motor_test
-            if self.time_s >= end or self.armed:
+            if self.time_s >= end or self.arming.armed:
                 self._motor_test = None
             else:
                 pwm = motors.motor_test(seq, pct)
-        self.land.update(motors, est, self.mode.is_taking_off(self), att.is_throttle_mix_min(),
-                         self._lean_request_deg(), math.degrees(att.get_att_error_angle_rad()))
-        self._update_throttle_mix()
+        # the attitude target and error do not change for the rest of the tick: convert once
+        r, p, _ = att.get_att_target_euler_rad()
+        lean_deg = math.hypot(r, p) * RAD2DEG
+        err_deg = att.get_att_error_angle_rad() * RAD2DEG
+        land.update(motors, est, self.mode.is_taking_off(self), att.is_throttle_mix_min(), lean_deg, err_deg)
+        self._update_throttle_mix(lean_deg, err_deg)
         self._update_throttle_hover()
-        self._crash_check(dt)
+        self._check_cfg()                  # a disarm above may have saved MOT_THST_HOVER
+        self._crash_check(dt, err_deg)
         self._battery_failsafe_check(dt)
         self.arming.auto_disarm_check(self, dt)
         self._drain()
@@ -233,11 +261,16 @@ class FlightController:
         return pwm
 
     def _drain(self) -> None:
-        for src, dst in ((self.arming.messages, self.messages), (self.arming.events, self.events),
-                         (self.land.events, self.events)):
-            if src:
-                dst.extend(src)
-                src.clear()
+        am, ev = self.arming, self.events
+        if am.messages:
+            self.messages.extend(am.messages)
+            am.messages.clear()
+        if am.events:
+            ev.extend(am.events)
+            am.events.clear()
+        if self.land.events:
+            ev.extend(self.land.events)
+            self.land.events.clear()
 
     def _lean_request_deg(self) -> float:
         r, p, _ = self.attitude.get_att_target_euler_rad()
@@ -246,18 +279,18 @@ class FlightController:
     # --- supervisors ---------------------------------------------------------------------------------
     def _update_auto_armed(self) -> None:
         """ap.auto_armed: armed and the throttle has been raised (manual modes: and not zero)."""
-        rc = self.rc
+        rc, armed = self.rc, self.arming.armed
         if self.auto_armed:
-            if not self.armed:
+            if not armed:
                 self.auto_armed = False
             elif self.mode.has_manual_throttle and rc.throttle_zero and not self.failsafe_radio:
                 self.auto_armed = False
-        elif self.armed and not rc.throttle_zero:
+        elif armed and not rc.throttle_zero:
             self.auto_armed = True
 
     def _stick_arming(self, dt: float) -> None:
         """arm_motors_check: throttle down + full right yaw 2 s arms, full left 2 s disarms."""
-        rudder = int(self.params.get("ARMING_RUDDER"))
+        rudder = self._arming_rudder
         rc = self.rc
         yaw = rc.yaw_in
         if rudder == 0 or rc.throttle_in > 0 or rc.no_input() or abs(yaw) <= 4000:
@@ -311,11 +344,11 @@ class FlightController:
     def _battery_failsafe_check(self, dt: float) -> None:
         """AP_BattMonitor low/critical voltage for BATT_LOW_TIMER s -> BATT_FS_*_ACT (while armed)."""
         p = self.params
-        if not self.armed or int(p.get("BATT_MONITOR")) == 0 or self.failsafe_battery == 2:
+        if not self.arming.armed or self._batt_monitor == 0 or self.failsafe_battery == 2:
             self._batt_low_t = self._batt_crt_t = 0.0
             return
-        v, timer = self.batt_voltage_v, float(p.get("BATT_LOW_TIMER"))
-        low, crt = float(p.get("BATT_LOW_VOLT")), float(p.get("BATT_CRT_VOLT"))
+        v, timer = self.batt_voltage_v, self._batt_low_timer
+        low, crt = self._batt_low_volt, self._batt_crt_volt
         self._batt_low_t = self._batt_low_t + dt if low > 0.0 and v < low else 0.0
         self._batt_crt_t = self._batt_crt_t + dt if crt > 0.0 and v < crt else 0.0
         level = 2 if self._batt_crt_t > timer else 1 if self._batt_low_t > timer else 0
@@ -337,15 +370,18 @@ class FlightController:
         elif action != 0:
             self._failsafe_land("battery_failsafe")
 
-    def _crash_check(self, dt: float) -> None:
-        """Lean > 15 deg, attitude error > 30 deg, not accelerating, for 2 s -> disarm."""
-        if (not self.armed or self.land_complete or int(self.params.get("FS_CRASH_CHECK")) == 0
+    def _crash_check(self, dt: float, err_deg: float | None = None) -> None:
+        """Lean > 15 deg, attitude error > 30 deg, not accelerating, for 2 s -> disarm.
+        ``err_deg``: the attitude error of this tick when the caller has it already."""
+        if (not self.arming.armed or self.land.land_complete or self._fs_crash_check == 0
                 or self.mode.number in (M.ACRO, M.FLIP)):
             self._crash_t = 0.0
             return
         acc = self.land.accel_filt_length
-        lean = math.degrees(math.acos(max(-1.0, min(1.0, math.cos(self.est.roll) * math.cos(self.est.pitch)))))
-        err = math.degrees(self.attitude.get_att_error_angle_rad())
+        c = math.cos(self.est.roll) * math.cos(self.est.pitch)
+        c = c if c < 1.0 else 1.0
+        lean = math.acos(c if c > -1.0 else -1.0) * RAD2DEG
+        err = self.attitude.get_att_error_angle_rad() * RAD2DEG if err_deg is None else err_deg
         if acc >= CRASH_ACCEL_MAX or lean <= CRASH_ANGLE_MIN_DEG or err <= CRASH_ANGLE_DEVIATION_DEG:
             self._crash_t = 0.0
             return
@@ -357,10 +393,11 @@ class FlightController:
                                   f"{CRASH_ANGLE_DEVIATION_DEG:.0f}, Accel={acc:.1f}<{CRASH_ACCEL_MAX:.1f}"))
             self.disarm(True, "crash")
 
-    def _update_throttle_mix(self) -> None:
-        """Copter::update_throttle_mix: favour attitude (mix max) unless landing or idle."""
+    def _update_throttle_mix(self, lean_deg: float | None = None, err_deg: float | None = None) -> None:
+        """Copter::update_throttle_mix: favour attitude (mix max) unless landing or idle.
+        ``lean_deg``/``err_deg``: this tick's lean request and attitude error if known."""
         att = self.attitude
-        if not self.armed or self.land_complete:
+        if not self.arming.armed or self.land.land_complete:
             att.set_throttle_mix_min()
         elif self.mode.has_manual_throttle:
             if self.rc.throttle_in <= 0:
@@ -368,8 +405,12 @@ class FlightController:
             else:
                 att.set_throttle_mix_man()
         else:
-            large_request = self._lean_request_deg() > LARGE_ANGLE_REQUEST_DEG
-            large_error = math.degrees(att.get_att_error_angle_rad()) > LARGE_ANGLE_ERROR_DEG
+            if lean_deg is None:
+                lean_deg = self._lean_request_deg()
+            if err_deg is None:
+                err_deg = att.get_att_error_angle_rad() * RAD2DEG
+            large_request = lean_deg > LARGE_ANGLE_REQUEST_DEG
+            large_error = err_deg > LARGE_ANGLE_ERROR_DEG
             moving = self.land.accel_filt_length > LAND_CHECK_ACCEL_MOVING
             no_descent = self.pos_z.vel_desired >= 0.0
             if (large_request and not self.mode.is_landing) or large_error or moving or no_descent:
@@ -379,37 +420,40 @@ class FlightController:
 
     def _update_throttle_hover(self) -> None:
         """Copter::update_throttle_hover: learn MOT_THST_HOVER in level, steady, auto-throttle flight."""
-        if not self.armed or self.land_complete or self.mode.has_manual_throttle:
+        if not self.arming.armed or self.land.land_complete or self.mode.has_manual_throttle:
             return
         if abs(self.pos_z.vel_desired) >= FLT_EPSILON:   # is_zero() on a float32, as ArduPilot
             return
         est = self.est
         if (self.motors.get_throttle() > 0.0 and abs(est.climb_m_s) < 0.6
-                and abs(est.roll) < math.radians(5.0) and abs(est.pitch) < math.radians(5.0)):
+                and abs(est.roll) < HOVER_LEARN_MAX_TILT and abs(est.pitch) < HOVER_LEARN_MAX_TILT):
             self.motors.update_throttle_hover(self.dt)
 
     # --- telemetry ---------------------------------------------------------------------------------------
     def _update_telemetry(self, frame) -> None:
+        # 400 Hz: the components' fields are read directly rather than through their
+        # getters/properties (same values; see the getter each line stands for)
         t, att, m, pz, est = self.telemetry, self.attitude, self.motors, self.pos_z, self.est
-        r, p, y = att.get_att_target_euler_rad()
-        t.des_roll_deg, t.des_pitch_deg = math.degrees(r), math.degrees(p)
-        t.des_yaw_deg = math.degrees(y) % 360.0
-        t.rate_tar_x, t.rate_tar_y, t.rate_tar_z = att.rate_target_rad_s
-        t.rate_out_x, t.rate_out_y, t.rate_out_z = m.get_rpy()
-        t.acc_z_des = pz.accel_target_m_s2
+        r, p, y = att._euler_target                             # get_att_target_euler_rad()
+        t.des_roll_deg, t.des_pitch_deg = r * RAD2DEG, p * RAD2DEG
+        t.des_yaw_deg = y * RAD2DEG % 360.0
+        t.rate_tar_x, t.rate_tar_y, t.rate_tar_z = att._ang_vel_body   # rate_target_rad_s
+        t.rate_out_x, t.rate_out_y, t.rate_out_z = m._roll_in, m._pitch_in, m._yaw_in   # get_rpy()
+        t.acc_z_des = pz.accel_target * 0.01                    # accel_target_m_s2
         t.acc_z = -est.accel_ef_z
-        t.thr_out = m.get_throttle()
-        t.thr_in = att.get_throttle_in()
+        t.thr_out = m._throttle_filter                          # get_throttle()
+        t.thr_in = att._throttle_in                             # get_throttle_in()
         t.angle_boost = att.angle_boost
         t.thr_hover = m.get_throttle_hover()
-        t.des_alt_m = t.target_alt_m = pz.des_alt_m
+        t.des_alt_m = t.target_alt_m = pz.pos_target * 0.01    # des_alt_m
         t.alt_m = est.alt_m
         t.baro_alt_m = frame.baro_alt_m
-        t.des_climb_m_s = pz.des_climb_m_s
+        t.des_climb_m_s = pz.vel_desired * 0.01                 # des_climb_m_s
         t.climb_m_s = est.climb_m_s
-        t.lift_max = m.lift_max
-        t.bat_volt_filt_v = m.bat_volt_filt
+        tl = m.thr_lin
+        t.lift_max = tl.lift_max                                # lift_max
+        t.bat_volt_filt_v = tl.batt_voltage_filt                # bat_volt_filt
         t.th_limit = m.th_limit
-        t.thr_av_max = m.throttle_avg_max
-        t.thr_out_motors = m.get_throttle_out()
+        t.thr_av_max = m._throttle_avg_max                      # throttle_avg_max
+        t.thr_out_motors = m._throttle_out                      # get_throttle_out()
         t.fail_flags = float(m.fail_flags)

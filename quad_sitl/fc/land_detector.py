@@ -48,6 +48,8 @@ class LandDetector:
         self.motor_at_lower_limit = False
         self.accel_stationary = True
         self.descent_rate_low = True
+        self._alpha_dt = None        # dt the accel filter coefficient was computed for
+        self._alpha = 1.0
 
     def update_accel_filter(self, est, acc_body) -> None:
         """1 Hz LPF of the earth-frame acceleration (also used by the crash check)."""
@@ -57,7 +59,10 @@ class LandDetector:
         en = (1 - 2 * (q2 * q2 + q3 * q3)) * ax + 2 * (q1 * q2 - q0 * q3) * ay + 2 * (q1 * q3 + q0 * q2) * az
         ee = 2 * (q1 * q2 + q0 * q3) * ax + (1 - 2 * (q1 * q1 + q3 * q3)) * ay + 2 * (q2 * q3 - q0 * q1) * az
         ed = 2 * (q1 * q3 - q0 * q2) * ax + 2 * (q2 * q3 + q0 * q1) * ay + (1 - 2 * (q1 * q1 + q2 * q2)) * az
-        a = lowpass_alpha(self.dt, ACCEL_LPF_HZ)
+        if self.dt != self._alpha_dt:
+            self._alpha_dt = self.dt
+            self._alpha = lowpass_alpha(self.dt, ACCEL_LPF_HZ)
+        a = self._alpha
         f = self.accel_filt
         f[0] += a * (en - f[0])
         f[1] += a * (ee - f[1])

@@ -55,6 +55,8 @@ class PosControlZ:
         self.vel_pid = Pid()
         self.accel_pid = Pid()
         self._version = None
+        self._jerk_key = None        # inputs of the last _update_jerk (modes set limits every tick)
+        self._err_lim_key = None     # inputs of the cached position error bounds
         self.est = self.motors = self.attitude = None
         self.now_s = 0.0
         self._last_update_s = -1e9
@@ -97,6 +99,10 @@ class PosControlZ:
 
     def _update_jerk(self) -> None:
         # as AC_PosControl: the jerk must not be limited by the accel PID's filters
+        key = (self.jerk_z, getattr(self, "accel_max", 250.0), self.accel_pid._ft, self.accel_pid._fe)
+        if key == self._jerk_key:
+            return
+        self._jerk_key = key
         j = self.jerk_z
         a = min(980.665, getattr(self, "accel_max", 250.0))
         for f in (self.accel_pid.filt_t_hz, self.accel_pid.filt_e_hz):
@@ -180,14 +186,18 @@ class PosControlZ:
         if getattr(self.params, "version", None) != self._version:
             self._refresh()
         est, motors, dt = self.est, self.motors, self.dt
-        if not self.is_active_z():
+        if not self.now_s - self._last_update_s <= ACTIVE_TIMEOUT_S:      # is_active_z()
             self.init_z_controller()
         self._last_update_s = self.now_s
         curr_alt = est.alt_m * 100.0
         # position: the error is bounded so the sqrt controller never asks beyond the speed limits
         err = self.pos_target - curr_alt
-        emax = inv_sqrt_controller(self.speed_up, self.kp_pos, self.accel_max)
-        emin = -inv_sqrt_controller(-self.speed_down, self.kp_pos, self.accel_max)
+        key = (self.speed_up, self.speed_down, self.kp_pos, self.accel_max)
+        if key != self._err_lim_key:    # the bounds only move with the limits and PSC_POSZ_P
+            self._err_lim_key = key
+            self._emax = inv_sqrt_controller(self.speed_up, self.kp_pos, self.accel_max)
+            self._emin = -inv_sqrt_controller(-self.speed_down, self.kp_pos, self.accel_max)
+        emax, emin = self._emax, self._emin
         if emax > 0.0 and err > emax:
             err = emax
             self.pos_target = curr_alt + err
@@ -203,8 +213,9 @@ class PosControlZ:
             + self.accel_desired
         # acceleration -> throttle (the PID output is thousandths of throttle)
         hover = motors.get_throttle_hover()
-        self._ensure_imax(hover)
-        thr = self.accel_pid.update_all(self.accel_target, self._z_accel_meas(), dt,
+        if hover * 1000.0 > self.accel_pid.imax:         # _ensure_imax
+            self.accel_pid.imax = hover * 1000.0
+        thr = self.accel_pid.update_all(self.accel_target, -est.accel_ef_z * 100.0, dt,
                                         lim_lo or lim_hi) * 0.001 + hover
         self.throttle_out = thr
         self.attitude.set_throttle_out(thr, True, THROTTLE_CUTOFF_HZ)

@@ -118,6 +118,9 @@ class RcInput:
         self._sw_current = -1          # mode switch position (-1 = not read yet)
         self._sw_debounce = -1
         self._sw_edge_t = 0.0
+        self._raw = None               # the channels last decoded (decoding is skipped while equal)
+        self._sw_pos = None            # switch position of those channels (None: no valid signal)
+        self._lean_key = None          # get_pilot_desired_lean_angles: sticks and limit of the cache
         self._refresh()
 
     def _refresh(self) -> None:
@@ -137,6 +140,7 @@ class RcInput:
         self.y_rate = float(p.get("PILOT_Y_RATE"))
         self.y_expo = float(p.get("PILOT_Y_EXPO"))
         self.throttle_mid = self.ch_thr.range_mid() or 500
+        self._raw = self._lean_key = None
 
     # --- per-tick read -------------------------------------------------------------------
     def read(self, channels, dt: float, armed: bool) -> None:
@@ -144,15 +148,30 @@ class RcInput:
         if getattr(self.params, "version", None) != self._version:
             self._refresh()
         self._t += dt
+        # the sticks rarely move between ticks: decode only when the channels changed
+        raw = self._raw
+        if raw is None or type(channels) is not type(raw) or channels != raw:
+            self._decode(channels)
+        thr_pwm = self.throttle_pwm
+        if thr_pwm > 0:
+            self.has_seen_rc = True
+        self._update_failsafe(thr_pwm, armed)
+        # ap.throttle_zero: immediately false on throttle, true after 400 ms at zero
+        if self.throttle_in > 0:
+            self._last_nonzero_t = self._t
+            self.throttle_zero = False
+        elif self._t - self._last_nonzero_t > THROTTLE_ZERO_DEBOUNCE_S:
+            self.throttle_zero = True
+
+    def _decode(self, channels) -> None:
+        """The stateless part of ``read``: channel values -> control_in and normalised sticks."""
+        self._raw = channels[:] if type(channels) in (list, tuple) else None
         ch = list(channels[:16])
         if len(ch) < 16:
             ch.extend([0] * (16 - len(ch)))
         self.channels = ch
         thr_pwm = self._pwm(self.ch_thr.n)
         self.throttle_pwm = thr_pwm
-        if thr_pwm > 0:
-            self.has_seen_rc = True
-        self._update_failsafe(thr_pwm, armed)
         self.roll_in = self.ch_roll.angle(self._pwm(self.ch_roll.n, 1500))
         self.pitch_in = self.ch_pitch.angle(self._pwm(self.ch_pitch.n, 1500))
         self.yaw_in = self.ch_yaw.angle(self._pwm(self.ch_yaw.n, 1500))
@@ -160,12 +179,16 @@ class RcInput:
         self.throttle_in = self.ch_thr.range(thr_pwm if thr_pwm > 0 else self.ch_thr.rmin)
         k = 1.0 / ROLL_PITCH_YAW_INPUT_MAX
         self.roll, self.pitch, self.yaw = self.roll_in * k, self.pitch_in * k, self.yaw_in * k
-        # ap.throttle_zero: immediately false on throttle, true after 400 ms at zero
-        if self.throttle_in > 0:
-            self._last_nonzero_t = self._t
-            self.throttle_zero = False
-        elif self._t - self._last_nonzero_t > THROTTLE_ZERO_DEBOUNCE_S:
-            self.throttle_zero = True
+        pos = None
+        if self.fltmode_ch > 0:
+            pwm = self._pwm(self.fltmode_ch)
+            if 900 < pwm < 2200:           # else no signal or out of range: keep the mode
+                pos = 5
+                for i, edge in enumerate(MODE_SWITCH_EDGES):
+                    if pwm < edge:
+                        pos = i
+                        break
+        self._sw_pos = pos
 
     def _pwm(self, n: int, missing: int = 0) -> int:
         v = int(self.channels[n - 1]) if 1 <= n <= 16 else 0
@@ -189,16 +212,9 @@ class RcInput:
 
     def read_mode_switch(self):
         """New switch position 0..5 once it has been stable for 200 ms, else None."""
-        if self.fltmode_ch <= 0:
+        pos = self._sw_pos             # decoded with the channels (None: off, no signal, out of range)
+        if pos is None:
             return None
-        pwm = self._pwm(self.fltmode_ch)
-        if pwm <= 900 or pwm >= 2200:
-            return None   # no signal or out of range: keep the mode
-        pos = 5
-        for i, edge in enumerate(MODE_SWITCH_EDGES):
-            if pwm < edge:
-                pos = i
-                break
         if pos == self._sw_current:
             self._sw_debounce = pos
             return None
@@ -219,8 +235,29 @@ class RcInput:
         """(roll, pitch) rad from the sticks; ANGLE_MAX at full stick, circular limit."""
         if self.no_input():
             return 0.0, 0.0
-        return rc_input_to_roll_pitch(self.roll, self.pitch, math.degrees(angle_max_rad),
-                                      math.degrees(angle_limit_rad))
+        # rc_input_to_roll_pitch, with the part that only depends on the sticks and ANGLE_MAX
+        # cached: in ALT_HOLD the limit moves every tick, the sticks rarely
+        key = (self.roll, self.pitch, angle_max_rad)
+        if key != self._lean_key:
+            self._lean_key = key
+            amax = math.degrees(angle_max_rad)
+            amax = 85.0 if 85.0 < amax else amax
+            k = math.radians(amax)
+            tx = -math.tan(k * self.pitch)
+            ty = math.tan(k * self.roll)
+            pitch = -math.atan(tx)
+            self._lean = (amax, tx, ty, math.hypot(tx, ty), math.atan(math.cos(pitch) * ty), pitch)
+        amax, tx, ty, n, roll, pitch = self._lean
+        if n > 0.0:    # centred sticks (n = 0) are never beyond the limit (>= tan 10 deg)
+            lim = math.degrees(angle_limit_rad)
+            lim = 10.0 if 10.0 > lim else lim
+            lim = math.tan(math.radians(amax if amax < lim else lim))
+            if n > lim:
+                tx *= lim / n
+                ty *= lim / n
+                pitch = -math.atan(tx)
+                roll = math.atan(math.cos(pitch) * ty)
+        return roll, pitch
 
     def get_pilot_desired_yaw_rate(self) -> float:
         """rad/s: PILOT_Y_RATE at full stick, shaped by PILOT_Y_EXPO."""

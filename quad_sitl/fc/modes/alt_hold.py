@@ -21,10 +21,13 @@ class AltHold(Mode):
         super().__init__()
         self.state = AltHoldState.MOTOR_STOPPED
 
+    def load_run_params(self, p) -> None:
+        self.p_speed_up = float(p.get("PILOT_SPEED_UP"))
+        self.p_accel_z = float(p.get("PILOT_ACCEL_Z"))
+
     def _limits(self, fc) -> None:
-        p = fc.params
-        fc.pos_z.set_max_speed_accel_z(-self.pilot_speed_dn(fc), float(p.get("PILOT_SPEED_UP")),
-                                       float(p.get("PILOT_ACCEL_Z")))
+        self.check_run_params(fc)
+        fc.pos_z.set_max_speed_accel_z(-self.pilot_speed_dn(fc), self.p_speed_up, self.p_accel_z)
 
     def init(self, fc, ignore_checks: bool) -> bool:
         if not fc.pos_z.is_active_z():
@@ -40,7 +43,9 @@ class AltHold(Mode):
                                                        att.get_althold_lean_angle_max_rad())
         yaw_rate = rc.get_pilot_desired_yaw_rate()
         climb = rc.get_pilot_desired_climb_rate()
-        climb = min(max(climb, -self.pilot_speed_dn(fc)), float(p.get("PILOT_SPEED_UP")))
+        lo, hi = -self.pilot_speed_dn(fc), self.p_speed_up     # min(max(climb, lo), hi)
+        climb = lo if lo > climb else climb
+        climb = hi if hi < climb else climb
         st = self.state = self.get_alt_hold_state(fc, climb)
         if st == AltHoldState.MOTOR_STOPPED:
             att.reset_rate_controller_I_terms()

@@ -86,9 +86,22 @@ class Mode:
     has_manual_throttle: bool = False
     allows_arming: bool = True
     is_landing: bool = False
+    _run_params_version = None
 
     def __init__(self):
         self.takeoff = TakeOff()
+
+    # --- parameters read every tick -------------------------------------------------------------
+    def load_run_params(self, params) -> None:
+        """Cache, as attributes, the parameters ``run`` reads every tick (override)."""
+
+    def check_run_params(self, fc) -> None:
+        """Call at the top of ``run``: reloads the cache when ``params.version`` moved
+        (every tick for a params object without ``version``)."""
+        v = getattr(fc.params, "version", None)
+        if v is None or v != self._run_params_version:
+            self._run_params_version = v
+            self.load_run_params(fc.params)
 
     # --- the interface --------------------------------------------------------------------------
     def init(self, fc, ignore_checks: bool) -> bool:

@@ -48,15 +48,23 @@ class Land(Mode):
         fc.attitude.rate_y_tc = float(p.get("PILOT_Y_RATE_TC"))
         return True
 
+    def load_run_params(self, p) -> None:
+        self.p_thr_bhv = int(p.get("PILOT_THR_BHV"))
+        self.p_reposition = int(p.get("LAND_REPOSITION"))
+        self.p_alt_low = float(p.get("LAND_ALT_LOW"))
+        self.p_speed_high = float(p.get("LAND_SPEED_HIGH"))
+        self.p_speed = float(p.get("LAND_SPEED"))
+
     def run(self, fc) -> None:
-        att, rc, p, m = fc.attitude, fc.rc, fc.params, fc.motors
+        att, rc, m = fc.attitude, fc.rc, fc.motors
+        self.check_run_params(fc)
         roll = pitch = 0.0
         if not rc.failsafe:
-            if (int(p.get("PILOT_THR_BHV")) & THR_BEHAVE_HIGH_THROTTLE_CANCELS_LAND
+            if (self.p_thr_bhv & THR_BEHAVE_HIGH_THROTTLE_CANCELS_LAND
                     and rc.throttle_in > LAND_CANCEL_TRIGGER_THR):
                 fc.set_mode(M.ALT_HOLD, reason="throttle_land_escape")
                 return
-            if int(p.get("LAND_REPOSITION")):
+            if self.p_reposition:
                 roll, pitch = rc.get_pilot_desired_lean_angles(att.lean_angle_max_rad(),
                                                                att.get_althold_lean_angle_max_rad())
         yaw_rate = rc.get_pilot_desired_yaw_rate()
@@ -72,15 +80,16 @@ class Land(Mode):
         att.input_euler_angle_roll_pitch_euler_rate_yaw(roll, pitch, yaw_rate)
 
     def land_run_vertical_control(self, fc, pause: bool) -> None:
-        p, pz = fc.params, fc.pos_z
+        pz = fc.pos_z
+        self.check_run_params(fc)
         rate, ignore_limit = 0.0, False
         if not pause:
-            alt_low = max(float(p.get("LAND_ALT_LOW")), 100.0)
+            alt_low = max(self.p_alt_low, 100.0)
             alt_cm = fc.est.alt_m * 100.0     # no rangefinder/terrain: height above home
             ignore_limit = alt_low > alt_cm or fc.land_complete_maybe
-            high = float(p.get("LAND_SPEED_HIGH"))
+            high = self.p_speed_high
             v_max = -high if high > 0.0 else pz.speed_down
-            land_speed = abs(float(p.get("LAND_SPEED")))
+            land_speed = abs(self.p_speed)
             v_max = min(v_max, -land_speed)   # never slower than LAND_SPEED up high
             rate = sqrt_controller(alt_low - alt_cm, pz.kp_pos, pz.max_accel_z_cmss, fc.dt)
             rate = min(max(rate, v_max), -land_speed)

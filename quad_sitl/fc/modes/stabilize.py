@@ -17,12 +17,16 @@ class Stabilize(Mode):
         fc.attitude.rate_y_tc = float(fc.params.get("PILOT_Y_RATE_TC"))
         return True
 
+    def load_run_params(self, p) -> None:
+        self.p_thr_filt = float(p.get("PILOT_THR_FILT"))
+
     def run(self, fc) -> None:
         att, rc = fc.attitude, fc.rc
+        self.check_run_params(fc)
         amax = att.lean_angle_max_rad()
         roll, pitch = rc.get_pilot_desired_lean_angles(amax, amax)
         yaw_rate = rc.get_pilot_desired_yaw_rate()
         thr = rc.get_pilot_desired_throttle(fc.motors.get_throttle_hover())
         thr = self.manual_spool_and_resets(fc, thr)
         att.input_euler_angle_roll_pitch_euler_rate_yaw(roll, pitch, yaw_rate)
-        att.set_throttle_out(thr, True, float(fc.params.get("PILOT_THR_FILT")))
+        att.set_throttle_out(thr, True, self.p_thr_filt)
