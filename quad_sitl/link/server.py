@@ -20,6 +20,7 @@ from collections import deque
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from quad_sitl.link.endpoints import open_endpoint
+from quad_sitl.link.fc_messages import FcMessages
 from quad_sitl.link.scheduler import TICK_US, Scheduler, msg_id, msg_name
 
 __all__ = ["MavlinkServer", "TICK_US", "msg_id", "msg_name"]
@@ -42,7 +43,7 @@ def _classify(reason: str) -> str:
     return "bad_data"
 
 
-class MavlinkServer(Scheduler):
+class MavlinkServer(Scheduler, FcMessages):
     def __init__(self, sim, endpoints, signing_key=None, require_signing: bool = False,
                  bind_host: str | None = None, protocols=None, state_dir=None):
         from quad_sitl.link.signing import Signing
@@ -142,24 +143,6 @@ class MavlinkServer(Scheduler):
             self.encoder.srcSystem = self.sysid
             for link in self.links:
                 link.mav.srcSystem = self.sysid
-
-    def _install_fc_sink(self) -> None:
-        """FC STATUSTEXTs: the Simulation's FC-queue sinks (called before the queues are emptied),
-        else an FC message sink, else ``_drain_fc_messages`` each tick."""
-        add_sim = getattr(self.sim, "add_fc_sink", None)
-        add_fc = getattr(self.sim.fc, "add_message_sink", None)
-        self._fc_sink = callable(add_sim) or callable(add_fc)
-        if callable(add_sim):
-            add_sim(self._on_fc_queues)
-        elif callable(add_fc):
-            add_fc(lambda severity, text: self.statustext(severity, text))
-
-    def _on_fc_queues(self, fc, time_us) -> None:
-        try:
-            self._send_fc(fc.messages)
-        except Exception:
-            self.internal_errors += 1
-            log.exception("sending FC messages")
 
     # --- API for protocol units -------------------------------------------------------------
     @property
@@ -332,31 +315,6 @@ class MavlinkServer(Scheduler):
                 stats.error("handler")
                 self.handler_errors.append((link.name, t, traceback.format_exc()))
                 log.debug("handler %s failed on %s", unit.name, t, exc_info=True)
-
-    def _drain_fc_messages(self) -> None:
-        """Without FC sinks: send what was appended to ``fc.messages`` since the last look (by
-        index, with an identity check in case the list was cleared and refilled meanwhile)."""
-        msgs = getattr(self.sim.fc, "messages", None)
-        if not msgs:
-            self._msg_list, self._msg_seen, self._msg_last = msgs, 0, None
-            return
-        i = self._msg_seen
-        if msgs is not self._msg_list or i > len(msgs) or (i and msgs[i - 1] is not self._msg_last):
-            self._msg_list, i = msgs, 0       # list replaced or cleared and refilled
-            for j in range(len(msgs) - 1, -1, -1):
-                if msgs[j] is self._msg_last:
-                    i = j + 1
-                    break
-        self._send_fc(msgs[i:])
-        self._msg_seen, self._msg_last = len(msgs), msgs[-1]
-
-    def _send_fc(self, items) -> None:
-        for item in items:
-            try:
-                severity, text = item
-            except (TypeError, ValueError):
-                continue
-            self.statustext(severity, text)
 
     # --- links ----------------------------------------------------------------------------
     def _setup_link(self, link) -> None:
