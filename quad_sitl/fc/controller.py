@@ -150,6 +150,7 @@ class FlightController:
         if ok and not self.motors.armed:
             self.motors.armed = True
             self._crash_t = 0.0
+            self._home_on_arming()
         self._drain()
         return ok, reason
 
@@ -428,6 +429,133 @@ class FlightController:
         if (self.motors.get_throttle() > 0.0 and abs(est.climb_m_s) < 0.6
                 and abs(est.roll) < HOVER_LEARN_MAX_TILT and abs(est.pitch) < HOVER_LEARN_MAX_TILT):
             self.motors.update_throttle_hover(self.dt)
+
+    # --- home and navigation (AP_AHRS home, AC_PosControl XY, AC_WPNav, GUIDED commands) -----------
+    # Home is (lat_deg, lon_deg, alt_m AMSL). Until set it follows the first position fix; arming
+    # moves it to the current location unless it was locked by set_home(..., lock=True).
+    @property
+    def home(self):
+        h = self.__dict__.get("_home")
+        if h is None and self.est.gps_ok:
+            h = self._home = self.current_location()
+        return h
+
+    @property
+    def home_locked(self) -> bool:
+        return self.__dict__.get("_home_locked", False)
+
+    def current_location(self):
+        """(lat_deg, lon_deg, alt_m AMSL) of the estimate."""
+        est = self.est
+        return (est.lat_deg, est.lon_deg, est.home_alt_m + est.alt_m)
+
+    def set_home(self, lat_deg: float, lon_deg: float, alt_m: float, lock: bool = True):
+        """MAV_CMD_DO_SET_HOME (explicit location); (ok, reason). Refused more than 50 km from
+        the estimator origin, as ArduPilot refuses a home far from the EKF origin."""
+        vals = (float(lat_deg), float(lon_deg), float(alt_m))
+        if not all(math.isfinite(v) for v in vals) or abs(vals[0]) > 90.0 or abs(vals[1]) > 180.0:
+            return False, "invalid home location"
+        n, e, _ = self.location_to_ned(*vals)
+        if math.hypot(n, e) > 50000.0:
+            return False, "home too far from EKF origin"
+        self._home = vals
+        self._home_locked = bool(lock)
+        return True, ""
+
+    def set_home_to_current(self, lock: bool = True):
+        """MAV_CMD_DO_SET_HOME with param1 = 1; needs a position estimate."""
+        if not self.est.gps_ok:
+            return False, "no position estimate"
+        return self.set_home(*self.current_location(), lock=lock)
+
+    def _home_on_arming(self) -> None:
+        if self.est.gps_ok and not self.home_locked:
+            self._home = self.current_location()
+
+    def location_to_ned(self, lat_deg: float, lon_deg: float, alt_m: float):
+        """(n, e, d) m of a location from the estimator origin (the frame of est.pn/pe/pd)."""
+        from quad_sitl.fc.estimator import DEG_PER_M_LAT
+        est = self.est
+        n = (lat_deg - est.home_lat_deg) / DEG_PER_M_LAT
+        e = (lon_deg - est.home_lon_deg) / DEG_PER_M_LAT * math.cos(math.radians(est.home_lat_deg))
+        return n, e, -(alt_m - est.home_alt_m)
+
+    def home_ned(self):
+        """Home from the estimator origin (n, e, d) m; the origin itself while home is unset."""
+        h = self.home
+        return (0.0, 0.0, 0.0) if h is None else self.location_to_ned(*h)
+
+    @property
+    def pos_xy(self):
+        """The horizontal position controller shared by the navigation modes (made on first use)."""
+        c = self.__dict__.get("_pos_xy")
+        if c is None:
+            from quad_sitl.fc.pos_xy import PosControlXY
+            c = self._pos_xy = PosControlXY(self.params, self.dt)
+            c.bind(self.est, self.attitude)
+        c.now_s = self.time_s
+        return c
+
+    @property
+    def wpnav(self):
+        c = self.__dict__.get("_wpnav")
+        if c is None:
+            from quad_sitl.fc.wpnav import WPNav
+            c = self._wpnav = WPNav(self.params, self.dt, self.pos_xy, self.pos_z)
+        return c
+
+    def _guided(self):
+        if self.mode.number != M.GUIDED:
+            return None, "not in GUIDED"
+        return self.mode, ""
+
+    def guided_takeoff(self, alt_m: float):
+        """MAV_CMD_NAV_TAKEOFF: GUIDED, armed and landed; climb to alt_m above home."""
+        g, why = self._guided()
+        if g is None:
+            return False, why
+        return (True, "") if g.start_takeoff(self, alt_m) else (False, "takeoff refused")
+
+    def guided_goto_global(self, lat_deg: float, lon_deg: float, alt_rel_m: float, yaw_rad=None):
+        """SET_POSITION_TARGET_GLOBAL_INT / MAV_CMD_DO_REPOSITION target (alt above home)."""
+        g, why = self._guided()
+        if g is None:
+            return False, why
+        ok = g.set_destination_global(self, lat_deg, lon_deg, alt_rel_m, yaw_rad)
+        return (True, "") if ok else (False, "destination refused")
+
+    def guided_goto_ned(self, n_m: float, e_m: float, d_m: float, yaw_rad=None):
+        """SET_POSITION_TARGET_LOCAL_NED position target (MAV_FRAME_LOCAL_NED: from the origin)."""
+        g, why = self._guided()
+        if g is None:
+            return False, why
+        ok = g.set_destination_ned(self, n_m, e_m, d_m, yaw_rad)
+        return (True, "") if ok else (False, "destination refused")
+
+    def guided_velocity_ned(self, vn: float, ve: float, vd: float):
+        g, why = self._guided()
+        if g is None:
+            return False, why
+        g.set_velocity_ned(self, vn, ve, vd)
+        return True, ""
+
+    def reposition_global(self, lat_deg: float, lon_deg: float, alt_rel_m: float, yaw_rad=None):
+        """MAV_CMD_DO_REPOSITION with the change-mode flag: GUIDED (armed, flying) then go."""
+        if self.mode.number != M.GUIDED:
+            if not self.armed or self.land_complete:
+                return False, "not flying"
+            ok, why = self.set_mode(M.GUIDED, reason="gcs")
+            if not ok:
+                return False, why
+        return self.guided_goto_global(lat_deg, lon_deg, alt_rel_m, yaw_rad)
+
+    def change_speed(self, speed_m_s: float):
+        """MAV_CMD_DO_CHANGE_SPEED (ground speed) in GUIDED and RTL."""
+        f = getattr(self.mode, "set_speed", None)
+        if f is None or not speed_m_s or float(speed_m_s) <= 0.0:
+            return False, f"speed change not supported in {self.mode.name}"
+        f(self, float(speed_m_s))
+        return True, ""
 
     # --- telemetry ---------------------------------------------------------------------------------------
     def _update_telemetry(self, frame) -> None:

@@ -1,0 +1,183 @@
+"""GUIDED (ArduCopter/mode_guided.cpp): the ground station flies the vehicle. Needs GPS.
+
+Sub-modes:
+  TAKEOFF   ``start_takeoff(fc, alt_m)`` (armed, landed): throttle ramp on the ground until
+            lift-off (as Mode::auto_takeoff_run: TKOFF_SLEW_TIME ramp, lift-off on accel /
+            climb / throttle), then a vertical WPNav leg to alt_m above home at
+            WPNAV_SPEED_UP / WPNAV_ACCEL_Z, horizontal position held; then holds there.
+  WP        ``set_destination_ned`` / ``set_destination_global``: a straight WPNav leg
+            (WPNAV_SPEED, _SPEED_UP/_DN, _ACCEL, _ACCEL_Z, _JERK), then position hold at the
+            destination. Entering GUIDED in flight holds at the stopping point.
+  VELOCITY  ``set_velocity_ned``: jerk-limited velocity following (PSC_JERK_XY/Z, WPNAV
+            accelerations), horizontal speed capped at WPNAV_SPEED, vertical at the WPNAV
+            climb/descent speeds; stops if no new command for GUIDED_TIMEOUT_S (3 s).
+Yaw: an explicit yaw (rad, slewed at ATC_SLEW_YAW) or WP_YAW_BEHAVIOR (face the direction of
+travel by default). Positions NED are metres from the estimator origin (MAV_FRAME_LOCAL_NED);
+global altitudes are relative to home. On the ground with no takeoff: idle, as ArduPilot.
+"""
+
+from __future__ import annotations
+
+import math
+
+from mavlink_defs import modes as M
+from quad_sitl.fc.modes.nav_base import NavMode
+from quad_sitl.fc.motors import DesiredSpoolState
+
+GUIDED_TIMEOUT_S = 3.0     # GUID_TIMEOUT default: velocity commands go stale
+TAKEOFF, WP, VELOCITY = "takeoff", "wp", "velocity"
+
+
+class Guided(NavMode):
+    number = M.GUIDED
+    name = M.MODES[M.GUIDED]
+
+    def __init__(self):
+        super().__init__()
+        self.sub = WP
+        self.yaw_fixed = None            # rad, explicit yaw target
+        self.vel_cmd = (0.0, 0.0, 0.0)   # cm/s north, east, up
+        self.vel_cmd_s = 0.0
+        self.takeoff_alt_cm = 0.0        # NEU z target of the takeoff
+        self._tk_air = False
+
+    def init(self, fc, ignore_checks: bool) -> bool:
+        self.capture_yaw(fc)
+        self.yaw_fixed = None
+        self.takeoff.stop()
+        self._start_wp(fc)
+        return True
+
+    def _start_wp(self, fc) -> None:
+        fc.wpnav.wp_and_spline_init()
+        self.sub = WP
+
+    def is_taking_off(self, fc) -> bool:
+        return self.sub == TAKEOFF and not self.takeoff_complete
+
+    @property
+    def takeoff_complete(self) -> bool:
+        return self.sub != TAKEOFF
+
+    # --- commands -------------------------------------------------------------------------------
+    def start_takeoff(self, fc, alt_m: float) -> bool:
+        """Take off to alt_m above home (Mode::do_user_takeoff): armed, landed, above here."""
+        if fc.mode is not self or not fc.armed or not fc.land_complete:
+            return False
+        target = self.home_neu_cm(fc)[2] + float(alt_m) * 100.0
+        if not math.isfinite(target) or target <= fc.est.alt_m * 100.0:
+            return False
+        wp = fc.wpnav
+        wp.wp_and_spline_init()
+        fc.pos_z.set_max_speed_accel_z(-wp.speed_dn, wp.speed_up, wp.accel_z)
+        self.takeoff_alt_cm = target
+        self.takeoff.start(fc, target - fc.pos_z.pos_target)
+        self._tk_air = False
+        self.capture_yaw(fc)
+        self.sub = TAKEOFF
+        fc.auto_armed = True
+        return True
+
+    def set_destination_ned(self, fc, n_m: float, e_m: float, d_m: float, yaw_rad=None) -> bool:
+        """Fly to (n, e, d) m from the estimator origin; optional final yaw (rad)."""
+        vals = (float(n_m), float(e_m), float(d_m))
+        if fc.mode is not self or not all(math.isfinite(v) for v in vals):
+            return False
+        if self.sub == TAKEOFF:
+            self.takeoff.stop()
+        if self.sub != WP:
+            self._start_wp(fc)
+        self.sub = WP
+        self.yaw_fixed = None if yaw_rad is None else float(yaw_rad)
+        fc.wpnav.set_wp_destination_neu_cm(vals[0] * 100.0, vals[1] * 100.0, -vals[2] * 100.0)
+        return True
+
+    def set_destination_global(self, fc, lat_deg: float, lon_deg: float, alt_rel_m: float,
+                               yaw_rad=None) -> bool:
+        """Fly to a location, altitude relative to home."""
+        if not all(math.isfinite(float(v)) for v in (lat_deg, lon_deg, alt_rel_m)):
+            return False
+        n, e, _ = fc.location_to_ned(float(lat_deg), float(lon_deg), 0.0)
+        d = -(self.home_neu_cm(fc)[2] * 0.01 + float(alt_rel_m))
+        if math.hypot(n, e) > 50000.0:
+            return False
+        return self.set_destination_ned(fc, n, e, d, yaw_rad)
+
+    def set_velocity_ned(self, fc, vn: float, ve: float, vd: float, yaw_rad=None) -> bool:
+        """Follow a velocity (m/s NED) until the next command or GUIDED_TIMEOUT_S."""
+        vals = (float(vn), float(ve), float(vd))
+        if fc.mode is not self or not all(math.isfinite(v) for v in vals):
+            return False
+        wp = fc.wpnav
+        if self.sub != VELOCITY:
+            if self.sub == TAKEOFF:
+                self.takeoff.stop()
+            self._start_wp(fc)            # limits and controllers as for a WP leg
+            self.sub = VELOCITY
+        vx, vy = vals[0] * 100.0, vals[1] * 100.0
+        h = math.hypot(vx, vy)
+        if h > wp.speed_xy_cms:
+            vx, vy = vx * wp.speed_xy_cms / h, vy * wp.speed_xy_cms / h
+        vz = min(max(-vals[2] * 100.0, -wp.speed_dn), wp.speed_up)
+        self.vel_cmd = (vx, vy, vz)
+        self.vel_cmd_s = fc.time_s
+        self.yaw_fixed = None if yaw_rad is None else float(yaw_rad)
+        return True
+
+    def set_speed(self, fc, speed_m_s: float) -> None:
+        """MAV_CMD_DO_CHANGE_SPEED: horizontal WP speed (m/s); a leg in progress adapts."""
+        fc.wpnav.set_speed_xy(float(speed_m_s) * 100.0)
+
+    # --- the tick ---------------------------------------------------------------------------------
+    def run(self, fc) -> None:
+        if self.ekf_failsafe(fc):
+            return
+        if self.sub == TAKEOFF:
+            self._takeoff_run(fc)
+            return
+        if self.is_disarmed_or_landed(fc):
+            self.ground(fc)
+            fc.wpnav.wp_and_spline_init()
+            return
+        fc.motors.set_desired_spool_state(DesiredSpoolState.THROTTLE_UNLIMITED)
+        px, pz = fc.pos_xy, fc.pos_z
+        if self.sub == VELOCITY:
+            if fc.time_s - self.vel_cmd_s > GUIDED_TIMEOUT_S:
+                self.vel_cmd = (0.0, 0.0, 0.0)
+            vx, vy, vz = self.vel_cmd
+            px.input_vel_accel_xy(vx, vy, 0.0, 0.0, False)
+            pz.input_vel_accel_z(vz, 0.0, False)
+        else:
+            if fc.land_complete_maybe:
+                px.soften_for_landing_xy()
+            fc.wpnav.update_wpnav()
+        px.update_xy_controller(fc.time_s)
+        yaw = self.auto_yaw(fc) if self.yaw_fixed is None else self.yaw_fixed
+        self.attitude_from_pos(fc, yaw)
+        pz.update_z_controller()
+
+    def _takeoff_run(self, fc) -> None:
+        """Mode::auto_takeoff_run: ground throttle ramp, then the vertical leg."""
+        if not fc.motors.armed or not fc.auto_armed:
+            self.ground(fc)
+            return
+        m, px, pz, wp = fc.motors, fc.pos_xy, fc.pos_z, fc.wpnav
+        m.set_desired_spool_state(DesiredSpoolState.THROTTLE_UNLIMITED)
+        if fc.land_complete and not self._tk_air:
+            px.relax_velocity_controller_xy()
+            self.takeoff.do_pilot_takeoff(fc, 0.0)   # ramps the throttle, clears land_complete
+            fc.attitude.input_euler_angle_roll_pitch_euler_rate_yaw(0.0, 0.0, 0.0)
+            self.capture_yaw(fc)
+            return
+        if not self._tk_air:                         # lift-off: climb straight up from here
+            self._tk_air = True
+            self.takeoff.stop()
+            wp.wp_and_spline_init()
+            n, e, _ = wp.origin
+            wp.set_wp_destination_neu_cm(n, e, self.takeoff_alt_cm)
+        wp.update_wpnav()
+        px.update_xy_controller(fc.time_s)
+        self.attitude_from_pos(fc, self.yaw_hold)
+        pz.update_z_controller()
+        if wp.path_finished:
+            self.sub = WP                            # takeoff complete: hold at the top

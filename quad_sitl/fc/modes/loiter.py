@@ -1,0 +1,183 @@
+"""LOITER (ArduCopter/mode_loiter.cpp with AC_Loiter). Needs GPS.
+
+Roll/pitch sticks ask for a lean angle (up to LOIT_ANG_MAX, 0 = 2/3 of PSC_ANGLE_MAX or
+ANGLE_MAX), turned into a desired acceleration g*tan(angle) in the current heading. The
+desired velocity integrates a predicted acceleration (the attitude response to the stick,
+ATC_INPUT_TC shaping) minus a drag term a_max * v / LOIT_SPEED, so full stick settles at
+LOIT_SPEED; with the sticks centred, braking starts after LOIT_BRK_DELAY at up to
+LOIT_BRK_ACCEL with jerk LOIT_BRK_JERK (sqrt controller, gain PSC_VELXY_P / 2). The
+position target integrates the desired velocity; the position error is corrected at up to
+200 cm/s and LOIT_ACC_MAX, and bounded to 2 m (LOITER_POS_CORRECTION_MAX).
+Throttle stick: climb rate as ALT_HOLD (THR_DZ, PILOT_SPEED_UP/DN, PILOT_ACCEL_Z); the same
+ground / pilot-takeoff state machine. Yaw stick: yaw rate.
+"""
+
+from __future__ import annotations
+
+import math
+
+from mavlink_defs import modes as M
+from quad_sitl.fc.control_math import input_shaping_angle, sqrt_controller, wrap_pi
+from quad_sitl.fc.modes.base import AltHoldState
+from quad_sitl.fc.modes.nav_base import NavMode
+from quad_sitl.fc.motors import DesiredSpoolState
+
+VEL_CORRECTION_MAX = 200.0     # cm/s: LOITER_VEL_CORRECTION_MAX
+POS_CORRECTION_MAX = 200.0     # cm: LOITER_POS_CORRECTION_MAX
+SPEED_MIN = 20.0               # cm/s: LOITER_SPEED_MIN
+ACTIVE_TIMEOUT_S = 0.2
+GRAVITY_CMSS = 980.665
+
+
+class Loiter(NavMode):
+    number = M.LOITER
+    name = M.MODES[M.LOITER]
+
+    def __init__(self):
+        super().__init__()
+        self.state = AltHoldState.MOTOR_STOPPED
+        self._reset_nav()
+
+    def _reset_nav(self) -> None:
+        self.desired_accel = [0.0, 0.0]      # cm/s^2 NE, from the sticks
+        self.predicted_accel = [0.0, 0.0]
+        self.pred_angle = [0.0, 0.0]         # predicted roll, pitch (rad)
+        self.pred_rate = [0.0, 0.0]
+        self.brake_accel = 0.0
+        self.brake_t = 0.0
+
+    # --- AC_Loiter --------------------------------------------------------------------------------
+    def _params(self, fc):
+        p = fc.params
+        return (max(float(p.get("LOIT_SPEED")), SPEED_MIN), float(p.get("LOIT_ACC_MAX")),
+                float(p.get("LOIT_BRK_ACCEL")), float(p.get("LOIT_BRK_JERK")),
+                float(p.get("LOIT_BRK_DELAY")), float(p.get("LOIT_ANG_MAX")))
+
+    def angle_max_rad(self, fc) -> float:
+        """AC_Loiter::get_angle_max_cd."""
+        psc = fc.pos_xy.lean_angle_max_rad()
+        ang = float(fc.params.get("LOIT_ANG_MAX"))
+        if ang <= 0.0:
+            return min(fc.attitude.lean_angle_max_rad(), psc) * (2.0 / 3.0)
+        return min(math.radians(ang), psc)
+
+    def init_target(self, fc) -> None:
+        """AC_Loiter::init_target: targets from the current position and velocity (a running
+        controller's acceleration decays), predicted accel and attitude from its targets."""
+        px = fc.pos_xy
+        acc = float(fc.params.get("LOIT_ACC_MAX"))
+        px.set_max_speed_accel_xy(VEL_CORRECTION_MAX, acc)
+        px.set_correction_speed_accel_xy(VEL_CORRECTION_MAX, acc, POS_CORRECTION_MAX)
+        px.relax_velocity_controller_xy()
+        self._reset_nav()
+        self.predicted_accel[:] = px.accel_target
+        self.pred_angle[:] = (px.roll, px.pitch)
+        self.brake_t = fc.time_s
+
+    def set_pilot_desired_acceleration(self, fc, roll: float, pitch: float) -> None:
+        px, att, dt = fc.pos_xy, fc.attitude, fc.dt
+        yaw = fc.est.yaw
+        self.desired_accel[:] = px.lean_angles_to_accel_xy(roll, pitch, yaw)
+        # predicted attitude response to the stick (AC_AttitudeControl::input_shaping_rate_predictor)
+        for i, target in enumerate((roll, pitch)):
+            err = wrap_pi(target - self.pred_angle[i])
+            if att.rate_ff_enabled:
+                self.pred_rate[i] = input_shaping_angle(err, att.input_tc, att.accel_max[i],
+                                                        self.pred_rate[i], dt)
+            else:
+                self.pred_rate[i] = att.ang_p[i] * err
+            self.pred_angle[i] += self.pred_rate[i] * dt
+        self.predicted_accel[:] = px.lean_angles_to_accel_xy(self.pred_angle[0], self.pred_angle[1], yaw)
+
+    def clear_pilot_desired_acceleration(self, fc) -> None:
+        self.set_pilot_desired_acceleration(fc, 0.0, 0.0)
+        self.desired_accel[:] = (0.0, 0.0)
+
+    def loiter_update(self, fc) -> None:
+        """AC_Loiter::calc_desired_velocity then the position controller."""
+        px, dt = fc.pos_xy, fc.dt
+        speed_max, _, brk_accel, brk_jerk, brk_delay, _ = self._params(fc)
+        pilot_amax = GRAVITY_CMSS * math.tan(self.angle_max_rad(fc))
+        vx = px.vel_desired[0] + self.predicted_accel[0] * dt
+        vy = px.vel_desired[1] + self.predicted_accel[1] * dt
+        ax, ay = self.desired_accel
+        speed = math.hypot(vx, vy)
+        if speed > 0.0:
+            ux, uy = vx / speed, vy / speed
+            drag = pilot_amax * speed / speed_max
+            brake = 0.0
+            if ax == 0.0 and ay == 0.0:
+                if fc.time_s - self.brake_t > brk_delay:
+                    gain = px.vel_pid.kp * 0.5
+                    brake = min(max(sqrt_controller(speed, gain, brk_jerk, dt), 0.0), brk_accel)
+            else:
+                self.brake_t = fc.time_s
+            step = brk_jerk * dt
+            self.brake_accel += min(max(brake - self.brake_accel, -step), step)
+            ax -= ux * self.brake_accel
+            ay -= uy * self.brake_accel
+            speed = max(speed - (drag + self.brake_accel) * dt, 0.0)
+            vx, vy = ux * speed, uy * speed
+        else:
+            if ax != 0.0 or ay != 0.0:
+                self.brake_t = fc.time_s
+        if speed > speed_max:
+            vx, vy = vx * speed_max / speed, vy * speed_max / speed
+        tx, ty = px.pos_target[0] + vx * dt, px.pos_target[1] + vy * dt
+        px.set_pos_vel_accel_xy(tx, ty, vx, vy, ax, ay)
+        px.update_xy_controller(fc.time_s)
+
+    # --- the mode ---------------------------------------------------------------------------------
+    def _limits_z(self, fc) -> None:
+        p = fc.params
+        fc.pos_z.set_max_speed_accel_z(-self.pilot_speed_dn(fc), float(p.get("PILOT_SPEED_UP")),
+                                       float(p.get("PILOT_ACCEL_Z")))
+
+    def init(self, fc, ignore_checks: bool) -> bool:
+        self.init_target(fc)
+        if not fc.pos_z.is_active_z():
+            fc.pos_z.init_z_controller()
+        self._limits_z(fc)
+        fc.attitude.rate_y_tc = float(fc.params.get("PILOT_Y_RATE_TC"))
+        return True
+
+    def run(self, fc) -> None:
+        if self.ekf_failsafe(fc):
+            return
+        att, rc, pz, px, p = fc.attitude, fc.rc, fc.pos_z, fc.pos_xy, fc.params
+        self._limits_z(fc)
+        yaw_rate = climb = 0.0
+        if not rc.failsafe:
+            roll, pitch = rc.get_pilot_desired_lean_angles(self.angle_max_rad(fc),
+                                                           att.get_althold_lean_angle_max_rad())
+            self.set_pilot_desired_acceleration(fc, roll, pitch)
+            yaw_rate = rc.get_pilot_desired_yaw_rate()
+            climb = rc.get_pilot_desired_climb_rate()
+            climb = min(max(climb, -self.pilot_speed_dn(fc)), float(p.get("PILOT_SPEED_UP")))
+        else:
+            self.clear_pilot_desired_acceleration(fc)
+        if fc.land_complete_maybe:
+            px.soften_for_landing_xy()
+        st = self.state = self.get_alt_hold_state(fc, climb)
+        if st == AltHoldState.MOTOR_STOPPED:
+            att.reset_rate_controller_I_terms()
+            att.reset_yaw_target_and_rate()
+            pz.relax_z_controller(0.0)
+            self.init_target(fc)
+        elif st in (AltHoldState.LANDED_GROUND_IDLE, AltHoldState.LANDED_PRE_TAKEOFF):
+            if st == AltHoldState.LANDED_GROUND_IDLE:
+                att.reset_yaw_target_and_rate()
+            att.reset_rate_controller_I_terms_smoothly()
+            self.init_target(fc)
+            pz.relax_z_controller(0.0)
+        elif st == AltHoldState.TAKEOFF:
+            if not self.takeoff.running:
+                self.takeoff.start(fc, min(max(float(p.get("PILOT_TKOFF_ALT")), 0.0), 1000.0))
+            self.takeoff.do_pilot_takeoff(fc, climb)
+            self.loiter_update(fc)
+        else:
+            fc.motors.set_desired_spool_state(DesiredSpoolState.THROTTLE_UNLIMITED)
+            self.loiter_update(fc)
+            pz.set_pos_target_z_from_climb_rate_cm(climb)
+        att.input_euler_angle_roll_pitch_euler_rate_yaw(px.roll, px.pitch, yaw_rate)
+        pz.update_z_controller()

@@ -1,0 +1,73 @@
+"""Shared behaviour of the modes that fly the horizontal position controller (GUIDED, LOITER,
+RTL, BRAKE, POSHOLD). Not a mode itself (no number, so the registry skips it).
+
+  * requires_gps: ``set_mode`` refuses them while armed without a position estimate, and
+    arming in them needs one ("PreArm: Need Position Estimate").
+  * ``ekf_failsafe(fc)``: the position estimate lost while flying -> FS_EKF_ACTION (1 LAND,
+    2 ALT_HOLD), as ArduCopter's EKF failsafe does for modes that need a position; with
+    FS_EKF_THRESH 0 (failsafe off) the mode keeps flying on the dead-reckoned estimate.
+  * frames: navigation targets are NEU cm relative to the estimator origin (``est.pn, est.pe,
+    est.alt_m``); ``home_neu_cm(fc)`` is home in that frame; altitudes "relative to home" add it.
+  * yaw: ``auto_yaw(fc, rtl)`` follows WP_YAW_BEHAVIOR (0 hold, 1 face the direction of travel,
+    2 the same except in RTL, 3/4 treated as 1).
+"""
+
+from __future__ import annotations
+
+from mavlink_defs import modes as M
+from quad_sitl.fc.modes.base import Mode
+
+SEV_CRITICAL = 2
+
+
+class NavMode(Mode):
+    requires_gps = True
+
+    def __init__(self):
+        super().__init__()
+        self.yaw_hold = 0.0          # rad: the heading kept while auto yaw has no direction
+
+    # --- helpers ----------------------------------------------------------------------------
+    @staticmethod
+    def ekf_failsafe(fc) -> bool:
+        """True when the mode was left because the position estimate is gone."""
+        if fc.est.gps_ok or not fc.armed or fc.land_complete:
+            return False
+        p = fc.params
+        if float(p.get("FS_EKF_THRESH")) <= 0.0:
+            return False
+        target = M.ALT_HOLD if int(p.get("FS_EKF_ACTION")) == 2 else M.LAND
+        fc.messages.append((SEV_CRITICAL, f"EKF Failsafe: changed to {M.MODES[target]} Mode"))
+        fc.set_mode(target, reason="ekf_failsafe")
+        return True
+
+    @staticmethod
+    def home_neu_cm(fc):
+        n, e, d = fc.home_ned()
+        return n * 100.0, e * 100.0, -d * 100.0
+
+    @staticmethod
+    def alt_above_home_cm(fc) -> float:
+        return fc.est.alt_m * 100.0 + fc.home_ned()[2] * 100.0
+
+    def capture_yaw(self, fc) -> None:
+        self.yaw_hold = fc.attitude.get_att_target_euler_rad()[2]
+
+    def auto_yaw(self, fc, rtl: bool = False) -> float:
+        """Heading for the attitude controller under WP_YAW_BEHAVIOR."""
+        b = int(fc.params.get("WP_YAW_BEHAVIOR"))
+        if b != 0 and not (b == 2 and rtl):
+            y = fc.pos_xy.yaw_target()
+            if y is not None:
+                self.yaw_hold = y
+        return self.yaw_hold
+
+    def attitude_from_pos(self, fc, yaw: float) -> None:
+        px = fc.pos_xy
+        fc.attitude.input_euler_angle_roll_pitch_yaw(px.roll, px.pitch, yaw, True)
+
+    def ground(self, fc) -> None:
+        """Disarmed or landed: idle, controllers relaxed, target yaw follows the vehicle."""
+        self.make_safe_ground_handling(fc)
+        fc.pos_xy.relax_velocity_controller_xy()
+        self.capture_yaw(fc)
