@@ -9,6 +9,11 @@ paced at ``--speedup``, its flight logger writing log 2 meanwhile) and a pymavli
 a separate process downloads log 1 over UDP loopback: once with LOG_REQUEST_DATA (re-asking
 for gaps like MAVProxy), once with pymavlink's MAVFTP (``/logs/00000001.BIN``, burst reads).
 Both copies must be byte-identical to the file. Targets: LOG_DATA >= 2 MB/s, MAVFTP >= 5 MB/s.
+
+UDP has no back-pressure: a client that is not scheduled for ~20 ms overflows its default
+receive buffer (~200 kB) and loses datagrams; the server then slows down (file_serving.Pacer)
+and the client re-asks. ``--rcvbuf 4194304`` gives the clients a buffer that rides out such
+pauses, which shows what the server itself sustains.
 """
 
 from __future__ import annotations
@@ -26,7 +31,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 MB = 1e6
-RCVBUF = 0   # client UDP receive buffer (bytes); 0 = the OS default (--rcvbuf)
+RCVBUF = 0       # client UDP receive buffer (bytes); 0 = the OS default (--rcvbuf)
+LOCAL_PORT = 0   # client UDP port: one per client kind, so repeated runs reuse one server link
 
 
 # --- the clients (each runs in its own process) ----------------------------------------------
@@ -44,6 +50,7 @@ class Client:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         if RCVBUF:
             self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RCVBUF)
+        self.sock.bind(("127.0.0.1", LOCAL_PORT))
         self.sock.connect(("127.0.0.1", port))
         self.sock.settimeout(0.02)
         self.mav = mavlink2.MAVLink(self, srcSystem=255, srcComponent=190)
@@ -217,6 +224,11 @@ def client_mavftp(port: int, path: str, out: str, burst: int, timeout: float) ->
 
     logging.disable(logging.WARNING)
     m = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255, source_component=190)
+    if RCVBUF:
+        import socket
+
+        m.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RCVBUF)
+    m.port.bind(("127.0.0.1", LOCAL_PORT))
     m.mav.heartbeat_send(6, 8, 0, 0, 0)
     if m.wait_heartbeat(timeout=10) is None:
         raise SystemExit("no HEARTBEAT from the emulator")
@@ -286,8 +298,22 @@ class Emulator:
         self.sim.close()
 
 
+def free_udp_port() -> int:
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+_CLIENT_PORTS: dict = {}
+
+
 def run_client(args: list[str], timeout: float) -> dict:
-    cmd = [sys.executable, str(Path(__file__).resolve()), "--rcvbuf", str(RCVBUF), "--client", *args]
+    """One client process; each kind keeps its UDP port (udpin serves at most 16 peers)."""
+    local = _CLIENT_PORTS.setdefault(args[0], free_udp_port())
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--rcvbuf", str(RCVBUF), "--local-port", str(local),
+           "--client", *args]
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout + 30)
     if p.returncode != 0:
         raise SystemExit(f"client failed ({p.returncode}): {p.stderr.strip()[-800:]}")
@@ -306,11 +332,12 @@ def main(argv=None) -> int:
     ap.add_argument("--only", choices=("logdata", "ftp", "mavftp"), help="run one client only")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--rcvbuf", type=int, default=0,
-                    help="UDP receive buffer of the lean clients (bytes, capped by net.core.rmem_max); 0 = OS default")
+                    help="client UDP receive buffer (bytes, capped by net.core.rmem_max); 0 = the OS default")
+    ap.add_argument("--local-port", type=int, default=0, help=argparse.SUPPRESS)
     ap.add_argument("--client", nargs="+", help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
-    global RCVBUF
-    RCVBUF = a.rcvbuf
+    global RCVBUF, LOCAL_PORT
+    RCVBUF, LOCAL_PORT = a.rcvbuf, a.local_port
     if a.client:
         kind, port, target, out = a.client[0], int(a.client[1]), a.client[2], a.client[3]
         if kind == "logdata":

@@ -48,6 +48,7 @@ def client_mavftp(port: int, out: str) -> dict:
 
     logging.disable(logging.WARNING)
     m = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255, source_component=190)
+    m.port.bind(("127.0.0.1", bl.LOCAL_PORT))
     m.mav.heartbeat_send(6, 8, 0, 0, 0)
     if m.wait_heartbeat(timeout=10) is None:
         raise SystemExit("no HEARTBEAT from the emulator")
@@ -68,9 +69,10 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=10)
     ap.add_argument("--speedup", type=float, default=1.0)
     ap.add_argument("--json", action="store_true")
-    ap.add_argument("--client", nargs=3, help=argparse.SUPPRESS)
+    ap.add_argument("--client", nargs=4, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.client:
+        bl.LOCAL_PORT = int(a.client.pop())
         kind, port, out = a.client
         print(json.dumps((client_lean if kind == "lean" else client_mavftp)(int(port), out)))
         return 0
@@ -84,10 +86,12 @@ def main(argv=None) -> int:
         emu = bl.Emulator(Path(tmp) / "logs", a.speedup)
         try:
             store = emu.sim.params
+            local = {kind: bl.free_udp_port() for kind in ("lean", "mavftp")}   # udpin serves <= 16 peers
             for i in range(a.repeat):
                 for kind in ("lean", "mavftp"):
                     out = str(Path(tmp) / f"{kind}{i}.out")
-                    cmd = [sys.executable, str(Path(__file__).resolve()), "--client", kind, str(emu.port), out]
+                    cmd = [sys.executable, str(Path(__file__).resolve()), "--client", kind, str(emu.port), out,
+                           str(local[kind])]
                     p = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
                     if p.returncode != 0:
                         raise SystemExit(f"client failed: {p.stderr.strip()[-800:]}")

@@ -226,11 +226,13 @@ class Pacer:
     A wall-clock token bucket at ``rate`` bytes/s, capped by the room left in the link's
     outgoing queue. On TCP unsent bytes stay queued, so a slow reader slows the transfer. UDP
     has no back-pressure (a full receive buffer drops datagrams silently), so the rate adapts
-    like TCP's: ``loss()`` (the client asked again for data already sent) cuts it by ``CUT``, each
-    ``GROW_S`` of sending without loss raises it by ``GROW``, within [min_rate, max_rate].
+    like TCP's congestion window: until the first loss it grows by ``START_GROW`` every
+    ``GROW_S`` of sending ("slow start"), after that by ``GROW``; ``loss()`` (the client asked
+    again for data already sent) cuts it by ``CUT``; always within [min_rate, max_rate]. The
+    state lives as long as the link, so a client's second download starts at its learned rate.
     """
 
-    GROW, GROW_S, CUT, HOLDOFF_S = 1.12, 0.1, 0.7, 0.2
+    START_GROW, GROW, GROW_S, CUT, HOLDOFF_S = 1.25, 1.06, 0.05, 0.7, 0.2
 
     def __init__(self, rate: float, min_rate: float | None = None, max_rate: float | None = None,
                  bucket_s: float = 0.02, queue_cap: int | None = None):
@@ -241,7 +243,7 @@ class Pacer:
                 queue_cap = 262144
         self.rate = float(rate)
         self.min_rate = float(min_rate if min_rate is not None else rate / 16)
-        self.max_rate = float(max_rate if max_rate is not None else rate * 2)
+        self.max_rate = float(max_rate if max_rate is not None else rate * 4)
         self.bucket_s, self.queue_cap = bucket_s, queue_cap
         self.tokens, self.t = 0.0, None
         self.t_grow = self.t_loss = 0.0
@@ -255,8 +257,9 @@ class Pacer:
             self.tokens = min(self.rate * self.bucket_s, self.tokens + (now - self.t) * self.rate)
             if now - self.t_grow >= self.GROW_S:
                 self.t_grow = now
-                if now - self.t_loss >= self.GROW_S:
-                    self.rate = min(self.max_rate, self.rate * self.GROW)
+                if now - self.t_loss >= self.HOLDOFF_S:
+                    grow = self.START_GROW if self.losses == 0 else self.GROW
+                    self.rate = min(self.max_rate, self.rate * grow)
         self.t = now
         # keep half the queue free for everything else the link sends
         room = self.queue_cap // 2 - getattr(link, "queued_bytes", 0)

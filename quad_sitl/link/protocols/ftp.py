@@ -97,6 +97,7 @@ class Session:
         self.cached: tuple[tuple, bytes] | None = None
         self.burst: list | None = None  # [offset, max_read, reply seq, packets left]
         self.hw = 0          # end of the furthest burst packet sent since the open
+        self.gap_hw = -1     # furthest offset asked for again since the open
         self.lost = False    # the client asked again for burst data: it lost packets
 
     def close(self) -> None:
@@ -161,8 +162,8 @@ class FtpServer:
             return [s.cached[1]]
         if req.opcode not in (OP_READ, OP_NONE):
             s.burst = None  # anything but a gap read replaces a running burst
-        if req.opcode in (OP_READ, OP_BURST) and req.offset < s.hw:
-            s.lost = True
+        if req.opcode in (OP_READ, OP_BURST) and s.gap_hw < req.offset < s.hw:
+            s.gap_hw, s.lost = req.offset, True   # a new gap (repeats are not new losses)
         try:
             reply = self._dispatch(s, req, now_us)
         except FtpError as e:
@@ -200,7 +201,7 @@ class FtpServer:
                 raise FtpError(ERR_FAIL)
             path = req.path()
             s.file = self._fs(self.fs.open, path)
-            s.hw = 0
+            s.hw, s.gap_hw = 0, -1
             name = self.fs.split(path)[0]
             self.stats["opened:" + name] += 1
             if name == PARAM_FILE:
@@ -327,7 +328,7 @@ class Ftp(Protocol):
 
     name = "ftp"
     handles = ("FILE_TRANSFER_PROTOCOL",)
-    RATE_BYTES_S = (8e6, 0.5e6, 24e6)  # burst pacing per link: start, min, max (wire bytes/s)
+    RATE_BYTES_S = (6e6, 0.3e6, 24e6)  # burst pacing per link: start, min, max (wire bytes/s)
     PACKET_BYTES = 280    # a full FILE_TRANSFER_PROTOCOL packet (MAVLink 2, signed)
 
     def __init__(self, server):

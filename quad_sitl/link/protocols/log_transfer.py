@@ -11,7 +11,8 @@
   being written is served up to what it has flushed). A packet with count < 90, or the last
   byte asked for, ends the transfer; a request at or past the end gets one LOG_DATA with
   count 0. A request from another link during a transfer gets "Log download in progress"; one
-  from the same link is dropped (MAVProxy streams gap requests). An unknown id cancels.
+  from the same link is queued behind it (ArduPilot drops it, but sends short gap fills at
+  once, so MAVProxy's batch of gap requests is served there too). An unknown id cancels.
 * LOG_REQUEST_END ends any transfer. LOG_ERASE deletes every log except the one open for
   writing (ArduPilot erases all and restarts logging; here the flight logger keeps its file),
   and says what it did in a STATUSTEXT.
@@ -19,9 +20,9 @@
   chance"). ArduPilot counts its own clock, which in SITL is sim time; here it is wall time,
   so a 1 Hz GCS is not starved when the emulator runs faster than real time.
 * Pace: ArduPilot SITL sends 40 LOG_DATA per 400 Hz call (1.4 MB/s at most). Here a wall-clock
-  token bucket capped by the link's queue room decides (``file_serving.Pacer``: start 3.3 MB/s
-  on the wire, cut when the client asks again for data already sent), so a download runs at
-  several MB/s on loopback without flooding a UDP receiver.
+  token bucket capped by the link's queue room decides (``file_serving.Pacer``: 3.3 MB/s on
+  the wire at most, cut when the client asks again for data already sent), so a download runs
+  at ~2.7 MB/s on loopback without flooding a UDP receiver.
 """
 
 from __future__ import annotations
@@ -55,6 +56,8 @@ class LogTransfer(Protocol):
         self._id = 0
         self._ofs = self._remaining = 0
         self._hw = 0                # end of the furthest LOG_DATA sent from the open file
+        self._gap_hw = -1           # furthest gap asked for (repeats of a gap are not new losses)
+        self._pending: list = []    # LOG_REQUEST_DATA of the sending link, queued behind the current one
         self.pacer = Pacer(*self.RATE_BYTES_S)
         self._hb_seen = (None, 0.0)  # (link.last_heartbeat_us, wall time it was first seen)
 
@@ -98,11 +101,19 @@ class LogTransfer(Protocol):
 
     def _request_data(self, link, log_id: int, ofs: int, count: int) -> None:
         restart = ofs == 0 and count == 0xFFFFFFFF   # a new download, not a gap fill
-        if log_id == self._id and ofs < self._hw and not restart and self.link in (None, link):
-            self.pacer.loss()      # asked again for data already sent: the client lost some
+        if self.link is not None and self.link is not link:
+            self._busy(link)
+            return
+        if log_id == self._id and self._gap_hw < ofs < self._hw and not restart:
+            self._gap_hw = ofs     # a new gap (not a repeated request): the client lost packets
+            self.pacer.loss()
         if self.link is not None:
-            if self.link is not link:
-                self._busy(link)
+            # ArduPilot drops these; we queue them (MAVProxy sends up to 20 gap requests at once)
+            req = (log_id, ofs, count)
+            if restart:
+                self._pending.clear()
+            if req not in self._pending and len(self._pending) < 64:
+                self._pending.append(req)
             return
         if self._file is None or self._id != log_id:
             logs = list_logs(log_dir_of(self.server))
@@ -113,7 +124,7 @@ class LogTransfer(Protocol):
                 self._file = DiskFile(logs[log_id - 1][1])
             except OSError:
                 return
-            self._id, self._hw = log_id, 0
+            self._id, self._hw, self._gap_hw = log_id, 0, -1
         size = self._file.current_size()
         self._ofs = ofs
         self._remaining = max(0, min(size - ofs, count))
@@ -121,7 +132,7 @@ class LogTransfer(Protocol):
 
     def _end(self) -> None:
         self.link = self.activity = None
-        self._list = []
+        self._list, self._pending = [], []
         self._close_file()
 
     def _close_file(self) -> None:
@@ -206,6 +217,8 @@ class LogTransfer(Protocol):
         self._hw = max(self._hw, ofs + pos)
         if done:
             self.link = self.activity = None  # the file stays open for gap requests
+            if self._pending:
+                self._request_data(link, *self._pending.pop(0))
 
     def on_link_closed(self, link) -> None:
         if link is self.link:
