@@ -189,6 +189,14 @@ def test_log_being_written_is_served_up_to_its_current_size(emu):
     assert (emu.log_dir / "00000002.BIN").read_bytes()[:e2.size] == data
 
 
+def test_a_batch_of_gap_requests_is_served_in_full(emu):
+    m = connect(emu.udp)
+    for ofs in (0, 9000, 18000):   # MAVProxy sends up to 20 of these at once
+        m.mav.log_request_data_send(m.target_system, m.target_component, 1, ofs, 900)
+    got = collect(m, ["LOG_DATA"], 5.0, until=lambda xs: len(xs) == 30)
+    assert sorted(x.ofs for x in got) == [o + 90 * i for o in (0, 9000, 18000) for i in range(10)]
+
+
 def test_no_logs_gives_one_entry_with_id_zero(tmp_path):
     e = Emulator(tmp_path, logger=False)
     try:
