@@ -114,8 +114,7 @@ def collect(m, types, seconds: float, until=None) -> list:
 
 def log_list(m, seconds: float = 5.0) -> list:
     m.mav.log_request_list_send(m.target_system, m.target_component, 0, 0xFFFF)
-    got = collect(m, ["LOG_ENTRY"], seconds, until=lambda xs: xs[-1].id == xs[-1].last_log_num)
-    return got
+    return collect(m, ["LOG_ENTRY"], seconds, until=lambda xs: xs[-1].id == xs[-1].last_log_num)
 
 
 def download(m, log_id: int, size: int, timeout: float = 30.0) -> bytes:
@@ -190,6 +189,8 @@ def test_log_being_written_is_served_up_to_its_current_size(emu):
 
 
 def test_a_batch_of_gap_requests_is_served_in_full(emu):
+    lt = emu.server.protocol("log_transfer")
+    lt.pacer.rate = lt.pacer.max_rate = 20e3   # slow: each request is still running when the next comes
     m = connect(emu.udp)
     for ofs in (0, 9000, 18000):   # MAVProxy sends up to 20 of these at once
         m.mav.log_request_data_send(m.target_system, m.target_component, 1, ofs, 900)
