@@ -18,8 +18,9 @@ import math
 from quad_sitl.fc.control_math import (
     Q_IDENTITY, ang_vel_limit, ang_vel_to_euler_rate, euler_accel_limit, euler_rate_to_ang_vel,
     input_shaping_ang_vel, input_shaping_angle, inv_sqrt_controller, q_from_rotation_vector,
-    q_from_euler, q_inv_mul, q_mul, q_normalize, q_to_euler, sqrt_controller, thrust_heading_split,
-    wrap_pi)
+    q_from_euler, q_inv_mul, q_mul, q_normalize, q_to_euler, shape_euler_angles_yaw_rate, sqrt_controller,
+    thrust_heading_split, wrap_pi)
+from quad_sitl.fc.motors import THST_HOVER_MAX, THST_HOVER_MIN
 from quad_sitl.fc.pid import Pid, _param
 
 _rad = math.radians
@@ -176,78 +177,9 @@ class AttitudeControl:
             self._euler_rate_target = self._ang_vel_target = (0.0, 0.0, 0.0)
             self.attitude_controller_run_quat()
             return
-        # The control_math helpers (euler_accel_limit, input_shaping_angle/_ang_vel,
-        # euler_rate_to_ang_vel, ang_vel_limit, ang_vel_to_euler_rate) inlined with the same
-        # arithmetic; the sin/cos of the target roll and pitch are shared by all of them.
-        sr, cr, st, ct = _sin(er), _cos(er), _sin(ep), _cos(ep)
-        ax, ay, az = self.accel_max
-        if not (ax <= 0.0 or ay <= 0.0 or az <= 0.0):   # euler_accel_limit
-            a = abs(sr)
-            a = 0.1 if 0.1 > a else a
-            sp_ = 1.0 if 1.0 < a else a
-            a = abs(cr)
-            a = 0.1 if 0.1 > a else a
-            cp_ = 1.0 if 1.0 < a else a
-            a = abs(st)
-            a = 0.1 if 0.1 > a else a
-            st_ = 1.0 if 1.0 < a else a
-            a = abs(ct)
-            a = 0.1 if 0.1 > a else a
-            ct_ = 1.0 if 1.0 < a else a
-            a, b = ay / cp_, az / sp_
-            ay_ = b if b < a else a
-            a, b, c = ax / st_, ay / (sp_ * ct_), az / (cp_ * ct_)
-            a = b if b < a else a
-            az = c if c < a else a
-            ay = ay_
-        erx, ery, erz = self._euler_rate_target
-        tc = self.input_tc
-        kp = 1.0 / (0.01 if 0.01 > tc else tc)
-        e = roll_rad - er                               # input_shaping_angle (roll)
-        if not -PI <= e <= PI:
-            e = wrap_pi(e)
-        d = 0.0 + sqrt_controller(e, kp, ax, dt)
-        if ax > 0.0:
-            lim = ax * dt
-            if d > erx + lim:
-                d = erx + lim
-            elif d < erx - lim:
-                d = erx - lim
-        erx = d
-        e = pitch_rad - ep                              # input_shaping_angle (pitch)
-        if not -PI <= e <= PI:
-            e = wrap_pi(e)
-        d = 0.0 + sqrt_controller(e, kp, ay, dt)
-        if ay > 0.0:
-            lim = ay * dt
-            if d > ery + lim:
-                d = ery + lim
-            elif d < ery - lim:
-                d = ery - lim
-        ery = d
-        d = yaw_rate_rad_s                              # input_shaping_ang_vel (yaw)
-        ytc = self.rate_y_tc
-        if ytc > 0.0:
-            d = erz + sqrt_controller(d - erz, 1.0 / (0.01 if 0.01 > ytc else ytc), 0.0, dt) * dt
-        if az > 0.0:
-            lim = az * dt
-            if d > erz + lim:
-                d = erz + lim
-            elif d < erz - lim:
-                d = erz - lim
-        erz = d
-        # _set_body_ff_from_euler_rate: Euler rates -> body rates, limited, and back
-        wx, wy, wz = erx - st * erz, cr * ery + sr * ct * erz, -sr * ery + ct * cr * erz
-        rm = self.rate_max
-        if rm[0] != 0.0 or rm[1] != 0.0 or rm[2] != 0.0:
-            wx, wy, wz = ang_vel_limit(wx, wy, wz, rm[0], rm[1], rm[2])
-        self._ang_vel_target = (wx, wy, wz)
-        if ct == 0.0:
-            self._euler_rate_target = (erx, ery, erz)
-        else:
-            tt = st / ct
-            self._euler_rate_target = (wx + sr * tt * wy + cr * tt * wz, cr * wy - sr * wz,
-                                       (sr * wy + cr * wz) / ct)
+        self._ang_vel_target, self._euler_rate_target = shape_euler_angles_yaw_rate(
+            roll_rad, pitch_rad, yaw_rate_rad_s, er, ep, self._euler_rate_target, self.accel_max,
+            self.input_tc, self.rate_y_tc, self.rate_max, dt)
         self.attitude_controller_run_quat()
 
     def input_euler_angle_roll_pitch_yaw(self, roll_rad: float, pitch_rad: float, yaw_rad: float,
@@ -306,7 +238,7 @@ class AttitudeControl:
         corr, ex, ey, ez, self._thrust_angle, terr, r0, r1, r2, r3 = thrust_heading_split(target, body)
         self._thrust_error_angle = terr
         hmax = self._heading_error_max
-        if hmax is not None and abs(ez) > hmax:
+        if hmax is not None and (ez > hmax or ez < -hmax):     # abs(ez) > hmax
             ez = max(-hmax, min(hmax, wrap_pi(ez)))
             target = q_mul(q_mul(body, corr), q_from_rotation_vector(0.0, 0.0, ez))
             self._att_target = target
@@ -358,12 +290,13 @@ class AttitudeControl:
         dt = self.dt
         lrp = m.limit_roll_pitch
         sx, sy, sz = self._pd_scale
-        m.set_roll(self.pid_roll.update_all(tx, gyro_x, dt, lrp, sx))
-        m.set_pitch(self.pid_pitch.update_all(ty, gyro_y, dt, lrp, sy))
+        # motors.set_roll/set_pitch/set_yaw are plain stores: written directly (400 Hz)
+        m._roll_in = self.pid_roll.update_all(tx, gyro_x, dt, lrp, sx)
+        m._pitch_in = self.pid_pitch.update_all(ty, gyro_y, dt, lrp, sy)
         yaw = self.pid_yaw.update_all(tz, gyro_z, dt, m.limit_yaw, sz)
         if self._feedforward_scalar != 1.0:
             yaw -= (1.0 - self._feedforward_scalar) * self.pid_yaw.get_ff()
-        m.set_yaw(yaw)
+        m._yaw_in = yaw
         self._gyro = (gyro_x, gyro_y, gyro_z)
 
     def update_throttle_rpy_mix(self, motors=None) -> None:
@@ -410,51 +343,49 @@ class AttitudeControl:
     # --- throttle ---------------------------------------------------------------------------------
     def set_throttle_out(self, throttle: float, apply_angle_boost: bool, filt_cutoff_hz: float,
                          motors=None) -> None:
+        """Throttle (0..1) to the motors, with angle boost; updates the alt-hold lean limit and
+        the motors' throttle_avg_max. Runs every tick: the alt-hold lean limit, the angle boost
+        and the motors' trivial setters/getters are written out here (same arithmetic as
+        ArduPilot's update_althold_lean_angle_max, get_throttle_boosted, set_throttle_avg_max)."""
         m = motors if motors is not None else self.motors
         self._throttle_in = thr_in = throttle
-        self._update_althold_lean_angle_max(throttle, m)
-        m.set_throttle_filter_cutoff(filt_cutoff_hz)
-        if apply_angle_boost:
-            throttle = self._throttle_boosted(throttle)
+        # alt-hold lean angle limit: the lean that still leaves the throttle to hold altitude
+        thr_max = m._throttle_thrust_max
+        if thr_max == 0.0:
+            self._althold_lean_angle_max = 0.0
         else:
+            a = throttle / (ANGLE_LIMIT_THROTTLE_MAX * thr_max)
+            a = a if a < 1.0 else 1.0
+            a = _acos(a if a > 0.0 else 0.0)
+            dt = self.dt
+            self._althold_lean_angle_max += (dt / (dt + self.angle_limit_tc)) * (a - self._althold_lean_angle_max)
+        m._throttle_filter_hz = filt_cutoff_hz
+        if not apply_angle_boost or not self.angle_boost_enabled:
             self.angle_boost = 0.0
-        m.set_throttle(throttle)
+        else:
+            # throttle / cos(tilt) (tilt >= 84 deg: no boost; fades out towards 90 deg);
+            # max(lo, min(hi, x)) written as comparisons
+            q0, q1, q2, q3 = self._att_body
+            x = 10.0 * (1.0 - 2.0 * (q1 * q1 + q2 * q2))      # 10 cos(roll) cos(pitch)
+            x = x if x < 1.0 else 1.0
+            inverted = x if x > 0.0 else 0.0
+            x = _cos(self._thrust_angle)
+            x = x if x < 1.0 else 1.0
+            out = throttle * inverted * (1.0 / (x if x > 0.1 else 0.1))
+            x = out - throttle
+            x = x if x < 1.0 else 1.0
+            self.angle_boost = x if x > -1.0 else -1.0
+            throttle = out
+        m._throttle_in = throttle
         t = thr_in if thr_in > throttle else throttle
         t = 0.0 if t < 0.0 else 1.0 if t > 1.0 else t
         mix = self._throttle_rpy_mix
         k = 1.0 - mix
-        v = t * (k if k > 0.0 else 0.0) + m.get_throttle_hover() * mix
-        m.set_throttle_avg_max(v if v > t else t)
-
-    def _throttle_boosted(self, throttle: float) -> float:
-        """throttle / cos(tilt) (tilt >= 84 deg: no boost; fades out towards 90 deg)."""
-        if not self.angle_boost_enabled:
-            self.angle_boost = 0.0
-            return throttle
-        q0, q1, q2, q3 = self._att_body
-        cos_tilt = 1.0 - 2.0 * (q1 * q1 + q2 * q2)       # cos(roll) cos(pitch)
-        x = 10.0 * cos_tilt                               # max(lo, min(hi, x)) as comparisons
-        x = x if x < 1.0 else 1.0
-        inverted = x if x > 0.0 else 0.0
-        x = _cos(self._thrust_angle)
-        x = x if x < 1.0 else 1.0
-        boost = 1.0 / (x if x > 0.1 else 0.1)
-        out = throttle * inverted * boost
-        x = out - throttle
-        x = x if x < 1.0 else 1.0
-        self.angle_boost = x if x > -1.0 else -1.0
-        return out
-
-    def _update_althold_lean_angle_max(self, throttle: float, m) -> None:
-        thr_max = m.get_throttle_thrust_max()
-        if thr_max == 0.0:
-            self._althold_lean_angle_max = 0.0
-            return
-        a = throttle / (ANGLE_LIMIT_THROTTLE_MAX * thr_max)
-        a = a if a < 1.0 else 1.0
-        a = _acos(a if a > 0.0 else 0.0)
-        dt = self.dt
-        self._althold_lean_angle_max += (dt / (dt + self.angle_limit_tc)) * (a - self._althold_lean_angle_max)
+        h = m._throttle_hover                                # m.get_throttle_hover()
+        h = THST_HOVER_MIN if h < THST_HOVER_MIN else THST_HOVER_MAX if h > THST_HOVER_MAX else h
+        v = t * (k if k > 0.0 else 0.0) + h * mix
+        v = v if v > t else t
+        m._throttle_avg_max = 0.0 if v < 0.0 else 1.0 if v > 1.0 else v
 
     def get_althold_lean_angle_max_rad(self) -> float:
         return max(self._althold_lean_angle_max, ANGLE_LIMIT_MIN)

@@ -71,7 +71,7 @@ def sqrt_controller(error: float, p: float, second_ord_lim: float, dt: float) ->
         else:
             rate = error * p
     if dt > 0.0:
-        lim = abs(error) / dt
+        lim = (error if error > 0.0 else -error) / dt     # abs() without the call
         if rate > lim:
             return lim
         if rate < -lim:
@@ -163,6 +163,84 @@ def ang_vel_to_euler_rate(roll: float, pitch: float, wx: float, wy: float, wz: f
         return None
     tt = st / ct
     return (wx + sr * tt * wy + cr * tt * wz, cr * wy - sr * wz, (sr * wy + cr * wz) / ct)
+
+
+def shape_euler_angles_yaw_rate(roll: float, pitch: float, yaw_rate: float, er: float, ep: float,
+                                euler_rate, accel_max, input_tc: float, yaw_tc: float, rate_max, dt: float):
+    """The shaping of AC_AttitudeControl::input_euler_angle_roll_pitch_euler_rate_yaw with
+    feed-forward on: lean angle requests (rad) and a yaw rate (rad/s), from the current target
+    Euler angles ``er``, ``ep`` and Euler rates ``euler_rate``; returns the new
+    (body-frame rate target, Euler rate target).
+
+    It is ``euler_accel_limit``, ``input_shaping_angle`` (roll, pitch),
+    ``input_shaping_ang_vel`` (yaw), ``euler_rate_to_ang_vel``, ``ang_vel_limit`` and
+    ``ang_vel_to_euler_rate`` inlined with the same arithmetic (this runs at 400 Hz): the sin
+    and cos of the target roll and pitch are computed once for all of them, min/max/abs are
+    written as comparisons."""
+    sr, cr, st, ct = _sin(er), _cos(er), _sin(ep), _cos(ep)
+    ax, ay, az = accel_max
+    if not (ax <= 0.0 or ay <= 0.0 or az <= 0.0):      # euler_accel_limit
+        a = sr if sr > 0.0 else -sr
+        a = 0.1 if 0.1 > a else a
+        sp_ = 1.0 if 1.0 < a else a
+        a = cr if cr > 0.0 else -cr
+        a = 0.1 if 0.1 > a else a
+        cp_ = 1.0 if 1.0 < a else a
+        a = st if st > 0.0 else -st
+        a = 0.1 if 0.1 > a else a
+        st_ = 1.0 if 1.0 < a else a
+        a = ct if ct > 0.0 else -ct
+        a = 0.1 if 0.1 > a else a
+        ct_ = 1.0 if 1.0 < a else a
+        a, b = ay / cp_, az / sp_
+        ay_ = b if b < a else a
+        a, b, c = ax / st_, ay / (sp_ * ct_), az / (cp_ * ct_)
+        a = b if b < a else a
+        az = c if c < a else a
+        ay = ay_
+    erx, ery, erz = euler_rate
+    kp = 1.0 / (0.01 if 0.01 > input_tc else input_tc)
+    e = roll - er                                      # input_shaping_angle (roll)
+    if not -PI <= e <= PI:
+        e = wrap_pi(e)
+    d = 0.0 + sqrt_controller(e, kp, ax, dt)
+    if ax > 0.0:
+        lim = ax * dt
+        if d > erx + lim:
+            d = erx + lim
+        elif d < erx - lim:
+            d = erx - lim
+    erx = d
+    e = pitch - ep                                     # input_shaping_angle (pitch)
+    if not -PI <= e <= PI:
+        e = wrap_pi(e)
+    d = 0.0 + sqrt_controller(e, kp, ay, dt)
+    if ay > 0.0:
+        lim = ay * dt
+        if d > ery + lim:
+            d = ery + lim
+        elif d < ery - lim:
+            d = ery - lim
+    ery = d
+    d = yaw_rate                                       # input_shaping_ang_vel (yaw)
+    if yaw_tc > 0.0:
+        d = erz + sqrt_controller(d - erz, 1.0 / (0.01 if 0.01 > yaw_tc else yaw_tc), 0.0, dt) * dt
+    if az > 0.0:
+        lim = az * dt
+        if d > erz + lim:
+            d = erz + lim
+        elif d < erz - lim:
+            d = erz - lim
+    erz = d
+    # Euler rates -> body rates, limited (ang_vel_limit is a no-op without limits), and back
+    wx, wy, wz = erx - st * erz, cr * ery + sr * ct * erz, -sr * ery + ct * cr * erz
+    rx, ry, rz = rate_max
+    if rx != 0.0 or ry != 0.0 or rz != 0.0:
+        wx, wy, wz = ang_vel_limit(wx, wy, wz, rx, ry, rz)
+    if ct == 0.0:
+        return (wx, wy, wz), (erx, ery, erz)
+    tt = st / ct
+    return (wx, wy, wz), (wx + sr * tt * wy + cr * tt * wz, cr * wy - sr * wz, (sr * wy + cr * wz) / ct)
 
 
 # --- quaternions ---------------------------------------------------------------------------

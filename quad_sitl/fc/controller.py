@@ -234,7 +234,7 @@ class FlightController:
             self.set_mode(int(self.params.get(f"FLTMODE{pos + 1}")), reason="rc")
         self._stick_arming(dt)
         self._update_auto_armed()
-        land.update_accel_filter(est, (frame.acc_x, frame.acc_y, frame.acc_z))
+        acc_len = land.update_accel_filter(est, (frame.acc_x, frame.acc_y, frame.acc_z))
         att.landed_gain_reduction(land.land_complete)
         mode = self.mode
         mode.run(self)
@@ -250,11 +250,12 @@ class FlightController:
         r, p, _ = att.get_att_target_euler_rad()
         lean_deg = math.hypot(r, p) * RAD2DEG
         err_deg = att.get_att_error_angle_rad() * RAD2DEG
-        land.update(motors, est, self.mode.is_taking_off(self), att.is_throttle_mix_min(), lean_deg, err_deg)
-        self._update_throttle_mix(lean_deg, err_deg)
+        land.update(motors, est, self.mode.is_taking_off(self), att.is_throttle_mix_min(), lean_deg, err_deg,
+                    acc_len)
+        self._update_throttle_mix(lean_deg, err_deg, acc_len)
         self._update_throttle_hover()
         self._check_cfg()                  # a disarm above may have saved MOT_THST_HOVER
-        self._crash_check(dt, err_deg)
+        self._crash_check(dt, err_deg, acc_len)
         self._battery_failsafe_check(dt)
         self.arming.auto_disarm_check(self, dt)
         self._drain()
@@ -371,19 +372,23 @@ class FlightController:
         elif action != 0:
             self._failsafe_land("battery_failsafe")
 
-    def _crash_check(self, dt: float, err_deg: float | None = None) -> None:
+    def _crash_check(self, dt: float, err_deg: float | None = None, acc_len: float | None = None) -> None:
         """Lean > 15 deg, attitude error > 30 deg, not accelerating, for 2 s -> disarm.
-        ``err_deg``: the attitude error of this tick when the caller has it already."""
+        ``err_deg``, ``acc_len``: this tick's attitude error and filtered accel if known."""
         if (not self.arming.armed or self.land.land_complete or self._fs_crash_check == 0
                 or self.mode.number in (M.ACRO, M.FLIP)):
             self._crash_t = 0.0
             return
-        acc = self.land.accel_filt_length
-        c = math.cos(self.est.roll) * math.cos(self.est.pitch)
-        c = c if c < 1.0 else 1.0
-        lean = math.acos(c if c > -1.0 else -1.0) * RAD2DEG
+        acc = self.land.accel_filt_length if acc_len is None else acc_len
+        if not acc >= CRASH_ACCEL_MAX:         # (the lean is only needed when not accelerating)
+            c = math.cos(self.est.roll) * math.cos(self.est.pitch)
+            c = c if c < 1.0 else 1.0
+            lean = math.acos(c if c > -1.0 else -1.0) * RAD2DEG
+        if acc >= CRASH_ACCEL_MAX or lean <= CRASH_ANGLE_MIN_DEG:
+            self._crash_t = 0.0
+            return
         err = self.attitude.get_att_error_angle_rad() * RAD2DEG if err_deg is None else err_deg
-        if acc >= CRASH_ACCEL_MAX or lean <= CRASH_ANGLE_MIN_DEG or err <= CRASH_ANGLE_DEVIATION_DEG:
+        if err <= CRASH_ANGLE_DEVIATION_DEG:
             self._crash_t = 0.0
             return
         self._crash_t += dt
@@ -394,9 +399,11 @@ class FlightController:
                                   f"{CRASH_ANGLE_DEVIATION_DEG:.0f}, Accel={acc:.1f}<{CRASH_ACCEL_MAX:.1f}"))
             self.disarm(True, "crash")
 
-    def _update_throttle_mix(self, lean_deg: float | None = None, err_deg: float | None = None) -> None:
+    def _update_throttle_mix(self, lean_deg: float | None = None, err_deg: float | None = None,
+                             acc_len: float | None = None) -> None:
         """Copter::update_throttle_mix: favour attitude (mix max) unless landing or idle.
-        ``lean_deg``/``err_deg``: this tick's lean request and attitude error if known."""
+        ``lean_deg``, ``err_deg``, ``acc_len``: this tick's lean request, attitude error and
+        filtered accel if known."""
         att = self.attitude
         if not self.arming.armed or self.land.land_complete:
             att.set_throttle_mix_min()
@@ -412,7 +419,7 @@ class FlightController:
                 err_deg = att.get_att_error_angle_rad() * RAD2DEG
             large_request = lean_deg > LARGE_ANGLE_REQUEST_DEG
             large_error = err_deg > LARGE_ANGLE_ERROR_DEG
-            moving = self.land.accel_filt_length > LAND_CHECK_ACCEL_MOVING
+            moving = (self.land.accel_filt_length if acc_len is None else acc_len) > LAND_CHECK_ACCEL_MOVING
             no_descent = self.pos_z.vel_desired >= 0.0
             if (large_request and not self.mode.is_landing) or large_error or moving or no_descent:
                 att.set_throttle_mix_max(self.pos_z.vel_z_control_ratio)
@@ -425,9 +432,10 @@ class FlightController:
             return
         if abs(self.pos_z.vel_desired) >= FLT_EPSILON:   # is_zero() on a float32, as ArduPilot
             return
-        est = self.est
-        if (self.motors.get_throttle() > 0.0 and abs(est.climb_m_s) < 0.6
-                and abs(est.roll) < HOVER_LEARN_MAX_TILT and abs(est.pitch) < HOVER_LEARN_MAX_TILT):
+        est, tilt = self.est, HOVER_LEARN_MAX_TILT
+        # abs(x) < c written as -c < x < c
+        if (self.motors.get_throttle() > 0.0 and -0.6 < est.climb_m_s < 0.6
+                and -tilt < est.roll < tilt and -tilt < est.pitch < tilt):
             self.motors.update_throttle_hover(self.dt)
 
     # --- home and navigation (AP_AHRS home, AC_PosControl XY, AC_WPNav, GUIDED commands) -----------

@@ -37,6 +37,8 @@ DEG_PER_M_LAT = 180.0 / (math.pi * EARTH_RADIUS_M)
 # Magnetic declination of the home area (Madrid/Leganes 2026, estimate ~+0.4 deg), as
 # ArduPilot's AP_Declination table would give; the same field as the simulated compass.
 DECLINATION_RAD = math.atan2(0.0018, 0.258)
+PI, TWO_PI = math.pi, 2.0 * math.pi
+_sqrt, _atan2, _asin = math.sqrt, math.atan2, math.asin
 
 # Parameters read: AHRS_RP_P, AHRS_YAW_P (1/s), INAV_TC_XY, INAV_TC_Z (s), GPS_DELAY_MS
 # (0 = the receiver default, RECEIVER_LAG_MS), INS_GYR_CAL, COMPASS_USE. A name the params
@@ -163,14 +165,16 @@ class Estimator:
 
     # --- one tick ------------------------------------------------------------------------
     def update(self, frame, dt_s):
+        # 400 Hz: _set_q is inlined below (same arithmetic) and math functions are module
+        # locals; the steps are those of the description at the top of the file.
         if getattr(self.params, "version", None) != self._pver:
             self._load_params()
         f = frame
         if not self._init:
             self._initialise(f)
-        self._t_s += dt_s
+        self._t_s = t_s = self._t_s + dt_s
         self._dt_us = dt_s * 1e6
-        boot = self._t_s < BOOT_S
+        boot = t_s < BOOT_S
         r11, r12, r13, r21, r22, r23, r31, r32, r33 = self._R
         gx, gy, gz = f.gyro_x, f.gyro_y, f.gyro_z
         ax, ay, az = f.acc_x, f.acc_y, f.acc_z
@@ -180,23 +184,23 @@ class Estimator:
             en, ee = self._att_e
             ex, ey, ez = r11 * en + r21 * ee, r12 * en + r22 * ee, r13 * en + r23 * ee
         else:
-            na = math.sqrt(ax * ax + ay * ay + az * az)
+            na = _sqrt(ax * ax + ay * ay + az * az)
             w = 1.0 - 10.0 * abs(na / GRAVITY - 1.0)
             if w > 0.0:
                 w /= na  # e = (a/|a|) x (-(r31, r32, r33)) * w
                 ex, ey, ez = (az * r32 - ay * r33) * w, (ax * r33 - az * r31) * w, (ay * r31 - ax * r32) * w
             else:
                 ex = ey = ez = 0.0
-        self._err2 += 0.01 * (ex * ex + ey * ey + ez * ez - self._err2)
+        self._err2 = err2 = self._err2 + 0.01 * (ex * ex + ey * ey + ez * ez - self._err2)
         kp, kyaw = self._kp, self._kyaw
         if boot:
             kp, kyaw = kp * 10.0, kyaw * 10.0
             if self._gyr_cal:
                 self._calibrate(gx, gy, gz, ax, ay, az)
-        if self._use_mag and (f.mag_x or f.mag_y or f.mag_z):
-            mx, my, mz = f.mag_x, f.mag_y, f.mag_z
-            y = DECLINATION_RAD - math.atan2(r21 * mx + r22 * my + r23 * mz, r11 * mx + r12 * my + r13 * mz)
-            y = (y + math.pi) % (2.0 * math.pi) - math.pi
+        mx, my, mz = f.mag_x, f.mag_y, f.mag_z
+        if self._use_mag and (mx or my or mz):
+            y = DECLINATION_RAD - _atan2(r21 * mx + r22 * my + r23 * mz, r11 * mx + r12 * my + r13 * mz)
+            y = (y + PI) % TWO_PI - PI
             ex += y * r31
             ey += y * r32
             ez += y * r33
@@ -221,11 +225,23 @@ class Estimator:
         wz = gz + kp * ez + yk * r33
         h = 0.5 * dt_s
         q0, q1, q2, q3 = self.q0, self.q1, self.q2, self.q3
-        self._set_q(q0 + h * (-q1 * wx - q2 * wy - q3 * wz), q1 + h * (q0 * wx + q2 * wz - q3 * wy),
-                    q2 + h * (q0 * wy - q1 * wz + q3 * wx), q3 + h * (q0 * wz + q1 * wy - q2 * wx))
+        # _set_q(q + h * Omega(w) q): normalise, rotation matrix, Euler angles
+        q0, q1, q2, q3 = (q0 + h * (-q1 * wx - q2 * wy - q3 * wz), q1 + h * (q0 * wx + q2 * wz - q3 * wy),
+                          q2 + h * (q0 * wy - q1 * wz + q3 * wx), q3 + h * (q0 * wz + q1 * wy - q2 * wx))
+        n = 1.0 / _sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
+        q0, q1, q2, q3 = q0 * n, q1 * n, q2 * n, q3 * n
+        self.q0, self.q1, self.q2, self.q3 = q0, q1, q2, q3
+        q00, q11, q22, q33 = q0 * q0, q1 * q1, q2 * q2, q3 * q3
+        q01, q02, q03, q12, q13, q23 = q0 * q1, q0 * q2, q0 * q3, q1 * q2, q1 * q3, q2 * q3
+        r31, r32, r33 = 2 * (q13 - q02), 2 * (q23 + q01), q00 - q11 - q22 + q33
+        r11, r21 = q00 + q11 - q22 - q33, 2 * (q12 + q03)
+        r12, r13, r22, r23 = 2 * (q12 - q03), 2 * (q13 + q02), q00 - q11 + q22 - q33, 2 * (q23 - q01)
+        self._R = (r11, r12, r13, r21, r22, r23, r31, r32, r33)
+        self.roll = _atan2(r32, r33)
+        self.pitch = _asin(-1.0 if r31 > 1.0 else 1.0 if r31 < -1.0 else -r31)
+        self.yaw = _atan2(r21, r11)
 
         # --- navigation ---
-        r11, r12, r13, r21, r22, r23, r31, r32, r33 = self._R
         fn = r11 * ax + r12 * ay + r13 * az
         fe = r21 * ax + r22 * ay + r23 * az
         fd = r31 * ax + r32 * ay + r33 * az
@@ -240,7 +256,7 @@ class Estimator:
         elif self.gps_ok and f.time_us - self._gps_last_us > GPS_TIMEOUT_US:
             self._gps_lost()
         cyaw, syaw = r11, r21  # yaw-frame axes, good to cos(pitch)
-        n = math.sqrt(cyaw * cyaw + syaw * syaw)
+        n = _sqrt(cyaw * cyaw + syaw * syaw)
         if n > 1e-6:
             cyaw, syaw = cyaw / n, syaw / n
         ep, ev, bh, cp, cv = self._ep, self._ev, self._bh, self._cp, self._cv
@@ -264,24 +280,25 @@ class Estimator:
         cv[0] += dvn
         cv[1] += dve
         cv[2] += dvd
-        an = fn + bh[0] * cyaw - bh[1] * syaw
-        ae = fe + bh[0] * syaw + bh[1] * cyaw
+        b0, b1 = bh[0], bh[1]
+        an = fn + b0 * cyaw - b1 * syaw
+        ae = fe + b0 * syaw + b1 * cyaw
         ad = fd + GRAVITY + bh[2]
         vn, ve, vd = self.vn + dvn, self.ve + dve, self.vd + dvd
-        self.pn += dpn + (vn + 0.5 * an * dt_s) * dt_s
-        self.pe += dpe + (ve + 0.5 * ae * dt_s) * dt_s
-        self.pd += dpd + (vd + 0.5 * ad * dt_s) * dt_s
-        self.vn, self.ve, self.vd = vn + an * dt_s, ve + ae * dt_s, vd + ad * dt_s
-        self._hist[self._n % HIST_LEN] = (self.pn - cp[0], self.pe - cp[1], self.pd - cp[2],
-                                          self.vn - cv[0], self.ve - cv[1], self.vd - cv[2],
-                                          S[0], S[1], S[2], f.time_us + self._dt_us)
-        self._n += 1
+        self.pn = pn = self.pn + (dpn + (vn + 0.5 * an * dt_s) * dt_s)
+        self.pe = pe = self.pe + (dpe + (ve + 0.5 * ae * dt_s) * dt_s)
+        self.pd = pd = self.pd + (dpd + (vd + 0.5 * ad * dt_s) * dt_s)
+        self.vn, self.ve, self.vd = vn, ve, vd = vn + an * dt_s, ve + ae * dt_s, vd + ad * dt_s
+        n = self._n
+        self._hist[n % HIST_LEN] = (pn - cp[0], pe - cp[1], pd - cp[2], vn - cv[0], ve - cv[1], vd - cv[2],
+                                    S[0], S[1], S[2], f.time_us + self._dt_us)
+        self._n = n + 1
         self.accel_ef_z = ad
-        self.alt_m = -self.pd
-        self.climb_m_s = -self.vd
-        self.lat_deg = self.home_lat_deg + self.pn * DEG_PER_M_LAT
-        self.lon_deg = self.home_lon_deg + self.pe * self._deg_per_m_lon
-        self.healthy = self._t_s >= BOOT_S and self._err2 < 0.01
+        self.alt_m = -pd
+        self.climb_m_s = -vd
+        self.lat_deg = self.home_lat_deg + pn * DEG_PER_M_LAT
+        self.lon_deg = self.home_lon_deg + pe * self._deg_per_m_lon
+        self.healthy = t_s >= BOOT_S and err2 < 0.01
 
     # --- GPS -----------------------------------------------------------------------------
     def _gps_fix(self, f):

@@ -34,6 +34,7 @@ VEL_Z_MAX = 1.0              # LAND_DETECTOR_VEL_Z_MAX (m/s)
 LARGE_ANGLE_REQUEST_DEG = 15.0   # LAND_CHECK_LARGE_ANGLE_CD
 LARGE_ANGLE_ERROR_DEG = 30.0     # LAND_CHECK_ANGLE_ERROR_DEG
 GRAVITY = 9.80665
+_sqrt = math.sqrt
 
 
 class LandDetector:
@@ -51,22 +52,26 @@ class LandDetector:
         self._alpha_dt = None        # dt the accel filter coefficient was computed for
         self._alpha = 1.0
 
-    def update_accel_filter(self, est, acc_body) -> None:
-        """1 Hz LPF of the earth-frame acceleration (also used by the crash check)."""
+    def update_accel_filter(self, est, acc_body) -> float:
+        """1 Hz LPF of the earth-frame acceleration (also used by the crash check); returns
+        ``accel_filt_length`` (the FC reuses it for the rest of the tick)."""
         ax, ay, az = acc_body
         q0, q1, q2, q3 = est.q0, est.q1, est.q2, est.q3
-        # rotate the body specific force to NED and add gravity
-        en = (1 - 2 * (q2 * q2 + q3 * q3)) * ax + 2 * (q1 * q2 - q0 * q3) * ay + 2 * (q1 * q3 + q0 * q2) * az
-        ee = 2 * (q1 * q2 + q0 * q3) * ax + (1 - 2 * (q1 * q1 + q3 * q3)) * ay + 2 * (q2 * q3 - q0 * q1) * az
-        ed = 2 * (q1 * q3 - q0 * q2) * ax + 2 * (q2 * q3 + q0 * q1) * ay + (1 - 2 * (q1 * q1 + q2 * q2)) * az
+        # rotate the body specific force to NED and add gravity (each product computed once)
+        q11, q22, q33 = q1 * q1, q2 * q2, q3 * q3
+        q01, q02, q03, q12, q13, q23 = q0 * q1, q0 * q2, q0 * q3, q1 * q2, q1 * q3, q2 * q3
+        en = (1 - 2 * (q22 + q33)) * ax + 2 * (q12 - q03) * ay + 2 * (q13 + q02) * az
+        ee = 2 * (q12 + q03) * ax + (1 - 2 * (q11 + q33)) * ay + 2 * (q23 - q01) * az
+        ed = 2 * (q13 - q02) * ax + 2 * (q23 + q01) * ay + (1 - 2 * (q11 + q22)) * az
         if self.dt != self._alpha_dt:
             self._alpha_dt = self.dt
             self._alpha = lowpass_alpha(self.dt, ACCEL_LPF_HZ)
         a = self._alpha
         f = self.accel_filt
-        f[0] += a * (en - f[0])
-        f[1] += a * (ee - f[1])
-        f[2] += a * (ed + GRAVITY - f[2])
+        f[0] = fn = f[0] + a * (en - f[0])
+        f[1] = fe = f[1] + a * (ee - f[1])
+        f[2] = fd = f[2] + a * (ed + GRAVITY - f[2])
+        return _sqrt(fn * fn + fe * fe + fd * fd)
 
     @property
     def accel_filt_length(self) -> float:
@@ -90,8 +95,9 @@ class LandDetector:
         self.land_complete_maybe = b
 
     def update(self, motors, est, taking_off: bool, throttle_mix_min: bool,
-               lean_request_deg: float, angle_error_deg: float) -> bool:
-        """One tick. Returns True when land_complete changed this tick."""
+               lean_request_deg: float, angle_error_deg: float, accel_len: float | None = None) -> bool:
+        """One tick. Returns True when land_complete changed this tick. ``accel_len``: this
+        tick's ``accel_filt_length`` if the caller has it."""
         changed = False
         spool = motors.spool_state
         if not motors.armed:
@@ -105,8 +111,9 @@ class LandDetector:
             trigger_s = TRIGGER_S if spool == SpoolState.THROTTLE_UNLIMITED else TRIGGER_S * 0.5
             self.motor_at_lower_limit = ((throttle_mix_min and motors.limit_throttle_lower)
                                          or spool == SpoolState.GROUND_IDLE)
-            self.accel_stationary = self.accel_filt_length <= ACCEL_MAX
-            self.descent_rate_low = abs(est.climb_m_s) < VEL_Z_MAX
+            self.accel_stationary = (self.accel_filt_length if accel_len is None else accel_len) <= ACCEL_MAX
+            c = est.climb_m_s
+            self.descent_rate_low = -VEL_Z_MAX < c < VEL_Z_MAX        # abs(c) < VEL_Z_MAX
             if (self.motor_at_lower_limit and lean_request_deg <= LARGE_ANGLE_REQUEST_DEG
                     and angle_error_deg <= LARGE_ANGLE_ERROR_DEG
                     and self.accel_stationary and self.descent_rate_low):

@@ -74,6 +74,10 @@ class MotorsMatrix:
         self._throttle_avg_max = 0.0
         self._throttle_filter = 0.0
         self._throttle_filter_hz = 0.0
+        self._throttle_filter_key = None        # (dt, cut-off) of the cached filter coefficient
+        self._throttle_filter_alpha = 1.0
+        self._fail_filt_dt = None               # dt of the cached failed-motor filter coefficient
+        self._fail_filt_alpha = 0.0
         self._throttle_out = 0.0
         # state
         self._armed = False
@@ -222,8 +226,12 @@ class MotorsMatrix:
         dt = self.dt if dt is None else dt
         # throttle filter
         if self._armed:
+            key = (dt, self._throttle_filter_hz)
+            if key != self._throttle_filter_key:
+                self._throttle_filter_key = key
+                self._throttle_filter_alpha = lowpass_alpha(dt, self._throttle_filter_hz)
             f = self._throttle_filter
-            f += lowpass_alpha(dt, self._throttle_filter_hz) * (self._throttle_in - f)
+            f += self._throttle_filter_alpha * (self._throttle_in - f)
             self._throttle_filter = 0.0 if f < 0.0 else 1.0 if f > 1.0 else f
         else:
             self._throttle_filter = 0.0
@@ -303,7 +311,8 @@ class MotorsMatrix:
     def output_armed_stabilizing(self) -> None:
         """The mixer: roll/pitch first, then as much yaw as fits (at least MOT_YAW_HEADROOM),
         RPY scaled down when it cannot fit, throttle moved to give RPY the room it needs."""
-        comp = self.thr_lin.get_compensation_gain()
+        lift = self.thr_lin.lift_max
+        comp = 1.0 / lift if lift > 0.0 else 1.0         # thr_lin.get_compensation_gain()
         roll, pitch, yaw = self._roll_in * comp, self._pitch_in * comp, self._yaw_in * comp
         thr = self._throttle_filter * comp
         avg_max = self._throttle_avg_max * comp
@@ -369,14 +378,18 @@ class MotorsMatrix:
         self._throttle_out = base / comp
 
     def _check_for_failed_motor(self, dt: float) -> None:
-        alpha = 1.0 / (1.0 + 0.5 / dt)
+        if dt != self._fail_filt_dt:
+            self._fail_filt_dt = dt
+            self._fail_filt_alpha = 1.0 / (1.0 + 0.5 / dt)
+        alpha = self._fail_filt_alpha
         filt, out = self._thrust_filt, self.thrust_rpyt_out
         hi = total = 0.0
         for i in range(self.num_motors):
-            filt[i] += alpha * (out[i] - filt[i])
-            total += filt[i]
-            if filt[i] > hi:
-                hi = filt[i]
+            f = filt[i]
+            filt[i] = f = f + alpha * (out[i] - f)
+            total += f
+            if f > hi:
+                hi = f
         balance = hi * self.num_motors / total if total > 0.1 else 1.0
         if self.num_motors >= 6 and balance >= 1.5 and self.thrust_balanced:
             self.thrust_balanced = False
@@ -401,12 +414,12 @@ class MotorsMatrix:
             a = (0.0 if r < 0.0 else 1.0 if r > 1.0 else r) * self.thr_lin.spin_min
             for i in range(n):
                 act[i] = self._slew(act[i], a, dt) if slew else a
-        else:
-            t2a = self.thr_lin.thrust_to_actuator
-            out = self.thrust_rpyt_out
+        elif slew:
+            a = self.thr_lin.thrust_to_actuator_list(self.thrust_rpyt_out)
             for i in range(n):
-                a = t2a(out[i])
-                act[i] = self._slew(act[i], a, dt) if slew else a
+                act[i] = self._slew(act[i], a[i], dt)
+        else:
+            act[:] = self.thr_lin.thrust_to_actuator_list(self.thrust_rpyt_out)
         lo = self.pwm_min
         if st == _SD:
             v = 0.0 if (self.safe_disarm and not self._armed) else lo

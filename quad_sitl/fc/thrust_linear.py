@@ -22,6 +22,7 @@ import math
 from quad_sitl.fc.control_math import lowpass_alpha
 
 BATT_VOLT_FILT_HZ = 0.5
+_sqrt = math.sqrt
 
 
 class ThrustLinearization:
@@ -97,6 +98,28 @@ class ThrustLinearization:
         u = (throttle / scale) * 2.0 * a - (a - 1.0)
         t = (u * u - (1.0 - a) * (1.0 - a)) / (4.0 * a * self.lift_max)
         return 0.0 if t < 0.0 else 1.0 if t > 1.0 else t
+
+    def thrust_to_actuator_list(self, thrusts) -> list:
+        """``[thrust_to_actuator(t) for t in thrusts]`` with the per-call constants hoisted out
+        of the loop (same arithmetic, same order): the mixer calls it every 400 Hz tick."""
+        f = self.batt_voltage_filt
+        scale = 1.0 / f if f > 0.0 else 1.0
+        a, lift = self.expo, self.lift_max
+        smin = self.spin_min
+        span = self.spin_max - self.spin_min
+        out = []
+        if a == 0.0:
+            for t in thrusts:
+                t = 0.0 if t < 0.0 else 1.0 if t > 1.0 else t
+                out.append(smin + span * (lift * t * scale))
+            return out
+        c, k, am1, a2 = (1.0 - a) * (1.0 - a), 4.0 * a * lift, a - 1.0, 2.0 * a
+        for t in thrusts:
+            t = 0.0 if t < 0.0 else 1.0 if t > 1.0 else t
+            r = c + k * t
+            u = (am1 + (_sqrt(r) if r > 0.0 else 0.0)) / a2 * scale
+            out.append(smin + span * (0.0 if u < 0.0 else 1.0 if u > 1.0 else u))
+        return out
 
     def thrust_to_actuator(self, thrust: float) -> float:
         thrust = 0.0 if thrust < 0.0 else 1.0 if thrust > 1.0 else thrust
