@@ -88,14 +88,10 @@ def client_logdata(port: int, log_id: int, out: str, timeout: float) -> dict:
     while size is None:
         if time.time() > t_end:
             raise SystemExit(f"no LOG_ENTRY for log {log_id}")
-        for m in c.recv():
-            if m.get_type() == "LOG_ENTRY" and m.id == log_id:
-                size = m.size
-    buf, have = bytearray(size), set()
-    nblocks = (size + 89) // 90
+        size = next((m.size for m in c.recv() if m.get_type() == "LOG_ENTRY" and m.id == log_id), None)
+    buf, have, nblocks, requests = bytearray(size), set(), (size + 89) // 90, 1
     start = last_rx = time.time()
     c.mav.log_request_data_send(ts, tc, log_id, 0, 0xFFFFFFFF)
-    requests = 1
     while len(have) < nblocks:
         now = time.time()
         if now - start > timeout:
@@ -110,15 +106,11 @@ def client_logdata(port: int, log_id: int, out: str, timeout: float) -> dict:
         if got:
             last_rx = now
         elif now - last_rx > 0.2:   # re-ask for up to 20 missing runs, as MAVProxy does
-            missing = sorted(set(range(nblocks)) - have)
-            runs, i = [], 0
-            while i < len(missing) and len(runs) < 20:
-                j = i
-                while j + 1 < len(missing) and missing[j + 1] == missing[j] + 1:
-                    j += 1
-                runs.append((missing[i], j - i + 1))
-                i = j + 1
-            for first, n in runs:
+            missing = set(range(nblocks)) - have
+            for first in sorted(b for b in missing if b - 1 not in missing)[:20]:
+                n = 1
+                while first + n in missing:
+                    n += 1
                 c.mav.log_request_data_send(ts, tc, log_id, first * 90, n * 90)
                 requests += 1
             last_rx = now
@@ -153,21 +145,17 @@ def client_ftp(port: int, path: str, out: str, burst: int, timeout: float) -> di
 
     name = path.encode()
     send(4, len(name), 0, name)                      # OpenFileRO
-    t_end = time.time() + 10
-    opened = False
+    t_end, opened = time.time() + 10, False
     while not opened:
         if time.time() > t_end:
             raise SystemExit("OpenFileRO: no reply")
         for opcode, size, req, bc, offset, data in replies():
-            if req == 4:
-                if opcode != 128:
-                    raise SystemExit(f"OpenFileRO refused: error {data[0]}")
-                opened = True
-    chunks, gaps, inflight = {}, [], {}
-    expected, eof = 0, None
+            if req == 4 and opcode != 128:
+                raise SystemExit(f"OpenFileRO refused: error {data[0]}")
+            opened = opened or req == 4
+    chunks, gaps, inflight, expected, eof, bursts, retries = {}, [], {}, 0, None, 0, 0
     start = last_rx = time.time()
     send(15, burst, 0)                               # BurstReadFile
-    bursts = retries = 0
     while eof is None or gaps or inflight:
         now = time.time()
         if now - start > timeout:
@@ -396,8 +384,8 @@ def main(argv=None) -> int:
     else:
         print(f"log: {len(ref) / MB:.2f} MB (generated in {gen_s:.1f} s); emulator at {achieved:.2f}x real time")
         for r in results:
-            extra = {k: v for k, v in r.items()
-                     if k not in ("method", "client", "bytes", "seconds", "MB_s", "identical")}
+            extra = {k: v for k, v in r.items() if k not in ("method", "client", "bytes", "seconds", "MB_s",
+                                                             "identical")}
             print(f"  {r['method']:8s} {r['client']:17s} {r['MB_s']:6.2f} MB/s  {r['seconds']:6.2f} s  "
                   f"identical={r['identical']}  {extra}")
         for k, v in summary.items():

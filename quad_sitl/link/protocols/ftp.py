@@ -25,9 +25,8 @@ import time
 from collections import Counter
 from typing import NamedTuple
 
-from quad_sitl.link.file_serving import (PARAM_FILE, FileTransferMsg, FsError, Pacer, ParamFile,  # noqa: F401
-                                         ParamUpload, VirtualFS, crc32_ardupilot, log_dir_of)
-
+from quad_sitl.link.file_serving import (PARAM_FILE, FileTransferMsg, FsError, Pacer, ParamFile, ParamUpload,
+                                         VirtualFS, log_dir_of)
 from quad_sitl.link.protocols.base import Protocol
 
 (OP_NONE, OP_TERMINATE, OP_RESET, OP_LIST, OP_OPEN_RO, OP_READ, OP_CREATE, OP_WRITE, OP_REMOVE,
@@ -49,7 +48,7 @@ MAX_SESSIONS = 5
 SESSION_TIMEOUT_US = 3_000_000       # an idle session may be taken over
 SESSION_KILL_US = 20_000_000         # an idle session is closed
 BURST_PACKETS = 2000                 # ArduPilot's transfer_size
-EINVAL = 22
+EINVAL = 22   # errno
 
 
 class FtpError(Exception):
