@@ -56,6 +56,18 @@ RATE_PID_DEFAULTS = {
 
 
 class AttitudeControl:
+    # CPython 3.11 keeps more than 30 instance attributes in a plain dict (slower loads and
+    # stores); the attributes set in __init__ are slots. __dict__ stays for anything else.
+    __slots__ = ("params", "dt", "motors", "pid_roll", "pid_pitch", "pid_yaw", "use_sqrt_controller",
+                 "_att_target", "_euler_target", "_euler_rate_target", "_ang_vel_target", "_ang_vel_body",
+                 "_att_ang_error", "_att_body", "_gyro", "_thrust_angle", "_thrust_error_angle",
+                 "_feedforward_scalar", "_throttle_in", "angle_boost", "_throttle_rpy_mix",
+                 "_throttle_rpy_mix_desired", "_althold_lean_angle_max", "_landed_gain_ratio",
+                 "_landed_scale_key", "_pd_scale", "_angle_p_scale", "rate_rp_tc", "rate_y_tc", "_pver", "ang_p",
+                 "accel_max", "rate_max", "rate_ff_enabled", "input_tc", "slew_yaw_rads", "angle_limit_tc",
+                 "thr_mix", "angle_boost_enabled", "land_mult", "angle_max_rad", "_sqrt_lim",
+                 "_heading_error_max", "__dict__")
+
     def __init__(self, params, dt: float = 0.0025, motors=None):
         self.params = params
         self.dt = dt

@@ -59,6 +59,15 @@ class Telemetry:
 
 
 class FlightController:
+    # CPython 3.11 keeps more than 30 instance attributes in a plain dict (slower loads and
+    # stores); the attributes set in __init__ are slots. __dict__ stays for anything else.
+    __slots__ = ("params", "dt", "est", "rc", "motors", "attitude", "pos_z", "land", "arming", "messages",
+                 "events", "mode_changes", "errors", "arm_records", "telemetry", "time_us", "time_s",
+                 "auto_armed", "failsafe_radio", "failsafe_battery", "batt_voltage_v", "batt_consumed_mah",
+                 "_batt_low_t", "_batt_crt_t", "_crash_t", "_stick_arm_t", "_motor_test", "_cfg_version",
+                 "_arming_rudder", "_fs_crash_check", "_batt_monitor", "_batt_low_timer", "_batt_low_volt",
+                 "_batt_crt_volt", "modes", "mode", "mode_reason", "__dict__")
+
     def __init__(self, params, home=(0.0, 0.0, 0.0), frame: str | None = None):
         self.params = params
         rate = float(params.get("SCHED_LOOP_RATE"))

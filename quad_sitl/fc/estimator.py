@@ -62,6 +62,16 @@ def _param(params, name):
 
 
 class Estimator:
+    # CPython 3.11 keeps more than 30 instance attributes in a plain dict (slower loads and
+    # stores); the attributes set in __init__ are slots. __dict__ stays for anything else.
+    __slots__ = ("params", "home_lat_deg", "home_lon_deg", "home_alt_m", "_deg_per_m_lon", "roll", "pitch",
+                 "yaw", "q0", "q1", "q2", "q3", "gyro_x", "gyro_y", "gyro_z", "pn", "pe", "pd", "vn", "ve", "vd",
+                 "alt_m", "climb_m_s", "accel_ef_z", "healthy", "gps_ok", "lat_deg", "lon_deg", "bias_x",
+                 "bias_y", "bias_z", "_R", "_init", "_t_s", "_cal", "_dt_us", "_err2", "_ep", "_ev", "_bh",
+                 "_cp", "_cv", "_S", "_hist", "_n", "_gps_init", "_gps_last_us", "_gps_prev", "_att_e",
+                 "_att_gps", "_pver", "_kp", "_kyaw", "_k1", "_k2", "_k3", "_kv1", "_kv2", "_lag_us", "_gyr_cal",
+                 "_use_mag", "__dict__")
+
     def __init__(self, params, home_lat_deg, home_lon_deg, home_alt_m):
         self.params = params
         self.home_lat_deg, self.home_lon_deg, self.home_alt_m = home_lat_deg, home_lon_deg, home_alt_m

@@ -55,6 +55,19 @@ _WANT_SD, _WANT_GI, _WANT_TU = 0, 1, 2        # DesiredSpoolState
 
 
 class MotorsMatrix:
+    # CPython 3.11 keeps more than 30 instance attributes in a plain dict (slower loads and
+    # stores); the attributes set in __init__ are slots. __dict__ stays for anything else.
+    __slots__ = ("params", "frame", "dt", "roll_factor", "pitch_factor", "yaw_factor", "test_order",
+                 "num_motors", "thr_lin", "_roll_in", "_pitch_in", "_yaw_in", "_throttle_in",
+                 "_throttle_avg_max", "_throttle_filter", "_throttle_filter_hz", "_throttle_filter_key",
+                 "_throttle_filter_alpha", "_fail_filt_dt", "_fail_filt_alpha", "_throttle_out", "_armed",
+                 "interlock", "_spool_desired", "_spool_state", "_spin_up_ratio", "_throttle_thrust_max",
+                 "_disarm_safe_timer", "thrust_rpyt_out", "actuator", "_thrust_filt", "thrust_boost",
+                 "thrust_balanced", "th_limit", "limit_roll_pitch", "limit_yaw", "limit_throttle_lower",
+                 "limit_throttle_upper", "pwm", "_pver", "_hover_param", "_throttle_hover", "spin_arm",
+                 "pwm_min", "pwm_max", "yaw_headroom", "spool_time", "spool_down_time", "safe_time",
+                 "safe_disarm", "slew_up_time", "slew_dn_time", "hover_learn", "__dict__")
+
     def __init__(self, params, frame: str = "quad_x", loop_rate_hz: float = 400.0):
         self.params = params
         self.frame = frame

@@ -100,6 +100,14 @@ class _Channel:
 
 class RcInput:
     """Reads the RC channels once per tick and answers the pilot-demand questions."""
+    # CPython 3.11 keeps more than 30 instance attributes in a plain dict (slower loads and
+    # stores); the attributes set in __init__ are slots. __dict__ stays for anything else.
+    __slots__ = ("params", "_version", "roll_in", "pitch_in", "yaw_in", "roll", "pitch", "yaw", "throttle_in",
+                 "throttle_pwm", "channels", "has_seen_rc", "failsafe", "_fs_counter", "throttle_zero", "_t",
+                 "_last_nonzero_t", "_sw_current", "_sw_debounce", "_sw_edge_t", "_raw", "_sw_pos", "_lean_key",
+                 "ch_roll", "ch_pitch", "ch_thr", "ch_yaw", "fltmode_ch", "fs_thr_enable", "fs_thr_value",
+                 "thr_dz", "speed_up", "speed_dn", "y_rate", "y_expo", "throttle_mid", "_lean", "__dict__")
+
 
     def __init__(self, params):
         self.params = params
