@@ -28,3 +28,13 @@ from quad_sitl.link.protocols.log_transfer import LogTransfer  # noqa: E402
 REGISTRY.append(LogTransfer)
 from quad_sitl.link.protocols.ftp import Ftp  # noqa: E402
 REGISTRY.append(Ftp)
+from quad_sitl.link.protocols.params import Params  # noqa: E402
+REGISTRY.append(Params)
+from quad_sitl.link.protocols.commands import Commands  # noqa: E402
+REGISTRY.append(Commands)
+from quad_sitl.link.protocols.rc_override import RcOverride  # noqa: E402
+REGISTRY.append(RcOverride)
+from quad_sitl.link.protocols.mission import Mission  # noqa: E402
+REGISTRY.append(Mission)
+from quad_sitl.link.protocols.gcs_failsafe import GcsFailsafe  # noqa: E402
+REGISTRY.append(GcsFailsafe)
