@@ -1,0 +1,437 @@
+"""Which effect is missing from the model? Rank the library against a log (sysid.md 5.6).
+
+    out = diagnose(ld, model)     # {"ranking": [...], "not_separable": [...], "unexplained": [...]}
+
+1. The equation-error residual of the current model (fit.FitData: airborne samples, 50 Hz
+   copy of the log; motor lag on the log's own rate).
+2. Every effect of the library that the model lacks is fitted on its own through the
+   model (fit.fit_on_grid: Model.with_effect -> predict, bounded soft_l1 least squares):
+   parameters +- stderr, explained share, delta BIC with an effective sample size, and the
+   error drop on held-out time blocks. Vibration, a sensor effect with no low-pass
+   signature, is fitted in the IMU spectrum instead (fit_vibration).
+3. Greedy forward selection: of the candidates that pass, the best (the largest share of
+   the HELD-OUT residual energy removed) is accepted; a candidate passes if delta BIC > ACCEPT_DBIC, the
+   held-out error drop > ACCEPT_DROP and no fitted parameter sits on a bound that is not
+   "off"; it joins the model and the others are refitted on top (those whose channels the
+   accepted effect does not touch keep their fit), up to MAX_ACCEPT effects.
+4. Confounding: a candidate that explains the same residual (signature correlation >=
+   CONFUSED_CORR) nearly as well (log-likelihood gain >= CONFUSED_SHARE of the accepted
+   one's) cannot be told apart with this log; the pair is reported with the manoeuvre that
+   would separate them (SEPARATE, else the effects' excited_by).
+5. Whatever structure remains: each channel's final residual is correlated with logged
+   variables (velocities, height, voltage, PWM, rates, attitude, position, time), so the
+   user learns what is missing even when no library effect fits.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from quad_sitl.analysis.fit import F_SCALE, SPEC, fit_in, public
+from quad_sitl.analysis.fit_data import FAST, K_FOLDS, FitData, airborne
+from quad_sitl.analysis.model import Model, load_model, omega_cmd_array
+from quad_sitl.errors import InputError
+from quad_sitl.sim.effects import REGISTRY
+from quad_sitl.sim.effects.base import CHANNELS
+
+ACCEPT_DBIC = 10.0
+ACCEPT_DROP = 0.10
+MAX_ACCEPT = 3
+CONFUSED_CORR = 0.9
+CONFUSED_SHARE = 0.9
+UNEXPLAINED_R = 0.3
+LOW_CONFIDENCE_R = 0.5
+NO_EFFECT = "no missing effect found"
+
+# Pair-specific separating manoeuvres (else: both effects' excited_by).
+SEPARATE = {
+    frozenset(("cg_offset", "motor_mismatch")): "yaw spins and roll/pitch steps at several thrust levels "
+                                                "(each motor's share of the thrust changes)",
+    frozenset(("battery_sag", "thrust_scale")): "a long hover draining the battery, and climbs "
+                                                "(current steps): the voltage must vary",
+    frozenset(("ground_effect", "thrust_scale")): "hover at several heights from 0.2 m to 2 m",
+    frozenset(("ground_effect", "battery_sag")): "low hovers early and late in the flight (several voltages)",
+    frozenset(("rotor_drag", "parasitic_drag")): "forward flight at several speeds, slow and fast "
+                                                 "(linear vs quadratic in airspeed)",
+    frozenset(("rotor_drag", "wind")): "hover with slow yaw rotations, and legs up and down wind",
+    frozenset(("wind", "cg_offset")): "hover with slow yaw rotations (body- vs world-fixed force)",
+    frozenset(("wind", "tether")): "fly away from the anchor in several directions",
+    frozenset(("tether", "rotor_drag")): "hold positions at several distances from the anchor",
+    frozenset(("torque_scale", "battery_sag")): "yaw steps early and late in the flight (several voltages)",
+}
+
+
+# --- vibration: the IMU spectrum at the rotor frequency ------------------------------------------
+VIB_WINDOW_S = 3.0      # long enough to separate 1P lines ~0.5 Hz apart (50 % overlap)
+VIB_MAX_WINDOWS = 120
+EULER_GAMMA = 0.5772156649015329
+VIB_MIN_EXCESS = 1.0     # the 1P band must hold at least as much power again as the floor
+
+
+def _probe_vibration(model: Model, omega_ref: float) -> np.ndarray:
+    """Mean square that the vibration effect's own imu hook adds per rotor and channel
+    (acc x y z, gyro x y z) at unit amplitudes, rotor i alone at omega_ref: (4, 6)."""
+    import random
+
+    from quad_sitl.sim.motors import rotor_geometry
+    from quad_sitl.sim.snapshot import PlantSnapshot
+
+    s = PlantSnapshot()
+    v = model.vehicle
+    s.rotor_x_m, s.rotor_y_m, s.spin_dir = rotor_geometry(v.frame, v.arm_length_m)
+    out = np.zeros((4, 6))
+    steps = 256
+    dt = 2.0 * math.pi / omega_ref / 64.0
+    for i in range(4):
+        eff = REGISTRY["vibration"](rng=random.Random(i), accel_amp_m_s2=1.0, gyro_amp_rad_s=1.0,
+                                    omega_ref_rad_s=omega_ref)
+        s.omega_rad_s = [omega_ref if j == i else 0.0 for j in range(4)]
+        acc = np.zeros((steps, 6))
+        for k in range(steps):
+            s.t_s = k * dt
+            a, g = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
+            eff.imu(s, a, g)
+            acc[k] = a + g
+        out[i] = np.mean(acc[64:] ** 2, axis=0)
+    return out
+
+
+def _filter_gain2(rate_hz: float, cutoff_hz: float, f: np.ndarray) -> np.ndarray:
+    """|H|^2 of the INS filter at f: the impulse response of the model's own LowPassFilter2p."""
+    from quad_sitl.analysis.model import lpf2p
+
+    imp = np.zeros(512)
+    imp[1] = 1.0                       # lpf2p starts at rest on x[0] = 0
+    h = lpf2p(imp, rate_hz, cutoff_hz)
+    k = np.arange(len(h))
+    return np.abs(np.exp(-2j * np.pi * np.outer(f, k) / rate_hz) @ h) ** 2
+
+
+def fit_vibration(ld, model: Model, start: dict | None = None) -> dict:
+    """Vibration amplitudes from the 1P band power of the IMU, window by window.
+
+    Per 3 s window (accelerometer: the model's residual; gyro: as logged): band power around each rotor's 1P frequency (omega_i / 2 pi, from RCOU
+    through the model's ESC map) minus the noise floor interpolated from the flanks; the
+    template is the vibration hook's own output per rotor (probed) times (omega/omega_ref)^4
+    and the INS filter gain. Least squares over windows gives A^2 (accel) and G^2 (gyro);
+    delta BIC and held-out error drop (K window folds) are on the band-power excess.
+    """
+    cls = REGISTRY["vibration"]
+    defaults = {p.name: p.default for p in cls.params}
+    values = dict(defaults, **(start or {}))
+    omega_ref = values["omega_ref_rad_s"]
+    fs = ld.rate_hz
+    base = {"effect": "vibration", "params": {"accel_amp_m_s2": 0.0, "gyro_amp_rad_s": 0.0},
+            "stderr": {"accel_amp_m_s2": math.inf, "gyro_amp_rad_s": math.inf},
+            "units": {"accel_amp_m_s2": "m/s^2", "gyro_amp_rad_s": "rad/s"},
+            "fixed": {"omega_ref_rad_s": omega_ref}, "correlation": {}, "delta_bic": 0.0, "log_lr": 0.0,
+            "explained": 0.0, "explained_per_channel": {c: 0.0 for c in CHANNELS}, "error_drop": 0.0,
+            "error_drop_raw": 0.0, "error_drop_per_channel": {c: 0.0 for c in CHANNELS}, "pinned": [],
+            "rate_hz": fs, "_signature": None, "spectral": True}
+    omega = omega_cmd_array(model.vehicle, ld.pwm)
+    f_rot = omega / (2.0 * math.pi)
+    air = airborne(ld)
+    n_win = int(round(VIB_WINDOW_S * fs))
+    ok = air & (f_rot.min(axis=1) > 5.0)
+    fmax = float(np.percentile(f_rot[ok].max(axis=1), 95)) if ok.any() else 0.0
+    if not ok.any() or fs < 2.6 * fmax or n_win < 32:
+        base["_all_params"] = dict(values, accel_amp_m_s2=0.0, gyro_amp_rad_s=0.0)
+        base["not_testable"] = (f"the IMU is logged at {fs:g} Hz: the rotor frequency (~{fmax:.0f} Hz) "
+                                "needs IMU_FAST logging (> 2.6x it)") if ok.any() else "no flight with spinning rotors"
+        return base
+    hop = n_win // 2
+    starts = [i for i in range(0, len(ok) - n_win, hop) if ok[i:i + n_win].all()]
+    if len(starts) > VIB_MAX_WINDOWS:
+        starts = [starts[int(k)] for k in np.linspace(0, len(starts) - 1, VIB_MAX_WINDOWS)]
+    probe = _probe_vibration(model, omega_ref)
+    ca = float(ld.params.get("INS_ACCEL_FILTER", 20.0))
+    cg = float(ld.params.get("INS_GYRO_FILTER", 20.0))
+    pred = model.predict(ld)     # acc: the residual (the thrust jitter the model explains is out)
+    sig = np.column_stack([ld.acc - np.column_stack([pred[c] for c in CHANNELS[:3]]), ld.gyro])
+    win = np.hanning(n_win)
+    freqs = np.fft.rfftfreq(n_win, 1.0 / fs)
+    df = freqs[1]
+    gain = np.column_stack([_filter_gain2(fs, ca, freqs)] * 3 + [_filter_gain2(fs, cg, freqs)] * 3)
+    gain = np.maximum(gain, 1e-12)
+    t_lin = np.linspace(-1.0, 1.0, n_win)[:, None]
+    exc, tmpl, floor, hf, fbar, near = [], [], [], [], [], []
+    for i in starts:
+        x = sig[i:i + n_win]
+        x = x - x.mean(0) - t_lin * (t_lin * x).sum(0) / (t_lin ** 2).sum()
+        psd = 2.0 * np.abs(np.fft.rfft(x * win[:, None], axis=0)) ** 2 / (fs * np.sum(win ** 2))
+        fm = f_rot[i:i + n_win].mean(0)
+        fb = float(fm.mean())
+        band = (freqs >= 0.93 * fm.min() - 2 * df) & (freqs <= 1.07 * fm.max() + 2 * df)
+        lo = (freqs >= 0.55 * fb) & (freqs <= 0.75 * fb)
+        hi = (freqs >= 1.35 * fb) & (freqs <= min(1.6 * fb, 0.95 * fs / 2))
+        # noise floor: whitened by the INS filter gain (known from PARM), a power law through
+        # both flanks (straight line in log-log), times the gain again over the band
+        white = psd / gain
+        fl_bins = lo | hi
+        lf = np.log(freqs[fl_bins])
+        coef = np.linalg.lstsq(np.column_stack([np.ones_like(lf), lf]),
+                               np.log(np.maximum(white[fl_bins], 1e-300)), rcond=None)[0]
+        # exp(mean log) of a periodogram bin (chi^2, 2 dof) is exp(-Euler gamma) of its mean
+        fl = (np.exp(coef[0] + EULER_GAMMA + np.outer(np.log(freqs[band]), coef[1])) * gain[band]).sum(0) * df
+        a4 = np.mean((omega[i:i + n_win] / omega_ref) ** 4, axis=0)
+        g2 = np.column_stack([_filter_gain2(fs, ca, fm)] * 3 + [_filter_gain2(fs, cg, fm)] * 3)
+        exc.append(psd[band].sum(0) * df - fl)
+        tmpl.append(np.sum(probe * a4[:, None] * g2, axis=0))
+        floor.append(fl)
+        hf.append(psd[freqs > 0.5 * fb].sum(0) * df)
+        fbar.append(fb)
+        wide = (freqs >= 0.6 * fb) & (freqs <= min(1.6 * fb, 0.95 * fs / 2))
+        pk = freqs[wide][np.argmax((white[wide] / white[wide].mean(0)).sum(1))]
+        near.append(np.min(np.abs(pk - fm)) <= max(2.0 * df, 0.03 * fb))
+    exc, tmpl, floor, hf = (np.array(a) for a in (exc, tmpl, floor, hf))
+    e, g = exc / floor, tmpl / floor
+    groups = ((slice(0, 3), "accel_amp_m_s2"), (slice(3, 6), "gyro_amp_rad_s"))
+    folds = np.array_split(np.arange(len(starts)), K_FOLDS)
+    params, std, lr, h0, h1 = {}, {}, 0.0, np.zeros(6), np.zeros(6)
+    theta = np.zeros(6)
+    n_obs = e.size
+    for sl, pname in groups:
+        ee, gg = e[:, sl], g[:, sl]
+        th = max(float(np.sum(ee * gg) / max(np.sum(gg * gg), 1e-300)), 0.0)
+        rss0, rss1 = float(np.sum(ee ** 2)), float(np.sum((ee - th * gg) ** 2))
+        s2 = rss1 / max(ee.size - 1, 1)
+        sd = math.sqrt(s2 / max(np.sum(gg * gg), 1e-300))
+        params[pname] = math.sqrt(th)
+        std[pname] = sd / (2.0 * max(math.sqrt(th), 1e-12)) if th > 0 else math.sqrt(sd)
+        lr += ee.size * math.log(max(rss0, 1e-300) / max(rss1, 1e-300))
+        theta[sl] = th
+        for fold in folds:
+            tr = np.setdiff1d(np.arange(len(starts)), fold)
+            tk = max(float(np.sum(ee[tr] * gg[tr]) / max(np.sum(gg[tr] ** 2), 1e-300)), 0.0)
+            h0[sl] += np.sum(ee[fold] ** 2, 0)
+            h1[sl] += np.sum((ee[fold] - tk * gg[fold]) ** 2, 0)
+    explained_c = np.clip(np.sum(theta * tmpl, 0) / np.maximum(np.sum(hf, 0), 1e-300), 0.0, 1.0)
+    fb = np.array(fbar)
+    track = None     # share of windows whose spectral peak sits on a rotor's 1P (if they move)
+    if fb.std() > 0.03 * fb.mean() and len(fb) > 5:
+        track = float(np.mean(near))
+    names6 = list(CHANNELS[:3]) + ["gyr_x", "gyr_y", "gyr_z"]
+    drop_c = 1.0 - np.sqrt(h1 / np.maximum(h0, 1e-300))
+    base.update({
+        "params": params, "stderr": std, "delta_bic": lr - 2.0 * math.log(n_obs), "log_lr": lr,
+        "explained": float(min(np.sum(theta * tmpl / floor) / max(np.sum(hf / floor), 1e-300), 1.0)),
+        "explained_per_channel": dict(zip(names6, map(float, explained_c))),
+        "error_drop": float(np.clip(1.0 - math.sqrt(h1.sum() / max(h0.sum(), 1e-300)), 0.0, 1.0)),
+        "error_drop_raw": float(1.0 - math.sqrt(h1.sum() / max(h0.sum(), 1e-300))),
+        "error_drop_per_channel": dict(zip(names6, map(float, drop_c))),
+        "band_excess_over_floor": float(np.median(e[:, :3])), "peak_on_rotor_share": track,
+        "n_windows": len(starts), "rotor_hz": [float(fb.min()), float(fb.max())],
+        "_all_params": dict(values, **params)})
+    if base["band_excess_over_floor"] < VIB_MIN_EXCESS:
+        base["not_testable"] = (f"no 1P peak: the band power is {base['band_excess_over_floor']:.2f}x the "
+                                f"noise floor above it (needs > {VIB_MIN_EXCESS:g})")
+    if track is not None and track < 0.5:
+        base["not_testable"] = (f"the IMU peak sits on a rotor's 1P in only {100 * track:.0f} % of the "
+                                "windows while the rotors change speed: a structural resonance, not prop imbalance")
+    return base
+
+
+# --- the ranking ------------------------------------------------------------------------------------
+def _touched(res) -> set:
+    return set(res.get("channels_changed", ()))
+
+
+def _sig_corr(a, b) -> float:
+    sa, sb = a.get("_signature"), b.get("_signature")
+    if sa is None or sb is None or sa.shape != sb.shape:
+        return 0.0
+    x, y = sa.astype(float).ravel(), sb.astype(float).ravel()
+    d = math.sqrt(float(x @ x) * float(y @ y))
+    return float(x @ y) / d if d > 0 else 0.0
+
+
+def _score(r: dict) -> float:
+    """Ranking score: the share of the held-out residual energy (noise units, all channels)
+    the effect removes; for vibration, the share of the IMU's high-band energy."""
+    return r.get("heldout_explained", r["explained"]) if r["delta_bic"] > 0 else -1.0 + 1e-6 * r["delta_bic"]
+
+
+def _verdict(r: dict) -> list[str]:
+    why = []
+    if r.get("not_testable"):
+        why.append(r["not_testable"])
+    if not r["delta_bic"] > ACCEPT_DBIC:
+        why.append(f"delta BIC {r['delta_bic']:.1f} <= {ACCEPT_DBIC:g}")
+    if not r["error_drop"] > ACCEPT_DROP:
+        why.append(f"held-out error drop {100 * r['error_drop']:.1f} % <= {100 * ACCEPT_DROP:g} %")
+    if r["pinned"]:
+        why.append("fitted at a bound: " + ", ".join(r["pinned"]))
+    return why
+
+
+def _separating(a: str, b: str) -> str:
+    text = SEPARATE.get(frozenset((a, b)))
+    if text:
+        return text
+    return f"{REGISTRY[a].excited_by}; and {REGISTRY[b].excited_by}"
+
+
+def _variables(ld, rows) -> dict[str, np.ndarray]:
+    """Logged variables a residual may correlate with (on the fit grid's airborne rows)."""
+    out = {}
+    bv = ld.body_velocity()
+    if bv is not None:
+        out.update(u=bv[:, 0], v=bv[:, 1], w=bv[:, 2], speed_xy=np.hypot(bv[:, 0], bv[:, 1]),
+                   speed_xy_sq=bv[:, 0] ** 2 + bv[:, 1] ** 2)
+    if ld.pos_ned is not None:
+        out.update(pos_n=ld.pos_ned[:, 0], pos_e=ld.pos_ned[:, 1])
+    for name, arr in (("height", ld.height_agl_m), ("voltage", ld.voltage_v), ("current", ld.current_a)):
+        if arr is not None:
+            out[name] = arr
+    if ld.pwm is not None:
+        out.update({f"pwm{i + 1}": ld.pwm[:, i] for i in range(4)})
+        out["pwm_mean"] = ld.pwm.mean(1)
+    if ld.gyro is not None:
+        out.update(gyro_x=ld.gyro[:, 0], gyro_y=ld.gyro[:, 1], gyro_z=ld.gyro[:, 2])
+    if ld.roll is not None:
+        out.update(roll=ld.roll, pitch=ld.pitch, sin_yaw=np.sin(ld.yaw), cos_yaw=np.cos(ld.yaw))
+    out["time"] = ld.t_s
+    return {k: np.asarray(v, float)[rows] for k, v in out.items()}
+
+
+def _unexplained(grid) -> list[dict]:
+    from quad_sitl.analysis.fit_data import tau_samples
+
+    r = grid.r0
+    tau = tau_samples(r / grid.scale)
+    vars_ = {k: v - v.mean() for k, v in _variables(grid.ld, grid.rows).items() if np.std(v) > 0}
+    names = list(vars_)
+    v = np.column_stack([vars_[k] for k in names])
+    v /= np.linalg.norm(v, axis=0)
+    x = r - r.mean(0)
+    nx = np.linalg.norm(x, axis=0)
+    corr = (x.T @ v) / np.maximum(nx, 1e-300)[:, None]
+    out = []
+    for c, ch in enumerate(CHANNELS):
+        k = int(np.argmax(np.abs(corr[c])))
+        rc = float(corr[c, k])
+        if nx[c] > 0 and abs(rc) >= UNEXPLAINED_R and abs(rc) * math.sqrt(len(x) / tau[c]) > 5.0:
+            out.append({"channel": ch, "correlates_with": names[k], "r": round(rc, 3),
+                        "rms": float(np.sqrt(np.mean(r[:, c] ** 2)))})
+    return sorted(out, key=lambda d: -abs(d["r"]))
+
+
+def _progress(enabled: bool):
+    import contextlib
+
+    if not enabled:
+        return contextlib.nullcontext(None)
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    return Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+                    TimeElapsedColumn(), console=Console(stderr=True), transient=True)
+
+
+def diagnose(log, model=None, progress: bool = False, candidates=None, max_accept: int = MAX_ACCEPT) -> dict:
+    """Rank the library's effects against ``log`` for ``model`` (JSON-able dict, best first)."""
+    from quad_sitl.analysis.logdata import LogData, load_log
+
+    ld = log if isinstance(log, LogData) else load_log(log)
+    model = load_model(model)
+    ld.require("accel")
+    names = [n for n in (candidates or REGISTRY) if n in REGISTRY and n not in model.effects]
+    unknown = [n for n in (candidates or ()) if n not in REGISTRY]
+    if unknown:
+        raise InputError("effects", None, unknown[0], "an effect name, one of " + ", ".join(sorted(REGISTRY)))
+    skipped = {}
+    for n in list(names):
+        needs = SPEC.get(n, {}).get("needs_any")
+        if needs and not any(x in model.effects for x in needs):
+            skipped[n] = f"acts only through {' or '.join(needs)}, which the model lacks"
+            names.remove(n)
+    warnings = model.check_log(ld) + ld.rate_warnings("accel", names)
+    data = FitData(ld, model)
+    current = model
+    accepted: list[dict] = []
+    latest: dict[str, dict] = {}
+    pairs: dict[frozenset, dict] = {}
+    with _progress(progress) as bar:
+        round_no = 0
+        while True:
+            round_no += 1
+            todo = [n for n in names if n not in {a["effect"] for a in accepted}]
+            if not todo:
+                break
+            task = bar.add_task(f"diagnose round {round_no}", total=len(todo)) if bar else None
+            last = accepted[-1] if accepted else None
+            for n in todo:
+                prev = latest.get(n)
+                keep = prev is not None and last is not None and (prev.get("spectral") or not (_touched(prev) & _touched(last)))
+                if not keep:   # warm start from the previous round's fit
+                    latest[n] = fit_in(data, current, n, prev["_all_params"] if prev else None, prev)
+                    latest[n]["round"] = round_no
+                if bar:
+                    bar.advance(task)
+            for n in todo:      # kept fits: their share of the NEW baseline's held-out energy
+                r = latest[n]
+                if "_gain" in r:
+                    g = data.grid(n)
+                    r["heldout_explained"] = float(r["_gain"].sum() / np.sum(np.sum(g.r0 ** 2, 0) / g.noise ** 2))
+            ok = [latest[n] for n in todo if not _verdict(latest[n])]
+            if not ok or len(accepted) >= max_accept:
+                break
+            best = max(ok, key=_score)
+            for n in todo:
+                other = latest[n]
+                if other is best or other["delta_bic"] <= ACCEPT_DBIC:
+                    continue
+                c = _sig_corr(best, other)
+                if c >= CONFUSED_CORR and other["log_lr"] >= CONFUSED_SHARE * best["log_lr"]:
+                    key = frozenset((best["effect"], n))
+                    pairs[key] = {"effects": [best["effect"], n], "manoeuvre": _separating(best["effect"], n),
+                                  "signature_corr": round(c, 3),
+                                  "log_lr_difference": round(best["log_lr"] - other["log_lr"], 2)}
+            best["accepted"] = True
+            accepted.append(best)
+            current = current.with_effect(best["effect"], best["_all_params"])
+            data.rebase(current)
+            if len(accepted) > 1:       # backfit: each pick was fitted with the later ones missing
+                for k, old in enumerate(accepted):
+                    name = old["effect"]
+                    others = current.without_effect(name)
+                    data.rebase(others)
+                    new = fit_in(data, others, name, old["_all_params"], old)
+                    new.update(round=old["round"], accepted=True, backfitted=True)
+                    accepted[k] = latest[name] = new
+                    current = others.with_effect(name, new["_all_params"])
+                data.rebase(current)
+    done = {a["effect"] for a in accepted}
+    pairs = {k: v for k, v in pairs.items() if not k <= done}
+    # what is left, on the grid that represents the final model best (a motor lag: 100 Hz)
+    unexplained = _unexplained(data.grid(FAST[0]) if any(n in FAST for n in current.effects) else data.low)
+    ranking = []
+    rest = sorted((latest[n] for n in names if n not in done), key=lambda r: -_score(r))
+    for r in accepted + rest:
+        entry = public(r)
+        entry.pop("spectral", None)
+        entry["accepted"] = r["effect"] in done
+        entry["reason"] = "; ".join(_verdict(r)) if not entry["accepted"] else "accepted"
+        if entry["accepted"]:
+            own = set(REGISTRY[r["effect"]].channels)
+            strong = [u for u in unexplained if u["channel"] in own and abs(u["r"]) >= LOW_CONFIDENCE_R]
+            confused = [p["effects"] for p in pairs.values() if r["effect"] in p["effects"]]
+            entry["confidence"] = "low" if (strong or confused or r["error_drop"] < 0.2) else "high"
+        ranking.append(entry)
+    if accepted:
+        summary = "missing: " + ", ".join(
+            f"{a['effect']} (delta BIC {a['delta_bic']:.0f}, held-out error drop {100 * a['error_drop']:.0f} %)"
+            for a in accepted)
+    elif unexplained:
+        summary = (NO_EFFECT + " in the library, but structure remains: " + "; ".join(
+            f"{u['channel']} correlates with {u['correlates_with']} (r = {u['r']:+.2f})" for u in unexplained))
+    else:
+        summary = NO_EFFECT
+    return {"log": ld.path, "model": model.path, "ranking": ranking,
+            "not_separable": [p["effects"] for p in pairs.values()],
+            "not_separable_detail": list(pairs.values()), "unexplained": unexplained,
+            "accepted": [a["effect"] for a in accepted], "summary": summary, "skipped": skipped,
+            "warnings": warnings, "rules": {"delta_bic_gt": ACCEPT_DBIC, "error_drop_gt": ACCEPT_DROP,
+                                            "not_pinned": True, "folds": K_FOLDS, "soft_l1_f_scale": F_SCALE}}

@@ -1,0 +1,177 @@
+"""The log prepared for fitting effects: coarser grids, airborne rows, folds, scales.
+
+Used by quad_sitl.analysis.fit (fit_effect) and quad_sitl.analysis.diagnose. The fit runs
+on a 50 Hz copy of the log (resample: IMU anti-aliased with a zero-phase filter, INS
+filter cutoffs mapped to the same analog filter at the lower rate, RCOU averaged over each
+grid step), except the effects in FAST: motor lag is fitted on a 100 Hz copy, where the
+lag's exact discretisation over the step-averaged commands matches the full-rate result
+(on the thesis vehicle's own log the residual RMS with the true tau is 0.044 rad/s^2 at
+100 Hz vs 0.045 at 400 Hz; 50 Hz gives 0.076).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from quad_sitl.analysis.model import Model, ground_mask, measured
+from quad_sitl.errors import InputError
+from quad_sitl.sim.effects.base import CHANNELS
+
+FIT_HZ = 50.0
+ANTI_ALIAS_HZ = 20.0    # zero phase, 4th order: < 0.5 % loss below 10 Hz, -68 dB at 1P
+K_FOLDS = 5
+EDGE_S = 0.5            # airborne segments lose this much at each end (take-off, touchdown)
+FAST = ("motor_lag",)
+FAST_HZ = 100.0
+
+
+def _butter_zero_phase(x, rate_hz, cutoff_hz):
+    from scipy.signal import butter, sosfiltfilt
+
+    if cutoff_hz >= 0.45 * rate_hz or len(x) < 30:
+        return x
+    return sosfiltfilt(butter(4, cutoff_hz / (0.5 * rate_hz), output="sos"), x, axis=0)
+
+
+def _box(x: np.ndarray, n: int, causal: bool) -> np.ndarray:
+    """Mean over n samples: the n ending at each sample (causal) or centred on it."""
+    if n <= 1:
+        return x
+    c = np.concatenate([[0.0], np.cumsum(x)])
+    hi = np.arange(1, len(x) + 1) if causal else np.minimum(np.arange(len(x)) + n // 2 + 1, len(x))
+    lo = np.maximum(hi - n, 0)
+    return (c[hi] - c[lo]) / (hi - lo)
+
+
+def resample(ld, rate_hz: float = FIT_HZ, lagged: bool = False):
+    """A copy of the log on a coarser grid: IMU anti-aliased (zero phase) at its own rate,
+    INS filter cutoffs replaced by the ones whose bilinear filter at the new rate is the
+    same analog filter (same low-frequency phase as the one that filtered the log), and
+    RCOU averaged over the block each grid sample stands for: centred for a memoryless
+    ESC, the block before the sample when the model has a motor lag (the lag integrates
+    the commands, and its exact discretisation takes the mean command of the step)."""
+    from quad_sitl.analysis.logdata import LogData
+
+    if ld.rate_hz <= 1.5 * rate_hz or "IMU" not in ld.raw:
+        return ld
+    raw = dict(ld.raw)
+    if "RCOU" in raw:
+        rcou = dict(raw["RCOU"])
+        n = int(round((ld.rates.get("RCOU") or 0.0) / rate_hz))
+        for key in ("C1", "C2", "C3", "C4"):
+            if key in rcou:
+                rcou[key] = _box(np.asarray(rcou[key], float), n, lagged)
+        raw["RCOU"] = rcou
+    imu = dict(raw["IMU"])
+    fs = ld.rates.get("IMU") or ld.rate_hz
+    for key in ("AccX", "AccY", "AccZ", "GyrX", "GyrY", "GyrZ"):
+        if key in imu:
+            imu[key] = _butter_zero_phase(np.asarray(imu[key], float), fs, ANTI_ALIAS_HZ)
+    raw["IMU"] = imu
+    params = dict(ld.params)
+    for name in ("INS_ACCEL_FILTER", "INS_GYRO_FILTER"):
+        fc = float(params.get(name, 20.0))
+        if 0.0 < fc < 0.5 * fs:
+            params[name] = rate_hz / math.pi * math.atan(fs / rate_hz * math.tan(math.pi * fc / fs))
+    return LogData(ld.path, raw, params, ld.truncated_at, ld.file_bytes, rate_hz=rate_hz)
+
+
+def _dilate(mask: np.ndarray, k: int) -> np.ndarray:
+    if k <= 0 or not mask.any():
+        return mask
+    return np.convolve(mask.astype(float), np.ones(2 * k + 1), mode="same") > 0
+
+
+def airborne(ld, model: Model | None = None) -> np.ndarray:
+    """Samples in flight: not on the ground (the model's ground mask), minus EDGE_S at each
+    end. With ``model`` also away from where its ground contact holds the vehicle (touchdown
+    before the land detector), so that the fits never straddle that switch."""
+    air = ~ground_mask(ld)
+    if model is not None:
+        model.predict(ld)
+        air &= ~_dilate(np.asarray(model.last_ground, bool), int(round(1.0 * ld.rate_hz)))
+    h = ld.height_agl_m
+    if air.mean() < 0.05 and h is not None and np.mean(h > 0.5) > 0.1:
+        # the arming records say "on the ground" while the height says flying (a log whose
+        # first ARM/EV record is the disarm): trust the height and the IMU instead
+        still = np.linalg.norm(ld.gyro, axis=1) < 0.05
+        air = ~((h < 0.05) & still)
+    return air & ~_dilate(~air, int(round(EDGE_S * ld.rate_hz)))
+
+
+def tau_samples(r: np.ndarray, max_lag: int = 200) -> np.ndarray:
+    """Integrated autocorrelation time per column (samples, >= 1), summed to the first lag
+    where the autocorrelation falls below 0.05."""
+    from scipy.fft import next_fast_len
+
+    n = len(r)
+    x = r - r.mean(axis=0)
+    m = next_fast_len(n + max_lag + 1, real=True)
+    f = np.fft.rfft(x, n=m, axis=0)
+    acf = np.fft.irfft(f * np.conj(f), n=m, axis=0)[: min(max_lag, n - 1) + 1]
+    acf = acf / np.maximum(acf[0], 1e-300)
+    out = np.ones(r.shape[1])
+    for c in range(r.shape[1]):
+        below = np.flatnonzero(acf[1:, c] < 0.05)
+        m = below[0] + 1 if len(below) else len(acf)
+        out[c] = max(1.0, 1.0 + 2.0 * acf[1:m, c].sum())
+    return out
+
+
+class Grid:
+    """The airborne rows of one time grid, measured channels, folds and channel scales.
+
+    A coarser grid holds two copies of the log that differ only in how RCOU was averaged
+    (see resample); each model is predicted on the one that matches its ESC (lag or not).
+    """
+
+    def __init__(self, ld, model: Model, rate_hz: float | None = None):
+        self.lds = {lag: (resample(ld, rate_hz, lag) if rate_hz else ld) for lag in (False, True)}
+        self.ld = self.lds[False]
+        self.rate_hz = self.ld.rate_hz
+        self.rows = np.flatnonzero(airborne(self.lds[_lagged(model)], model))
+        if len(self.rows) < 10 * K_FOLDS:
+            raise InputError(ld.path, None, f"{len(self.rows)} airborne samples",
+                             "a log with at least a few seconds of flight")
+        meas = measured(self.ld)
+        self.meas = np.column_stack([meas[c] for c in CHANNELS])[self.rows]
+        self.folds = np.array_split(np.arange(len(self.rows)), K_FOLDS)
+        self.r0 = self.meas - self.pred(model)
+        self.scale = np.maximum(1.4826 * np.median(np.abs(self.r0 - np.median(self.r0, 0)), 0), 1e-9)
+        d = np.diff(self.r0, axis=0)
+        self.noise = np.maximum(1.4826 * np.median(np.abs(d), 0) / math.sqrt(2.0), 1e-3 * self.scale)
+
+    def pred(self, model: Model) -> np.ndarray:
+        p = model.predict(self.lds[_lagged(model)])
+        return np.column_stack([p[c] for c in CHANNELS])[self.rows]
+
+    def rebase(self, model: Model) -> None:
+        """The current model changed (an effect was accepted): new baseline residual."""
+        self.r0 = self.meas - self.pred(model)
+
+
+def _lagged(model: Model) -> bool:
+    return any(n in FAST for n in model.effects)
+
+
+class FitData:
+    """A log prepared for fitting: a FIT_HZ grid and (lazily) a FAST_HZ grid for FAST effects."""
+
+    def __init__(self, ld, model: Model, fit_hz: float = FIT_HZ):
+        self.ld = ld
+        self._model = model
+        self.grids = {fit_hz: Grid(ld, model, fit_hz)}
+        self.low = self.grids[fit_hz]
+
+    def grid(self, effect: str) -> Grid:
+        hz = FAST_HZ if effect in FAST else self.low.rate_hz
+        if hz not in self.grids:
+            self.grids[hz] = Grid(self.ld, self._model, hz)
+        return self.grids[hz]
+
+    def rebase(self, model: Model) -> None:
+        self._model = model
+        for g in self.grids.values():
+            g.rebase(model)
