@@ -41,6 +41,7 @@ FORCE_ARM, FORCE_ARM_DISARM = 2989.0, 21196.0       # GCS.h magic_force_arm(_dis
 SEV_CRITICAL, SEV_WARNING = C.MAV_SEVERITY_CRITICAL, C.MAV_SEVERITY_WARNING
 REL_FRAMES = (C.MAV_FRAME_GLOBAL_RELATIVE_ALT, C.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
 AMSL_FRAMES = (C.MAV_FRAME_GLOBAL, C.MAV_FRAME_GLOBAL_INT)
+TEXTS_PER_TICK = 8
 
 
 class Cmd(NamedTuple):
@@ -100,6 +101,7 @@ class Commands(PreflightCommands, Protocol):
         }
         self._motor_queue: list = []       # remaining (seq, pct, seconds) of a multi-motor test
         self.stats = {"commands": 0, "unsupported": 0, "refused": 0, "errors": 0}
+        self._texts = 0
 
     # --- dispatch ------------------------------------------------------------------------------
     def handle(self, link, msg) -> None:
@@ -138,9 +140,12 @@ class Commands(PreflightCommands, Protocol):
             command & 0xFFFF, int(result), 0, 0, msg.get_srcSystem(), msg.get_srcComponent()))
 
     def say(self, text: str, severity: int = SEV_WARNING) -> None:
-        """A refusal reason to every link, unless the FC queued that very text this tick."""
+        """A reason to every link, unless the FC queued that very text this tick; at most
+        TEXTS_PER_TICK per tick (a flood of commands still gets every ACK)."""
         if text and not any(t == text for _, t in getattr(self.server.fc, "messages", ()) or ()):
-            self.server.statustext(severity, text)
+            self._texts += 1
+            if self._texts <= TEXTS_PER_TICK:
+                self.server.statustext(severity, text)
 
     @property
     def fc(self):

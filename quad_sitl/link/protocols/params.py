@@ -2,7 +2,8 @@
 
 As ArduPilot (GCS_Param.cpp), with one deliberate difference for refused sets:
 
-* PARAM_REQUEST_LIST: the banner first (ArduPilot sends it there), then every parameter in
+* PARAM_REQUEST_LIST: the banner first (ArduPilot sends it there; here at most once a second
+  per link, so a flood of requests costs little), then every parameter in
   store (table) order with ``param_index`` 0..N-1 and ``param_count`` N, paced: at most
   ``PER_TICK`` per 400 Hz tick and only while the link's queue holds less than
   ``QUEUE_SOFT_BYTES`` (a serial link is never flooded). A new request restarts the list.
@@ -41,6 +42,8 @@ INDEX_BY_NAME = 65535            # param_index of a reply to a by-name read and 
 PER_TICK = 40                    # list entries per tick and link (419 params: 11 ticks, 27 ms)
 ECHO_PER_TICK = 64               # change broadcasts per tick
 QUEUE_SOFT_BYTES = 16384         # do not add list entries while the link has this much queued
+BANNER_EVERY_US = 1_000_000      # at most one banner per link and second of requests
+TEXTS_PER_TICK = 8               # refusal STATUSTEXTs per tick (the PARAM_VALUE answers are all sent)
 FLOAT_TYPES = (C.MAV_PARAM_TYPE_REAL32, C.MAV_PARAM_TYPE_REAL64)
 INT_TYPES = tuple(range(C.MAV_PARAM_TYPE_UINT8, C.MAV_PARAM_TYPE_INT64 + 1))
 SEV_WARNING, SEV_INFO = C.MAV_SEVERITY_WARNING, C.MAV_SEVERITY_INFO
@@ -72,6 +75,8 @@ class Params(Protocol):
         self._types = [store.mav_type(n) for n in self.names]
         self._lists: dict = {}          # link -> next index of a running PARAM_REQUEST_LIST
         self._echo: dict = {}           # names to broadcast (insertion-ordered set)
+        self._banner_us: dict = {}      # link -> sim time of the last banner sent for a list request
+        self._texts = 0                 # refusal STATUSTEXTs this tick
         self.stats = {"lists": 0, "list_sent": 0, "reads": 0, "sets": 0, "rejected": 0, "echoed": 0}
         sub = getattr(store, "subscribe", None)
         self._unsubscribe = sub(self._on_change) if callable(sub) else None
@@ -83,6 +88,7 @@ class Params(Protocol):
 
     def on_link_closed(self, link) -> None:
         self._lists.pop(link, None)
+        self._banner_us.pop(link, None)
 
     # --- encoding -------------------------------------------------------------------------
     def encode(self, link, index: int, wire_index: int | None = None):
@@ -111,9 +117,13 @@ class Params(Protocol):
         t = msg.get_type()
         if t == "PARAM_REQUEST_LIST":
             self.stats["lists"] += 1
-            ident = self.server.protocol("identity")
-            if ident is not None:
-                ident.send_banner(link)
+            now = self.server.time_us
+            last = self._banner_us.get(link)
+            if last is None or now - last >= BANNER_EVERY_US:     # a flood of requests: one banner
+                self._banner_us[link] = now
+                ident = self.server.protocol("identity")
+                if ident is not None:
+                    ident.send_banner(link)
             self._lists[link] = 0
         elif t == "PARAM_REQUEST_READ":
             self.stats["reads"] += 1
@@ -170,7 +180,9 @@ class Params(Protocol):
 
     def _refuse(self, link, text: str) -> None:
         self.stats["rejected"] += 1
-        self.server.statustext(SEV_WARNING, text, link)
+        self._texts += 1
+        if self._texts <= TEXTS_PER_TICK:           # a flood of bad sets: the rest go untold
+            self.server.statustext(SEV_WARNING, text, link)
 
     def _set_legacy(self, link, name: str, value: float) -> bool:
         """A Copter 3.2/3.3 name: convert as a --defaults file would and set the 4.x params."""
@@ -201,6 +213,7 @@ class Params(Protocol):
 
     # --- per tick ------------------------------------------------------------------------------
     def update(self, now_us: int) -> None:
+        self._texts = 0
         if self._echo:
             n = 0
             for name in list(self._echo):

@@ -50,6 +50,7 @@ class Refused(Exception):
 
 class PreflightCommands:
     _motor_queue: list
+    _texts: int
 
     def reboot(self, link, k) -> int:
         if k.p1 not in (1.0, 3.0):
@@ -127,6 +128,7 @@ class PreflightCommands:
         return ACCEPTED
 
     def update(self, now_us: int) -> None:
+        self._texts = 0
         if self._motor_queue and not self.fc.motor_test_active:
             seq, pct, seconds = self._motor_queue.pop(0)
             if self.fc.armed or not self.fc.motor_test(seq, pct, seconds)[0]:
