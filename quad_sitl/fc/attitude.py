@@ -24,7 +24,7 @@ from quad_sitl.fc.motors import THST_HOVER_MAX, THST_HOVER_MIN
 from quad_sitl.fc.pid import Pid, _param
 
 _rad = math.radians
-_sin, _cos, _sqrt, _acos = math.sin, math.cos, math.sqrt, math.acos
+_sin, _cos, _sqrt, _acos, _asin, _atan2 = math.sin, math.cos, math.sqrt, math.acos, math.asin, math.atan2
 PI = math.pi
 ACCEL_RP_CONTROLLER_MIN = _rad(40.0)    # AC_ATTITUDE_ACCEL_RP_CONTROLLER_MIN_RADSS
 ACCEL_RP_CONTROLLER_MAX = _rad(720.0)
@@ -167,7 +167,12 @@ class AttitudeControl:
                 else:
                     n = 1.0 / n
                     self._att_target = (q0 * n, q1 * n, q2 * n, q3 * n)
-        self._euler_target = q_to_euler(self._att_target)
+        # q_to_euler(target), inlined
+        q0, q1, q2, q3 = self._att_target
+        sp = 2.0 * (q0 * q2 - q3 * q1)
+        self._euler_target = (_atan2(2.0 * (q0 * q1 + q2 * q3), 1.0 - 2.0 * (q1 * q1 + q2 * q2)),
+                              _asin(-1.0 if sp < -1.0 else 1.0 if sp > 1.0 else sp),
+                              _atan2(2.0 * (q0 * q3 + q1 * q2), 1.0 - 2.0 * (q2 * q2 + q3 * q3)))
 
     def _set_body_ff_from_euler_rate(self, roll, pitch, erx, ery, erz):
         rmax = self.rate_max
@@ -179,7 +184,8 @@ class AttitudeControl:
     def input_euler_angle_roll_pitch_euler_rate_yaw(self, roll_rad: float, pitch_rad: float,
                                                     yaw_rate_rad_s: float) -> None:
         """STABILIZE / ALT_HOLD: lean angles (rad) and an earth-frame yaw rate (rad/s)."""
-        self._check_params()
+        if getattr(self.params, "version", None) != self._pver:     # _check_params()
+            self._refresh()
         self._update_attitude_target()
         er, ep, ey = self._euler_target
         dt = self.dt
@@ -295,7 +301,8 @@ class AttitudeControl:
     # --- the rate controller ---------------------------------------------------------------------------
     def rate_controller_run(self, gyro_x: float, gyro_y: float, gyro_z: float, motors=None) -> None:
         """Body-rate PIDs -> ``motors.set_roll/set_pitch/set_yaw``; I held when the mixer saturates."""
-        self._check_params()
+        if getattr(self.params, "version", None) != self._pver:     # _check_params()
+            self._refresh()
         m = motors if motors is not None else self.motors
         self.update_throttle_rpy_mix(m)
         tx, ty, tz = self._ang_vel_body

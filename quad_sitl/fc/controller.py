@@ -228,13 +228,17 @@ class FlightController:
     # --- the tick --------------------------------------------------------------------------------------
     def update(self, time_us: int, frame, rc_channels) -> list:
         dt, est, att, motors, land, rc = self.dt, self.est, self.attitude, self.motors, self.land, self.rc
-        self._check_cfg()
+        v = getattr(self.params, "version", None)           # _check_cfg()
+        if v is None or v != self._cfg_version:
+            self._load_cfg()
         self.time_us = time_us
         self.time_s = self.pos_z.now_s = time_us * 1e-6
         est.update(frame, dt)
         self.batt_voltage_v = frame.batt_voltage_v
         self.batt_consumed_mah = frame.batt_consumed_mah
-        att.update_ahrs((est.q0, est.q1, est.q2, est.q3), (est.gyro_x, est.gyro_y, est.gyro_z))
+        # att.update_ahrs(q, gyro), with the tuples made here
+        att._att_body = (est.q0, est.q1, est.q2, est.q3)
+        att._gyro = (est.gyro_x, est.gyro_y, est.gyro_z)
         rc.read(rc_channels, dt, self.arming.armed)
         if rc.failsafe != self.failsafe_radio:
             self._radio_failsafe_check()
@@ -256,18 +260,22 @@ class FlightController:
             else:
                 pwm = motors.motor_test(seq, pct)
         # the attitude target and error do not change for the rest of the tick: convert once
-        r, p, _ = att.get_att_target_euler_rad()
+        r, p, _ = att._euler_target                         # get_att_target_euler_rad()
         lean_deg = math.hypot(r, p) * RAD2DEG
         err_deg = att.get_att_error_angle_rad() * RAD2DEG
         land.update(motors, est, self.mode.is_taking_off(self), att.is_throttle_mix_min(), lean_deg, err_deg,
                     acc_len)
         self._update_throttle_mix(lean_deg, err_deg, acc_len)
         self._update_throttle_hover()
-        self._check_cfg()                  # a disarm above may have saved MOT_THST_HOVER
+        v = getattr(self.params, "version", None)           # _check_cfg(): a disarm above may
+        if v is None or v != self._cfg_version:             # have saved MOT_THST_HOVER
+            self._load_cfg()
         self._crash_check(dt, err_deg, acc_len)
         self._battery_failsafe_check(dt)
-        self.arming.auto_disarm_check(self, dt)
-        self._drain()
+        am = self.arming
+        am.auto_disarm_check(self, dt)
+        if am.messages or am.events or land.events:
+            self._drain()
         self._update_telemetry(frame)
         return pwm
 

@@ -34,6 +34,7 @@ VEL_Z_MAX = 1.0              # LAND_DETECTOR_VEL_Z_MAX (m/s)
 LARGE_ANGLE_REQUEST_DEG = 15.0   # LAND_CHECK_LARGE_ANGLE_CD
 LARGE_ANGLE_ERROR_DEG = 30.0     # LAND_CHECK_ANGLE_ERROR_DEG
 GRAVITY = 9.80665
+_THROTTLE_UNLIMITED, _GROUND_IDLE = SpoolState.THROTTLE_UNLIMITED, SpoolState.GROUND_IDLE
 _sqrt = math.sqrt
 
 
@@ -99,18 +100,18 @@ class LandDetector:
         """One tick. Returns True when land_complete changed this tick. ``accel_len``: this
         tick's ``accel_filt_length`` if the caller has it."""
         changed = False
-        spool = motors.spool_state
-        if not motors.armed:
+        spool = motors._spool_state             # (the spool_state and armed properties, 400 Hz)
+        if not motors._armed:
             changed = self.set_land_complete(True)
         elif self.land_complete:
             hover = motors.get_throttle_hover()
             if (not taking_off and motors.get_throttle_out() > max(0.0, hover * 0.5)
-                    and spool == SpoolState.THROTTLE_UNLIMITED):
+                    and spool == _THROTTLE_UNLIMITED):
                 changed = self.set_land_complete(False)
         else:
-            trigger_s = TRIGGER_S if spool == SpoolState.THROTTLE_UNLIMITED else TRIGGER_S * 0.5
+            trigger_s = TRIGGER_S if spool == _THROTTLE_UNLIMITED else TRIGGER_S * 0.5
             self.motor_at_lower_limit = ((throttle_mix_min and motors.limit_throttle_lower)
-                                         or spool == SpoolState.GROUND_IDLE)
+                                         or spool == _GROUND_IDLE)
             self.accel_stationary = (self.accel_filt_length if accel_len is None else accel_len) <= ACCEL_MAX
             c = est.climb_m_s
             self.descent_rate_low = -VEL_Z_MAX < c < VEL_Z_MAX        # abs(c) < VEL_Z_MAX
@@ -123,5 +124,7 @@ class LandDetector:
                     changed = self.set_land_complete(True)
             else:
                 self.count = 0
-        self._set_maybe(self.land_complete or self.count >= MAYBE_TRIGGER_S / self.dt)
+        maybe = self.land_complete or self.count >= MAYBE_TRIGGER_S / self.dt
+        if maybe != self.land_complete_maybe:
+            self._set_maybe(maybe)
         return changed

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 
 from quad_sitl.fc.control_math import lowpass_alpha
+from quad_sitl.fc.mixer_quad import check_for_failed_motor_quad, output_armed_stabilizing_quad
 from quad_sitl.fc.pid import _param
 from quad_sitl.fc.thrust_linear import ThrustLinearization
 
@@ -250,8 +251,15 @@ class MotorsMatrix:
             self._throttle_filter = 0.0
         self.thr_lin.update_lift_max_from_batt_voltage(batt_voltage_v, dt)
         self._output_logic(dt)
-        self.output_armed_stabilizing()
-        self._check_for_failed_motor(dt)
+        if self.num_motors == 4:            # every FRAMES entry: the loops written out
+            output_armed_stabilizing_quad(self)
+            if dt != self._fail_filt_dt:
+                self._fail_filt_dt = dt
+                self._fail_filt_alpha = 1.0 / (1.0 + 0.5 / dt)
+            check_for_failed_motor_quad(self, self._fail_filt_alpha)
+        else:
+            self.output_armed_stabilizing()
+            self._check_for_failed_motor(dt)
         return self._output_to_motors(dt)
 
     def _output_logic(self, dt: float) -> None:

@@ -160,7 +160,7 @@ class Mode:
     def get_alt_hold_state(self, fc, target_climb_rate: float) -> int:
         """Mode::get_alt_hold_state: where an altitude-holding mode is in its ground/air cycle."""
         m = fc.motors
-        if not m.armed:
+        if not m._armed:                        # (m.armed, fc.land_complete: property reads
             m.set_desired_spool_state(DesiredSpoolState.SHUT_DOWN)
             st = m.spool_state
             if st == SpoolState.SHUT_DOWN:
@@ -170,7 +170,7 @@ class Mode:
             return AltHoldState.LANDED_PRE_TAKEOFF
         if self.takeoff.running or self.takeoff.triggered(fc, target_climb_rate):
             return AltHoldState.TAKEOFF
-        if not fc.auto_armed or fc.land_complete:
+        if not fc.auto_armed or fc.land.land_complete:     # skipped in this 400 Hz path)
             if target_climb_rate < 0.0:
                 m.set_desired_spool_state(DesiredSpoolState.GROUND_IDLE)
             else:
