@@ -364,7 +364,8 @@ def diagnose(log, model=None, progress: bool = False, candidates=None, max_accep
             last = accepted[-1] if accepted else None
             for n in todo:
                 prev = latest.get(n)
-                keep = prev is not None and last is not None and (prev.get("spectral") or not (_touched(prev) & _touched(last)))
+                keep = prev is not None and last is not None and (prev.get("spectral") or (
+                    not (_touched(prev) & _touched(last)) and prev["rate_hz"] == data.grid(n).rate_hz))
                 if not keep:   # warm start from the previous round's fit
                     latest[n] = fit_in(data, current, n, prev["_all_params"] if prev else None, prev)
                     latest[n]["round"] = round_no

@@ -222,15 +222,39 @@ def fit_on_grid(grid: Grid, model: Model, name: str, start: dict | None = None, 
     if not solver.verify(res.x):       # not linear after all: solve on the real model from here
         res = least_squares(solver.f, res.x, jac=solver, **opts)
     x = res.x
+    # reweight: each channel by the spread of ITS residual after the fit (the current
+    # model's residual overweights channels the effect is about to explain), then re-solve
+    r_fit = grid.meas[:, ch] - pred(x)[:, ch]
+    new_scale = np.maximum(1.4826 * np.median(np.abs(r_fit - np.median(r_fit, 0)), 0), grid.noise[ch])
+    jac_x = solver.jac if solver.linear else None
+    seed = None if jac_x is None else (jac_x.reshape(len(grid.rows), len(ch), -1)
+                                       * (scale / new_scale)[None, :, None]).reshape(jac_x.shape)
+    scale = new_scale
+    solver = _Solver(fun, free, x, seed, seed is not None)
+    x = least_squares(solver.f, x, jac=solver, **opts).x
+    if not solver.verify(x):
+        x = least_squares(solver.f, x, jac=solver, **opts).x
+    for _ in range(2):
+        f1 = fun(x)
+        # the Jacobian at the solution: exact for a linear effect, else forward differences
+        # (never least_squares' own: it is modified by the robust loss)
+        J = solver.jac if solver.linear else _fd_jac(fun, x, f1, free)
+        w = 1.0 / np.sqrt(1.0 + (f1 / F_SCALE) ** 2)
+        sw = np.sqrt(w)[:, None]
+        if solver.linear:
+            break
+        # a Broyden Jacobian can stop the solver short: polish with the exact one if a
+        # Gauss-Newton step from here is more than a quarter of a standard error
+        a = J * sw
+        step = np.linalg.lstsq(a, -f1 * sw[:, 0], rcond=None)[0]
+        sd = np.sqrt(np.maximum(np.diag(np.linalg.pinv(a.T @ a)), 0.0) * np.mean(w * f1 ** 2))
+        if np.all(np.abs(step) <= 0.25 * sd + 1e-12 * (ub - lb)):
+            break
+        solver = _Solver(fun, free, x, J, True)
+        x = least_squares(solver.f, x, jac=solver, **opts).x
     p1 = pred(x)
     r0, r1 = grid.r0, grid.meas - p1
     n, nch = len(r1), len(ch)
-    f1 = fun(x)
-    # the Jacobian at the solution: exact for a linear effect, else forward differences
-    # (never least_squares' own: it is modified by the robust loss)
-    J = solver.jac if solver.linear else _fd_jac(fun, x, f1, free)
-    w = 1.0 / np.sqrt(1.0 + (f1 / F_SCALE) ** 2)
-    sw = np.sqrt(w)[:, None]
     tau = tau_samples(r1 / grid.scale)
     jtj = (J * sw).T @ (J * sw)
     cov = np.linalg.pinv(jtj) * (np.sum(w * f1 ** 2) / max(len(f1) - len(free), 1)) * float(np.mean(tau[ch]))

@@ -166,7 +166,9 @@ class FitData:
         self.low = self.grids[fit_hz]
 
     def grid(self, effect: str) -> Grid:
-        hz = FAST_HZ if effect in FAST else self.low.rate_hz
+        """FAST effects, and every effect once the model has one (the 50 Hz grid's lag is
+        off enough to bias the fits of effects that scale the moments), use FAST_HZ."""
+        hz = FAST_HZ if effect in FAST or _lagged(self._model) else self.low.rate_hz
         if hz not in self.grids:
             self.grids[hz] = Grid(self.ld, self._model, hz)
         return self.grids[hz]
