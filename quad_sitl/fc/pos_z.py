@@ -94,8 +94,10 @@ class PosControlZ:
         """cm/s (down negative), cm/s^2: limits of the kinematic path."""
         self.speed_down = -abs(speed_down) if speed_down != 0.0 else -abs(speed_up)
         self.speed_up = abs(speed_up)
-        self.accel_max = abs(accel) if accel != 0.0 else 250.0
-        self._update_jerk()
+        self.accel_max = a = abs(accel) if accel != 0.0 else 250.0
+        ap = self.accel_pid
+        if (self.jerk_z, a, ap._ft, ap._fe) != self._jerk_key:    # modes call this every tick
+            self._update_jerk()
 
     def _update_jerk(self) -> None:
         # as AC_PosControl: the jerk must not be limited by the accel PID's filters

@@ -106,7 +106,8 @@ class RcInput:
                  "throttle_pwm", "channels", "has_seen_rc", "failsafe", "_fs_counter", "throttle_zero", "_t",
                  "_last_nonzero_t", "_sw_current", "_sw_debounce", "_sw_edge_t", "_raw", "_sw_pos", "_lean_key",
                  "ch_roll", "ch_pitch", "ch_thr", "ch_yaw", "fltmode_ch", "fs_thr_enable", "fs_thr_value",
-                 "thr_dz", "speed_up", "speed_dn", "y_rate", "y_expo", "throttle_mid", "_lean", "__dict__")
+                 "thr_dz", "speed_up", "speed_dn", "y_rate", "y_expo", "throttle_mid", "_lean", "_yaw_rate",
+                 "_climb", "__dict__")
 
 
     def __init__(self, params):
@@ -129,6 +130,7 @@ class RcInput:
         self._raw = None               # the channels last decoded (decoding is skipped while equal)
         self._sw_pos = None            # switch position of those channels (None: no valid signal)
         self._lean_key = None          # get_pilot_desired_lean_angles: sticks and limit of the cache
+        self._yaw_rate = self._climb = None   # pilot yaw rate / climb rate of the decoded sticks
         self._refresh()
 
     def _refresh(self) -> None:
@@ -148,7 +150,7 @@ class RcInput:
         self.y_rate = float(p.get("PILOT_Y_RATE"))
         self.y_expo = float(p.get("PILOT_Y_EXPO"))
         self.throttle_mid = self.ch_thr.range_mid() or 500
-        self._raw = self._lean_key = None
+        self._raw = self._lean_key = self._yaw_rate = self._climb = None
 
     # --- per-tick read -------------------------------------------------------------------
     def read(self, channels, dt: float, armed: bool) -> None:
@@ -187,6 +189,7 @@ class RcInput:
         self.throttle_in = self.ch_thr.range(thr_pwm if thr_pwm > 0 else self.ch_thr.rmin)
         k = 1.0 / ROLL_PITCH_YAW_INPUT_MAX
         self.roll, self.pitch, self.yaw = self.roll_in * k, self.pitch_in * k, self.yaw_in * k
+        self._yaw_rate = self._climb = None
         pos = None
         if self.fltmode_ch > 0:
             pwm = self._pwm(self.fltmode_ch)
@@ -269,9 +272,12 @@ class RcInput:
 
     def get_pilot_desired_yaw_rate(self) -> float:
         """rad/s: PILOT_Y_RATE at full stick, shaped by PILOT_Y_EXPO."""
-        if self.no_input():
+        if self.failsafe or not self.has_seen_rc:          # no_input()
             return 0.0
-        return math.radians(self.y_rate) * input_expo(self.yaw, self.y_expo)
+        r = self._yaw_rate              # a function of the decoded stick and the parameters only
+        if r is None:
+            r = self._yaw_rate = math.radians(self.y_rate) * input_expo(self.yaw, self.y_expo)
+        return r
 
     def get_pilot_desired_throttle(self, thr_hover: float, mid_stick: float = 0.0) -> float:
         """0..1 throttle for manual-throttle modes; mid stick gives ``thr_hover``."""
@@ -289,9 +295,17 @@ class RcInput:
 
     def get_pilot_desired_climb_rate(self, throttle_control=None) -> float:
         """cm/s (up positive): zero inside THR_DZ around mid stick."""
-        if self.no_input():
+        if self.failsafe or not self.has_seen_rc:          # no_input()
             return 0.0
-        tc = float(self.throttle_in if throttle_control is None else throttle_control)
+        if throttle_control is None:    # the decoded stick: cached until the next decode
+            c = self._climb
+            if c is None:
+                c = self._climb = self._climb_rate(self.throttle_in)
+            return c
+        return self._climb_rate(throttle_control)
+
+    def _climb_rate(self, throttle_control) -> float:
+        tc = float(throttle_control)
         tc = min(max(tc, 0.0), float(THROTTLE_RANGE))
         mid = float(self.throttle_mid)
         top, bottom = mid + self.thr_dz, mid - self.thr_dz
