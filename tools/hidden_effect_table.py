@@ -55,7 +55,7 @@ class RollYawCoupling(Effect):
 
 
 OFF = {"motor_lag": {"enabled": False}, "battery_sag": {"enabled": False}}
-MISMATCH = {"eps1": 0.02, "eps2": -0.015, "eps3": 0.01, "eps4": -0.02}
+MISMATCH = {"eps1": 0.04, "eps2": -0.04, "eps3": 0.02, "eps4": -0.01}   # all four 1P lines >= 0.6 Hz apart
 
 # name: scenario, hidden effects (plant), truth (scored parameters), model effects, affected channels
 CASES = {
@@ -114,8 +114,9 @@ CASES = {
 }
 
 
-def fly(case: str, out_dir: str) -> str:
-    """Fly a case's scenario with its hidden effects on; returns the log path."""
+def fly(case: str, out_dir: str, seed: int | None = None) -> str:
+    """Fly a case's scenario with its hidden effects on; returns the log path. ``seed``
+    replaces the scenario file's seed (sensor noise, turbulence, vibration phases)."""
     from quad_sitl.scenario.runner import Scenario
 
     spec = CASES[case]
@@ -125,6 +126,8 @@ def fly(case: str, out_dir: str) -> str:
     for name, params in spec["hidden"].items():
         effects[name] = dict(params, enabled=True)
     doc["effects"] = effects
+    if seed is not None:
+        doc["seed"] = int(seed)
     test_only = "roll_yaw_coupling" in spec["hidden"]
     if test_only:
         REGISTRY[RollYawCoupling.name] = RollYawCoupling
@@ -159,7 +162,7 @@ def _param_error(name: str, fitted: dict, truth: dict, scored) -> tuple[float, d
     return (max(errs.values()) if errs else math.nan), errs
 
 
-def evaluate(case: str, out_dir: str | None = None) -> dict:
+def evaluate(case: str, out_dir: str | None = None, seed: int | None = None) -> dict:
     """Fly, diagnose and (single effects) fit one case; the measured row."""
     from quad_sitl.analysis.diagnose import diagnose
     from quad_sitl.analysis.fit import fit_effect
@@ -172,7 +175,7 @@ def evaluate(case: str, out_dir: str | None = None) -> dict:
         tmp = tempfile.TemporaryDirectory(prefix="hidden_")
         out_dir = tmp.name
     t0 = time.perf_counter()
-    path = fly(case, os.path.join(out_dir, case.replace(":", "_").replace("+", "_").replace("@", "_")))
+    path = fly(case, os.path.join(out_dir, case.replace(":", "_").replace("+", "_").replace("@", "_")), seed)
     t_fly = time.perf_counter() - t0
     ld = load_log(path)
     model = model_for(case)
@@ -207,12 +210,12 @@ def evaluate(case: str, out_dir: str | None = None) -> dict:
     return row
 
 
-def run_all(cases=None, jobs: int = 2, out_dir: str | None = None) -> dict[str, dict]:
+def run_all(cases=None, jobs: int = 2, out_dir: str | None = None, seed: int | None = None) -> dict[str, dict]:
     cases = list(cases or CASES)
     if jobs <= 1:
-        return {c: evaluate(c, out_dir) for c in cases}
+        return {c: evaluate(c, out_dir, seed) for c in cases}
     with ProcessPoolExecutor(max_workers=jobs) as ex:
-        futs = {c: ex.submit(evaluate, c, out_dir) for c in cases}
+        futs = {c: ex.submit(evaluate, c, out_dir, seed) for c in cases}
         return {c: f.result() for c, f in futs.items()}
 
 
@@ -290,14 +293,15 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--case", action="append", help="run only this case (repeatable)")
+    ap.add_argument("--seed", type=int, help="override every scenario's seed (robustness runs; implies --no-write)")
     ap.add_argument("--no-write", action="store_true", help="print the table, do not write docs/hidden_effects.md")
     args = ap.parse_args(argv)
     random.seed(0)
     t0 = time.perf_counter()
-    results = run_all(args.case, args.jobs)
+    results = run_all(args.case, args.jobs, seed=args.seed)
     print(table(results))
     print(f"\n{time.perf_counter() - t0:.0f} s wall")
-    if not args.no_write and not args.case:
+    if not args.no_write and not args.case and args.seed is None:
         write_doc(results)
         print(f"wrote {DOC}")
     return 0 if all(verdict(r)[0] for r in results.values()) else 1

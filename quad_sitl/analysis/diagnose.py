@@ -2,25 +2,29 @@
 
     out = diagnose(ld, model)     # {"ranking": [...], "not_separable": [...], "unexplained": [...]}
 
-1. The equation-error residual of the current model (fit.FitData: airborne samples, 50 Hz
-   copy of the log; motor lag on the log's own rate).
+1. The equation-error residual of the current model on the airborne samples of a 50 Hz
+   copy of the log (fit_data.FitData; 100 Hz for motor lag and once the model has one).
 2. Every effect of the library that the model lacks is fitted on its own through the
    model (fit.fit_on_grid: Model.with_effect -> predict, bounded soft_l1 least squares):
    parameters +- stderr, explained share, delta BIC with an effective sample size, and the
    error drop on held-out time blocks. Vibration, a sensor effect with no low-pass
    signature, is fitted in the IMU spectrum instead (fit_vibration).
-3. Greedy forward selection: of the candidates that pass, the best (the largest share of
-   the HELD-OUT residual energy removed) is accepted; a candidate passes if delta BIC > ACCEPT_DBIC, the
-   held-out error drop > ACCEPT_DROP and no fitted parameter sits on a bound that is not
-   "off"; it joins the model and the others are refitted on top (those whose channels the
-   accepted effect does not touch keep their fit), up to MAX_ACCEPT effects.
-4. Confounding: a candidate that explains the same residual (signature correlation >=
-   CONFUSED_CORR) nearly as well (log-likelihood gain >= CONFUSED_SHARE of the accepted
-   one's) cannot be told apart with this log; the pair is reported with the manoeuvre that
-   would separate them (SEPARATE, else the effects' excited_by).
+3. Greedy forward selection. A candidate passes if delta BIC > ACCEPT_DBIC, its held-out
+   error drop > ACCEPT_DROP and no fitted parameter sits on a bound that is not "off".
+   Of those that pass, the one removing the largest share of the HELD-OUT residual energy
+   is accepted, joins the model, all accepted effects are refitted on top of each other
+   (backfitting), and the others are refitted (those whose channels the accepted effect
+   does not touch keep their fit), up to MAX_ACCEPT effects.
+4. Confounding: candidates that explain the same residual (signature correlation >=
+   CONFUSED_CORR) nearly as well (log-likelihood gain >= CONFUSED_SHARE of the best's)
+   cannot be told apart with this log: the simplest (fewest parameters) is accepted and
+   the pair is reported with the manoeuvre that would separate them (SEPARATE, else the
+   effects' excited_by); NESTED pairs (one a special case of the other) are not reported.
 5. Whatever structure remains: each channel's final residual is correlated with logged
    variables (velocities, height, voltage, PWM, rates, attitude, position, time), so the
-   user learns what is missing even when no library effect fits.
+   user learns what is missing even when no library effect fits; an accepted effect whose
+   own channels keep such a correlation (|r| >= LOW_CONFIDENCE_R), that is not separable,
+   or that removes < 20 % of its channels' held-out error is marked low confidence.
 """
 
 from __future__ import annotations
@@ -45,6 +49,9 @@ UNEXPLAINED_R = 0.3
 LOW_CONFIDENCE_R = 0.5
 NO_EFFECT = "no missing effect found"
 
+# One effect is a special case of the other (equal eps_i = a thrust scale): never "not separable".
+NESTED = {frozenset(("motor_mismatch", "thrust_scale"))}
+
 # Pair-specific separating manoeuvres (else: both effects' excited_by).
 SEPARATE = {
     frozenset(("cg_offset", "motor_mismatch")): "yaw spins and roll/pitch steps at several thrust levels "
@@ -66,6 +73,7 @@ SEPARATE = {
 # --- vibration: the IMU spectrum at the rotor frequency ------------------------------------------
 VIB_WINDOW_S = 3.0      # long enough to separate 1P lines ~0.5 Hz apart (50 % overlap)
 VIB_MAX_WINDOWS = 120
+VIB_STEADY = 0.05        # a window's rotor speeds may vary by this (std / mean)
 EULER_GAMMA = 0.5772156649015329
 VIB_MIN_EXCESS = 1.0     # the 1P band must hold at least as much power again as the floor
 
@@ -112,15 +120,13 @@ def _filter_gain2(rate_hz: float, cutoff_hz: float, f: np.ndarray) -> np.ndarray
 def fit_vibration(ld, model: Model, start: dict | None = None) -> dict:
     """Vibration amplitudes from the 1P band power of the IMU, window by window.
 
-    Per 3 s window (accelerometer: the model's residual; gyro: as logged): band power around each rotor's 1P frequency (omega_i / 2 pi, from RCOU
-    through the model's ESC map) minus the noise floor interpolated from the flanks; the
-    template is the vibration hook's own output per rotor (probed) times (omega/omega_ref)^4
-    and the INS filter gain. Least squares over windows gives A^2 (accel) and G^2 (gyro);
+    Per 3 s window (accelerometer: the model's residual; gyro: as logged): the band power
+    around the rotors' 1P frequencies (omega_i / 2 pi, from RCOU through the model's ESC
+    map) minus the noise floor from the flanks; the template is the vibration hook's own
+    output per rotor (probed) times (omega/omega_ref)^4 and the INS filter gain. Least squares over windows gives A^2 (accel) and G^2 (gyro);
     delta BIC and held-out error drop (K window folds) are on the band-power excess.
     """
-    cls = REGISTRY["vibration"]
-    defaults = {p.name: p.default for p in cls.params}
-    values = dict(defaults, **(start or {}))
+    values = dict({p.name: p.default for p in REGISTRY["vibration"].params}, **(start or {}))
     omega_ref = values["omega_ref_rad_s"]
     fs = ld.rate_hz
     base = {"effect": "vibration", "params": {"accel_amp_m_s2": 0.0, "gyro_amp_rad_s": 0.0},
@@ -142,7 +148,13 @@ def fit_vibration(ld, model: Model, start: dict | None = None) -> dict:
                                 "needs IMU_FAST logging (> 2.6x it)") if ok.any() else "no flight with spinning rotors"
         return base
     hop = n_win // 2
-    starts = [i for i in range(0, len(ok) - n_win, hop) if ok[i:i + n_win].all()]
+    # quasi-steady windows only: a rotor line that sweeps within the window leaves the band
+    starts = [i for i in range(0, len(ok) - n_win, hop) if ok[i:i + n_win].all() and np.all(
+        f_rot[i:i + n_win].std(0) <= VIB_STEADY * f_rot[i:i + n_win].mean(0))]
+    if len(starts) < 2 * K_FOLDS:
+        base["_all_params"] = dict(values, accel_amp_m_s2=0.0, gyro_amp_rad_s=0.0)
+        base["not_testable"] = f"only {len(starts)} steady {VIB_WINDOW_S:g} s windows (rotor speeds within 5 %)"
+        return base
     if len(starts) > VIB_MAX_WINDOWS:
         starts = [starts[int(k)] for k in np.linspace(0, len(starts) - 1, VIB_MAX_WINDOWS)]
     probe = _probe_vibration(model, omega_ref)
@@ -267,10 +279,7 @@ def _verdict(r: dict) -> list[str]:
 
 
 def _separating(a: str, b: str) -> str:
-    text = SEPARATE.get(frozenset((a, b)))
-    if text:
-        return text
-    return f"{REGISTRY[a].excited_by}; and {REGISTRY[b].excited_by}"
+    return SEPARATE.get(frozenset((a, b))) or f"{REGISTRY[a].excited_by}; and {REGISTRY[b].excited_by}"
 
 
 def _variables(ld, rows) -> dict[str, np.ndarray]:
@@ -282,9 +291,8 @@ def _variables(ld, rows) -> dict[str, np.ndarray]:
                    speed_xy_sq=bv[:, 0] ** 2 + bv[:, 1] ** 2)
     if ld.pos_ned is not None:
         out.update(pos_n=ld.pos_ned[:, 0], pos_e=ld.pos_ned[:, 1])
-    for name, arr in (("height", ld.height_agl_m), ("voltage", ld.voltage_v), ("current", ld.current_a)):
-        if arr is not None:
-            out[name] = arr
+    out.update({k: a for k, a in (("height", ld.height_agl_m), ("voltage", ld.voltage_v),
+                                  ("current", ld.current_a)) if a is not None})
     if ld.pwm is not None:
         out.update({f"pwm{i + 1}": ld.pwm[:, i] for i in range(4)})
         out["pwm_mean"] = ld.pwm.mean(1)
@@ -303,8 +311,7 @@ def _unexplained(grid) -> list[dict]:
     tau = tau_samples(r / grid.scale)
     vars_ = {k: v - v.mean() for k, v in _variables(grid.ld, grid.rows).items() if np.std(v) > 0}
     names = list(vars_)
-    v = np.column_stack([vars_[k] for k in names])
-    v /= np.linalg.norm(v, axis=0)
+    v = np.column_stack([vars_[k] for k in names]) / np.linalg.norm(np.column_stack(list(vars_.values())), axis=0)
     x = r - r.mean(0)
     nx = np.linalg.norm(x, axis=0)
     corr = (x.T @ v) / np.maximum(nx, 1e-300)[:, None]
@@ -380,9 +387,13 @@ def diagnose(log, model=None, progress: bool = False, candidates=None, max_accep
             if not ok or len(accepted) >= max_accept:
                 break
             best = max(ok, key=_score)
+            # parsimony: of the candidates that explain the same thing as well, the simplest
+            twins = [r for r in ok if r is best or (_sig_corr(best, r) >= CONFUSED_CORR
+                                                    and r["log_lr"] >= CONFUSED_SHARE * best["log_lr"])]
+            best = min(twins, key=lambda r: (len(r["params"]), -_score(r)))
             for n in todo:
                 other = latest[n]
-                if other is best or other["delta_bic"] <= ACCEPT_DBIC:
+                if other is best or other["delta_bic"] <= ACCEPT_DBIC or frozenset((best["effect"], n)) in NESTED:
                     continue
                 c = _sig_corr(best, other)
                 if c >= CONFUSED_CORR and other["log_lr"] >= CONFUSED_SHARE * best["log_lr"]:
@@ -395,14 +406,20 @@ def diagnose(log, model=None, progress: bool = False, candidates=None, max_accep
             current = current.with_effect(best["effect"], best["_all_params"])
             data.rebase(current)
             if len(accepted) > 1:       # backfit: each pick was fitted with the later ones missing
-                for k, old in enumerate(accepted):
+                for old in list(accepted):
                     name = old["effect"]
                     others = current.without_effect(name)
                     data.rebase(others)
                     new = fit_in(data, others, name, old["_all_params"], old)
-                    new.update(round=old["round"], accepted=True, backfitted=True)
-                    accepted[k] = latest[name] = new
-                    current = others.with_effect(name, new["_all_params"])
+                    new.update(round=old["round"], backfitted=True)
+                    latest[name] = new
+                    if _verdict(new):   # the later effects explain it: drop it again
+                        accepted.remove(old)
+                        new["dropped"] = "explained by " + ", ".join(a["effect"] for a in accepted)
+                        current = others
+                    else:
+                        accepted[accepted.index(old)] = new
+                        current = others.with_effect(name, new["_all_params"])
                 data.rebase(current)
     done = {a["effect"] for a in accepted}
     pairs = {k: v for k, v in pairs.items() if not k <= done}
@@ -414,22 +431,22 @@ def diagnose(log, model=None, progress: bool = False, candidates=None, max_accep
         entry = public(r)
         entry.pop("spectral", None)
         entry["accepted"] = r["effect"] in done
-        entry["reason"] = "; ".join(_verdict(r)) if not entry["accepted"] else "accepted"
+        entry["reason"] = "accepted" if entry["accepted"] else "; ".join(
+            ([f"dropped after backfitting: {r['dropped']}"] if r.get("dropped") else []) + _verdict(r))
         if entry["accepted"]:
             own = set(REGISTRY[r["effect"]].channels)
             strong = [u for u in unexplained if u["channel"] in own and abs(u["r"]) >= LOW_CONFIDENCE_R]
             confused = [p["effects"] for p in pairs.values() if r["effect"] in p["effects"]]
             entry["confidence"] = "low" if (strong or confused or r["error_drop"] < 0.2) else "high"
         ranking.append(entry)
+    left = "; ".join(f"{u['channel']} correlates with {u['correlates_with']} (r = {u['r']:+.2f})"
+                     for u in unexplained)
     if accepted:
         summary = "missing: " + ", ".join(
             f"{a['effect']} (delta BIC {a['delta_bic']:.0f}, held-out error drop {100 * a['error_drop']:.0f} %)"
-            for a in accepted)
-    elif unexplained:
-        summary = (NO_EFFECT + " in the library, but structure remains: " + "; ".join(
-            f"{u['channel']} correlates with {u['correlates_with']} (r = {u['r']:+.2f})" for u in unexplained))
+            for a in accepted) + (f"; structure remains: {left}" if left else "")
     else:
-        summary = NO_EFFECT
+        summary = NO_EFFECT + (f" in the library, but structure remains: {left}" if left else "")
     return {"log": ld.path, "model": model.path, "ranking": ranking,
             "not_separable": [p["effects"] for p in pairs.values()],
             "not_separable_detail": list(pairs.values()), "unexplained": unexplained,

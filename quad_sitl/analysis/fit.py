@@ -169,6 +169,12 @@ def fit_on_grid(grid: Grid, model: Model, name: str, start: dict | None = None, 
     lb = np.array([p.lo for p in free])
     ub = np.array([p.hi for p in free])
     periodic = set(spec.get("periodic", ()))
+    if start is not None and any(min(values[p.name] - p.lo, p.hi - values[p.name]) < 1e-4 * (p.hi - p.lo)
+                                 for p in free if p.name not in periodic):
+        # a warm start on a bound (an earlier fit that found nothing) can be a dead end
+        # (ground effect at k = 0 has no gradient in rotor height): start afresh
+        spec, values, free = _param_table(name, None)
+        prior = None
     proto = model.with_effect(name, values)         # validated once; variants share its constants
     cache: dict[bytes, np.ndarray] = {}
 
