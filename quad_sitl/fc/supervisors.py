@@ -1,0 +1,193 @@
+"""The supervisors of the flight controller's tick (ArduCopter motors.cpp, radio.cpp,
+events.cpp, crash_check.cpp, Copter::update_throttle_mix / update_throttle_hover).
+
+A mixin of ``FlightController`` (controller.py): the methods use its state (``rc``, ``arming``,
+``attitude``, ``motors``, ``land``, ``est``, ``mode`` ...) and are called from its ``update``.
+Parameters they read every tick are cached by ``FlightController._load_cfg``.
+"""
+
+from __future__ import annotations
+
+import math
+
+from mavlink_defs import modes as M
+from mavlink_defs.log_formats import LogErrorSubsystem
+from quad_sitl.fc.arming import SEV_CRITICAL, SEV_WARNING
+from quad_sitl.fc.land_detector import LARGE_ANGLE_ERROR_DEG, LARGE_ANGLE_REQUEST_DEG
+
+SEV_EMERGENCY = 0
+CRASH_TRIGGER_S = 2.0          # CRASH_CHECK_TRIGGER_SEC
+CRASH_ANGLE_DEVIATION_DEG = 30.0
+CRASH_ANGLE_MIN_DEG = 15.0
+CRASH_ACCEL_MAX = 3.0          # m/s^2
+LAND_CHECK_ACCEL_MOVING = 3.0  # m/s^2
+STICK_ARM_S = 2.0              # ARM_DELAY / DISARM_DELAY of arm_motors_check (20 x 0.1 s)
+FS_OPTION_CONTINUE_IF_LANDING = 8
+ERR_OCCURRED, ERR_RESOLVED, ERR_CRASH = 1, 0, 1
+FLT_EPSILON = 1.1920929e-07  # cm/s: the climb target must be exactly zero to learn the hover throttle
+RAD2DEG = 180.0 / math.pi    # x * RAD2DEG == math.degrees(x), bit for bit, without the call
+HOVER_LEARN_MAX_TILT = math.radians(5.0)
+
+
+class Supervisors:
+    __slots__ = ()
+
+    # --- supervisors ---------------------------------------------------------------------------------
+    def _update_auto_armed(self) -> None:
+        """ap.auto_armed: armed and the throttle has been raised (manual modes: and not zero)."""
+        rc, armed = self.rc, self.arming.armed
+        if self.auto_armed:
+            if not armed:
+                self.auto_armed = False
+            elif self.mode.has_manual_throttle and rc.throttle_zero and not self.failsafe_radio:
+                self.auto_armed = False
+        elif armed and not rc.throttle_zero:
+            self.auto_armed = True
+
+    def _stick_arming(self, dt: float) -> None:
+        """arm_motors_check: throttle down + full right yaw 2 s arms, full left 2 s disarms."""
+        rudder = self._arming_rudder
+        rc = self.rc
+        yaw = rc.yaw_in
+        if rudder == 0 or rc.throttle_in > 0 or rc.no_input() or abs(yaw) <= 4000:
+            self._stick_arm_t = 0.0
+            return
+        if yaw < 0 and (rudder != 2 or (not self.mode.has_manual_throttle and not self.land_complete)):
+            self._stick_arm_t = 0.0
+            return
+        before = self._stick_arm_t
+        self._stick_arm_t += dt
+        if before < STICK_ARM_S <= self._stick_arm_t:   # fire once per stick hold
+            if yaw > 0 and not self.armed:
+                if not self.arm(False, "rc")[0]:
+                    self._stick_arm_t = 0.0              # retry after another 2 s, as ArduPilot
+            elif yaw < 0 and self.armed:
+                self.disarm(False, "rc")
+
+    def _should_disarm_on_failsafe(self) -> bool:
+        if self.mode.number in (M.STABILIZE, M.ACRO):
+            return self.rc.throttle_zero or self.land_complete
+        return self.land_complete
+
+    def _failsafe_land(self, reason: str) -> None:
+        """set_mode_land_with_pause (RTL and SmartRTL need GPS modes not emulated -> LAND)."""
+        if self.set_mode(M.LAND, reason=reason)[0]:
+            self.modes[M.LAND].set_land_pause(True)
+
+    def _radio_failsafe_check(self) -> None:
+        fs = self.rc.failsafe
+        if fs == self.failsafe_radio:
+            return
+        self.failsafe_radio = fs
+        sub = int(LogErrorSubsystem.FAILSAFE_RADIO)
+        if not fs:
+            self.errors.append((sub, ERR_RESOLVED))
+            self.messages.append((SEV_WARNING, "Radio Failsafe Cleared"))
+            return
+        self.errors.append((sub, ERR_OCCURRED))
+        if not self.armed:
+            return
+        if self._should_disarm_on_failsafe():
+            self.messages.append((SEV_WARNING, "Radio Failsafe - Disarming"))
+            self.disarm(True, "radio_failsafe")
+        elif self.mode.is_landing and int(self.params.get("FS_OPTIONS")) & FS_OPTION_CONTINUE_IF_LANDING:
+            self.messages.append((SEV_WARNING, "Radio Failsafe - Continuing Landing"))
+        else:
+            self.messages.append((SEV_WARNING, "Radio Failsafe"))
+            if int(self.params.get("FS_THR_ENABLE")) != 0:
+                self._failsafe_land("radio_failsafe")
+
+    def _battery_failsafe_check(self, dt: float) -> None:
+        """AP_BattMonitor low/critical voltage for BATT_LOW_TIMER s -> BATT_FS_*_ACT (while armed)."""
+        p = self.params
+        if not self.arming.armed or self._batt_monitor == 0 or self.failsafe_battery == 2:
+            self._batt_low_t = self._batt_crt_t = 0.0
+            return
+        v, timer = self.batt_voltage_v, self._batt_low_timer
+        low, crt = self._batt_low_volt, self._batt_crt_volt
+        self._batt_low_t = self._batt_low_t + dt if low > 0.0 and v < low else 0.0
+        self._batt_crt_t = self._batt_crt_t + dt if crt > 0.0 and v < crt else 0.0
+        level = 2 if self._batt_crt_t > timer else 1 if self._batt_low_t > timer else 0
+        if level <= self.failsafe_battery:
+            return
+        self.failsafe_battery = level
+        kind = "critical" if level == 2 else "low"
+        self.messages.append((SEV_CRITICAL, f"Battery 1 is {kind} {v:.2f}V used "
+                              f"{self.batt_consumed_mah:.0f} mAh"))
+        self.errors.append((int(LogErrorSubsystem.FAILSAFE_BATT), ERR_OCCURRED))
+        action = int(p.get("BATT_FS_CRT_ACT" if level == 2 else "BATT_FS_LOW_ACT"))
+        if self._should_disarm_on_failsafe():
+            self.messages.append((SEV_WARNING, "Battery Failsafe - Disarming"))
+            self.disarm(True, "battery_failsafe")
+            return
+        self.messages.append((SEV_WARNING, "Battery Failsafe"))
+        if action == 5:
+            self.disarm(True, "battery_failsafe")   # terminate
+        elif action != 0:
+            self._failsafe_land("battery_failsafe")
+
+    def _crash_check(self, dt: float, err_deg: float | None = None, acc_len: float | None = None) -> None:
+        """Lean > 15 deg, attitude error > 30 deg, not accelerating, for 2 s -> disarm.
+        ``err_deg``, ``acc_len``: this tick's attitude error and filtered accel if known."""
+        if (not self.arming.armed or self.land.land_complete or self._fs_crash_check == 0
+                or self.mode.number in (M.ACRO, M.FLIP)):
+            self._crash_t = 0.0
+            return
+        acc = self.land.accel_filt_length if acc_len is None else acc_len
+        if not acc >= CRASH_ACCEL_MAX:         # (the lean is only needed when not accelerating)
+            c = math.cos(self.est.roll) * math.cos(self.est.pitch)
+            c = c if c < 1.0 else 1.0
+            lean = math.acos(c if c > -1.0 else -1.0) * RAD2DEG
+        if acc >= CRASH_ACCEL_MAX or lean <= CRASH_ANGLE_MIN_DEG:
+            self._crash_t = 0.0
+            return
+        err = self.attitude.get_att_error_angle_rad() * RAD2DEG if err_deg is None else err_deg
+        if err <= CRASH_ANGLE_DEVIATION_DEG:
+            self._crash_t = 0.0
+            return
+        self._crash_t += dt
+        if self._crash_t >= CRASH_TRIGGER_S:
+            self._crash_t = 0.0
+            self.errors.append((int(LogErrorSubsystem.CRASH_CHECK), ERR_CRASH))
+            self.messages.append((SEV_EMERGENCY, f"Crash: Disarming: AngErr={err:.0f}>"
+                                  f"{CRASH_ANGLE_DEVIATION_DEG:.0f}, Accel={acc:.1f}<{CRASH_ACCEL_MAX:.1f}"))
+            self.disarm(True, "crash")
+
+    def _update_throttle_mix(self, lean_deg: float | None = None, err_deg: float | None = None,
+                             acc_len: float | None = None) -> None:
+        """Copter::update_throttle_mix: favour attitude (mix max) unless landing or idle.
+        ``lean_deg``, ``err_deg``, ``acc_len``: this tick's lean request, attitude error and
+        filtered accel if known."""
+        att = self.attitude
+        if not self.arming.armed or self.land.land_complete:
+            att.set_throttle_mix_min()
+        elif self.mode.has_manual_throttle:
+            if self.rc.throttle_in <= 0:
+                att.set_throttle_mix_min()
+            else:
+                att.set_throttle_mix_man()
+        else:
+            if lean_deg is None:
+                lean_deg = self._lean_request_deg()
+            if err_deg is None:
+                err_deg = att.get_att_error_angle_rad() * RAD2DEG
+            large_request = lean_deg > LARGE_ANGLE_REQUEST_DEG
+            large_error = err_deg > LARGE_ANGLE_ERROR_DEG
+            moving = (self.land.accel_filt_length if acc_len is None else acc_len) > LAND_CHECK_ACCEL_MOVING
+            no_descent = self.pos_z.vel_desired >= 0.0
+            if (large_request and not self.mode.is_landing) or large_error or moving or no_descent:
+                att.set_throttle_mix_max(self.pos_z.vel_z_control_ratio)
+            else:
+                att.set_throttle_mix_min()
+
+    def _update_throttle_hover(self) -> None:
+        """Copter::update_throttle_hover: learn MOT_THST_HOVER in level, steady, auto-throttle flight."""
+        if not self.arming.armed or self.land.land_complete or self.mode.has_manual_throttle:
+            return
+        if abs(self.pos_z.vel_desired) >= FLT_EPSILON:   # is_zero() on a float32, as ArduPilot
+            return
+        est, tilt = self.est, HOVER_LEARN_MAX_TILT
+        # abs(x) < c written as -c < x < c
+        if (self.motors.get_throttle() > 0.0 and -0.6 < est.climb_m_s < 0.6
+                and -tilt < est.roll < tilt and -tilt < est.pitch < tilt):
+            self.motors.update_throttle_hover(self.dt)
