@@ -284,6 +284,89 @@ def test_quad_mixer_matches_the_loop_version():
                 assert repr(va) == repr(vb), (frame, i, f, va, vb)
 
 
+def _rand_q(rng):
+    q = [rng.gauss(0.0, 1.0) for _ in range(4)]
+    n = math.sqrt(sum(x * x for x in q))
+    return tuple(x / n for x in q)
+
+
+def test_inlined_kernels_match_the_helper_compositions():
+    """The 400 Hz kernels written out for speed give bit-identical results to the helper
+    functions they replace (random inputs, limits on and off)."""
+    import random
+
+    from quad_sitl.fc import control_math as cm
+    from quad_sitl.fc.thrust_linear import ThrustLinearization
+
+    rng = random.Random(11)
+    for i in range(4000):
+        # thrust_heading_split == the quaternion-helper composition of thrust_vector_rotation_angles
+        target, body = _rand_q(rng), _rand_q(rng)
+        if i % 7 == 0:
+            body = target
+        got = cm.thrust_heading_split(target, body)
+        t0, t1, t2, t3 = target
+        b0, b1, b2, b3 = body
+        tv = (-2.0 * (t1 * t3 + t0 * t2), -2.0 * (t2 * t3 - t0 * t1), -(1.0 - 2.0 * (t1 * t1 + t2 * t2)))
+        bv = (-2.0 * (b1 * b3 + b0 * b2), -2.0 * (b2 * b3 - b0 * b1), -(1.0 - 2.0 * (b1 * b1 + b2 * b2)))
+        c = -bv[2]
+        ta = math.acos(-1.0 if c < -1.0 else 1.0 if c > 1.0 else c)
+        cx, cy, cz = bv[1] * tv[2] - bv[2] * tv[1], bv[2] * tv[0] - bv[0] * tv[2], bv[0] * tv[1] - bv[1] * tv[0]
+        d = bv[0] * tv[0] + bv[1] * tv[1] + bv[2] * tv[2]
+        ea = math.acos(-1.0 if d < -1.0 else 1.0 if d > 1.0 else d)
+        n = math.sqrt(cx * cx + cy * cy + cz * cz)
+        if n == 0.0 or ea == 0.0:
+            corr, ex, ey = cm.Q_IDENTITY, 0.0, 0.0
+        else:
+            ax, ay, az = cm.q_inv_rotate(body, cx / n, cy / n, cz / n)
+            corr = cm.q_from_axis_angle(ax, ay, az, ea)
+            ex, ey = ax * ea, ay * ea
+        rot = cm.q_inv_mul(body, target)
+        ez = cm.q_to_rotation_vector(cm.q_inv_mul(corr, rot))[2]
+        assert repr(got) == repr((corr, ex, ey, ez, ta, ea, *rot)), i
+        # shape_euler_angles_yaw_rate == euler_accel_limit + input shaping + rate conversions
+        er, ep = rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5)
+        roll, pitch, yaw_rate = rng.uniform(-4, 4), rng.uniform(-4, 4), rng.uniform(-3, 3)
+        rate = (rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(-3, 3))
+        acc = (rng.choice((0.0, 19.2, 3.0)), rng.choice((19.2, 8.0)), rng.choice((4.7, 0.0, 1.0)))
+        tc, ytc = rng.choice((0.15, 0.0, 0.005)), rng.choice((0.0, 0.2))
+        rmax = rng.choice(((0.0, 0.0, 0.0), (3.0, 2.0, 1.0), (0.0, 2.5, 0.0)))
+        dt = 0.0025
+        got = cm.shape_euler_angles_yaw_rate(roll, pitch, yaw_rate, er, ep, rate, acc, tc, ytc, rmax, dt)
+        ax, ay, az = cm.euler_accel_limit(er, ep, *acc)
+        erx = cm.input_shaping_angle(cm.wrap_pi(roll - er), tc, ax, rate[0], dt)
+        ery = cm.input_shaping_angle(cm.wrap_pi(pitch - ep), tc, ay, rate[1], dt)
+        erz = cm.input_shaping_ang_vel(rate[2], yaw_rate, az, dt, ytc)
+        w = cm.ang_vel_limit(*cm.euler_rate_to_ang_vel(er, ep, erx, ery, erz), *rmax)
+        e = cm.ang_vel_to_euler_rate(er, ep, *w)
+        assert repr(got) == repr((w, e if e is not None else (erx, ery, erz))), i
+    # thrust_to_actuator_list == thrust_to_actuator per motor
+    for expo in (0.65, 0.0, -0.3, 1.0):
+        for vmax in (0.0, 12.6):
+            tl = ThrustLinearization(expo, 0.15, 0.95, vmax, 10.0)
+            tl.update_lift_max_from_batt_voltage(11.7, 0.0025)
+            ts = [rng.uniform(-0.2, 1.2) for _ in range(4)]
+            assert repr(tl.thrust_to_actuator_list(ts)) == repr([tl.thrust_to_actuator(t) for t in ts])
+
+
+def test_cached_lean_angles_match_rc_input_to_roll_pitch():
+    import random
+
+    from quad_sitl.fc.rc_input import RcInput, rc_input_to_roll_pitch
+    from quad_sitl.params.store import ParamStore
+
+    rng = random.Random(5)
+    rc = RcInput(ParamStore())
+    rc.read([1500, 1500, 1500, 1500] + [1000] * 12, 0.0025, False)
+    for i in range(3000):
+        if i % 4 == 0:       # new sticks (else: the same sticks with a new limit, as in ALT_HOLD)
+            rc.read([rng.choice((1500, rng.randint(1000, 2000))), rng.choice((1500, rng.randint(1000, 2000))),
+                     1500, 1500] + [1000] * 12, 0.0025, False)
+        amax, alim = math.radians(rng.uniform(10.0, 90.0)), math.radians(rng.uniform(0.0, 90.0))
+        want = rc_input_to_roll_pitch(rc.roll, rc.pitch, math.degrees(amax), math.degrees(alim))
+        assert repr(rc.get_pilot_desired_lean_angles(amax, alim)) == repr(want), i
+
+
 def regenerate() -> None:
     data = {"format": 1, "note": __doc__.split("\n")[0], "flights": {}, "facts": {}}
     for name, fly in FLIGHTS.items():
