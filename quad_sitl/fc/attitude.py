@@ -347,7 +347,8 @@ class AttitudeControl:
         self._throttle_rpy_mix_desired = self.thr_mix[2]
 
     def set_throttle_mix_max(self, ratio: float = 1.0) -> None:
-        ratio = max(0.0, min(1.0, ratio))
+        ratio = ratio if ratio < 1.0 else 1.0           # max(0, min(1, ratio)), every tick
+        ratio = ratio if ratio > 0.0 else 0.0
         self._throttle_rpy_mix_desired = (1.0 - ratio) * self.thr_mix[0] + ratio * self.thr_mix[1]
 
     def set_throttle_mix_value(self, value: float) -> None:

@@ -229,7 +229,9 @@ class PosControlZ:
 
     @property
     def vel_z_control_ratio(self) -> float:
-        return min(max(self._vel_z_ratio, 0.0), 1.0)
+        r = self._vel_z_ratio                           # min(max(r, 0), 1), read every tick
+        r = 0.0 if 0.0 > r else r
+        return 1.0 if 1.0 < r else r
 
     # --- telemetry (CTUN / PIDA) ------------------------------------------------------------------
     @property
