@@ -79,9 +79,7 @@ class Simulation:
         pwm = self.fc.update(self.time_us, frame, self.rc_channels)
         self._publish_fc_queues()
         plant.set_pwm(pwm)
-        dt = self.physics_dt_s
-        for _ in range(self.substeps):
-            plant.step(dt)
+        plant.advance(self.physics_dt_s, self.substeps)
         self.time_us += CONTROL_PERIOD_US
         plant.time_us = self.time_us
         plant.snap.t_s = self.time_us * 1e-6  # re-anchor: no float drift over long runs

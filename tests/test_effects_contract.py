@@ -421,7 +421,9 @@ def test_hover_pwm_balances_weight():
     plant.set_state(pd=-5.0)
     plant.set_pwm([hover_pwm()] * 4)
     plant.step(DT)
-    assert plant.specific_force[2] == pytest.approx(-VEHICLE.gravity_m_s2, rel=1e-9)
+    # the ESC takes whole microseconds, as ArduPilot outputs them: within 1 us of hover
+    assert plant.snap.pwm_us[0] == round(hover_pwm())
+    assert plant.specific_force[2] == pytest.approx(-VEHICLE.gravity_m_s2, rel=2e-3)
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -467,7 +469,7 @@ def test_ground_effect_lifts_a_vehicle_resting_just_below_hover_thrust():
     r = VEHICLE.radius_m
     factor = 1.0 / (1.0 - (r / (4 * 0.10)) ** 2)
     plant = runs["ge"][2]
-    t_base = 4.0 * VEHICLE.thrust_coeff * plant.esc.omega_cmd(pwm) ** 2
+    t_base = 4.0 * VEHICLE.thrust_coeff * plant.esc.omega_cmd(round(pwm)) ** 2  # whole us
     assert -runs["ge"][0] * VEHICLE.mass_kg == pytest.approx(t_base * factor, rel=1e-9)
     assert factor == pytest.approx(1.139, abs=1e-3)
     # it lifts off; the cushion fades with height, so after 1 s it is still below 1 m (0.27 m)

@@ -8,7 +8,7 @@ One ``step(dt)`` is one physics substep (1/SIM_RATE_HZ). The ordered pipeline pe
   5. effect wind hooks -> air-relative body velocity
   6. base wrench (thrust along -z body, arm moments, drag torques) + effect wrenches
   7. rigid-body RK4, ground contact
-  8. battery draw
+  8. battery draw (settled once per control tick by ``advance``)
 """
 
 from __future__ import annotations
@@ -45,6 +45,9 @@ class Plant:
         self.specific_force = (0.0, 0.0, -v.gravity_m_s2)
         self.wrench = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         self.touchdown_speed_m_s = 0.0
+        self._shaft_energy_j = 0.0
+        self._battery_dt_s = 0.0
+        self._in_advance = False
         self._sync_snapshot()
 
     # --- set-up -------------------------------------------------------------------
@@ -56,9 +59,10 @@ class Plant:
         self._sync_snapshot()
 
     def set_pwm(self, pwm_us):
-        """Latch the motor PWM; the ESC map is evaluated here, once per control tick."""
+        """Latch the motor PWM (whole microseconds, as ArduPilot's outputs); the ESC map is
+        evaluated here, once per control tick."""
         s = self.snap
-        s.pwm_us = list(pwm_us)
+        s.pwm_us = [float(round(p)) for p in pwm_us]
         esc = self.esc
         s.omega_cmd_rad_s = [esc.omega_cmd(p) for p in s.pwm_us]
 
@@ -123,11 +127,36 @@ class Plant:
         else:
             s.on_ground = False
 
-        shaft_w = torque[0] * w0 + torque[1] * w1 + torque[2] * w2 + torque[3] * w3
-        s.voltage_v = self.battery.update(shaft_w, self.efficiency, dt_s)
-        s.current_a = self.battery.current_a
+        self._shaft_energy_j += (torque[0] * w0 + torque[1] * w1 + torque[2] * w2 + torque[3] * w3) * dt_s
+        self._battery_dt_s += dt_s
         s.t_s += dt_s
         self._sync_snapshot()
+        if not self._in_advance:
+            self.update_battery()
+
+    def advance(self, dt_s: float, steps: int) -> None:
+        """``steps`` physics steps, then one battery update with their mean shaft power.
+
+        The draw is settled once per control tick: the PWM (and so the current) only
+        changes at the control rate, and the pack's state moves ~1e-6 per step.
+        """
+        self._in_advance = True
+        try:
+            for _ in range(steps):
+                self.step(dt_s)
+        finally:
+            self._in_advance = False
+        self.update_battery()
+
+    def update_battery(self) -> None:
+        dt = self._battery_dt_s
+        if dt <= 0.0:
+            return
+        s = self.snap
+        s.voltage_v = self.battery.update(self._shaft_energy_j / dt, self.efficiency, dt)
+        s.current_a = self.battery.current_a
+        self._shaft_energy_j = 0.0
+        self._battery_dt_s = 0.0
 
     def _ground_contact(self, st):
         """Rest on flat ground at pd = 0: no sinking, no sliding, level on the gear."""
