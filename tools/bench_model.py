@@ -75,7 +75,10 @@ def _run_diagnose(ld, model):
 
 
 def analyse(log: str) -> dict:
-    """Child process: time each step; peak memory is read by the parent."""
+    """Child process: time each step; peak memory is read by the parent. One core: the
+    process is pinned to one CPU and BLAS to one thread (set in the parent's env)."""
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     times = {}
     t0 = time.perf_counter()
     from quad_sitl.analysis.compare import compare
@@ -97,7 +100,7 @@ def analyse(log: str) -> dict:
     times["diagnose_s"] = None if d is None else time.perf_counter() - t
     times["total_s"] = time.perf_counter() - t0 - times["compare_baseline_s"]
     return {"log": log, "samples": len(ld), "rate_hz": ld.rate_hz, "duration_s": float(ld.t_s[-1] - ld.t_s[0]),
-            "file_mb": ld.file_bytes / 1e6, "times": times,
+            "file_mb": ld.file_bytes / 1e6, "times": times, "diagnose": None if d is None else d["summary"],
             "fit_pct": {c: m["fit_pct"] for c, m in r["channels"].items()}}
 
 
@@ -117,7 +120,8 @@ def main(argv=None) -> int:
         out = Path(args.keep) if args.keep else Path(tmp := tempfile.mkdtemp(prefix="bench_model_"))
         out.mkdir(parents=True, exist_ok=True)
         log = str(fly(args.minutes, out))
-    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""),
+               OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
     before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     proc = subprocess.run([sys.executable, __file__, "--analyse", log], capture_output=True, text=True, env=env)
     if proc.returncode != 0:
@@ -132,6 +136,8 @@ def main(argv=None) -> int:
         print(f"  {k:<20} {'-' if v is None else f'{v:6.2f} s'}")
     ok_t, ok_m = tm["total_s"] < TARGET_S, peak_mb < TARGET_MB
     print(f"  peak memory          {peak_mb:6.0f} MB")
+    if res.get("diagnose"):
+        print(f"  diagnose found       {res['diagnose']}")
     print(f"read + compare + diagnose: {tm['total_s']:.2f} s (target < {TARGET_S:g} s: {'ok' if ok_t else 'OVER'}), "
           f"peak {peak_mb:.0f} MB (target < {TARGET_MB:g} MB: {'ok' if ok_m else 'OVER'})"
           + ("" if tm["diagnose_s"] is not None else "  [diagnose not available: compare only]"))

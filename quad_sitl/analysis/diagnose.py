@@ -22,9 +22,9 @@
    effects' excited_by); NESTED pairs (one a special case of the other) are not reported.
 5. Whatever structure remains: each channel's final residual is correlated with logged
    variables (velocities, height, voltage, PWM, rates, attitude, position, time), so the
-   user learns what is missing even when no library effect fits; an accepted effect whose
-   own channels keep such a correlation (|r| >= LOW_CONFIDENCE_R), that is not separable,
-   or that removes < 20 % of its channels' held-out error is marked low confidence.
+   user learns what is missing even beyond the library. An accepted effect is of low
+   confidence if its channels keep such a correlation (|r| >= LOW_CONFIDENCE_R), it is not
+   separable, or it removes < 20 % of its channels' held-out error.
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ import math
 import numpy as np
 
 from quad_sitl.analysis.fit import F_SCALE, SPEC, fit_in, public
-from quad_sitl.analysis.fit_data import FAST, K_FOLDS, FitData, airborne
+from quad_sitl.analysis.fit_data import FAST, K_FOLDS, FitData, airborne, unexplained as _unexplained
 from quad_sitl.analysis.model import Model, load_model, omega_cmd_array
 from quad_sitl.errors import InputError
 from quad_sitl.sim.effects import REGISTRY
@@ -45,7 +45,6 @@ ACCEPT_DROP = 0.10
 MAX_ACCEPT = 3
 CONFUSED_CORR = 0.9
 CONFUSED_SHARE = 0.9
-UNEXPLAINED_R = 0.3
 LOW_CONFIDENCE_R = 0.5
 NO_EFFECT = "no missing effect found"
 
@@ -53,21 +52,19 @@ NO_EFFECT = "no missing effect found"
 NESTED = {frozenset(("motor_mismatch", "thrust_scale"))}
 
 # Pair-specific separating manoeuvres (else: both effects' excited_by).
-SEPARATE = {
-    frozenset(("cg_offset", "motor_mismatch")): "yaw spins and roll/pitch steps at several thrust levels "
-                                                "(each motor's share of the thrust changes)",
-    frozenset(("battery_sag", "thrust_scale")): "a long hover draining the battery, and climbs "
-                                                "(current steps): the voltage must vary",
-    frozenset(("ground_effect", "thrust_scale")): "hover at several heights from 0.2 m to 2 m",
-    frozenset(("ground_effect", "battery_sag")): "low hovers early and late in the flight (several voltages)",
-    frozenset(("rotor_drag", "parasitic_drag")): "forward flight at several speeds, slow and fast "
-                                                 "(linear vs quadratic in airspeed)",
-    frozenset(("rotor_drag", "wind")): "hover with slow yaw rotations, and legs up and down wind",
-    frozenset(("wind", "cg_offset")): "hover with slow yaw rotations (body- vs world-fixed force)",
-    frozenset(("wind", "tether")): "fly away from the anchor in several directions",
-    frozenset(("tether", "rotor_drag")): "hold positions at several distances from the anchor",
-    frozenset(("torque_scale", "battery_sag")): "yaw steps early and late in the flight (several voltages)",
-}
+SEPARATE = {frozenset(k.split("/")): v for k, v in {
+    "cg_offset/motor_mismatch": "yaw spins and roll/pitch steps at several thrust levels (each motor's share "
+                                "of the thrust changes)",
+    "battery_sag/thrust_scale": "a long hover draining the battery, and climbs (current steps): the voltage must vary",
+    "ground_effect/thrust_scale": "hover at several heights from 0.2 m to 2 m",
+    "ground_effect/battery_sag": "low hovers early and late in the flight (several voltages)",
+    "rotor_drag/parasitic_drag": "forward flight at several speeds, slow and fast (linear vs quadratic in airspeed)",
+    "rotor_drag/wind": "hover with slow yaw rotations, and legs up and down wind",
+    "wind/cg_offset": "hover with slow yaw rotations (body- vs world-fixed force)",
+    "wind/tether": "fly away from the anchor in several directions",
+    "tether/rotor_drag": "hold positions at several distances from the anchor",
+    "torque_scale/battery_sag": "yaw steps early and late in the flight (several voltages)",
+}.items()}
 
 
 # --- vibration: the IMU spectrum at the rotor frequency ------------------------------------------
@@ -89,20 +86,17 @@ def _probe_vibration(model: Model, omega_ref: float) -> np.ndarray:
     s = PlantSnapshot()
     v = model.vehicle
     s.rotor_x_m, s.rotor_y_m, s.spin_dir = rotor_geometry(v.frame, v.arm_length_m)
-    out = np.zeros((4, 6))
-    steps = 256
-    dt = 2.0 * math.pi / omega_ref / 64.0
+    out, dt = np.zeros((4, 6)), 2.0 * math.pi / omega_ref / 64.0     # 64 samples per revolution
     for i in range(4):
         eff = REGISTRY["vibration"](rng=random.Random(i), accel_amp_m_s2=1.0, gyro_amp_rad_s=1.0,
                                     omega_ref_rad_s=omega_ref)
         s.omega_rad_s = [omega_ref if j == i else 0.0 for j in range(4)]
-        acc = np.zeros((steps, 6))
-        for k in range(steps):
-            s.t_s = k * dt
-            a, g = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
+        acc = np.zeros((256, 6))
+        for k in range(256):
+            s.t_s, a, g = k * dt, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
             eff.imu(s, a, g)
             acc[k] = a + g
-        out[i] = np.mean(acc[64:] ** 2, axis=0)
+        out[i] = np.mean(acc[64:] ** 2, axis=0)   # three whole revolutions after the first
     return out
 
 
@@ -129,13 +123,14 @@ def fit_vibration(ld, model: Model, start: dict | None = None) -> dict:
     values = dict({p.name: p.default for p in REGISTRY["vibration"].params}, **(start or {}))
     omega_ref = values["omega_ref_rad_s"]
     fs = ld.rate_hz
+    zero = {c: 0.0 for c in CHANNELS}
     base = {"effect": "vibration", "params": {"accel_amp_m_s2": 0.0, "gyro_amp_rad_s": 0.0},
             "stderr": {"accel_amp_m_s2": math.inf, "gyro_amp_rad_s": math.inf},
-            "units": {"accel_amp_m_s2": "m/s^2", "gyro_amp_rad_s": "rad/s"},
-            "fixed": {"omega_ref_rad_s": omega_ref}, "correlation": {}, "delta_bic": 0.0, "log_lr": 0.0,
-            "explained": 0.0, "explained_per_channel": {c: 0.0 for c in CHANNELS}, "error_drop": 0.0,
-            "error_drop_raw": 0.0, "error_drop_per_channel": {c: 0.0 for c in CHANNELS}, "pinned": [],
-            "rate_hz": fs, "_signature": None, "spectral": True}
+            "units": {"accel_amp_m_s2": "m/s^2", "gyro_amp_rad_s": "rad/s"}, "fixed": {"omega_ref_rad_s": omega_ref},
+            "correlation": {}, "delta_bic": 0.0, "log_lr": 0.0, "explained": 0.0, "explained_per_channel": zero,
+            "error_drop": 0.0, "error_drop_raw": 0.0, "error_drop_per_channel": zero, "pinned": [],
+            "rate_hz": fs, "_signature": None, "spectral": True,
+            "_all_params": dict(values, accel_amp_m_s2=0.0, gyro_amp_rad_s=0.0)}
     omega = omega_cmd_array(model.vehicle, ld.pwm)
     f_rot = omega / (2.0 * math.pi)
     air = airborne(ld)
@@ -143,7 +138,6 @@ def fit_vibration(ld, model: Model, start: dict | None = None) -> dict:
     ok = air & (f_rot.min(axis=1) > 5.0)
     fmax = float(np.percentile(f_rot[ok].max(axis=1), 95)) if ok.any() else 0.0
     if not ok.any() or fs < 2.6 * fmax or n_win < 32:
-        base["_all_params"] = dict(values, accel_amp_m_s2=0.0, gyro_amp_rad_s=0.0)
         base["not_testable"] = (f"the IMU is logged at {fs:g} Hz: the rotor frequency (~{fmax:.0f} Hz) "
                                 "needs IMU_FAST logging (> 2.6x it)") if ok.any() else "no flight with spinning rotors"
         return base
@@ -152,7 +146,6 @@ def fit_vibration(ld, model: Model, start: dict | None = None) -> dict:
     starts = [i for i in range(0, len(ok) - n_win, hop) if ok[i:i + n_win].all() and np.all(
         f_rot[i:i + n_win].std(0) <= VIB_STEADY * f_rot[i:i + n_win].mean(0))]
     if len(starts) < 2 * K_FOLDS:
-        base["_all_params"] = dict(values, accel_amp_m_s2=0.0, gyro_amp_rad_s=0.0)
         base["not_testable"] = f"only {len(starts)} steady {VIB_WINDOW_S:g} s windows (rotor speeds within 5 %)"
         return base
     if len(starts) > VIB_MAX_WINDOWS:
@@ -280,49 +273,6 @@ def _verdict(r: dict) -> list[str]:
 
 def _separating(a: str, b: str) -> str:
     return SEPARATE.get(frozenset((a, b))) or f"{REGISTRY[a].excited_by}; and {REGISTRY[b].excited_by}"
-
-
-def _variables(ld, rows) -> dict[str, np.ndarray]:
-    """Logged variables a residual may correlate with (on the fit grid's airborne rows)."""
-    out = {}
-    bv = ld.body_velocity()
-    if bv is not None:
-        out.update(u=bv[:, 0], v=bv[:, 1], w=bv[:, 2], speed_xy=np.hypot(bv[:, 0], bv[:, 1]),
-                   speed_xy_sq=bv[:, 0] ** 2 + bv[:, 1] ** 2)
-    if ld.pos_ned is not None:
-        out.update(pos_n=ld.pos_ned[:, 0], pos_e=ld.pos_ned[:, 1])
-    out.update({k: a for k, a in (("height", ld.height_agl_m), ("voltage", ld.voltage_v),
-                                  ("current", ld.current_a)) if a is not None})
-    if ld.pwm is not None:
-        out.update({f"pwm{i + 1}": ld.pwm[:, i] for i in range(4)})
-        out["pwm_mean"] = ld.pwm.mean(1)
-    if ld.gyro is not None:
-        out.update(gyro_x=ld.gyro[:, 0], gyro_y=ld.gyro[:, 1], gyro_z=ld.gyro[:, 2])
-    if ld.roll is not None:
-        out.update(roll=ld.roll, pitch=ld.pitch, sin_yaw=np.sin(ld.yaw), cos_yaw=np.cos(ld.yaw))
-    out["time"] = ld.t_s
-    return {k: np.asarray(v, float)[rows] for k, v in out.items()}
-
-
-def _unexplained(grid) -> list[dict]:
-    from quad_sitl.analysis.fit_data import tau_samples
-
-    r = grid.r0
-    tau = tau_samples(r / grid.scale)
-    vars_ = {k: v - v.mean() for k, v in _variables(grid.ld, grid.rows).items() if np.std(v) > 0}
-    names = list(vars_)
-    v = np.column_stack([vars_[k] for k in names]) / np.linalg.norm(np.column_stack(list(vars_.values())), axis=0)
-    x = r - r.mean(0)
-    nx = np.linalg.norm(x, axis=0)
-    corr = (x.T @ v) / np.maximum(nx, 1e-300)[:, None]
-    out = []
-    for c, ch in enumerate(CHANNELS):
-        k = int(np.argmax(np.abs(corr[c])))
-        rc = float(corr[c, k])
-        if nx[c] > 0 and abs(rc) >= UNEXPLAINED_R and abs(rc) * math.sqrt(len(x) / tau[c]) > 5.0:
-            out.append({"channel": ch, "correlates_with": names[k], "r": round(rc, 3),
-                        "rms": float(np.sqrt(np.mean(r[:, c] ** 2)))})
-    return sorted(out, key=lambda d: -abs(d["r"]))
 
 
 def _progress(enabled: bool):

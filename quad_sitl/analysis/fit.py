@@ -230,17 +230,19 @@ def fit_on_grid(grid: Grid, model: Model, name: str, start: dict | None = None, 
     x = res.x
     # reweight: each channel by the spread of ITS residual after the fit (the current
     # model's residual overweights channels the effect is about to explain), then re-solve
+    # (skipped when the effect explains < 1 % of its channels: nothing to reweight for)
     r_fit = grid.meas[:, ch] - pred(x)[:, ch]
-    new_scale = np.maximum(1.4826 * np.median(np.abs(r_fit - np.median(r_fit, 0)), 0), grid.noise[ch])
-    jac_x = solver.jac if solver.linear else None
-    seed = None if jac_x is None else (jac_x.reshape(len(grid.rows), len(ch), -1)
-                                       * (scale / new_scale)[None, :, None]).reshape(jac_x.shape)
-    scale = new_scale
-    solver = _Solver(fun, free, x, seed, seed is not None)
-    x = least_squares(solver.f, x, jac=solver, **opts).x
-    if not solver.verify(x):
+    if np.sum((r_fit / scale) ** 2) < 0.99 * np.sum((grid.r0[:, ch] / scale) ** 2):
+        new_scale = np.maximum(1.4826 * np.median(np.abs(r_fit - np.median(r_fit, 0)), 0), grid.noise[ch])
+        jac_x = solver.jac if solver.linear else None
+        seed = None if jac_x is None else (jac_x.reshape(len(grid.rows), len(ch), -1)
+                                           * (scale / new_scale)[None, :, None]).reshape(jac_x.shape)
+        scale = new_scale
+        solver = _Solver(fun, free, x, seed, seed is not None)
         x = least_squares(solver.f, x, jac=solver, **opts).x
-    for _ in range(2):
+        if not solver.verify(x):
+            x = least_squares(solver.f, x, jac=solver, **opts).x
+    for polish in range(3):
         f1 = fun(x)
         # the Jacobian at the solution: exact for a linear effect, else forward differences
         # (never least_squares' own: it is modified by the robust loss)
@@ -254,7 +256,7 @@ def fit_on_grid(grid: Grid, model: Model, name: str, start: dict | None = None, 
         a = J * sw
         step = np.linalg.lstsq(a, -f1 * sw[:, 0], rcond=None)[0]
         sd = np.sqrt(np.maximum(np.diag(np.linalg.pinv(a.T @ a)), 0.0) * np.mean(w * f1 ** 2))
-        if np.all(np.abs(step) <= 0.25 * sd + 1e-12 * (ub - lb)):
+        if polish == 2 or np.all(np.abs(step) <= 0.25 * sd + 1e-12 * (ub - lb)):
             break
         solver = _Solver(fun, free, x, J, True)
         x = least_squares(solver.f, x, jac=solver, **opts).x

@@ -177,3 +177,73 @@ class FitData:
         self._model = model
         for g in self.grids.values():
             g.rebase(model)
+
+
+# --- what a residual correlates with ------------------------------------------------------------
+UNEXPLAINED_R = 0.3
+POOR_FIT = 0.3
+GROUP_GAIN = 0.1       # a group of variables is named when it beats the best single one by this
+# groups tried as a whole (multiple correlation); motor commands and body rates only one by
+# one: any small amplitude or timing error of the measurement model maps onto their mix
+MULTI = ("world-fixed force", "body velocity", "position", "horizontal speed", "attitude", "battery")
+
+
+def variables(ld, rows) -> dict[str, dict[str, np.ndarray]]:
+    """Logged variables a residual may correlate with, in groups (the grid's airborne rows)."""
+    g: dict[str, dict] = {}
+    bv = ld.body_velocity()
+    if bv is not None:
+        g["body velocity"] = dict(u=bv[:, 0], v=bv[:, 1], w=bv[:, 2])
+        g["horizontal speed"] = dict(speed_xy=np.hypot(bv[:, 0], bv[:, 1]), speed_xy_sq=bv[:, 0] ** 2 + bv[:, 1] ** 2)
+    if ld.rot is not None:     # a force fixed in the world, seen in the body: R^T F
+        g["world-fixed force"] = {f"r{i + 1}{j + 1}": ld.rot[:, i, j] for i in range(3) for j in range(3)}
+    pos = {} if ld.pos_ned is None else dict(pos_n=ld.pos_ned[:, 0], pos_e=ld.pos_ned[:, 1])
+    g["position"] = dict(pos, **({} if ld.height_agl_m is None else {"height": ld.height_agl_m}))
+    g["battery"] = {k: a for k, a in (("voltage", ld.voltage_v), ("current", ld.current_a)) if a is not None}
+    if ld.pwm is not None:
+        g["motor commands"] = dict({f"pwm{i + 1}": ld.pwm[:, i] for i in range(4)}, pwm_mean=ld.pwm.mean(1))
+    if ld.gyro is not None:
+        g["body rates"] = dict(gyro_x=ld.gyro[:, 0], gyro_y=ld.gyro[:, 1], gyro_z=ld.gyro[:, 2])
+    if ld.roll is not None:
+        g["attitude"] = dict(roll=ld.roll, pitch=ld.pitch, sin_yaw=np.sin(ld.yaw), cos_yaw=np.cos(ld.yaw))
+    g["time"] = dict(time=ld.t_s)
+    return {k: {n: np.asarray(a, float)[rows] for n, a in v.items()} for k, v in g.items() if v}
+
+
+def unexplained(grid) -> list[dict]:
+    """Per channel of the grid's current residual: the logged variable it correlates with
+    most (r), or a MULTI group of them when their multiple correlation is clearly larger
+    (a world-fixed force needs the rotation, not one angle). Only significant structure:
+    |r| >= UNEXPLAINED_R and n_eff r^2 > 25 + 2 k (k regressors, n_eff from tau)."""
+    r = grid.r0 - grid.r0.mean(0)
+    n_eff = len(r) / tau_samples(r / grid.scale)
+    out = []
+    for c, ch in enumerate(CHANNELS):
+        x = r[:, c]
+        if not np.any(x):
+            continue
+        best = (0.0, None, None, 1)         # (r, name, group, k)
+        for gname, vs in variables(grid.ld, grid.rows).items():
+            a = np.column_stack([v - v.mean() for v in vs.values()])
+            keep = a.std(0) > 0
+            if not keep.any():
+                continue
+            a = a[:, keep] / a[:, keep].std(0)
+            single = a.T @ x / (np.linalg.norm(a, axis=0) * np.linalg.norm(x))
+            k = int(np.argmax(np.abs(single)))
+            if abs(single[k]) > abs(best[0]):
+                best = (float(single[k]), [n for n, kp in zip(vs, keep) if kp][k], None, 1)
+            coef = np.linalg.lstsq(a, x, rcond=None)[0] if gname in MULTI else np.zeros(a.shape[1])
+            multi = math.sqrt(max(0.0, 1.0 - float(np.sum((x - a @ coef) ** 2)) / float(x @ x)))
+            if gname in MULTI and a.shape[1] > 1 and multi > abs(best[0]) + GROUP_GAIN:
+                best = (multi, f"{gname} ({', '.join(n for n, kp in zip(vs, keep) if kp)})", gname, a.shape[1])
+        rc, name, group, k = best
+        rms = float(np.sqrt(np.mean(grid.r0[:, c] ** 2)))
+        significant = n_eff[c] * rc * rc > 25.0 + 2.0 * k
+        # a channel the model gets badly wrong (residual > POOR_FIT of the signal, well above
+        # the noise) is reported even when its few slow excursions prove little
+        poor = rms > POOR_FIT * float(np.std(grid.meas[:, c])) and rms > 3.0 * float(grid.noise[c])
+        if name and abs(rc) >= UNEXPLAINED_R and (significant or poor):
+            out.append({"channel": ch, "correlates_with": name, "r": round(rc, 3), "group": group, "rms": rms,
+                        "significant": bool(significant), "n_eff": round(float(n_eff[c]), 1)})
+    return sorted(out, key=lambda d: -abs(d["r"]))
