@@ -296,7 +296,9 @@ fitted with `quad-sitl model fit`.
   wind direction counts 15 deg as 15 %); the `fit` result, 50 Hz (motor lag 100 Hz) grid.
 * error drop: 1 - RMS_after / RMS_before of the held-out time blocks (5 folds), per
   affected channel, after `fit` (vibration: of the 1P band-power excess of the IMU).
-* manoeuvres: `examples/scenarios/hidden/*.toml`; hidden magnitudes in the tool's CASES.
+* manoeuvres: `examples/scenarios/hidden/*.toml`; hidden magnitudes in the tool's CASES; "diagnose s" is
+  wall time with two cases in parallel on the 2-core machine (the 5-minute benchmark is
+  `tools/bench_model.py`).
 
 {table(results)}
 """ + ("" if not robust else "\nThe same suite with every scenario's seed replaced (sensor noise, turbulence, "
