@@ -11,9 +11,12 @@ Sub-modes:
   VELOCITY  ``set_velocity_ned``: jerk-limited velocity following (PSC_JERK_XY/Z, WPNAV
             accelerations), horizontal speed capped at WPNAV_SPEED, vertical at the WPNAV
             climb/descent speeds; stops if no new command for GUIDED_TIMEOUT_S (3 s).
+  ANGLE     ``set_angle`` (SET_ATTITUDE_TARGET): attitude or body rates plus a climb rate
+            (or a throttle), as ModeGuided::angle_control_run; see the section at the end.
 Yaw: an explicit yaw (rad, slewed at ATC_SLEW_YAW) or WP_YAW_BEHAVIOR (face the direction of
-travel by default). Positions NED are metres from the estimator origin (MAV_FRAME_LOCAL_NED);
-global altitudes are relative to home. On the ground with no takeoff: idle, as ArduPilot.
+travel by default); ``set_yaw_rate`` turns the target yaw at a rate. Positions NED are metres
+from the estimator origin (MAV_FRAME_LOCAL_NED); global altitudes are relative to home. On
+the ground with no takeoff: idle, as ArduPilot.
 """
 
 from __future__ import annotations
@@ -22,10 +25,11 @@ import math
 
 from mavlink_defs import modes as M
 from quad_sitl.fc.modes.nav_base import NavMode
-from quad_sitl.fc.motors import DesiredSpoolState
+from quad_sitl.fc.control_math import q_to_euler, wrap_pi
+from quad_sitl.fc.motors import DesiredSpoolState, SpoolState
 
 GUIDED_TIMEOUT_S = 3.0     # GUID_TIMEOUT default: velocity commands go stale
-TAKEOFF, WP, VELOCITY = "takeoff", "wp", "velocity"
+TAKEOFF, WP, VELOCITY, ANGLE = "takeoff", "wp", "velocity", "angle"
 
 
 class Guided(NavMode):
@@ -43,7 +47,7 @@ class Guided(NavMode):
 
     def init(self, fc, ignore_checks: bool) -> bool:
         self.capture_yaw(fc)
-        self.yaw_fixed = None
+        self.yaw_fixed = self.yaw_rate = None
         self.takeoff.stop()
         self._start_wp(fc)
         return True
@@ -135,6 +139,9 @@ class Guided(NavMode):
         if self.sub == TAKEOFF:
             self._takeoff_run(fc)
             return
+        if self.sub == ANGLE:
+            self._angle_run(fc)
+            return
         if self.is_disarmed_or_landed(fc):
             self.ground(fc)
             fc.wpnav.wp_and_spline_init()
@@ -152,6 +159,8 @@ class Guided(NavMode):
                 px.soften_for_landing_xy()
             fc.wpnav.update_wpnav()
         px.update_xy_controller(fc.time_s)
+        if self.yaw_rate is not None:
+            self._yaw_rate_step(fc)
         yaw = self.auto_yaw(fc) if self.yaw_fixed is None else self.yaw_fixed
         self.attitude_from_pos(fc, yaw)
         pz.update_z_controller()
@@ -181,3 +190,89 @@ class Guided(NavMode):
         pz.update_z_controller()
         if wp.path_finished:
             self.sub = WP                            # takeoff complete: hold at the top
+
+    # --- yaw rate and the ANGLE sub-mode (SET_ATTITUDE_TARGET), ArduCopter mode_guided.cpp ----------
+    yaw_rate = None                      # rad/s earth frame (AutoYaw RATE / ANGLE_RATE), None = off
+    yaw_rate_s = yaw_turn = 0.0
+    ang_att = None                       # (roll, pitch, yaw) rad target; None = body-rate control
+    ang_vel = (0.0, 0.0, 0.0)            # rad/s body rates (rate control only)
+    ang_climb = ang_thrust = ang_s = 0.0
+    ang_use_thrust = False
+
+    def set_yaw_rate(self, fc, rate_rad_s=None) -> None:
+        """Turn the target yaw at rate_rad_s (capped at ATC_SLEW_YAW) from the explicit yaw of this
+        command, else from where the turn got to (else the current target), until
+        GUIDED_TIMEOUT_S after the last call; None stops turning."""
+        r = None if rate_rad_s is None else float(rate_rad_s)
+        if r is None or not math.isfinite(r):
+            self.yaw_rate = None
+            return
+        if self.yaw_fixed is None:
+            self.yaw_fixed = self.yaw_turn if self.yaw_rate is not None \
+                else fc.attitude.get_att_target_euler_rad()[2]
+        self.yaw_turn, self.yaw_rate, self.yaw_rate_s = self.yaw_fixed, r, fc.time_s
+
+    def _yaw_rate_step(self, fc) -> None:
+        if fc.time_s - self.yaw_rate_s > GUIDED_TIMEOUT_S:
+            self.yaw_rate = None                 # stale: hold the yaw reached (AutoYaw HOLD)
+            return
+        smax = fc.attitude.slew_yaw_rads
+        self.yaw_fixed = self.yaw_turn = wrap_pi(self.yaw_fixed + max(-smax, min(smax, self.yaw_rate)) * fc.dt)
+
+    def set_angle(self, fc, q, ang_vel, climb_cms_or_thrust: float, use_thrust: bool) -> bool:
+        """ModeGuided::set_angle: attitude quaternion (w, x, y, z; None = rate control with body
+        rates ang_vel rad/s), and a climb rate (cm/s) or, with use_thrust, a throttle 0..1."""
+        if fc.mode is not self:
+            return False
+        if self.sub != ANGLE:                    # angle_control_start
+            if self.sub == TAKEOFF:
+                self.takeoff.stop()
+            self.sub = ANGLE
+            wp, pz = fc.wpnav, fc.pos_z
+            pz.set_max_speed_accel_z(-wp.speed_dn, wp.speed_up, wp.accel_z)
+            if not pz.is_active_z():
+                pz.init_z_controller()
+            self.yaw_fixed = self.yaw_rate = None
+        self.ang_att = None if q is None else q_to_euler(q)
+        self.ang_vel = tuple(float(w) for w in ang_vel)
+        self.ang_use_thrust = bool(use_thrust)
+        self.ang_thrust = float(climb_cms_or_thrust) if use_thrust else 0.0
+        self.ang_climb = 0.0 if use_thrust else float(climb_cms_or_thrust)
+        self.ang_s = fc.time_s
+        return True
+
+    def _angle_run(self, fc) -> None:
+        """ModeGuided::angle_control_run. The attitude goes through input_euler_angle_roll_pitch_yaw
+        (not input_quaternion: body-rate feedforward with an attitude is not applied)."""
+        m, att, pz, wp = fc.motors, fc.attitude, fc.pos_z, fc.wpnav
+        climb = 0.0 if self.ang_use_thrust else min(max(self.ang_climb, -wp.speed_dn), wp.speed_up)
+        if fc.time_s - self.ang_s > GUIDED_TIMEOUT_S:  # stale: level, hold the altitude
+            self.ang_att = (0.0, 0.0, att.get_att_target_euler_rad()[2])
+            self.ang_vel, climb = (0.0, 0.0, 0.0), 0.0
+            if self.ang_use_thrust:
+                pz.init_z_controller()
+                self.ang_use_thrust = False
+        positive = (self.ang_thrust if self.ang_use_thrust else climb) > 0.0
+        if m.armed and positive:
+            fc.auto_armed = True
+        if not m.armed or not fc.auto_armed or (fc.land_complete and not positive):
+            self.make_safe_ground_handling(fc)
+            return
+        thr_filt = float(fc.params.get("PILOT_THR_FILT"))
+        m.set_desired_spool_state(DesiredSpoolState.THROTTLE_UNLIMITED)
+        if fc.land_complete:                     # landed, climb asked: spool up, then lift off
+            att.input_euler_angle_roll_pitch_euler_rate_yaw(0.0, 0.0, 0.0)
+            att.set_throttle_out(0.0, False, thr_filt)
+            if m.spool_state == SpoolState.THROTTLE_UNLIMITED:
+                fc.set_land_complete(False)
+                pz.init_z_controller()
+            return
+        if self.ang_att is None:
+            att.input_rate_bf_roll_pitch_yaw(*self.ang_vel)
+        else:
+            att.input_euler_angle_roll_pitch_yaw(*self.ang_att, False)
+        if self.ang_use_thrust:
+            att.set_throttle_out(self.ang_thrust, True, thr_filt)
+        else:
+            pz.set_pos_target_z_from_climb_rate_cm(climb)
+            pz.update_z_controller()

@@ -38,3 +38,5 @@ from quad_sitl.link.protocols.mission import Mission  # noqa: E402
 REGISTRY.append(Mission)
 from quad_sitl.link.protocols.gcs_failsafe import GcsFailsafe  # noqa: E402
 REGISTRY.append(GcsFailsafe)
+from quad_sitl.link.protocols.offboard import Offboard  # noqa: E402
+REGISTRY.append(Offboard)
