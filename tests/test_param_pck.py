@@ -207,31 +207,16 @@ def test_refusals_and_unknown_commands(srv):
     assert c.one(ftp.OP_OPEN_RO, b"/logs/x", size=3)[1] == bytes([ftp.ERR_INVALID_DATA_SIZE])
 
 
-def test_fast_framing_is_byte_identical_to_pymavlink():
-    import os
-
+def test_bulk_messages_round_trip_through_pymavlink():
     from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-    from quad_sitl.link.file_serving import FileTransferMsg, LogDataMsg
+    from quad_sitl.link.file_serving import file_transfer_msg, log_data_msg
 
-    class Sink:
-        def __init__(self):
-            self.out = []
-
-        def write(self, b):
-            self.out.append(bytes(b))
-
-    fast, std = (mavlink2.MAVLink(Sink(), 7, 1) for _ in range(2))
-    for signed in (False, True):
-        if signed:
-            for mav in (fast, std):
-                mav.signing.secret_key, mav.signing.sign_outgoing = bytes(range(32)), True
-                mav.signing.timestamp, mav.signing.link_id = 12345, 2
-        for v1 in (False, True):
-            for p in (bytes(251), os.urandom(251), os.urandom(20).ljust(251, b"\0")):
-                fast.send(FileTransferMsg(255, 190, p), force_mavlink1=v1)
-                std.send(std.file_transfer_protocol_encode(0, 255, 190, p), force_mavlink1=v1)
-            for d in (bytes(90), os.urandom(90), os.urandom(30).ljust(90, b"\0")):
-                fast.send(LogDataMsg(3, 900, 30, d), force_mavlink1=v1)
-                std.send(std.log_data_encode(3, 900, 30, d), force_mavlink1=v1)
-    assert fast.file.out == std.file.out and len(fast.file.out) == 24
+    mav = mavlink2.MAVLink(None, 1, 1)
+    short = bytes(range(20))
+    ftp = mav.parse_char(file_transfer_msg(255, 190, short).pack(mav))
+    assert (ftp.target_system, ftp.target_component) == (255, 190)
+    assert bytes(ftp.payload) == short.ljust(251, b"\0")
+    data = bytes(range(90))
+    log = mav.parse_char(log_data_msg(3, 900, 30, data).pack(mav))
+    assert (log.id, log.ofs, log.count, bytes(log.data)) == (3, 900, 30, data)

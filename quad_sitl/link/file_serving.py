@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import os
 import re
-import struct
 import time
 import zlib
 from pathlib import Path
@@ -277,50 +276,17 @@ class Pacer:
             self.rate = max(self.min_rate, self.rate * self.CUT)
 
 
-# --- bulk messages with a cheap pack() ---------------------------------------------------------
-# pymavlink packs a uint8[N] field as N struct arguments and builds header objects per packet
-# (about 12 us for a FILE_TRANSFER_PROTOCOL). These subclasses keep the payload as bytes and
-# frame an unsigned MAVLink 2 packet directly (same bytes, ~4 us); MAVLink 1 and signed links
-# go through pymavlink's own _pack. MAVLink.send still does the sequence number and the write.
+# --- bulk messages, encoded by pymavlink's dialect ----------------------------------------------
 from pymavlink.dialects.v20 import ardupilotmega as _mavlink2  # noqa: E402
 
-_V2_HEADER = struct.Struct("<BBBBBBBHB")
-_CRC16 = struct.Struct("<H")
-_MCRF4XX = getattr(_mavlink2, "mcrf4xx", None)   # fastcrc's CRC-16/MCRF4XX when installed
+_FTP_PAYLOAD_LEN = 251
 
 
-def _x25(data: bytes) -> int:
-    return _MCRF4XX(data, 0xFFFF) if _MCRF4XX is not None else _mavlink2.x25crc(data).crc
+def file_transfer_msg(target_system: int, target_component: int, payload: bytes):
+    """FILE_TRANSFER_PROTOCOL to (target_system, target_component), payload padded to 251 B."""
+    return _mavlink2.MAVLink_file_transfer_protocol_message(
+        0, target_system, target_component, payload.ljust(_FTP_PAYLOAD_LEN, b"\0"))
 
 
-class _RawPayloadMsg:
-    _raw = b""
-
-    def pack(self, mav, force_mavlink1: bool = False) -> bytes:
-        raw = self._raw
-        if force_mavlink1 or mav.signing.sign_outgoing:
-            return self._pack(mav, self.crc_extra, raw, force_mavlink1=force_mavlink1)
-        payload = raw.rstrip(b"\0") or raw[:1]   # MAVLink 2 drops trailing zeros, keeps one byte
-        mid = self._header.msgId   # not self.id: LOG_DATA has a field called id
-        frame = _V2_HEADER.pack(0xFD, len(payload), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent,
-                                mid & 0xFFFF, mid >> 16) + payload
-        return frame + _CRC16.pack(_x25(frame[1:] + self._extra))
-
-
-class FileTransferMsg(_RawPayloadMsg, _mavlink2.MAVLink_file_transfer_protocol_message):
-    _extra = bytes((_mavlink2.MAVLink_file_transfer_protocol_message.crc_extra,))
-
-    def __init__(self, target_system: int, target_component: int, payload: bytes):
-        _mavlink2.MAVLink_file_transfer_protocol_message.__init__(self, 0, target_system, target_component, payload)
-        self._raw = bytes((0, target_system, target_component)) + payload
-
-
-_LOG_DATA_HEAD = struct.Struct(_mavlink2.MAVLink_log_data_message.unpacker.format[:4])  # "<IHB"
-
-
-class LogDataMsg(_RawPayloadMsg, _mavlink2.MAVLink_log_data_message):
-    _extra = bytes((_mavlink2.MAVLink_log_data_message.crc_extra,))
-
-    def __init__(self, log_id: int, ofs: int, count: int, data90: bytes):
-        _mavlink2.MAVLink_log_data_message.__init__(self, log_id, ofs, count, data90)
-        self._raw = _LOG_DATA_HEAD.pack(ofs, log_id, count) + data90
+def log_data_msg(log_id: int, ofs: int, count: int, data90: bytes):
+    return _mavlink2.MAVLink_log_data_message(log_id, ofs, count, data90)

@@ -25,7 +25,7 @@ import time
 from collections import Counter
 from typing import NamedTuple
 
-from quad_sitl.link.file_serving import (PARAM_FILE, FileTransferMsg, FsError, Pacer, ParamFile, ParamUpload,
+from quad_sitl.link.file_serving import (PARAM_FILE, file_transfer_msg, FsError, Pacer, ParamFile, ParamUpload,
                                          VirtualFS, log_dir_of)
 from quad_sitl.link.protocols.base import Protocol
 
@@ -357,7 +357,7 @@ class Ftp(Protocol):
         self._pump(id(link))
 
     def _send(self, link, sysid, compid, payload) -> None:
-        self.server.send(link, FileTransferMsg(sysid, compid, payload))
+        self.server.send(link, file_transfer_msg(sysid, compid, payload))
 
     def _pump(self, only=None) -> None:
         for s in self.core.bursts():

@@ -30,7 +30,7 @@ from __future__ import annotations
 import os
 import time
 
-from quad_sitl.link.file_serving import DiskFile, LogDataMsg, Pacer, list_logs, log_dir_of, open_log_path
+from quad_sitl.link.file_serving import DiskFile, log_data_msg, Pacer, list_logs, log_dir_of, open_log_path
 from quad_sitl.link.protocols.base import Protocol
 
 MAV_SEVERITY_ERROR, MAV_SEVERITY_INFO = 3, 6
@@ -206,7 +206,7 @@ class LogTransfer(Protocol):
         while sent < n and not done:
             data = chunk[pos:pos + DATA_LEN]
             count = len(data)
-            send(link, LogDataMsg(log_id, ofs + pos, count, data.ljust(DATA_LEN, b"\0")))
+            send(link, log_data_msg(log_id, ofs + pos, count, data.ljust(DATA_LEN, b"\0")))
             sent += 1
             pos += count
             done = count < DATA_LEN or pos >= remaining
