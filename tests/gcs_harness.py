@@ -238,3 +238,26 @@ def arm_when_ready(c, force=False, timeout=30.0):
             return ack
         time.sleep(0.3)
     return ack
+
+
+# --- shared by the flight tests over MAVLink (commands, offboard) -----------------------------
+def set_mode(c, number):
+    return command(c, M2.MAV_CMD_DO_SET_MODE, M2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, number)
+
+
+def take_off(st, c, alt=5.0):
+    """GUIDED, arm, NAV_TAKEOFF to alt and wait until the truth altitude is there."""
+    from mavlink_defs import modes as M
+
+    assert set_mode(c, M.GUIDED).result == M2.MAV_RESULT_ACCEPTED
+    assert arm_when_ready(c).result == M2.MAV_RESULT_ACCEPTED
+    assert command(c, M2.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, alt).result == M2.MAV_RESULT_ACCEPTED
+    assert st.wait_until(lambda s: abs(s.altitude_m() - alt) < 0.3, 40, beat=c), st.sim.altitude_m()
+
+
+def gps_client(st):
+    """A pymavlink client on the sim's UDP port, once the estimator has a GPS position."""
+    cl = client(f"udpout:127.0.0.1:{st.port()}")
+    assert wait_msg(cl, "HEARTBEAT") is not None
+    assert st.wait_until(lambda s: s.fc.est.healthy and s.fc.est.gps_ok, 30)
+    return cl

@@ -11,8 +11,8 @@ import time
 
 import pytest
 
-from gcs_harness import (M2, SimThread, arm_when_ready, client, collect, command, drain, wait_msg,
-                         wait_text)
+from gcs_harness import (M2, SimThread, arm_when_ready, client, collect, command, drain, gps_client,
+                         set_mode, take_off, wait_msg, wait_text)
 from mavlink_defs import modes as M
 
 SPEEDUP = 6.0
@@ -29,22 +29,9 @@ def st():
 
 @pytest.fixture
 def c(st):
-    cl = client(f"udpout:127.0.0.1:{st.port()}")
-    assert wait_msg(cl, "HEARTBEAT") is not None
-    assert st.wait_until(lambda s: s.fc.est.healthy and s.fc.est.gps_ok, 30)
-    return cl
+    return gps_client(st)
 
 
-def set_mode(c, number):
-    return command(c, M2.MAV_CMD_DO_SET_MODE, M2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, number)
-
-
-def take_off(st, c, alt=5.0):
-    assert set_mode(c, M.GUIDED).result == M2.MAV_RESULT_ACCEPTED
-    assert arm_when_ready(c).result == M2.MAV_RESULT_ACCEPTED
-    ack = command(c, M2.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, alt)
-    assert ack.result == M2.MAV_RESULT_ACCEPTED
-    assert st.wait_until(lambda s: s.altitude_m() > alt - 0.4, 30, beat=c), st.sim.altitude_m()
 
 
 def test_arm_refused_with_throttle_high_then_forced(st, c):

@@ -11,7 +11,7 @@ import math
 
 import pytest
 
-from gcs_harness import M2, SimThread, arm_when_ready, client, command, wait_msg
+from gcs_harness import M2, SimThread, arm_when_ready, command, gps_client, set_mode, take_off, wait_msg
 from mavlink_defs import modes as M
 from quad_sitl.fc.control_math import q_from_euler
 
@@ -31,21 +31,9 @@ def st():
 
 @pytest.fixture
 def c(st):
-    cl = client(f"udpout:127.0.0.1:{st.port()}")
-    assert wait_msg(cl, "HEARTBEAT") is not None
-    assert st.wait_until(lambda s: s.fc.est.healthy and s.fc.est.gps_ok, 30)
-    return cl
+    return gps_client(st)
 
 
-def set_mode(c, number):
-    return command(c, M2.MAV_CMD_DO_SET_MODE, M2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, number)
-
-
-def take_off(st, c, alt=5.0):
-    assert set_mode(c, M.GUIDED).result == M2.MAV_RESULT_ACCEPTED
-    assert arm_when_ready(c).result == M2.MAV_RESULT_ACCEPTED
-    assert command(c, M2.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, alt).result == M2.MAV_RESULT_ACCEPTED
-    assert st.wait_until(lambda s: abs(s.altitude_m() - alt) < 0.3, 40, beat=c), st.sim.altitude_m()
 
 
 def state(sim):
