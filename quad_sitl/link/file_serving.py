@@ -231,7 +231,7 @@ class Pacer:
     state lives as long as the link, so a client's second download starts at its learned rate.
     """
 
-    START_GROW, GROW, GROW_S, CUT, HOLDOFF_S = 1.25, 1.06, 0.05, 0.7, 0.2
+    START_GROW, GROW, GROW_S, CUT, HOLDOFF_S = 1.25, 1.06, 0.05, 0.85, 0.2
 
     def __init__(self, rate: float, min_rate: float | None = None, max_rate: float | None = None,
                  bucket_s: float = 0.02, queue_cap: int | None = None):
