@@ -29,8 +29,6 @@ is fitted in the spectrum (diagnose.fit_vibration), on the log's own rate.
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from datetime import date
 from pathlib import Path
 
@@ -39,6 +37,7 @@ import numpy as np
 from quad_sitl.analysis.fit_data import FAST, K_FOLDS, FitData, Grid, airborne, tau_samples  # noqa: F401
 from quad_sitl.analysis.model import Model, load_model, model_toml
 from quad_sitl.errors import InputError
+from quad_sitl.params.files import atomic_write_text
 from quad_sitl.sim.effects import REGISTRY
 from quad_sitl.sim.effects.base import CHANNELS
 
@@ -397,14 +396,6 @@ def write_model(model: Model, path, fitted: dict | None = None, log_path: str | 
             lines.append(f"{p.name} = {{ value = {val!r}, units = {_toml_str(p.units)}, source = {_toml_str(src)} }}")
         body += "\n".join(lines) + "\n"
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=str(path.parent))
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(body)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_write_text(path, body)
     load_model(path)      # it must load back (units and bounds checked by the loader)
     return path

@@ -363,18 +363,8 @@ def model_toml(model: Model, header: str = "") -> str:
 
 def save_model(model: Model, path, header: str = "") -> Path:
     """Write a model file atomically (temp file + rename); it loads back with load_model."""
-    import os
-    import tempfile
+    from quad_sitl.params.files import atomic_write_text
 
     path = Path(path)
-    text = model_toml(model, header)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=str(path.parent or "."))
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_write_text(path, model_toml(model, header))
     return path
