@@ -8,20 +8,12 @@ pure-Python step, which gives the same trajectory to rounding (tests/test_rigid_
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
 
-try:
-    if os.environ.get("QUAD_SITL_NO_JIT"):
-        raise ImportError("disabled by QUAD_SITL_NO_JIT")
-    import numba
-except ImportError:  # pragma: no cover - exercised with QUAD_SITL_NO_JIT
-    numba = None
+from quad_sitl import jit
 
-
-def available() -> bool:
-    return numba is not None
+available = jit.available
 
 
 def new_state():
@@ -83,4 +75,4 @@ def _step(s, dt, fx, fy, fz, mx, my, mz, inv_m, g, ixx, iyy, izz):
         s[i] *= n
 
 
-step = numba.njit(cache=True)(_step) if numba is not None else _step
+step = jit.kernel(_step)
