@@ -7,11 +7,8 @@ Every wait has a wall-clock deadline, so a broken server fails the test instead 
 from __future__ import annotations
 
 import os
-import queue
 import shutil
 import struct
-import subprocess
-import sys
 import threading
 import time
 import zlib
@@ -29,6 +26,7 @@ from quad_sitl.logs.flight_logger import FlightLogger  # noqa: E402
 from quad_sitl.loop import Pacer, Simulation  # noqa: E402
 from quad_sitl.params.store import ParamStore, float32  # noqa: E402
 from quad_sitl.vehicle import load_vehicle  # noqa: E402
+from mavproxy_harness import MAVProxy  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -337,62 +335,22 @@ def test_param_pck_upload_sets_all_or_nothing(emu):
 
 
 # --- MAVProxy ---------------------------------------------------------------------------------
-class MAVProxy:
-    """mavproxy.py headless on a pipe: commands in, lines out (read on a thread)."""
-
-    def __init__(self, port: int, state: Path):
-        script = Path(sys.executable).parent / "mavproxy.py"
-        if not script.exists():
-            script = Path(shutil.which("mavproxy.py") or pytest.skip("mavproxy.py is not installed"))
-        cmd = [sys.executable, str(script), f"--master=tcp:127.0.0.1:{port}",
-               "--default-modules=log,ftp,param", f"--state-basedir={state}", "--streamrate=-1"]
-        self.p = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                  text=True, cwd=state, bufsize=1)
-        self.lines: queue.Queue = queue.Queue()
-        self.seen: list[str] = []
-        threading.Thread(target=lambda: [self.lines.put(x) for x in self.p.stdout], daemon=True).start()
-
-    def send(self, command: str) -> None:
-        self.p.stdin.write(command + "\n")
-        self.p.stdin.flush()
-
-    def expect(self, text: str, timeout: float) -> str:
-        end = time.time() + timeout
-        while time.time() < end:
-            try:
-                line = self.lines.get(timeout=0.1)
-            except queue.Empty:
-                continue
-            self.seen.append(line)
-            if text in line:
-                return line
-        raise AssertionError(f"MAVProxy never printed {text!r}; last output:\n" + "".join(self.seen[-25:]))
-
-    def close(self):
-        try:
-            self.send("exit")
-            self.p.wait(10)
-        except Exception:
-            self.p.kill()
-            self.p.wait(5)
-
-
 def test_mavproxy_param_fetch_by_ftp_log_list_and_download(emu, tmp_path):
-    mp = MAVProxy(emu.tcp, tmp_path)
+    mp = MAVProxy(emu.tcp, tmp_path, "log,ftp,param", streamrate=-1)
     try:
-        mp.expect("online system 1", 20)
+        mp.expect_text("online system 1", 20)
         mp.send("param fetch")
-        mp.expect(f"Received {emu.params.count} parameters (ftp)", 20)
+        mp.expect_text(f"Received {emu.params.count} parameters (ftp)", 20)
         assert emu.server.protocol("ftp").stats["opened:@PARAM/param.pck"] >= 1
         mp.send("param show SYSID_THISMAV")
-        mp.expect("SYSID_THISMAV    1", 5)
+        mp.expect_text("SYSID_THISMAV    1", 5)
         mp.send("log list")
-        mp.expect("Log 2  numLogs 2 lastLog 2", 10)
+        mp.expect_text("Log 2  numLogs 2 lastLog 2", 10)
         mp.send(f"log download 1 {tmp_path / 'mp.bin'}")
-        mp.expect("Finished downloading", 60)
+        mp.expect_text("Finished downloading", 60)
         mp.send("ftp crc /logs/00000001.BIN")
         ref = (emu.log_dir / "00000001.BIN").read_bytes()
-        mp.expect("crc: /logs/00000001.BIN 0x%08x" % (zlib.crc32(ref, 0xFFFFFFFF) ^ 0xFFFFFFFF), 10)
+        mp.expect_text("crc: /logs/00000001.BIN 0x%08x" % (zlib.crc32(ref, 0xFFFFFFFF) ^ 0xFFFFFFFF), 10)
     finally:
         mp.close()
     assert (tmp_path / "mp.bin").read_bytes() == ref

@@ -14,75 +14,15 @@ Truth (mode, armed, altitude) is read from the sim.
 
 from __future__ import annotations
 
-import queue
-import re
-import shutil
-import subprocess
-import sys
-import threading
-import time
 from pathlib import Path
 
 import pytest
 
 from gcs_harness import SimThread
+from mavproxy_harness import MAVProxy
 from mavlink_defs import modes as M
 
 MODULES = "param,ftp,log,mode,arm,cmdlong,wp,misc"
-
-
-def mavproxy_script() -> Path:
-    script = Path(sys.executable).parent / "mavproxy.py"
-    if not script.exists():
-        script = Path(shutil.which("mavproxy.py") or pytest.skip("mavproxy.py is not installed"))
-    return script
-
-
-class MAVProxy:
-    """mavproxy.py as a subprocess; its output lines are read on a thread."""
-
-    def __init__(self, port: int, state: Path, *extra, interactive=True):
-        cmd = [sys.executable, str(mavproxy_script()), f"--master=tcp:127.0.0.1:{port}",
-               f"--default-modules={MODULES}", f"--state-basedir={state}", "--streamrate=4", *extra]
-        if not interactive:
-            cmd.append("--non-interactive")
-        self.p = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                  text=True, cwd=state, bufsize=1)
-        self.lines: queue.Queue = queue.Queue()
-        self.seen: list[str] = []
-        threading.Thread(target=lambda: [self.lines.put(x) for x in self.p.stdout], daemon=True).start()
-
-    def send(self, command: str) -> None:
-        self.p.stdin.write(command + "\n")
-        self.p.stdin.flush()
-
-    def expect(self, pattern: str, timeout: float) -> re.Match:
-        rx = re.compile(pattern)
-        for line in self.seen:
-            m = rx.search(line)
-            if m:
-                return m
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            try:
-                line = self.lines.get(timeout=0.1)
-            except queue.Empty:
-                continue
-            self.seen.append(line)
-            m = rx.search(line)
-            if m:
-                return m
-        raise AssertionError(f"MAVProxy never printed /{pattern}/; last output:\n" + "".join(self.seen[-30:]))
-
-    def close(self):
-        if self.p.poll() is None:
-            try:
-                if self.p.stdin:
-                    self.send("exit")
-                self.p.wait(5)
-            except Exception:
-                self.p.kill()
-                self.p.wait(5)
 
 
 @pytest.fixture
@@ -93,7 +33,7 @@ def emu(tmp_path):
 
 
 def test_non_interactive_param_fetch_by_param_protocol(emu, tmp_path):
-    mp = MAVProxy(emu.port(), tmp_path, "--cmd=set param_ftp False", interactive=False)
+    mp = MAVProxy(emu.port(), tmp_path, MODULES, "--cmd=set param_ftp False", interactive=False)
     try:
         mp.expect(rf"Received {emu.params.count} parameters$", 40)
         saved = mp.expect(r"Saved (\d+) parameters to (.+)$", 10)
@@ -116,7 +56,7 @@ def test_session_fetch_set_guided_takeoff_land_and_log_download(emu, tmp_path):
     from pymavlink import DFReader
 
     st = emu
-    mp = MAVProxy(st.port(), tmp_path)
+    mp = MAVProxy(st.port(), tmp_path, MODULES)
     try:
         mp.expect("online system 1", 30)
         mp.send("param fetch")
