@@ -118,9 +118,11 @@ class Estimator:
         if getattr(self.params, "version", None) != self._pver:
             self._load_params()
         f = frame
+        if f.gps_new:
+            self._st[k.GPS_IN:k.GPS_IN + 8] = (1.0, f.gps_fix, f.gps_num_sats, f.gps_lat_deg, f.gps_lon_deg,
+                                               f.gps_vn, f.gps_ve, f.gps_vd)
         (self.q0, self.q1, self.q2, self.q3, self.roll, self.pitch, self.yaw, self.gyro_x, self.gyro_y,
          self.gyro_z, self.pn, self.pe, self.pd, self.vn, self.ve, self.vd, self.alt_m, self.climb_m_s,
          self.accel_ef_z, self.healthy, self.gps_ok) = k.step(
             self._st, dt_s, f.time_us, f.gyro_x, f.gyro_y, f.gyro_z, f.acc_x, f.acc_y, f.acc_z,
-            f.mag_x, f.mag_y, f.mag_z, f.baro_new, f.baro_alt_m, f.gps_new, f.gps_fix, f.gps_num_sats,
-            f.gps_lat_deg, f.gps_lon_deg, f.gps_vn, f.gps_ve, f.gps_vd)
+            f.mag_x, f.mag_y, f.mag_z, f.baro_new, f.baro_alt_m)

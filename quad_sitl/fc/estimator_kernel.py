@@ -52,7 +52,10 @@ K1, K2, K3, KV1, KV2 = 64, 67, 70, 73, 76  # per axis n, e, d
 LAG_US, GYR_CAL, USE_MAG = 79, 80, 81
 HOME_LAT, HOME_LON, DEG_PER_M_LON = 82, 83, 84
 FIX_HEAD, FIX_COUNT = 85, 86  # ring of recent fixes: oldest index, number held
-N_SCALARS = 87
+# a new fix, written by the Python side on the (5 Hz) ticks that have one: pending flag, fix
+# type, satellites, lat, lon (deg), vn, ve, vd (m/s); passing them every tick costs more
+GPS_IN = 87
+N_SCALARS = 95
 # history row: state minus corrections (pn pe pd vn ve vd), S (n e d), time the row is for
 HIST_W = 10
 HIST = N_SCALARS
@@ -143,11 +146,14 @@ def _calibrate(st, gx, gy, gz, ax, ay, az):
 calibrate = jit.kernel(_calibrate)
 
 
-def _gps_fix(st, time_us, gps_fix, gps_num_sats, gps_lat_deg, gps_lon_deg, gvn, gve, gvd):
-    """A new fix: compare it with the state of GPS_DELAY_MS ago (history ring) and hold the
-    position/velocity errors; derive the GPS attitude reference from the velocity change."""
-    if gps_fix < 3 or gps_num_sats < 6:
+def _gps_fix(st, time_us):
+    """The new fix at GPS_IN: compare it with the state of GPS_DELAY_MS ago (history ring) and
+    hold the position/velocity errors; derive the GPS attitude reference from the velocity change."""
+    g = GPS_IN
+    st[g] = 0.0
+    if st[g + 1] < 3.0 or st[g + 2] < 6.0:
         return
+    gps_lat_deg, gps_lon_deg, gvn, gve, gvd = st[g + 3], st[g + 4], st[g + 5], st[g + 6], st[g + 7]
     mpn = (gps_lat_deg - st[HOME_LAT]) / DEG_PER_M_LAT
     mpe = (gps_lon_deg - st[HOME_LON]) / st[DEG_PER_M_LON]
     st[GPS_LAST_US] = time_us
@@ -218,9 +224,8 @@ def _gps_lost(st):
 gps_lost = jit.kernel(_gps_lost)
 
 
-def _step(st, dt_s, time_us, gx, gy, gz, ax, ay, az, mx, my, mz, baro_new, baro_alt_m,
-          gps_new, gps_fix_type, gps_num_sats, gps_lat_deg, gps_lon_deg, gps_vn, gps_ve, gps_vd):
-    """One tick in place. Returns (q0, q1, q2, q3, roll, pitch, yaw, gyro_x, gyro_y, gyro_z,
+def _step(st, dt_s, time_us, gx, gy, gz, ax, ay, az, mx, my, mz, baro_new, baro_alt_m):
+    """One tick in place (a new GPS fix, if any, already at GPS_IN). Returns (q0, q1, q2, q3, roll, pitch, yaw, gyro_x, gyro_y, gyro_z,
     pn, pe, pd, vn, ve, vd, alt_m, climb_m_s, accel_ef_z, healthy, gps_ok)."""
     if st[INIT] == 0.0:
         initialise(st, ax, ay, az, mx, my, mz, baro_alt_m)
@@ -300,8 +305,8 @@ def _step(st, dt_s, time_us, gx, gy, gz, ax, ay, az, mx, my, mz, baro_new, baro_
     st[S_F + 2] += fd * dt_s
     if baro_new:
         st[EP + 2] = -baro_alt_m - st[POS + 2]
-    if gps_new:
-        gps_fix(st, time_us, gps_fix_type, gps_num_sats, gps_lat_deg, gps_lon_deg, gps_vn, gps_ve, gps_vd)
+    if st[GPS_IN] != 0.0:
+        gps_fix(st, time_us)
     elif st[GPS_OK] != 0.0 and time_us - st[GPS_LAST_US] > GPS_TIMEOUT_US:
         gps_lost(st)
     cyaw, syaw = r11, r21  # yaw-frame axes, good to cos(pitch)
