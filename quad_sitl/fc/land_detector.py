@@ -22,9 +22,12 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from mavlink_defs.log_formats import LogEvent
 from quad_sitl.fc.control_math import lowpass_alpha
 from quad_sitl.fc.motors import SpoolState
+from quad_sitl.jit import kernel
 
 TRIGGER_S = 1.0              # LAND_DETECTOR_TRIGGER_SEC
 MAYBE_TRIGGER_S = 0.2        # LAND_DETECTOR_MAYBE_TRIGGER_SEC
@@ -35,49 +38,63 @@ LARGE_ANGLE_REQUEST_DEG = 15.0   # LAND_CHECK_LARGE_ANGLE_CD
 LARGE_ANGLE_ERROR_DEG = 30.0     # LAND_CHECK_ANGLE_ERROR_DEG
 GRAVITY = 9.80665
 _THROTTLE_UNLIMITED, _GROUND_IDLE = SpoolState.THROTTLE_UNLIMITED, SpoolState.GROUND_IDLE
-_sqrt = math.sqrt
+
+
+@kernel
+def _accel_filter_step(f, a, q0, q1, q2, q3, ax, ay, az):
+    """Rotate the body specific force to NED, add gravity, low-pass into ``f`` (in place);
+    returns the filtered length. Pure arithmetic: one compiled call per tick."""
+    q11, q22, q33 = q1 * q1, q2 * q2, q3 * q3
+    q01, q02, q03, q12, q13, q23 = q0 * q1, q0 * q2, q0 * q3, q1 * q2, q1 * q3, q2 * q3
+    en = (1 - 2 * (q22 + q33)) * ax + 2 * (q12 - q03) * ay + 2 * (q13 + q02) * az
+    ee = 2 * (q12 + q03) * ax + (1 - 2 * (q11 + q33)) * ay + 2 * (q23 - q01) * az
+    ed = 2 * (q13 - q02) * ax + 2 * (q23 + q01) * ay + (1 - 2 * (q11 + q22)) * az
+    fn = f[0] + a * (en - f[0])
+    fe = f[1] + a * (ee - f[1])
+    fd = f[2] + a * (ed + GRAVITY - f[2])
+    f[0] = fn
+    f[1] = fe
+    f[2] = fd
+    return math.sqrt(fn * fn + fe * fe + fd * fd)
 
 
 class LandDetector:
     def __init__(self, dt: float):
-        self.dt = dt
+        self.dt = dt                 # (the property also sets the dt-derived constants)
         self.land_complete = True
         self.land_complete_maybe = True
         self.count = 0               # ticks with all landed criteria met
-        self.accel_filt = [0.0, 0.0, 0.0]   # earth-frame accel, gravity removed (m/s^2)
+        self.accel_filt = np.zeros(3)   # earth-frame accel, gravity removed (m/s^2), kernel state
         self.events: list[int] = []
         # last evaluation, for logs and tests
         self.motor_at_lower_limit = False
         self.accel_stationary = True
         self.descent_rate_low = True
-        self._alpha_dt = None        # dt the accel filter coefficient was computed for
-        self._alpha = 1.0
+
+    @property
+    def dt(self) -> float:
+        return self._dt
+
+    @dt.setter
+    def dt(self, dt: float) -> None:
+        self._dt = dt
+        self.accel_alpha = lowpass_alpha(dt, ACCEL_LPF_HZ)
+        # the triggers in ticks (count < trigger_s / dt), per tick in update()
+        self._trigger_ticks = TRIGGER_S / dt
+        self._trigger_ticks_idle = TRIGGER_S * 0.5 / dt
+        self._maybe_ticks = MAYBE_TRIGGER_S / dt
 
     def update_accel_filter(self, est, acc_body) -> float:
         """1 Hz LPF of the earth-frame acceleration (also used by the crash check); returns
         ``accel_filt_length`` (the FC reuses it for the rest of the tick)."""
         ax, ay, az = acc_body
-        q0, q1, q2, q3 = est.q0, est.q1, est.q2, est.q3
-        # rotate the body specific force to NED and add gravity (each product computed once)
-        q11, q22, q33 = q1 * q1, q2 * q2, q3 * q3
-        q01, q02, q03, q12, q13, q23 = q0 * q1, q0 * q2, q0 * q3, q1 * q2, q1 * q3, q2 * q3
-        en = (1 - 2 * (q22 + q33)) * ax + 2 * (q12 - q03) * ay + 2 * (q13 + q02) * az
-        ee = 2 * (q12 + q03) * ax + (1 - 2 * (q11 + q33)) * ay + 2 * (q23 - q01) * az
-        ed = 2 * (q13 - q02) * ax + 2 * (q23 + q01) * ay + (1 - 2 * (q11 + q22)) * az
-        if self.dt != self._alpha_dt:
-            self._alpha_dt = self.dt
-            self._alpha = lowpass_alpha(self.dt, ACCEL_LPF_HZ)
-        a = self._alpha
-        f = self.accel_filt
-        f[0] = fn = f[0] + a * (en - f[0])
-        f[1] = fe = f[1] + a * (ee - f[1])
-        f[2] = fd = f[2] + a * (ed + GRAVITY - f[2])
-        return _sqrt(fn * fn + fe * fe + fd * fd)
+        return _accel_filter_step(self.accel_filt, self.accel_alpha, est.q0, est.q1, est.q2, est.q3,
+                                  ax, ay, az)
 
     @property
     def accel_filt_length(self) -> float:
-        f = self.accel_filt
-        return math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2])
+        fn, fe, fd = self.accel_filt.tolist()
+        return math.sqrt(fn * fn + fe * fe + fd * fd)
 
     def set_land_complete(self, b: bool) -> bool:
         """Set the flag; returns True when it changed (an event was queued)."""
@@ -109,22 +126,26 @@ class LandDetector:
                     and spool == _THROTTLE_UNLIMITED):
                 changed = self.set_land_complete(False)
         else:
-            trigger_s = TRIGGER_S if spool == _THROTTLE_UNLIMITED else TRIGGER_S * 0.5
-            self.motor_at_lower_limit = ((throttle_mix_min and motors.limit_throttle_lower)
-                                         or spool == _GROUND_IDLE)
-            self.accel_stationary = (self.accel_filt_length if accel_len is None else accel_len) <= ACCEL_MAX
+            self.motor_at_lower_limit = lower = ((throttle_mix_min and motors.limit_throttle_lower)
+                                                 or spool == _GROUND_IDLE)
+            self.accel_stationary = still = \
+                (self.accel_filt_length if accel_len is None else accel_len) <= ACCEL_MAX
             c = est.climb_m_s
-            self.descent_rate_low = -VEL_Z_MAX < c < VEL_Z_MAX        # abs(c) < VEL_Z_MAX
-            if (self.motor_at_lower_limit and lean_request_deg <= LARGE_ANGLE_REQUEST_DEG
-                    and angle_error_deg <= LARGE_ANGLE_ERROR_DEG
-                    and self.accel_stationary and self.descent_rate_low):
-                if self.count < trigger_s / self.dt:
+            self.descent_rate_low = slow = -VEL_Z_MAX < c < VEL_Z_MAX        # abs(c) < VEL_Z_MAX
+            if (lower and lean_request_deg <= LARGE_ANGLE_REQUEST_DEG
+                    and angle_error_deg <= LARGE_ANGLE_ERROR_DEG and still and slow):
+                trigger = self._trigger_ticks if spool == _THROTTLE_UNLIMITED else self._trigger_ticks_idle
+                if self.count < trigger:
                     self.count += 1
                 else:
                     changed = self.set_land_complete(True)
-            else:
+            elif self.count:
                 self.count = 0
-        maybe = self.land_complete or self.count >= MAYBE_TRIGGER_S / self.dt
+            else:               # flying: nothing counted, land_complete_maybe already False
+                if self.land_complete_maybe:
+                    self._set_maybe(False)
+                return False
+        maybe = self.land_complete or self.count >= self._maybe_ticks
         if maybe != self.land_complete_maybe:
             self._set_maybe(maybe)
         return changed

@@ -106,7 +106,7 @@ class RcInput:
                  "throttle_pwm", "channels", "has_seen_rc", "failsafe", "_fs_counter", "throttle_zero", "_t",
                  "_last_nonzero_t", "_sw_current", "_sw_debounce", "_sw_edge_t", "_raw", "_sw_pos", "_lean_key",
                  "ch_roll", "ch_pitch", "ch_thr", "ch_yaw", "fltmode_ch", "fs_thr_enable", "fs_thr_value",
-                 "thr_dz", "speed_up", "speed_dn", "y_rate", "y_expo", "throttle_mid", "_lean", "_yaw_rate",
+                 "thr_dz", "speed_up", "speed_dn", "y_rate", "y_expo", "throttle_mid", "_lean", "_lean_rp", "_lean_free", "_yaw_rate",
                  "_climb", "__dict__")
 
 
@@ -129,7 +129,7 @@ class RcInput:
         self._sw_edge_t = 0.0
         self._raw = None               # the channels last decoded (decoding is skipped while equal)
         self._sw_pos = None            # switch position of those channels (None: no valid signal)
-        self._lean_key = None          # get_pilot_desired_lean_angles: sticks and limit of the cache
+        self._lean_key = None          # get_pilot_desired_lean_angles: ANGLE_MAX of the cache (None: stale)
         self._yaw_rate = self._climb = None   # pilot yaw rate / climb rate of the decoded sticks
         self._refresh()
 
@@ -157,7 +157,7 @@ class RcInput:
         """Decode the channels (radio.cpp read_radio); ``armed`` gates the failsafe."""
         if getattr(self.params, "version", None) != self._version:
             self._refresh()
-        self._t += dt
+        self._t = t = self._t + dt
         # the sticks rarely move between ticks: decode only when the channels changed
         raw = self._raw
         if raw is None or type(channels) is not type(raw) or channels != raw:
@@ -165,12 +165,15 @@ class RcInput:
         thr_pwm = self.throttle_pwm
         if thr_pwm > 0:
             self.has_seen_rc = True
-        self._update_failsafe(thr_pwm, armed)
+        if thr_pwm >= self.fs_thr_value and self._fs_counter == 0 and self.fs_thr_enable != 0:
+            self.failsafe = False           # _update_failsafe's usual outcome: good signal
+        else:
+            self._update_failsafe(thr_pwm, armed)
         # ap.throttle_zero: immediately false on throttle, true after 400 ms at zero
         if self.throttle_in > 0:
-            self._last_nonzero_t = self._t
+            self._last_nonzero_t = t
             self.throttle_zero = False
-        elif self._t - self._last_nonzero_t > THROTTLE_ZERO_DEBOUNCE_S:
+        elif t - self._last_nonzero_t > THROTTLE_ZERO_DEBOUNCE_S:
             self.throttle_zero = True
 
     def _decode(self, channels) -> None:
@@ -189,7 +192,7 @@ class RcInput:
         self.throttle_in = self.ch_thr.range(thr_pwm if thr_pwm > 0 else self.ch_thr.rmin)
         k = 1.0 / ROLL_PITCH_YAW_INPUT_MAX
         self.roll, self.pitch, self.yaw = self.roll_in * k, self.pitch_in * k, self.yaw_in * k
-        self._yaw_rate = self._climb = None
+        self._yaw_rate = self._climb = self._lean_key = None   # the pilot demands of these sticks
         pos = None
         if self.fltmode_ch > 0:
             pwm = self._pwm(self.fltmode_ch)
@@ -244,30 +247,55 @@ class RcInput:
 
     def get_pilot_desired_lean_angles(self, angle_max_rad: float, angle_limit_rad: float):
         """(roll, pitch) rad from the sticks; ANGLE_MAX at full stick, circular limit."""
-        if self.no_input():
+        if self.failsafe or not self.has_seen_rc:          # no_input()
             return 0.0, 0.0
-        # rc_input_to_roll_pitch, with the part that only depends on the sticks and ANGLE_MAX
-        # cached: in ALT_HOLD the limit moves every tick, the sticks rarely
-        key = (self.roll, self.pitch, angle_max_rad)
-        if key != self._lean_key:
-            self._lean_key = key
-            amax = math.degrees(angle_max_rad)
-            amax = 85.0 if 85.0 < amax else amax
-            k = math.radians(amax)
-            tx = -math.tan(k * self.pitch)
-            ty = math.tan(k * self.roll)
+        if angle_max_rad != self._lean_key:
+            self._stick_lean(angle_max_rad)
+        if self._lean_free:
+            return self._lean_rp
+        return self._limit_lean(self._lean, angle_limit_rad)
+
+    def pilot_lean_angles(self, att):
+        """get_pilot_desired_lean_angles(ANGLE_MAX, alt-hold lean limit) of the attitude
+        controller ``att``; the limit is only asked for when the sticks may exceed it."""
+        if self.failsafe or not self.has_seen_rc:          # no_input()
+            return 0.0, 0.0
+        angle_max_rad = att.lean_angle_max_rad()
+        if angle_max_rad != self._lean_key:
+            self._stick_lean(angle_max_rad)
+        if self._lean_free:
+            return self._lean_rp
+        return self._limit_lean(self._lean, att.get_althold_lean_angle_max_rad())
+
+    def _stick_lean(self, angle_max_rad: float) -> None:
+        """rc_input_to_roll_pitch, the part that only depends on the sticks and ANGLE_MAX,
+        cached until the next decode or ANGLE_MAX change (in ALT_HOLD the limit moves every
+        tick, the sticks rarely)."""
+        self._lean_key = angle_max_rad
+        amax = math.degrees(angle_max_rad)
+        amax = 85.0 if 85.0 < amax else amax
+        k = math.radians(amax)
+        tx = -math.tan(k * self.pitch)
+        ty = math.tan(k * self.roll)
+        pitch = -math.atan(tx)
+        n = math.hypot(tx, ty)
+        roll = math.atan(math.cos(pitch) * ty)
+        self._lean = (amax, tx, ty, n, roll, pitch, math.tan(k))
+        self._lean_rp = (roll, pitch)
+        # below tan(min(ANGLE_MAX, 10 deg)) no limit can cut the lean (the limit is >= 10 deg)
+        self._lean_free = n <= (math.tan(math.radians(amax if amax < 10.0 else 10.0)) if amax > 0.0 else 0.0)
+
+    @staticmethod
+    def _limit_lean(lean, angle_limit_rad: float):
+        amax, tx, ty, n, roll, pitch, tan_amax = lean
+        lim = math.degrees(angle_limit_rad)
+        lim = 10.0 if 10.0 > lim else lim
+        lim = tan_amax if amax < lim else math.tan(math.radians(lim))
+        if n > lim:
+            tx *= lim / n
+            ty *= lim / n
             pitch = -math.atan(tx)
-            self._lean = (amax, tx, ty, math.hypot(tx, ty), math.atan(math.cos(pitch) * ty), pitch)
-        amax, tx, ty, n, roll, pitch = self._lean
-        if n > 0.0:    # centred sticks (n = 0) are never beyond the limit (>= tan 10 deg)
-            lim = math.degrees(angle_limit_rad)
-            lim = 10.0 if 10.0 > lim else lim
-            lim = math.tan(math.radians(amax if amax < lim else lim))
-            if n > lim:
-                tx *= lim / n
-                ty *= lim / n
-                pitch = -math.atan(tx)
-                roll = math.atan(math.cos(pitch) * ty)
+            roll = math.atan(math.cos(pitch) * ty)
         return roll, pitch
 
     def get_pilot_desired_yaw_rate(self) -> float:

@@ -1,9 +1,11 @@
 """The supervisors of the flight controller's tick (ArduCopter motors.cpp, radio.cpp,
-events.cpp, crash_check.cpp, Copter::update_throttle_mix / update_throttle_hover).
+events.cpp, crash_check.cpp).
 
 A mixin of ``FlightController`` (controller.py): the methods use its state (``rc``, ``arming``,
-``attitude``, ``motors``, ``land``, ``est``, ``mode`` ...) and are called from its ``update``.
-Parameters they read every tick are cached by ``FlightController._load_cfg``.
+``attitude``, ``motors``, ``land``, ``est``, ``mode`` ...). ``update`` decides each check's usual
+outcome itself (nothing to do, a timer reset) and calls the method only when it may act; the
+auto-armed flag, Copter::update_throttle_mix and update_throttle_hover are written out in
+``update``. Parameters they read every tick are cached by ``FlightController._load_cfg``.
 """
 
 from __future__ import annotations
@@ -13,7 +15,6 @@ import math
 from mavlink_defs import modes as M
 from mavlink_defs.log_formats import LogErrorSubsystem
 from quad_sitl.fc.arming import SEV_CRITICAL, SEV_WARNING
-from quad_sitl.fc.land_detector import LARGE_ANGLE_ERROR_DEG, LARGE_ANGLE_REQUEST_DEG
 
 SEV_EMERGENCY = 0
 CRASH_TRIGGER_S = 2.0          # CRASH_CHECK_TRIGGER_SEC
@@ -33,17 +34,6 @@ class Supervisors:
     __slots__ = ()
 
     # --- supervisors ---------------------------------------------------------------------------------
-    def _update_auto_armed(self) -> None:
-        """ap.auto_armed: armed and the throttle has been raised (manual modes: and not zero)."""
-        rc, armed = self.rc, self.arming.armed
-        if self.auto_armed:
-            if not armed:
-                self.auto_armed = False
-            elif self.mode.has_manual_throttle and rc.throttle_zero and not self.failsafe_radio:
-                self.auto_armed = False
-        elif armed and not rc.throttle_zero:
-            self.auto_armed = True
-
     def _stick_arming(self, dt: float) -> None:
         """arm_motors_check: throttle down + full right yaw 2 s arms, full left 2 s disarms."""
         rudder = self._arming_rudder
@@ -152,42 +142,3 @@ class Supervisors:
             self.messages.append((SEV_EMERGENCY, f"Crash: Disarming: AngErr={err:.0f}>"
                                   f"{CRASH_ANGLE_DEVIATION_DEG:.0f}, Accel={acc:.1f}<{CRASH_ACCEL_MAX:.1f}"))
             self.disarm(True, "crash")
-
-    def _update_throttle_mix(self, lean_deg: float | None = None, err_deg: float | None = None,
-                             acc_len: float | None = None) -> None:
-        """Copter::update_throttle_mix: favour attitude (mix max) unless landing or idle.
-        ``lean_deg``, ``err_deg``, ``acc_len``: this tick's lean request, attitude error and
-        filtered accel if known."""
-        att = self.attitude
-        if not self.arming.armed or self.land.land_complete:
-            att.set_throttle_mix_min()
-        elif self.mode.has_manual_throttle:
-            if self.rc.throttle_in <= 0:
-                att.set_throttle_mix_min()
-            else:
-                att.set_throttle_mix_man()
-        else:
-            if lean_deg is None:
-                lean_deg = self._lean_request_deg()
-            if err_deg is None:
-                err_deg = att.get_att_error_angle_rad() * RAD2DEG
-            large_request = lean_deg > LARGE_ANGLE_REQUEST_DEG
-            large_error = err_deg > LARGE_ANGLE_ERROR_DEG
-            moving = (self.land.accel_filt_length if acc_len is None else acc_len) > LAND_CHECK_ACCEL_MOVING
-            no_descent = self.pos_z.vel_desired >= 0.0
-            if (large_request and not self.mode.is_landing) or large_error or moving or no_descent:
-                att.set_throttle_mix_max(self.pos_z.vel_z_control_ratio)
-            else:
-                att.set_throttle_mix_min()
-
-    def _update_throttle_hover(self) -> None:
-        """Copter::update_throttle_hover: learn MOT_THST_HOVER in level, steady, auto-throttle flight."""
-        if not self.arming.armed or self.land.land_complete or self.mode.has_manual_throttle:
-            return
-        if abs(self.pos_z.vel_desired) >= FLT_EPSILON:   # is_zero() on a float32, as ArduPilot
-            return
-        est, tilt = self.est, HOVER_LEARN_MAX_TILT
-        # abs(x) < c written as -c < x < c
-        if (self.motors.get_throttle() > 0.0 and -0.6 < est.climb_m_s < 0.6
-                and -tilt < est.roll < tilt and -tilt < est.pitch < tilt):
-            self.motors.update_throttle_hover(self.dt)

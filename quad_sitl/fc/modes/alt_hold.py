@@ -10,7 +10,6 @@ from __future__ import annotations
 
 from mavlink_defs import modes as M
 from quad_sitl.fc.modes.base import AltHoldState, Mode
-from quad_sitl.fc.motors import DesiredSpoolState
 
 
 class AltHold(Mode):
@@ -24,44 +23,53 @@ class AltHold(Mode):
     def load_run_params(self, p) -> None:
         self.p_speed_up = float(p.get("PILOT_SPEED_UP"))
         self.p_accel_z = float(p.get("PILOT_ACCEL_Z"))
+        self.p_tkoff_alt = min(max(float(p.get("PILOT_TKOFF_ALT")), 0.0), 1000.0)
+        self._limits_dn = None          # set_max_speed_accel_z again
 
     def _limits(self, fc) -> None:
-        self.check_run_params(fc)
-        fc.pos_z.set_max_speed_accel_z(-self.pilot_speed_dn(fc), self.p_speed_up, self.p_accel_z)
+        """PosControlZ speed and accel limits; set again only when they change (the limits
+        are the pilot speeds: parameters, cached per params.version)."""
+        v = getattr(fc.params, "version", None)           # check_run_params(fc)
+        if v is None or v != self._run_params_version:
+            self._run_params_version = v
+            self.load_run_params(fc.params)
+        dn = fc.rc.speed_dn                                 # pilot_speed_dn(fc)
+        if dn != self._limits_dn:
+            fc.pos_z.set_max_speed_accel_z(-dn, self.p_speed_up, self.p_accel_z)
+            self._limits_dn = dn
 
     def init(self, fc, ignore_checks: bool) -> bool:
         if not fc.pos_z.is_active_z():
             fc.pos_z.init_z_controller()
+        self._run_params_version = None   # other modes set other limits: load and set them
         self._limits(fc)
         fc.attitude.rate_y_tc = float(fc.params.get("PILOT_Y_RATE_TC"))
         return True
 
     def run(self, fc) -> None:
-        att, rc, pz, p = fc.attitude, fc.rc, fc.pos_z, fc.params
+        att, rc, pz = fc.attitude, fc.rc, fc.pos_z
         self._limits(fc)
-        roll, pitch = rc.get_pilot_desired_lean_angles(att.lean_angle_max_rad(),
-                                                       att.get_althold_lean_angle_max_rad())
+        roll, pitch = rc.pilot_lean_angles(att)
         yaw_rate = rc.get_pilot_desired_yaw_rate()
         climb = rc.get_pilot_desired_climb_rate()
-        lo, hi = -self.pilot_speed_dn(fc), self.p_speed_up     # min(max(climb, lo), hi)
+        lo, hi = -rc.speed_dn, self.p_speed_up             # min(max(climb, lo), hi)
         climb = lo if lo > climb else climb
         climb = hi if hi < climb else climb
         st = self.state = self.get_alt_hold_state(fc, climb)
-        if st == AltHoldState.MOTOR_STOPPED:
+        if st == AltHoldState.FLYING:       # (get_alt_hold_state asked for THROTTLE_UNLIMITED)
+            pz.set_pos_target_z_from_climb_rate_cm(climb)
+        elif st == AltHoldState.MOTOR_STOPPED:
             att.reset_rate_controller_I_terms()
             att.reset_yaw_target_and_rate(False)
             pz.relax_z_controller(0.0)           # throttle decays to zero
-        elif st in (AltHoldState.LANDED_GROUND_IDLE, AltHoldState.LANDED_PRE_TAKEOFF):
+        elif st == AltHoldState.TAKEOFF:
+            if not self.takeoff.running:
+                self.takeoff.start(fc, self.p_tkoff_alt)
+            self.takeoff.do_pilot_takeoff(fc, climb)
+        else:                                    # Landed_Ground_Idle / Landed_Pre_Takeoff
             if st == AltHoldState.LANDED_GROUND_IDLE:
                 att.reset_yaw_target_and_rate()
             att.reset_rate_controller_I_terms_smoothly()
             pz.relax_z_controller(0.0)
-        elif st == AltHoldState.TAKEOFF:
-            if not self.takeoff.running:
-                self.takeoff.start(fc, min(max(float(p.get("PILOT_TKOFF_ALT")), 0.0), 1000.0))
-            self.takeoff.do_pilot_takeoff(fc, climb)
-        else:
-            fc.motors.set_desired_spool_state(DesiredSpoolState.THROTTLE_UNLIMITED)
-            pz.set_pos_target_z_from_climb_rate_cm(climb)
         att.input_euler_angle_roll_pitch_euler_rate_yaw(roll, pitch, yaw_rate)
         pz.update_z_controller()
