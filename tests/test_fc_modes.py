@@ -352,13 +352,58 @@ def test_flight_mode_switch_bands():
     assert s.fc.mode_num == M.ACRO
 
 
-def test_radio_failsafe_lands():
-    s = Sim()
+def test_radio_failsafe_lands_with_fs_thr_enable_land():
+    s = Sim(FS_THR_ENABLE=3)
     s.takeoff_to(4.0)
     s.rc[2] = 950                           # below FS_THR_VALUE 975
     s.run(0.1)
     assert s.fc.failsafe_radio and s.fc.mode_num == M.LAND
     assert (4, "Radio Failsafe") in s.fc.messages
+    assert s.fc.mode_changes[-1] == (M.LAND, M.MODE_REASONS["radio_failsafe"])
+
+
+def _truth_ne(s):
+    return s.plant.body.state[0], s.plant.body.state[1]
+
+
+def test_radio_failsafe_returns_home_and_lands():
+    """FS_THR_ENABLE 1 (default) with GPS and home: RTL from 20 m out, land, disarm."""
+    s = Sim()
+    s.takeoff_to(10.0, "GUIDED")
+    home_n, home_e = _truth_ne(s)
+    assert s.fc.guided_goto_ned(home_n + 20.0, home_e, -10.0)[0]
+    s.run(20.0)
+    n, e = _truth_ne(s)
+    assert math.hypot(n - home_n - 20.0, e - home_e) < 1.0
+    s.rc[2] = 950                           # radio lost
+    s.run(0.1)
+    assert s.fc.failsafe_radio and s.fc.mode_num == M.RTL
+    assert s.fc.mode_changes[-1] == (M.RTL, M.MODE_REASONS["radio_failsafe"])
+    t0 = s.t
+    while s.fc.armed and s.t < t0 + 90.0:
+        s.run(0.5)
+    n, e = _truth_ne(s)
+    assert not s.fc.armed and s.fc.arming.last_method == "landed"
+    assert math.hypot(n - home_n, e - home_e) < 2.0, f"landed {math.hypot(n - home_n, e - home_e):.2f} m from home"
+    assert s.alt < 0.3
+
+
+def test_radio_failsafe_without_gps_lands():
+    s = Sim(FS_THR_ENABLE=1)
+    s.takeoff_to(4.0)
+    s.fc.est.gps_ok = False                  # (re-set below every tick: no position estimate)
+    s.rc[2] = 950
+    s.run(0.1, lambda sim: setattr(sim.fc.est, "gps_ok", False))
+    assert s.fc.mode_num == M.LAND and s.fc.failsafe_radio
+
+
+def test_battery_failsafe_rtl_action_returns_home():
+    s = Sim(BATT_LOW_TIMER=1, BATT_FS_LOW_ACT=2)
+    s.takeoff_to(4.0)
+    s.params.set("BATT_LOW_VOLT", 12.5)
+    s.run(1.6)
+    assert s.fc.failsafe_battery == 1 and s.fc.mode_num == M.RTL
+    assert s.fc.mode_changes[-1] == (M.RTL, M.MODE_REASONS["battery_failsafe"])
 
 
 # --- thesis gains (Table 3.2 via the official 3.2 -> 4.x conversion) -------------------------------------

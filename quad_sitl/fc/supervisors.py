@@ -24,6 +24,12 @@ CRASH_ACCEL_MAX = 3.0          # m/s^2
 LAND_CHECK_ACCEL_MOVING = 3.0  # m/s^2
 STICK_ARM_S = 2.0              # ARM_DELAY / DISARM_DELAY of arm_motors_check (20 x 0.1 s)
 FS_OPTION_CONTINUE_IF_LANDING = 8
+# Copter::FailsafeAction (the values of BATT_FS_LOW_ACT / BATT_FS_CRT_ACT)
+FS_ACT_NONE, FS_ACT_LAND, FS_ACT_RTL, FS_ACT_SMARTRTL_OR_RTL, FS_ACT_SMARTRTL_OR_LAND, FS_ACT_TERMINATE, \
+    FS_ACT_AUTO_LAND_START_OR_RTL, FS_ACT_BRAKE_OR_LAND = range(8)
+# FS_THR_ENABLE -> action (failsafe_radio_on_event); 2 (continue mission) is RTL outside AUTO
+FS_THR_ACTIONS = {0: FS_ACT_NONE, 1: FS_ACT_RTL, 2: FS_ACT_RTL, 3: FS_ACT_LAND, 4: FS_ACT_SMARTRTL_OR_RTL,
+                  5: FS_ACT_SMARTRTL_OR_LAND, 6: FS_ACT_AUTO_LAND_START_OR_RTL, 7: FS_ACT_BRAKE_OR_LAND}
 ERR_OCCURRED, ERR_RESOLVED, ERR_CRASH = 1, 0, 1
 FLT_EPSILON = 1.1920929e-07  # cm/s: the climb target must be exactly zero to learn the hover throttle
 RAD2DEG = 180.0 / math.pi    # x * RAD2DEG == math.degrees(x), bit for bit, without the call
@@ -60,9 +66,28 @@ class Supervisors:
         return self.land_complete
 
     def _failsafe_land(self, reason: str) -> None:
-        """set_mode_land_with_pause (RTL and SmartRTL need GPS modes not emulated -> LAND)."""
+        """set_mode_land_with_pause."""
         if self.set_mode(M.LAND, reason=reason)[0]:
             self.modes[M.LAND].set_land_pause(True)
+
+    def _failsafe_action(self, action: int, reason: str) -> None:
+        """Copter::do_failsafe_action. RTL needs a position estimate and a home (set_mode
+        refuses it otherwise) and falls back to LAND; SmartRTL and AUTO are not emulated, so
+        their actions take the fallback ArduPilot takes when they cannot start."""
+        if action == FS_ACT_NONE:
+            return
+        # (LAND while already in LAND: the pause ends at once, 4 s after the landing began)
+        if action == FS_ACT_TERMINATE:
+            self.disarm(True, reason)
+        elif action in (FS_ACT_RTL, FS_ACT_SMARTRTL_OR_RTL, FS_ACT_AUTO_LAND_START_OR_RTL):
+            if not self.set_mode(M.RTL, reason=reason)[0]:
+                self._failsafe_land(reason)
+        elif action == FS_ACT_BRAKE_OR_LAND:
+            if not self.set_mode(M.BRAKE, reason=reason)[0]:
+                self.messages.append((SEV_WARNING, "Trying Land Mode"))
+                self._failsafe_land(reason)
+        else:                                   # LAND, SmartRTL or LAND, unknown
+            self._failsafe_land(reason)
 
     def _radio_failsafe_check(self) -> None:
         fs = self.rc.failsafe
@@ -77,15 +102,21 @@ class Supervisors:
         self.errors.append((sub, ERR_OCCURRED))
         if not self.armed:
             return
+        enable = int(self.params.get("FS_THR_ENABLE"))
+        action = FS_THR_ACTIONS.get(enable, FS_ACT_LAND)
         if self._should_disarm_on_failsafe():
             self.messages.append((SEV_WARNING, "Radio Failsafe - Disarming"))
             self.disarm(True, "radio_failsafe")
+            return
+        if self.mode.is_landing and self.failsafe_battery:
+            self.messages.append((SEV_WARNING, "Radio + Battery Failsafe - Continuing Landing"))
+            action = FS_ACT_LAND
         elif self.mode.is_landing and int(self.params.get("FS_OPTIONS")) & FS_OPTION_CONTINUE_IF_LANDING:
             self.messages.append((SEV_WARNING, "Radio Failsafe - Continuing Landing"))
+            action = FS_ACT_LAND
         else:
             self.messages.append((SEV_WARNING, "Radio Failsafe"))
-            if int(self.params.get("FS_THR_ENABLE")) != 0:
-                self._failsafe_land("radio_failsafe")
+        self._failsafe_action(action, "radio_failsafe")
 
     def _battery_failsafe_check(self, dt: float) -> None:
         """AP_BattMonitor low/critical voltage for BATT_LOW_TIMER s -> BATT_FS_*_ACT (while armed)."""
@@ -110,11 +141,13 @@ class Supervisors:
             self.messages.append((SEV_WARNING, "Battery Failsafe - Disarming"))
             self.disarm(True, "battery_failsafe")
             return
-        self.messages.append((SEV_WARNING, "Battery Failsafe"))
-        if action == 5:
-            self.disarm(True, "battery_failsafe")   # terminate
-        elif action != 0:
-            self._failsafe_land("battery_failsafe")
+        if (self.mode.is_landing and action != FS_ACT_NONE
+                and int(p.get("FS_OPTIONS")) & FS_OPTION_CONTINUE_IF_LANDING):
+            self.messages.append((SEV_WARNING, "Battery Failsafe - Continuing Landing"))
+            action = FS_ACT_LAND
+        else:
+            self.messages.append((SEV_WARNING, "Battery Failsafe"))
+        self._failsafe_action(action, "battery_failsafe")
 
     def _crash_check(self, dt: float, err_deg: float | None = None, acc_len: float | None = None) -> None:
         """Lean > 15 deg, attitude error > 30 deg, not accelerating, for 2 s -> disarm.
