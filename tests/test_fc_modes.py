@@ -391,9 +391,11 @@ def test_radio_failsafe_returns_home_and_lands():
 def test_radio_failsafe_without_gps_lands():
     s = Sim(FS_THR_ENABLE=1)
     s.takeoff_to(4.0)
-    s.fc.est.gps_ok = False                  # (re-set below every tick: no position estimate)
+    s.params.set("SIM_GPS_DISABLE", 1)       # receiver loses its fix
+    s.run(1.5)                               # past the estimator's 1 s GPS timeout
+    assert not s.fc.est.gps_ok
     s.rc[2] = 950
-    s.run(0.1, lambda sim: setattr(sim.fc.est, "gps_ok", False))
+    s.run(0.1)
     assert s.fc.mode_num == M.LAND and s.fc.failsafe_radio
 
 
