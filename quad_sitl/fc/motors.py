@@ -17,9 +17,8 @@ from __future__ import annotations
 
 import math
 
-from quad_sitl.fc.control_math import lowpass_alpha
-from quad_sitl.fc.mixer_quad import check_for_failed_motor_quad, output_armed_stabilizing_quad
-from quad_sitl.fc.pid import _param
+from quad_sitl.fc import motors_kernel as K
+from quad_sitl.fc.mixer_quad import check_for_failed_motor_quad
 from quad_sitl.fc.thrust_linear import ThrustLinearization
 
 THST_HOVER_MIN = 0.125          # AP_MOTORS_THST_HOVER_MIN
@@ -33,13 +32,6 @@ FRAMES = {
     "quad_plus": ((90.0, 1.0, 2), (-90.0, 1.0, 4), (0.0, -1.0, 1), (180.0, -1.0, 3)),
 }
 
-DEFAULTS = {
-    "MOT_SPIN_ARM": 0.10, "MOT_SPIN_MIN": 0.15, "MOT_SPIN_MAX": 0.95, "MOT_THST_EXPO": 0.65,
-    "MOT_THST_HOVER": 0.35, "MOT_HOVER_LEARN": 2, "MOT_BAT_VOLT_MAX": 0.0, "MOT_BAT_VOLT_MIN": 0.0,
-    "MOT_PWM_MIN": 1000, "MOT_PWM_MAX": 2000, "MOT_YAW_HEADROOM": 200, "MOT_SPOOL_TIME": 0.5, "MOT_SPOOL_TIM_DN": 0.0,
-    "MOT_SAFE_TIME": 1.0, "MOT_SAFE_DISARM": 0, "MOT_SLEW_UP_TIME": 0.0, "MOT_SLEW_DN_TIME": 0.0,
-}
-
 
 class SpoolState:
     SHUT_DOWN, GROUND_IDLE, SPOOLING_UP, THROTTLE_UNLIMITED, SPOOLING_DOWN = 0, 1, 2, 3, 4
@@ -51,23 +43,22 @@ class DesiredSpoolState:
     NAMES = ("SHUT_DOWN", "GROUND_IDLE", "THROTTLE_UNLIMITED")
 
 
-_SD, _GI, _SU, _TU, _SDN = 0, 1, 2, 3, 4      # SpoolState
-_WANT_SD, _WANT_GI, _WANT_TU = 0, 1, 2        # DesiredSpoolState
+_SD, _WANT_SD = SpoolState.SHUT_DOWN, DesiredSpoolState.SHUT_DOWN
 
 
 class MotorsMatrix:
     # CPython 3.11 keeps more than 30 instance attributes in a plain dict (slower loads and
     # stores); the attributes set in __init__ are slots. __dict__ stays for anything else.
+    # The numeric state lives in ``_s`` (motors_kernel layout); the attributes the other FC
+    # components read or write every tick are plain slots, mirrored from the kernel's result.
     __slots__ = ("params", "frame", "dt", "roll_factor", "pitch_factor", "yaw_factor", "test_order",
-                 "num_motors", "thr_lin", "_roll_in", "_pitch_in", "_yaw_in", "_throttle_in",
-                 "_throttle_avg_max", "_throttle_filter", "_throttle_filter_hz", "_throttle_filter_key",
-                 "_throttle_filter_alpha", "_fail_filt_dt", "_fail_filt_alpha", "_throttle_out", "_armed",
-                 "interlock", "_spool_desired", "_spool_state", "_spin_up_ratio", "_throttle_thrust_max",
-                 "_disarm_safe_timer", "thrust_rpyt_out", "actuator", "_thrust_filt", "thrust_boost",
-                 "thrust_balanced", "th_limit", "limit_roll_pitch", "limit_yaw", "limit_throttle_lower",
-                 "limit_throttle_upper", "pwm", "_pver", "_hover_param", "_throttle_hover", "spin_arm",
-                 "pwm_min", "pwm_max", "yaw_headroom", "spool_time", "spool_down_time", "safe_time",
-                 "safe_disarm", "slew_up_time", "slew_dn_time", "hover_learn", "__dict__")
+                 "num_motors", "thr_lin", "_s", "_roll_in", "_pitch_in", "_yaw_in", "_throttle_in",
+                 "_throttle_avg_max", "_throttle_filter", "_throttle_filter_hz", "_throttle_out", "_armed",
+                 "interlock", "_spool_desired", "_spool_state", "_throttle_thrust_max", "thrust_balanced",
+                 "th_limit", "limit_roll_pitch", "limit_yaw", "limit_throttle_lower", "limit_throttle_upper",
+                 "pwm", "_pver", "_hover_param", "_throttle_hover", "spin_arm", "pwm_min", "pwm_max",
+                 "yaw_headroom", "spool_time", "spool_down_time", "safe_time", "safe_disarm", "slew_up_time",
+                 "slew_dn_time", "hover_learn", "__dict__")
 
     def __init__(self, params, frame: str = "quad_x", loop_rate_hz: float = 400.0):
         self.params = params
@@ -81,50 +72,43 @@ class MotorsMatrix:
         self.roll_factor, self.pitch_factor, self.yaw_factor = norm(rf), norm(pf), norm(yf)
         self.test_order = [o for _, _, o in geo]
         self.num_motors = len(geo)
+        assert self.num_motors == K.NUM_MOTORS, "the output kernel is written for quads"
         self.thr_lin = ThrustLinearization()
+        s = self._s = K.new_state(K.SIZE)
+        s[K.ROLL_F:K.ROLL_F + 4] = self.roll_factor
+        s[K.PITCH_F:K.PITCH_F + 4] = self.pitch_factor
+        s[K.YAW_F:K.YAW_F + 4] = self.yaw_factor
+        s[K.LIFT_MAX] = s[K.BATT_FILT] = s[K.BALANCED] = 1.0
         # inputs
         self._roll_in = self._pitch_in = self._yaw_in = 0.0
         self._throttle_in = 0.0
         self._throttle_avg_max = 0.0
         self._throttle_filter = 0.0
         self._throttle_filter_hz = 0.0
-        self._throttle_filter_key = None        # (dt, cut-off) of the cached filter coefficient
-        self._throttle_filter_alpha = 1.0
-        self._fail_filt_dt = None               # dt of the cached failed-motor filter coefficient
-        self._fail_filt_alpha = 0.0
         self._throttle_out = 0.0
         # state
         self._armed = False
         self.interlock = True
         self._spool_desired = _WANT_SD
         self._spool_state = _SD
-        self._spin_up_ratio = 0.0
         self._throttle_thrust_max = 0.0
-        self._disarm_safe_timer = 0.0
-        self.thrust_rpyt_out = [0.0] * self.num_motors
-        self.actuator = [0.0] * self.num_motors
-        self._thrust_filt = [0.0] * self.num_motors
-        self.thrust_boost = False
         self.thrust_balanced = True
-        self.th_limit = 1.0
+        self.th_limit = 1.0             # (copied into the kernel state by _refresh)
         self.limit_roll_pitch = self.limit_yaw = True
         self.limit_throttle_lower = self.limit_throttle_upper = True
         self.pwm = [1000.0] * self.num_motors
         self._pver = None
         self._hover_param = None
-        self._throttle_hover = DEFAULTS["MOT_THST_HOVER"]
         self._refresh()
 
     # --- parameters --------------------------------------------------------------------------
-    def _p(self, name):
-        v = _param(self.params, name)
-        return float(DEFAULTS[name] if v is None else v)
-
     def _refresh(self):
-        self._pver = getattr(self.params, "version", None)
-        p = self._p
-        self.thr_lin.configure(p("MOT_THST_EXPO"), p("MOT_SPIN_MIN"), p("MOT_SPIN_MAX"),
-                               p("MOT_BAT_VOLT_MAX"), p("MOT_BAT_VOLT_MIN"))
+        params = self.params
+        self._pver = params.version
+        p = lambda name: float(params.get(name))       # noqa: E731
+        tl = self.thr_lin
+        tl.configure(p("MOT_THST_EXPO"), p("MOT_SPIN_MIN"), p("MOT_SPIN_MAX"),
+                     p("MOT_BAT_VOLT_MAX"), p("MOT_BAT_VOLT_MIN"))
         self.spin_arm = p("MOT_SPIN_ARM")
         self.pwm_min, self.pwm_max = p("MOT_PWM_MIN"), p("MOT_PWM_MAX")
         self.yaw_headroom = p("MOT_YAW_HEADROOM") * 0.001
@@ -140,6 +124,13 @@ class MotorsMatrix:
         if hover != self._hover_param:          # a GCS/param-file change overrides the learnt value
             self._hover_param = hover
             self._throttle_hover = hover
+        s = self._s
+        s[K.SPIN_ARM], s[K.SPIN_MIN], s[K.SPIN_MAX], s[K.EXPO] = self.spin_arm, tl.spin_min, tl.spin_max, tl.expo
+        s[K.VBAT_MAX], s[K.VBAT_MIN] = tl.batt_voltage_max, tl.batt_voltage_min
+        s[K.PWM_MIN], s[K.PWM_MAX], s[K.YAW_HEADROOM] = self.pwm_min, self.pwm_max, self.yaw_headroom
+        s[K.SPOOL_TIME], s[K.SPOOL_DN_TIME] = self.spool_time, self.spool_down_time
+        s[K.SAFE_TIME], s[K.SAFE_DISARM] = self.safe_time, float(self.safe_disarm)
+        s[K.SLEW_UP_TIME], s[K.SLEW_DN_TIME], s[K.TH_LIMIT] = self.slew_up_time, self.slew_dn_time, self.th_limit
 
     # --- inputs ----------------------------------------------------------------------------------
     def set_roll(self, v: float) -> None:
@@ -235,220 +226,40 @@ class MotorsMatrix:
     # --- the output pipeline ------------------------------------------------------------------------
     def output(self, batt_voltage_v: float, dt: float | None = None) -> list:
         """One tick: returns the 4 motor PWM values (us), motor order 1..4."""
-        if getattr(self.params, "version", None) != self._pver:
+        if self.params.version != self._pver:
             self._refresh()
-        dt = self.dt if dt is None else dt
-        # throttle filter
-        if self._armed:
-            key = (dt, self._throttle_filter_hz)
-            if key != self._throttle_filter_key:
-                self._throttle_filter_key = key
-                self._throttle_filter_alpha = lowpass_alpha(dt, self._throttle_filter_hz)
-            f = self._throttle_filter
-            f += self._throttle_filter_alpha * (self._throttle_in - f)
-            self._throttle_filter = 0.0 if f < 0.0 else 1.0 if f > 1.0 else f
-        else:
-            self._throttle_filter = 0.0
-        self.thr_lin.update_lift_max_from_batt_voltage(batt_voltage_v, dt)
-        self._output_logic(dt)
-        if self.num_motors == 4:            # every FRAMES entry: the loops written out
-            output_armed_stabilizing_quad(self)
-            if dt != self._fail_filt_dt:
-                self._fail_filt_dt = dt
-                self._fail_filt_alpha = 1.0 / (1.0 + 0.5 / dt)
-            check_for_failed_motor_quad(self, self._fail_filt_alpha)
-        else:
-            self.output_armed_stabilizing()
-            self._check_for_failed_motor(dt)
-        return self._output_to_motors(dt)
+        tl = self.thr_lin
+        (p0, p1, p2, p3, self._throttle_filter, self._throttle_out, self._throttle_thrust_max, self._spool_state,
+         self._spool_desired, self.limit_roll_pitch, self.limit_yaw, self.limit_throttle_lower,
+         self.limit_throttle_upper, tl.lift_max, tl.batt_voltage_filt, self.thrust_balanced) = K.output_step(
+            self._s, self._armed, self.interlock, self._spool_desired, self._roll_in, self._pitch_in,
+            self._yaw_in, self._throttle_in, self._throttle_avg_max, self._throttle_filter_hz, batt_voltage_v,
+            self.dt if dt is None else dt)
+        self.pwm = pwm = [p0, p1, p2, p3]
+        return pwm
 
-    def _output_logic(self, dt: float) -> None:
-        if self._armed:
-            if self.safe_disarm and self._disarm_safe_timer < self.safe_time:
-                self._disarm_safe_timer += dt
-            else:
-                self._disarm_safe_timer = self.safe_time
-        else:
-            self._disarm_safe_timer = 0.0
-        if not self._armed or not self.interlock:
-            self._spool_desired = _WANT_SD
-            self._spool_state = _SD
-        step, step_dn = dt / self.spool_time, dt / self.spool_down_time
-        st, want = self._spool_state, self._spool_desired
-        if st == _SD or st == _GI:
-            self.limit_roll_pitch = self.limit_yaw = True
-            self.limit_throttle_lower = self.limit_throttle_upper = True
-            self._throttle_thrust_max = 0.0
-            self.thrust_boost = False
-            if st == _SD:
-                if want != _WANT_SD and self._disarm_safe_timer >= self.safe_time:
-                    self._spool_state = _GI
-                    return
-                self._spin_up_ratio = 0.0
-            elif want == _WANT_SD:
-                self._spin_up_ratio -= step_dn
-                if self._spin_up_ratio <= 0.0:
-                    self._spin_up_ratio = 0.0
-                    self._spool_state = _SD
-            elif want == _WANT_TU:
-                self._spin_up_ratio += step
-                if self._spin_up_ratio >= 1.0:
-                    self._spin_up_ratio = 1.0
-                    self._spool_state = _SU
-            else:
-                ratio = self.spin_arm / self.thr_lin.spin_min if self.thr_lin.spin_min > 0.0 else 0.0
-                self._spin_up_ratio += max(-step, min(step, ratio - self._spin_up_ratio))
-            return
-        self.limit_roll_pitch = self.limit_yaw = False
-        self.limit_throttle_lower = self.limit_throttle_upper = False
-        self._spin_up_ratio = 1.0
-        lim = self.th_limit
-        if st == _SU:
-            if want != _WANT_TU:
-                self._spool_state = _SDN
-                return
-            self._throttle_thrust_max += step
-            if self._throttle_thrust_max >= min(self._throttle_filter, lim):
-                self._throttle_thrust_max = lim
-                self._spool_state = _TU
-        elif st == _TU:
-            if want != _WANT_TU:
-                self._spool_state = _SDN
-                return
-            self._throttle_thrust_max = lim
-        else:  # SPOOLING_DOWN
-            if want == _WANT_TU:
-                self._spool_state = _SU
-                return
-            m = self._throttle_thrust_max - step_dn
-            if m <= 0.0:
-                m = 0.0
-            if m >= lim:
-                m = lim
-            elif m == 0.0:
-                self._spool_state = _GI
-            self._throttle_thrust_max = m
-
+    # the mixer and the failed-motor check alone, on the current attributes (tests, tools;
+    # ``output`` runs both inside its kernel)
     def output_armed_stabilizing(self) -> None:
         """The mixer: roll/pitch first, then as much yaw as fits (at least MOT_YAW_HEADROOM),
         RPY scaled down when it cannot fit, throttle moved to give RPY the room it needs."""
-        lift = self.thr_lin.lift_max
-        comp = 1.0 / lift if lift > 0.0 else 1.0         # thr_lin.get_compensation_gain()
-        roll, pitch, yaw = self._roll_in * comp, self._pitch_in * comp, self._yaw_in * comp
-        thr = self._throttle_filter * comp
-        avg_max = self._throttle_avg_max * comp
-        thr_max = self._throttle_thrust_max * comp
-        if thr <= 0.0:
-            thr = 0.0
-            self.limit_throttle_lower = True
-        if thr >= thr_max:
-            thr = thr_max
-            self.limit_throttle_upper = True
-        avg_max = thr if avg_max < thr else thr_max if avg_max > thr_max else avg_max
-        best = 0.5 if avg_max > 0.5 else avg_max
-        rf, pf, yf = self.roll_factor, self.pitch_factor, self.yaw_factor
-        out = self.thrust_rpyt_out
-        yaw_allowed = 1.0
-        for i in range(self.num_motors):
-            o = roll * rf[i] + pitch * pf[i]
-            out[i] = o
-            y = yf[i]
-            if y != 0.0:
-                room = 1.0 - (best + o) if yaw * y > 0.0 else best + o
-                room = (room if room > 0.0 else 0.0) / abs(y)
-                if room < yaw_allowed:
-                    yaw_allowed = room
-        if yaw_allowed < self.yaw_headroom:
-            yaw_allowed = self.yaw_headroom
-        if yaw > yaw_allowed:
-            yaw = yaw_allowed
-            self.limit_yaw = True
-        elif yaw < -yaw_allowed:
-            yaw = -yaw_allowed
-            self.limit_yaw = True
-        lo, hi = 1.0, -1.0
-        for i in range(self.num_motors):
-            o = out[i] + yaw * yf[i]
-            out[i] = o
-            if o < lo:
-                lo = o
-            if o > hi:
-                hi = o
-        scale = 1.0
-        if hi - lo > 1.0:
-            scale = 1.0 / (hi - lo)
-        if avg_max + lo < 0.0:
-            scale = min(scale, -avg_max / lo)
-        hi *= scale
-        lo *= scale
-        best = -lo
-        adj = thr - best
-        if scale < 1.0:
-            self.limit_roll_pitch = self.limit_yaw = True
-            if adj > 0.0:
-                self.limit_throttle_upper = True
-            adj = 0.0
-        elif adj < 0.0:
-            adj = 0.0
-        elif adj > 1.0 - (best + hi):
-            adj = 1.0 - (best + hi)
-            self.limit_throttle_upper = True
-        base = best + adj
-        for i in range(self.num_motors):
-            out[i] = base + scale * out[i]
-        self._throttle_out = base / comp
+        (self._throttle_out, self.limit_roll_pitch, self.limit_yaw, self.limit_throttle_lower,
+         self.limit_throttle_upper) = K.mix(
+            self._s, self._roll_in, self._pitch_in, self._yaw_in, self._throttle_filter, self._throttle_avg_max,
+            self._throttle_thrust_max, self.thr_lin.lift_max, self.limit_roll_pitch, self.limit_yaw,
+            self.limit_throttle_lower, self.limit_throttle_upper)
 
     def _check_for_failed_motor(self, dt: float) -> None:
-        if dt != self._fail_filt_dt:
-            self._fail_filt_dt = dt
-            self._fail_filt_alpha = 1.0 / (1.0 + 0.5 / dt)
-        alpha = self._fail_filt_alpha
-        filt, out = self._thrust_filt, self.thrust_rpyt_out
-        hi = total = 0.0
-        for i in range(self.num_motors):
-            f = filt[i]
-            filt[i] = f = f + alpha * (out[i] - f)
-            total += f
-            if f > hi:
-                hi = f
-        balance = hi * self.num_motors / total if total > 0.1 else 1.0
-        if self.num_motors >= 6 and balance >= 1.5 and self.thrust_balanced:
-            self.thrust_balanced = False
-        if balance <= 1.25 and not self.thrust_balanced:
-            self.thrust_balanced = True
+        check_for_failed_motor_quad(self, 1.0 / (1.0 + 0.5 / dt))
 
-    def _slew(self, old: float, new: float, dt: float) -> float:
-        up = min(old + dt / self.slew_up_time, 1.0) if self.slew_up_time > 0.0 else 1.0
-        dn = max(old - dt / self.slew_dn_time, 0.0) if self.slew_dn_time > 0.0 else 0.0
-        return dn if new < dn else up if new > up else new
+    def _floats(self, i: int) -> list:
+        return [float(v) for v in self._s[i:i + self.num_motors]]
 
-    def _output_to_motors(self, dt: float) -> list:
-        st = self._spool_state
-        act = self.actuator
-        n = self.num_motors
-        slew = self.slew_up_time > 0.0 or self.slew_dn_time > 0.0
-        if st == _SD:
-            for i in range(n):
-                act[i] = 0.0
-        elif st == _GI:
-            r = self._spin_up_ratio
-            a = (0.0 if r < 0.0 else 1.0 if r > 1.0 else r) * self.thr_lin.spin_min
-            for i in range(n):
-                act[i] = self._slew(act[i], a, dt) if slew else a
-        elif slew:
-            a = self.thr_lin.thrust_to_actuator_list(self.thrust_rpyt_out)
-            for i in range(n):
-                act[i] = self._slew(act[i], a[i], dt)
-        else:
-            act[:] = self.thr_lin.thrust_to_actuator_list(self.thrust_rpyt_out)
-        lo = self.pwm_min
-        if st == _SD:
-            v = 0.0 if (self.safe_disarm and not self._armed) else lo
-            self.pwm = [v] * n
-        else:
-            rng = self.pwm_max - lo
-            self.pwm = [lo + rng * a for a in act]
-        return self.pwm
+    # per-motor values of the last output, as lists of floats
+    thrust_rpyt_out = property(lambda self: self._floats(K.RPYT))      # mixer output (thrust 0..1)
+    actuator = property(lambda self: self._floats(K.ACTUATOR))         # after linearisation (0..1)
+    _thrust_filt = property(lambda self: self._floats(K.THRUST_FILT))  # for the balance check
+    thrust_boost = property(lambda self: bool(self._s[K.BOOST]))
 
     # --- test and pass-through outputs ----------------------------------------------------------
     def motor_test(self, motor_seq: int, throttle_pct: float) -> list:

@@ -13,6 +13,10 @@ V/Vmax is the battery voltage, clamped to [MOT_BAT_VOLT_MIN (>= 0.6 MAX), MOT_BA
 divided by MOT_BAT_VOLT_MAX and low-pass filtered at 0.5 Hz. Compensation is off
 (ratio 1, lift_max 1) when MOT_BAT_VOLT_MAX <= 0, MIN >= MAX or the voltage is below
 a quarter of MIN.
+
+MotorsMatrix.output runs the same arithmetic compiled (quad_sitl.fc.motors_kernel) and mirrors
+``lift_max`` and ``batt_voltage_filt`` here after every tick; these methods serve the other
+callers (and tests/test_motors_kernel.py checks the two agree bit for bit).
 """
 
 from __future__ import annotations

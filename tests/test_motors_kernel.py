@@ -1,0 +1,96 @@
+"""The compiled motor output kernel (quad_sitl.fc.motors_kernel): bit-identical to the same
+source run as plain Python (QUAD_SITL_NO_JIT=1), and consistent with ThrustLinearization."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import random
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from quad_sitl import jit
+from quad_sitl.fc.motors import MotorsMatrix, SpoolState
+from quad_sitl.params.store import ParamStore
+
+CASES = ({}, {"MOT_BAT_VOLT_MAX": 12.6, "MOT_BAT_VOLT_MIN": 9.9}, {"MOT_THST_EXPO": 0.0},
+         {"MOT_SLEW_UP_TIME": 0.2, "MOT_SLEW_DN_TIME": 0.1, "MOT_SAFE_DISARM": 1, "MOT_SPOOL_TIM_DN": 0.3})
+FIELDS = ("_throttle_filter", "_throttle_out", "_throttle_thrust_max", "_spool_state", "_spool_desired",
+          "limit_roll_pitch", "limit_yaw", "limit_throttle_lower", "limit_throttle_upper", "thrust_balanced",
+          "thrust_rpyt_out", "actuator", "_thrust_filt", "pwm")
+
+
+def drive(seed: int, overrides: dict, ticks: int = 3000):
+    """A random but recorded (seeded) input sequence: arming, spool requests, sticks, battery sag.
+    Returns the repr of every tick's outputs and the spool states seen."""
+    rng = random.Random(seed)
+    p = ParamStore()
+    for k, v in overrides.items():
+        p.set(k, v)
+    m = MotorsMatrix(p)
+    volts, rows, seen = 12.4, [], set()
+    for i in range(ticks):
+        if i % 600 == 5:
+            m.armed = True
+            m.set_desired_spool_state(2)
+        if rng.random() < 0.004:
+            m.set_desired_spool_state(rng.choice((0, 1, 2)))
+        m.set_roll(rng.uniform(-1.0, 1.0) * (rng.random() < 0.7))
+        m.set_pitch(rng.gauss(0.0, 0.3))
+        m.set_yaw(rng.gauss(0.0, 0.4))
+        m.set_throttle(rng.uniform(-0.1, 1.1))
+        m.set_throttle_avg_max(rng.uniform(-0.1, 1.1))
+        m.set_throttle_filter_cutoff(rng.choice((0.0, 2.0)))
+        volts += rng.gauss(0.0, 0.05)
+        pwm = m.output(volts, 0.0025)
+        seen.add(m.spool_state)
+        rows.append(repr((pwm, [getattr(m, f) for f in FIELDS], m.thr_lin.lift_max, m.thr_lin.batt_voltage_filt)))
+    return rows, seen
+
+
+def digest() -> str:
+    h = hashlib.sha256()
+    for seed, case in enumerate(CASES):
+        rows, _ = drive(seed, case)
+        h.update("\n".join(rows).encode())
+    return h.hexdigest()
+
+
+def test_sequence_visits_every_spool_state_and_stays_python_floats():
+    rows, seen = drive(0, CASES[0])
+    assert seen == {0, 1, 2, 3, 4}
+    assert "np." not in "".join(rows)                      # no numpy scalar leaks out
+
+
+@pytest.mark.skipif(not jit.available(), reason="numba not available")
+def test_compiled_kernel_matches_plain_python():
+    env = dict(os.environ, QUAD_SITL_NO_JIT="1")
+    code = (f"import sys; sys.path.insert(0, {str(Path(__file__).parent)!r}); "
+            "import test_motors_kernel as t; print(t.digest())")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == digest()
+
+
+def test_actuator_and_pwm_follow_the_thrust_linearisation():
+    p = ParamStore()
+    p.set("MOT_BAT_VOLT_MAX", 12.6)
+    p.set("MOT_BAT_VOLT_MIN", 9.9)
+    m = MotorsMatrix(p)
+    m.armed = True
+    m.set_desired_spool_state(2)
+    m.set_throttle(0.45)
+    m.set_throttle_avg_max(0.45)
+    m.set_roll(0.05)
+    m.set_yaw(-0.03)
+    for _ in range(800):
+        pwm = m.output(11.1, 0.0025)
+    assert m.spool_state == SpoolState.THROTTLE_UNLIMITED
+    tl = m.thr_lin
+    assert 0.85 < tl.batt_voltage_filt < 0.95 and tl.lift_max < 1.0
+    want = [tl.thrust_to_actuator(t) for t in m.thrust_rpyt_out]
+    assert repr(m.actuator) == repr(want)
+    assert repr(pwm) == repr([1000.0 + 1000.0 * a for a in want])
+    assert sum(m.thrust_rpyt_out) == pytest.approx(4 * 0.45 / tl.lift_max, rel=1e-12)
