@@ -65,13 +65,18 @@ def test_sequence_visits_every_spool_state_and_stays_python_floats():
     assert "np." not in "".join(rows)                      # no numpy scalar leaks out
 
 
-@pytest.mark.skipif(not jit.available(), reason="numba not available")
-def test_compiled_kernel_matches_plain_python():
+def digest_without_jit(test_module: str) -> str:
+    """``test_module.digest()`` computed in a subprocess with QUAD_SITL_NO_JIT=1 (plain Python)."""
     env = dict(os.environ, QUAD_SITL_NO_JIT="1")
     code = (f"import sys; sys.path.insert(0, {str(Path(__file__).parent)!r}); "
-            "import test_motors_kernel as t; print(t.digest())")
+            f"import {test_module} as t; print(t.digest())")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == digest()
+    return out.stdout.strip()
+
+
+@pytest.mark.skipif(not jit.available(), reason="numba not available")
+def test_compiled_kernel_matches_plain_python():
+    assert digest_without_jit("test_motors_kernel") == digest()
 
 
 def test_actuator_and_pwm_follow_the_thrust_linearisation():

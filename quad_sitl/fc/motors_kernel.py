@@ -21,9 +21,9 @@ import math
 import numpy as np
 
 from quad_sitl import jit
+from quad_sitl.fc import control_math
 
 NUM_MOTORS = 4                 # every frame in motors.FRAMES is a quad
-TWO_PI = 2.0 * math.pi         # as control_math.lowpass_alpha
 BATT_VOLT_FILT_HZ = 0.5        # thrust_linear.BATT_VOLT_FILT_HZ
 
 # spool states (motors.SpoolState / DesiredSpoolState)
@@ -46,14 +46,6 @@ SIZE = 49
 def new_state(size: int):
     """A zeroed kernel state: float64 array for numba, list of Python floats without it."""
     return np.zeros(size) if jit.available() else [0.0] * size
-
-
-def _lowpass_alpha(dt, cutoff_hz):
-    """control_math.lowpass_alpha, callable from compiled code."""
-    if dt <= 0.0 or cutoff_hz <= 0.0:
-        return 1.0
-    rc = 1.0 / (TWO_PI * cutoff_hz)
-    return dt / (dt + rc)
 
 
 def _update_lift_max(s, voltage_v, dt):
@@ -309,7 +301,7 @@ def _output_step(s, armed, interlock, want, roll_in, pitch_in, yaw_in, throttle_
 
 
 # compiled bottom-up: a kernel calls only kernels
-_lowpass_alpha = jit.kernel(_lowpass_alpha)
+_lowpass_alpha = jit.kernel(control_math.lowpass_alpha)
 _update_lift_max = jit.kernel(_update_lift_max)
 _spool_logic = jit.kernel(_spool_logic)
 mix = _mix = jit.kernel(_mix)
