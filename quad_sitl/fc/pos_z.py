@@ -13,13 +13,19 @@ Units are ArduPilot's: cm, cm/s, cm/s^2, up positive, so the default PSC_* gains
 The accel PID output is in 1/1000 of throttle per cm/s^2 error (PSC_ACCZ_IMAX 800 = 0.8
 throttle). The integrators stop growing when the motors report a throttle limit.
 
+The per-tick arithmetic runs compiled (quad_sitl.fc.pos_z_kernel) on the float64 state ``_s``:
+the PIDs' state lives there; ``vel_pid``/``accel_pid`` hold their gains (``load``) and
+``accel_pid.info`` is filled every tick for PIDA. With PSC_ACCZ_SMAX > 0 (slew limiter) the
+PIDs run as Pid objects, their state copied to and from ``_s`` around the step.
+
 ``now_s`` must be advanced by the owner (FlightController sets it every tick) so that
 ``is_active_z`` can tell whether a mode ran the controller in the last 200 ms.
 """
 
 from __future__ import annotations
 
-from quad_sitl.fc.control_math import inv_sqrt_controller, sqrt_controller
+from quad_sitl.fc import pos_z_kernel as K
+from quad_sitl.fc.control_math import sqrt_controller
 from quad_sitl.fc.pid import Pid
 
 THROTTLE_CUTOFF_HZ = 2.0      # POSCONTROL_THROTTLE_CUTOFF_FREQ_HZ
@@ -54,20 +60,20 @@ class PosControlZ:
         self.dt = dt
         self.vel_pid = Pid()
         self.accel_pid = Pid()
+        self._s = K.new_state(K.SIZE)
+        self._s[K.DT] = dt
+        self._s[K.VEL_Z_RATIO] = 2.0
+        self._s[K.V + K.RESET] = self._s[K.A + K.RESET] = 1.0    # Pid starts with a filter reset
         self._version = None
         self._jerk_key = None        # inputs of the last _update_jerk (modes set limits every tick)
-        self._err_lim_key = None     # inputs of the cached position error bounds
         self.est = self.motors = self.attitude = None
         self.now_s = 0.0
         self._last_update_s = -1e9
         # kinematic path and controller targets (cm, cm/s, cm/s^2, up positive)
         self.pos_target = 0.0
         self.vel_desired = self.accel_desired = 0.0
-        self.vel_target = self.accel_target = 0.0
-        self.pos_error = 0.0
-        self.limit_z = 0.0          # +1 throttle at upper limit, -1 at lower limit
+        self.accel_target = 0.0
         self.throttle_out = 0.0
-        self._vel_z_ratio = 2.0
         self.speed_up = 250.0
         self.speed_down = -250.0    # negative (down)
         self.accel_max = 250.0
@@ -78,10 +84,17 @@ class PosControlZ:
 
     def _refresh(self) -> None:
         p = self.params
-        self._version = getattr(p, "version", None)
+        self._version = p.version
         self.kp_pos = float(p.get("PSC_POSZ_P"))
         self.vel_pid.load(p, "PSC_VELZ_")
         self.accel_pid.load(p, "PSC_ACCZ_")
+        s = self._s
+        s[K.KP_POS] = self.kp_pos
+        for o, pid in ((K.V, self.vel_pid), (K.A, self.accel_pid)):
+            s[o + K.KP], s[o + K.KI], s[o + K.KD], s[o + K.KFF] = pid.kp, pid.ki, pid.kd, pid.kff
+            s[o + K.KDFF], s[o + K.IMAX], s[o + K.PDMAX] = pid.kdff, pid.imax, pid.kpdmax
+            s[o + K.FLT_T], s[o + K.FLT_E], s[o + K.FLT_D] = pid._ft, pid._fe, pid._fd
+        self._slew = self.accel_pid.slew.slew_rate_max > 0.0 or self.vel_pid.slew.slew_rate_max > 0.0
         self.jerk_z = float(p.get("PSC_JERK_Z")) * 100.0
         self._update_jerk()
 
@@ -115,12 +128,13 @@ class PosControlZ:
     # --- inputs from the modes -------------------------------------------------------------------
     def _advance_path(self) -> None:
         """update_pos_vel_accel: move the targets forward, not into a throttle limit."""
-        dt, lim = self.dt, self.limit_z
+        dt, st = self.dt, self._s
+        lim = st[K.LIMIT_Z]
         dv = self.accel_desired * dt
-        if not (dv * lim > 0.0 and self.vel_pid.error * lim > 0.0):
+        if not (dv * lim > 0.0 and st[K.V + K.ERROR] * lim > 0.0):
             self.vel_desired += dv
         dp = self.vel_desired * dt + 0.5 * self.accel_desired * dt * dt
-        if not (dp * lim > 0.0 and self.pos_error * lim > 0.0):
+        if not (dp * lim > 0.0 and st[K.POS_ERROR] * lim > 0.0):
             self.pos_target += dp
 
     def input_vel_accel_z(self, vel: float, accel: float = 0.0, limit_output: bool = True) -> None:
@@ -137,8 +151,8 @@ class PosControlZ:
         """Descend; with ``ignore_descent_limit`` keep pushing down at the lower throttle limit
         so that the throttle can reach zero and the land detector can trigger."""
         self.input_vel_accel_z(climb_cms, 0.0, True)
-        if ignore_descent_limit and self.limit_z < 0.0:
-            self.limit_z = 0.0
+        if ignore_descent_limit and self._s[K.LIMIT_Z] < 0.0:
+            self._s[K.LIMIT_Z] = 0.0
 
     # --- state resets --------------------------------------------------------------------------
     def _z_accel_meas(self) -> float:
@@ -149,87 +163,112 @@ class PosControlZ:
 
     def init_z_controller(self) -> None:
         """Targets to the current altitude/climb/accel; accel I set to give the current throttle."""
-        est = self.est
+        est, st = self.est, self._s
         self.pos_target = est.alt_m * 100.0
-        self.pos_error = 0.0
+        st[K.POS_ERROR] = 0.0
         v = est.climb_m_s * 100.0
-        self.vel_desired = self.vel_target = v
-        self.vel_pid.reset_filter()
-        self.vel_pid.set_integrator(0.0)
+        self.vel_desired = v
+        st[K.VEL_TARGET] = v
+        st[K.V + K.RESET] = 1.0                              # vel_pid.reset_filter()
+        self._set_integrator(K.V, 0.0)
         a_meas = self._z_accel_meas()
         a = min(max(a_meas, -self.accel_max), self.accel_max)
         self.accel_desired = self.accel_target = a
-        self.accel_pid.reset_filter()
+        st[K.A + K.RESET] = 1.0                              # accel_pid.reset_filter()
         hover = self.motors.get_throttle_hover()
         self._ensure_imax(hover)
-        self.accel_pid.set_integrator((self.attitude.get_throttle_in() - hover) * 1000.0
-                                      - self.accel_pid.kp * (a - a_meas))
+        self._set_integrator(K.A, (self.attitude.get_throttle_in() - hover) * 1000.0
+                             - self.accel_pid.kp * (a - a_meas))
         self._last_update_s = self.now_s
 
     def relax_z_controller(self, throttle_setting: float) -> None:
         """Hold the controller at the current state and let the throttle decay to the setting."""
         self.init_z_controller()
         hover = self.motors.get_throttle_hover()
-        self.accel_pid.relax_integrator((throttle_setting - hover) * 1000.0, self.dt, RELAX_TC)
+        # Pid.relax_integrator on the accel PID's state
+        st, o, dt = self._s, K.A, self.dt
+        imax = float(st[o + K.IMAX])
+        value = max(-imax, min(imax, (throttle_setting - hover) * 1000.0))
+        if dt > 0.0:
+            st[o + K.I_SET] = 1.0
+            st[o + K.INTEG] = float(st[o + K.INTEG]) + (value - float(st[o + K.INTEG])) * (dt / (dt + RELAX_TC))
+
+    def _set_integrator(self, o: int, value: float) -> None:
+        """Pid.set_integrator on the PID state block at ``o``."""
+        st = self._s
+        imax = float(st[o + K.IMAX])
+        st[o + K.INTEG] = max(-imax, min(imax, value))
+        st[o + K.I_SET] = 1.0
 
     def is_active_z(self) -> bool:
         return self.now_s - self._last_update_s <= ACTIVE_TIMEOUT_S
 
     def _ensure_imax(self, hover: float) -> None:
         # the accel I term must always be able to cancel the hover throttle
-        if hover * 1000.0 > self.accel_pid.imax:
-            self.accel_pid.imax = hover * 1000.0
+        if hover * 1000.0 > self._s[K.A + K.IMAX]:
+            self._s[K.A + K.IMAX] = hover * 1000.0
 
     # --- the controller ----------------------------------------------------------------------------
     def update_z_controller(self, est=None, motors=None, attitude=None) -> float:
         """Run position -> velocity -> acceleration -> throttle; returns the throttle sent."""
         if est is not None:
             self.bind(est, motors, attitude)
-        if getattr(self.params, "version", None) != self._version:
+        if self.params.version != self._version:
             self._refresh()
-        est, motors, dt = self.est, self.motors, self.dt
         if not self.now_s - self._last_update_s <= ACTIVE_TIMEOUT_S:      # is_active_z()
             self.init_z_controller()
         self._last_update_s = self.now_s
-        curr_alt = est.alt_m * 100.0
-        # position: the error is bounded so the sqrt controller never asks beyond the speed limits
-        err = self.pos_target - curr_alt
-        key = (self.speed_up, self.speed_down, self.kp_pos, self.accel_max)
-        if key != self._err_lim_key:    # the bounds only move with the limits and PSC_POSZ_P
-            self._err_lim_key = key
-            self._emax = inv_sqrt_controller(self.speed_up, self.kp_pos, self.accel_max)
-            self._emin = -inv_sqrt_controller(-self.speed_down, self.kp_pos, self.accel_max)
-        emax, emin = self._emax, self._emin
-        if emax > 0.0 and err > emax:
-            err = emax
-            self.pos_target = curr_alt + err
-        elif emin < 0.0 and err < emin:
-            err = emin
-            self.pos_target = curr_alt + err
-        self.pos_error = err
-        self.vel_target = sqrt_controller(err, self.kp_pos, self.accel_max, dt) + self.vel_desired
-        # velocity
+        est, motors, info = self.est, self.motors, self.accel_pid.info
         lim_lo, lim_hi = motors.limit_throttle_lower, motors.limit_throttle_upper
+        (thr, self.pos_target, self.accel_target, info.target, info.actual, info.error, info.P, info.I, info.D,
+         info.FF, info.DFF, info.limit, info.PD_limit, info.reset, info.I_term_set) = K.update_z(
+            self._s, est.alt_m, est.climb_m_s, est.accel_ef_z, self.pos_target, self.vel_desired,
+            self.accel_desired, self.speed_up, self.speed_down, self.accel_max, motors._throttle_hover,
+            lim_lo, lim_hi, not self._slew)
+        if self._slew:
+            thr = self._update_pids_slew(est, motors, lim_lo, lim_hi)
+        self.throttle_out = thr
+        self.attitude.set_throttle_out(thr, True, THROTTLE_CUTOFF_HZ)
+        return thr
+
+    def _update_pids_slew(self, est, motors, lim_lo, lim_hi) -> float:
+        """The velocity and accel PIDs as Pid objects (their slew limiter is not in the kernel),
+        the state copied from and back to ``_s``."""
+        st, dt = self._s, self.dt
+        pids = ((K.V, self.vel_pid), (K.A, self.accel_pid))
+        for o, pid in pids:
+            (pid._target, pid._error, pid._derivative, pid._target_derivative, pid._integrator) = (
+                float(st[o + K.TARGET]), float(st[o + K.ERROR]), float(st[o + K.DERIV]),
+                float(st[o + K.TDERIV]), float(st[o + K.INTEG]))
+            pid._reset_filter, pid._i_set, pid.imax = bool(st[o + K.RESET]), bool(st[o + K.I_SET]), float(st[o + K.IMAX])
         climb = est.climb_m_s * 100.0
-        self.accel_target = self.vel_pid.update_all(self.vel_target, climb, dt, lim_lo or lim_hi) \
+        self.accel_target = self.vel_pid.update_all(float(st[K.VEL_TARGET]), climb, dt, lim_lo or lim_hi) \
             + self.accel_desired
-        # acceleration -> throttle (the PID output is thousandths of throttle)
         hover = motors.get_throttle_hover()
         if hover * 1000.0 > self.accel_pid.imax:         # _ensure_imax
             self.accel_pid.imax = hover * 1000.0
         thr = self.accel_pid.update_all(self.accel_target, -est.accel_ef_z * 100.0, dt,
                                         lim_lo or lim_hi) * 0.001 + hover
-        self.throttle_out = thr
-        self.attitude.set_throttle_out(thr, True, THROTTLE_CUTOFF_HZ)
-        self.limit_z = 1.0 if lim_hi else -1.0 if lim_lo else 0.0
-        # health of the vertical controller (used by the throttle-mix logic)
-        r = self._vel_z_ratio + dt * 0.1 * (0.5 - self.vel_pid.error / abs(self.speed_down))
-        self._vel_z_ratio = 0.0 if r < 0.0 else 2.0 if r > 2.0 else r
+        for o, pid in pids:
+            st[o + K.TARGET], st[o + K.ERROR], st[o + K.DERIV] = pid._target, pid._error, pid._derivative
+            st[o + K.TDERIV], st[o + K.INTEG], st[o + K.IMAX] = pid._target_derivative, pid._integrator, pid.imax
+            st[o + K.RESET], st[o + K.I_SET] = float(pid._reset_filter), float(pid._i_set)
+        info = self.accel_pid.info          # what update_z hands back to it next tick
+        for name, k in K.INFO_FIELDS:
+            st[K.A + k] = float(getattr(info, name))
+        st[K.LIMIT_Z] = 1.0 if lim_hi else -1.0 if lim_lo else 0.0
+        r = float(st[K.VEL_Z_RATIO]) + dt * 0.1 * (0.5 - self.vel_pid.error / abs(self.speed_down))
+        st[K.VEL_Z_RATIO] = 0.0 if r < 0.0 else 2.0 if r > 2.0 else r
         return thr
+
+    # state the kernel keeps, for the occasional reader
+    pos_error = property(lambda self: float(self._s[K.POS_ERROR]))
+    vel_target = property(lambda self: float(self._s[K.VEL_TARGET]))
+    limit_z = property(lambda self: float(self._s[K.LIMIT_Z]))   # +1 throttle at upper limit, -1 lower
 
     @property
     def vel_z_control_ratio(self) -> float:
-        r = self._vel_z_ratio                           # min(max(r, 0), 1), read every tick
+        r = float(self._s[K.VEL_Z_RATIO])               # min(max(r, 0), 1), read every tick
         r = 0.0 if 0.0 > r else r
         return 1.0 if 1.0 < r else r
 
