@@ -9,19 +9,27 @@ Order per 400 Hz tick, as ArduCopter's fast loop:
 
 Frames: ``att_q`` is the estimator's body->NED quaternion (w, x, y, z); rates are body FRD
 rad/s. ATC_* accelerations are cdeg/s^2, ATC_RATE_*_MAX deg/s, ANGLE_MAX cdeg.
+
+The numeric state (attitude target, feed-forward rate targets, gains; the rate PIDs) lives in
+two float64 arrays that the compiled kernels of ``attitude_kernel`` and ``pid_kernel`` update
+in place, one kernel call per 400 Hz entry point; the attributes other code reads each tick
+(``_euler_target``, ``_ang_vel_body``, the PID infos, ...) are plain Python values refreshed
+from the kernels' results. The less frequent paths (ACRO and absolute-yaw input shaping,
+resets) are Python on the same arrays.
 """
 
 from __future__ import annotations
 
 import math
 
+from quad_sitl.fc import attitude_kernel as ak
+from quad_sitl.fc import pid_kernel as pk
 from quad_sitl.fc.control_math import (
     Q_IDENTITY, ang_vel_limit, ang_vel_to_euler_rate, euler_accel_limit, euler_rate_to_ang_vel,
     input_shaping_ang_vel, input_shaping_angle, inv_sqrt_controller, q_from_rotation_vector,
-    q_from_euler, q_inv_mul, q_mul, q_normalize, q_to_euler, shape_euler_angles_yaw_rate, sqrt_controller,
-    thrust_heading_split, wrap_pi)
+    q_from_euler, q_mul, q_normalize, q_to_euler, wrap_pi)
 from quad_sitl.fc.motors import THST_HOVER_MAX, THST_HOVER_MIN
-from quad_sitl.fc.pid import Pid, _param
+from quad_sitl.fc.pid import ArrayPid
 
 _rad = math.radians
 _sin, _cos, _sqrt, _acos, _asin, _atan2 = math.sin, math.cos, math.sqrt, math.acos, math.asin, math.atan2
@@ -30,7 +38,6 @@ ACCEL_RP_CONTROLLER_MIN = _rad(40.0)    # AC_ATTITUDE_ACCEL_RP_CONTROLLER_MIN_RA
 ACCEL_RP_CONTROLLER_MAX = _rad(720.0)
 ACCEL_Y_CONTROLLER_MIN = _rad(10.0)
 ACCEL_Y_CONTROLLER_MAX = _rad(120.0)
-THRUST_ERROR_ANGLE = _rad(30.0)         # AC_ATTITUDE_THRUST_ERROR_ANGLE_RAD
 YAW_MAX_ERROR_ANGLE = _rad(45.0)        # AC_ATTITUDE_YAW_MAX_ERROR_ANGLE_RAD
 ANGLE_LIMIT_MIN = _rad(10.0)            # AC_ATTITUDE_CONTROL_ANGLE_LIMIT_MIN (copter)
 ANGLE_LIMIT_THROTTLE_MAX = 0.8
@@ -55,29 +62,67 @@ RATE_PID_DEFAULTS = {
 }
 
 
+class _Vec:
+    """n floats of the attitude kernel state as a tuple attribute (Python floats both ways)."""
+
+    def __init__(self, offset: int, n: int):
+        self.k, self.n = offset, n
+
+    def __get__(self, obj, cls=None):
+        return self if obj is None else pk.read(obj._s, self.k, self.n)
+
+    def __set__(self, obj, value):
+        k = self.k
+        obj._s[k:k + self.n] = [float(v) for v in value]
+
+
+class _Scalar:
+    """One float of a kernel state (``state`` names the array attribute)."""
+
+    def __init__(self, offset: int, state: str = "_s", kind=float):
+        self.k, self.state, self.kind = offset, state, kind
+
+    def __get__(self, obj, cls=None):
+        return self if obj is None else self.kind(getattr(obj, self.state)[self.k])
+
+    def __set__(self, obj, value):
+        getattr(obj, self.state)[self.k] = float(value)
+
+
 class AttitudeControl:
     # CPython 3.11 keeps more than 30 instance attributes in a plain dict (slower loads and
     # stores); the attributes set in __init__ are slots. __dict__ stays for anything else.
-    __slots__ = ("params", "dt", "motors", "pid_roll", "pid_pitch", "pid_yaw", "use_sqrt_controller",
-                 "_att_target", "_euler_target", "_euler_rate_target", "_ang_vel_target", "_ang_vel_body",
-                 "_att_ang_error", "_att_body", "_gyro", "_thrust_angle", "_thrust_error_angle",
-                 "_feedforward_scalar", "_throttle_in", "angle_boost", "_throttle_rpy_mix",
-                 "_throttle_rpy_mix_desired", "_althold_lean_angle_max", "_landed_gain_ratio",
-                 "_landed_scale_key", "_pd_scale", "_angle_p_scale", "rate_rp_tc", "rate_y_tc", "_pver", "ang_p",
+    __slots__ = ("params", "_dt", "motors", "pid_roll", "pid_pitch", "pid_yaw", "_s", "_rate_s",
+                 "_rate_infos", "_rate_info_values", "_euler_target", "_ang_vel_body", "_att_body", "_gyro",
+                 "_thrust_angle", "_thrust_error_angle", "_feedforward_scalar", "_throttle_in", "angle_boost",
+                 "_throttle_rpy_mix", "_throttle_rpy_mix_desired", "_althold_lean_angle_max",
+                 "_landed_gain_ratio", "_landed_scale_key", "rate_rp_tc", "_pver", "ang_p",
                  "accel_max", "rate_max", "rate_ff_enabled", "input_tc", "slew_yaw_rads", "angle_limit_tc",
                  "thr_mix", "angle_boost_enabled", "land_mult", "angle_max_rad", "_sqrt_lim",
                  "_heading_error_max", "__dict__")
 
+    # the kernel state, as attributes for the Python paths
+    _att_target = _Vec(ak.ATT_TARGET, 4)
+    _euler_rate_target = _Vec(ak.EULER_RATE_TARGET, 3)
+    _ang_vel_target = _Vec(ak.ANG_VEL_TARGET, 3)    # feed-forward rate, target frame
+    _att_ang_error = _Vec(ak.ATT_ERROR, 4)
+    _angle_p_scale = _Vec(ak.ANGLE_P_SCALE, 3)
+    rate_y_tc = _Scalar(ak.RATE_Y_TC)   # yaw rate shaping time constant (PILOT_Y_RATE_TC / ACRO_Y_RATE_TC)
+    use_sqrt_controller = _Scalar(ak.USE_SQRT, kind=bool)
+
     def __init__(self, params, dt: float = 0.0025, motors=None):
         self.params = params
-        self.dt = dt
         self.motors = motors
-        self.pid_roll, self.pid_pitch, self.pid_yaw = Pid(), Pid(), Pid()
+        self._s = pk.new_state(ak.STATE_SIZE)
+        self._rate_s = rs = pk.new_state(pk.RATE_STATE_SIZE)
+        self.dt = dt
+        self.pid_roll, self.pid_pitch, self.pid_yaw = (
+            ArrayPid(rs, b, pk.RATE_INFO + i * pk.INFO_SIZE) for i, b in enumerate(pk.RATE_PID_BASES))
+        self._rate_infos = (self.pid_roll.info, self.pid_pitch.info, self.pid_yaw.info)
+        self._rate_info_values = pk.slice_reader(rs, pk.RATE_INFO, pk.RATE_INFO + 3 * pk.INFO_SIZE)
         self.use_sqrt_controller = True
         self._att_target = Q_IDENTITY
         self._euler_target = (0.0, 0.0, 0.0)
-        self._euler_rate_target = (0.0, 0.0, 0.0)
-        self._ang_vel_target = (0.0, 0.0, 0.0)    # feed-forward rate, target frame
         self._ang_vel_body = (0.0, 0.0, 0.0)      # rate-controller target, body frame
         self._att_ang_error = Q_IDENTITY
         self._att_body = Q_IDENTITY
@@ -90,17 +135,32 @@ class AttitudeControl:
         self._althold_lean_angle_max = 0.0
         self._landed_gain_ratio = 0.0
         self._landed_scale_key = None            # (ratio, land_mult) the scales were made from
-        self._pd_scale = (1.0, 1.0, 1.0)
-        self._angle_p_scale = (1.0, 1.0, 1.0)
+        self._pd_scale = self._angle_p_scale = (1.0, 1.0, 1.0)
         self.rate_rp_tc = 0.0       # ACRO roll/pitch rate shaping time constant (set by the mode)
-        self.rate_y_tc = 0.0        # yaw rate shaping time constant (PILOT_Y_RATE_TC / ACRO_Y_RATE_TC)
+        self.rate_y_tc = 0.0
         self._pver = object()
         self._refresh()
 
+    @property
+    def dt(self) -> float:
+        return self._dt
+
+    @dt.setter
+    def dt(self, value: float) -> None:
+        self._dt = value
+        self._s[ak.DT] = self._rate_s[pk.RATE_DT] = value
+
+    @property
+    def _pd_scale(self):
+        return pk.read(self._rate_s, pk.RATE_PD_SCALE, 3)
+
+    @_pd_scale.setter
+    def _pd_scale(self, value):
+        self._rate_s[pk.RATE_PD_SCALE:pk.RATE_PD_SCALE + 3] = [float(v) for v in value]
+
     # --- parameters ------------------------------------------------------------------------------
     def _p(self, name):
-        v = _param(self.params, name)
-        return float(DEFAULTS[name] if v is None else v)
+        return float(self.params.get(name))
 
     def _refresh(self):
         self._pver = getattr(self.params, "version", None)
@@ -119,6 +179,7 @@ class AttitudeControl:
         self.angle_boost_enabled = bool(p("ATC_ANGLE_BOOST"))
         self.land_mult = (p("ATC_LAND_R_MULT"), p("ATC_LAND_P_MULT"), p("ATC_LAND_Y_MULT"))
         self.angle_max_rad = _rad(p("ANGLE_MAX") * 0.01)
+        self._landed_scale_key = None
         for pid, prefix in ((self.pid_roll, "ATC_RAT_RLL_"), (self.pid_pitch, "ATC_RAT_PIT_"),
                             (self.pid_yaw, "ATC_RAT_YAW_")):
             pid.load(self.params, prefix, RATE_PID_DEFAULTS[prefix])
@@ -132,6 +193,15 @@ class AttitudeControl:
         if kp_yaw != 0.0 and self.ang_p[2] != 0.0:
             self._heading_error_max = min(inv_sqrt_controller(1.0 / kp_yaw, self.ang_p[2], self._sqrt_lim[2]),
                                           YAW_MAX_ERROR_ANGLE)
+        s = self._s
+        for k, v in ((ak.ANG_P, self.ang_p), (ak.ACCEL_MAX, self.accel_max), (ak.RATE_MAX, self.rate_max),
+                     (ak.SQRT_LIM, self._sqrt_lim)):
+            s[k:k + 3] = [float(x) for x in v]
+        s[ak.RATE_FF] = 1.0 if self.rate_ff_enabled else 0.0
+        s[ak.INPUT_TC] = self.input_tc
+        hmax = self._heading_error_max
+        s[ak.HAS_HEADING_ERROR_MAX] = 0.0 if hmax is None else 1.0
+        s[ak.HEADING_ERROR_MAX] = 0.0 if hmax is None else float(hmax)
 
     def _check_params(self):
         if getattr(self.params, "version", None) != self._pver:
@@ -145,34 +215,7 @@ class AttitudeControl:
 
     # --- input shaping (the mode's requests) ---------------------------------------------------------
     def _update_attitude_target(self):
-        wx, wy, wz = self._ang_vel_target
-        if wx != 0.0 or wy != 0.0 or wz != 0.0:
-            dt = self.dt
-            vx, vy, vz = wx * dt, wy * dt, wz * dt
-            theta = _sqrt(vx * vx + vy * vy + vz * vz)
-            if theta == 0.0:
-                self._att_target = q_normalize(q_mul(self._att_target, Q_IDENTITY))
-            else:
-                # q_normalize(q_mul(target, q_from_rotation_vector(v))), inlined (400 Hz)
-                k = _sin(0.5 * theta) / theta
-                b0, b1, b2, b3 = _cos(0.5 * theta), vx * k, vy * k, vz * k
-                a0, a1, a2, a3 = self._att_target
-                q0 = a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3
-                q1 = a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2
-                q2 = a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1
-                q3 = a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0
-                n = _sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
-                if n == 0.0:
-                    self._att_target = Q_IDENTITY
-                else:
-                    n = 1.0 / n
-                    self._att_target = (q0 * n, q1 * n, q2 * n, q3 * n)
-        # q_to_euler(target), inlined
-        q0, q1, q2, q3 = self._att_target
-        sp = 2.0 * (q0 * q2 - q3 * q1)
-        self._euler_target = (_atan2(2.0 * (q0 * q1 + q2 * q3), 1.0 - 2.0 * (q1 * q1 + q2 * q2)),
-                              _asin(-1.0 if sp < -1.0 else 1.0 if sp > 1.0 else sp),
-                              _atan2(2.0 * (q0 * q3 + q1 * q2), 1.0 - 2.0 * (q2 * q2 + q3 * q3)))
+        self._euler_target = ak.update_target(self._s)
 
     def _set_body_ff_from_euler_rate(self, roll, pitch, erx, ery, erz):
         rmax = self.rate_max
@@ -186,19 +229,12 @@ class AttitudeControl:
         """STABILIZE / ALT_HOLD: lean angles (rad) and an earth-frame yaw rate (rad/s)."""
         if getattr(self.params, "version", None) != self._pver:     # _check_params()
             self._refresh()
-        self._update_attitude_target()
-        er, ep, ey = self._euler_target
-        dt = self.dt
-        if not self.rate_ff_enabled:
-            self._euler_target = (roll_rad, pitch_rad, ey + yaw_rate_rad_s * dt)
-            self._att_target = q_from_euler(*self._euler_target)
-            self._euler_rate_target = self._ang_vel_target = (0.0, 0.0, 0.0)
-            self.attitude_controller_run_quat()
-            return
-        self._ang_vel_target, self._euler_rate_target = shape_euler_angles_yaw_rate(
-            roll_rad, pitch_rad, yaw_rate_rad_s, er, ep, self._euler_rate_target, self.accel_max,
-            self.input_tc, self.rate_y_tc, self.rate_max, dt)
-        self.attitude_controller_run_quat()
+        b0, b1, b2, b3 = self._att_body
+        r = ak.euler_angle_euler_rate_yaw(self._s, roll_rad, pitch_rad, yaw_rate_rad_s, b0, b1, b2, b3,
+                                          self._gyro[2])
+        self._euler_target = r[:3]
+        self._ang_vel_body = r[3:6]
+        self._thrust_angle, self._thrust_error_angle, self._feedforward_scalar = r[6:]
 
     def input_euler_angle_roll_pitch_yaw(self, roll_rad: float, pitch_rad: float, yaw_rad: float,
                                          slew_yaw: bool = False) -> None:
@@ -251,52 +287,10 @@ class AttitudeControl:
         """Target vs current attitude -> body-rate target (``rate_target_rad_s``)."""
         if att_q is not None:
             self.update_ahrs(att_q, gyro if gyro is not None else self._gyro)
-        body = self._att_body
-        target = self._att_target
-        corr, ex, ey, ez, self._thrust_angle, terr, r0, r1, r2, r3 = thrust_heading_split(target, body)
-        self._thrust_error_angle = terr
-        hmax = self._heading_error_max
-        if hmax is not None and (ez > hmax or ez < -hmax):     # abs(ez) > hmax
-            ez = max(-hmax, min(hmax, wrap_pi(ez)))
-            target = q_mul(q_mul(body, corr), q_from_rotation_vector(0.0, 0.0, ez))
-            self._att_target = target
-            r0, r1, r2, r3 = q_inv_mul(body, target)
-        # angle error -> body rate (sqrt controller with ATC_ANG_*_P and ATC_ACCEL_*_MAX / 2)
-        (kr, kp, ky), (sx, sy, sz), (psx, psy, psz) = self.ang_p, self._sqrt_lim, self._angle_p_scale
-        dt = self.dt
-        am = self.accel_max
-        sq = self.use_sqrt_controller
-        wx = sqrt_controller(ex, kr * psx, sx, dt) if sq and am[0] != 0.0 else kr * psx * ex
-        wy = sqrt_controller(ey, kp * psy, sy, dt) if sq and am[1] != 0.0 else kp * psy * ey
-        wz = sqrt_controller(ez, ky * psz, sz, dt) if sq and am[2] != 0.0 else ky * psz * ez
-        rm = self.rate_max
-        if rm[0] != 0.0 or rm[1] != 0.0 or rm[2] != 0.0:    # all zero: ang_vel_limit is a no-op
-            wx, wy, wz = ang_vel_limit(wx, wy, wz, rm[0], rm[1], rm[2])
-        # feed-forward: the target's own rate, seen from the body (q_rotate(rot, v) inlined)
-        vx, vy, vz = self._ang_vel_target
-        qx = 2.0 * (r2 * vz - r3 * vy)
-        qy = 2.0 * (r3 * vx - r1 * vz)
-        qz = 2.0 * (r1 * vy - r2 * vx)
-        fx = vx + r0 * qx + r2 * qz - r3 * qy
-        fy = vy + r0 * qy + r3 * qx - r1 * qz
-        fz = vz + r0 * qz + r1 * qy - r2 * qx
-        gz = self._gyro[2]
-        ffs = 1.0
-        if terr > 2.0 * THRUST_ERROR_ANGLE:
-            wz = gz
-        elif terr > THRUST_ERROR_ANGLE:
-            ffs = 1.0 - (terr - THRUST_ERROR_ANGLE) / THRUST_ERROR_ANGLE
-            wx += fx * ffs
-            wy += fy * ffs
-            wz += fz
-            wz = gz * (1.0 - ffs) + wz * ffs
-        else:
-            wx += fx
-            wy += fy
-            wz += fz
-        self._feedforward_scalar = ffs
-        self._att_ang_error = (r0, r1, r2, r3)
-        self._ang_vel_body = (wx, wy, wz)
+        b0, b1, b2, b3 = self._att_body
+        r = ak.run_quat(self._s, b0, b1, b2, b3, self._gyro[2])
+        self._ang_vel_body = r[:3]
+        self._thrust_angle, self._thrust_error_angle, self._feedforward_scalar = r[3:]
 
     # --- the rate controller ---------------------------------------------------------------------------
     def rate_controller_run(self, gyro_x: float, gyro_y: float, gyro_z: float, motors=None) -> None:
@@ -304,23 +298,25 @@ class AttitudeControl:
         if getattr(self.params, "version", None) != self._pver:     # _check_params()
             self._refresh()
         m = motors if motors is not None else self.motors
-        self.update_throttle_rpy_mix(m)
+        mix = self._throttle_rpy_mix
+        if mix != self._throttle_rpy_mix_desired or not 0.1 <= mix <= THR_MIX_CEIL:  # else a no-op
+            self.update_throttle_rpy_mix(m)
         tx, ty, tz = self._ang_vel_body
-        dt = self.dt
-        lrp = m.limit_roll_pitch
-        sx, sy, sz = self._pd_scale
         # motors.set_roll/set_pitch/set_yaw are plain stores: written directly (400 Hz)
-        m._roll_in = self.pid_roll.update_all(tx, gyro_x, dt, lrp, sx)
-        m._pitch_in = self.pid_pitch.update_all(ty, gyro_y, dt, lrp, sy)
-        yaw = self.pid_yaw.update_all(tz, gyro_z, dt, m.limit_yaw, sz)
-        if self._feedforward_scalar != 1.0:
-            yaw -= (1.0 - self._feedforward_scalar) * self.pid_yaw.get_ff()
-        m._yaw_in = yaw
+        m._roll_in, m._pitch_in, m._yaw_in = pk.rate_controller(
+            self._rate_s, tx, ty, tz, gyro_x, gyro_y, gyro_z, m.limit_roll_pitch, m.limit_yaw,
+            self._feedforward_scalar)
+        # the PID infos (fill_infos written out: 400 Hz)
+        r, p, y = self._rate_infos
+        (r.target, r.actual, r.error, r.P, r.I, r.D, r.FF, r.DFF, r.Dmod, r.slew_rate, r.flag_bits,
+         p.target, p.actual, p.error, p.P, p.I, p.D, p.FF, p.DFF, p.Dmod, p.slew_rate, p.flag_bits,
+         y.target, y.actual, y.error, y.P, y.I, y.D, y.FF, y.DFF, y.Dmod, y.slew_rate, y.flag_bits
+         ) = self._rate_info_values()
         self._gyro = (gyro_x, gyro_y, gyro_z)
 
     def update_throttle_rpy_mix(self, motors=None) -> None:
         m = motors if motors is not None else self.motors
-        mix, want, dt = self._throttle_rpy_mix, self._throttle_rpy_mix_desired, self.dt
+        mix, want, dt = self._throttle_rpy_mix, self._throttle_rpy_mix_desired, self._dt
         # min()/max() written out as comparisons (same results, incl. ties) in the 400 Hz path
         if mix < want:
             step, d = 2.0 * dt, want - mix
@@ -377,7 +373,7 @@ class AttitudeControl:
             a = throttle / (ANGLE_LIMIT_THROTTLE_MAX * thr_max)
             a = a if a < 1.0 else 1.0
             a = _acos(a if a > 0.0 else 0.0)
-            dt = self.dt
+            dt = self._dt
             self._althold_lean_angle_max += (dt / (dt + self.angle_limit_tc)) * (a - self._althold_lean_angle_max)
         m._throttle_filter_hz = filt_cutoff_hz
         if not apply_angle_boost or not self.angle_boost_enabled:
@@ -458,9 +454,11 @@ class AttitudeControl:
 
     def landed_gain_reduction(self, landed: bool) -> None:
         """Blend the rate PD and angle P gains towards ATC_LAND_*_MULT while landed."""
+        if not landed and self._landed_gain_ratio == 0.0 and self._landed_scale_key is not None:
+            return                                  # in flight: the ratio stays 0, scales as made
         tc = self.input_tc
         if tc > 0.0:
-            step = self.dt / (2.0 * tc)
+            step = self._dt / (2.0 * tc)
             r = self._landed_gain_ratio + step if landed else self._landed_gain_ratio - step
             r = r if r < 1.0 else 1.0
             self._landed_gain_ratio = g = r if r > 0.0 else 0.0

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 
+from quad_sitl.fc import pid_kernel as pk
 from quad_sitl.fc.control_math import lowpass_alpha
 
 # PIDR/PIDP/PIDY Flags bits (AP_Logger Write_PID)
@@ -114,10 +115,28 @@ class SlewLimiter:
         return self._filt
 
 
-class Pid:
-    """AC_PID. Gains are plain attributes; call ``load(params, prefix)`` to (re)read
-    ``<prefix>P``, ``I``, ``D``, ``FF``, ``IMAX``, ``FLTT``, ``FLTE``, ``FLTD``, ``SMAX``,
-    ``D_FF``, ``PDMX`` from a parameter mapping."""
+class _PidGains:
+    """``load(params, prefix)`` (re)reads ``<prefix>P``, ``I``, ``D``, ``FF``, ``IMAX``, ``FLTT``,
+    ``FLTE``, ``FLTD``, ``SMAX``, ``D_FF``, ``PDMX`` from a ParamStore; names the store does not
+    know take ``defaults[name]``, else keep the current gain."""
+
+    def load(self, params, prefix: str, defaults: dict | None = None) -> None:
+        d = defaults or {}
+
+        def g(k, fallback):
+            v = params.get(prefix + k, None)
+            return float(d.get(k, fallback) if v is None else v)
+
+        self.kp, self.ki, self.kd = g("P", self.kp), g("I", self.ki), g("D", self.kd)
+        self.kff, self.imax = g("FF", self.kff), abs(g("IMAX", self.imax))
+        self.filt_t_hz, self.filt_e_hz = g("FLTT", self.filt_t_hz), g("FLTE", self.filt_e_hz)
+        self.filt_d_hz = g("FLTD", self.filt_d_hz)
+        self.slew_max = g("SMAX", self.slew_max)
+        self.kdff, self.kpdmax = g("D_FF", self.kdff), g("PDMX", self.kpdmax)
+
+
+class Pid(_PidGains):
+    """AC_PID in Python. Gains are plain attributes (``load`` reads them from params)."""
 
     def __init__(self, kp=0.0, ki=0.0, kd=0.0, ff=0.0, imax=0.0, filt_t_hz=0.0, filt_e_hz=0.0,
                  filt_d_hz=0.0, slew_max=0.0, slew_tau=1.0, kdff=0.0, pdmax=0.0):
@@ -143,20 +162,13 @@ class Pid:
         setattr(self, name, abs(float(value)))
         self._alpha_dt = -1.0
 
-    # --- configuration ---------------------------------------------------------------------
-    def load(self, params, prefix: str, defaults: dict | None = None) -> None:
-        d = defaults or {}
+    @property
+    def slew_max(self) -> float:
+        return self.slew.slew_rate_max
 
-        def g(k, fallback):
-            v = _param(params, prefix + k)
-            return float(d.get(k, fallback) if v is None else v)
-
-        self.kp, self.ki, self.kd = g("P", self.kp), g("I", self.ki), g("D", self.kd)
-        self.kff, self.imax = g("FF", self.kff), abs(g("IMAX", self.imax))
-        self.filt_t_hz, self.filt_e_hz = g("FLTT", self.filt_t_hz), g("FLTE", self.filt_e_hz)
-        self.filt_d_hz = g("FLTD", self.filt_d_hz)
-        self.slew.slew_rate_max = g("SMAX", self.slew.slew_rate_max)
-        self.kdff, self.kpdmax = g("D_FF", self.kdff), g("PDMX", self.kpdmax)
+    @slew_max.setter
+    def slew_max(self, value: float) -> None:
+        self.slew.slew_rate_max = value
 
     def _alphas(self, dt: float) -> None:
         self._alpha_dt = dt
@@ -268,8 +280,119 @@ class Pid:
         return self._error
 
 
+class KernelPidInfo:
+    """PidInfo of a kernel PID (``ArrayPid``): plain attributes copied from its info block
+    after each update (``fill_infos``), the flags kept as the kernel's bit mask."""
+
+    __slots__ = pk.INFO_FIELDS
+
+    def __init__(self):
+        self.target = self.actual = self.error = 0.0
+        self.P = self.I = self.D = self.FF = self.DFF = 0.0
+        self.Dmod = 1.0
+        self.slew_rate = self.flag_bits = 0.0
+
+    flags = property(lambda s: int(s.flag_bits))
+    limit = property(lambda s: bool(int(s.flag_bits) & FLAG_LIMIT))
+    PD_limit = property(lambda s: bool(int(s.flag_bits) & FLAG_PD_SUM_LIMIT))
+    reset = property(lambda s: bool(int(s.flag_bits) & FLAG_RESET))
+    I_term_set = property(lambda s: bool(int(s.flag_bits) & FLAG_I_TERM_SET))
+
+
+def fill_infos(values, infos) -> None:
+    """Copy consecutive info blocks (a list of Python floats) into their KernelPidInfo objects."""
+    k = 0
+    for i in infos:
+        (i.target, i.actual, i.error, i.P, i.I, i.D, i.FF, i.DFF, i.Dmod, i.slew_rate,
+         i.flag_bits) = values[k:k + pk.INFO_SIZE]
+        k += pk.INFO_SIZE
+
+
+class _Field:
+    """A float of the PID block as an attribute (Python float out)."""
+
+    def __init__(self, offset: int, filt: bool = False):
+        self.k, self.filt = offset, filt
+
+    def __get__(self, obj, cls=None):
+        return self if obj is None else float(obj._s[obj._b + self.k])
+
+    def __set__(self, obj, value):
+        if self.filt:                      # a new cut-off: coefficients again on the next update
+            value = abs(float(value))
+            obj._s[obj._b + pk.ALPHA_DT] = -1.0
+        obj._s[obj._b + self.k] = value
+
+
+class ArrayPid(_PidGains):
+    """AC_PID whose state is a block of a kernel state array (``pid_kernel`` layout), so the
+    compiled ``pid_kernel`` updates it; the same API and arithmetic as ``Pid``. Without a
+    ``state`` it owns a small array of its own."""
+
+    kp, ki, kd, kff = _Field(pk.KP), _Field(pk.KI), _Field(pk.KD), _Field(pk.KFF)
+    kdff, kpdmax, slew_max = _Field(pk.KDFF), _Field(pk.PDMAX), _Field(pk.SMAX)
+    filt_t_hz, filt_e_hz, filt_d_hz = _Field(pk.FLTT, True), _Field(pk.FLTE, True), _Field(pk.FLTD, True)
+    target, error = _Field(pk.TARGET), _Field(pk.ERROR)
+
+    def __init__(self, state=None, base: int = 0, info_base: int = pk.PID_SIZE):
+        if state is None:
+            state = pk.new_state(pk.PID_SIZE + pk.INFO_SIZE)
+        self._s, self._b, self._ib = state, base, info_base
+        pk.init_block(state, base, info_base)
+        self.info = KernelPidInfo()
+        self._info_values = pk.slice_reader(state, info_base, info_base + pk.INFO_SIZE)
+
+    @property
+    def imax(self) -> float:
+        return float(self._s[self._b + pk.IMAX])
+
+    @imax.setter
+    def imax(self, value: float) -> None:
+        self._s[self._b + pk.IMAX] = abs(value)
+
+    def update_all(self, target: float, measurement: float, dt: float, limit: bool = False,
+                   pd_scale: float = 1.0, i_scale: float = 1.0) -> float:
+        out = pk.pid_update(self._s, self._b, self._ib, float(target), float(measurement), float(dt),
+                            bool(limit), float(pd_scale), float(i_scale))
+        fill_infos(self._info_values(), (self.info,))
+        return out
+
+    def update_error(self, error: float, dt: float, limit: bool = False) -> float:
+        """Error-only input (target 0): as AC_PID::update_error."""
+        out = self.update_all(0.0, -error, dt, limit)
+        self.info.target = self.info.actual = 0.0
+        s, ib = self._s, self._ib
+        s[ib + pk.I_TARGET] = s[ib + pk.I_ACTUAL] = 0.0
+        return out
+
+    def _set_i(self, value: float) -> None:
+        self._s[self._b + pk.INTEG] = value
+        self._s[self._b + pk.I_SET] = 1.0
+
+    def reset_I(self) -> None:
+        self._set_i(0.0)
+
+    def reset_filter(self) -> None:
+        self._s[self._b + pk.RESET_FILT] = 1.0
+
+    def set_integrator(self, value: float) -> None:
+        self._set_i(max(-self.imax, min(self.imax, value)))
+
+    def relax_integrator(self, value: float, dt: float, time_constant: float) -> None:
+        value = max(-self.imax, min(self.imax, value))
+        if dt > 0.0:
+            i = self.get_i()
+            self._set_i(i + (value - i) * (dt / (dt + time_constant)))
+
+    def get_i(self) -> float:
+        return float(self._s[self._b + pk.INTEG])
+
+    def get_ff(self) -> float:
+        return self.info.FF + self.info.DFF
+
+
 def _param(params, name):
-    """params.get(name) or None (unknown names and missing stores read as None)."""
+    """params.get(name) or None (unknown names and missing stores read as None); motors.py uses it."""
     if params is None:
         return None
     try:
