@@ -12,10 +12,10 @@ rad/s. ATC_* accelerations are cdeg/s^2, ATC_RATE_*_MAX deg/s, ANGLE_MAX cdeg.
 
 The numeric state (attitude target, feed-forward rate targets, gains; the rate PIDs) lives in
 two float64 arrays that the compiled kernels of ``attitude_kernel`` and ``pid_kernel`` update
-in place, one kernel call per 400 Hz entry point; the attributes other code reads each tick
-(``_euler_target``, ``_ang_vel_body``, the PID infos, ...) are plain Python values refreshed
-from the kernels' results. The less frequent paths (ACRO and absolute-yaw input shaping,
-resets) are Python on the same arrays.
+in place, one kernel call per entry point (every input_*, the rate controller, the per-tick
+resets); the attributes other code reads each tick (``_euler_target``, ``_ang_vel_body``, the
+PID infos, ...) are plain Python values refreshed from the kernels' results. The mode-change
+resets (relax_attitude_controllers, reset_target_and_rate) are Python on the same arrays.
 """
 
 from __future__ import annotations
@@ -24,10 +24,7 @@ import math
 
 from quad_sitl.fc import attitude_kernel as ak
 from quad_sitl.fc import pid_kernel as pk
-from quad_sitl.fc.control_math import (
-    Q_IDENTITY, ang_vel_limit, ang_vel_to_euler_rate, euler_accel_limit, euler_rate_to_ang_vel,
-    input_shaping_ang_vel, input_shaping_angle, inv_sqrt_controller, q_from_rotation_vector,
-    q_from_euler, q_mul, q_normalize, q_to_euler, wrap_pi)
+from quad_sitl.fc.control_math import Q_IDENTITY, ang_vel_to_euler_rate, inv_sqrt_controller, q_to_euler
 from quad_sitl.fc.motors import THST_HOVER_MAX, THST_HOVER_MIN
 from quad_sitl.fc.pid import ArrayPid
 
@@ -96,7 +93,7 @@ class AttitudeControl:
                  "_rate_infos", "_rate_info_values", "_euler_target", "_ang_vel_body", "_att_body", "_gyro",
                  "_thrust_angle", "_thrust_error_angle", "_feedforward_scalar", "_throttle_in", "angle_boost",
                  "_throttle_rpy_mix", "_throttle_rpy_mix_desired", "_althold_lean_angle_max",
-                 "_landed_gain_ratio", "_landed_scale_key", "rate_rp_tc", "_pver", "ang_p",
+                 "_landed_gain_ratio", "_landed_scale_key", "_pver", "ang_p",
                  "accel_max", "rate_max", "rate_ff_enabled", "input_tc", "slew_yaw_rads", "angle_limit_tc",
                  "thr_mix", "angle_boost_enabled", "land_mult", "angle_max_rad", "_sqrt_lim",
                  "_heading_error_max", "__dict__")
@@ -108,6 +105,7 @@ class AttitudeControl:
     _att_ang_error = _Vec(ak.ATT_ERROR, 4)
     _angle_p_scale = _Vec(ak.ANGLE_P_SCALE, 3)
     rate_y_tc = _Scalar(ak.RATE_Y_TC)   # yaw rate shaping time constant (PILOT_Y_RATE_TC / ACRO_Y_RATE_TC)
+    rate_rp_tc = _Scalar(ak.RATE_RP_TC)  # ACRO roll/pitch rate shaping time constant (set by the mode)
     use_sqrt_controller = _Scalar(ak.USE_SQRT, kind=bool)
 
     def __init__(self, params, dt: float = 0.0025, motors=None):
@@ -136,8 +134,7 @@ class AttitudeControl:
         self._landed_gain_ratio = 0.0
         self._landed_scale_key = None            # (ratio, land_mult) the scales were made from
         self._pd_scale = self._angle_p_scale = (1.0, 1.0, 1.0)
-        self.rate_rp_tc = 0.0       # ACRO roll/pitch rate shaping time constant (set by the mode)
-        self.rate_y_tc = 0.0
+        self.rate_rp_tc = self.rate_y_tc = 0.0
         self._pver = object()
         self._refresh()
 
@@ -199,6 +196,7 @@ class AttitudeControl:
             s[k:k + 3] = [float(x) for x in v]
         s[ak.RATE_FF] = 1.0 if self.rate_ff_enabled else 0.0
         s[ak.INPUT_TC] = self.input_tc
+        s[ak.SLEW_YAW] = self.slew_yaw_rads
         hmax = self._heading_error_max
         s[ak.HAS_HEADING_ERROR_MAX] = 0.0 if hmax is None else 1.0
         s[ak.HEADING_ERROR_MAX] = 0.0 if hmax is None else float(hmax)
@@ -214,15 +212,11 @@ class AttitudeControl:
         self._gyro = tuple(gyro)
 
     # --- input shaping (the mode's requests) ---------------------------------------------------------
-    def _update_attitude_target(self):
-        self._euler_target = ak.update_target(self._s)
-
-    def _set_body_ff_from_euler_rate(self, roll, pitch, erx, ery, erz):
-        rmax = self.rate_max
-        w = ang_vel_limit(*euler_rate_to_ang_vel(roll, pitch, erx, ery, erz), rmax[0], rmax[1], rmax[2])
-        self._ang_vel_target = w
-        er = ang_vel_to_euler_rate(roll, pitch, w[0], w[1], w[2])
-        self._euler_rate_target = er if er is not None else (erx, ery, erz)
+    def _take(self, r) -> None:
+        """The results of an input kernel: Euler target, body-rate target, thrust angles, ff scalar."""
+        self._euler_target = r[:3]
+        self._ang_vel_body = r[3:6]
+        self._thrust_angle, self._thrust_error_angle, self._feedforward_scalar = r[6:]
 
     def input_euler_angle_roll_pitch_euler_rate_yaw(self, roll_rad: float, pitch_rad: float,
                                                     yaw_rate_rad_s: float) -> None:
@@ -232,7 +226,7 @@ class AttitudeControl:
         b0, b1, b2, b3 = self._att_body
         r = ak.euler_angle_euler_rate_yaw(self._s, roll_rad, pitch_rad, yaw_rate_rad_s, b0, b1, b2, b3,
                                           self._gyro[2])
-        self._euler_target = r[:3]
+        self._euler_target = r[:3]                  # self._take(r), written out (400 Hz)
         self._ang_vel_body = r[3:6]
         self._thrust_angle, self._thrust_error_angle, self._feedforward_scalar = r[6:]
 
@@ -240,47 +234,15 @@ class AttitudeControl:
                                          slew_yaw: bool = False) -> None:
         """Absolute attitude request (rad); ``slew_yaw`` limits the yaw rate to ATC_SLEW_YAW."""
         self._check_params()
-        self._update_attitude_target()
-        er, ep, ey = self._euler_target
-        dt, tc, smax = self.dt, self.input_tc, self.slew_yaw_rads
-        if self.rate_ff_enabled:
-            ax, ay, az = euler_accel_limit(er, ep, *self.accel_max)
-            erx, ery, erz = self._euler_rate_target
-            erx = input_shaping_angle(wrap_pi(roll_rad - er), tc, ax, erx, dt)
-            ery = input_shaping_angle(wrap_pi(pitch_rad - ep), tc, ay, ery, dt)
-            erz = input_shaping_angle(wrap_pi(yaw_rad - ey), tc, az, erz, dt)
-            if slew_yaw:
-                erz = max(-smax, min(smax, erz))
-            self._set_body_ff_from_euler_rate(er, ep, erx, ery, erz)
-        else:
-            if slew_yaw:
-                err = max(-smax * dt, min(smax * dt, wrap_pi(yaw_rad - ey)))
-                yaw_rad = wrap_pi(ey + err)
-            self._euler_target = (roll_rad, pitch_rad, yaw_rad)
-            self._att_target = q_from_euler(*self._euler_target)
-            self._euler_rate_target = self._ang_vel_target = (0.0, 0.0, 0.0)
-        self.attitude_controller_run_quat()
+        b0, b1, b2, b3 = self._att_body
+        self._take(ak.euler_angle_yaw(self._s, roll_rad, pitch_rad, yaw_rad, bool(slew_yaw), b0, b1, b2, b3,
+                                      self._gyro[2]))
 
     def input_rate_bf_roll_pitch_yaw(self, p_rad_s: float, q_rad_s: float, r_rad_s: float) -> None:
         """ACRO: body-frame rate request (rad/s), with the attitude target integrated."""
         self._check_params()
-        self._update_attitude_target()
-        dt = self.dt
-        if self.rate_ff_enabled:
-            ar, ap, ay = self.accel_max
-            wx, wy, wz = self._ang_vel_target
-            w = (input_shaping_ang_vel(wx, p_rad_s, ar, dt, self.rate_rp_tc),
-                 input_shaping_ang_vel(wy, q_rad_s, ap, dt, self.rate_rp_tc),
-                 input_shaping_ang_vel(wz, r_rad_s, ay, dt, self.rate_y_tc))
-            self._ang_vel_target = w
-            er = ang_vel_to_euler_rate(self._euler_target[0], self._euler_target[1], *w)
-            if er is not None:
-                self._euler_rate_target = er
-        else:
-            upd = q_from_rotation_vector(p_rad_s * dt, q_rad_s * dt, r_rad_s * dt)
-            self._att_target = q_normalize(q_mul(self._att_target, upd))
-            self._euler_rate_target = self._ang_vel_target = (0.0, 0.0, 0.0)
-        self.attitude_controller_run_quat()
+        b0, b1, b2, b3 = self._att_body
+        self._take(ak.rate_bf(self._s, p_rad_s, q_rad_s, r_rad_s, b0, b1, b2, b3, self._gyro[2]))
 
     # --- the attitude (angle) controller -----------------------------------------------------------------
     def attitude_controller_run_quat(self, att_q=None, gyro=None) -> None:
@@ -428,12 +390,11 @@ class AttitudeControl:
         self._ang_vel_body = self._gyro
 
     def reset_rate_controller_I_terms(self) -> None:
-        for pid in (self.pid_roll, self.pid_pitch, self.pid_yaw):
-            pid.reset_I()
+        pk.reset_rate_integrators(self._rate_s)         # pid.reset_I() for the three
 
     def reset_rate_controller_I_terms_smoothly(self) -> None:
-        for pid in (self.pid_roll, self.pid_pitch, self.pid_yaw):
-            pid.relax_integrator(0.0, self.dt, RATE_RELAX_TC)
+        # pid.relax_integrator(0.0, dt, RATE_RELAX_TC) for the three
+        pk.relax_rate_integrators(self._rate_s, 0.0, self._dt, RATE_RELAX_TC)
 
     def reset_target_and_rate(self, reset_rate: bool = True) -> None:
         self._att_target = self._att_body
@@ -443,14 +404,9 @@ class AttitudeControl:
 
     def reset_yaw_target_and_rate(self, reset_rate: bool = True) -> None:
         """Yaw target = current heading (keeps the lean target); yaw rate target zeroed."""
-        yaw = q_to_euler(self._att_body)[2]
-        shift = yaw - self._euler_target[2]
-        self._att_target = q_mul(q_from_rotation_vector(0.0, 0.0, shift), self._att_target)
-        if reset_rate:
-            erx, ery, _ = self._euler_rate_target
-            self._euler_rate_target = (erx, ery, 0.0)
-            r, p, _ = self._euler_target
-            self._ang_vel_target = euler_rate_to_ang_vel(r, p, erx, ery, 0.0)
+        b0, b1, b2, b3 = self._att_body
+        r, p, y = self._euler_target
+        ak.reset_yaw(self._s, b0, b1, b2, b3, r, p, y, bool(reset_rate))
 
     def landed_gain_reduction(self, landed: bool) -> None:
         """Blend the rate PD and angle P gains towards ATC_LAND_*_MULT while landed."""

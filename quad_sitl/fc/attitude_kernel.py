@@ -6,10 +6,11 @@ error) and the gains they use sit in one array, laid out by the offsets below; t
 update it in place and return only what the Python side reads. The arithmetic is that of the
 Python code it replaced, in the same order (tests/test_fc_golden.py hashes it bit for bit).
 
-The small helpers the kernels call (``wrap_pi``, ``sqrt_controller``, the quaternion products,
-``shape_euler_angles_yaw_rate``, ``thrust_heading_split``) are written here as plain Python,
-re-exported by ``control_math``, and compiled as ``_name`` twins for the kernels: numba's cache
-only notices edits in the file it compiled, so everything jitted here stays in this file.
+The helpers the kernels call (``wrap_pi``, ``sqrt_controller``, input shaping, the quaternion
+products, ``shape_euler_angles_yaw_rate``, ``thrust_heading_split``) are plain Python functions,
+re-exported by ``control_math``; ``@jitable`` (numba's register_jitable) lets the kernels compile
+them in as well. They live in this file because numba's cache only notices edits in the file it
+compiled.
 """
 
 from __future__ import annotations
@@ -26,12 +27,15 @@ THRUST_ERROR_ANGLE = math.radians(30.0)     # AC_ATTITUDE_THRUST_ERROR_ANGLE_RAD
 
 if jit.available():
     import numpy as np
-    from numba.extending import overload
+    from numba.extending import overload, register_jitable as jitable
 
     @overload(math.fmod)
     def _fmod(x, y):
         """numba has no math.fmod; numpy's fmod is the same exact IEEE remainder."""
         return lambda x, y: np.fmod(x, y)
+else:
+    def jitable(fn):
+        return fn
 
 # --- state layout ------------------------------------------------------------------------------
 ATT_TARGET = 0            # 4: attitude target quaternion (w, x, y, z), body->NED
@@ -50,10 +54,13 @@ HAS_HEADING_ERROR_MAX = 30
 USE_SQRT = 31
 RATE_Y_TC = 32
 ANGLE_P_SCALE = 33        # 3: landed gain reduction of the angle P gains
-STATE_SIZE = 36
+RATE_RP_TC = 36           # ACRO roll/pitch rate shaping time constant
+SLEW_YAW = 37             # ATC_SLEW_YAW, rad/s
+STATE_SIZE = 38
 
 
 # --- helpers (plain Python; re-exported by control_math) -------------------------------------
+@jitable
 def wrap_pi(a: float) -> float:
     """Angle wrapped to [-pi, pi]."""
     if -PI <= a <= PI:
@@ -64,6 +71,7 @@ def wrap_pi(a: float) -> float:
     return a - PI
 
 
+@jitable
 def sqrt_controller(error: float, p: float, second_ord_lim: float, dt: float) -> float:
     """Linear ``p*error`` near zero, ``sqrt(2*a*(|e| - a/(2p^2)))`` beyond ``a/p^2``.
 
@@ -95,6 +103,7 @@ def sqrt_controller(error: float, p: float, second_ord_lim: float, dt: float) ->
     return rate
 
 
+@jitable
 def ang_vel_limit(x: float, y: float, z: float, roll_max: float, pitch_max: float, yaw_max: float):
     """Limit a body rate vector: roll/pitch jointly (elliptic) when both maxima are set."""
     if roll_max == 0.0 or pitch_max == 0.0:
@@ -113,6 +122,7 @@ def ang_vel_limit(x: float, y: float, z: float, roll_max: float, pitch_max: floa
     return x, y, z
 
 
+@jitable
 def trig_clamp(x: float) -> float:
     """min(max(abs(x), 0.1), 1.0) written as comparisons (euler_accel_limit's sin/cos bound)."""
     a = x if x > 0.0 else -x
@@ -120,13 +130,15 @@ def trig_clamp(x: float) -> float:
     return 1.0 if 1.0 < a else a
 
 
+@jitable
 def lean_rate(error: float, kp: float, accel_max: float, dt: float) -> float:
     """The sqrt-controller rate of input_shaping_angle for an angle error (wrapped to +-pi)."""
     if not -PI <= error <= PI:
-        error = _wrap_pi(error)
-    return 0.0 + _sqrt_controller(error, kp, accel_max, dt)
+        error = wrap_pi(error)
+    return 0.0 + sqrt_controller(error, kp, accel_max, dt)
 
 
+@jitable
 def slew_to(desired: float, rate: float, accel_max: float, dt: float) -> float:
     """``desired`` at most accel_max*dt away from ``rate`` (no limit if accel_max <= 0)."""
     if accel_max > 0.0:
@@ -138,6 +150,60 @@ def slew_to(desired: float, rate: float, accel_max: float, dt: float) -> float:
     return desired
 
 
+@jitable
+def input_shaping_ang_vel(target_ang_vel: float, desired_ang_vel: float, accel_max: float,
+                          dt: float, input_tc: float = 0.0) -> float:
+    """Move ``target_ang_vel`` towards ``desired_ang_vel``: first order with ``input_tc``
+    (if > 0), then at most ``accel_max*dt`` per step (if accel_max > 0)."""
+    if input_tc > 0.0:
+        err = desired_ang_vel - target_ang_vel
+        p = 1.0 / (0.01 if 0.01 > input_tc else input_tc)              # 1 / max(input_tc, 0.01)
+        desired_ang_vel = target_ang_vel + sqrt_controller(err, p, 0.0, dt) * dt
+    return slew_to(desired_ang_vel, target_ang_vel, accel_max, dt)
+
+
+@jitable
+def euler_accel_limit(roll: float, pitch: float, ax: float, ay: float, az: float):
+    """Body-axis acceleration limits translated to the 321 Euler axes (AC_AttitudeControl)."""
+    if ax <= 0.0 or ay <= 0.0 or az <= 0.0:
+        return ax, ay, az
+    sp, cp = trig_clamp(_sin(roll)), trig_clamp(_cos(roll))
+    st, ct = trig_clamp(_sin(pitch)), trig_clamp(_cos(pitch))
+    a, b = ay / cp, az / sp                                            # min() as comparisons
+    ay_ = b if b < a else a
+    a, b, c = ax / st, ay / (sp * ct), az / (cp * ct)
+    a = b if b < a else a
+    return ax, ay_, (c if c < a else a)
+
+
+@jitable
+def euler_rate_to_ang_vel(roll: float, pitch: float, er_x: float, er_y: float, er_z: float):
+    """321 Euler angle derivative -> body angular velocity."""
+    sr, cr, st, ct = _sin(roll), _cos(roll), _sin(pitch), _cos(pitch)
+    return (er_x - st * er_z, cr * er_y + sr * ct * er_z, -sr * er_y + ct * cr * er_z)
+
+
+@jitable
+def euler_rate_or(roll: float, pitch: float, wx: float, wy: float, wz: float, fx: float, fy: float, fz: float):
+    """Body angular velocity -> 321 Euler angle derivative; (fx, fy, fz) at pitch +-90 deg
+    (control_math.ang_vel_to_euler_rate, with the fallback instead of None)."""
+    sr, cr, st, ct = _sin(roll), _cos(roll), _sin(pitch), _cos(pitch)
+    if ct == 0.0:
+        return fx, fy, fz
+    tt = st / ct
+    return (wx + sr * tt * wy + cr * tt * wz, cr * wy - sr * wz, (sr * wy + cr * wz) / ct)
+
+
+@jitable
+def body_ff_from_euler_rate(roll: float, pitch: float, erx: float, ery: float, erz: float,
+                            rx: float, ry: float, rz: float):
+    """An Euler rate target -> (body-rate target limited to (rx, ry, rz), its Euler rates)."""
+    wx, wy, wz = euler_rate_to_ang_vel(roll, pitch, erx, ery, erz)
+    wx, wy, wz = ang_vel_limit(wx, wy, wz, rx, ry, rz)
+    return (wx, wy, wz), euler_rate_or(roll, pitch, wx, wy, wz, erx, ery, erz)
+
+
+@jitable
 def shape_euler_angles_yaw_rate(roll: float, pitch: float, yaw_rate: float, er: float, ep: float,
                                 euler_rate, accel_max, input_tc: float, yaw_tc: float, rate_max, dt: float):
     """The shaping of AC_AttitudeControl::input_euler_angle_roll_pitch_euler_rate_yaw with
@@ -147,38 +213,17 @@ def shape_euler_angles_yaw_rate(roll: float, pitch: float, yaw_rate: float, er: 
 
     It is ``euler_accel_limit``, ``input_shaping_angle`` (roll, pitch),
     ``input_shaping_ang_vel`` (yaw), ``euler_rate_to_ang_vel``, ``ang_vel_limit`` and
-    ``ang_vel_to_euler_rate`` inlined with the same arithmetic (this runs at 400 Hz): the sin
-    and cos of the target roll and pitch are computed once for all of them, min/max/abs are
-    written as comparisons."""
-    sr, cr, st, ct = _sin(er), _cos(er), _sin(ep), _cos(ep)
-    ax, ay, az = accel_max
-    if not (ax <= 0.0 or ay <= 0.0 or az <= 0.0):      # euler_accel_limit
-        sp_, cp_, st_, ct_ = _trig_clamp(sr), _trig_clamp(cr), _trig_clamp(st), _trig_clamp(ct)
-        a, b = ay / cp_, az / sp_
-        ay_ = b if b < a else a
-        a, b, c = ax / st_, ay / (sp_ * ct_), az / (cp_ * ct_)
-        a = b if b < a else a
-        az = c if c < a else a
-        ay = ay_
+    ``ang_vel_to_euler_rate`` with the same arithmetic."""
+    ax, ay, az = euler_accel_limit(er, ep, accel_max[0], accel_max[1], accel_max[2])
     erx, ery, erz = euler_rate
     kp = 1.0 / (0.01 if 0.01 > input_tc else input_tc)
-    erx = _slew_to(_lean_rate(roll - er, kp, ax, dt), erx, ax, dt)       # input_shaping_angle (roll)
-    ery = _slew_to(_lean_rate(pitch - ep, kp, ay, dt), ery, ay, dt)      # input_shaping_angle (pitch)
-    d = yaw_rate                                       # input_shaping_ang_vel (yaw)
-    if yaw_tc > 0.0:
-        d = erz + _sqrt_controller(d - erz, 1.0 / (0.01 if 0.01 > yaw_tc else yaw_tc), 0.0, dt) * dt
-    erz = _slew_to(d, erz, az, dt)
-    # Euler rates -> body rates, limited (ang_vel_limit is a no-op without limits), and back
-    wx, wy, wz = erx - st * erz, cr * ery + sr * ct * erz, -sr * ery + ct * cr * erz
-    rx, ry, rz = rate_max
-    if rx != 0.0 or ry != 0.0 or rz != 0.0:
-        wx, wy, wz = _ang_vel_limit(wx, wy, wz, rx, ry, rz)
-    if ct == 0.0:
-        return (wx, wy, wz), (erx, ery, erz)
-    tt = st / ct
-    return (wx, wy, wz), (wx + sr * tt * wy + cr * tt * wz, cr * wy - sr * wz, (sr * wy + cr * wz) / ct)
+    erx = slew_to(lean_rate(roll - er, kp, ax, dt), erx, ax, dt)       # input_shaping_angle (roll)
+    ery = slew_to(lean_rate(pitch - ep, kp, ay, dt), ery, ay, dt)      # input_shaping_angle (pitch)
+    erz = input_shaping_ang_vel(erz, yaw_rate, az, dt, yaw_tc)
+    return body_ff_from_euler_rate(er, ep, erx, ery, erz, rate_max[0], rate_max[1], rate_max[2])
 
 
+@jitable
 def q_mul(a, b):
     """Hamilton product a*b."""
     a0, a1, a2, a3 = a
@@ -189,6 +234,7 @@ def q_mul(a, b):
             a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0)
 
 
+@jitable
 def q_inv_mul(a, b):
     """conj(a) * b (the rotation from frame b to frame a for body->NED quaternions)."""
     a0, a1, a2, a3 = a
@@ -199,6 +245,7 @@ def q_inv_mul(a, b):
             a0 * b3 - a1 * b2 + a2 * b1 - a3 * b0)
 
 
+@jitable
 def q_normalize(q):
     q0, q1, q2, q3 = q
     n = _sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
@@ -208,6 +255,7 @@ def q_normalize(q):
     return (q0 * n, q1 * n, q2 * n, q3 * n)
 
 
+@jitable
 def q_from_rotation_vector(vx: float, vy: float, vz: float):
     """Quaternion of the rotation by |v| about v (ArduPilot from_axis_angle(Vector3f))."""
     theta = _sqrt(vx * vx + vy * vy + vz * vz)
@@ -217,6 +265,7 @@ def q_from_rotation_vector(vx: float, vy: float, vz: float):
     return (_cos(0.5 * theta), vx * s, vy * s, vz * s)
 
 
+@jitable
 def q_from_euler(roll: float, pitch: float, yaw: float):
     cr, sr = _cos(0.5 * roll), _sin(0.5 * roll)
     cp, sp = _cos(0.5 * pitch), _sin(0.5 * pitch)
@@ -225,6 +274,7 @@ def q_from_euler(roll: float, pitch: float, yaw: float):
             cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
 
 
+@jitable
 def thrust_heading_split(target, body):
     """``thrust_vector_rotation_angles`` plus conj(body) * target (w, x, y, z) as items 6..9,
     which the attitude controller reuses. The quaternion helpers are inlined (same
@@ -272,40 +322,26 @@ def thrust_heading_split(target, body):
     else:
         a = 2.0 * _atan2(ln, h0)
         if not -PI <= a <= PI:
-            a = _wrap_pi(a)
+            a = wrap_pi(a)
         ez = h3 * (a / ln)
     return corr, ex, ey, ez, thrust_angle, err_angle, r0, r1, r2, r3
 
 
-_wrap_pi = jit.kernel(wrap_pi)
-_sqrt_controller = jit.kernel(sqrt_controller)
-_ang_vel_limit = jit.kernel(ang_vel_limit)
-_q_mul = jit.kernel(q_mul)
-_q_inv_mul = jit.kernel(q_inv_mul)
-_q_normalize = jit.kernel(q_normalize)
-_q_from_rotation_vector = jit.kernel(q_from_rotation_vector)
-_q_from_euler = jit.kernel(q_from_euler)
-_trig_clamp = jit.kernel(trig_clamp)
-_lean_rate = jit.kernel(lean_rate)
-_slew_to = jit.kernel(slew_to)
-_shape_euler_angles_yaw_rate = jit.kernel(shape_euler_angles_yaw_rate)
-_thrust_heading_split = jit.kernel(thrust_heading_split)
-
-
 # --- kernels -----------------------------------------------------------------------------------
+@jitable
 def _set3(s, k, v):
     """s[k:k+3] = v (a slice assignment of a tuple is not numba code)."""
     s[k], s[k + 1], s[k + 2] = v[0], v[1], v[2]
 
 
+@jitable
 def _set4(s, k, q):
     s[k], s[k + 1], s[k + 2], s[k + 3] = q[0], q[1], q[2], q[3]
 
 
-_set3k = jit.kernel(_set3)
-_set4k = jit.kernel(_set4)
 
 
+@jitable
 def _update_target(s):
     """Advance the attitude target by its feed-forward rate over dt; its Euler angles."""
     wx, wy, wz = s[ANG_VEL_TARGET], s[ANG_VEL_TARGET + 1], s[ANG_VEL_TARGET + 2]
@@ -315,7 +351,7 @@ def _update_target(s):
         theta = _sqrt(vx * vx + vy * vy + vz * vz)
         a = (s[ATT_TARGET], s[ATT_TARGET + 1], s[ATT_TARGET + 2], s[ATT_TARGET + 3])
         if theta == 0.0:
-            _set4k(s, ATT_TARGET, _q_normalize(_q_mul(a, Q_IDENTITY)))
+            _set4(s, ATT_TARGET, q_normalize(q_mul(a, Q_IDENTITY)))
         else:
             # q_normalize(q_mul(target, q_from_rotation_vector(v))), written out
             k = _sin(0.5 * theta) / theta
@@ -327,7 +363,7 @@ def _update_target(s):
             q3 = a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0
             n = _sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
             if n == 0.0:
-                _set4k(s, ATT_TARGET, Q_IDENTITY)
+                _set4(s, ATT_TARGET, Q_IDENTITY)
             else:
                 n = 1.0 / n
                 s[ATT_TARGET], s[ATT_TARGET + 1] = q0 * n, q1 * n
@@ -343,31 +379,32 @@ def _update_target(s):
 update_target = jit.kernel(_update_target)
 
 
+@jitable
 def _run_quat(s, b0, b1, b2, b3, gyro_z):
     """attitude_controller_run_quat: target vs body attitude -> body-rate target.
     Returns (rate x, y, z, thrust angle, thrust error angle, feed-forward scalar)."""
     body = (b0, b1, b2, b3)
     target = (s[ATT_TARGET], s[ATT_TARGET + 1], s[ATT_TARGET + 2], s[ATT_TARGET + 3])
-    corr, ex, ey, ez, thrust_angle, terr, r0, r1, r2, r3 = _thrust_heading_split(target, body)
+    corr, ex, ey, ez, thrust_angle, terr, r0, r1, r2, r3 = thrust_heading_split(target, body)
     if s[HAS_HEADING_ERROR_MAX] != 0.0:
         hmax = s[HEADING_ERROR_MAX]
         if ez > hmax or ez < -hmax:                         # abs(ez) > hmax
-            w = _wrap_pi(ez)
+            w = wrap_pi(ez)
             w = w if w < hmax else hmax                     # max(-hmax, min(hmax, w))
             ez = w if w > -hmax else -hmax
-            target = _q_mul(_q_mul(body, corr), _q_from_rotation_vector(0.0, 0.0, ez))
-            _set4k(s, ATT_TARGET, target)
-            r0, r1, r2, r3 = _q_inv_mul(body, target)
+            target = q_mul(q_mul(body, corr), q_from_rotation_vector(0.0, 0.0, ez))
+            _set4(s, ATT_TARGET, target)
+            r0, r1, r2, r3 = q_inv_mul(body, target)
     # angle error -> body rate (sqrt controller with ATC_ANG_*_P and ATC_ACCEL_*_MAX / 2)
     dt = s[DT]
     sq = s[USE_SQRT] != 0.0
     kx, ky, kz = s[ANG_P] * s[ANGLE_P_SCALE], s[ANG_P + 1] * s[ANGLE_P_SCALE + 1], s[ANG_P + 2] * s[ANGLE_P_SCALE + 2]
-    wx = _sqrt_controller(ex, kx, s[SQRT_LIM], dt) if sq and s[ACCEL_MAX] != 0.0 else kx * ex
-    wy = _sqrt_controller(ey, ky, s[SQRT_LIM + 1], dt) if sq and s[ACCEL_MAX + 1] != 0.0 else ky * ey
-    wz = _sqrt_controller(ez, kz, s[SQRT_LIM + 2], dt) if sq and s[ACCEL_MAX + 2] != 0.0 else kz * ez
+    wx = sqrt_controller(ex, kx, s[SQRT_LIM], dt) if sq and s[ACCEL_MAX] != 0.0 else kx * ex
+    wy = sqrt_controller(ey, ky, s[SQRT_LIM + 1], dt) if sq and s[ACCEL_MAX + 1] != 0.0 else ky * ey
+    wz = sqrt_controller(ez, kz, s[SQRT_LIM + 2], dt) if sq and s[ACCEL_MAX + 2] != 0.0 else kz * ez
     rx, ry, rz = s[RATE_MAX], s[RATE_MAX + 1], s[RATE_MAX + 2]
     if rx != 0.0 or ry != 0.0 or rz != 0.0:                 # all zero: ang_vel_limit is a no-op
-        wx, wy, wz = _ang_vel_limit(wx, wy, wz, rx, ry, rz)
+        wx, wy, wz = ang_vel_limit(wx, wy, wz, rx, ry, rz)
     # feed-forward: the target's own rate, seen from the body (q_rotate(rot, v) written out)
     vx, vy, vz = s[ANG_VEL_TARGET], s[ANG_VEL_TARGET + 1], s[ANG_VEL_TARGET + 2]
     qx = 2.0 * (r2 * vz - r3 * vy)
@@ -396,26 +433,110 @@ def _run_quat(s, b0, b1, b2, b3, gyro_z):
 run_quat = jit.kernel(_run_quat)
 
 
+@jitable
+@jitable
+def _zero_rate_targets(s):
+    """Feed-forward off: no Euler-rate or body-rate targets."""
+    for k in range(3):
+        s[EULER_RATE_TARGET + k] = s[ANG_VEL_TARGET + k] = 0.0
+
+
+@jitable
+def _run_with_euler(s, er, ep, ey, b0, b1, b2, b3, gyro_z):
+    """The attitude run after an input shaping; (Euler target, run_quat's results)."""
+    wx, wy, wz, thrust_angle, terr, ffs = _run_quat(s, b0, b1, b2, b3, gyro_z)
+    return er, ep, ey, wx, wy, wz, thrust_angle, terr, ffs
+
+
 def _euler_angle_euler_rate_yaw(s, roll, pitch, yaw_rate, b0, b1, b2, b3, gyro_z):
     """input_euler_angle_roll_pitch_euler_rate_yaw then the attitude run. Returns the Euler
     target (3), the body-rate target (3), thrust angle, thrust error angle, feed-forward scalar."""
-    er, ep, ey = update_target(s)
+    er, ep, ey = _update_target(s)
     dt = s[DT]
     if s[RATE_FF] == 0.0:
         ey = ey + yaw_rate * dt
         er, ep = roll, pitch
-        _set4k(s, ATT_TARGET, _q_from_euler(er, ep, ey))
-        for k in range(3):
-            s[EULER_RATE_TARGET + k] = s[ANG_VEL_TARGET + k] = 0.0
+        _set4(s, ATT_TARGET, q_from_euler(er, ep, ey))
+        _zero_rate_targets(s)
     else:
-        w, e = _shape_euler_angles_yaw_rate(
+        w, e = shape_euler_angles_yaw_rate(
             roll, pitch, yaw_rate, er, ep, (s[EULER_RATE_TARGET], s[EULER_RATE_TARGET + 1], s[EULER_RATE_TARGET + 2]),
             (s[ACCEL_MAX], s[ACCEL_MAX + 1], s[ACCEL_MAX + 2]), s[INPUT_TC], s[RATE_Y_TC],
             (s[RATE_MAX], s[RATE_MAX + 1], s[RATE_MAX + 2]), dt)
-        _set3k(s, ANG_VEL_TARGET, w)
-        _set3k(s, EULER_RATE_TARGET, e)
-    wx, wy, wz, thrust_angle, terr, ffs = run_quat(s, b0, b1, b2, b3, gyro_z)
-    return er, ep, ey, wx, wy, wz, thrust_angle, terr, ffs
+        _set3(s, ANG_VEL_TARGET, w)
+        _set3(s, EULER_RATE_TARGET, e)
+    return _run_with_euler(s, er, ep, ey, b0, b1, b2, b3, gyro_z)
 
 
 euler_angle_euler_rate_yaw = jit.kernel(_euler_angle_euler_rate_yaw)
+
+
+def _euler_angle_yaw(s, roll, pitch, yaw, slew_yaw, b0, b1, b2, b3, gyro_z):
+    """input_euler_angle_roll_pitch_yaw (absolute yaw, optionally slewed at ATC_SLEW_YAW) then
+    the attitude run; returns as euler_angle_euler_rate_yaw."""
+    er, ep, ey = _update_target(s)
+    dt, smax = s[DT], s[SLEW_YAW]
+    if s[RATE_FF] != 0.0:
+        ax, ay, az = euler_accel_limit(er, ep, s[ACCEL_MAX], s[ACCEL_MAX + 1], s[ACCEL_MAX + 2])
+        tc = s[INPUT_TC]
+        kp = 1.0 / (0.01 if 0.01 > tc else tc)
+        erx = slew_to(lean_rate(roll - er, kp, ax, dt), s[EULER_RATE_TARGET], ax, dt)
+        ery = slew_to(lean_rate(pitch - ep, kp, ay, dt), s[EULER_RATE_TARGET + 1], ay, dt)
+        erz = slew_to(lean_rate(yaw - ey, kp, az, dt), s[EULER_RATE_TARGET + 2], az, dt)
+        if slew_yaw:                                        # max(-smax, min(smax, erz))
+            erz = erz if erz < smax else smax
+            erz = erz if erz > -smax else -smax
+        w, e = body_ff_from_euler_rate(er, ep, erx, ery, erz, s[RATE_MAX], s[RATE_MAX + 1], s[RATE_MAX + 2])
+        _set3(s, ANG_VEL_TARGET, w)
+        _set3(s, EULER_RATE_TARGET, e)
+    else:
+        if slew_yaw:
+            err = wrap_pi(yaw - ey)
+            err = err if err < smax * dt else smax * dt     # max(-smax dt, min(smax dt, err))
+            err = err if err > -smax * dt else -smax * dt
+            yaw = wrap_pi(ey + err)
+        er, ep, ey = roll, pitch, yaw
+        _set4(s, ATT_TARGET, q_from_euler(er, ep, ey))
+        _zero_rate_targets(s)
+    return _run_with_euler(s, er, ep, ey, b0, b1, b2, b3, gyro_z)
+
+
+euler_angle_yaw = jit.kernel(_euler_angle_yaw)
+
+
+def _rate_bf(s, p, q, r, b0, b1, b2, b3, gyro_z):
+    """input_rate_bf_roll_pitch_yaw (ACRO body rates, rad/s) then the attitude run; returns as
+    euler_angle_euler_rate_yaw."""
+    er, ep, ey = _update_target(s)
+    dt = s[DT]
+    if s[RATE_FF] != 0.0:
+        tc = s[RATE_RP_TC]
+        wx = input_shaping_ang_vel(s[ANG_VEL_TARGET], p, s[ACCEL_MAX], dt, tc)
+        wy = input_shaping_ang_vel(s[ANG_VEL_TARGET + 1], q, s[ACCEL_MAX + 1], dt, tc)
+        wz = input_shaping_ang_vel(s[ANG_VEL_TARGET + 2], r, s[ACCEL_MAX + 2], dt, s[RATE_Y_TC])
+        s[ANG_VEL_TARGET], s[ANG_VEL_TARGET + 1], s[ANG_VEL_TARGET + 2] = wx, wy, wz
+        _set3(s, EULER_RATE_TARGET, euler_rate_or(er, ep, wx, wy, wz, s[EULER_RATE_TARGET],
+                                                  s[EULER_RATE_TARGET + 1], s[EULER_RATE_TARGET + 2]))
+    else:
+        target = (s[ATT_TARGET], s[ATT_TARGET + 1], s[ATT_TARGET + 2], s[ATT_TARGET + 3])
+        _set4(s, ATT_TARGET, q_normalize(q_mul(target, q_from_rotation_vector(p * dt, q * dt, r * dt))))
+        _zero_rate_targets(s)
+    return _run_with_euler(s, er, ep, ey, b0, b1, b2, b3, gyro_z)
+
+
+rate_bf = jit.kernel(_rate_bf)
+
+
+def _reset_yaw(s, b0, b1, b2, b3, roll, pitch, yaw, reset_rate):
+    """reset_yaw_target_and_rate: the target turned to the body's heading (lean kept); with
+    ``reset_rate`` the yaw rate targets zeroed. (roll, pitch, yaw): the current Euler target."""
+    heading = _atan2(2.0 * (b0 * b3 + b1 * b2), 1.0 - 2.0 * (b2 * b2 + b3 * b3))    # q_to_euler(body)[2]
+    target = (s[ATT_TARGET], s[ATT_TARGET + 1], s[ATT_TARGET + 2], s[ATT_TARGET + 3])
+    _set4(s, ATT_TARGET, q_mul(q_from_rotation_vector(0.0, 0.0, heading - yaw), target))
+    if reset_rate:
+        s[EULER_RATE_TARGET + 2] = 0.0
+        _set3(s, ANG_VEL_TARGET, euler_rate_to_ang_vel(roll, pitch, s[EULER_RATE_TARGET],
+                                                       s[EULER_RATE_TARGET + 1], 0.0))
+
+
+reset_yaw = jit.kernel(_reset_yaw)

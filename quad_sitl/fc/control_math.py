@@ -8,9 +8,10 @@ Hamilton product, the same convention as ``quad_sitl.sim.rigid_body``. Vectors a
 
 The helpers the compiled 400 Hz kernels use are written in the kernel files (numba's cache only
 notices edits in the file it compiled) and re-exported here: ``lowpass_alpha`` from
-``pid_kernel``; ``wrap_pi``, ``sqrt_controller``, ``ang_vel_limit``, ``q_mul``, ``q_inv_mul``,
-``q_from_rotation_vector``, ``q_normalize``, ``q_from_euler``, ``shape_euler_angles_yaw_rate`` and
-``thrust_heading_split`` from ``attitude_kernel``. They stay plain Python functions here.
+``pid_kernel``; ``wrap_pi``, ``sqrt_controller``, ``input_shaping_ang_vel``, ``ang_vel_limit``,
+``euler_accel_limit``, ``euler_rate_to_ang_vel``, ``q_mul``, ``q_inv_mul``, ``q_from_rotation_vector``,
+``q_normalize``, ``q_from_euler``, ``shape_euler_angles_yaw_rate`` and ``thrust_heading_split``
+from ``attitude_kernel``. They stay plain Python functions here.
 """
 
 from __future__ import annotations
@@ -18,8 +19,9 @@ from __future__ import annotations
 import math
 
 from quad_sitl.fc.attitude_kernel import (  # noqa: F401 - re-exported
-    ang_vel_limit, q_from_euler, q_from_rotation_vector, q_inv_mul, q_mul, q_normalize,
-    shape_euler_angles_yaw_rate, slew_to, sqrt_controller, thrust_heading_split, wrap_pi)
+    ang_vel_limit, euler_accel_limit, euler_rate_to_ang_vel, input_shaping_ang_vel, q_from_euler,
+    q_from_rotation_vector, q_inv_mul, q_mul, q_normalize, shape_euler_angles_yaw_rate, slew_to,
+    sqrt_controller, thrust_heading_split, wrap_pi)
 from quad_sitl.fc.pid_kernel import lowpass_alpha  # noqa: F401 - re-exported
 
 _sqrt = math.sqrt
@@ -53,16 +55,6 @@ def inv_sqrt_controller(output: float, p: float, d_max: float) -> float:
     return stop if output > 0.0 else -stop
 
 
-def input_shaping_ang_vel(target_ang_vel: float, desired_ang_vel: float, accel_max: float,
-                          dt: float, input_tc: float = 0.0) -> float:
-    """Move ``target_ang_vel`` towards ``desired_ang_vel``: first order with ``input_tc``
-    (if > 0), then at most ``accel_max*dt`` per step (if accel_max > 0)."""
-    if input_tc > 0.0:
-        err = desired_ang_vel - target_ang_vel
-        desired_ang_vel = target_ang_vel + sqrt_controller(err, 1.0 / max(input_tc, 0.01), 0.0, dt) * dt
-    return slew_to(desired_ang_vel, target_ang_vel, accel_max, dt)
-
-
 def input_shaping_angle(error_angle: float, input_tc: float, accel_max: float, target_ang_vel: float,
                         dt: float, desired_ang_vel: float = 0.0, max_ang_vel: float = 0.0) -> float:
     """Angular velocity that brings an angle error to zero with limited deceleration
@@ -74,24 +66,6 @@ def input_shaping_angle(error_angle: float, input_tc: float, accel_max: float, t
         elif desired_ang_vel < -max_ang_vel:
             desired_ang_vel = -max_ang_vel
     return input_shaping_ang_vel(target_ang_vel, desired_ang_vel, accel_max, dt, 0.0)
-
-
-def euler_accel_limit(roll: float, pitch: float, ax: float, ay: float, az: float):
-    """Body-axis acceleration limits translated to the 321 Euler axes (AC_AttitudeControl)."""
-    if ax <= 0.0 or ay <= 0.0 or az <= 0.0:
-        return ax, ay, az
-    sp = min(max(abs(_sin(roll)), 0.1), 1.0)
-    cp = min(max(abs(_cos(roll)), 0.1), 1.0)
-    st = min(max(abs(_sin(pitch)), 0.1), 1.0)
-    ct = min(max(abs(_cos(pitch)), 0.1), 1.0)
-    return (ax, min(ay / cp, az / sp),
-            min(ax / st, ay / (sp * ct), az / (cp * ct)))
-
-
-def euler_rate_to_ang_vel(roll: float, pitch: float, er_x: float, er_y: float, er_z: float):
-    """321 Euler angle derivative -> body angular velocity."""
-    sr, cr, st, ct = _sin(roll), _cos(roll), _sin(pitch), _cos(pitch)
-    return (er_x - st * er_z, cr * er_y + sr * ct * er_z, -sr * er_y + ct * cr * er_z)
 
 
 def ang_vel_to_euler_rate(roll: float, pitch: float, wx: float, wy: float, wz: float):

@@ -366,8 +366,9 @@ class ArrayPid(_PidGains):
         return out
 
     def _set_i(self, value: float) -> None:
-        self._s[self._b + pk.INTEG] = value
-        self._s[self._b + pk.I_SET] = 1.0
+        s, b = self._s, self._b
+        s[b + pk.INTEG] = value
+        s[b + pk.I_SET] = 1.0
 
     def reset_I(self) -> None:
         self._set_i(0.0)
@@ -376,13 +377,11 @@ class ArrayPid(_PidGains):
         self._s[self._b + pk.RESET_FILT] = 1.0
 
     def set_integrator(self, value: float) -> None:
-        self._set_i(max(-self.imax, min(self.imax, value)))
+        imax = self.imax
+        self._set_i(max(-imax, min(imax, value)))
 
     def relax_integrator(self, value: float, dt: float, time_constant: float) -> None:
-        value = max(-self.imax, min(self.imax, value))
-        if dt > 0.0:
-            i = self.get_i()
-            self._set_i(i + (value - i) * (dt / (dt + time_constant)))
+        pk.relax_integrator(self._s, self._b, float(value), float(dt), float(time_constant))
 
     def get_i(self) -> float:
         return float(self._s[self._b + pk.INTEG])

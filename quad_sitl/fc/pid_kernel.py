@@ -209,6 +209,36 @@ def _rate_controller(s, target_x, target_y, target_z, gyro_x, gyro_y, gyro_z, li
 rate_controller = jit.kernel(_rate_controller)
 
 
+def _relax_integrator(s, b, value, dt, time_constant):
+    """Pid.relax_integrator: I moves towards ``value`` (clamped to IMAX) with ``time_constant``."""
+    imax = s[b + IMAX]
+    value = value if value < imax else imax                # max(-imax, min(imax, value))
+    value = value if value > -imax else -imax
+    if dt > 0.0:
+        s[b + I_SET] = 1.0
+        s[b + INTEG] += (value - s[b + INTEG]) * (dt / (dt + time_constant))
+
+
+relax_integrator = jit.kernel(_relax_integrator)
+
+
+def _relax_rate_integrators(s, value, dt, time_constant):
+    for b in range(0, 3 * PID_SIZE, PID_SIZE):
+        relax_integrator(s, b, value, dt, time_constant)
+
+
+relax_rate_integrators = jit.kernel(_relax_rate_integrators)
+
+
+def _reset_rate_integrators(s):
+    for b in range(0, 3 * PID_SIZE, PID_SIZE):
+        s[b + INTEG] = 0.0
+        s[b + I_SET] = 1.0
+
+
+reset_rate_integrators = jit.kernel(_reset_rate_integrators)
+
+
 # --- state arrays (Python side) ----------------------------------------------------------------
 def new_state(n: int):
     """A zeroed state of n floats: a float64 array for the compiled kernels, a list of Python
