@@ -388,13 +388,3 @@ class ArrayPid(_PidGains):
 
     def get_ff(self) -> float:
         return self.info.FF + self.info.DFF
-
-
-def _param(params, name):
-    """params.get(name) or None (unknown names and missing stores read as None); motors.py uses it."""
-    if params is None:
-        return None
-    try:
-        return params.get(name)
-    except Exception:  # noqa: BLE001 - unknown name (ParamError/KeyError): use the default
-        return None
