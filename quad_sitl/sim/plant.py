@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import math
 
+from quad_sitl import jit
+from quad_sitl.sim import plant_jit
 from quad_sitl.sim.battery import Battery
 from quad_sitl.sim.motors import Esc, rotor_geometry
 from quad_sitl.sim.rigid_body import RigidBody, euler_from_quat, quat_from_euler
@@ -22,7 +24,9 @@ from quad_sitl.sim.snapshot import PlantSnapshot
 
 
 class Plant:
-    def __init__(self, vehicle, effects=()):
+    def __init__(self, vehicle, effects=(), compiled: bool | None = None):
+        """``compiled``: run ``advance`` in one kernel call (plant_jit) when numba is there
+        and every effect has compiled forms (None = whenever possible, False = never)."""
         v = vehicle
         self.vehicle = v
         self.esc = Esc(v.pwm_min_us, v.pwm_max_us, v.cmd_min, v.thrust_expo, v.omega_max_rad_s)
@@ -48,7 +52,37 @@ class Plant:
         self._shaft_energy_j = 0.0
         self._battery_dt_s = 0.0
         self._in_advance = False
+        self._compiled = False
+        if compiled is not False:
+            self._setup_compiled()
         self._sync_snapshot()
+
+    def _setup_compiled(self) -> None:
+        lags = [e for e in self.effects if e.lag_alpha is not None]
+        gains = [e for e in self.effects if e.rotor_gain is not None]
+        if (not jit.available() or not all(e.compiled() for e in self.effects)
+                or len(lags) > 1 or len(gains) > plant_jit.MAX_GAINS):
+            return
+        self._compiled = True
+        self._lag_effect = lags[0] if lags else None
+        self._lag_in_kernel = False      # True: the lag state lives in k, not in the effect
+        self._alpha = None
+        self._gain_effects = tuple(enumerate(gains))
+        k, self._out = plant_jit.new_arrays()
+        self._k = k
+        s = self.snap
+        k[plant_jit.KT], k[plant_jit.KQ] = s.thrust_coeff, s.torque_coeff
+        k[plant_jit.XS:plant_jit.XS + 4] = s.rotor_x_m
+        k[plant_jit.YS:plant_jit.YS + 4] = s.rotor_y_m
+        k[plant_jit.DIRS:plant_jit.DIRS + 4] = s.spin_dir
+        b = self.body
+        k[plant_jit.MASS], k[plant_jit.GRAV] = b.mass_kg, b.gravity
+        k[plant_jit.IXX], k[plant_jit.IYY], k[plant_jit.IZZ] = b.ixx, b.iyy, b.izz
+        k[plant_jit.LAG_ON] = 1.0 if lags else 0.0
+        k[plant_jit.N_GAINS] = len(gains)
+        # the body integrates in place in k[0:13], also when step() runs the Python hooks
+        b._arr = k[plant_jit.BODY:plant_jit.BODY + 13]
+        b.state = b.state
 
     # --- set-up -------------------------------------------------------------------
     def set_state(self, pn=0.0, pe=0.0, pd=0.0, vn=0.0, ve=0.0, vd=0.0,
@@ -71,6 +105,8 @@ class Plant:
 
     # --- one physics step -----------------------------------------------------------
     def step(self, dt_s: float) -> None:
+        if self._compiled and self._lag_in_kernel:
+            self._lag_to_effect()
         s = self.snap
         s.dt_s = dt_s
         hooks = self._by_hook
@@ -140,13 +176,55 @@ class Plant:
         The draw is settled once per control tick: the PWM (and so the current) only
         changes at the control rate, and the pack's state moves ~1e-6 per step.
         """
-        self._in_advance = True
-        try:
-            for _ in range(steps):
-                self.step(dt_s)
-        finally:
-            self._in_advance = False
+        if self._compiled:
+            self._advance_compiled(dt_s, steps)
+        else:
+            self._in_advance = True
+            try:
+                for _ in range(steps):
+                    self.step(dt_s)
+            finally:
+                self._in_advance = False
         self.update_battery()
+
+    def _advance_compiled(self, dt_s: float, steps: int) -> None:
+        k, s = self._k, self.snap
+        lag = self._lag_effect
+        if lag is not None:
+            if not self._lag_in_kernel:
+                self._lag_to_kernel()
+            a = lag.lag_alpha(dt_s)
+            if a != self._alpha:
+                self._alpha = k[plant_jit.ALPHA] = a
+        for j, e in self._gain_effects:
+            k[plant_jit.GAINS + 2 * j], k[plant_jit.GAINS + 2 * j + 1] = e.rotor_gain(s)
+        c0, c1, c2, c3 = s.omega_cmd_rad_s
+        plant_jit.advance(k, self._out, dt_s, steps, c0, c1, c2, c3, 1.0 if s.on_ground else 0.0,
+                          self.touchdown_speed_m_s, s.t_s, self._shaft_energy_j, self._battery_dt_s)
+        o = self._out.tolist()
+        self.body._state = o[0:13]
+        (s.pn, s.pe, s.pd, s.vn, s.ve, s.vd, _, _, _, _, s.p, s.q, s.r,
+         s.r11, s.r12, s.r13, s.r21, s.r22, s.r23, s.r31, s.r32, s.r33,
+         s.u, s.v, s.w, s.ua, s.va, s.wa) = o[0:28]
+        s.omega_rad_s, s.thrust_n, s.torque_nm = o[28:32], o[32:36], o[36:40]
+        self.specific_force, self.wrench = tuple(o[40:43]), tuple(o[43:49])
+        s.on_ground = o[49] != 0.0
+        self.touchdown_speed_m_s, self._shaft_energy_j, self._battery_dt_s, s.t_s = o[50:54]
+        s.height_agl_m = -s.pd
+        s.dt_s = dt_s
+
+    def _lag_to_kernel(self) -> None:
+        k, state = self._k, self._lag_effect.state_rad_s
+        k[plant_jit.LAG_STARTED] = 0.0 if state is None else 1.0
+        if state is not None:
+            k[plant_jit.LAG:plant_jit.LAG + 4] = state
+        self._lag_in_kernel = True
+
+    def _lag_to_effect(self) -> None:
+        k = self._k
+        started = k[plant_jit.LAG_STARTED] != 0.0
+        self._lag_effect.state_rad_s = k[plant_jit.LAG:plant_jit.LAG + 4].tolist() if started else None
+        self._lag_in_kernel = False
 
     def update_battery(self) -> None:
         dt = self._battery_dt_s

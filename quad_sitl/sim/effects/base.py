@@ -19,6 +19,15 @@ Hooks (all optional):
                                    (rad/s) in place; sensor-only effects (vibration).
 
 ``s`` is a PlantSnapshot (see quad_sitl.sim.snapshot) with the current state.
+
+Compiled forms (optional): when every plant hook of every active effect has one, the plant
+runs all physics substeps of a control tick in one numba kernel (quad_sitl.sim.plant_jit).
+A compiled form restates the hook with numbers the kernel applies; the hook itself must be
+written on top of it, so the two cannot drift apart:
+  lag_alpha(dt_s)  -> alpha: the omega hook is omega <- motor_lag.lag_step(prev, cmd, alpha)
+                      per rotor, the first step starting at the command (at most one such effect).
+  rotor_gain(s)    -> (k_thrust, k_torque): the rotor hook multiplies every rotor's thrust and
+                      torque by these, which may depend only on what is constant over a tick.
 """
 
 from __future__ import annotations
@@ -104,9 +113,20 @@ class Effect:
     def param_values(self) -> dict[str, float]:
         return {p.name: getattr(self, p.name) for p in self.params}
 
+    # compiled forms of the omega and rotor hooks (see the module doc); None = none
+    lag_alpha = None
+    rotor_gain = None
+
     @classmethod
     def hooks(cls) -> tuple[str, ...]:
         return tuple(h for h in HOOKS if getattr(cls, h) is not getattr(Effect, h))
+
+    @classmethod
+    def compiled(cls) -> bool:
+        """True if every plant hook it overrides has a compiled form (imu hooks run in the
+        sensors, never in the plant)."""
+        forms = {"omega": cls.lag_alpha, "rotor": cls.rotor_gain, "imu": True}
+        return all(forms.get(h) is not None for h in cls.hooks())
 
     # Default hooks do nothing; the plant never calls a hook that is not overridden.
     def omega(self, s, omega_rad_s, dt_s):  # pragma: no cover - never called

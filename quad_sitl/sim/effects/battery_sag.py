@@ -19,10 +19,15 @@ class BatterySag(Effect):
     confused_with = ("thrust_scale",)
     doc = "T and Q multiplied by (V_batt / v_ref)^2"
 
-    def rotor(self, s, thrust_n, torque_nm):
+    def rotor_gain(self, s):
+        """(thrust, torque) factor of every rotor; also the compiled plant's form."""
         k = s.voltage_v / self.v_ref_v
         k = k * k
+        return k, k
+
+    def rotor(self, s, thrust_n, torque_nm):
+        kt, kq = self.rotor_gain(s)
         for i in range(4):
             # rebind, never *=: in analysis mode the items are shared numpy arrays
-            thrust_n[i] = thrust_n[i] * k
-            torque_nm[i] = torque_nm[i] * k
+            thrust_n[i] = thrust_n[i] * kt
+            torque_nm[i] = torque_nm[i] * kq

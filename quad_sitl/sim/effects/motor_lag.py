@@ -8,6 +8,12 @@ from quad_sitl.sim.effects import register
 from quad_sitl.sim.effects.base import Effect, EffectParam
 
 
+def lag_step(omega_prev, omega_cmd, alpha):
+    """One step of the lag, exact for a command held over the step (floats or arrays); also
+    the compiled plant kernel's lag (quad_sitl.sim.plant_jit)."""
+    return omega_prev + alpha * (omega_cmd - omega_prev)
+
+
 @register
 class MotorLag(Effect):
     name = "motor_lag"
@@ -18,21 +24,27 @@ class MotorLag(Effect):
     doc = "d(omega)/dt = (omega_cmd - omega) / tau, exact discretisation per step"
 
     def reset(self):
-        self._omega = None
+        # filtered rotor speeds; None until the first step starts them at the command.
+        # The compiled plant keeps them in its own array and hands them back here.
+        self.state_rad_s = None
         self._dt = -1.0
         self._alpha = 1.0
 
-    def omega(self, s, omega_rad_s, dt_s):
-        if self._omega is None:
-            self._omega = list(omega_rad_s)
-            return
+    def lag_alpha(self, dt_s):
+        """Compiled form of the omega hook: the weight of lag_step for a step of dt_s."""
         if dt_s != self._dt:
             self._dt = dt_s
             self._alpha = 1.0 - math.exp(-dt_s / self.tau_s)
-        a = self._alpha
-        state = self._omega
+        return self._alpha
+
+    def omega(self, s, omega_rad_s, dt_s):
+        if self.state_rad_s is None:
+            self.state_rad_s = list(omega_rad_s)
+            return
+        a = self.lag_alpha(dt_s)
+        state = self.state_rad_s
         for i in range(4):
             # rebind, never +=: in analysis mode the items are numpy arrays owned by the caller
-            w = state[i] + a * (omega_rad_s[i] - state[i])
+            w = lag_step(state[i], omega_rad_s[i], a)
             state[i] = w
             omega_rad_s[i] = w

@@ -15,8 +15,14 @@ class ThrustScale(Effect):
     confused_with = ("battery_sag", "ground_effect", "mass error")
     doc = "T_i *= (1 + scale) for all rotors; the drag torque is unchanged"
 
-    def rotor(self, s, thrust_n, torque_nm):
+    def rotor_gain(self, s):
+        """(thrust, torque) factor of every rotor; also the compiled plant's form (its
+        torque factor 1.0 leaves the torque bit-for-bit unchanged)."""
         k = 1.0 + self.scale
+        return k, 1.0
+
+    def rotor(self, s, thrust_n, torque_nm):
+        k, _ = self.rotor_gain(s)
         thrust_n[0] = thrust_n[0] * k
         thrust_n[1] = thrust_n[1] * k
         thrust_n[2] = thrust_n[2] * k

@@ -15,8 +15,14 @@ class TorqueScale(Effect):
     confused_with = ("yaw inertia error", "battery_sag")
     doc = "Q_i *= (1 + scale) for all rotors; the thrust is unchanged"
 
-    def rotor(self, s, thrust_n, torque_nm):
+    def rotor_gain(self, s):
+        """(thrust, torque) factor of every rotor; also the compiled plant's form (its
+        thrust factor 1.0 leaves the thrust bit-for-bit unchanged)."""
         k = 1.0 + self.scale
+        return 1.0, k
+
+    def rotor(self, s, thrust_n, torque_nm):
+        _, k = self.rotor_gain(s)
         torque_nm[0] = torque_nm[0] * k
         torque_nm[1] = torque_nm[1] * k
         torque_nm[2] = torque_nm[2] * k

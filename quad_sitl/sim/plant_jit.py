@@ -1,0 +1,160 @@
+"""All physics substeps of one control tick in one compiled call (Plant.advance).
+
+The same pipeline as Plant.step, with the same floating operations in the same order, for
+a plant whose effects all have compiled forms (see effects/base.py): motor lag, rotor gains
+(battery sag, thrust/torque scale), base rotor model and wrench, RK4 (rk4_jit), ground
+contact and the snapshot's derived values. The effect formulas come from the effect
+modules (lag_step, rotor_gain) and the attitude conversions from rigid_body, so nothing
+is written twice. Plant.step (Python hooks) stays the reference and the general path;
+tests/test_plant_jit.py checks the two agree bit-for-bit.
+
+``k`` is the plant's persistent float64 array (layout below); ``out`` receives what the
+Python side reads after the tick, in one ``tolist()``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from quad_sitl import jit
+from quad_sitl.sim import rk4_jit
+from quad_sitl.sim.effects.motor_lag import lag_step as _lag_step_py
+from quad_sitl.sim.rigid_body import euler_from_quat as _euler_py, quat_from_euler as _quat_py
+
+MAX_GAINS = 4
+
+# --- layout of k -------------------------------------------------------------------------
+BODY = 0                     # 13 body states (RigidBody's array is a view of k[0:13])
+KT, KQ = 13, 14              # rotor thrust and torque coefficients
+XS, YS, DIRS = 15, 19, 23    # rotor x, y (m) and spin direction, 4 each
+MASS, GRAV, IXX, IYY, IZZ = 27, 28, 29, 30, 31
+LAG_ON, LAG_STARTED, ALPHA, LAG = 32, 33, 34, 35    # LAG: 4 filtered rotor speeds
+N_GAINS, GAINS = 39, 40      # GAINS: (k_thrust, k_torque) per rotor-gain effect, in order
+K_SIZE = GAINS + 2 * MAX_GAINS
+
+# --- layout of out -----------------------------------------------------------------------
+O_BODY, O_ROT, O_UVW, O_AIR = 0, 13, 22, 25        # state, r11..r33, u v w, ua va wa
+O_OMEGA, O_THRUST, O_TORQUE = 28, 32, 36
+O_SF, O_WRENCH = 40, 43                            # specific force, body wrench
+O_ON_GROUND, O_TOUCHDOWN, O_ENERGY, O_BATT_DT, O_T = 49, 50, 51, 52, 53
+OUT_SIZE = 54
+
+_lag_step = jit.kernel(_lag_step_py)
+_euler_from_quat = jit.kernel(_euler_py)
+_quat_from_euler = jit.kernel(_quat_py)
+
+
+def new_arrays():
+    k = np.zeros(K_SIZE)
+    k[BODY + 6] = 1.0
+    return k, np.zeros(OUT_SIZE)
+
+
+def _rotation_to(k, out):
+    """r11..r33 and body velocity u, v, w of the current state into out (as _sync_snapshot)."""
+    vn, ve, vd = k[3], k[4], k[5]
+    q0, q1, q2, q3 = k[6], k[7], k[8], k[9]
+    q00, q11, q22, q33 = q0 * q0, q1 * q1, q2 * q2, q3 * q3
+    q01, q02, q03 = q0 * q1, q0 * q2, q0 * q3
+    q12, q13, q23 = q1 * q2, q1 * q3, q2 * q3
+    r11 = q00 + q11 - q22 - q33
+    r12 = 2.0 * (q12 - q03)
+    r13 = 2.0 * (q13 + q02)
+    r21 = 2.0 * (q12 + q03)
+    r22 = q00 - q11 + q22 - q33
+    r23 = 2.0 * (q23 - q01)
+    r31 = 2.0 * (q13 - q02)
+    r32 = 2.0 * (q23 + q01)
+    r33 = q00 - q11 - q22 + q33
+    out[O_ROT], out[O_ROT + 1], out[O_ROT + 2] = r11, r12, r13
+    out[O_ROT + 3], out[O_ROT + 4], out[O_ROT + 5] = r21, r22, r23
+    out[O_ROT + 6], out[O_ROT + 7], out[O_ROT + 8] = r31, r32, r33
+    out[O_UVW] = r11 * vn + r21 * ve + r31 * vd
+    out[O_UVW + 1] = r12 * vn + r22 * ve + r32 * vd
+    out[O_UVW + 2] = r13 * vn + r23 * ve + r33 * vd
+
+
+_rotation_to = jit.kernel(_rotation_to)
+
+
+def _advance(k, out, dt, steps, cmd0, cmd1, cmd2, cmd3, on_ground, touchdown, t_s, energy, batt_dt):
+    """``steps`` substeps of dt with the rotor-speed commands cmd0..3 held; see Plant.step."""
+    kt, kq = k[KT], k[KQ]
+    m, g = k[MASS], k[GRAV]
+    cmd = (cmd0, cmd1, cmd2, cmd3)
+    n_gains = int(k[N_GAINS])
+    w = np.empty(4)
+    thrust = np.empty(4)
+    torque = np.empty(4)
+    fx = fy = fz = mx = my = mz = sfx = sfy = sfz = 0.0
+    _rotation_to(k, out)
+    for _ in range(steps):
+        # 1-2. rotor speed: ESC command, then the lag (its first step starts at the command)
+        if k[LAG_ON] != 0.0 and k[LAG_STARTED] != 0.0:
+            a = k[ALPHA]
+            for i in range(4):
+                wi = _lag_step(k[LAG + i], cmd[i], a)
+                k[LAG + i] = wi
+                w[i] = wi
+        else:
+            for i in range(4):
+                w[i] = cmd[i]
+                k[LAG + i] = cmd[i]
+            if k[LAG_ON] != 0.0:
+                k[LAG_STARTED] = 1.0
+        # 3-4. base rotor model, then the rotor gains in effect order
+        for i in range(4):
+            thrust[i] = kt * w[i] * w[i]
+            torque[i] = kq * w[i] * w[i]
+        for j in range(n_gains):
+            gt, gq = k[GAINS + 2 * j], k[GAINS + 2 * j + 1]
+            for i in range(4):
+                thrust[i] = thrust[i] * gt
+                torque[i] = torque[i] * gq
+        # 5. no wind: air-relative velocity is the ground velocity before the step
+        out[O_AIR], out[O_AIR + 1], out[O_AIR + 2] = out[O_UVW], out[O_UVW + 1], out[O_UVW + 2]
+        # 6. base wrench
+        t0, t1, t2, t3 = thrust[0], thrust[1], thrust[2], thrust[3]
+        fz = -(t0 + t1 + t2 + t3)
+        mx = -(k[YS] * t0 + k[YS + 1] * t1 + k[YS + 2] * t2 + k[YS + 3] * t3)
+        my = k[XS] * t0 + k[XS + 1] * t1 + k[XS + 2] * t2 + k[XS + 3] * t3
+        mz = k[DIRS] * torque[0] + k[DIRS + 1] * torque[1] + k[DIRS + 2] * torque[2] + k[DIRS + 3] * torque[3]
+        fx = fy = 0.0
+        # 7. rigid body, ground contact (with the attitude before the step, as Plant.step)
+        rk4_jit.step(k, dt, fx, fy, fz, mx, my, mz, 1.0 / m, g, k[IXX], k[IYY], k[IZZ])
+        sfx, sfy, sfz = fx / m, fy / m, fz / m
+        if k[2] >= 0.0:
+            up_accel = -(out[O_ROT + 6] * fx + out[O_ROT + 7] * fy + out[O_ROT + 8] * fz) / m
+            if k[5] > 0.0 or up_accel <= g:
+                if on_ground == 0.0:
+                    touchdown = k[5]
+                yaw = _euler_from_quat(k[6], k[7], k[8], k[9])[2]
+                q0, q1, q2, q3 = _quat_from_euler(0.0, 0.0, yaw)
+                k[2] = 0.0
+                k[3] = k[4] = k[5] = 0.0
+                k[6], k[7], k[8], k[9] = q0, q1, q2, q3
+                k[10] = k[11] = k[12] = 0.0
+                on_ground = 1.0
+                sfx, sfy, sfz = 0.0, 0.0, -g
+            else:
+                on_ground = 0.0
+        else:
+            on_ground = 0.0
+        energy += (torque[0] * w[0] + torque[1] * w[1] + torque[2] * w[2] + torque[3] * w[3]) * dt
+        batt_dt += dt
+        t_s += dt
+        _rotation_to(k, out)
+    for i in range(13):
+        out[O_BODY + i] = k[BODY + i]
+    for i in range(4):
+        out[O_OMEGA + i] = w[i]
+        out[O_THRUST + i] = thrust[i]
+        out[O_TORQUE + i] = torque[i]
+    out[O_SF], out[O_SF + 1], out[O_SF + 2] = sfx, sfy, sfz
+    out[O_WRENCH], out[O_WRENCH + 1], out[O_WRENCH + 2] = fx, fy, fz
+    out[O_WRENCH + 3], out[O_WRENCH + 4], out[O_WRENCH + 5] = mx, my, mz
+    out[O_ON_GROUND], out[O_TOUCHDOWN] = on_ground, touchdown
+    out[O_ENERGY], out[O_BATT_DT], out[O_T] = energy, batt_dt, t_s
+
+
+advance = jit.kernel(_advance)
