@@ -189,6 +189,36 @@ class DataFlashWriter:
         write_record.__name__ = write_record.__qualname__ = f"write_{name}"
         return write_record
 
+    def group_writer(self, names: Sequence[str]) -> tuple[Callable[..., None], tuple[bytes, ...]]:
+        """One struct pack for records a hot loop always writes together, in this order.
+
+        Returns ``(write_group, headers)``: ``write_group(headers[0], *values_0, headers[1],
+        *values_1, ...)`` gives the same bytes as one write per record. A value the fast
+        path cannot pack sends the group through ``write`` record by record (coercing as
+        usual). The formats must need no conversion (no c/C/e/E/L, string or array fields)."""
+        specs = [self._specs[n] for n in names]
+        if any(sp.convert for sp in specs):
+            raise ValueError(f"group_writer: {names} has fields that need conversion")
+        pack = struct.Struct("<" + "".join(f"{len(sp.header)}s" + sp.pack.__self__.format[1:]
+                                           for sp in specs)).pack
+        extend, buf, limit = self._buf.extend, self._buf, self._flush_bytes
+        flush, write = self.flush, self.write
+        sizes = tuple((n, sp.nfields) for n, sp in zip(names, specs))
+
+        def write_group(*values) -> None:
+            try:
+                extend(pack(*values))
+            except _PACK_ERRORS:
+                i = 0
+                for name, n in sizes:
+                    write(name, *values[i + 1:i + 1 + n])
+                    i += 1 + n
+                return
+            if len(buf) >= limit:
+                flush()
+
+        return write_group, tuple(sp.header for sp in specs)
+
     def _pack_coerced(self, spec: _Spec, values: Sequence) -> bytes:
         """Slow path: round floats into int fields, NaN -> 0, clamp to the C type's range."""
         f = spec.fmt

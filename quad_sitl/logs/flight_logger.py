@@ -21,6 +21,8 @@ CURRENT_BIT, RCOUT_BIT, PID_BIT, COMPASS_BIT, MOTBATT_BIT, IMU_FAST = 1 << 9, 1 
 
 TICK_HZ = 400
 RAD2DEG = 180.0 / math.pi
+# the records written every tick with the default LOG_BITMASK, packed as one group
+EVERY_TICK = ("ATT", "RATE", "PIDR", "PIDP", "PIDY", "PIDA", "IMU", "RCOU")
 
 
 def _every(hz: int) -> int:
@@ -46,10 +48,15 @@ class FlightLogger:
         self._baro, self._gps, self._bat = w("BARO"), w("GPS"), w("BAT")
         self._motb, self._xkf1, self._vibe = w("MOTB"), w("XKF1"), w("VIBE")
         self._mag, self._sim, self._sim2, self._simx = w("MAG"), w("SIM"), w("SIM2"), w("SIMX")
+        self._group, self._group_headers = self.writer.group_writer(EVERY_TICK)
         self._ticks = 0
-        self._vibe_mean = [0.0, 0.0, -9.80665]
-        self._vibe_sq = [0.0, 0.0, 0.0]
+        self._vibe_mean = (0.0, 0.0, -9.80665)
+        self._vibe_sq = (0.0, 0.0, 0.0)
         self.vehicle = vehicle
+        # Vehicle attributes go through a Python __getattr__: read the hot ones once
+        self._home_alt_m = vehicle.home_alt_m
+        self._home_lat_deg, self._home_lon_deg = vehicle.home_lat_deg, vehicle.home_lon_deg
+        self._m_per_deg_lon = 111319.49 * math.cos(math.radians(vehicle.home_lat_deg))
         self._mask_version = None
         self._refresh_mask()
         self._unsubscribe = params.subscribe(self._on_param)
@@ -66,6 +73,7 @@ class FlightLogger:
         self.imu_every = 1 if m & IMU_FAST else (_every(25) if m & IMU_BIT else 0)
         self.rcou_every = att_every if m & RCOUT_BIT else 0
         self.pid_every = att_every if m & PID_BIT else 0
+        self._all_every_tick = (att_every, self.imu_every, self.rcou_every, self.pid_every) == (1, 1, 1, 1)
 
     def tick(self, sim) -> None:
         if self.params.version != self._mask_version:
@@ -77,6 +85,54 @@ class FlightLogger:
         frame = sim.frame
         tel = fc.telemetry
         est = fc.est
+        if self._all_every_tick:
+            self._every_tick(t, tel, est, frame, sim.plant.snap.pwm_us)
+        else:
+            self._fast_records(n, t, tel, est, frame, sim)
+        self._vibe_update(frame)
+        if n % 8 == 0:
+            if self.mask & RCIN_BIT:
+                self._rcin(t, *sim.rc_channels[:14])
+            self._truth(sim, t)
+        if n % 16 == 0:
+            if self.mask & IMU_BIT:
+                self._baro(t, 0, frame.baro_alt_m, frame.baro_alt_m + self._home_alt_m,
+                           frame.baro_press_pa, frame.baro_temp_c, -est.vd, t // 1000, 0.0,
+                           frame.baro_temp_c, 1, frame.baro_press_pa)
+            self._xkf1(t, 0, est.roll * RAD2DEG, est.pitch * RAD2DEG, (est.yaw * RAD2DEG) % 360.0,
+                       est.vn, est.ve, est.vd, est.vd, est.pn, est.pe, est.pd, 0.0, 0.0, 0.0, 0.0)
+        if n % 40 == 0:
+            self._ten_hz(sim, fc, frame, tel, t)
+        if frame.gps_new and self.mask & GPS_BIT:
+            spd = math.hypot(frame.gps_vn, frame.gps_ve)
+            crs = (math.degrees(math.atan2(frame.gps_ve, frame.gps_vn))) % 360.0
+            self._gps(t, 0, frame.gps_fix, frame.gps_week_ms, frame.gps_week, frame.gps_num_sats,
+                      frame.gps_hdop, frame.gps_lat_deg, frame.gps_lon_deg, frame.gps_alt_m, spd, crs,
+                      frame.gps_vd, 0.0, 1)
+        self.writer.maybe_flush(t)
+
+    def _every_tick(self, t, tel, est, frame, pwm):
+        """The default LOG_BITMASK's 400 Hz records (EVERY_TICK) in one pack."""
+        h_att, h_rate, h_pidr, h_pidp, h_pidy, h_pida, h_imu, h_rcou = self._group_headers
+        r, p, y, a = tel.pid_roll, tel.pid_pitch, tel.pid_yaw, tel.pid_accz
+        # attributes spelt out: faster than attrgetter plus unpacking
+        self._group(
+            h_att, t, tel.des_roll_deg, est.roll * RAD2DEG, tel.des_pitch_deg, est.pitch * RAD2DEG,
+            tel.des_yaw_deg % 360.0, (est.yaw * RAD2DEG) % 360.0, 3,
+            h_rate, t, tel.rate_tar_x * RAD2DEG, est.gyro_x * RAD2DEG, tel.rate_out_x,
+            tel.rate_tar_y * RAD2DEG, est.gyro_y * RAD2DEG, tel.rate_out_y,
+            tel.rate_tar_z * RAD2DEG, est.gyro_z * RAD2DEG, tel.rate_out_z,
+            tel.acc_z_des * 100.0, tel.acc_z * 100.0, tel.thr_out, tel.thr_out,
+            h_pidr, t, r.target, r.actual, r.error, r.P, r.I, r.D, r.FF, r.DFF, r.Dmod, r.slew_rate, r.flags,
+            h_pidp, t, p.target, p.actual, p.error, p.P, p.I, p.D, p.FF, p.DFF, p.Dmod, p.slew_rate, p.flags,
+            h_pidy, t, y.target, y.actual, y.error, y.P, y.I, y.D, y.FF, y.DFF, y.Dmod, y.slew_rate, y.flags,
+            h_pida, t, a.target, a.actual, a.error, a.P, a.I, a.D, a.FF, a.DFF, a.Dmod, a.slew_rate, a.flags,
+            h_imu, t, 0, frame.gyro_x, frame.gyro_y, frame.gyro_z, frame.acc_x, frame.acc_y,
+            frame.acc_z, 0, 0, frame.imu_temp_c, 1, 1, 400, 400,
+            h_rcou, t, round(pwm[0]), round(pwm[1]), round(pwm[2]), round(pwm[3]), 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
+
+    def _fast_records(self, n, t, tel, est, frame, sim):
+        """ATT, RATE, PIDx, IMU, RCOU one by one, at the rates a non-default mask asks for."""
         if self.att_every and n % self.att_every == 0:
             self._att(t, tel.des_roll_deg, est.roll * RAD2DEG, tel.des_pitch_deg, est.pitch * RAD2DEG,
                       tel.des_yaw_deg % 360.0, (est.yaw * RAD2DEG) % 360.0, 3)
@@ -95,27 +151,6 @@ class FlightLogger:
         if self.rcou_every and n % self.rcou_every == 0:
             pwm = sim.plant.snap.pwm_us
             self._rcou(t, round(pwm[0]), round(pwm[1]), round(pwm[2]), round(pwm[3]), 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
-        self._vibe_update(frame)
-        if n % 8 == 0:
-            if self.mask & RCIN_BIT:
-                self._rcin(t, *sim.rc_channels[:14])
-            self._truth(sim, t)
-        if n % 16 == 0:
-            if self.mask & IMU_BIT:
-                self._baro(t, 0, frame.baro_alt_m, frame.baro_alt_m + self.vehicle.home_alt_m,
-                           frame.baro_press_pa, frame.baro_temp_c, -est.vd, t // 1000, 0.0,
-                           frame.baro_temp_c, 1, frame.baro_press_pa)
-            self._xkf1(t, 0, est.roll * RAD2DEG, est.pitch * RAD2DEG, (est.yaw * RAD2DEG) % 360.0,
-                       est.vn, est.ve, est.vd, est.vd, est.pn, est.pe, est.pd, 0.0, 0.0, 0.0, 0.0)
-        if n % 40 == 0:
-            self._ten_hz(sim, fc, frame, tel, t)
-        if frame.gps_new and self.mask & GPS_BIT:
-            spd = math.hypot(frame.gps_vn, frame.gps_ve)
-            crs = (math.degrees(math.atan2(frame.gps_ve, frame.gps_vn))) % 360.0
-            self._gps(t, 0, frame.gps_fix, frame.gps_week_ms, frame.gps_week, frame.gps_num_sats,
-                      frame.gps_hdop, frame.gps_lat_deg, frame.gps_lon_deg, frame.gps_alt_m, spd, crs,
-                      frame.gps_vd, 0.0, 1)
-        self.writer.maybe_flush(t)
 
     def _ten_hz(self, sim, fc, frame, tel, t):
         m = self.mask
@@ -146,10 +181,9 @@ class FlightLogger:
         s = plant.snap
         roll, pitch, yaw = plant.euler()
         q0, q1, q2, q3 = plant.quaternion
-        v = self.vehicle
-        lat = v.home_lat_deg + s.pn / 111319.49
-        lon = v.home_lon_deg + s.pe / (111319.49 * math.cos(math.radians(v.home_lat_deg)))
-        self._sim(t, roll * RAD2DEG, pitch * RAD2DEG, (yaw * RAD2DEG) % 360.0, v.home_alt_m - s.pd,
+        lat = self._home_lat_deg + s.pn / 111319.49
+        lon = self._home_lon_deg + s.pe / self._m_per_deg_lon
+        self._sim(t, roll * RAD2DEG, pitch * RAD2DEG, (yaw * RAD2DEG) % 360.0, self._home_alt_m - s.pd,
                   lat, lon, q0, q1, q2, q3)
         airspeed = math.sqrt(s.ua * s.ua + s.va * s.va + s.wa * s.wa)
         self._sim2(t, s.pn, s.pe, s.pd, s.vn, s.ve, s.vd, airspeed)
@@ -158,12 +192,22 @@ class FlightLogger:
 
     def _vibe_update(self, frame):
         # ArduPilot-style vibration level: RMS of accel about a 5 Hz mean, filtered at 2 Hz.
-        acc = (frame.acc_x, frame.acc_y, frame.acc_z)
-        for i in range(3):
-            mean = self._vibe_mean[i] + 0.0755 * (acc[i] - self._vibe_mean[i])
-            self._vibe_mean[i] = mean
-            d = acc[i] - mean
-            self._vibe_sq[i] += 0.0309 * (d * d - self._vibe_sq[i])
+        mx, my, mz = self._vibe_mean
+        sx, sy, sz = self._vibe_sq
+        a = frame.acc_x
+        mx = mx + 0.0755 * (a - mx)
+        d = a - mx
+        sx = sx + 0.0309 * (d * d - sx)
+        a = frame.acc_y
+        my = my + 0.0755 * (a - my)
+        d = a - my
+        sy = sy + 0.0309 * (d * d - sy)
+        a = frame.acc_z
+        mz = mz + 0.0755 * (a - mz)
+        d = a - mz
+        sz = sz + 0.0309 * (d * d - sz)
+        self._vibe_mean = (mx, my, mz)
+        self._vibe_sq = (sx, sy, sz)
 
     def fc_events(self, fc, t):
         """Simulation sink: write what the FC queued (MODE, ARM, EV, ERR, MSG) at time t."""
