@@ -8,11 +8,9 @@ must give the same numbers compiled and as plain Python (QUAD_SITL_NO_JIT=1).
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 
 import pytest
+from jit_script import run_json
 
 from quad_sitl import jit
 from quad_sitl.loop import build_effects
@@ -122,13 +120,7 @@ print(json.dumps(rows))
 
 
 def _kernel_rows(no_jit: bool):
-    env = dict(os.environ)
-    env.pop("QUAD_SITL_NO_JIT", None)
-    if no_jit:
-        env["QUAD_SITL_NO_JIT"] = "1"
-    out = subprocess.run([sys.executable, "-c", KERNEL_SCRIPT], env=env, capture_output=True,
-                         text=True, check=True).stdout
-    return json.loads(out)
+    return run_json(KERNEL_SCRIPT, no_jit)
 
 
 @needs_jit

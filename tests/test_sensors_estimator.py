@@ -12,6 +12,7 @@ import math
 import pytest
 from scipy import signal
 
+from mavlink_defs.params import BY_NAME
 from quad_sitl.fc import estimator as est_mod
 from quad_sitl.fc.estimator import Estimator
 from quad_sitl.sim import sensors as sens_mod
@@ -33,7 +34,7 @@ class Params(dict):
     version = 0
 
     def get(self, name):
-        return dict.get(self, name)
+        return dict.get(self, name, BY_NAME[name].default)
 
 
 def quiet(**kw):

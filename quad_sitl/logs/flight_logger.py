@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from mavlink_defs import log_formats as lf
 from quad_sitl import FIRMWARE_STRING
 from quad_sitl.logs.dataflash import DataFlashWriter, LogDirectory
 

@@ -13,7 +13,6 @@ One ``step(dt)`` is one physics substep (1/SIM_RATE_HZ). The ordered pipeline pe
 
 from __future__ import annotations
 
-import math
 
 from quad_sitl import jit
 from quad_sitl.sim import plant_jit

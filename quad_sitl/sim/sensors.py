@@ -24,7 +24,7 @@ import random
 from collections import deque
 from datetime import datetime, timezone
 
-from mavlink_defs.params import BY_NAME
+from quad_sitl.sim import imu_jit
 
 # Earth magnetic field at the home area (Madrid/Leganes, ~40.3 N 3.8 W, 2026), gauss, NED.
 # Estimate from WMM-2025-like values: total ~0.450 G, inclination ~55 deg, declination ~+0.4 deg.
@@ -43,7 +43,8 @@ _WEEK_MS = 604800000
 # SIM_BARO_DRIFT m/s, SIM_GPS_DISABLE, SIM_GPS_HZ, SIM_GPS_LAG_MS, SIM_GPS_NOISE m (1-sigma of
 # a slow Gauss-Markov wander, see GPS_NOISE_TAU_S), SIM_GPS_NUMSATS, SIM_GPS_GLITCH_X/Y deg and
 # _Z m, SIM_MAG_RND mGauss, SIM_VIB_FREQ_X/Y/Z Hz, SIM_VIB_MOT_MAX Hz, SIM_VIB_MOT_MULT,
-# INS_GYRO_FILTER / INS_ACCEL_FILTER Hz. A name the params object lacks takes the table default.
+# INS_GYRO_FILTER / INS_ACCEL_FILTER Hz. ``params`` is a ParamStore (or anything with
+# ``get(name)`` and ``version``).
 
 GPS_NOISE_TAU_S = 20.0  # correlation time of the GPS position error (Gauss-Markov)
 GPS_VEL_NOISE_PER_M = 0.1  # GPS velocity noise sigma (m/s) per metre of SIM_GPS_NOISE
@@ -102,15 +103,6 @@ class SensorFrame:
         return "SensorFrame(" + ", ".join(f"{n}={getattr(self, n)!r}" for n in FIELDS) + ")"
 
 
-def _param(params, name):
-    """params.get(name), or the mavlink_defs table default if the params object lacks it."""
-    try:
-        v = params.get(name) if (not hasattr(params, "__contains__") or name in params) else None
-    except (KeyError, LookupError):
-        v = None
-    return float(BY_NAME[name].default if v is None else v)
-
-
 def isa_pressure_pa(alt_m):
     """ISA troposphere pressure at a geopotential altitude (m AMSL)."""
     return 101325.0 * (1.0 - 2.25577e-5 * alt_m) ** 5.25588
@@ -141,6 +133,8 @@ class SensorSuite:
         self._gbits = streams[0].getrandbits
         self._abits = streams[1].getrandbits
         self.frame = SensorFrame()
+        self.frame.imu_temp_c = IMU_TEMP_C  # constant: written once
+        self._next_slow_us = 0  # the earliest time any slower sensor is due
         self._pver = object()
         self._baro_next = self._mag_next = self._batt_next = 0
         self._baro_ref = None
@@ -149,8 +143,7 @@ class SensorSuite:
         self._gps_err = [0.0, 0.0, 0.0]
         self._gps_err_start = True
         self._batt_last_us = None
-        self._gf = [0.0] * 6  # gyro filter delay elements (d1, d2) x 3 axes
-        self._af = [0.0] * 6
+        self._imu = imu_jit.new_state()  # IMU noise constants, INS filter coefficients and state
         self._filt_init = False
         self._vib_t = None
         self._vib_phase = [streams[1].uniform(0.0, 2.0 * math.pi) for _ in range(4)]
@@ -159,8 +152,8 @@ class SensorSuite:
     # --- parameters ------------------------------------------------------------
     def _load_params(self):
         p = self.params
-        self._pver = getattr(p, "version", None)
-        g = lambda n: _param(p, n)  # noqa: E731
+        self._pver = p.version
+        g = lambda n: float(p.get(n))  # noqa: E731
         self._sg = math.radians(g("SIM_GYR1_RND"))
         self._sa = g("SIM_ACC1_RND")
         self._gb = (g("SIM_GYR1_BIAS_X"), g("SIM_GYR1_BIAS_Y"), g("SIM_GYR1_BIAS_Z"))
@@ -181,52 +174,64 @@ class SensorSuite:
         self._vib = any(self._vib_freq) or self._vib_mot > 0.0
         self._gflt = _lpf2p_coeffs(IMU_RATE_HZ, g("INS_GYRO_FILTER"))
         self._aflt = _lpf2p_coeffs(IMU_RATE_HZ, g("INS_ACCEL_FILTER"))
+        k = self._imu
+        k[imu_jit.GYRO_BIAS:imu_jit.GYRO_BIAS + 3] = self._gb
+        k[imu_jit.ACC_BIAS:imu_jit.ACC_BIAS + 3] = self._ab
+        k[imu_jit.GYRO_SIGMA], k[imu_jit.ACC_SIGMA] = self._sg, self._sa
+        for on, coef, c in ((imu_jit.GYRO_ON, imu_jit.GYRO_COEF, self._gflt),
+                            (imu_jit.ACC_ON, imu_jit.ACC_COEF, self._aflt)):
+            k[on] = 0.0 if c is None else 1.0
+            if c is not None:
+                k[coef:coef + 5] = c
         self._filt_init = False
 
     # --- one tick ----------------------------------------------------------------
     def sample(self, time_us: int, plant) -> SensorFrame:
-        if getattr(self.params, "version", None) != self._pver:
+        if self.params.version != self._pver:
             self._load_params()
         f = self.frame
         s = plant.snap
         tab = _GAUSS
         gb, ab = self._gbits, self._abits
-        sg, sa = self._sg, self._sa
-        gbx, gby, gbz = self._gb
-        abx, aby, abz = self._ab
-        gx = s.p + gbx + sg * tab[gb(16)]
-        gy = s.q + gby + sg * tab[gb(16)]
-        gz = s.r + gbz + sg * tab[gb(16)]
         ax, ay, az = plant.specific_force
-        ax += abx + sa * tab[ab(16)]
-        ay += aby + sa * tab[ab(16)]
-        az += abz + sa * tab[ab(16)]
         fx = plant.imu_effects()
-        if fx:
-            acc = [ax, ay, az]
-            gyr = [gx, gy, gz]
-            for e in fx:
-                e.imu(s, acc, gyr)
-            ax, ay, az = acc
-            gx, gy, gz = gyr
-        if self._vib:
-            dax, day, daz, dg = self._vibration(time_us, s)
-            ax, ay, az = ax + dax, ay + day, az + daz
-            gx, gy, gz = gx + dg, gy + dg, gz + dg
-        if self._gflt is not None or self._aflt is not None:
+        if not fx and not self._vib and self._filt_init:
+            # the common case: truth -> noise -> INS filters in one kernel call
+            gx, gy, gz, ax, ay, az = imu_jit.sample(
+                self._imu, s.p, s.q, s.r, ax, ay, az, tab[gb(16)], tab[gb(16)], tab[gb(16)],
+                tab[ab(16)], tab[ab(16)], tab[ab(16)])
+        else:
+            gx, gy, gz, ax, ay, az = imu_jit.noise(
+                self._imu, s.p, s.q, s.r, ax, ay, az, tab[gb(16)], tab[gb(16)], tab[gb(16)],
+                tab[ab(16)], tab[ab(16)], tab[ab(16)])
+            if fx:
+                acc = [ax, ay, az]
+                gyr = [gx, gy, gz]
+                for e in fx:
+                    e.imu(s, acc, gyr)
+                ax, ay, az = acc
+                gx, gy, gz = gyr
+            if self._vib:
+                dax, day, daz, dg = self._vibration(time_us, s)
+                ax, ay, az = ax + dax, ay + day, az + daz
+                gx, gy, gz = gx + dg, gy + dg, gz + dg
             if not self._filt_init:
                 self._init_filters(gx, gy, gz, ax, ay, az)
-            if self._gflt is not None:
-                gx, gy, gz = _lpf3(self._gflt, self._gf, gx, gy, gz)
-            if self._aflt is not None:
-                ax, ay, az = _lpf3(self._aflt, self._af, ax, ay, az)
+            gx, gy, gz, ax, ay, az = imu_jit.filters(self._imu, gx, gy, gz, ax, ay, az)
         f.time_us = time_us
         f.gyro_x, f.gyro_y, f.gyro_z = gx, gy, gz
         f.acc_x, f.acc_y, f.acc_z = ax, ay, az
-        f.imu_temp_c = IMU_TEMP_C
 
         if f.baro_new:
             f.baro_new = False
+        if f.gps_new:
+            f.gps_new = False
+        if time_us >= self._next_slow_us:
+            self._slow_sensors(time_us, s, plant)
+        return f
+
+    def _slow_sensors(self, time_us, s, plant):
+        """Baro, compass, battery monitor and GPS, each when due; then when the next one is."""
         if time_us >= self._baro_next:
             self._baro_next = time_us - time_us % BARO_PERIOD_US + BARO_PERIOD_US
             self._sample_baro(time_us, s)
@@ -236,15 +241,14 @@ class SensorSuite:
         if time_us >= self._batt_next:
             self._batt_next = time_us - time_us % BATT_PERIOD_US + BATT_PERIOD_US
             self._sample_batt(time_us, plant.battery)
-        if f.gps_new:
-            f.gps_new = False
         if time_us >= self._gps_next:
             self._gps_next = time_us - time_us % self._gps_period_us + self._gps_period_us
             self._capture_gps(time_us, s)
         pend = self._gps_pending
         if pend and time_us >= pend[0][0]:
             self._deliver_gps(pend)
-        return f
+        nxt = min(self._baro_next, self._mag_next, self._batt_next, self._gps_next)
+        self._next_slow_us = min(nxt, pend[0][0]) if pend else nxt
 
     def _vibration(self, time_us, s):
         """ArduPilot SITL's SIM_VIB_FREQ (fixed sine per accel axis, amplitude SIM_ACC1_RND) and
@@ -274,10 +278,11 @@ class SensorSuite:
 
     def _init_filters(self, gx, gy, gz, ax, ay, az):
         """Start the filters at steady state on the first sample (as LowPassFilter2p.reset)."""
-        for c, st, vals in ((self._gflt, self._gf, (gx, gy, gz)), (self._aflt, self._af, (ax, ay, az))):
+        for c, at, vals in ((self._gflt, imu_jit.GYRO_STATE, (gx, gy, gz)),
+                            (self._aflt, imu_jit.ACC_STATE, (ax, ay, az))):
             if c is not None:
                 d = [v / (c[0] + c[1] + c[2]) for v in vals]
-                st[:] = [d[0], d[0], d[1], d[1], d[2], d[2]]
+                self._imu[at:at + 6] = [d[0], d[0], d[1], d[1], d[2], d[2]]
         self._filt_init = True
 
     # --- slower sensors ---------------------------------------------------------------
@@ -354,20 +359,3 @@ class SensorSuite:
         ms = GPS_START_MS + t_meas // 1000
         f.gps_week, f.gps_week_ms = ms // _WEEK_MS, ms % _WEEK_MS
 
-
-def _lpf3(c, st, x, y, z):
-    """One step of three LowPassFilter2p (direct form II); ``st`` holds (d1, d2) per axis."""
-    b0, b1, b2, a1, a2 = c
-    d1, d2 = st[0], st[1]
-    d0 = x - d1 * a1 - d2 * a2
-    x = d0 * b0 + d1 * b1 + d2 * b2
-    st[0], st[1] = d0, d1
-    d1, d2 = st[2], st[3]
-    d0 = y - d1 * a1 - d2 * a2
-    y = d0 * b0 + d1 * b1 + d2 * b2
-    st[2], st[3] = d0, d1
-    d1, d2 = st[4], st[5]
-    d0 = z - d1 * a1 - d2 * a2
-    z = d0 * b0 + d1 * b1 + d2 * b2
-    st[4], st[5] = d0, d1
-    return x, y, z
