@@ -27,6 +27,17 @@ def rotor_geometry(frame: str, arm_length_m: float):
     return xs, ys, tuple(float(d) for _, d in motors)
 
 
+def esc_omega_cmd(pwm_us, pwm_min_us, inv_range, cmd_min, inv_live, expo, omega_max):
+    """The ESC map above (commanded rotor speed, rad/s); also compiled in plant_jit."""
+    c = (pwm_us - pwm_min_us) * inv_range
+    c = (c - cmd_min) * inv_live
+    if c <= 0.0:
+        return 0.0
+    if c > 1.0:
+        c = 1.0
+    return omega_max * math.sqrt((1.0 - expo) * c + expo * c * c)
+
+
 class Esc:
     """PWM -> commanded rotor speed for all four motors."""
 
@@ -39,11 +50,5 @@ class Esc:
         self.omega_max = omega_max_rad_s
 
     def omega_cmd(self, pwm_us: float) -> float:
-        c = (pwm_us - self.pwm_min_us) * self.inv_range
-        c = (c - self.cmd_min) * self.inv_live
-        if c <= 0.0:
-            return 0.0
-        if c > 1.0:
-            c = 1.0
-        e = self.expo
-        return self.omega_max * math.sqrt((1.0 - e) * c + e * c * c)
+        return esc_omega_cmd(pwm_us, self.pwm_min_us, self.inv_range, self.cmd_min, self.inv_live,
+                             self.expo, self.omega_max)

@@ -13,7 +13,6 @@ One ``step(dt)`` is one physics substep (1/SIM_RATE_HZ). The ordered pipeline pe
 
 from __future__ import annotations
 
-
 from quad_sitl import jit
 from quad_sitl.sim import plant_jit
 from quad_sitl.sim.battery import Battery
@@ -67,6 +66,7 @@ class Plant:
         self._lag_in_kernel = False      # True: the lag state lives in k, not in the effect
         self._alpha = None
         self._gain_effects = tuple(enumerate(gains))
+        self._cmd_stale = False
         k, self._out = plant_jit.new_arrays()
         self._k = k
         s = self.snap
@@ -79,6 +79,9 @@ class Plant:
         k[plant_jit.IXX], k[plant_jit.IYY], k[plant_jit.IZZ] = b.ixx, b.iyy, b.izz
         k[plant_jit.LAG_ON] = 1.0 if lags else 0.0
         k[plant_jit.N_GAINS] = len(gains)
+        esc = self.esc
+        k[plant_jit.ESC:plant_jit.ESC + 6] = (esc.pwm_min_us, esc.inv_range, esc.cmd_min, esc.inv_live,
+                                              esc.expo, esc.omega_max)
         # the body integrates in place in k[0:13], also when step() runs the Python hooks
         b._arr = k[plant_jit.BODY:plant_jit.BODY + 13]
         b.state = b.state
@@ -96,6 +99,9 @@ class Plant:
         evaluated here, once per control tick."""
         s = self.snap
         s.pwm_us = [float(round(p)) for p in pwm_us]
+        if self._compiled:
+            self._cmd_stale = True       # advance's kernel evaluates the ESC map
+            return
         esc = self.esc
         s.omega_cmd_rad_s = [esc.omega_cmd(p) for p in s.pwm_us]
 
@@ -104,9 +110,14 @@ class Plant:
 
     # --- one physics step -----------------------------------------------------------
     def step(self, dt_s: float) -> None:
-        if self._compiled and self._lag_in_kernel:
-            self._lag_to_effect()
         s = self.snap
+        if self._compiled:
+            if self._cmd_stale:
+                esc = self.esc
+                s.omega_cmd_rad_s = [esc.omega_cmd(p) for p in s.pwm_us]
+                self._cmd_stale = False
+            if self._lag_in_kernel:
+                self._lag_to_effect()
         s.dt_s = dt_s
         hooks = self._by_hook
         omega = list(s.omega_cmd_rad_s)
@@ -197,8 +208,8 @@ class Plant:
                 self._alpha = k[plant_jit.ALPHA] = a
         for j, e in self._gain_effects:
             k[plant_jit.GAINS + 2 * j], k[plant_jit.GAINS + 2 * j + 1] = e.rotor_gain(s)
-        c0, c1, c2, c3 = s.omega_cmd_rad_s
-        plant_jit.advance(k, self._out, dt_s, steps, c0, c1, c2, c3, 1.0 if s.on_ground else 0.0,
+        p0, p1, p2, p3 = s.pwm_us
+        plant_jit.advance(k, self._out, dt_s, steps, p0, p1, p2, p3, 1.0 if s.on_ground else 0.0,
                           self.touchdown_speed_m_s, s.t_s, self._shaft_energy_j, self._battery_dt_s)
         o = self._out.tolist()
         self.body._state = o[0:13]
@@ -209,6 +220,8 @@ class Plant:
         self.specific_force, self.wrench = tuple(o[40:43]), tuple(o[43:49])
         s.on_ground = o[49] != 0.0
         self.touchdown_speed_m_s, self._shaft_energy_j, self._battery_dt_s, s.t_s = o[50:54]
+        s.omega_cmd_rad_s = o[54:58]
+        self._cmd_stale = False
         s.height_agl_m = -s.pd
         s.dt_s = dt_s
 

@@ -1,10 +1,12 @@
 """All physics substeps of one control tick in one compiled call (Plant.advance).
 
-The same pipeline as Plant.step, with the same floating operations in the same order, for
-a plant whose effects all have compiled forms (see effects/base.py): motor lag, rotor gains
+The same pipeline as Plant.set_pwm + Plant.step, with the same floating operations in the
+same order, for a plant whose effects all have compiled forms (see effects/base.py): the ESC
+map, motor lag, rotor gains
 (battery sag, thrust/torque scale), base rotor model and wrench, RK4 (rk4_jit), ground
 contact and the snapshot's derived values. The effect formulas come from the effect
-modules (lag_step, rotor_gain) and the attitude conversions from rigid_body, so nothing
+modules (lag_step, rotor_gain), the ESC map from motors and the attitude conversions from
+rigid_body, so nothing
 is written twice. Plant.step (Python hooks) stays the reference and the general path;
 tests/test_plant_jit.py checks the two agree bit-for-bit.
 
@@ -19,6 +21,7 @@ import numpy as np
 from quad_sitl import jit
 from quad_sitl.sim import rk4_jit
 from quad_sitl.sim.effects.motor_lag import lag_step as _lag_step_py
+from quad_sitl.sim.motors import esc_omega_cmd as _esc_py
 from quad_sitl.sim.rigid_body import euler_from_quat as _euler_py, quat_from_euler as _quat_py
 
 MAX_GAINS = 4
@@ -30,16 +33,19 @@ XS, YS, DIRS = 15, 19, 23    # rotor x, y (m) and spin direction, 4 each
 MASS, GRAV, IXX, IYY, IZZ = 27, 28, 29, 30, 31
 LAG_ON, LAG_STARTED, ALPHA, LAG = 32, 33, 34, 35    # LAG: 4 filtered rotor speeds
 N_GAINS, GAINS = 39, 40      # GAINS: (k_thrust, k_torque) per rotor-gain effect, in order
-K_SIZE = GAINS + 2 * MAX_GAINS
+ESC = GAINS + 2 * MAX_GAINS  # pwm_min_us, inv_range, cmd_min, inv_live, expo, omega_max
+K_SIZE = ESC + 6
 
 # --- layout of out -----------------------------------------------------------------------
 O_BODY, O_ROT, O_UVW, O_AIR = 0, 13, 22, 25        # state, r11..r33, u v w, ua va wa
 O_OMEGA, O_THRUST, O_TORQUE = 28, 32, 36
 O_SF, O_WRENCH = 40, 43                            # specific force, body wrench
 O_ON_GROUND, O_TOUCHDOWN, O_ENERGY, O_BATT_DT, O_T = 49, 50, 51, 52, 53
-OUT_SIZE = 54
+O_CMD = 54                                         # ESC rotor-speed commands
+OUT_SIZE = 58
 
 _lag_step = jit.kernel(_lag_step_py)
+_esc_omega_cmd = jit.kernel(_esc_py)
 _euler_from_quat = jit.kernel(_euler_py)
 _quat_from_euler = jit.kernel(_quat_py)
 
@@ -77,11 +83,15 @@ def _rotation_to(k, out):
 _rotation_to = jit.kernel(_rotation_to)
 
 
-def _advance(k, out, dt, steps, cmd0, cmd1, cmd2, cmd3, on_ground, touchdown, t_s, energy, batt_dt):
-    """``steps`` substeps of dt with the rotor-speed commands cmd0..3 held; see Plant.step."""
+def _advance(k, out, dt, steps, pwm0, pwm1, pwm2, pwm3, on_ground, touchdown, t_s, energy, batt_dt):
+    """``steps`` substeps of dt with the PWM (us) held; see Plant.set_pwm and Plant.step."""
     kt, kq = k[KT], k[KQ]
     m, g = k[MASS], k[GRAV]
-    cmd = (cmd0, cmd1, cmd2, cmd3)
+    e = ESC
+    cmd = (_esc_omega_cmd(pwm0, k[e], k[e + 1], k[e + 2], k[e + 3], k[e + 4], k[e + 5]),
+           _esc_omega_cmd(pwm1, k[e], k[e + 1], k[e + 2], k[e + 3], k[e + 4], k[e + 5]),
+           _esc_omega_cmd(pwm2, k[e], k[e + 1], k[e + 2], k[e + 3], k[e + 4], k[e + 5]),
+           _esc_omega_cmd(pwm3, k[e], k[e + 1], k[e + 2], k[e + 3], k[e + 4], k[e + 5]))
     n_gains = int(k[N_GAINS])
     w = np.empty(4)
     thrust = np.empty(4)
@@ -147,6 +157,7 @@ def _advance(k, out, dt, steps, cmd0, cmd1, cmd2, cmd3, on_ground, touchdown, t_
     for i in range(13):
         out[O_BODY + i] = k[BODY + i]
     for i in range(4):
+        out[O_CMD + i] = cmd[i]
         out[O_OMEGA + i] = w[i]
         out[O_THRUST + i] = thrust[i]
         out[O_TORQUE + i] = torque[i]
