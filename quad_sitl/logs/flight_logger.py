@@ -85,7 +85,25 @@ class FlightLogger:
         tel = fc.telemetry
         est = fc.est
         if self._all_every_tick:
-            self._every_tick(t, tel, est, frame, sim.plant.snap.pwm_us)
+            # the default LOG_BITMASK's 400 Hz records (EVERY_TICK) in one pack
+            pwm = sim.plant.snap.pwm_us
+            h_att, h_rate, h_pidr, h_pidp, h_pidy, h_pida, h_imu, h_rcou = self._group_headers
+            r, p, y, a = tel.pid_roll, tel.pid_pitch, tel.pid_yaw, tel.pid_accz
+            # attributes spelt out: faster than attrgetter plus unpacking
+            self._group(
+                h_att, t, tel.des_roll_deg, est.roll * RAD2DEG, tel.des_pitch_deg, est.pitch * RAD2DEG,
+                tel.des_yaw_deg % 360.0, (est.yaw * RAD2DEG) % 360.0, 3,
+                h_rate, t, tel.rate_tar_x * RAD2DEG, est.gyro_x * RAD2DEG, tel.rate_out_x,
+                tel.rate_tar_y * RAD2DEG, est.gyro_y * RAD2DEG, tel.rate_out_y,
+                tel.rate_tar_z * RAD2DEG, est.gyro_z * RAD2DEG, tel.rate_out_z,
+                tel.acc_z_des * 100.0, tel.acc_z * 100.0, tel.thr_out, tel.thr_out,
+                h_pidr, t, r.target, r.actual, r.error, r.P, r.I, r.D, r.FF, r.DFF, r.Dmod, r.slew_rate, r.flags,
+                h_pidp, t, p.target, p.actual, p.error, p.P, p.I, p.D, p.FF, p.DFF, p.Dmod, p.slew_rate, p.flags,
+                h_pidy, t, y.target, y.actual, y.error, y.P, y.I, y.D, y.FF, y.DFF, y.Dmod, y.slew_rate, y.flags,
+                h_pida, t, a.target, a.actual, a.error, a.P, a.I, a.D, a.FF, a.DFF, a.Dmod, a.slew_rate, a.flags,
+                h_imu, t, 0, frame.gyro_x, frame.gyro_y, frame.gyro_z, frame.acc_x, frame.acc_y,
+                frame.acc_z, 0, 0, frame.imu_temp_c, 1, 1, 400, 400,
+                h_rcou, t, round(pwm[0]), round(pwm[1]), round(pwm[2]), round(pwm[3]), 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
         else:
             self._fast_records(n, t, tel, est, frame, sim)
         self._vibe_update(frame)
@@ -109,26 +127,6 @@ class FlightLogger:
                       frame.gps_hdop, frame.gps_lat_deg, frame.gps_lon_deg, frame.gps_alt_m, spd, crs,
                       frame.gps_vd, 0.0, 1)
         self.writer.maybe_flush(t)
-
-    def _every_tick(self, t, tel, est, frame, pwm):
-        """The default LOG_BITMASK's 400 Hz records (EVERY_TICK) in one pack."""
-        h_att, h_rate, h_pidr, h_pidp, h_pidy, h_pida, h_imu, h_rcou = self._group_headers
-        r, p, y, a = tel.pid_roll, tel.pid_pitch, tel.pid_yaw, tel.pid_accz
-        # attributes spelt out: faster than attrgetter plus unpacking
-        self._group(
-            h_att, t, tel.des_roll_deg, est.roll * RAD2DEG, tel.des_pitch_deg, est.pitch * RAD2DEG,
-            tel.des_yaw_deg % 360.0, (est.yaw * RAD2DEG) % 360.0, 3,
-            h_rate, t, tel.rate_tar_x * RAD2DEG, est.gyro_x * RAD2DEG, tel.rate_out_x,
-            tel.rate_tar_y * RAD2DEG, est.gyro_y * RAD2DEG, tel.rate_out_y,
-            tel.rate_tar_z * RAD2DEG, est.gyro_z * RAD2DEG, tel.rate_out_z,
-            tel.acc_z_des * 100.0, tel.acc_z * 100.0, tel.thr_out, tel.thr_out,
-            h_pidr, t, r.target, r.actual, r.error, r.P, r.I, r.D, r.FF, r.DFF, r.Dmod, r.slew_rate, r.flags,
-            h_pidp, t, p.target, p.actual, p.error, p.P, p.I, p.D, p.FF, p.DFF, p.Dmod, p.slew_rate, p.flags,
-            h_pidy, t, y.target, y.actual, y.error, y.P, y.I, y.D, y.FF, y.DFF, y.Dmod, y.slew_rate, y.flags,
-            h_pida, t, a.target, a.actual, a.error, a.P, a.I, a.D, a.FF, a.DFF, a.Dmod, a.slew_rate, a.flags,
-            h_imu, t, 0, frame.gyro_x, frame.gyro_y, frame.gyro_z, frame.acc_x, frame.acc_y,
-            frame.acc_z, 0, 0, frame.imu_temp_c, 1, 1, 400, 400,
-            h_rcou, t, round(pwm[0]), round(pwm[1]), round(pwm[2]), round(pwm[3]), 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
 
     def _fast_records(self, n, t, tel, est, frame, sim):
         """ATT, RATE, PIDx, IMU, RCOU one by one, at the rates a non-default mask asks for."""
