@@ -96,9 +96,9 @@ class Simulation:
 
     def _publish_fc_queues(self) -> None:
         fc = self.fc
+        if not (fc.messages or fc.events or fc.mode_changes or fc.errors or fc.arm_records):
+            return  # the usual tick: no tuple, no any()
         queues = (fc.messages, fc.events, fc.mode_changes, fc.errors, fc.arm_records)
-        if not any(queues):
-            return
         for sink in self.fc_sinks:
             sink(fc, self.time_us)
         for queue in queues:

@@ -138,3 +138,16 @@ def test_kernel_layout_fits():
     k, out = plant_jit.new_arrays()
     assert plant_jit.GAINS + 2 * plant_jit.MAX_GAINS == plant_jit.ESC and plant_jit.ESC + 6 == k.size
     assert plant_jit.O_T + 1 == plant_jit.O_CMD and plant_jit.O_CMD + 4 == out.size
+
+
+@needs_jit
+def test_zero_steps_only_settles_the_battery():
+    fast = Plant(VEHICLE, effects("vehicle"))
+    slow = Plant(VEHICLE, effects("vehicle"), compiled=False)
+    for p in (fast, slow):
+        record(p, 150)
+        p.set_pwm((1600, 1600, 1600, 1600))
+        p.advance(DT, 0)
+    assert repr(fast.body.state) == repr(slow.body.state)
+    assert repr([getattr(fast.snap, f) for f in SNAP_FIELDS[:-2]]) == \
+        repr([getattr(slow.snap, f) for f in SNAP_FIELDS[:-2]])

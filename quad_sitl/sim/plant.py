@@ -9,6 +9,9 @@ One ``step(dt)`` is one physics substep (1/SIM_RATE_HZ). The ordered pipeline pe
   6. base wrench (thrust along -z body, arm moments, drag torques) + effect wrenches
   7. rigid-body RK4, ground contact
   8. battery draw (settled once per control tick by ``advance``)
+
+``advance`` runs all substeps of a tick in one compiled call (plant_jit) when numba is
+available and every effect has compiled forms (effects/base.py); the same floats as ``step``.
 """
 
 from __future__ import annotations
@@ -198,6 +201,8 @@ class Plant:
         self.update_battery()
 
     def _advance_compiled(self, dt_s: float, steps: int) -> None:
+        if steps <= 0:
+            return
         k, s = self._k, self.snap
         lag = self._lag_effect
         if lag is not None:
