@@ -188,7 +188,7 @@ def sim_breakdown(fc_cls, seconds: float, tmp: str):
     timed(sim.sensors, "sample", 0)
     timed(sim.fc, "update", 1)
     timed(sim.plant, "set_pwm", 2)
-    timed(sim.plant, "step", 2)
+    timed(sim.plant, "advance", 2)
     timed(logger, "tick", 3)
     tick = sim.tick
 
