@@ -45,15 +45,6 @@ OUTPUTS = ("q0", "q1", "q2", "q3", "roll", "pitch", "yaw", "gyro_x", "gyro_y", "
            "bias_x", "bias_y", "bias_z")
 
 
-class Params(dict):
-    """Estimator params stub: names it lacks take the table defaults."""
-
-    version = 0
-
-    def get(self, name):
-        return dict.get(self, name)
-
-
 def record_flight():
     """Frames (dicts) and the plant's truth (pn, pe, pd, roll, pitch) per tick."""
     store = ParamStore()
@@ -79,13 +70,12 @@ def record_flight():
 
 def run_estimator(frames):
     """repr of the published outputs, every tick."""
-    p = Params()
+    p = ParamStore()
     e = Estimator(p, *HOME)
     out = []
     for i, fd in enumerate(frames):
-        if i in PARAM_CHANGES:
-            p.update(PARAM_CHANGES[i])
-            p.version += 1
+        for name, value in PARAM_CHANGES.get(i, {}).items():
+            p.set(name, value)
         if i == CAL_TICK:
             e.calibrate_gyros()
         e.update(SimpleNamespace(**fd), DT)
@@ -137,7 +127,7 @@ def test_round_half_even_is_pythons_round(fn):
 
 
 def test_calibrate_gyros_restarts_the_boot_calibration():
-    e = Estimator(Params(), *HOME)
+    e = Estimator(ParamStore(), *HOME)
     still = SimpleNamespace(**dict.fromkeys(FRAME_FIELDS, 0.0))
     still.acc_z, still.gyro_x, still.baro_new = -9.80665, 0.01, False
     still.gps_new, still.gps_fix, still.gps_num_sats, still.time_us = False, 0, 0, 0

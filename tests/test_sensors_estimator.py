@@ -12,9 +12,10 @@ import math
 import pytest
 from scipy import signal
 
-from mavlink_defs.params import BY_NAME
+
 from quad_sitl.fc import estimator as est_mod
 from quad_sitl.fc.estimator import Estimator
+from quad_sitl.params.store import ParamStore
 from quad_sitl.sim import sensors as sens_mod
 from quad_sitl.sim.effects.base import Effect
 from quad_sitl.sim.plant import Plant
@@ -28,21 +29,18 @@ VEH = load_vehicle()
 HOME = (VEH.home_lat_deg, VEH.home_lon_deg, VEH.home_alt_m)
 
 
-class Params(dict):
-    """A params stub: explicit values here, table defaults for the rest (as the suite does)."""
-
-    version = 0
-
-    def get(self, name):
-        return dict.get(self, name, BY_NAME[name].default)
+def Params(**values):
+    """A ParamStore with these values set (table defaults for the rest)."""
+    p = ParamStore()
+    for name, value in values.items():
+        p.set(name, value)
+    return p
 
 
 def quiet(**kw):
     """Known noise values, INS filters off unless asked."""
-    p = Params(SIM_ACC1_RND=0.05, SIM_GYR1_RND=0.1, SIM_BARO_RND=0.1, SIM_GPS_NOISE=0.0,
-               SIM_MAG_RND=1.0, INS_GYRO_FILTER=0, INS_ACCEL_FILTER=0)
-    p.update(kw)
-    return p
+    return Params(**{"SIM_ACC1_RND": 0.05, "SIM_GYR1_RND": 0.1, "SIM_BARO_RND": 0.1, "SIM_GPS_NOISE": 0.0,
+                     "SIM_MAG_RND": 1.0, "INS_GYRO_FILTER": 0, "INS_ACCEL_FILTER": 0, **kw})
 
 
 def std(xs):

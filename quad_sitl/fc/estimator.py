@@ -30,7 +30,6 @@ float64 state array; this class loads the parameters and publishes the outputs a
 
 from __future__ import annotations
 
-from mavlink_defs.params import BY_NAME
 from quad_sitl.fc import estimator_kernel as k
 from quad_sitl.fc.estimator_kernel import DECLINATION_RAD, DEG_PER_M_LAT
 
@@ -39,16 +38,6 @@ __all__ = ["DECLINATION_RAD", "DEG_PER_M_LAT", "Estimator"]
 # Parameters read: AHRS_RP_P, AHRS_YAW_P (1/s), INAV_TC_XY, INAV_TC_Z (s), GPS_DELAY_MS
 # (0 = the receiver default, RECEIVER_LAG_MS), INS_GYR_CAL, COMPASS_USE.
 RECEIVER_LAG_MS = 100.0  # the simulated receiver's SIM_GPS_LAG_MS default
-
-
-def _param(params, name):
-    """params.get(name), or the mavlink_defs table default when the params object lacks the
-    name: the ParamStore has every name, the tests' dict stubs only the ones they set."""
-    try:
-        v = params.get(name) if (not hasattr(params, "__contains__") or name in params) else None
-    except (KeyError, LookupError):
-        v = None
-    return float(BY_NAME[name].default if v is None else v)
 
 
 class Estimator:
@@ -74,18 +63,18 @@ class Estimator:
     def _load_params(self):
         p, st = self.params, self._st
         self._pver = getattr(p, "version", None)
-        st[k.KP] = _param(p, "AHRS_RP_P")
-        st[k.KYAW] = _param(p, "AHRS_YAW_P")
-        tc, tz = max(_param(p, "INAV_TC_XY"), 0.1), max(_param(p, "INAV_TC_Z"), 0.1)
+        st[k.KP] = float(p.get("AHRS_RP_P"))
+        st[k.KYAW] = float(p.get("AHRS_YAW_P"))
+        tc, tz = max(float(p.get("INAV_TC_XY")), 0.1), max(float(p.get("INAV_TC_Z")), 0.1)
         # position error gains (AP_InertialNav), velocity error gains (ours), per axis n, e, d
         gains = ((k.K1, (3 / tc, 3 / tc, 3 / tz)), (k.K2, (3 / tc**2, 3 / tc**2, 3 / tz**2)),
                  (k.K3, (1 / tc**3, 1 / tc**3, 1 / tz**3)), (k.KV1, (2 / tc, 2 / tc, 1 / tz)),
                  (k.KV2, (1 / tc**2, 1 / tc**2, 0.5 / tz**2)))
         for i, g in gains:
             st[i:i + 3] = g
-        st[k.LAG_US] = (_param(p, "GPS_DELAY_MS") or RECEIVER_LAG_MS) * 1000.0
-        st[k.GYR_CAL] = float(_param(p, "INS_GYR_CAL") >= 0.5)
-        st[k.USE_MAG] = float(_param(p, "COMPASS_USE") >= 0.5)
+        st[k.LAG_US] = (float(p.get("GPS_DELAY_MS")) or RECEIVER_LAG_MS) * 1000.0
+        st[k.GYR_CAL] = float(p.get("INS_GYR_CAL") >= 0.5)
+        st[k.USE_MAG] = float(p.get("COMPASS_USE") >= 0.5)
 
     def calibrate_gyros(self):
         """Restart the boot gyro calibration (MAV_CMD_PREFLIGHT_CALIBRATION)."""
