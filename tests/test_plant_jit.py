@@ -109,6 +109,7 @@ k[plant_jit.IXX], k[plant_jit.IYY], k[plant_jit.IZZ] = 0.014, 0.0137, 0.0195
 k[plant_jit.LAG_ON], k[plant_jit.ALPHA], k[plant_jit.N_GAINS] = 1.0, 0.02, 2.0
 k[plant_jit.GAINS:plant_jit.GAINS + 4] = (0.97, 0.97, 1.05, 1.0)
 k[plant_jit.ESC:plant_jit.ESC + 6] = (1000.0, 1.0 / 1000.0, 0.1, 1.0 / 0.9, 0.6, 900.0)
+k[plant_jit.GEAR_TC] = 0.02
 rows, ground, touch, t, e, bdt = [], 1.0, 0.0, 0.0, 0.0, 0.0
 for n in range(900):
     w = (1000.0,) * 4 if n < 50 else (1720.0, 1705.0, 1733.0, 1712.0) if n < 500 else (1250.0,) * 4
@@ -136,7 +137,8 @@ def test_kernel_compiled_matches_plain_python():
 
 def test_kernel_layout_fits():
     k, out = plant_jit.new_arrays()
-    assert plant_jit.GAINS + 2 * plant_jit.MAX_GAINS == plant_jit.ESC and plant_jit.ESC + 6 == k.size
+    assert plant_jit.GAINS + 2 * plant_jit.MAX_GAINS == plant_jit.ESC and plant_jit.ESC + 6 == plant_jit.GEAR
+    assert plant_jit.GEAR + 3 == plant_jit.GEAR_TC and plant_jit.GEAR_TC + 1 == k.size
     assert plant_jit.O_T + 1 == plant_jit.O_CMD and plant_jit.O_CMD + 4 == out.size
 
 

@@ -17,7 +17,7 @@ available and every effect has compiled forms (effects/base.py); the same floats
 from __future__ import annotations
 
 from quad_sitl import jit
-from quad_sitl.sim import plant_jit
+from quad_sitl.sim import gear, plant_jit
 from quad_sitl.sim.battery import Battery
 from quad_sitl.sim.motors import Esc, rotor_geometry
 from quad_sitl.sim.rigid_body import RigidBody, euler_from_quat, quat_from_euler
@@ -50,6 +50,8 @@ class Plant:
         self.specific_force = (0.0, 0.0, -v.gravity_m_s2)
         self.wrench = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         self.touchdown_speed_m_s = 0.0
+        self.gear_settle_s = v.gear_settle_s
+        self._gear_dv = [0.0, 0.0, 0.0]   # velocity the gear still has to take out (gear.py)
         self._shaft_energy_j = 0.0
         self._battery_dt_s = 0.0
         self._in_advance = False
@@ -85,6 +87,7 @@ class Plant:
         esc = self.esc
         k[plant_jit.ESC:plant_jit.ESC + 6] = (esc.pwm_min_us, esc.inv_range, esc.cmd_min, esc.inv_live,
                                               esc.expo, esc.omega_max)
+        k[plant_jit.GEAR_TC] = self.gear_settle_s
         # the body integrates in place in k[0:13], also when step() runs the Python hooks
         b._arr = k[plant_jit.BODY:plant_jit.BODY + 13]
         b.state = b.state
@@ -95,6 +98,7 @@ class Plant:
         q0, q1, q2, q3 = quat_from_euler(roll, pitch, yaw)
         self.body.state = [pn, pe, pd, vn, ve, vd, q0, q1, q2, q3, p, q, r]
         self.snap.on_ground = pd >= 0.0
+        self._gear_store([0.0, 0.0, 0.0])
         self._sync_snapshot()
 
     def set_pwm(self, pwm_us):
@@ -175,6 +179,9 @@ class Plant:
             self._ground_contact(st)
         else:
             s.on_ground = False
+        dv = self._gear_state()
+        if dv[0] != 0.0 or dv[1] != 0.0 or dv[2] != 0.0:
+            self._gear_feel(dv, dt_s)
 
         self._shaft_energy_j += (torque[0] * w0 + torque[1] * w1 + torque[2] * w2 + torque[3] * w3) * dt_s
         self._battery_dt_s += dt_s
@@ -260,9 +267,12 @@ class Plant:
         r31, r32, r33 = s.r31, s.r32, s.r33
         up_accel = -(r31 * self.wrench[0] + r32 * self.wrench[1] + r33 * self.wrench[2]) / s.mass_kg
         if st[5] > 0.0 or up_accel <= g:
+            _, _, yaw = euler_from_quat(st[6], st[7], st[8], st[9])
             if not s.on_ground:
                 self.touchdown_speed_m_s = st[5]
-            _, _, yaw = euler_from_quat(st[6], st[7], st[8], st[9])
+                d0, d1, d2 = gear.touchdown_dv(st[3], st[4], st[5], yaw)
+                dv = self._gear_state()
+                self._gear_store([dv[0] + d0, dv[1] + d1, dv[2] + d2])
             q0, q1, q2, q3 = quat_from_euler(0.0, 0.0, yaw)
             st[2] = 0.0
             st[3] = st[4] = st[5] = 0.0
@@ -273,6 +283,27 @@ class Plant:
             self.specific_force = (0.0, 0.0, -g)
         else:
             s.on_ground = False
+
+    # --- landing gear (gear.py): the touchdown pulse the IMU feels ------------------------
+    def _gear_state(self) -> list:
+        return self._k[plant_jit.GEAR:plant_jit.GEAR + 3].tolist() if self._compiled else self._gear_dv
+
+    def _gear_store(self, dv: list) -> None:
+        if self._compiled:
+            self._k[plant_jit.GEAR:plant_jit.GEAR + 3] = dv
+        else:
+            self._gear_dv = dv
+
+    def _gear_feel(self, dv: list, dt_s: float) -> None:
+        a = gear.pulse_alpha(dt_s, self.gear_settle_s)
+        sx, sy, sz = self.specific_force
+        ax, dx = gear.pulse(dv[0], a, dt_s)
+        ay, dy = gear.pulse(dv[1], a, dt_s)
+        az, dz = gear.pulse(dv[2], a, dt_s)
+        self.specific_force = (sx + ax, sy + ay, sz + az)
+        if abs(dx) + abs(dy) + abs(dz) < gear.GEAR_END_M_S:
+            dx = dy = dz = 0.0
+        self._gear_store([dx, dy, dz])
 
     def _sync_snapshot(self):
         s = self.snap

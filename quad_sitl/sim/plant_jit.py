@@ -4,7 +4,7 @@ The same pipeline as Plant.set_pwm + Plant.step, with the same floating operatio
 same order, for a plant whose effects all have compiled forms (see effects/base.py): the ESC
 map, motor lag, rotor gains
 (battery sag, thrust/torque scale), base rotor model and wrench, RK4 (rk4_jit), ground
-contact and the snapshot's derived values. The effect formulas come from the effect
+contact with the gear's touchdown pulse (gear.py) and the snapshot's derived values. The effect formulas come from the effect
 modules (lag_step, rotor_gain), the ESC map from motors and the attitude conversions from
 rigid_body, so nothing
 is written twice. Plant.step (Python hooks) stays the reference and the general path;
@@ -19,12 +19,13 @@ from __future__ import annotations
 import numpy as np
 
 from quad_sitl import jit
-from quad_sitl.sim import rk4_jit
+from quad_sitl.sim import gear as _gear, rk4_jit
 from quad_sitl.sim.effects.motor_lag import lag_step as _lag_step_py
 from quad_sitl.sim.motors import esc_omega_cmd as _esc_py
 from quad_sitl.sim.rigid_body import euler_from_quat as _euler_py, quat_from_euler as _quat_py
 
 MAX_GAINS = 4
+GEAR_END = _gear.GEAR_END_M_S
 
 # --- layout of k -------------------------------------------------------------------------
 BODY = 0                     # 13 body states (RigidBody's array is a view of k[0:13])
@@ -34,7 +35,8 @@ MASS, GRAV, IXX, IYY, IZZ = 27, 28, 29, 30, 31
 LAG_ON, LAG_STARTED, ALPHA, LAG = 32, 33, 34, 35    # LAG: 4 filtered rotor speeds
 N_GAINS, GAINS = 39, 40      # GAINS: (k_thrust, k_torque) per rotor-gain effect, in order
 ESC = GAINS + 2 * MAX_GAINS  # pwm_min_us, inv_range, cmd_min, inv_live, expo, omega_max
-K_SIZE = ESC + 6
+GEAR, GEAR_TC = ESC + 6, ESC + 9  # gear reservoir (3, m/s, body) and gear_settle_s (gear.py)
+K_SIZE = GEAR_TC + 1
 
 # --- layout of out -----------------------------------------------------------------------
 O_BODY, O_ROT, O_UVW, O_AIR = 0, 13, 22, 25        # state, r11..r33, u v w, ua va wa
@@ -48,6 +50,9 @@ _lag_step = jit.kernel(_lag_step_py)
 _esc_omega_cmd = jit.kernel(_esc_py)
 _euler_from_quat = jit.kernel(_euler_py)
 _quat_from_euler = jit.kernel(_quat_py)
+_touchdown_dv = jit.kernel(_gear.touchdown_dv)
+_pulse_alpha = jit.kernel(_gear.pulse_alpha)
+_pulse = jit.kernel(_gear.pulse)
 
 
 def new_arrays():
@@ -136,9 +141,11 @@ def _advance(k, out, dt, steps, pwm0, pwm1, pwm2, pwm3, on_ground, touchdown, t_
         if k[2] >= 0.0:
             up_accel = -(out[O_ROT + 6] * fx + out[O_ROT + 7] * fy + out[O_ROT + 8] * fz) / m
             if k[5] > 0.0 or up_accel <= g:
+                yaw = _euler_from_quat(k[6], k[7], k[8], k[9])[2]
                 if on_ground == 0.0:
                     touchdown = k[5]
-                yaw = _euler_from_quat(k[6], k[7], k[8], k[9])[2]
+                    d0, d1, d2 = _touchdown_dv(k[3], k[4], k[5], yaw)
+                    k[GEAR], k[GEAR + 1], k[GEAR + 2] = k[GEAR] + d0, k[GEAR + 1] + d1, k[GEAR + 2] + d2
                 q0, q1, q2, q3 = _quat_from_euler(0.0, 0.0, yaw)
                 k[2] = 0.0
                 k[3] = k[4] = k[5] = 0.0
@@ -150,6 +157,15 @@ def _advance(k, out, dt, steps, pwm0, pwm1, pwm2, pwm3, on_ground, touchdown, t_
                 on_ground = 0.0
         else:
             on_ground = 0.0
+        if k[GEAR] != 0.0 or k[GEAR + 1] != 0.0 or k[GEAR + 2] != 0.0:
+            a = _pulse_alpha(dt, k[GEAR_TC])
+            ax, dx = _pulse(k[GEAR], a, dt)
+            ay, dy = _pulse(k[GEAR + 1], a, dt)
+            az, dz = _pulse(k[GEAR + 2], a, dt)
+            sfx, sfy, sfz = sfx + ax, sfy + ay, sfz + az
+            if abs(dx) + abs(dy) + abs(dz) < GEAR_END:
+                dx = dy = dz = 0.0
+            k[GEAR], k[GEAR + 1], k[GEAR + 2] = dx, dy, dz
         energy += (torque[0] * w[0] + torque[1] * w[1] + torque[2] * w[2] + torque[3] * w[3]) * dt
         batt_dt += dt
         t_s += dt

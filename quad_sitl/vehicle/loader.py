@@ -158,7 +158,11 @@ def parse_vehicle(doc: dict, source: str) -> Vehicle:
         table = doc.get(spec.section, {})
         key = f"{spec.section}.{spec.key}"
         if spec.key not in table:
-            raise InputError(source, key, None, f"a value in {spec.units} (missing)")
+            if spec.default is None:
+                raise InputError(source, key, None, f"a value in {spec.units} (missing)")
+            values[spec.key] = float(spec.default)
+            sources[spec.key] = "schema default"
+            continue
         raw = table[spec.key]
         values[spec.key] = _number(raw, spec, source, key)
         if isinstance(raw, dict) and "source" in raw:

@@ -16,6 +16,7 @@ class Field(NamedTuple):
     hi: float
     doc: str
     integer: bool = False
+    default: float | None = None     # used when a file omits the key; None = required
 
 
 FIELDS: tuple[Field, ...] = (
@@ -24,6 +25,8 @@ FIELDS: tuple[Field, ...] = (
     Field("frame", "ixx_kgm2", "kg.m^2", 1e-6, 10.0, "roll moment of inertia"),
     Field("frame", "iyy_kgm2", "kg.m^2", 1e-6, 10.0, "pitch moment of inertia"),
     Field("frame", "izz_kgm2", "kg.m^2", 1e-6, 10.0, "yaw moment of inertia"),
+    Field("frame", "gear_settle_s", "s", 0.001, 0.5,
+          "landing gear: time constant over which the IMU feels a touchdown's velocity change", default=0.02),
     Field("rotor", "radius_m", "m", 0.01, 1.0, "propeller radius"),
     Field("rotor", "thrust_coeff", "N/(rad/s)^2", 1e-9, 1e-2, "k_T in T = k_T * omega^2"),
     Field("rotor", "torque_coeff", "N.m/(rad/s)^2", 1e-11, 1e-3, "k_Q in Q = k_Q * omega^2"),
