@@ -397,11 +397,12 @@ def test_fly_exit_2_on_missing_file_and_bad_speedup(tmp_path, capsys):
     assert "--speedup: got 'fast', expected a positive number or 'max'" in capsys.readouterr().err
 
 
-def test_rc_loss_fault_triggers_the_radio_failsafe_landing(tmp_path):
+def test_rc_loss_fault_triggers_the_radio_failsafe_rtl_and_landing(tmp_path):
+    """FS_THR_ENABLE 1 (default) with GPS and home: RTL, which lands at home and disarms."""
     doc = SHORT.replace("duration_s = 8.0", "duration_s = 40.0\nfaults = [{ at_s = 5.0, kind = \"rc_loss\" }]")
     result = Scenario.from_file(write(tmp_path, doc.replace("expect = [", 'expect = [{ kind = "landed_disarmed" },'))).run()
     assert result.passed, result.summary()
-    assert (5.0, "fault rc_loss") in result.events and any("FC: now LAND" in e for _, e in result.events)
+    assert (5.0, "fault rc_loss") in result.events and any("FC: now RTL" in e for _, e in result.events)
 
 
 def numbers(result) -> list:
