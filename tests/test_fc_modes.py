@@ -366,6 +366,39 @@ def _truth_ne(s):
     return s.plant.body.state[0], s.plant.body.state[1]
 
 
+def test_land_with_gps_holds_position_after_a_push():
+    """LAND from 10 m with GPS: pushed at 1.5 m/s sideways at the start, it stops, returns
+    and lands within 1 m of where LAND began; without position control it would drift."""
+    s = Sim()
+    s.takeoff_to(10.0, "LAND")
+    assert s.fc.modes[M.LAND].control_position
+    n0, e0 = _truth_ne(s)
+    st = s.plant.body.state                  # a gust: 1.5 m/s east
+    st[4] += 1.5
+    s.plant.body.state = st
+    s.run(0.01)
+    assert s.plant.snap.ve > 1.3
+    drift = []
+    t0 = s.t
+    while s.fc.armed and s.t < t0 + 40.0:
+        s.run(0.1, lambda sim: drift.append(math.hypot(_truth_ne(sim)[0] - n0, _truth_ne(sim)[1] - e0)))
+    assert not s.fc.armed and s.alt < 0.3
+    assert drift[-1] < 1.0, f"landed {drift[-1]:.2f} m from the LAND point"
+    assert max(drift) < 2.0
+
+
+def test_land_reposition_with_gps_moves_at_half_wpnav_accel():
+    s = Sim()
+    s.takeoff_to(10.0, "LAND")
+    s.rc[1] = 1100                           # full forward (nose down) stick
+    s.run(5.0)
+    vn, ve = s.plant.body.state[3], s.plant.body.state[4]
+    yaw = s.plant.euler()[2]
+    forward = vn * math.cos(yaw) + ve * math.sin(yaw)
+    assert 1.1 < forward < 1.4               # WPNAV_ACCEL 250 / 2 = 1.25 m/s
+    assert abs(-vn * math.sin(yaw) + ve * math.cos(yaw)) < 0.2
+
+
 def test_radio_failsafe_returns_home_and_lands():
     """FS_THR_ENABLE 1 (default) with GPS and home: RTL from 20 m out, land, disarm."""
     s = Sim()
