@@ -270,13 +270,17 @@ def ins_filter_hz(ld, name: str) -> float:
     return DEFAULT_INS_FILTER_HZ if v is None else float(v)
 
 
+TOUCHDOWN_GUARD_S = 0.3   # s before the ground is seen at rest: ~15 gear time constants
+
+
 def ground_mask(ld, up_accel: np.ndarray | None = None, gravity: float = 9.80665) -> np.ndarray:
     """Samples at rest on the ground.
 
     Disarmed, or landed (EV LAND_COMPLETE until NOT_LANDED), or low (< 5 cm) and still. With
     ``up_accel`` (the model's upward specific force) also the touchdown before the land
     detector fires: low (< 0.3 m), still, the IMU reads rest (|acc + g| < 0.3) while the
-    model makes less than 90 % of the weight -- only the ground can hold it up then.
+    model makes less than 90 % of the weight -- only the ground can hold it up then. Each
+    landing's last TOUCHDOWN_GUARD_S before that counts as ground too (the impact).
     """
     n = len(ld)
     t = ld.t_s
@@ -305,6 +309,10 @@ def ground_mask(ld, up_accel: np.ndarray | None = None, gravity: float = 9.80665
         vals = np.array([1 - evs[0][1]] + [e[1] for e in evs])
         state = vals[np.searchsorted(times, t, side="right")]
         ground |= (state == 0) if key == "armed" else (state == 1) & still
+    # the touchdown impact (the gear stopping the descent, sim/gear.py) comes just before the
+    # rest criteria hold, and no airborne model predicts it: exclude a guard before each landing
+    for i in np.flatnonzero(ground[1:] & ~ground[:-1]) + 1:
+        ground[np.searchsorted(t, t[i] - TOUCHDOWN_GUARD_S):i] = True
     return ground
 
 
