@@ -54,6 +54,12 @@ def run_fly(args: argparse.Namespace) -> int:
 
     speedup = parse_speedup(args.speedup)
     scenario = Scenario.from_file(args.scenario)      # all validation happens here
+    from quad_sitl import jit
+
+    took = jit.warm_up()         # kernels compiled/loaded before the clock starts: the speed is the sim's
+    if took > 3.0:
+        print(f"compiled the flight kernels in {took:.0f} s (first run on this machine; cached from now on)",
+              file=sys.stderr, flush=True)
     result = scenario.run(log_dir=args.log_dir, speedup=speedup, seed=args.seed, progress=args.progress)
     if args.json:
         print(json.dumps(result.to_dict(), indent=2))
