@@ -13,6 +13,7 @@ import pytest
 from test_motors_kernel import digest_without_jit
 
 from quad_sitl import jit
+from quad_sitl.fc import pos_xy_kernel as K
 from quad_sitl.fc.pos_xy import PosControlXY
 from quad_sitl.params.store import ParamStore
 
@@ -132,3 +133,18 @@ def test_matches_the_plain_python_controller():
 @pytest.mark.skipif(not jit.available(), reason="numba not available")
 def test_compiled_kernel_matches_plain_python():
     assert digest_without_jit("test_pos_xy_kernel") == digest()
+
+
+def test_kernel_hypot_is_math_hypot_to_the_last_bit():
+    """libm's hypot differs from CPython's in the last bit about once in 200 calls; the kernel's
+    own hypot must not (also its plain-Python source)."""
+    rng = random.Random(4)
+    special = [0.0, -0.0, math.inf, -math.inf, math.nan, 5e-324, 1e-310, 2.2250738585072014e-308, 1.7e308]
+    pairs = [(x, y) for x in special for y in special]
+    for scale in (1.0, 100.0, 1e-3, 1e6, 1e-311, 1e300):
+        pairs += [(rng.gauss(0.0, scale), rng.gauss(0.0, scale) * rng.choice((1.0, 1e-3, 1e3)))
+                  for _ in range(20000)]
+    fns = [K.hypot] + ([K.hypot.py_func] if jit.available() else [])
+    for fn in fns:
+        bad = [(x, y) for x, y in pairs if repr(fn(x, y)) != repr(math.hypot(x, y))]
+        assert bad == [], (fn, bad[:3])

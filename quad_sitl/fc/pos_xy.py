@@ -20,147 +20,85 @@ Outputs: ``roll``, ``pitch`` (rad) for attitude.input_euler_angle_roll_pitch_*; 
 gives the direction of travel for "face next waypoint" yaw. ``now_s`` must be advanced by the
 caller (``update_xy_controller(now_s)``) so that ``is_active_xy`` can tell whether the
 controller ran in the last 200 ms, as the Z controller does.
+
+The per-tick arithmetic runs compiled (quad_sitl.fc.pos_xy_kernel): the controller state, the
+velocity PID's state and the limits live in the float64 array ``_s``; the kinematic path
+(``pos_target``, ``vel_desired``, ``accel_desired``, lists of Python floats) stays here and goes
+through the kernel call. ``vel_target``, ``accel_target``, ``pos_error`` and ``limit`` read ``_s``.
 """
 
 from __future__ import annotations
 
 import math
 
-from quad_sitl.fc.control_math import inv_sqrt_controller, lowpass_alpha, sqrt_controller
+from quad_sitl.fc import pos_xy_kernel as K
+from quad_sitl.fc.control_math import inv_sqrt_controller
+from quad_sitl.fc.pos_xy_kernel import limit_length
 
-GRAVITY_CMSS = 980.665
 ACTIVE_TIMEOUT_S = 0.2          # POSCONTROL_ACTIVE_TIMEOUT_MS
 RELAX_TC = 0.16                 # POSCONTROL_RELAX_TC
 YAW_VEL_FRACTION = 0.05         # yaw follows the velocity above 5 % of the speed limit
 _hypot = math.hypot
 
 
-def _limit_length(x: float, y: float, lim: float):
-    n = _hypot(x, y)
-    if lim > 0.0 and n > lim:
-        k = lim / n
-        return x * k, y * k, True
-    return x, y, False
-
-
-def sqrt_controller_xy(ex: float, ey: float, p: float, accel_max: float, dt: float):
-    """2D sqrt_controller: along the error vector, its length through the scalar controller."""
-    n = _hypot(ex, ey)
-    if n <= 0.0:
-        return 0.0, 0.0
-    k = sqrt_controller(n, p, accel_max, dt) / n
-    return ex * k, ey * k
-
-
-def limit_accel_xy(vx: float, vy: float, ax: float, ay: float, accel_max: float):
-    """Limit |accel| to accel_max keeping the cross-track part first (AP_Math limit_accel_xy).
-    Returns (ax, ay, limited)."""
-    if accel_max <= 0.0 or ax * ax + ay * ay <= accel_max * accel_max:
-        return ax, ay, False
-    vn = _hypot(vx, vy)
-    if vn <= 0.0:
-        return _limit_length(ax, ay, accel_max)
-    ux, uy = vx / vn, vy / vn
-    along = ux * ax + uy * ay
-    cx, cy = ax - ux * along, ay - uy * along
-    cx, cy, cut = _limit_length(cx, cy, accel_max)
-    if cut:
-        along = 0.0
-    else:
-        amax_along = math.sqrt(max(accel_max * accel_max - cx * cx - cy * cy, 0.0))
-        along = max(-amax_along, min(amax_along, along))
-    return cx + ux * along, cy + uy * along, True
-
-
-def shape_vel_accel_xy(vx_in: float, vy_in: float, ax_in: float, ay_in: float, vx: float, vy: float,
-                       ax: float, ay: float, accel_max: float, jerk_max: float, dt: float,
-                       limit_total: bool):
-    """New desired accel moving (vx, vy) toward the input velocity within the accel and jerk
-    limits (AP_Math shape_vel_accel_xy); the accel changes by at most jerk_max*dt."""
-    if accel_max <= 0.0 or jerk_max <= 0.0:
-        return ax, ay
-    tx, ty = sqrt_controller_xy(vx_in - vx, vy_in - vy, jerk_max / accel_max, jerk_max, dt)
-    tx, ty, _ = limit_accel_xy(vx_in, vy_in, tx, ty, accel_max)
-    tx += ax_in
-    ty += ay_in
-    if limit_total:
-        tx, ty, _ = limit_accel_xy(vx_in, vy_in, tx, ty, accel_max)
-    dx, dy, _ = _limit_length(tx - ax, ty - ay, jerk_max * dt)
-    return ax + dx, ay + dy
+def _pair(s, i: int) -> list:
+    return [float(s[i]), float(s[i + 1])]
 
 
 class Pid2D:
-    """AC_PID_2D: error and derivative low-pass filtered, FF on the target, I limited in length."""
+    """AC_PID_2D's gains, and its state in the block K.P of the controller's array ``s``
+    (filtered error ``ex``/``ey``, I term ``ix``/``iy``); pos_xy_kernel runs it."""
 
-    def __init__(self):
+    def __init__(self, s):
+        self._s = s
         self.kp = self.ki = self.kd = self.kff = self.imax = 0.0
         self.filt_e_hz = self.filt_d_hz = 0.0
-        self._ae = self._ad = 1.0
-        self._dt = -1.0
-        self.ix = self.iy = 0.0
-        self.ex = self.ey = 0.0           # filtered error
-        self._dx = self._dy = 0.0         # filtered derivative
-        self._reset = True
-        self.limited = False
+        s[K.RESET] = 1.0
+        s[K.PID_DT] = -1.0
 
     def load(self, params, prefix: str) -> None:
-        g = params.get
+        g, s = params.get, self._s
         self.kp, self.ki, self.kd = float(g(prefix + "P")), float(g(prefix + "I")), float(g(prefix + "D"))
         self.kff, self.imax = float(g(prefix + "FF")), abs(float(g(prefix + "IMAX")))
         self.filt_e_hz, self.filt_d_hz = float(g(prefix + "FLTE")), float(g(prefix + "FLTD"))
-        self._dt = -1.0
+        s[K.KP], s[K.KI], s[K.KD], s[K.KFF], s[K.IMAX] = self.kp, self.ki, self.kd, self.kff, self.imax
+        s[K.FLT_E], s[K.FLT_D] = self.filt_e_hz, self.filt_d_hz
+        s[K.PID_DT] = -1.0                 # the filter alphas are recomputed at the next update
 
     def reset_filter(self) -> None:
-        self._reset = True
+        self._s[K.RESET] = 1.0
 
     def set_integrator(self, ix: float, iy: float) -> None:
-        self.ix, self.iy, _ = _limit_length(ix, iy, self.imax)
+        self._s[K.IX], self._s[K.IY], _ = limit_length(ix, iy, self.imax)
 
-    def update_all(self, tx: float, ty: float, mx: float, my: float, dt: float,
-                   lx: float = 0.0, ly: float = 0.0):
-        if dt != self._dt:
-            self._dt = dt
-            self._ae, self._ad = lowpass_alpha(dt, self.filt_e_hz), lowpass_alpha(dt, self.filt_d_hz)
-        if self._reset:
-            self._reset = False
-            self.ex, self.ey = tx - mx, ty - my
-            self._dx = self._dy = 0.0
-        else:
-            lx_, ly_ = self.ex, self.ey
-            self.ex += self._ae * (tx - mx - self.ex)
-            self.ey += self._ae * (ty - my - self.ey)
-            if dt > 0.0:
-                self._dx += self._ad * ((self.ex - lx_) / dt - self._dx)
-                self._dy += self._ad * ((self.ey - ly_) / dt - self._dy)
-        # integrator: may not grow in length while pushing into the limit direction
-        dix, diy = self.ex * self.ki * dt, self.ey * self.ki * dt
-        n0 = _hypot(self.ix, self.iy)
-        ix, iy = self.ix + dix, self.iy + diy
-        self.limited = False
-        if dix * lx + diy * ly > 0.0:
-            ix, iy, self.limited = _limit_length(ix, iy, n0)
-        self.ix, self.iy, _ = _limit_length(ix, iy, self.imax)
-        return (self.ex * self.kp + self.ix + self._dx * self.kd + tx * self.kff,
-                self.ey * self.kp + self.iy + self._dy * self.kd + ty * self.kff)
+    ex = property(lambda self: float(self._s[K.EX]))
+    ey = property(lambda self: float(self._s[K.EY]))
+    ix = property(lambda self: float(self._s[K.IX]))
+    iy = property(lambda self: float(self._s[K.IY]))
+
+
+def _state_value(i: int):
+    """A float attribute kept in the kernel state (the kernel reads it every tick)."""
+    def put(self, v):
+        self._s[i] = v
+    return property(lambda self: float(self._s[i]), put)
 
 
 class PosControlXY:
     def __init__(self, params, dt: float):
         self.params = params
         self.dt = dt
-        self.vel_pid = Pid2D()
+        self._s = K.new_state(K.SIZE)
+        self._s[K.DT] = dt
+        self.vel_pid = Pid2D(self._s)
         self.est = self.attitude = None
         self._version = None
         self.now_s = 0.0
         self._last_update_s = -1e9
-        # kinematic path and controller targets (cm, cm/s, cm/s^2; x north, y east)
+        # kinematic path (cm, cm/s, cm/s^2; x north, y east)
         self.pos_target = [0.0, 0.0]
         self.vel_desired = [0.0, 0.0]
         self.accel_desired = [0.0, 0.0]
-        self.vel_target = [0.0, 0.0]
-        self.accel_target = [0.0, 0.0]
-        self.pos_error = [0.0, 0.0]
-        self.limit = [0.0, 0.0]            # accel limit direction (zero when not limited)
         self.roll = self.pitch = 0.0       # lean-angle targets (rad)
         self.external_limit = False        # soften_for_landing_xy: no I growth this tick
         self.speed_max = 1000.0            # cm/s, path limits
@@ -171,20 +109,31 @@ class PosControlXY:
         self.error_max = 0.0
         self._refresh()
 
+    accel_max = _state_value(K.ACCEL_MAX)
+    jerk_max = _state_value(K.JERK_MAX)
+    corr_speed = _state_value(K.CORR_SPEED)
+    corr_accel = _state_value(K.CORR_ACCEL)
+    error_max = _state_value(K.ERROR_MAX)
+    # controller targets the kernel keeps, for the occasional reader
+    vel_target = property(lambda self: _pair(self._s, K.VEL_TARGET))
+    accel_target = property(lambda self: _pair(self._s, K.ACCEL_TARGET))
+    pos_error = property(lambda self: _pair(self._s, K.POS_ERROR))
+    limit = property(lambda self: _pair(self._s, K.LIMIT))    # accel limit direction (0 when not limited)
+
     def _refresh(self) -> None:
-        p = self.params
-        self._version = getattr(p, "version", None)
-        self.kp_pos = float(p.get("PSC_POSXY_P"))
+        p, s = self.params, self._s
+        self._version = p.version
+        self.kp_pos = s[K.KP_POS] = float(p.get("PSC_POSXY_P"))
         self.vel_pid.load(p, "PSC_VELXY_")
         self.jerk_param = float(p.get("PSC_JERK_XY")) * 100.0
-        self.psc_angle_max = math.radians(float(p.get("PSC_ANGLE_MAX")))
+        self.psc_angle_max = s[K.PSC_ANGLE_MAX] = math.radians(float(p.get("PSC_ANGLE_MAX")))
         self.jerk_max = self.jerk_param
 
     def bind(self, est, attitude) -> None:
         self.est, self.attitude = est, attitude
 
     def _check_params(self) -> None:
-        if getattr(self.params, "version", None) != self._version:
+        if self.params.version != self._version:
             self._refresh()
 
     # --- limits ---------------------------------------------------------------------------------
@@ -205,12 +154,12 @@ class PosControlXY:
 
     def lean_angle_max_rad(self) -> float:
         """PSC_ANGLE_MAX (0 = ANGLE_MAX)."""
-        m = self.attitude.lean_angle_max_rad()
+        m = self.attitude.angle_max_rad                  # attitude.lean_angle_max_rad()
         return min(m, self.psc_angle_max) if self.psc_angle_max > 0.0 else m
 
     def accel_limit_cmss(self) -> float:
-        a = min(self.attitude.get_althold_lean_angle_max_rad(), self.lean_angle_max_rad())
-        return GRAVITY_CMSS * math.tan(a)
+        att = self.attitude
+        return K.accel_limit_cmss(self._s, att.get_althold_lean_angle_max_rad(), att.angle_max_rad)
 
     # --- state ------------------------------------------------------------------------------------
     def curr_pos(self):
@@ -222,30 +171,26 @@ class PosControlXY:
     def is_active_xy(self) -> bool:
         return self.now_s - self._last_update_s <= ACTIVE_TIMEOUT_S
 
-    def lean_angles_to_accel_xy(self, roll: float, pitch: float, yaw: float):
-        """NE acceleration (cm/s^2) that the lean angles give at 1 g vertical thrust."""
-        sr, cr, sp, cp = math.sin(roll), math.cos(roll), math.sin(pitch), math.cos(pitch)
-        sy, cy = math.sin(yaw), math.cos(yaw)
-        k = GRAVITY_CMSS / max(cr * cp, 0.1)
-        return k * (-cy * sp * cr - sy * sr), k * (-sy * sp * cr + cy * sr)
+    # (roll, pitch, yaw) -> NE acceleration (cm/s^2) that the lean angles give at 1 g vertical thrust
+    lean_angles_to_accel_xy = staticmethod(K.lean_angles_to_accel_xy)
 
     def init_xy_controller(self) -> None:
         """Targets to the current position and velocity; the accel target and the I term from
         the current lean-angle targets, so the attitude does not jump."""
         self._check_params()
+        s = self._s
         px, py = self.curr_pos()
         vx, vy = self.curr_vel()
         self.pos_target[:] = (px, py)
         self.vel_desired[:] = (vx, vy)
-        self.vel_target[:] = (vx, vy)
+        s[K.VEL_TARGET], s[K.VEL_TARGET + 1] = vx, vy
         self.accel_desired[:] = (0.0, 0.0)
         r, p, _ = self.attitude.get_att_target_euler_rad()
         self.roll, self.pitch = r, p
         ax, ay = self.lean_angles_to_accel_xy(r, p, self.est.yaw)
-        ax, ay, _ = _limit_length(ax, ay, self.accel_limit_cmss())
-        self.accel_target[:] = (ax, ay)
-        self.pos_error[:] = (0.0, 0.0)
-        self.limit[:] = (0.0, 0.0)
+        ax, ay, _ = limit_length(ax, ay, self.accel_limit_cmss())
+        s[K.ACCEL_TARGET], s[K.ACCEL_TARGET + 1] = ax, ay
+        s[K.POS_ERROR] = s[K.POS_ERROR + 1] = s[K.LIMIT] = s[K.LIMIT + 1] = 0.0
         self.vel_pid.reset_filter()
         self.vel_pid.set_integrator(ax, ay)
         self._last_update_s = self.now_s
@@ -260,12 +205,14 @@ class PosControlXY:
         (and so the lean) decays to zero with POSCONTROL_RELAX_TC."""
         active = self.is_active_xy()
         decay = 1.0 - self.dt / (self.dt + RELAX_TC)
-        ax, ay = self.accel_target[0] * decay, self.accel_target[1] * decay
+        ax, ay = self.accel_target
+        ax, ay = ax * decay, ay * decay
         self.init_xy_controller()
         if active:
-            self.accel_target[:] = (ax, ay)
+            s = self._s
+            s[K.ACCEL_TARGET], s[K.ACCEL_TARGET + 1] = ax, ay
             self.vel_pid.set_integrator(ax, ay)
-            self._accel_to_lean(ax, ay)
+            self.roll, self.pitch = K.accel_to_lean(ax, ay, self.est.yaw)
 
     def soften_for_landing_xy(self) -> None:
         """Maybe landed: the position target drifts to the vehicle, the I term stops growing."""
@@ -295,82 +242,31 @@ class PosControlXY:
         self.vel_desired[:] = (vx, vy)
         self.accel_desired[:] = (ax, ay)
 
-    def _advance_path(self) -> None:
-        """update_pos_vel_accel_xy: targets move forward, but not further into an accel limit."""
-        dt = self.dt
-        lx, ly = self.limit
-        vx, vy = self.vel_desired
-        ax, ay = self.accel_desired
-        dpx, dpy = vx * dt + 0.5 * ax * dt * dt, vy * dt + 0.5 * ay * dt * dt
-        dvx, dvy = ax * dt, ay * dt
-        if lx != 0.0 or ly != 0.0:
-            n = _hypot(lx, ly)
-            ux, uy = lx / n, ly / n
-            ex, ey = self.pos_error
-            if dpx * ux + dpy * uy > 0.0 and ex * ux + ey * uy > 0.0:
-                d = dpx * ux + dpy * uy
-                dpx, dpy = dpx - ux * d, dpy - uy * d
-            if dvx * ux + dvy * uy > 0.0 and self.vel_pid.ex * ux + self.vel_pid.ey * uy > 0.0:
-                d = dvx * ux + dvy * uy
-                dvx, dvy = dvx - ux * d, dvy - uy * d
-        self.pos_target[0] += dpx
-        self.pos_target[1] += dpy
-        self.vel_desired[0] = vx + dvx
-        self.vel_desired[1] = vy + dvy
-
     def input_vel_accel_xy(self, vx: float, vy: float, ax: float = 0.0, ay: float = 0.0,
                            limit_output: bool = True) -> None:
-        """Follow a velocity (cm/s) with a feed-forward accel, jerk limited."""
-        self._advance_path()
-        self.accel_desired[:] = shape_vel_accel_xy(vx, vy, ax, ay, self.vel_desired[0], self.vel_desired[1],
-                                                   self.accel_desired[0], self.accel_desired[1],
-                                                   self.accel_max, self.jerk_max, self.dt, limit_output)
+        """Follow a velocity (cm/s) with a feed-forward accel, jerk limited: the path moves
+        forward (update_pos_vel_accel_xy), then its accel is shaped toward the velocity."""
+        pt, vd, ad = self.pos_target, self.vel_desired, self.accel_desired
+        pt[0], pt[1], vd[0], vd[1], ad[0], ad[1] = K.input_vel_accel_xy(
+            self._s, pt[0], pt[1], vd[0], vd[1], ad[0], ad[1], vx, vy, ax, ay, limit_output)
 
     # --- the controller -------------------------------------------------------------------------------
     def update_xy_controller(self, now_s: float | None = None) -> None:
         """Position -> velocity -> acceleration -> lean angles (``roll``, ``pitch``)."""
         if now_s is not None:
             self.now_s = now_s
-        self._check_params()
-        if not self.is_active_xy():
+        if self.params.version != self._version:         # _check_params()
+            self._refresh()
+        if not self.now_s - self._last_update_s <= ACTIVE_TIMEOUT_S:      # is_active_xy()
             self.init_xy_controller()
         self._last_update_s = self.now_s
-        dt, est = self.dt, self.est
-        px, py = est.pn * 100.0, est.pe * 100.0
-        # position: bounded error, target pulled back to it
-        ex, ey = self.pos_target[0] - px, self.pos_target[1] - py
-        emax = inv_sqrt_controller(self.corr_speed, self.kp_pos, self.corr_accel)
-        if self.error_max > 0.0:
-            emax = min(emax, self.error_max)
-        ex, ey, cut = _limit_length(ex, ey, emax)
-        if cut:
-            self.pos_target[0], self.pos_target[1] = px + ex, py + ey
-        self.pos_error[0], self.pos_error[1] = ex, ey
-        cx, cy = sqrt_controller_xy(ex, ey, self.kp_pos, self.corr_accel, dt)
-        tvx, tvy = cx + self.vel_desired[0], cy + self.vel_desired[1]
-        self.vel_target[0], self.vel_target[1] = tvx, tvy
-        # velocity
-        lx, ly = self.limit
-        if self.external_limit:      # any direction counts as limited: the I term may only shrink
-            lx, ly = self.vel_pid.ex, self.vel_pid.ey
+        est, att, pt, vd, ad = self.est, self.attitude, self.pos_target, self.vel_desired, self.accel_desired
+        external_limit = self.external_limit
+        if external_limit:
             self.external_limit = False
-        ox, oy = self.vel_pid.update_all(tvx, tvy, est.vn * 100.0, est.ve * 100.0, dt, lx, ly)
-        ax, ay = ox + self.accel_desired[0], oy + self.accel_desired[1]
-        # acceleration: lean-angle limit, then lean angles through the current yaw
-        lim_x, lim_y = ax, ay
-        ax, ay, limited = limit_accel_xy(self.vel_desired[0], self.vel_desired[1], ax, ay,
-                                         self.accel_limit_cmss())
-        self.limit[:] = (lim_x, lim_y) if limited else (0.0, 0.0)
-        self.accel_target[0], self.accel_target[1] = ax, ay
-        self._accel_to_lean(ax, ay)
-
-    def _accel_to_lean(self, ax: float, ay: float) -> None:
-        """accel_to_lean_angles: NE accel (cm/s^2) -> roll, pitch through the current yaw."""
-        yaw = self.est.yaw
-        sy, cy = math.sin(yaw), math.cos(yaw)
-        fwd, right = ax * cy + ay * sy, -ax * sy + ay * cy
-        self.pitch = pitch = math.atan(-fwd / GRAVITY_CMSS)
-        self.roll = math.atan(right * math.cos(pitch) / GRAVITY_CMSS)
+        pt[0], pt[1], self.roll, self.pitch = K.update_xy(
+            self._s, pt[0], pt[1], vd[0], vd[1], ad[0], ad[1], est.pn, est.pe, est.vn, est.ve, est.yaw,
+            att.get_althold_lean_angle_max_rad(), att.angle_max_rad, external_limit)
 
     def yaw_target(self):
         """Heading of the desired velocity (rad) when faster than 5 % of the speed limit, else None."""
@@ -382,4 +278,4 @@ class PosControlXY:
     # --- telemetry (PSCN / PSCE, NAV_CONTROLLER_OUTPUT) ---------------------------------------------
     @property
     def pos_error_m(self) -> float:
-        return _hypot(self.pos_error[0], self.pos_error[1]) * 0.01
+        return _hypot(self._s[K.POS_ERROR], self._s[K.POS_ERROR + 1]) * 0.01
