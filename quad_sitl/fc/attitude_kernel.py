@@ -235,6 +235,18 @@ def q_mul(a, b):
 
 
 @jitable
+def q_rotate(q, vx: float, vy: float, vz: float):
+    """q * v * conj(q): a body vector expressed in NED for a body->NED quaternion."""
+    w, x, y, z = q
+    tx = 2.0 * (y * vz - z * vy)
+    ty = 2.0 * (z * vx - x * vz)
+    tz = 2.0 * (x * vy - y * vx)
+    return (vx + w * tx + y * tz - z * ty,
+            vy + w * ty + z * tx - x * tz,
+            vz + w * tz + x * ty - y * tx)
+
+
+@jitable
 def q_inv_mul(a, b):
     """conj(a) * b (the rotation from frame b to frame a for body->NED quaternions)."""
     a0, a1, a2, a3 = a
@@ -294,15 +306,7 @@ def thrust_heading_split(target, body):
         c0, c1, c2, c3 = corr = Q_IDENTITY
         ex = ey = 0.0
     else:
-        # axis = q_inv_rotate(body, c/|c|), i.e. q_rotate with the conjugate (w, x, y, z)
-        vx, vy, vz = cx / n, cy / n, cz / n
-        x, y, z = -b1, -b2, -b3
-        rx = 2.0 * (y * vz - z * vy)
-        ry = 2.0 * (z * vx - x * vz)
-        rz = 2.0 * (x * vy - y * vx)
-        ax = vx + b0 * rx + y * rz - z * ry
-        ay = vy + b0 * ry + z * rx - x * rz
-        az = vz + b0 * rz + x * ry - y * rx
+        ax, ay, az = q_rotate((b0, -b1, -b2, -b3), cx / n, cy / n, cz / n)   # q_inv_rotate(body, c/|c|)
         s = _sin(0.5 * err_angle)          # q_from_axis_angle (err_angle != 0 here)
         c0, c1, c2, c3 = corr = (_cos(0.5 * err_angle), ax * s, ay * s, az * s)
         ex, ey = ax * err_angle, ay * err_angle
@@ -405,14 +409,8 @@ def _run_quat(s, b0, b1, b2, b3, gyro_z):
     rx, ry, rz = s[RATE_MAX], s[RATE_MAX + 1], s[RATE_MAX + 2]
     if rx != 0.0 or ry != 0.0 or rz != 0.0:                 # all zero: ang_vel_limit is a no-op
         wx, wy, wz = ang_vel_limit(wx, wy, wz, rx, ry, rz)
-    # feed-forward: the target's own rate, seen from the body (q_rotate(rot, v) written out)
-    vx, vy, vz = s[ANG_VEL_TARGET], s[ANG_VEL_TARGET + 1], s[ANG_VEL_TARGET + 2]
-    qx = 2.0 * (r2 * vz - r3 * vy)
-    qy = 2.0 * (r3 * vx - r1 * vz)
-    qz = 2.0 * (r1 * vy - r2 * vx)
-    fx = vx + r0 * qx + r2 * qz - r3 * qy
-    fy = vy + r0 * qy + r3 * qx - r1 * qz
-    fz = vz + r0 * qz + r1 * qy - r2 * qx
+    # feed-forward: the target's own rate, seen from the body
+    fx, fy, fz = q_rotate((r0, r1, r2, r3), s[ANG_VEL_TARGET], s[ANG_VEL_TARGET + 1], s[ANG_VEL_TARGET + 2])
     ffs = 1.0
     if terr > 2.0 * THRUST_ERROR_ANGLE:
         wz = gyro_z
@@ -433,7 +431,6 @@ def _run_quat(s, b0, b1, b2, b3, gyro_z):
 run_quat = jit.kernel(_run_quat)
 
 
-@jitable
 @jitable
 def _zero_rate_targets(s):
     """Feed-forward off: no Euler-rate or body-rate targets."""

@@ -20,7 +20,7 @@ import math
 
 from quad_sitl.fc.attitude_kernel import (  # noqa: F401 - re-exported
     ang_vel_limit, euler_accel_limit, euler_rate_to_ang_vel, input_shaping_ang_vel, q_from_euler,
-    q_from_rotation_vector, q_inv_mul, q_mul, q_normalize, shape_euler_angles_yaw_rate, slew_to,
+    q_from_rotation_vector, q_inv_mul, q_mul, q_normalize, q_rotate, shape_euler_angles_yaw_rate, slew_to,
     sqrt_controller, thrust_heading_split, wrap_pi)
 from quad_sitl.fc.pid_kernel import lowpass_alpha  # noqa: F401 - re-exported
 
@@ -81,17 +81,6 @@ def ang_vel_to_euler_rate(roll: float, pitch: float, wx: float, wy: float, wz: f
 def q_conj(q):
     """Inverse of a unit quaternion."""
     return (q[0], -q[1], -q[2], -q[3])
-
-
-def q_rotate(q, vx: float, vy: float, vz: float):
-    """q * v * conj(q): a body vector expressed in NED for a body->NED quaternion."""
-    w, x, y, z = q
-    tx = 2.0 * (y * vz - z * vy)
-    ty = 2.0 * (z * vx - x * vz)
-    tz = 2.0 * (x * vy - y * vx)
-    return (vx + w * tx + y * tz - z * ty,
-            vy + w * ty + z * tx - x * tz,
-            vz + w * tz + x * ty - y * tx)
 
 
 def q_inv_rotate(q, vx: float, vy: float, vz: float):
