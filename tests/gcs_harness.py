@@ -20,6 +20,8 @@ import threading
 import time
 from pathlib import Path
 
+import pytest
+
 os.environ["MAVLINK20"] = "1"
 
 from pymavlink import mavutil  # noqa: E402
@@ -261,3 +263,20 @@ def gps_client(st):
     assert wait_msg(cl, "HEARTBEAT") is not None
     assert st.wait_until(lambda s: s.fc.est.healthy and s.fc.est.gps_ok, 30)
     return cl
+
+
+# --- fixtures shared by the command and offboard tests (import them by name) ---------------
+FLYING_SPEEDUP = 6.0
+
+
+@pytest.fixture
+def st():
+    """The emulator on a thread at 6x, for tests that fly GUIDED over the link."""
+    s = SimThread(speedup=FLYING_SPEEDUP)
+    yield s
+    s.close()
+
+
+@pytest.fixture
+def c(st):
+    return gps_client(st)

@@ -11,25 +11,11 @@ import time
 
 import pytest
 
-from gcs_harness import (M2, SimThread, arm_when_ready, client, collect, command, drain, gps_client,
+from gcs_harness import c, st  # noqa: F401 - the shared emulator and GPS client fixtures
+from gcs_harness import (M2, arm_when_ready, client, collect, command, drain,
                          set_mode, take_off, wait_msg, wait_text)
 from mavlink_defs import modes as M
 
-SPEEDUP = 6.0
-FLIGHT = pytest.mark.skipif(M.GUIDED not in __import__("quad_sitl.fc.modes", fromlist=["IMPLEMENTED"]).IMPLEMENTED,
-                            reason="GUIDED mode not in this firmware yet")
-
-
-@pytest.fixture
-def st():
-    s = SimThread(speedup=SPEEDUP)
-    yield s
-    s.close()
-
-
-@pytest.fixture
-def c(st):
-    return gps_client(st)
 
 
 
@@ -167,7 +153,6 @@ def test_rc_override_drives_the_throttle_and_times_out(st, c):
     assert st.wait_until(lambda s: s.rc_channels[2] == 1000 and s.rc_channels[0] == 1500, 1.0), st.sim.rc_channels
 
 
-@FLIGHT
 def test_guided_takeoff_land_disarm(st, c):
     take_off(st, c, 5.0)
     assert st.wait_until(lambda s: abs(s.altitude_m() - 5.0) < 0.5, 10)
@@ -180,7 +165,6 @@ def test_guided_takeoff_land_disarm(st, c):
     assert st.sim.altitude_m() < 0.2
 
 
-@FLIGHT
 def test_reposition_change_speed_set_home_and_rtl(st, c):
     take_off(st, c, 5.0)
     with st.lock:
@@ -212,7 +196,6 @@ def test_reposition_change_speed_set_home_and_rtl(st, c):
         assert math.hypot(st.sim.plant.snap.pn - pn0, st.sim.plant.snap.pe - pe0) < 2.0
 
 
-@FLIGHT
 def test_gcs_failsafe_lands_when_heartbeats_stop(st, c):
     c.mav.param_set_send(1, 1, b"FS_GCS_ENABLE", 5, 9)
     assert wait_msg(c, "PARAM_VALUE", 5, lambda m: m.param_id == "FS_GCS_ENABLE") is not None

@@ -9,29 +9,14 @@ from __future__ import annotations
 
 import math
 
-import pytest
-
-from gcs_harness import M2, SimThread, arm_when_ready, command, gps_client, set_mode, take_off, wait_msg
+from gcs_harness import c, st  # noqa: F401 - the shared emulator and GPS client fixtures
+from gcs_harness import M2, arm_when_ready, command, set_mode, take_off, wait_msg
 from mavlink_defs import modes as M
 from quad_sitl.fc.control_math import q_from_euler
 
-SPEEDUP = 6.0
-FLIGHT = pytest.mark.skipif(M.GUIDED not in __import__("quad_sitl.fc.modes", fromlist=["IMPLEMENTED"]).IMPLEMENTED,
-                            reason="GUIDED mode not in this firmware yet")
 POS_ONLY, VEL_ONLY = 0xFF8, 0xFC7          # yaw and yaw rate ignored too
 RATES_IGNORED = 0x07                       # SET_ATTITUDE_TARGET: attitude + thrust
 
-
-@pytest.fixture
-def st():
-    s = SimThread(speedup=SPEEDUP)
-    yield s
-    s.close()
-
-
-@pytest.fixture
-def c(st):
-    return gps_client(st)
 
 
 
@@ -67,7 +52,6 @@ def dist(t, n, e, d):
     return math.sqrt((t["pn"] - n) ** 2 + (t["pe"] - e) ** 2 + (t["pd"] - d) ** 2)
 
 
-@FLIGHT
 def test_local_ned_position_velocity_and_stop(st, c):
     take_off(st, c, 5.0)
     # position target from the EKF origin (MAV_FRAME_LOCAL_NED), yaw ignored
@@ -105,7 +89,6 @@ def test_local_ned_position_velocity_and_stop(st, c):
     assert not st.server.handler_errors
 
 
-@FLIGHT
 def test_global_int_targets(st, c):
     take_off(st, c, 5.0)
     fc = st.sim.fc
@@ -159,7 +142,6 @@ def test_global_int_targets(st, c):
     assert not st.server.handler_errors
 
 
-@FLIGHT
 def test_targets_ignored_outside_guided(st, c):
     ob = st.server.protocol("offboard")
     # STABILIZE, armed on the ground, throttle low: nothing moves, nothing changes mode
@@ -186,7 +168,6 @@ def test_targets_ignored_outside_guided(st, c):
     assert st.sim.fc.mode_num == M.LOITER and ob.stats["local_ned"] == 0
 
 
-@FLIGHT
 def test_attitude_target_roll_and_climb(st, c):
     take_off(st, c, 6.0)
     with st.lock:
