@@ -52,9 +52,11 @@ class Simulation:
         self.params = params if params is not None else ParamStore()
         self.seed = int(seed)
         rate = int(self.params.get("SIM_RATE_HZ"))
-        if rate % CONTROL_RATE_HZ:
-            raise InputError("params", "SIM_RATE_HZ", rate, f"a multiple of the {CONTROL_RATE_HZ} Hz loop rate")
-        self.substeps = rate // CONTROL_RATE_HZ
+        self.physics_rate_hz = rate
+        # a multiple of 400 Hz runs the same number of steps every tick; any other rate runs
+        # the steps that fall due in the tick (1000 Hz: 2, 3, 2, 3, ...), as ArduPilot's 400 Hz
+        # scheduler does over SITL's fixed physics step
+        self.substeps = rate // CONTROL_RATE_HZ if rate % CONTROL_RATE_HZ == 0 else None
         self.physics_dt_s = 1.0 / rate
         self.plant = Plant(vehicle, build_effects(vehicle, self.seed))
         if initial_state:
@@ -79,7 +81,7 @@ class Simulation:
         pwm = self.fc.update(self.time_us, frame, self.rc_channels)
         self._publish_fc_queues()
         plant.set_pwm(pwm)
-        plant.advance(self.physics_dt_s, self.substeps)
+        plant.advance(self.physics_dt_s, self.substeps or self._steps_due())
         self.time_us += CONTROL_PERIOD_US
         plant.time_us = self.time_us
         plant.snap.t_s = self.time_us * 1e-6  # re-anchor: no float drift over long runs
@@ -88,6 +90,11 @@ class Simulation:
         for hook in self.tick_hooks:
             hook(self)
             self._publish_fc_queues()  # a hook may arm, change mode, ...
+
+    def _steps_due(self) -> int:
+        """Physics steps whose time falls in this tick (SIM_RATE_HZ not a multiple of 400)."""
+        rate, t = self.physics_rate_hz, self.time_us
+        return ((t + CONTROL_PERIOD_US) * rate) // 1_000_000 - (t * rate) // 1_000_000
 
     def add_fc_sink(self, sink) -> None:
         """sink(fc, time_us) is called whenever the FC has queued messages, events, mode

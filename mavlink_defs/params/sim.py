@@ -16,7 +16,7 @@ def _xyz(prefix: str, default: float, lo: float, hi: float, units: str, what: st
 
 
 PARAMS = (
-    P("SIM_RATE_HZ", "INT16", 1200, 400, 2000, "Hz", "physics step rate; a multiple of the 400 Hz control loop", reboot=True),
+    P("SIM_RATE_HZ", "INT16", 1200, 400, 2000, "Hz", "physics step rate; one that is not a multiple of the 400 Hz loop runs the steps due in each tick (1000 Hz: 2, 3, 2, 3)", reboot=True),
     P("SIM_SPEEDUP", "FLOAT", 1.0, 0.01, 10000.0, "", "wall-clock pacing target: 1 = real time (headless scenarios run unpaced)"),
     # IMU
     P("SIM_ACC1_RND", "FLOAT", 0.05, 0.0, 10.0, "m/s/s", "accelerometer white noise per sample (1 sigma)"),
