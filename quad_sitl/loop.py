@@ -45,6 +45,7 @@ class Simulation:
         from quad_sitl.fc.controller import FlightController
         from quad_sitl.params.store import ParamStore
         from quad_sitl.sim.sensors import SensorSuite
+        from quad_sitl.sim.sim_faults import SimFaults
 
         if not isinstance(vehicle, Vehicle):
             vehicle = load_vehicle(vehicle)
@@ -61,6 +62,7 @@ class Simulation:
         self.plant = Plant(vehicle, build_effects(vehicle, self.seed))
         if initial_state:
             self.plant.set_state(**initial_state)
+        self.sim_faults = SimFaults(self.params, self.plant, derive_seed(self.seed, "sim_faults") & 0x7FFFFFFF)
         self.sensors = SensorSuite(vehicle, self.params, derive_seed(self.seed, "sensors") & 0x7FFFFFFF)
         home = (vehicle.home_lat_deg, vehicle.home_lon_deg, vehicle.home_alt_m)
         self.fc = FlightController(self.params, home=home)
@@ -71,16 +73,30 @@ class Simulation:
         self.tick_hooks = []
         self.fc_sinks = []
         self.frame = None
+        self._fc_pwm_us = None       # the FC's PWM when a SIM_ENGINE fault scales what the ESC gets
         if logger is not None:
             self.add_fc_sink(logger.fc_events)
 
     # --- the tick ----------------------------------------------------------------------
     def tick(self) -> None:
         plant = self.plant
+        faults = self.sim_faults
+        if faults.version != self.params.version:
+            faults.refresh()
         self.frame = frame = self.sensors.sample(self.time_us, plant)
-        pwm = self.fc.update(self.time_us, frame, self.rc_channels)
+        rc = self.rc_channels if not faults.rc_fail else faults.rc_seen_by_fc(self.rc_channels)
+        pwm = self.fc.update(self.time_us, frame, rc)
         self._publish_fc_queues()
-        plant.set_pwm(pwm)
+        if faults.engine is None:
+            self._fc_pwm_us = None
+            plant.set_pwm(pwm)
+        else:
+            self._fc_pwm_us = [float(round(p)) for p in pwm]
+            plant.set_pwm(faults.esc_pwm(pwm))
+        if faults.wind_effect is not None:
+            faults.update_wind()
+        if faults.push is not None:
+            faults.update_push(self.time_us)
         plant.advance(self.physics_dt_s, self.substeps or self._steps_due())
         self.time_us += CONTROL_PERIOD_US
         plant.time_us = self.time_us
@@ -141,6 +157,12 @@ class Simulation:
 
     def set_mode(self, mode):
         return self.fc.set_mode(mode, reason="scenario")
+
+    @property
+    def servo_out_us(self) -> list:
+        """The FC's motor outputs (us) as SERVO_OUTPUT_RAW and RCOU report them: what the ESCs
+        get, unless SIM_ENGINE_FAIL/MUL scales one of those."""
+        return self.plant.snap.pwm_us if self._fc_pwm_us is None else self._fc_pwm_us
 
     def altitude_m(self) -> float:
         return -self.plant.snap.pd

@@ -283,7 +283,7 @@ def test_unknown_names_can_be_skipped_on_request(tmp_path):
 
 def test_save_param_file_round_trips_every_value(tmp_path):
     a = ParamStore()
-    a.set_many({"ATC_RAT_RLL_P": 0.1476, "ATC_RAT_YAW_I": 0.0018, "LOG_BITMASK": 655358, "SIM_OPOS_LAT": 40.3322})
+    a.set_many({"ATC_RAT_RLL_P": 0.1476, "ATC_RAT_YAW_I": 0.0018, "LOG_BITMASK": 655358, "SIM_WIND_DIR": 40.3322})
     out = tmp_path / "all.parm"
     save_param_file(a, out)
     b = ParamStore()

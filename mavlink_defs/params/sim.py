@@ -17,7 +17,7 @@ def _xyz(prefix: str, default: float, lo: float, hi: float, units: str, what: st
 
 PARAMS = (
     P("SIM_RATE_HZ", "INT16", 1200, 400, 2000, "Hz", "physics step rate; one that is not a multiple of the 400 Hz loop runs the steps due in each tick (1000 Hz: 2, 3, 2, 3)", reboot=True),
-    P("SIM_SPEEDUP", "FLOAT", 1.0, 0.01, 10000.0, "", "wall-clock pacing target: 1 = real time (headless scenarios run unpaced)"),
+    P("SIM_SPEEDUP", "FLOAT", 1.0, 0.01, 10000.0, "", "wall-clock pacing target of quad-sitl run, followed at once when set (--speedup wins at start, as SITL's); 1 = real time; headless scenarios run unpaced"),
     # IMU
     P("SIM_ACC1_RND", "FLOAT", 0.05, 0.0, 10.0, "m/s/s", "accelerometer white noise per sample (1 sigma)"),
     P("SIM_GYR1_RND", "FLOAT", 0.1, 0.0, 50.0, "deg/s", "gyro white noise per sample (1 sigma)"),
@@ -44,28 +44,18 @@ PARAMS = (
     P("SIM_BATT_VOLTAGE", "FLOAT", 12.6, 0.0, 60.0, "V", "fully charged pack voltage"),
     P("SIM_BATT_CAP_AH", "FLOAT", 0.0, 0.0, 100.0, "Ah", "simulated pack capacity; 0 = from the vehicle file"),
     # wind
-    P("SIM_WIND_SPD", "FLOAT", 0.0, 0.0, 50.0, "m/s", "mean wind speed"),
+    P("SIM_WIND_SPD", "FLOAT", 0.0, 0.0, 50.0, "m/s", "mean wind speed at SIM_WIND_T_ALT and above (pushes through the drag effects; a vehicle without one gets rotor_drag)"),
     P("SIM_WIND_DIR", "FLOAT", 180.0, 0.0, 360.0, "deg", "direction the wind comes from"),
-    P("SIM_WIND_DIR_Z", "FLOAT", 0.0, -90.0, 90.0, "deg", "vertical wind angle (positive = upward)"),
-    P("SIM_WIND_TURB", "FLOAT", 0.0, 0.0, 20.0, "m/s", "turbulence amplitude (filtered random walk)"),
-    P("SIM_WIND_TC", "FLOAT", 5.0, 0.1, 60.0, "s", "turbulence time constant"),
-    P("SIM_WIND_T", "INT8", 0, 0, 2, "", "wind profile with height: 0 = square-root, 1 = none, 2 = linear with SIM_WIND_T_COEF"),
+    P("SIM_WIND_TURB", "FLOAT", 0.0, 0.0, 20.0, "m/s", "turbulence standard deviation (the wind effect's Gauss-Markov process, 1 s correlation time; SITL: a filtered random walk)"),
+    P("SIM_WIND_T", "INT8", 0, 0, 2, "", "wind profile with height: 0 = speed x sqrt(h / SIM_WIND_T_ALT) below SIM_WIND_T_ALT, 1 = none, 2 = + (h - SIM_WIND_T_ALT) x SIM_WIND_T_COEF"),
     P("SIM_WIND_T_ALT", "FLOAT", 60.0, 0.0, 1000.0, "m", "height at which the profile reaches SIM_WIND_SPD"),
-    P("SIM_WIND_T_COEF", "FLOAT", 0.01, 0.0, 1.0, "", "linear wind-profile coefficient"),
+    P("SIM_WIND_T_COEF", "FLOAT", 0.01, 0.0, 1.0, "", "linear wind-profile coefficient (SIM_WIND_T 2), m/s per m"),
     # faults and disturbances
-    P("SIM_ENGINE_FAIL", "INT32", 0, 0, 255, "", "bitmask of motor outputs (bit 0 = motor 1) scaled by SIM_ENGINE_MUL"),
-    P("SIM_ENGINE_MUL", "FLOAT", 1.0, 0.0, 2.0, "", "failed-motor multiplier: PWM = (PWM - 1000) x MUL + 1000"),
-    P("SIM_RC_FAIL", "INT8", 0, 0, 2, "", "RC failure: 0 = none, 1 = no pulses, 2 = all channels neutral"),
+    P("SIM_ENGINE_FAIL", "INT8", 0, 0, 15, "", "servo output index (0 = SERVO1 = motor 1) whose ESC gets its PWM scaled by SIM_ENGINE_MUL; 4..15 drive no motor"),
+    P("SIM_ENGINE_MUL", "FLOAT", 1.0, 0.0, 2.0, "", "failed-motor multiplier: the ESC gets (PWM - 1000) x MUL + 1000, the FC still reports its own PWM"),
+    P("SIM_RC_FAIL", "INT8", 0, 0, 2, "", "RC failure: 0 = none, 1 = no pulses reach the FC (radio failsafe), 2 = every channel at 1500 us"),
 ) + _xyz("SIM_SHOVE", 0.0, -100.0, 100.0, "m/s/s", "shove acceleration (body frame)") + (
     P("SIM_SHOVE_TIME", "INT32", 0, 0, 60000, "ms", "shove duration; setting it starts the shove"),
 ) + _xyz("SIM_TWIST", 0.0, -100.0, 100.0, "rad/s/s", "twist angular acceleration (body frame)") + (
     P("SIM_TWIST_TIME", "INT32", 0, 0, 60000, "ms", "twist duration; setting it starts the twist"),
-    # origin and tether
-    P("SIM_OPOS_LAT", "FLOAT", 0.0, -90.0, 90.0, "deg", "start latitude; 0 with SIM_OPOS_LNG 0 = the vehicle file's home (SITL uses CMAC -35.363261)"),
-    P("SIM_OPOS_LNG", "FLOAT", 0.0, -180.0, 180.0, "deg", "start longitude (SITL uses CMAC 149.165230)"),
-    P("SIM_OPOS_ALT", "FLOAT", 0.0, -1000.0, 10000.0, "m", "start altitude AMSL (used with SIM_OPOS_LAT/LNG)"),
-    P("SIM_OPOS_HDG", "FLOAT", 0.0, 0.0, 360.0, "deg", "start heading"),
-    P("SIM_TETH_ENABLE", "INT8", 0, 0, 1, "", "tether simulation on/off"),
-    P("SIM_TETH_LINELEN", "FLOAT", 100.0, 0.0, 1000.0, "m", "tether length before it pulls"),
-    P("SIM_TETH_SPGCNST", "FLOAT", 100.0, 0.0, 255.0, "N/m", "tether spring constant beyond its length"),
 )

@@ -114,6 +114,8 @@ class Runner:
             self.sim.close()
             raise
         self.stop_reason = None
+        self._params_seen = self.params.version
+        self._speedup_param = float(self.params.get("SIM_SPEEDUP"))
         self.reboots = 0
         self.pacer = None
 
@@ -154,11 +156,23 @@ class Runner:
         """Rebuild params (from disk), simulation and FC; the links and their peers stay."""
         self.sim.close()
         self.params = self._make_params(wipe=False)
+        self._params_seen = self.params.version
         self.sim = self._make_sim()
         self.server.attach(self.sim)
         self.reboots += 1
         from quad_sitl.loop import Pacer
         self.pacer = Pacer(self.speedup)
+
+    def _follow_speedup(self) -> None:
+        """SIM_SPEEDUP set (PARAM_SET, a defaults file at a reboot): pace to it from now on.
+        At start --speedup wins, as ArduPilot's command-line --speedup does."""
+        self._params_seen = self.params.version
+        value = float(self.params.get("SIM_SPEEDUP"))
+        if value != self._speedup_param:
+            self._speedup_param = value
+            from quad_sitl.loop import Pacer
+            self.speedup = value
+            self.pacer = Pacer(value)
 
     def _on_signal(self, signum, frame) -> None:
         if self.stop_reason is not None:      # second signal: stop waiting for the loop
@@ -186,6 +200,8 @@ class Runner:
             while self.stop_reason is None:
                 sim = self.sim
                 sim.tick()
+                if self.params.version != self._params_seen:
+                    self._follow_speedup()
                 self.pacer.pace(sim.time_us)
                 if self.server.reboot_requested:
                     self.reboot()

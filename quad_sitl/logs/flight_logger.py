@@ -86,7 +86,7 @@ class FlightLogger:
         est = fc.est
         if self._all_every_tick:
             # the default LOG_BITMASK's 400 Hz records (EVERY_TICK) in one pack
-            pwm = sim.plant.snap.pwm_us
+            pwm = sim.servo_out_us
             h_att, h_rate, h_pidr, h_pidp, h_pidy, h_pida, h_imu, h_rcou = self._group_headers
             r, p, y, a = tel.pid_roll, tel.pid_pitch, tel.pid_yaw, tel.pid_accz
             # attributes spelt out: faster than attrgetter plus unpacking
@@ -146,7 +146,7 @@ class FlightLogger:
             self._imu(t, 0, frame.gyro_x, frame.gyro_y, frame.gyro_z, frame.acc_x, frame.acc_y,
                       frame.acc_z, 0, 0, frame.imu_temp_c, 1, 1, 400, 400)
         if self.rcou_every and n % self.rcou_every == 0:
-            pwm = sim.plant.snap.pwm_us
+            pwm = sim.servo_out_us
             self._rcou(t, round(pwm[0]), round(pwm[1]), round(pwm[2]), round(pwm[3]), 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
 
     def _ten_hz(self, sim, fc, frame, tel, t):

@@ -25,7 +25,6 @@ from quad_sitl.scenario.loader import ScenarioSpec, load_scenario, parse_scenari
 from quad_sitl.scenario.schema import STICK_CHANNELS
 from quad_sitl.scenario.signals import Signal, clamp_pwm, from_table
 
-RC_LOST_THROTTLE_US = 900  # below FS_THR_VALUE's range: what a receiver sends on signal loss
 DIVERGED_M = 5000.0
 
 
@@ -73,7 +72,6 @@ class Timeline:
         self.blocked_until_s = None  # rc/replay with wait = true
         self.signals: dict[int, tuple[Signal, float]] = {}   # channel -> (bound signal, start s)
         self.replays: list[tuple[object, list[int], float, float, float]] = []
-        self.rc_lost = False
         self._seen = None            # (mode, armed) last noted
         self.problems: list[str] = []
         self.events: list[tuple[float, str]] = []
@@ -210,8 +208,6 @@ class Timeline:
         return length
 
     def _drive_rc(self, sim, t: float) -> None:
-        if self.rc_lost:
-            return
         rc = sim.rc_channels
         for ch, (signal, start) in self.signals.items():
             rc[ch - 1] = int(round(signal.value(t - start)))
@@ -257,10 +253,9 @@ class Faults:
             saved = {"SIM_GPS_DISABLE": sim.params.get("SIM_GPS_DISABLE")}
             sim.params.set("SIM_GPS_DISABLE", 1, source="scenario")
             return saved
-        saved = {"SIM_RC_FAIL": sim.params.get("SIM_RC_FAIL"), "rc": list(sim.rc_channels)}
+        # SIM_RC_FAIL 1: the FC gets no pulses (sim_faults.py); the timeline's radio goes on
+        saved = {"SIM_RC_FAIL": sim.params.get("SIM_RC_FAIL")}
         sim.params.set("SIM_RC_FAIL", 1, source="scenario")
-        sim.rc_channels[2] = RC_LOST_THROTTLE_US
-        self.timeline.rc_lost = True
         return saved
 
     def _clear(self, sim, fault: dict, saved: dict) -> None:
@@ -271,8 +266,6 @@ class Faults:
             sim.params.set("SIM_GPS_DISABLE", saved["SIM_GPS_DISABLE"], source="scenario")
         else:
             sim.params.set("SIM_RC_FAIL", saved["SIM_RC_FAIL"], source="scenario")
-            sim.rc_channels[:] = saved["rc"]
-            self.timeline.rc_lost = False
 
 
 class Scenario:

@@ -41,6 +41,13 @@ class Battery:
         self._v_oc = 0.0
         self.voltage_v = self.resting_voltage()
 
+    def set_pack(self, full_v: float, capacity_mah: float) -> None:
+        """Another full-pack voltage (shared by the cells) and capacity, at the present state of
+        charge: SIM_BATT_VOLTAGE and SIM_BATT_CAP_AH changed."""
+        self.cell_full_v = full_v / self.cells
+        self.capacity_as = capacity_mah * 3.6
+        self._v_oc_soc = -1.0           # the cached resting voltage is stale
+
     def resting_voltage(self) -> float:
         # The table lookup is cached: SoC moves ~1e-6 per physics step.
         if abs(self.soc - self._v_oc_soc) > 1e-5:

@@ -43,8 +43,7 @@ class Plant:
         s.rotor_x_m, s.rotor_y_m, s.spin_dir = rotor_geometry(v.frame, v.arm_length_m)
         s.voltage_v = self.battery.voltage_v
         self.effects = list(effects)
-        self._by_hook = {h: [e for e in self.effects if h in e.hooks()] for h in
-                         ("omega", "rotor", "wind", "wrench", "imu")}
+        self._index_hooks()
         self.time_us = 0
         # Specific force (m/s^2, body FRD) as an ideal accelerometer at the CG would read.
         self.specific_force = (0.0, 0.0, -v.gravity_m_s2)
@@ -111,6 +110,30 @@ class Plant:
             return
         esc = self.esc
         s.omega_cmd_rad_s = [esc.omega_cmd(p) for p in s.pwm_us]
+
+    def _index_hooks(self) -> None:
+        self._by_hook = {h: [e for e in self.effects if h in e.hooks()] for h in
+                         ("omega", "rotor", "wind", "wrench", "imu")}
+
+    def add_effect(self, effect) -> None:
+        """Add an effect to a running plant (a SIM_ parameter switched one on). A plant that
+        ran compiled goes on in the Python steps, which give the same floats, once the new
+        effect has no compiled form."""
+        if self._compiled and not effect.compiled():
+            if self._lag_in_kernel:
+                self._lag_to_effect()
+            if self._cmd_stale:
+                esc = self.esc
+                self.snap.omega_cmd_rad_s = [esc.omega_cmd(p) for p in self.snap.pwm_us]
+                self._cmd_stale = False
+            self._gear_dv = self._gear_state()
+            self._compiled = False      # the body keeps integrating in place in the kernel's array
+        self.effects.append(effect)
+        self._index_hooks()
+
+    def effect(self, name: str):
+        """The plant's effect of that name, or None."""
+        return next((e for e in self.effects if e.name == name), None)
 
     def imu_effects(self):
         return self._by_hook["imu"]
