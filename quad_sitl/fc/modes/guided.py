@@ -48,6 +48,7 @@ class Guided(NavMode):
     def init(self, fc, ignore_checks: bool) -> bool:
         self.capture_yaw(fc)
         self.yaw_fixed = self.yaw_rate = None
+        self.yaw_offset = 0.0
         self.takeoff.stop()
         self._start_wp(fc)
         return True
@@ -93,6 +94,7 @@ class Guided(NavMode):
             self._start_wp(fc)
         self.sub = WP
         self.yaw_fixed = None if yaw_rad is None else float(yaw_rad)
+        self.yaw_offset = 0.0              # a new target ends a CONDITION_YAW turn
         fc.wpnav.set_wp_destination_neu_cm(vals[0] * 100.0, vals[1] * 100.0, -vals[2] * 100.0)
         return True
 
@@ -126,6 +128,7 @@ class Guided(NavMode):
         self.vel_cmd = (vx, vy, vz)
         self.vel_cmd_s = fc.time_s
         self.yaw_fixed = None if yaw_rad is None else float(yaw_rad)
+        self.yaw_offset = 0.0              # a new target ends a CONDITION_YAW turn
         return True
 
     def set_speed(self, fc, speed_m_s: float) -> None:
@@ -161,6 +164,8 @@ class Guided(NavMode):
         px.update_xy_controller(fc.time_s)
         if self.yaw_rate is not None:
             self._yaw_rate_step(fc)
+        if self.yaw_offset != 0.0 and self.yaw_fixed is not None:
+            self._fixed_yaw_step(fc)
         yaw = self.auto_yaw(fc) if self.yaw_fixed is None else self.yaw_fixed
         self.attitude_from_pos(fc, yaw)
         pz.update_z_controller()
@@ -207,10 +212,38 @@ class Guided(NavMode):
         if r is None or not math.isfinite(r):
             self.yaw_rate = None
             return
+        self.yaw_offset = 0.0
         if self.yaw_fixed is None:
             self.yaw_fixed = self.yaw_turn if self.yaw_rate is not None \
                 else fc.attitude.get_att_target_euler_rad()[2]
         self.yaw_turn, self.yaw_rate, self.yaw_rate_s = self.yaw_fixed, r, fc.time_s
+
+    # --- CONDITION_YAW: AutoYaw FIXED (ArduCopter autoyaw.cpp set_fixed_yaw) -------------------
+    yaw_offset = 0.0                     # rad still to turn
+    yaw_offset_rate = 0.0                # rad/s
+
+    def set_fixed_yaw(self, fc, angle_deg: float, rate_deg_s: float, direction: int, relative: bool) -> None:
+        """Turn to a heading (absolute, or by angle_deg from the present target yaw) at
+        rate_deg_s (0 or more than ATC_SLEW_YAW: ATC_SLEW_YAW); an absolute turn goes the short
+        way unless direction is -1 (ccw) or +1 (cw)."""
+        start = self.yaw_fixed if self.yaw_fixed is not None else fc.attitude.get_att_target_euler_rad()[2]
+        angle = math.radians(angle_deg)
+        if relative:
+            offset = angle * (direction if direction != 0 else 1)
+        else:
+            offset = wrap_pi(angle - start)
+            if direction < 0 < offset:
+                offset -= 2.0 * math.pi
+            elif direction > 0 > offset:
+                offset += 2.0 * math.pi
+        slew = fc.attitude.slew_yaw_rads
+        self.yaw_offset_rate = slew if rate_deg_s <= 0.0 else min(slew, math.radians(rate_deg_s))
+        self.yaw_fixed, self.yaw_offset, self.yaw_rate = start, offset, None
+
+    def _fixed_yaw_step(self, fc) -> None:
+        step = max(-self.yaw_offset_rate * fc.dt, min(self.yaw_offset_rate * fc.dt, self.yaw_offset))
+        self.yaw_offset -= step
+        self.yaw_fixed = wrap_pi(self.yaw_fixed + step)
 
     def _yaw_rate_step(self, fc) -> None:
         if fc.time_s - self.yaw_rate_s > GUIDED_TIMEOUT_S:

@@ -19,7 +19,8 @@ when the change-mode flag is set, as ArduCopter), DO_CHANGE_SPEED ``fc.change_sp
 DO_SET_HOME ``fc.set_home(lat, lon, alt_amsl_m)`` / ``fc.set_home_to_current()``; each returns
 (ok, reason) or a bool. Whatever the FC lacks or refuses is FAILED with a STATUSTEXT naming it.
 NAV_LAND, NAV_RETURN_TO_LAUNCH, NAV_LOITER_UNLIM and MISSION_START are mode changes (LAND, RTL,
-LOITER, AUTO). The reboot, calibration and motor-test commands are in preflight.py.
+LOITER, AUTO). The reboot, calibration and motor-test commands are in preflight.py,
+CONDITION_YAW and RUN_PREARM_CHECKS in flight_commands.py.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from mavlink_defs import modes as M
 from quad_sitl.link.protocols.base import Protocol
+from quad_sitl.link.protocols.flight_commands import FlightCommands
 from quad_sitl.link.protocols.preflight import PreflightCommands, Refused, as_int  # noqa: F401 (re-exported)
 
 C = mavlink2
@@ -69,7 +71,7 @@ def _outcome(result) -> tuple[bool, str]:
     return result is not False, ""
 
 
-class Commands(PreflightCommands, Protocol):
+class Commands(PreflightCommands, FlightCommands, Protocol):
     name = "commands"
     handles = ("COMMAND_LONG", "COMMAND_INT", "SET_MODE")
 
@@ -98,6 +100,8 @@ class Commands(PreflightCommands, Protocol):
             c.MAV_CMD_DO_REPOSITION: self.reposition,
             c.MAV_CMD_DO_FLIGHTTERMINATION: self.terminate,
             c.MAV_CMD_DO_SET_MISSION_CURRENT: self.mission_current,
+            c.MAV_CMD_CONDITION_YAW: self.condition_yaw,
+            c.MAV_CMD_RUN_PREARM_CHECKS: self.run_prearm_checks,
         }
         self._motor_queue: list = []       # remaining (seq, pct, seconds) of a multi-motor test
         self.stats = {"commands": 0, "unsupported": 0, "refused": 0, "errors": 0}

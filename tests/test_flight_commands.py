@@ -1,0 +1,77 @@
+"""CONDITION_YAW and RUN_PREARM_CHECKS over MAVLink (pymavlink, loopback), ArduCopter results."""
+
+from __future__ import annotations
+
+import math
+
+from gcs_harness import M2, c, command, st, take_off, wait_msg, wait_text  # noqa: F401 (fixtures)
+from mavlink_defs import modes as M
+
+
+def yaw_deg(st) -> float:
+    with st.lock:
+        return math.degrees(st.sim.plant.euler()[2])
+
+
+def target_yaw_deg(st) -> float:
+    with st.lock:
+        return st.sim.fc.telemetry.des_yaw_deg
+
+
+def off(a, b) -> float:
+    return abs(((a - b + 180.0) % 360.0) - 180.0)
+
+
+def mean_yaw_off(st, c, target, seconds=2.0) -> float:
+    """Mean |yaw - target| (deg) over some sim seconds: the yaw loop swings ~10 deg about its target."""
+    errs = []
+    with st.lock:
+        end = st.sim.time_s + seconds
+    st.wait_until(lambda s: errs.append(off(math.degrees(s.plant.euler()[2]), target)) or s.time_s >= end,
+                  seconds + 1, beat=c)
+    return sum(errs) / len(errs)
+
+
+def test_run_prearm_checks_reports_and_is_rejected_while_armed(st, c):
+    c.mav.param_set_send(1, 1, b"SIM_RC_FAIL", 1, M2.MAV_PARAM_TYPE_INT8)      # no RC: a pre-arm failure
+    assert wait_msg(c, "PARAM_VALUE", 10, lambda m: m.param_id == "SIM_RC_FAIL") is not None
+    st.wait_sim(0.5)
+    ack = command(c, M2.MAV_CMD_RUN_PREARM_CHECKS)
+    assert ack.result == M2.MAV_RESULT_ACCEPTED
+    assert wait_text(c, r"^PreArm: ", 5) is not None
+    c.mav.param_set_send(1, 1, b"SIM_RC_FAIL", 0, M2.MAV_PARAM_TYPE_INT8)
+    assert wait_msg(c, "PARAM_VALUE", 10, lambda m: m.param_id == "SIM_RC_FAIL") is not None
+    take_off(st, c, 3.0)
+    assert command(c, M2.MAV_CMD_RUN_PREARM_CHECKS).result == M2.MAV_RESULT_TEMPORARILY_REJECTED
+
+
+def test_condition_yaw_turns_guided_at_the_asked_rate(st, c):
+    take_off(st, c, 4.0)
+    st.wait_sim(1.0)
+    y0 = yaw_deg(st)
+    assert command(c, M2.MAV_CMD_CONDITION_YAW, 400, 30, 0, 0).result == M2.MAV_RESULT_FAILED   # heading > 360
+    assert command(c, M2.MAV_CMD_CONDITION_YAW, 90, 0, 0, 2).result == M2.MAV_RESULT_FAILED     # param4 not 0/1
+    target = (y0 + 90.0) % 360.0
+    ack = command(c, M2.MAV_CMD_CONDITION_YAW, target, 30, 1, 0)     # absolute, 30 deg/s, clockwise
+    assert ack.result == M2.MAV_RESULT_ACCEPTED
+    turning = []                                         # (t, GUIDED's yaw target) while it turns
+
+    def record(s):
+        g = s.fc.modes[M.GUIDED]
+        if g.yaw_offset != 0.0:
+            turning.append((s.time_s, math.degrees(g.yaw_fixed)))
+        return bool(turning) and g.yaw_offset == 0.0
+    assert st.wait_until(record, 6.0, beat=c)
+    (t1, y1), (t2, y2) = turning[0], turning[-1]
+    rate = ((y2 - y1) % 360.0) / (t2 - t1)
+    assert 27.0 < rate < 33.0, rate                      # the target turns clockwise at 30 deg/s
+    st.wait_sim(1.0)
+    assert off(target_yaw_deg(st), target) < 1.0
+    assert mean_yaw_off(st, c, target) < 8.0
+    # relative, counter-clockwise 45 deg at the default rate (ATC_SLEW_YAW)
+    assert command(c, M2.MAV_CMD_CONDITION_YAW, 45, 0, -1, 1).result == M2.MAV_RESULT_ACCEPTED
+    st.wait_sim(1.5)
+    assert off(target_yaw_deg(st), target - 45.0) < 1.0
+    st.wait_sim(2.0)                                     # the fast turn overshoots and swings
+    assert mean_yaw_off(st, c, target - 45.0) < 8.0
+    assert st.sim.fc.mode_num == M.GUIDED
