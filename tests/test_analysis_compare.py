@@ -1,7 +1,7 @@
 """Model vs log: data layer, predictions, compare at three levels, CLI, report.
 
 Logs come from the emulator itself (scenario runner + FlightLogger into tmp_path), so the
-plant is known exactly: the shipped vehicle (thesis_f450: motor lag and battery sag on) is
+plant is known exactly: the shipped vehicle (thesis_f450: motor lag, battery sag and drag on) is
 the "identical model"; examples/models/thesis_model.toml (no effects) is the thesis model.
 The figures asserted were measured on these logs (noted per test) with margin.
 """
@@ -164,14 +164,17 @@ def test_rate_warning_for_motor_lag_on_a_slow_log(slow_log):
 def test_identical_model_fits_and_thesis_model_does_not(sysid_log):
     # measured on this log (seed 3): plant model fit acc_z 90.1 %, gyr_dot_x/y/z 98.2/95.4/93.9 %;
     # thesis model 42.7 %, 22.8/17.0/85.9 %; RMS ratios thesis/plant 5.8, 42, 18, 2.3.
-    # acc_x/acc_y carry only sensor noise in this flight (no drag in the plant): flagged.
     same = compare(sysid_log, model="thesis_f450")
     ch = same["channels"]
     assert set(CH6) <= set(ch)
     assert ch["acc_z"]["fit_pct"] > 80.0
     for c in ("gyr_dot_x", "gyr_dot_y", "gyr_dot_z"):
         assert ch[c]["fit_pct"] > 88.0, (c, ch[c])
-    assert ch["acc_x"]["low_signal"] and not ch["acc_z"]["low_signal"]
+    assert not ch["acc_z"]["low_signal"]
+    # acc_x/acc_y: the drag of the doublets' slow drift (std 0.025/0.029 m/s^2, near the sensor
+    # noise) is predicted: the residual stays below the signal (RMS 0.018 m/s^2 measured)
+    for c in ("acc_x", "acc_y"):
+        assert ch[c]["rms"] < 0.03 and ch[c]["rms"] < ch[c]["signal_std"], (c, ch[c])
     thesis = compare(sysid_log, model=THESIS_MODEL)["channels"]
     # motor lag drives the angular accelerations, battery sag the thrust (acc_z)
     for c, factor in (("gyr_dot_x", 5.0), ("gyr_dot_y", 5.0), ("gyr_dot_z", 1.8), ("acc_z", 3.0)):
@@ -290,7 +293,7 @@ def test_effects_listing(monkeypatch, capsys):
 def test_thesis_model_is_the_vehicle_without_effects(tmp_path):
     thesis, shipped = load_model(THESIS_MODEL), load_model("thesis_f450")
     assert thesis.effects == {} and thesis.vehicle.values == shipped.vehicle.values
-    assert set(shipped.effects) == {"motor_lag", "battery_sag"}
+    assert set(shipped.effects) == {"motor_lag", "battery_sag", "rotor_drag", "parasitic_drag"}
     out = save_model(shipped.with_effect("rotor_drag", {"k_d": 3e-4}), tmp_path / "m.toml", "fitted")
     back = load_model(out)
     assert back.effects["rotor_drag"] == {"k_d": 3e-4} and back.vehicle.values == shipped.vehicle.values

@@ -138,7 +138,8 @@ def test_kernel_compiled_matches_plain_python():
 def test_kernel_layout_fits():
     k, out = plant_jit.new_arrays()
     assert plant_jit.GAINS + 2 * plant_jit.MAX_GAINS == plant_jit.ESC and plant_jit.ESC + 6 == plant_jit.GEAR
-    assert plant_jit.GEAR + 3 == plant_jit.GEAR_TC and plant_jit.GEAR_TC + 1 == k.size
+    assert plant_jit.GEAR + 3 == plant_jit.GEAR_TC and plant_jit.GEAR_TC + 1 == plant_jit.N_DRAG
+    assert plant_jit.N_DRAG + 1 == plant_jit.DRAG and plant_jit.DRAG + 3 * plant_jit.MAX_DRAG == k.size
     assert plant_jit.O_T + 1 == plant_jit.O_CMD and plant_jit.O_CMD + 4 == out.size
 
 

@@ -66,8 +66,9 @@ def test_sim_faults_act_at_once_over_mavlink(st, c):
     set_param(c, "SIM_WIND_SPD", 6)
     st.wait_sim(6.0)
     pitch = mean_over(st, 2.0, lambda s: s.plant.euler()[1], c)
-    # rotor drag 0.30 N/(m/s) at hover x 6 m/s against 9.4 N of weight: atan(1.8 / 9.4) = 10.9 deg
-    assert -14.0 < math.degrees(pitch) < -8.0, math.degrees(pitch)
+    # the vehicle's drag at 6 m/s: rotor 0.30 N/(m/s) x 6 + parasitic 0.02 x 36 = 2.5 N against
+    # 9.4 N of weight: atan(2.5 / 9.4) = 15 deg
+    assert -18.0 < math.degrees(pitch) < -12.0, math.degrees(pitch)
     with st.lock:
         drift_m = math.hypot(st.sim.plant.snap.pn, st.sim.plant.snap.pe)
     assert drift_m < 3.0

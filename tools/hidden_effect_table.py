@@ -5,7 +5,7 @@ with a model that lacks them, fit, and tabulate recovery, parameter error and er
     python tools/hidden_effect_table.py --jobs 1 --case tether --no-write
 
 The plant of every case is the thesis vehicle with ONLY the hidden effect(s) on (its
-shipped motor_lag and battery_sag are switched off), the model is the thesis model
+shipped motor_lag, battery_sag and drag are switched off), the model is the thesis model
 (examples/models/thesis_model.toml: no effects) plus `model_effects`. Manoeuvres are the
 scenario files in examples/scenarios/hidden/. tests/test_hidden_effects.py runs the same
 cases and asserts the required results; this tool writes the table that was measured.
@@ -54,7 +54,8 @@ class RollYawCoupling(Effect):
         return (0.0, 0.0, 0.0, 0.0, 0.0, self.c_nm_s * s.p)
 
 
-OFF = {"motor_lag": {"enabled": False}, "battery_sag": {"enabled": False}}
+OFF = {"motor_lag": {"enabled": False}, "battery_sag": {"enabled": False},
+       "rotor_drag": {"enabled": False}, "parasitic_drag": {"enabled": False}}
 MISMATCH = {"eps1": 0.04, "eps2": -0.04, "eps3": 0.02, "eps4": -0.01}   # all four 1P lines >= 0.6 Hz apart
 
 # name: scenario, hidden effects (plant), truth (scored parameters), model effects, affected channels

@@ -62,8 +62,9 @@ class Plant:
     def _setup_compiled(self) -> None:
         lags = [e for e in self.effects if e.lag_alpha is not None]
         gains = [e for e in self.effects if e.rotor_gain is not None]
+        drags = [e for e in self.effects if e.drag_coeffs is not None]
         if (not jit.available() or not all(e.compiled() for e in self.effects)
-                or len(lags) > 1 or len(gains) > plant_jit.MAX_GAINS):
+                or len(lags) > 1 or len(gains) > plant_jit.MAX_GAINS or len(drags) > plant_jit.MAX_DRAG):
             return
         self._compiled = True
         self._lag_effect = lags[0] if lags else None
@@ -83,6 +84,8 @@ class Plant:
         k[plant_jit.IXX], k[plant_jit.IYY], k[plant_jit.IZZ] = b.ixx, b.iyy, b.izz
         k[plant_jit.LAG_ON] = 1.0 if lags else 0.0
         k[plant_jit.N_GAINS] = len(gains)
+        k[plant_jit.N_DRAG] = len(drags)
+        self._drag_effects = tuple(enumerate(drags))
         esc = self.esc
         k[plant_jit.ESC:plant_jit.ESC + 6] = (esc.pwm_min_us, esc.inv_range, esc.cmd_min, esc.inv_live,
                                               esc.expo, esc.omega_max)
@@ -243,6 +246,9 @@ class Plant:
                 self._alpha = k[plant_jit.ALPHA] = a
         for j, e in self._gain_effects:
             k[plant_jit.GAINS + 2 * j], k[plant_jit.GAINS + 2 * j + 1] = e.rotor_gain(s)
+        for j, e in self._drag_effects:
+            d = plant_jit.DRAG + 3 * j
+            k[d], k[d + 1], k[d + 2] = e.drag_coeffs()
         p0, p1, p2, p3 = s.pwm_us
         plant_jit.advance(k, self._out, dt_s, steps, p0, p1, p2, p3, 1.0 if s.on_ground else 0.0,
                           self.touchdown_speed_m_s, s.t_s, self._shaft_energy_j, self._battery_dt_s)

@@ -3,7 +3,8 @@
 The same pipeline as Plant.set_pwm + Plant.step, with the same floating operations in the
 same order, for a plant whose effects all have compiled forms (see effects/base.py): the ESC
 map, motor lag, rotor gains
-(battery sag, thrust/torque scale), base rotor model and wrench, RK4 (rk4_jit), ground
+(battery sag, thrust/torque scale), base rotor model and wrench, the drag effects' wrench
+(drag_force), RK4 (rk4_jit), ground
 contact with the gear's touchdown pulse (gear.py) and the snapshot's derived values. The effect formulas come from the effect
 modules (lag_step, rotor_gain), the ESC map from motors and the attitude conversions from
 rigid_body, so nothing
@@ -20,11 +21,13 @@ import numpy as np
 
 from quad_sitl import jit
 from quad_sitl.sim import gear as _gear, rk4_jit
+from quad_sitl.sim.effects.base import drag_force as _drag_force_py
 from quad_sitl.sim.effects.motor_lag import lag_step as _lag_step_py
 from quad_sitl.sim.motors import esc_omega_cmd as _esc_py
 from quad_sitl.sim.rigid_body import euler_from_quat as _euler_py, quat_from_euler as _quat_py
 
 MAX_GAINS = 4
+MAX_DRAG = 2
 GEAR_END = _gear.GEAR_END_M_S
 
 # --- layout of k -------------------------------------------------------------------------
@@ -36,7 +39,8 @@ LAG_ON, LAG_STARTED, ALPHA, LAG = 32, 33, 34, 35    # LAG: 4 filtered rotor spee
 N_GAINS, GAINS = 39, 40      # GAINS: (k_thrust, k_torque) per rotor-gain effect, in order
 ESC = GAINS + 2 * MAX_GAINS  # pwm_min_us, inv_range, cmd_min, inv_live, expo, omega_max
 GEAR, GEAR_TC = ESC + 6, ESC + 9  # gear reservoir (3, m/s, body) and gear_settle_s (gear.py)
-K_SIZE = GEAR_TC + 1
+N_DRAG, DRAG = GEAR_TC + 1, GEAR_TC + 2  # DRAG: (c_lin, c_xy, c_z) per drag effect, in order
+K_SIZE = DRAG + 3 * MAX_DRAG
 
 # --- layout of out -----------------------------------------------------------------------
 O_BODY, O_ROT, O_UVW, O_AIR = 0, 13, 22, 25        # state, r11..r33, u v w, ua va wa
@@ -53,6 +57,7 @@ _quat_from_euler = jit.kernel(_quat_py)
 _touchdown_dv = jit.kernel(_gear.touchdown_dv)
 _pulse_alpha = jit.kernel(_gear.pulse_alpha)
 _pulse = jit.kernel(_gear.pulse)
+_drag_force = jit.kernel(_drag_force_py)
 
 
 def new_arrays():
@@ -98,6 +103,7 @@ def _advance(k, out, dt, steps, pwm0, pwm1, pwm2, pwm3, on_ground, touchdown, t_
            _esc_omega_cmd(pwm2, k[e], k[e + 1], k[e + 2], k[e + 3], k[e + 4], k[e + 5]),
            _esc_omega_cmd(pwm3, k[e], k[e + 1], k[e + 2], k[e + 3], k[e + 4], k[e + 5]))
     n_gains = int(k[N_GAINS])
+    n_drag = int(k[N_DRAG])
     w = np.empty(4)
     thrust = np.empty(4)
     torque = np.empty(4)
@@ -135,6 +141,16 @@ def _advance(k, out, dt, steps, pwm0, pwm1, pwm2, pwm3, on_ground, touchdown, t_
         my = k[XS] * t0 + k[XS + 1] * t1 + k[XS + 2] * t2 + k[XS + 3] * t3
         mz = k[DIRS] * torque[0] + k[DIRS + 1] * torque[1] + k[DIRS + 2] * torque[2] + k[DIRS + 3] * torque[3]
         fx = fy = 0.0
+        w_sum = w[0] + w[1] + w[2] + w[3]
+        for j in range(n_drag):          # the drag effects' wrenches, in effect order
+            d = DRAG + 3 * j
+            a, b, c = _drag_force(k[d], k[d + 1], k[d + 2], w_sum, out[O_AIR], out[O_AIR + 1], out[O_AIR + 2])
+            fx += a
+            fy += b
+            fz += c
+            mx += 0.0
+            my += 0.0
+            mz += 0.0
         # 7. rigid body, ground contact (with the attitude before the step, as Plant.step)
         rk4_jit.step(k, dt, fx, fy, fz, mx, my, mz, 1.0 / m, g, k[IXX], k[IYY], k[IZZ])
         sfx, sfy, sfz = fx / m, fy / m, fz / m

@@ -28,6 +28,8 @@ written on top of it, so the two cannot drift apart:
                       per rotor, the first step starting at the command (at most one such effect).
   rotor_gain(s)    -> (k_thrust, k_torque): the rotor hook multiplies every rotor's thrust and
                       torque by these, which may depend only on what is constant over a tick.
+  drag_coeffs()    -> (c_lin, c_xy, c_z): the wrench hook is drag_force(c_lin, c_xy, c_z,
+                      sum(omega), ua, va, wa) with no moment (at most MAX_DRAG such effects).
 """
 
 from __future__ import annotations
@@ -36,6 +38,13 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+
+
+def drag_force(c_lin, c_xy, c_z, w_sum, ua, va, wa):
+    """Body-frame drag (N) of a linear rotor term -c_lin sum(omega) v_a (x, y) and a quadratic
+    term -c |v_a| v_a per axis (c_xy on x, y; c_z on z); floats or numpy arrays."""
+    lin = -c_lin * w_sum
+    return (lin * ua - c_xy * abs(ua) * ua, lin * va - c_xy * abs(va) * va, -c_z * abs(wa) * wa)
 
 
 class EffectParam(NamedTuple):
@@ -116,6 +125,7 @@ class Effect:
     # compiled forms of the omega and rotor hooks (see the module doc); None = none
     lag_alpha = None
     rotor_gain = None
+    drag_coeffs = None
 
     @classmethod
     def hooks(cls) -> tuple[str, ...]:
@@ -125,7 +135,7 @@ class Effect:
     def compiled(cls) -> bool:
         """True if every plant hook it overrides has a compiled form (imu hooks run in the
         sensors, never in the plant)."""
-        forms = {"omega": cls.lag_alpha, "rotor": cls.rotor_gain, "imu": True}
+        forms = {"omega": cls.lag_alpha, "rotor": cls.rotor_gain, "wrench": cls.drag_coeffs, "imu": True}
         return all(forms.get(h) is not None for h in cls.hooks())
 
     # Default hooks do nothing; the plant never calls a hook that is not overridden.

@@ -13,7 +13,7 @@ the defaults 0.02 / 0.04 kg/m (the flat frame and props show more area from belo
 from __future__ import annotations
 
 from quad_sitl.sim.effects import register
-from quad_sitl.sim.effects.base import Effect, EffectParam
+from quad_sitl.sim.effects.base import Effect, EffectParam, drag_force
 
 
 @register
@@ -28,9 +28,10 @@ class ParasiticDrag(Effect):
     confused_with = ("rotor_drag", "wind")
     doc = "F_i = -c_i |v_a,i| v_a,i per body axis, c = cd_xy (x, y), cd_z (z); 1/2 rho C_D A"
 
+    def drag_coeffs(self):
+        return (0.0, self.cd_xy, self.cd_z)
+
     def wrench(self, s):
-        xp = s.xp
-        ua, va, wa = s.ua, s.va, s.wa
-        cxy = -self.cd_xy
-        return (cxy * xp.abs(ua) * ua, cxy * xp.abs(va) * va, -self.cd_z * xp.abs(wa) * wa,
-                0.0, 0.0, 0.0)
+        w = s.omega_rad_s
+        fx, fy, fz = drag_force(*self.drag_coeffs(), w[0] + w[1] + w[2] + w[3], s.ua, s.va, s.wa)
+        return (fx, fy, fz, 0.0, 0.0, 0.0)

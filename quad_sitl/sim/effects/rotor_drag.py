@@ -15,7 +15,7 @@ Default: sysid.md section 2 gives an effective linear drag of 0.2-0.5 N/(m/s) fo
 from __future__ import annotations
 
 from quad_sitl.sim.effects import register
-from quad_sitl.sim.effects.base import Effect, EffectParam
+from quad_sitl.sim.effects.base import Effect, EffectParam, drag_force
 
 
 @register
@@ -30,7 +30,10 @@ class RotorDrag(Effect):
     confused_with = ("parasitic_drag", "wind", "tether")
     doc = "F_xy = -k_d * sum(omega_i) * (u_a, v_a) body frame; RotorPy / Faessler et al. 2018"
 
+    def drag_coeffs(self):
+        return (self.k_d, 0.0, 0.0)
+
     def wrench(self, s):
         w = s.omega_rad_s
-        k = -self.k_d * (w[0] + w[1] + w[2] + w[3])
-        return (k * s.ua, k * s.va, 0.0, 0.0, 0.0, 0.0)
+        fx, fy, fz = drag_force(*self.drag_coeffs(), w[0] + w[1] + w[2] + w[3], s.ua, s.va, s.wa)
+        return (fx, fy, fz, 0.0, 0.0, 0.0)
