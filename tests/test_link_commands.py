@@ -206,3 +206,20 @@ def test_gcs_failsafe_lands_when_heartbeats_stop(st, c):
     assert 4.5 <= st.sim.time_s - t0 <= 7.0
     assert wait_text(c, "GCS Failsafe", 5) is not None
     assert wait_text(c, "GCS Failsafe Cleared", 5) is not None              # wait_msg sends heartbeats
+
+
+def test_gcs_failsafe_counts_rc_overrides_as_gcs_traffic(st, c):
+    # ArduCopter: RC_CHANNELS_OVERRIDE from SYSID_MYGCS marks the GCS as seen (sysid_myggcs_seen)
+    c.mav.param_set_send(1, 1, b"FS_GCS_ENABLE", 1, 9)                     # RTL
+    assert wait_msg(c, "PARAM_VALUE", 5, lambda m: m.param_id == "FS_GCS_ENABLE") is not None
+    take_off(st, c, 4.0)
+    c.mav.heartbeat_send(M2.MAV_TYPE_GCS, M2.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+    t0 = st.sim.time_s                        # from here on only overrides (every field "ignore")
+    ignore = [65535] * 8
+    while st.sim.time_s - t0 < 9.0:           # well past FS_GCS_TIMEOUT (5 s)
+        c.mav.rc_channels_override_send(1, 1, *ignore)
+        st.wait_until(lambda s: s.time_s > t0 + 100, 0.2)
+        assert st.sim.fc.mode_num == M.GUIDED and not st.server.protocol("gcs_failsafe").active
+    t1 = st.sim.time_s                        # now nothing at all
+    assert st.wait_until(lambda s: s.fc.mode_num == M.RTL, 10)
+    assert 4.5 <= st.sim.time_s - t1 <= 7.0

@@ -122,12 +122,24 @@ class Arming:
         arm_v = float(p.get("BATT_ARM_VOLT"))
         if arm_v > 0.0 and v < arm_v:
             return "Battery 1 below minimum arming voltage"
+        arm_mah = float(p.get("BATT_ARM_MAH"))
+        if arm_mah > 0.0 and int(p.get("BATT_MONITOR")) == 4 and \
+                float(p.get("BATT_CAPACITY")) - fc.batt_consumed_mah < arm_mah:
+            return "Battery 1 below minimum arming capacity"
+        low_cap, crt_cap = fc.battery_capacity_low()
         low_v = float(p.get("BATT_LOW_VOLT"))
         if fc.failsafe_battery or (low_v > 0.0 and v < low_v):
             return "Battery 1 low voltage failsafe"
+        if low_cap:
+            return "Battery 1 low capacity failsafe"
         crt_v = float(p.get("BATT_CRT_VOLT"))
         if crt_v > 0.0 and v < crt_v:
             return "Battery 1 critical voltage failsafe"
+        if crt_cap:
+            return "Battery 1 critical capacity failsafe"
+        low_mah, crt_mah = float(p.get("BATT_LOW_MAH")), float(p.get("BATT_CRT_MAH"))
+        if low_mah > 0.0 and crt_mah > 0.0 and low_mah < crt_mah:
+            return "Battery 1 capacity failsafe critical >= low"
         return None
 
     def _parameter_checks(self):

@@ -57,7 +57,8 @@ class FlightController(Supervisors):
                  "auto_armed", "failsafe_radio", "failsafe_battery", "batt_voltage_v", "batt_consumed_mah",
                  "_batt_low_t", "_batt_crt_t", "_crash_t", "_stick_arm_t", "_motor_test", "_cfg_version",
                  "_arming_rudder", "_fs_crash_check", "_batt_monitor", "_batt_low_timer", "_batt_low_volt",
-                 "_batt_crt_volt", "_batt_fs_volt", "modes", "mode", "mode_reason", "__dict__")
+                 "_batt_crt_volt", "_batt_fs_volt", "_batt_capacity_mah", "_batt_low_mah", "_batt_crt_mah",
+                 "_batt_fs_used_mah", "modes", "mode", "mode_reason", "__dict__")
 
     def __init__(self, params, home=(0.0, 0.0, 0.0), frame: str | None = None):
         self.params = params
@@ -114,6 +115,13 @@ class FlightController(Supervisors):
         self._batt_crt_volt = float(p.get("BATT_CRT_VOLT"))
         # at or above this voltage neither failsafe timer runs (-inf: both disabled)
         self._batt_fs_volt = max(v if v > 0.0 else -math.inf for v in (self._batt_low_volt, self._batt_crt_volt))
+        # remaining-capacity failsafes (AP_BattMonitor, a monitor with current): above this many
+        # mAh used one may trigger (inf: both off)
+        self._batt_capacity_mah = float(p.get("BATT_CAPACITY"))
+        self._batt_low_mah, self._batt_crt_mah = float(p.get("BATT_LOW_MAH")), float(p.get("BATT_CRT_MAH"))
+        fs_mah = max(self._batt_low_mah, self._batt_crt_mah)
+        self._batt_fs_used_mah = self._batt_capacity_mah - fs_mah if fs_mah > 0.0 and self._batt_monitor == 4 \
+            else math.inf
 
     def _check_cfg(self) -> None:
         v = getattr(self.params, "version", None)
@@ -311,8 +319,8 @@ class FlightController(Supervisors):
         else:
             self._crash_check(dt, err_deg, acc_len)
         # _battery_failsafe_check(dt): above both thresholds both timers are zero
-        if not armed or self.batt_voltage_v >= self._batt_fs_volt or self._batt_monitor == 0 \
-                or self.failsafe_battery == 2:
+        if not armed or (self.batt_voltage_v >= self._batt_fs_volt and self.batt_consumed_mah <= self._batt_fs_used_mah) \
+                or self._batt_monitor == 0 or self.failsafe_battery == 2:
             self._batt_low_t = self._batt_crt_t = 0.0
         else:
             self._battery_failsafe_check(dt)

@@ -119,7 +119,8 @@ class Supervisors:
         self._failsafe_action(action, "radio_failsafe")
 
     def _battery_failsafe_check(self, dt: float) -> None:
-        """AP_BattMonitor low/critical voltage for BATT_LOW_TIMER s -> BATT_FS_*_ACT (while armed)."""
+        """AP_BattMonitor low/critical voltage for BATT_LOW_TIMER s, or less than BATT_LOW_MAH /
+        BATT_CRT_MAH remaining of BATT_CAPACITY (at once) -> BATT_FS_*_ACT (while armed)."""
         p = self.params
         if not self.arming.armed or self._batt_monitor == 0 or self.failsafe_battery == 2:
             self._batt_low_t = self._batt_crt_t = 0.0
@@ -128,7 +129,8 @@ class Supervisors:
         low, crt = self._batt_low_volt, self._batt_crt_volt
         self._batt_low_t = self._batt_low_t + dt if low > 0.0 and v < low else 0.0
         self._batt_crt_t = self._batt_crt_t + dt if crt > 0.0 and v < crt else 0.0
-        level = 2 if self._batt_crt_t > timer else 1 if self._batt_low_t > timer else 0
+        low_cap, crt_cap = self.battery_capacity_low()
+        level = 2 if self._batt_crt_t > timer or crt_cap else 1 if self._batt_low_t > timer or low_cap else 0
         if level <= self.failsafe_battery:
             return
         self.failsafe_battery = level
@@ -148,6 +150,15 @@ class Supervisors:
         else:
             self.messages.append((SEV_WARNING, "Battery Failsafe"))
         self._failsafe_action(action, "battery_failsafe")
+
+    def battery_capacity_low(self) -> tuple[bool, bool]:
+        """(low, critical): less than BATT_LOW_MAH / BATT_CRT_MAH left of BATT_CAPACITY (a
+        monitor with current, BATT_MONITOR 4)."""
+        if self._batt_monitor != 4:
+            return False, False
+        left = self._batt_capacity_mah - self.batt_consumed_mah
+        return (0.0 < self._batt_low_mah and left < self._batt_low_mah,
+                0.0 < self._batt_crt_mah and left < self._batt_crt_mah)
 
     def _crash_check(self, dt: float, err_deg: float | None = None, acc_len: float | None = None) -> None:
         """Lean > 15 deg, attitude error > 30 deg, not accelerating, for 2 s -> disarm.

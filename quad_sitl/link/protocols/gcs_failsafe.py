@@ -1,11 +1,13 @@
 """GCS failsafe (ArduCopter events.cpp failsafe_gcs_check / failsafe_gcs_on_event).
 
-Armed, with FS_GCS_ENABLE set and a HEARTBEAT from the ground station (sysid SYSID_MYGCS)
-seen at least once, no heartbeat for FS_GCS_TIMEOUT seconds (sim time) triggers it: STATUSTEXT
+Armed, with FS_GCS_ENABLE set and the ground station (sysid SYSID_MYGCS) seen at least once,
+nothing from it for FS_GCS_TIMEOUT seconds (sim time) triggers it. What counts as the ground
+station being seen, as GCS_MAVLINK's sysid_myggcs_seen: a HEARTBEAT, an RC_CHANNELS_OVERRIDE
+or a MANUAL_CONTROL from that sysid (a joystick-only GCS keeps the link alive). It sends STATUSTEXT
 "GCS Failsafe", ``fc.failsafe_gcs`` set (HEARTBEAT system_status CRITICAL), then disarm when
 landed, else the FS_GCS_ENABLE action: 1, 2, 3, 6 -> RTL; 4, 5, 7 -> LAND (SmartRTL and
 Brake are not emulated; RTL falls back to LAND when the mode is refused, as ArduPilot's
-set_mode_RTL_or_land_with_pause). The next heartbeat clears it ("GCS Failsafe Cleared"); the
+set_mode_RTL_or_land_with_pause). The next message of those clears it ("GCS Failsafe Cleared"); the
 mode is not changed back.
 """
 
@@ -22,7 +24,7 @@ CHECK_EVERY_TICKS = 40           # 10 Hz
 
 class GcsFailsafe(Protocol):
     name = "gcs_failsafe"
-    handles = ("HEARTBEAT",)
+    handles = ("HEARTBEAT", "RC_CHANNELS_OVERRIDE", "MANUAL_CONTROL")
 
     def __init__(self, server):
         super().__init__(server)
