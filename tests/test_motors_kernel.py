@@ -18,7 +18,7 @@ from quad_sitl.params.store import ParamStore
 
 CASES = ({}, {"MOT_BAT_VOLT_MAX": 12.6, "MOT_BAT_VOLT_MIN": 9.9}, {"MOT_THST_EXPO": 0.0},
          {"MOT_SLEW_UP_TIME": 0.2, "MOT_SLEW_DN_TIME": 0.1, "MOT_SAFE_DISARM": 1, "MOT_SPOOL_TIM_DN": 0.3})
-FIELDS = ("_throttle_filter", "_throttle_out", "_throttle_thrust_max", "_spool_state", "_spool_desired",
+FIELDS = ("_throttle_filter", "_throttle_out", "_throttle_thrust_max", "spool_state", "_spool_desired",
           "limit_roll_pitch", "limit_yaw", "limit_throttle_lower", "limit_throttle_upper", "thrust_balanced",
           "thrust_rpyt_out", "actuator", "_thrust_filt", "pwm")
 

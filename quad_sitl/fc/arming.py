@@ -214,6 +214,9 @@ class Arming:
 
     def auto_disarm_check(self, fc, dt: float) -> bool:
         """Disarm after DISARM_DELAY s landed with the throttle low; True when it disarmed."""
+        if not fc.land.land_complete:           # flying: the usual case
+            self._disarm_timer = 0.0
+            return False
         v = getattr(self.params, "version", None)
         if v is None or v != self._pver:        # runs every tick: params cached per version
             self._pver = v

@@ -24,12 +24,12 @@ import math
 
 from quad_sitl.fc import attitude_kernel as ak
 from quad_sitl.fc import pid_kernel as pk
-from quad_sitl.fc.control_math import Q_IDENTITY, ang_vel_to_euler_rate, inv_sqrt_controller, q_to_euler
-from quad_sitl.fc.motors import THST_HOVER_MAX, THST_HOVER_MIN
+from quad_sitl.fc.control_math import Q_IDENTITY, RAD2DEG, ang_vel_to_euler_rate, inv_sqrt_controller, q_to_euler
 from quad_sitl.fc.pid import ArrayPid
 
 _rad = math.radians
 _sin, _cos, _sqrt, _acos, _asin, _atan2 = math.sin, math.cos, math.sqrt, math.acos, math.asin, math.atan2
+_hypot = math.hypot
 PI = math.pi
 ACCEL_RP_CONTROLLER_MIN = _rad(40.0)    # AC_ATTITUDE_ACCEL_RP_CONTROLLER_MIN_RADSS
 ACCEL_RP_CONTROLLER_MAX = _rad(720.0)
@@ -211,6 +211,11 @@ class AttitudeControl:
         self._att_body = tuple(att_q)
         self._gyro = tuple(gyro)
 
+    def update_ahrs_from(self, est) -> None:
+        """``update_ahrs`` from the estimator's quaternion and bias-corrected gyro."""
+        self._att_body = (est.q0, est.q1, est.q2, est.q3)
+        self._gyro = (est.gyro_x, est.gyro_y, est.gyro_z)
+
     # --- input shaping (the mode's requests) ---------------------------------------------------------
     def _take(self, r) -> None:
         """The results of an input kernel: Euler target, body-rate target, thrust angles, ff scalar."""
@@ -264,10 +269,9 @@ class AttitudeControl:
         if mix != self._throttle_rpy_mix_desired or not 0.1 <= mix <= THR_MIX_CEIL:  # else a no-op
             self.update_throttle_rpy_mix(m)
         tx, ty, tz = self._ang_vel_body
-        # motors.set_roll/set_pitch/set_yaw are plain stores: written directly (400 Hz)
-        m._roll_in, m._pitch_in, m._yaw_in = pk.rate_controller(
+        m.set_rpy(*pk.rate_controller(
             self._rate_s, tx, ty, tz, gyro_x, gyro_y, gyro_z, m.limit_roll_pitch, m.limit_yaw,
-            self._feedforward_scalar)
+            self._feedforward_scalar))
         # the PID infos (fill_infos written out: 400 Hz)
         r, p, y = self._rate_infos
         (r.target, r.actual, r.error, r.P, r.I, r.D, r.FF, r.DFF, r.Dmod, r.slew_rate, r.flag_bits,
@@ -322,13 +326,13 @@ class AttitudeControl:
     def set_throttle_out(self, throttle: float, apply_angle_boost: bool, filt_cutoff_hz: float,
                          motors=None) -> None:
         """Throttle (0..1) to the motors, with angle boost; updates the alt-hold lean limit and
-        the motors' throttle_avg_max. Runs every tick: the alt-hold lean limit, the angle boost
-        and the motors' trivial setters/getters are written out here (same arithmetic as
-        ArduPilot's update_althold_lean_angle_max, get_throttle_boosted, set_throttle_avg_max)."""
+        the motors' throttle_avg_max. Runs every tick: the alt-hold lean limit and the angle boost
+        are written out here (same arithmetic as ArduPilot's update_althold_lean_angle_max,
+        get_throttle_boosted, set_throttle_avg_max)."""
         m = motors if motors is not None else self.motors
         self._throttle_in = thr_in = throttle
         # alt-hold lean angle limit: the lean that still leaves the throttle to hold altitude
-        thr_max = m._throttle_thrust_max
+        thr_max = m.get_throttle_thrust_max()
         if thr_max == 0.0:
             self._althold_lean_angle_max = 0.0
         else:
@@ -337,7 +341,6 @@ class AttitudeControl:
             a = _acos(a if a > 0.0 else 0.0)
             dt = self._dt
             self._althold_lean_angle_max += (dt / (dt + self.angle_limit_tc)) * (a - self._althold_lean_angle_max)
-        m._throttle_filter_hz = filt_cutoff_hz
         if not apply_angle_boost or not self.angle_boost_enabled:
             self.angle_boost = 0.0
         else:
@@ -354,16 +357,12 @@ class AttitudeControl:
             x = x if x < 1.0 else 1.0
             self.angle_boost = x if x > -1.0 else -1.0
             throttle = out
-        m._throttle_in = throttle
         t = thr_in if thr_in > throttle else throttle
         t = 0.0 if t < 0.0 else 1.0 if t > 1.0 else t
         mix = self._throttle_rpy_mix
         k = 1.0 - mix
-        h = m._throttle_hover                                # m.get_throttle_hover()
-        h = THST_HOVER_MIN if h < THST_HOVER_MIN else THST_HOVER_MAX if h > THST_HOVER_MAX else h
-        v = t * (k if k > 0.0 else 0.0) + h * mix
-        v = v if v > t else t
-        m._throttle_avg_max = 0.0 if v < 0.0 else 1.0 if v > 1.0 else v
+        v = t * (k if k > 0.0 else 0.0) + m.get_throttle_hover() * mix
+        m.set_throttle_inputs(throttle, v if v > t else t, filt_cutoff_hz)
 
     def get_althold_lean_angle_max_rad(self) -> float:
         return max(self._althold_lean_angle_max, ANGLE_LIMIT_MIN)
@@ -450,4 +449,19 @@ class AttitudeControl:
     @property
     def euler_rate_target(self):
         return self._euler_rate_target
+
+    def target_lean_and_error_deg(self):
+        """(lean of the attitude target, attitude error) deg: the land detector's, the throttle
+        mix's and the crash check's inputs, the same for the rest of the tick."""
+        r, p, _ = self._euler_target
+        return _hypot(r, p) * RAD2DEG, self._thrust_error_angle * RAD2DEG
+
+    def fill_telemetry(self, t) -> None:
+        """ATT desired angles (deg), RATE targets (rad/s), CTUN throttle in and angle boost."""
+        r, p, y = self._euler_target
+        t.des_roll_deg, t.des_pitch_deg = r * RAD2DEG, p * RAD2DEG
+        t.des_yaw_deg = y * RAD2DEG % 360.0
+        t.rate_tar_x, t.rate_tar_y, t.rate_tar_z = self._ang_vel_body
+        t.thr_in = self._throttle_in
+        t.angle_boost = self.angle_boost
 

@@ -32,6 +32,7 @@ _cos = math.cos
 PI = math.pi
 TWO_PI = 2.0 * math.pi
 Q_IDENTITY = (1.0, 0.0, 0.0, 0.0)
+RAD2DEG = 180.0 / math.pi    # x * RAD2DEG == math.degrees(x), bit for bit, without the call
 
 
 # --- scalar helpers ---------------------------------------------------------------------

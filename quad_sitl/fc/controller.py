@@ -6,7 +6,7 @@
   rate controller -> motors.output (PWM) -> land detector -> throttle mix -> hover learning
   -> crash check -> battery failsafe -> auto-disarm -> telemetry
 and returns the 4 motor PWMs (motor order 1..4). The supervisors (failsafes, crash check,
-stick arming) are in supervisors.py; ``update`` runs them only when they may act.
+stick arming) are in supervisors.py; each tests its usual outcome (nothing to do) first.
 
 ``messages`` (severity, text), ``events`` (EV ids), ``mode_changes`` (mode, ModeReason),
 ``errors`` (ERR subsystem, code) and ``arm_records`` (ARM log rows) are appended to and left
@@ -21,14 +21,12 @@ from mavlink_defs import modes as M
 from quad_sitl.fc.arming import SEV_WARNING, Arming
 from quad_sitl.fc.attitude import AttitudeControl
 from quad_sitl.fc.estimator import Estimator
-from quad_sitl.fc.land_detector import (LARGE_ANGLE_ERROR_DEG, LARGE_ANGLE_REQUEST_DEG, LandDetector,
-                                        _accel_filter_step)
+from quad_sitl.fc.land_detector import LandDetector
 from quad_sitl.fc.modes import REGISTRY
 from quad_sitl.fc.motors import MotorsMatrix
 from quad_sitl.fc.pos_z import PosControlZ
 from quad_sitl.fc.rc_input import RcInput
-from quad_sitl.fc.supervisors import (CRASH_ACCEL_MAX, CRASH_ANGLE_DEVIATION_DEG, FLT_EPSILON,
-                                      HOVER_LEARN_MAX_TILT, LAND_CHECK_ACCEL_MOVING, RAD2DEG, Supervisors)
+from quad_sitl.fc.supervisors import Supervisors
 
 MOTOR_TEST_TIMEOUT_S = 600.0
 
@@ -220,136 +218,75 @@ class FlightController(Supervisors):
 
     # --- the tick --------------------------------------------------------------------------------------
     def update(self, time_us: int, frame, rc_channels) -> list:
-        # 400 Hz: the supervisors' common outcome (nothing to do, a timer reset) is decided
-        # here from this tick's values; the supervisor method runs only when it may act
-        dt, est, att, motors, land, rc, am = self.dt, self.est, self.attitude, self.motors, self.land, \
-            self.rc, self.arming
-        v = getattr(self.params, "version", None)           # _check_cfg()
-        if v is None or v != self._cfg_version:
-            self._load_cfg()
+        """One 400 Hz tick, in ArduCopter's fast-loop order; returns the 4 motor PWMs."""
+        self._check_cfg()
+        self._read_sensors(time_us, frame)                  # clock, estimator, battery monitor, AHRS
+        self._read_radio(rc_channels)                       # RC, radio failsafe, mode switch, stick arming
+        acc_len = self.land.update_accel_filter(self.est, frame)
+        self.attitude.landed_gain_reduction(self.land.land_complete)
+        self.mode.run(self)                                 # attitude targets, throttle (PosControlZ)
+        pwm = self._run_rate_and_motors()                   # rate PIDs, mixer, linearisation, PWM
+        lean_deg, err_deg = self.attitude.target_lean_and_error_deg()
+        self._update_land_detector(lean_deg, err_deg, acc_len)
+        self._update_throttle_mix(lean_deg, err_deg, acc_len)
+        self._update_throttle_hover()
+        self._crash_check(self.dt, err_deg, acc_len)
+        self._battery_failsafe_check(self.dt)
+        self.arming.auto_disarm_check(self, self.dt)
+        self._drain()                                       # arming and land detector messages, events
+        self._update_telemetry(frame)
+        return pwm
+
+    def _read_sensors(self, time_us: int, frame) -> None:
         self.time_us = time_us
         self.time_s = self.pos_z.now_s = time_us * 1e-6
-        est.update(frame, dt)
+        est = self.est
+        est.update(frame, self.dt)
         self.batt_voltage_v = frame.batt_voltage_v
         self.batt_consumed_mah = frame.batt_consumed_mah
-        # att.update_ahrs(q, gyro), with the tuples made here
-        att._att_body = (est.q0, est.q1, est.q2, est.q3)
-        att._gyro = (est.gyro_x, est.gyro_y, est.gyro_z)
-        rc.read(rc_channels, dt, am.armed)
-        if rc.failsafe != self.failsafe_radio:
-            self._radio_failsafe_check()
-        pos = rc._sw_pos                                    # rc.read_mode_switch(), when it may fire
-        if pos is not None and (pos != rc._sw_current or pos != rc._sw_debounce):
-            pos = rc.read_mode_switch()
-            if pos is not None:
-                self.set_mode(int(self.params.get(f"FLTMODE{pos + 1}")), reason="rc")
-        yaw = rc.yaw_in                                     # _stick_arming(dt)
-        if rc.throttle_in > 0 or -4000 <= yaw <= 4000 or self._arming_rudder == 0:
-            self._stick_arm_t = 0.0
-        else:
-            self._stick_arming(dt)
-        armed, mode = am.armed, self.mode                   # _update_auto_armed()
-        if self.auto_armed:
-            if not armed or (mode.has_manual_throttle and rc.throttle_zero and not self.failsafe_radio):
-                self.auto_armed = False
-        elif armed and not rc.throttle_zero:
-            self.auto_armed = True
-        # land.update_accel_filter(est, acc), without the method call and tuple
-        acc_len = _accel_filter_step(land.accel_filt, land.accel_alpha, est.q0, est.q1, est.q2, est.q3,
-                                     frame.acc_x, frame.acc_y, frame.acc_z)
-        att.landed_gain_reduction(land.land_complete)
-        mode.run(self)
-        att.rate_controller_run(est.gyro_x, est.gyro_y, est.gyro_z, motors)
-        pwm = motors.output(self.batt_voltage_v, dt)
+        self.attitude.update_ahrs_from(est)
+
+    def _read_radio(self, rc_channels) -> None:
+        """radio.cpp read_radio, the radio failsafe, the mode switch, stick arming, auto-armed."""
+        rc = self.rc
+        rc.read(rc_channels, self.dt, self.arming.armed)
+        self._radio_failsafe_check()
+        pos = rc.read_mode_switch()
+        if pos is not None:
+            self.set_mode(int(self.params.get(f"FLTMODE{pos + 1}")), reason="rc")
+        self._stick_arming(self.dt)
+        self._update_auto_armed()
+
+    def _run_rate_and_motors(self) -> list:
+        """Rate controller, then motors.output (or the motor test's outputs)."""
+        est, motors = self.est, self.motors
+        self.attitude.rate_controller_run(est.gyro_x, est.gyro_y, est.gyro_z, motors)
+        pwm = motors.output(self.batt_voltage_v, self.dt)
         if self._motor_test is not None:
             seq, pct, end = self._motor_test
-            if self.time_s >= end or am.armed:
+            if self.time_s >= end or self.arming.armed:
                 self._motor_test = None
             else:
                 pwm = motors.motor_test(seq, pct)
-        # the attitude target and error do not change for the rest of the tick: convert once
-        r, p, _ = att._euler_target                         # get_att_target_euler_rad()
-        lean_deg = math.hypot(r, p) * RAD2DEG
-        err_deg = att.get_att_error_angle_rad() * RAD2DEG
-        mode = self.mode
+        return pwm
+
+    def _update_land_detector(self, lean_deg: float, err_deg: float, acc_len: float) -> None:
+        land = self.land
         if land.land_complete:      # (each flag is only read in its own branch of land.update)
-            land.update(motors, est, mode.is_taking_off(self), False, lean_deg, err_deg, acc_len)
+            land.update(self.motors, self.est, self.mode.is_taking_off(self), False, lean_deg, err_deg, acc_len)
         else:
-            land.update(motors, est, False, att.is_throttle_mix_min(), lean_deg, err_deg, acc_len)
-        armed, landed = am.armed, land.land_complete
-        if not armed or landed:                             # _update_throttle_mix()
-            att.set_throttle_mix_min()
-        elif mode.has_manual_throttle:
-            if rc.throttle_in <= 0:
-                att.set_throttle_mix_min()
-            else:
-                att.set_throttle_mix_man()
-        else:
-            pz = self.pos_z
-            vel_desired = pz.vel_desired
-            if ((lean_deg > LARGE_ANGLE_REQUEST_DEG and not mode.is_landing) or err_deg > LARGE_ANGLE_ERROR_DEG
-                    or acc_len > LAND_CHECK_ACCEL_MOVING or vel_desired >= 0.0):
-                att.set_throttle_mix_max(pz.vel_z_control_ratio)
-            else:
-                att.set_throttle_mix_min()
-            # _update_throttle_hover(): level, steady flight with a zero climb target
-            # (abs(x) < c written as -c < x < c; the climb target is tested as a float32 is_zero)
-            if not (vel_desired >= FLT_EPSILON or vel_desired <= -FLT_EPSILON):
-                tilt = HOVER_LEARN_MAX_TILT
-                if (motors.get_throttle() > 0.0 and -0.6 < est.climb_m_s < 0.6
-                        and -tilt < est.roll < tilt and -tilt < est.pitch < tilt):
-                    motors.update_throttle_hover(dt)
-        if not armed:                                       # _check_cfg(): a disarm above may
-            v = getattr(self.params, "version", None)       # have saved MOT_THST_HOVER
-            if v is None or v != self._cfg_version:
-                self._load_cfg()
-        # _crash_check(dt, err_deg, acc_len): every early exit only zeroes the timer, so the
-        # usual one (small attitude error) is tested first
-        if (err_deg <= CRASH_ANGLE_DEVIATION_DEG or acc_len >= CRASH_ACCEL_MAX or not armed or landed
-                or self._fs_crash_check == 0):
-            self._crash_t = 0.0
-        else:
-            self._crash_check(dt, err_deg, acc_len)
-        # _battery_failsafe_check(dt): above both thresholds both timers are zero
-        if not armed or self.batt_voltage_v >= self._batt_fs_volt or self._batt_monitor == 0 \
-                or self.failsafe_battery == 2:
-            self._batt_low_t = self._batt_crt_t = 0.0
-        else:
-            self._battery_failsafe_check(dt)
-        if land.land_complete:                              # am.auto_disarm_check(self, dt)
-            am.auto_disarm_check(self, dt)
-        else:
-            am._disarm_timer = 0.0
-        if am.messages or am.events or land.events:
-            self._drain()
-        # telemetry: the components' fields are read directly rather than through their
-        # getters/properties (same values; see the getter each line stands for)
-        t, pz = self.telemetry, self.pos_z
-        r, p, y = att._euler_target                               # get_att_target_euler_rad()
-        t.des_roll_deg, t.des_pitch_deg = r * RAD2DEG, p * RAD2DEG
-        t.des_yaw_deg = y * RAD2DEG % 360.0
-        t.rate_tar_x, t.rate_tar_y, t.rate_tar_z = att._ang_vel_body  # rate_target_rad_s
-        t.rate_out_x, t.rate_out_y, t.rate_out_z = \
-            motors._roll_in, motors._pitch_in, motors._yaw_in     # get_rpy()
-        t.acc_z_des = pz.accel_target * 0.01                      # accel_target_m_s2
+            land.update(self.motors, self.est, False, self.attitude.is_throttle_mix_min(), lean_deg, err_deg,
+                        acc_len)
+
+    def _update_telemetry(self, frame) -> None:
+        t, est = self.telemetry, self.est
+        self.attitude.fill_telemetry(t)
+        self.motors.fill_telemetry(t)
+        self.pos_z.fill_telemetry(t)
         t.acc_z = -est.accel_ef_z
-        t.thr_out = motors._throttle_filter                       # get_throttle()
-        t.thr_in = att._throttle_in                               # get_throttle_in()
-        t.angle_boost = att.angle_boost
-        t.thr_hover = motors.get_throttle_hover()
-        t.des_alt_m = t.target_alt_m = pz.pos_target * 0.01       # des_alt_m
         t.alt_m = est.alt_m
         t.baro_alt_m = frame.baro_alt_m
-        t.des_climb_m_s = pz.vel_desired * 0.01                   # des_climb_m_s
         t.climb_m_s = est.climb_m_s
-        tl = motors.thr_lin
-        t.lift_max = tl.lift_max                                  # lift_max
-        t.bat_volt_filt_v = tl.batt_voltage_filt                  # bat_volt_filt
-        t.th_limit = motors.th_limit
-        t.thr_av_max = motors._throttle_avg_max                   # throttle_avg_max
-        t.thr_out_motors = motors._throttle_out                   # get_throttle_out()
-        t.fail_flags = float(motors.fail_flags)
-        return pwm
 
     def _drain(self) -> None:
         am, ev = self.arming, self.events

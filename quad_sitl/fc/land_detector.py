@@ -84,12 +84,12 @@ class LandDetector:
         self._trigger_ticks_idle = TRIGGER_S * 0.5 / dt
         self._maybe_ticks = MAYBE_TRIGGER_S / dt
 
-    def update_accel_filter(self, est, acc_body) -> float:
-        """1 Hz LPF of the earth-frame acceleration (also used by the crash check); returns
-        ``accel_filt_length`` (the FC reuses it for the rest of the tick)."""
-        ax, ay, az = acc_body
+    def update_accel_filter(self, est, imu) -> float:
+        """1 Hz LPF of the earth-frame acceleration (also used by the crash check) from the
+        specific force ``imu.acc_x/y/z`` (a SensorFrame); returns ``accel_filt_length`` (the FC
+        reuses it for the rest of the tick)."""
         return _accel_filter_step(self.accel_filt, self.accel_alpha, est.q0, est.q1, est.q2, est.q3,
-                                  ax, ay, az)
+                                  imu.acc_x, imu.acc_y, imu.acc_z)
 
     @property
     def accel_filt_length(self) -> float:
@@ -117,8 +117,8 @@ class LandDetector:
         """One tick. Returns True when land_complete changed this tick. ``accel_len``: this
         tick's ``accel_filt_length`` if the caller has it."""
         changed = False
-        spool = motors._spool_state             # (the spool_state and armed properties, 400 Hz)
-        if not motors._armed:
+        spool = motors.spool_state
+        if not motors.armed:
             changed = self.set_land_complete(True)
         elif self.land_complete:
             hover = motors.get_throttle_hover()

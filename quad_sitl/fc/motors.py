@@ -53,8 +53,8 @@ class MotorsMatrix:
     # components read or write every tick are plain slots, mirrored from the kernel's result.
     __slots__ = ("params", "frame", "dt", "roll_factor", "pitch_factor", "yaw_factor", "test_order",
                  "num_motors", "thr_lin", "_s", "_roll_in", "_pitch_in", "_yaw_in", "_throttle_in",
-                 "_throttle_avg_max", "_throttle_filter", "_throttle_filter_hz", "_throttle_out", "_armed",
-                 "interlock", "_spool_desired", "_spool_state", "_throttle_thrust_max", "thrust_balanced",
+                 "_throttle_avg_max", "_throttle_filter", "_throttle_filter_hz", "_throttle_out", "armed",
+                 "interlock", "_spool_desired", "spool_state", "_throttle_thrust_max", "thrust_balanced",
                  "th_limit", "limit_roll_pitch", "limit_yaw", "limit_throttle_lower", "limit_throttle_upper",
                  "pwm", "_pver", "_hover_param", "_throttle_hover", "spin_arm", "pwm_min", "pwm_max",
                  "yaw_headroom", "spool_time", "spool_down_time", "safe_time", "safe_disarm", "slew_up_time",
@@ -87,10 +87,10 @@ class MotorsMatrix:
         self._throttle_filter_hz = 0.0
         self._throttle_out = 0.0
         # state
-        self._armed = False
+        self.armed = False
         self.interlock = True
         self._spool_desired = _WANT_SD
-        self._spool_state = _SD
+        self.spool_state = _SD
         self._throttle_thrust_max = 0.0
         self.thrust_balanced = True
         self.th_limit = 1.0             # (copied into the kernel state by _refresh)
@@ -148,29 +148,30 @@ class MotorsMatrix:
     def set_throttle_avg_max(self, v: float) -> None:
         self._throttle_avg_max = 0.0 if v < 0.0 else 1.0 if v > 1.0 else v
 
+    def set_rpy(self, roll: float, pitch: float, yaw: float) -> None:
+        """The rate controllers' outputs (-1..1), the three at once."""
+        self._roll_in, self._pitch_in, self._yaw_in = roll, pitch, yaw
+
+    def set_throttle_inputs(self, throttle: float, avg_max: float, filt_cutoff_hz: float) -> None:
+        """The attitude controller's throttle, throttle_avg_max and filter cutoff, at once."""
+        self._throttle_in = throttle
+        self._throttle_avg_max = 0.0 if avg_max < 0.0 else 1.0 if avg_max > 1.0 else avg_max
+        self._throttle_filter_hz = filt_cutoff_hz
+
     def set_throttle_filter_cutoff(self, hz: float) -> None:
         self._throttle_filter_hz = hz
 
     def get_rpy(self):
         return self._roll_in, self._pitch_in, self._yaw_in
 
-    @property
-    def armed(self) -> bool:
-        return self._armed
-
-    @armed.setter
-    def armed(self, value: bool) -> None:
-        self._armed = bool(value)
-
     def set_desired_spool_state(self, state) -> None:
         if isinstance(state, str):
             state = DesiredSpoolState.NAMES.index(state.upper())
-        if self._armed or state == _WANT_SD:
+        if self.armed or state == _WANT_SD:
             self._spool_desired = int(state)
 
-    spool_state = property(lambda self: self._spool_state)
     desired_spool_state = property(lambda self: self._spool_desired)
-    spool_state_name = property(lambda self: SpoolState.NAMES[self._spool_state])
+    spool_state_name = property(lambda self: SpoolState.NAMES[self.spool_state])
 
     # --- outputs for the controllers and the logger -------------------------------------------
     def get_throttle(self) -> float:
@@ -201,6 +202,19 @@ class MotorsMatrix:
     throttle_avg_max = property(lambda self: self._throttle_avg_max)
     throttle_out = property(lambda self: self._throttle_out)
 
+    def fill_telemetry(self, t) -> None:
+        """RATE outputs and throttle, CTUN hover throttle, MOTB."""
+        t.rate_out_x, t.rate_out_y, t.rate_out_z = self._roll_in, self._pitch_in, self._yaw_in
+        t.thr_out = self._throttle_filter
+        t.thr_hover = self.get_throttle_hover()
+        tl = self.thr_lin
+        t.lift_max = tl.lift_max
+        t.bat_volt_filt_v = tl.batt_voltage_filt
+        t.th_limit = self.th_limit
+        t.thr_av_max = self._throttle_avg_max
+        t.thr_out_motors = self._throttle_out
+        t.fail_flags = float(self.fail_flags)
+
     @property
     def fail_flags(self) -> int:
         """MOTB.FailFlags: bit 0 thrust boost, bit 1 thrust balanced."""
@@ -229,10 +243,10 @@ class MotorsMatrix:
         if self.params.version != self._pver:
             self._refresh()
         tl = self.thr_lin
-        (p0, p1, p2, p3, self._throttle_filter, self._throttle_out, self._throttle_thrust_max, self._spool_state,
+        (p0, p1, p2, p3, self._throttle_filter, self._throttle_out, self._throttle_thrust_max, self.spool_state,
          self._spool_desired, self.limit_roll_pitch, self.limit_yaw, self.limit_throttle_lower,
          self.limit_throttle_upper, tl.lift_max, tl.batt_voltage_filt, self.thrust_balanced) = K.output_step(
-            self._s, self._armed, self.interlock, self._spool_desired, self._roll_in, self._pitch_in,
+            self._s, self.armed, self.interlock, self._spool_desired, self._roll_in, self._pitch_in,
             self._yaw_in, self._throttle_in, self._throttle_avg_max, self._throttle_filter_hz, batt_voltage_v,
             self.dt if dt is None else dt)
         self.pwm = pwm = [p0, p1, p2, p3]

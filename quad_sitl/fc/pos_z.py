@@ -223,7 +223,7 @@ class PosControlZ:
         (thr, self.pos_target, self.accel_target, info.target, info.actual, info.error, info.P, info.I, info.D,
          info.FF, info.DFF, info.limit, info.PD_limit, info.reset, info.I_term_set) = K.update_z(
             self._s, est.alt_m, est.climb_m_s, est.accel_ef_z, self.pos_target, self.vel_desired,
-            self.accel_desired, self.speed_up, self.speed_down, self.accel_max, motors._throttle_hover,
+            self.accel_desired, self.speed_up, self.speed_down, self.accel_max, motors.get_throttle_hover(),
             lim_lo, lim_hi, not self._slew)
         if self._slew:
             thr = self._update_pids_slew(est, motors, lim_lo, lim_hi)
@@ -273,6 +273,11 @@ class PosControlZ:
         return 1.0 if 1.0 < r else r
 
     # --- telemetry (CTUN / PIDA) ------------------------------------------------------------------
+    def fill_telemetry(self, t) -> None:
+        t.acc_z_des = self.accel_target * 0.01
+        t.des_alt_m = t.target_alt_m = self.pos_target * 0.01
+        t.des_climb_m_s = self.vel_desired * 0.01
+
     @property
     def des_alt_m(self) -> float:
         return self.pos_target * 0.01

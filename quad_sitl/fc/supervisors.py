@@ -2,10 +2,9 @@
 events.cpp, crash_check.cpp).
 
 A mixin of ``FlightController`` (controller.py): the methods use its state (``rc``, ``arming``,
-``attitude``, ``motors``, ``land``, ``est``, ``mode`` ...). ``update`` decides each check's usual
-outcome itself (nothing to do, a timer reset) and calls the method only when it may act; the
-auto-armed flag, Copter::update_throttle_mix and update_throttle_hover are written out in
-``update``. Parameters they read every tick are cached by ``FlightController._load_cfg``.
+``attitude``, ``motors``, ``land``, ``est``, ``mode`` ...). Each check tests its usual outcome
+(nothing to do, a timer reset) first. Parameters they read every tick are cached by
+``FlightController._load_cfg``.
 """
 
 from __future__ import annotations
@@ -15,6 +14,8 @@ import math
 from mavlink_defs import modes as M
 from mavlink_defs.log_formats import LogErrorSubsystem
 from quad_sitl.fc.arming import SEV_CRITICAL, SEV_WARNING
+from quad_sitl.fc.control_math import RAD2DEG
+from quad_sitl.fc.land_detector import LARGE_ANGLE_ERROR_DEG, LARGE_ANGLE_REQUEST_DEG
 
 SEV_EMERGENCY = 0
 CRASH_TRIGGER_S = 2.0          # CRASH_CHECK_TRIGGER_SEC
@@ -32,7 +33,6 @@ FS_THR_ACTIONS = {0: FS_ACT_NONE, 1: FS_ACT_RTL, 2: FS_ACT_RTL, 3: FS_ACT_LAND, 
                   5: FS_ACT_SMARTRTL_OR_LAND, 6: FS_ACT_AUTO_LAND_START_OR_RTL, 7: FS_ACT_BRAKE_OR_LAND}
 ERR_OCCURRED, ERR_RESOLVED, ERR_CRASH = 1, 0, 1
 FLT_EPSILON = 1.1920929e-07  # cm/s: the climb target must be exactly zero to learn the hover throttle
-RAD2DEG = 180.0 / math.pi    # x * RAD2DEG == math.degrees(x), bit for bit, without the call
 HOVER_LEARN_MAX_TILT = math.radians(5.0)
 
 
@@ -40,12 +40,54 @@ class Supervisors:
     __slots__ = ()
 
     # --- supervisors ---------------------------------------------------------------------------------
+    def _update_auto_armed(self) -> None:
+        """Copter::update_auto_armed: set once armed with the throttle up; cleared on disarm,
+        and by a zero throttle in a manual-throttle mode (not in radio failsafe)."""
+        armed, rc = self.arming.armed, self.rc
+        if self.auto_armed:
+            if not armed or (self.mode.has_manual_throttle and rc.throttle_zero and not self.failsafe_radio):
+                self.auto_armed = False
+        elif armed and not rc.throttle_zero:
+            self.auto_armed = True
+
+    def _update_throttle_mix(self, lean_deg: float, err_deg: float, acc_len: float) -> None:
+        """Copter::update_throttle_mix: favour attitude on the ground and while manoeuvring."""
+        att, mode = self.attitude, self.mode
+        if not self.arming.armed or self.land.land_complete:
+            att.set_throttle_mix_min()
+        elif mode.has_manual_throttle:
+            if self.rc.throttle_in <= 0:
+                att.set_throttle_mix_min()
+            else:
+                att.set_throttle_mix_man()
+        else:
+            pz = self.pos_z
+            if ((lean_deg > LARGE_ANGLE_REQUEST_DEG and not mode.is_landing) or err_deg > LARGE_ANGLE_ERROR_DEG
+                    or acc_len > LAND_CHECK_ACCEL_MOVING or pz.vel_desired >= 0.0):
+                att.set_throttle_mix_max(pz.vel_z_control_ratio)
+            else:
+                att.set_throttle_mix_min()
+
+    def _update_throttle_hover(self) -> None:
+        """Copter::update_throttle_hover: learn the hover throttle in level, steady flight with a
+        zero climb target, armed and flying in an altitude-controlled mode."""
+        if not self.arming.armed or self.land.land_complete or self.mode.has_manual_throttle:
+            return
+        # (abs(x) < c written as -c < x < c; the climb target is tested as a float32 is_zero)
+        vel_desired = self.pos_z.vel_desired
+        if vel_desired >= FLT_EPSILON or vel_desired <= -FLT_EPSILON:
+            return
+        est, motors, tilt = self.est, self.motors, HOVER_LEARN_MAX_TILT
+        if (motors.get_throttle() > 0.0 and -0.6 < est.climb_m_s < 0.6
+                and -tilt < est.roll < tilt and -tilt < est.pitch < tilt):
+            motors.update_throttle_hover(self.dt)
+
     def _stick_arming(self, dt: float) -> None:
         """arm_motors_check: throttle down + full right yaw 2 s arms, full left 2 s disarms."""
         rudder = self._arming_rudder
         rc = self.rc
         yaw = rc.yaw_in
-        if rudder == 0 or rc.throttle_in > 0 or rc.no_input() or abs(yaw) <= 4000:
+        if rc.throttle_in > 0 or -4000 <= yaw <= 4000 or rudder == 0 or rc.no_input():
             self._stick_arm_t = 0.0
             return
         if yaw < 0 and (rudder != 2 or (not self.mode.has_manual_throttle and not self.land_complete)):
@@ -121,7 +163,9 @@ class Supervisors:
     def _battery_failsafe_check(self, dt: float) -> None:
         """AP_BattMonitor low/critical voltage for BATT_LOW_TIMER s -> BATT_FS_*_ACT (while armed)."""
         p = self.params
-        if not self.arming.armed or self._batt_monitor == 0 or self.failsafe_battery == 2:
+        # (at or above both thresholds both timers are zero: the usual case, tested first)
+        if (self.batt_voltage_v >= self._batt_fs_volt or not self.arming.armed or self._batt_monitor == 0
+                or self.failsafe_battery == 2):
             self._batt_low_t = self._batt_crt_t = 0.0
             return
         v, timer = self.batt_voltage_v, self._batt_low_timer
@@ -152,8 +196,8 @@ class Supervisors:
     def _crash_check(self, dt: float, err_deg: float | None = None, acc_len: float | None = None) -> None:
         """Lean > 15 deg, attitude error > 30 deg, not accelerating, for 2 s -> disarm.
         ``err_deg``, ``acc_len``: this tick's attitude error and filtered accel if known."""
-        if (not self.arming.armed or self.land.land_complete or self._fs_crash_check == 0
-                or self.mode.number in (M.ACRO, M.FLIP)):
+        if ((err_deg is not None and err_deg <= CRASH_ANGLE_DEVIATION_DEG) or not self.arming.armed
+                or self.land.land_complete or self._fs_crash_check == 0 or self.mode.number in (M.ACRO, M.FLIP)):
             self._crash_t = 0.0
             return
         acc = self.land.accel_filt_length if acc_len is None else acc_len

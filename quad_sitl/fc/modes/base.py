@@ -160,11 +160,11 @@ class Mode:
     def get_alt_hold_state(self, fc, target_climb_rate: float) -> int:
         """Mode::get_alt_hold_state: where an altitude-holding mode is in its ground/air cycle."""
         m = fc.motors
-        if m._armed and fc.auto_armed and not self.takeoff.running and not fc.land.land_complete:
+        if m.armed and fc.auto_armed and not self.takeoff.running and not fc.land.land_complete:
             # flying, the usual case (takeoff.triggered needs land_complete)
             m.set_desired_spool_state(DesiredSpoolState.THROTTLE_UNLIMITED)
             return AltHoldState.FLYING
-        if not m._armed:                        # (m.armed, fc.land_complete: property reads
+        if not m.armed:
             m.set_desired_spool_state(DesiredSpoolState.SHUT_DOWN)
             st = m.spool_state
             if st == SpoolState.SHUT_DOWN:
