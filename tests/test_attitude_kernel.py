@@ -1,12 +1,12 @@
 """The compiled attitude and rate-PID kernels against their references, bit for bit.
 
-* ``ArrayPid`` (state in a kernel array, updated by ``pid_kernel.pid_update``) against the
-  Python ``Pid`` on recorded input sequences: filters, slew limiter, PD limit, anti-windup,
-  resets, integrator set/relax, a dt change.
+* ``Pid`` (state in a kernel array, updated by ``pid_kernel.pid_update``) on recorded input
+  sequences: filters, slew limiter, PD limit, anti-windup, resets, integrator set/relax, a dt
+  change;
 * ``AttitudeControl`` driven through every input entry point, the heading and thrust-error
-  branches, feed-forward off, rate limits, landed gain reduction and resets: the compiled
-  kernels (this process) against the same kernels as plain Python (a subprocess with
-  QUAD_SITL_NO_JIT=1), every value compared by repr.
+  branches, feed-forward off, rate limits, landed gain reduction and resets;
+both: the compiled kernels (this process) against the same kernels as plain Python (a
+subprocess with QUAD_SITL_NO_JIT=1), every value compared by repr.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from pathlib import Path
 import pytest
 
 from quad_sitl import jit
-from quad_sitl.fc.pid import ArrayPid, Pid
+from quad_sitl.fc.pid import Pid
 
 ROOT = Path(__file__).resolve().parents[1]
 PID_FIELDS = ("target", "actual", "error", "P", "I", "D", "FF", "DFF", "Dmod", "slew_rate", "flags")
@@ -54,43 +54,44 @@ def _pid_step(pid, k, rng):
             info.I_term_set, *(getattr(info, f) for f in PID_FIELDS))
 
 
-@pytest.mark.parametrize("gains", [
+PID_GAINS = [
     dict(kp=0.135, ki=0.135, kd=0.0036, imax=0.5, filt_t_hz=20.0, filt_d_hz=20.0),
     dict(kp=1.0, ki=2.0, kd=0.01, ff=0.2, imax=0.3, filt_e_hz=2.5, slew_max=2.0, kdff=0.01, pdmax=0.4),
     dict(kp=0.3, ki=0.0, kd=0.02, filt_t_hz=5.0, filt_e_hz=10.0, filt_d_hz=30.0, slew_max=5.0, slew_tau=0.5),
-])
-def test_array_pid_matches_python_pid(gains):
-    ref, pid = Pid(**gains), ArrayPid()
-    for k, v in gains.items():
-        setattr(pid, {"ff": "kff", "slew_max": "slew_max", "pdmax": "kpdmax"}.get(k, k), v)
-    if "slew_tau" in gains:
-        from quad_sitl.fc import pid_kernel as pk
-        pid._s[pid._b + pk.STAU] = gains["slew_tau"]
-    rng_a, rng_b = random.Random(5), random.Random(5)
-    dmods, flags = set(), set()
-    for k in range(2000):
-        a, b = _pid_step(ref, k, rng_a), _pid_step(pid, k, rng_b)
-        assert repr(a) == repr(b), (k, a, b)
-        dmods.add(a[-3])
-        flags.add(a[-1])
-    assert flags >= {0, 1, 4, 8}                    # the branches ran
-    if gains.get("slew_max"):
-        assert min(dmods) < 0.9
+]
 
 
-def test_array_pid_loads_params_like_pid():
+def pid_traces() -> list[list[str]]:
+    """Per gain set: the repr of the 2000 steps of the scripted PID exercise."""
+    out = []
+    for gains in PID_GAINS:
+        pid, rng = Pid(**gains), random.Random(5)
+        out.append([repr(_pid_step(pid, k, rng)) for k in range(2000)])
+    return out
+
+
+@pytest.mark.parametrize("n", range(len(PID_GAINS)))
+def test_pid_exercise_runs_every_branch(n):
+    pid, rng = Pid(**PID_GAINS[n]), random.Random(5)
+    rows = [_pid_step(pid, k, rng) for k in range(2000)]
+    assert {r[-1] for r in rows} >= {0, 1, 4, 8}            # limit, reset, I set flags all seen
+    dmod = min(r[-3] for r in rows)
+    assert (dmod < 0.9) == bool(PID_GAINS[n].get("slew_max"))
+    assert any(r[6] for r in rows) == bool(PID_GAINS[n].get("pdmax"))     # PD sum limit
+    assert all(type(x) is float for x in rows[-1][:5])
+
+
+def test_pid_loads_params():
     from quad_sitl.params.store import ParamStore
     p = ParamStore()
     p.set("ATC_RAT_RLL_P", 0.2)
     p.set("ATC_RAT_RLL_SMAX", 3.0)
-    a, b = Pid(), ArrayPid()
-    for pid in (a, b):
-        pid.load(p, "ATC_RAT_RLL_")
-        pid.load(p, "PSC_VELZ_", {"FLTT": 4.0})          # names the store lacks: the defaults
-    names = ("kp", "ki", "kd", "kff", "imax", "filt_t_hz", "filt_e_hz", "filt_d_hz", "slew_max", "kdff",
-             "kpdmax")
-    assert [getattr(b, n) for n in names] == [getattr(a, n) for n in names]
-    assert b.filt_t_hz == 4.0 and type(b.kp) is float
+    pid = Pid()
+    pid.load(p, "ATC_RAT_RLL_")
+    assert (pid.kp, pid.slew_max, pid.filt_d_hz) == (0.2, 3.0, 20.0)
+    pid.load(p, "PSC_VELZ_", {"FLTT": 4.0})          # names the store lacks: the defaults
+    assert (pid.kp, pid.imax, pid.filt_t_hz) == (float(p.get("PSC_VELZ_P")), float(p.get("PSC_VELZ_IMAX")), 4.0)
+    assert type(pid.kp) is float
 
 
 # --- the attitude controller, compiled vs plain Python ------------------------------------------
@@ -144,7 +145,7 @@ def attitude_trace() -> list[str]:
         att.set_throttle_out(0.45, True, 2.0)
         pids = tuple(tuple(getattr(pid.info, f) for f in PID_FIELDS) for pid in (att.pid_roll, att.pid_pitch,
                                                                                   att.pid_yaw))
-        rpy = (m._roll_in, m._pitch_in, m._yaw_in)
+        rpy = m.get_rpy()
         err_max = max(err_max, att.get_att_error_angle_rad())
         out.append(repr((rpy, att.get_att_target_euler_rad(), att.rate_target_rad_s, att.attitude_target,
                          att.euler_rate_target, att.get_att_error_angle_rad(), att.get_thrust_angle_rad(),
@@ -160,7 +161,8 @@ def test_compiled_attitude_kernels_match_plain_python():
                PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
     res = subprocess.run([sys.executable, __file__], capture_output=True, text=True, env=env, timeout=300)
     assert res.returncode == 0, res.stderr
-    plain = json.loads(res.stdout)
+    plain, plain_pids = json.loads(res.stdout)
+    assert plain_pids == pid_traces()
     assert len(plain) == len(compiled)
     for k, (a, b) in enumerate(zip(compiled, plain)):
         assert a == b, f"tick {k}:\n compiled {a}\n plain    {b}"
@@ -170,4 +172,4 @@ def test_compiled_attitude_kernels_match_plain_python():
 
 
 if __name__ == "__main__":
-    print(json.dumps(attitude_trace()[0]))
+    print(json.dumps([attitude_trace()[0], pid_traces()]))

@@ -251,39 +251,6 @@ def test_fc_golden_trace(name):
     assert facts == pytest.approx(ref_facts)
 
 
-def test_quad_mixer_matches_the_loop_version():
-    """quad_sitl.fc.mixer_quad (four motors written out) is bit-identical to MotorsMatrix's
-    loop versions, saturation and yaw-headroom cases included."""
-    import random
-
-    from quad_sitl.fc.mixer_quad import check_for_failed_motor_quad, output_armed_stabilizing_quad
-    from quad_sitl.fc.motors import MotorsMatrix
-    from quad_sitl.params.store import ParamStore
-
-    rng = random.Random(3)
-    fields = ("thrust_rpyt_out", "_thrust_filt", "_throttle_out", "limit_roll_pitch", "limit_yaw",
-              "limit_throttle_lower", "limit_throttle_upper", "thrust_balanced")
-    for frame in ("quad_x", "quad_plus"):
-        a, b = MotorsMatrix(ParamStore(), frame), MotorsMatrix(ParamStore(), frame)
-        for i in range(3000):
-            vals = dict(_roll_in=rng.uniform(-1.5, 1.5) * (i % 3 != 0), _pitch_in=rng.uniform(-1.5, 1.5),
-                        _yaw_in=rng.uniform(-1.5, 1.5) * (i % 5 != 0), _throttle_filter=rng.uniform(-0.1, 1.1),
-                        _throttle_avg_max=rng.uniform(-0.1, 1.1), _throttle_thrust_max=rng.uniform(0.0, 1.0),
-                        thrust_balanced=rng.random() < 0.7)
-            for m in (a, b):
-                for k, v in vals.items():
-                    setattr(m, k, v)
-                m.thr_lin.lift_max = 0.8 + 0.2 * (i % 2)
-                m.limit_roll_pitch = m.limit_yaw = m.limit_throttle_lower = m.limit_throttle_upper = False
-            a.output_armed_stabilizing()
-            a._check_for_failed_motor(0.0025)
-            output_armed_stabilizing_quad(b)
-            check_for_failed_motor_quad(b, 1.0 / (1.0 + 0.5 / 0.0025))
-            for f in fields:
-                va, vb = getattr(a, f), getattr(b, f)
-                assert repr(va) == repr(vb), (frame, i, f, va, vb)
-
-
 def _rand_q(rng):
     q = [rng.gauss(0.0, 1.0) for _ in range(4)]
     n = math.sqrt(sum(x * x for x in q))
@@ -296,7 +263,6 @@ def test_inlined_kernels_match_the_helper_compositions():
     import random
 
     from quad_sitl.fc import control_math as cm
-    from quad_sitl.fc.thrust_linear import ThrustLinearization
 
     rng = random.Random(11)
     for i in range(4000):
@@ -340,13 +306,6 @@ def test_inlined_kernels_match_the_helper_compositions():
         w = cm.ang_vel_limit(*cm.euler_rate_to_ang_vel(er, ep, erx, ery, erz), *rmax)
         e = cm.ang_vel_to_euler_rate(er, ep, *w)
         assert repr(got) == repr((w, e if e is not None else (erx, ery, erz))), i
-    # thrust_to_actuator_list == thrust_to_actuator per motor
-    for expo in (0.65, 0.0, -0.3, 1.0):
-        for vmax in (0.0, 12.6):
-            tl = ThrustLinearization(expo, 0.15, 0.95, vmax, 10.0)
-            tl.update_lift_max_from_batt_voltage(11.7, 0.0025)
-            ts = [rng.uniform(-0.2, 1.2) for _ in range(4)]
-            assert repr(tl.thrust_to_actuator_list(ts)) == repr([tl.thrust_to_actuator(t) for t in ts])
 
 
 def test_cached_lean_angles_match_rc_input_to_roll_pitch():

@@ -215,8 +215,7 @@ def test_mixer_saturation_sets_limits_and_keeps_the_ratio():
 
 # --- thrust linearisation -----------------------------------------------------------------------
 def test_thrust_linearisation_round_trip():
-    m = MotorsMatrix(store())
-    tl = m.thr_lin
+    tl = MotorsMatrix(store())
     e, smin, smax = 0.65, 0.15, 0.95
     for x in [0.0, 0.05, 0.2, 0.38, 0.6, 0.9, 1.0]:
         a = tl.thrust_to_actuator(x)
@@ -240,7 +239,7 @@ def test_voltage_compensation_raises_output_at_low_voltage():
     # what the FC assumes the motor makes at that voltage equals the thrust asked for:
     # T = (1-e) u + e u^2 with u = throttle * V/Vmax
     x = 0.4
-    a = low.thr_lin.thrust_to_actuator(x * low.thr_lin.get_compensation_gain())
+    a = low.thrust_to_actuator(x * low.get_compensation_gain())
     u = (a - 0.15) / 0.8 * low.bat_volt_filt
     assert 0.35 * u + 0.65 * u * u == pytest.approx(x, abs=1e-6)
     # below 0.6 * MAX the compensation saturates

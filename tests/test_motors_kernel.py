@@ -1,5 +1,5 @@
 """The compiled motor output kernel (quad_sitl.fc.motors_kernel): bit-identical to the same
-source run as plain Python (QUAD_SITL_NO_JIT=1), and consistent with ThrustLinearization."""
+source run as plain Python (QUAD_SITL_NO_JIT=1), and consistent with its thrust linearisation."""
 
 from __future__ import annotations
 
@@ -47,7 +47,7 @@ def drive(seed: int, overrides: dict, ticks: int = 3000):
         volts += rng.gauss(0.0, 0.05)
         pwm = m.output(volts, 0.0025)
         seen.add(m.spool_state)
-        rows.append(repr((pwm, [getattr(m, f) for f in FIELDS], m.thr_lin.lift_max, m.thr_lin.batt_voltage_filt)))
+        rows.append(repr((pwm, [getattr(m, f) for f in FIELDS], m.lift_max, m.bat_volt_filt)))
     return rows, seen
 
 
@@ -93,9 +93,8 @@ def test_actuator_and_pwm_follow_the_thrust_linearisation():
     for _ in range(800):
         pwm = m.output(11.1, 0.0025)
     assert m.spool_state == SpoolState.THROTTLE_UNLIMITED
-    tl = m.thr_lin
-    assert 0.85 < tl.batt_voltage_filt < 0.95 and tl.lift_max < 1.0
-    want = [tl.thrust_to_actuator(t) for t in m.thrust_rpyt_out]
+    assert 0.85 < m.bat_volt_filt < 0.95 and m.lift_max < 1.0
+    want = [m.thrust_to_actuator(t) for t in m.thrust_rpyt_out]
     assert repr(m.actuator) == repr(want)
     assert repr(pwm) == repr([1000.0 + 1000.0 * a for a in want])
-    assert sum(m.thrust_rpyt_out) == pytest.approx(4 * 0.45 / tl.lift_max, rel=1e-12)
+    assert sum(m.thrust_rpyt_out) == pytest.approx(4 * 0.45 / m.lift_max, rel=1e-12)

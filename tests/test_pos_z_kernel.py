@@ -1,9 +1,10 @@
-"""The compiled Z controller kernel (quad_sitl.fc.pos_z_kernel): its PID arithmetic is
-bit-identical to quad_sitl.fc.pid.Pid, and the compiled kernel to the same source run as
-plain Python (QUAD_SITL_NO_JIT=1)."""
+"""The compiled Z controller kernel (quad_sitl.fc.pos_z_kernel, its PIDs pid_kernel's, slew
+limiter included): a seeded, recorded drive of PosControlZ, compiled against the same source
+run as plain Python (QUAD_SITL_NO_JIT=1)."""
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import random
 
@@ -11,42 +12,11 @@ import pytest
 from test_motors_kernel import digest_without_jit
 
 from quad_sitl import jit
-from quad_sitl.fc import pos_z_kernel as K
-from quad_sitl.fc.pid import Pid
 from quad_sitl.fc.pos_z import PosControlZ
 from quad_sitl.params.store import ParamStore
 
-INFO = ("target", "actual", "error", "P", "I", "D", "FF", "DFF", "limit", "PD_limit", "reset", "I_term_set")
-
-
-@pytest.mark.parametrize("gains", [dict(kp=5.0, imax=1000.0, filt_e_hz=5.0, filt_d_hz=5.0),
-                                   dict(kp=0.5, ki=0.7, kd=0.2, ff=0.1, imax=300.0, filt_t_hz=5.0,
-                                        filt_e_hz=20.0, filt_d_hz=10.0, kdff=0.01, pdmax=40.0)])
-def test_kernel_pid_matches_pid_update_all(gains):
-    rng = random.Random(2)
-    pid = Pid(**gains)
-    s = K.new_state(K.PID_SIZE)
-    s[K.KP], s[K.KI], s[K.KD], s[K.KFF] = pid.kp, pid.ki, pid.kd, pid.kff
-    s[K.KDFF], s[K.IMAX], s[K.PDMAX] = pid.kdff, pid.imax, pid.kpdmax
-    s[K.FLT_T], s[K.FLT_E], s[K.FLT_D] = pid.filt_t_hz, pid.filt_e_hz, pid.filt_d_hz
-    s[K.RESET] = 1.0
-    limited = 0
-    for i in range(4000):
-        if i % 997 == 500:                                   # what init_z_controller does
-            pid.reset_filter()
-            pid.set_integrator(rng.uniform(-500.0, 500.0))
-            s[K.RESET], s[K.INTEG], s[K.I_SET] = 1.0, pid.get_i(), 1.0
-        target, meas = rng.gauss(0.0, 200.0), rng.gauss(0.0, 200.0)
-        dt = 0.0025 if i % 50 else rng.choice((0.0, 0.002))
-        limit = rng.random() < 0.2
-        limited += limit
-        want = pid.update_all(target, meas, dt, limit)
-        got = K._pid_update(s, 0, target, meas, dt, limit)
-        assert repr(float(got)) == repr(want), i
-        assert [float(s[k]) for _, k in K.INFO_FIELDS] == [float(getattr(pid.info, f)) for f in INFO], i
-        assert repr(float(s[K.INTEG])) == repr(pid.get_i()) and repr(float(s[K.ERROR])) == repr(pid.error)
-    assert limited > 500
-    assert (pid.get_i() != 0.0) == (pid.ki != 0.0)
+INFO = ("target", "actual", "error", "P", "I", "D", "FF", "DFF", "limit", "PD_limit", "reset", "I_term_set",
+        "flags")
 
 
 class _Est:
@@ -103,7 +73,8 @@ def test_outputs_are_python_floats_and_the_slew_limiter_acts():
     for smax in (0.0, 40.0):
         rows, z = drive(0, smax)
         assert "np." not in "".join(rows)
-        assert (z.accel_pid.info.slew_rate != 0.0) == (smax > 0.0)      # the Pid path ran
+        assert (z.accel_pid.info.slew_rate != 0.0) == (smax > 0.0)      # the slew limiter ran
+        assert (min(ast.literal_eval(r)[-2] for r in rows) < 1.0) == (smax > 0.0)   # and cut P+D (Dmod)
         assert 0.0 < z.vel_z_control_ratio <= 1.0 and abs(z.throttle_out - 0.35) < 0.5
 
 

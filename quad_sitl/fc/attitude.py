@@ -25,7 +25,7 @@ import math
 from quad_sitl.fc import attitude_kernel as ak
 from quad_sitl.fc import pid_kernel as pk
 from quad_sitl.fc.control_math import Q_IDENTITY, RAD2DEG, ang_vel_to_euler_rate, inv_sqrt_controller, q_to_euler
-from quad_sitl.fc.pid import ArrayPid
+from quad_sitl.fc.pid import Pid
 
 _rad = math.radians
 _sin, _cos, _sqrt, _acos, _asin, _atan2 = math.sin, math.cos, math.sqrt, math.acos, math.asin, math.atan2
@@ -115,7 +115,7 @@ class AttitudeControl:
         self._rate_s = rs = pk.new_state(pk.RATE_STATE_SIZE)
         self.dt = dt
         self.pid_roll, self.pid_pitch, self.pid_yaw = (
-            ArrayPid(rs, b, pk.RATE_INFO + i * pk.INFO_SIZE) for i, b in enumerate(pk.RATE_PID_BASES))
+            Pid(rs, b, pk.RATE_INFO + i * pk.INFO_SIZE) for i, b in enumerate(pk.RATE_PID_BASES))
         self._rate_infos = (self.pid_roll.info, self.pid_pitch.info, self.pid_yaw.info)
         self._rate_info_values = pk.slice_reader(rs, pk.RATE_INFO, pk.RATE_INFO + 3 * pk.INFO_SIZE)
         self.use_sqrt_controller = True

@@ -7,6 +7,14 @@ throttle filter -> battery compensation (lift_max) -> spool logic -> mixer
 (``output_armed_stabilizing``, sets the ``limit_*`` flags for the I-term anti-windup) ->
 thrust linearisation -> PWM list (motor order 1..4).
 
+Thrust linearisation and battery-voltage compensation (AP_Motors_Thrust_Linearization.cpp):
+each motor's thrust, as a fraction of the full-battery maximum, is taken to follow
+``T = (1 - a) u + a u^2`` with ``u = throttle * V/Vmax`` and ``a = MOT_THST_EXPO``, the throttle
+spanning MOT_SPIN_MIN..MOT_SPIN_MAX of the output range; V/Vmax is the battery voltage clamped to
+[MOT_BAT_VOLT_MIN (>= 0.6 MAX), MOT_BAT_VOLT_MAX], over MAX, low-passed at 0.5 Hz (``bat_volt_filt``),
+and ``lift_max = (V/Vmax)(1 - a) + a (V/Vmax)^2``. The formulas are motors_kernel's
+(``thrust_to_actuator``, ``actuator_to_thrust``, ``update_lift_max``), run by ``output``.
+
 Quad X (AP_MotorsMatrix setup_quad_matrix, MOTOR_FRAME_TYPE_X): MOT_1 +45 deg (front right,
 CCW), MOT_2 -135 (rear left, CCW), MOT_3 -45 (front left, CW), MOT_4 +135 (rear right, CW);
 roll factor cos(angle+90), pitch factor cos(angle), yaw +1 CCW / -1 CW, then normalised to
@@ -18,8 +26,6 @@ from __future__ import annotations
 import math
 
 from quad_sitl.fc import motors_kernel as K
-from quad_sitl.fc.mixer_quad import check_for_failed_motor_quad
-from quad_sitl.fc.thrust_linear import ThrustLinearization
 
 THST_HOVER_MIN = 0.125          # AP_MOTORS_THST_HOVER_MIN
 THST_HOVER_MAX = 0.6875         # AP_MOTORS_THST_HOVER_MAX
@@ -52,7 +58,7 @@ class MotorsMatrix:
     # The numeric state lives in ``_s`` (motors_kernel layout); the attributes the other FC
     # components read or write every tick are plain slots, mirrored from the kernel's result.
     __slots__ = ("params", "frame", "dt", "roll_factor", "pitch_factor", "yaw_factor", "test_order",
-                 "num_motors", "thr_lin", "_s", "_roll_in", "_pitch_in", "_yaw_in", "_throttle_in",
+                 "num_motors", "lift_max", "bat_volt_filt", "_s", "_roll_in", "_pitch_in", "_yaw_in", "_throttle_in",
                  "_throttle_avg_max", "_throttle_filter", "_throttle_filter_hz", "_throttle_out", "armed",
                  "interlock", "_spool_desired", "spool_state", "_throttle_thrust_max", "thrust_balanced",
                  "th_limit", "limit_roll_pitch", "limit_yaw", "limit_throttle_lower", "limit_throttle_upper",
@@ -73,7 +79,7 @@ class MotorsMatrix:
         self.test_order = [o for _, _, o in geo]
         self.num_motors = len(geo)
         assert self.num_motors == K.NUM_MOTORS, "the output kernel is written for quads"
-        self.thr_lin = ThrustLinearization()
+        self.lift_max = self.bat_volt_filt = 1.0     # (mirrored from the kernel state every output)
         s = self._s = K.new_state(K.SIZE)
         s[K.ROLL_F:K.ROLL_F + 4] = self.roll_factor
         s[K.PITCH_F:K.PITCH_F + 4] = self.pitch_factor
@@ -106,9 +112,6 @@ class MotorsMatrix:
         params = self.params
         self._pver = params.version
         p = lambda name: float(params.get(name))       # noqa: E731
-        tl = self.thr_lin
-        tl.configure(p("MOT_THST_EXPO"), p("MOT_SPIN_MIN"), p("MOT_SPIN_MAX"),
-                     p("MOT_BAT_VOLT_MAX"), p("MOT_BAT_VOLT_MIN"))
         self.spin_arm = p("MOT_SPIN_ARM")
         self.pwm_min, self.pwm_max = p("MOT_PWM_MIN"), p("MOT_PWM_MAX")
         self.yaw_headroom = p("MOT_YAW_HEADROOM") * 0.001
@@ -125,8 +128,9 @@ class MotorsMatrix:
             self._hover_param = hover
             self._throttle_hover = hover
         s = self._s
-        s[K.SPIN_ARM], s[K.SPIN_MIN], s[K.SPIN_MAX], s[K.EXPO] = self.spin_arm, tl.spin_min, tl.spin_max, tl.expo
-        s[K.VBAT_MAX], s[K.VBAT_MIN] = tl.batt_voltage_max, tl.batt_voltage_min
+        s[K.SPIN_ARM], s[K.SPIN_MIN], s[K.SPIN_MAX] = self.spin_arm, p("MOT_SPIN_MIN"), p("MOT_SPIN_MAX")
+        s[K.EXPO] = max(-1.0, min(1.0, p("MOT_THST_EXPO")))
+        s[K.VBAT_MAX], s[K.VBAT_MIN] = p("MOT_BAT_VOLT_MAX"), p("MOT_BAT_VOLT_MIN")
         s[K.PWM_MIN], s[K.PWM_MAX], s[K.YAW_HEADROOM] = self.pwm_min, self.pwm_max, self.yaw_headroom
         s[K.SPOOL_TIME], s[K.SPOOL_DN_TIME] = self.spool_time, self.spool_down_time
         s[K.SAFE_TIME], s[K.SAFE_DISARM] = self.safe_time, float(self.safe_disarm)
@@ -193,12 +197,22 @@ class MotorsMatrix:
         return self._throttle_thrust_max
 
     def get_lift_max(self) -> float:
-        return self.thr_lin.lift_max
+        return self.lift_max
 
-    # MOTB: LiftMax, BatVolt (filtered battery voltage / MOT_BAT_VOLT_MAX, 1 with compensation off),
-    # ThLimit (``th_limit``), ThrAvMax, ThrOut (``throttle_out``), FailFlags
-    lift_max = property(lambda self: self.thr_lin.lift_max)
-    bat_volt_filt = property(lambda self: self.thr_lin.batt_voltage_filt)
+    def get_compensation_gain(self) -> float:
+        """1/lift_max: scales the mixer inputs so attitude gains hold as the battery sags."""
+        return K.compensation_gain(self.lift_max)
+
+    def thrust_to_actuator(self, thrust: float) -> float:
+        """Actuator (0..1 of the output range) for a thrust demand (0..1), at the current battery."""
+        return K.thrust_to_actuator(self._s, float(thrust))
+
+    def actuator_to_thrust(self, actuator: float) -> float:
+        return K.actuator_to_thrust(self._s, float(actuator))
+
+    # MOTB: LiftMax (``lift_max``), BatVolt (``bat_volt_filt``: filtered battery voltage /
+    # MOT_BAT_VOLT_MAX, 1 with compensation off), ThLimit (``th_limit``), ThrAvMax, ThrOut
+    # (``throttle_out``), FailFlags
     throttle_avg_max = property(lambda self: self._throttle_avg_max)
     throttle_out = property(lambda self: self._throttle_out)
 
@@ -207,9 +221,8 @@ class MotorsMatrix:
         t.rate_out_x, t.rate_out_y, t.rate_out_z = self._roll_in, self._pitch_in, self._yaw_in
         t.thr_out = self._throttle_filter
         t.thr_hover = self.get_throttle_hover()
-        tl = self.thr_lin
-        t.lift_max = tl.lift_max
-        t.bat_volt_filt_v = tl.batt_voltage_filt
+        t.lift_max = self.lift_max
+        t.bat_volt_filt_v = self.bat_volt_filt
         t.th_limit = self.th_limit
         t.thr_av_max = self._throttle_avg_max
         t.thr_out_motors = self._throttle_out
@@ -242,29 +255,24 @@ class MotorsMatrix:
         """One tick: returns the 4 motor PWM values (us), motor order 1..4."""
         if self.params.version != self._pver:
             self._refresh()
-        tl = self.thr_lin
         (p0, p1, p2, p3, self._throttle_filter, self._throttle_out, self._throttle_thrust_max, self.spool_state,
          self._spool_desired, self.limit_roll_pitch, self.limit_yaw, self.limit_throttle_lower,
-         self.limit_throttle_upper, tl.lift_max, tl.batt_voltage_filt, self.thrust_balanced) = K.output_step(
+         self.limit_throttle_upper, self.lift_max, self.bat_volt_filt, self.thrust_balanced) = K.output_step(
             self._s, self.armed, self.interlock, self._spool_desired, self._roll_in, self._pitch_in,
             self._yaw_in, self._throttle_in, self._throttle_avg_max, self._throttle_filter_hz, batt_voltage_v,
             self.dt if dt is None else dt)
         self.pwm = pwm = [p0, p1, p2, p3]
         return pwm
 
-    # the mixer and the failed-motor check alone, on the current attributes (tests, tools;
-    # ``output`` runs both inside its kernel)
+    # the mixer alone, on the current attributes (tests, tools; ``output`` runs it in its kernel)
     def output_armed_stabilizing(self) -> None:
         """The mixer: roll/pitch first, then as much yaw as fits (at least MOT_YAW_HEADROOM),
         RPY scaled down when it cannot fit, throttle moved to give RPY the room it needs."""
         (self._throttle_out, self.limit_roll_pitch, self.limit_yaw, self.limit_throttle_lower,
          self.limit_throttle_upper) = K.mix(
             self._s, self._roll_in, self._pitch_in, self._yaw_in, self._throttle_filter, self._throttle_avg_max,
-            self._throttle_thrust_max, self.thr_lin.lift_max, self.limit_roll_pitch, self.limit_yaw,
+            self._throttle_thrust_max, self.lift_max, self.limit_roll_pitch, self.limit_yaw,
             self.limit_throttle_lower, self.limit_throttle_upper)
-
-    def _check_for_failed_motor(self, dt: float) -> None:
-        check_for_failed_motor_quad(self, 1.0 / (1.0 + 0.5 / dt))
 
     def _floats(self, i: int) -> list:
         return [float(v) for v in self._s[i:i + self.num_motors]]

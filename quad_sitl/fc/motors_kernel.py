@@ -7,11 +7,11 @@ float64 array ``s`` (indices below) that the kernel updates in place; the inputs
 FC components write as plain attributes come in as arguments, and what they read comes back
 in one tuple (Python floats, ints and bools), which MotorsMatrix stores on itself.
 
-The arithmetic is the former pure-Python MotorsMatrix/ThrustLinearization code with the same
-operations in the same order (numba without fastmath is IEEE in source order), so the results
-are bit-identical (tests/test_fc_golden.py, tests/test_motors_kernel.py). Without numba the
-state is a list of Python floats (``new_state``): the same function runs as plain Python and
-nothing it returns is a numpy scalar.
+These are the only implementation of the mixer, the spool logic and the thrust linearisation
+(MotorsMatrix.thrust_to_actuator / actuator_to_thrust call the helpers here). Without numba
+the state is a list of Python floats (``new_state``): the same functions run as plain Python
+(QUAD_SITL_NO_JIT=1) with the same results, and nothing they return is a numpy scalar
+(tests/test_fc_golden.py, tests/test_motors_kernel.py).
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from quad_sitl import jit
 from quad_sitl.fc import control_math
 
 NUM_MOTORS = 4                 # every frame in motors.FRAMES is a quad
-BATT_VOLT_FILT_HZ = 0.5        # thrust_linear.BATT_VOLT_FILT_HZ
+BATT_VOLT_FILT_HZ = 0.5        # the battery-voltage filter of the compensation
 
 # spool states (motors.SpoolState / DesiredSpoolState)
 _SD, _GI, _SU, _TU, _SDN = 0, 1, 2, 3, 4
@@ -49,7 +49,8 @@ def new_state(size: int):
 
 
 def _update_lift_max(s, voltage_v, dt):
-    """ThrustLinearization.update_lift_max_from_batt_voltage."""
+    """Battery-voltage compensation: the 0.5 Hz filtered V/Vmax and the lift available at full
+    throttle (off, both 1, when MOT_BAT_VOLT_MAX <= 0, MIN >= MAX or V < MIN/4)."""
     vmax = s[VBAT_MAX]
     vmin = s[VBAT_MIN]
     if vmax <= 0.0 or vmin >= vmax or voltage_v < 0.25 * vmin:
@@ -143,7 +144,7 @@ def _mix(s, roll_in, pitch_in, yaw_in, thr_filter, avg_max_in, thr_max_in, lift,
     """AP_MotorsMatrix::output_armed_stabilizing: roll/pitch first, then as much yaw as fits (at
     least MOT_YAW_HEADROOM), RPY scaled down when it cannot fit, throttle moved to give RPY the
     room it needs. Writes s[RPYT..]; returns (throttle_out, the four limit flags)."""
-    comp = 1.0 / lift if lift > 0.0 else 1.0             # thr_lin.get_compensation_gain()
+    comp = _compensation_gain(lift)
     roll = roll_in * comp
     pitch = pitch_in * comp
     yaw = yaw_in * comp
@@ -228,8 +229,28 @@ def _check_for_failed_motor(s, alpha):
         s[BALANCED] = 1.0
 
 
+def _compensation_gain(lift):
+    """1/lift_max: the mixer's inputs scaled so attitude gains hold as the battery sags."""
+    return 1.0 / lift if lift > 0.0 else 1.0
+
+
+def _actuator_to_thrust(s, actuator):
+    """The inverse of ``_thrust_to_actuator`` (remove_thrust_curve_and_volt_scaling), clamped 0..1."""
+    f = s[BATT_FILT]
+    scale = 1.0 / f if f > 0.0 else 1.0
+    a = s[EXPO]
+    throttle = (actuator - s[SPIN_MIN]) / (s[SPIN_MAX] - s[SPIN_MIN])
+    if a == 0.0:
+        t = throttle / (s[LIFT_MAX] * scale)
+    else:
+        u = (throttle / scale) * 2.0 * a - (a - 1.0)
+        t = (u * u - (1.0 - a) * (1.0 - a)) / (4.0 * a * s[LIFT_MAX])
+    return 0.0 if t < 0.0 else 1.0 if t > 1.0 else t
+
+
 def _thrust_to_actuator(s, thrust):
-    """ThrustLinearization.thrust_to_actuator on the state's expo, lift_max and battery filter."""
+    """Thrust demand (clamped 0..1) -> actuator: the inverse thrust curve with the state's expo,
+    lift_max and battery filter, spread over MOT_SPIN_MIN..MOT_SPIN_MAX."""
     f = s[BATT_FILT]
     scale = 1.0 / f if f > 0.0 else 1.0
     a = s[EXPO]
@@ -302,11 +323,13 @@ def _output_step(s, armed, interlock, want, roll_in, pitch_in, yaw_in, throttle_
 
 # compiled bottom-up: a kernel calls only kernels
 _lowpass_alpha = jit.kernel(control_math.lowpass_alpha)
+compensation_gain = _compensation_gain = jit.kernel(_compensation_gain)
 _update_lift_max = jit.kernel(_update_lift_max)
 _spool_logic = jit.kernel(_spool_logic)
 mix = _mix = jit.kernel(_mix)
 check_for_failed_motor = _check_for_failed_motor = jit.kernel(_check_for_failed_motor)
-_thrust_to_actuator = jit.kernel(_thrust_to_actuator)
+thrust_to_actuator = _thrust_to_actuator = jit.kernel(_thrust_to_actuator)
+actuator_to_thrust = jit.kernel(_actuator_to_thrust)
 _slew = jit.kernel(_slew)
 _output_to_motors = jit.kernel(_output_to_motors)
 output_step = jit.kernel(_output_step)

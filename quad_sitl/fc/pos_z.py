@@ -13,10 +13,9 @@ Units are ArduPilot's: cm, cm/s, cm/s^2, up positive, so the default PSC_* gains
 The accel PID output is in 1/1000 of throttle per cm/s^2 error (PSC_ACCZ_IMAX 800 = 0.8
 throttle). The integrators stop growing when the motors report a throttle limit.
 
-The per-tick arithmetic runs compiled (quad_sitl.fc.pos_z_kernel) on the float64 state ``_s``:
-the PIDs' state lives there; ``vel_pid``/``accel_pid`` hold their gains (``load``) and
-``accel_pid.info`` is filled every tick for PIDA. With PSC_ACCZ_SMAX > 0 (slew limiter) the
-PIDs run as Pid objects, their state copied to and from ``_s`` around the step.
+The per-tick arithmetic runs compiled (quad_sitl.fc.pos_z_kernel) on the float64 state ``_s``;
+``vel_pid``/``accel_pid`` are Pid objects on its two PID blocks (gains, resets, integrator), and
+``accel_pid.info`` is refreshed every tick for PIDA.
 
 ``now_s`` must be advanced by the owner (FlightController sets it every tick) so that
 ``is_active_z`` can tell whether a mode ran the controller in the last 200 ms.
@@ -58,12 +57,11 @@ class PosControlZ:
     def __init__(self, params, dt: float):
         self.params = params
         self.dt = dt
-        self.vel_pid = Pid()
-        self.accel_pid = Pid()
-        self._s = K.new_state(K.SIZE)
-        self._s[K.DT] = dt
-        self._s[K.VEL_Z_RATIO] = 2.0
-        self._s[K.V + K.RESET] = self._s[K.A + K.RESET] = 1.0    # Pid starts with a filter reset
+        self._s = s = K.new_state(K.SIZE)
+        self.vel_pid = Pid(s, K.V, K.V_INFO)
+        self.accel_pid = Pid(s, K.A, K.A_INFO)
+        s[K.DT] = dt
+        s[K.VEL_Z_RATIO] = 2.0
         self._version = None
         self._jerk_key = None        # inputs of the last _update_jerk (modes set limits every tick)
         self.est = self.motors = self.attitude = None
@@ -88,13 +86,7 @@ class PosControlZ:
         self.kp_pos = float(p.get("PSC_POSZ_P"))
         self.vel_pid.load(p, "PSC_VELZ_")
         self.accel_pid.load(p, "PSC_ACCZ_")
-        s = self._s
-        s[K.KP_POS] = self.kp_pos
-        for o, pid in ((K.V, self.vel_pid), (K.A, self.accel_pid)):
-            s[o + K.KP], s[o + K.KI], s[o + K.KD], s[o + K.KFF] = pid.kp, pid.ki, pid.kd, pid.kff
-            s[o + K.KDFF], s[o + K.IMAX], s[o + K.PDMAX] = pid.kdff, pid.imax, pid.kpdmax
-            s[o + K.FLT_T], s[o + K.FLT_E], s[o + K.FLT_D] = pid._ft, pid._fe, pid._fd
-        self._slew = self.accel_pid.slew.slew_rate_max > 0.0 or self.vel_pid.slew.slew_rate_max > 0.0
+        self._s[K.KP_POS] = self.kp_pos
         self.jerk_z = float(p.get("PSC_JERK_Z")) * 100.0
         self._update_jerk()
 
@@ -109,12 +101,12 @@ class PosControlZ:
         self.speed_up = abs(speed_up)
         self.accel_max = a = abs(accel) if accel != 0.0 else 250.0
         ap = self.accel_pid
-        if (self.jerk_z, a, ap._ft, ap._fe) != self._jerk_key:    # modes call this every tick
+        if (self.jerk_z, a, ap.filt_t_hz, ap.filt_e_hz) != self._jerk_key:    # modes call this every tick
             self._update_jerk()
 
     def _update_jerk(self) -> None:
         # as AC_PosControl: the jerk must not be limited by the accel PID's filters
-        key = (self.jerk_z, getattr(self, "accel_max", 250.0), self.accel_pid._ft, self.accel_pid._fe)
+        key = (self.jerk_z, getattr(self, "accel_max", 250.0), self.accel_pid.filt_t_hz, self.accel_pid.filt_e_hz)
         if key == self._jerk_key:
             return
         self._jerk_key = key
@@ -131,7 +123,7 @@ class PosControlZ:
         dt, st = self.dt, self._s
         lim = st[K.LIMIT_Z]
         dv = self.accel_desired * dt
-        if not (dv * lim > 0.0 and st[K.V + K.ERROR] * lim > 0.0):
+        if not (dv * lim > 0.0 and self.vel_pid.error * lim > 0.0):
             self.vel_desired += dv
         dp = self.vel_desired * dt + 0.5 * self.accel_desired * dt * dt
         if not (dp * lim > 0.0 and st[K.POS_ERROR] * lim > 0.0):
@@ -169,44 +161,31 @@ class PosControlZ:
         v = est.climb_m_s * 100.0
         self.vel_desired = v
         st[K.VEL_TARGET] = v
-        st[K.V + K.RESET] = 1.0                              # vel_pid.reset_filter()
-        self._set_integrator(K.V, 0.0)
+        self.vel_pid.reset_filter()
+        self.vel_pid.set_integrator(0.0)
         a_meas = self._z_accel_meas()
         a = min(max(a_meas, -self.accel_max), self.accel_max)
         self.accel_desired = self.accel_target = a
-        st[K.A + K.RESET] = 1.0                              # accel_pid.reset_filter()
+        self.accel_pid.reset_filter()
         hover = self.motors.get_throttle_hover()
         self._ensure_imax(hover)
-        self._set_integrator(K.A, (self.attitude.get_throttle_in() - hover) * 1000.0
-                             - self.accel_pid.kp * (a - a_meas))
+        self.accel_pid.set_integrator((self.attitude.get_throttle_in() - hover) * 1000.0
+                                      - self.accel_pid.kp * (a - a_meas))
         self._last_update_s = self.now_s
 
     def relax_z_controller(self, throttle_setting: float) -> None:
         """Hold the controller at the current state and let the throttle decay to the setting."""
         self.init_z_controller()
         hover = self.motors.get_throttle_hover()
-        # Pid.relax_integrator on the accel PID's state
-        st, o, dt = self._s, K.A, self.dt
-        imax = float(st[o + K.IMAX])
-        value = max(-imax, min(imax, (throttle_setting - hover) * 1000.0))
-        if dt > 0.0:
-            st[o + K.I_SET] = 1.0
-            st[o + K.INTEG] = float(st[o + K.INTEG]) + (value - float(st[o + K.INTEG])) * (dt / (dt + RELAX_TC))
-
-    def _set_integrator(self, o: int, value: float) -> None:
-        """Pid.set_integrator on the PID state block at ``o``."""
-        st = self._s
-        imax = float(st[o + K.IMAX])
-        st[o + K.INTEG] = max(-imax, min(imax, value))
-        st[o + K.I_SET] = 1.0
+        self.accel_pid.relax_integrator((throttle_setting - hover) * 1000.0, self.dt, RELAX_TC)
 
     def is_active_z(self) -> bool:
         return self.now_s - self._last_update_s <= ACTIVE_TIMEOUT_S
 
     def _ensure_imax(self, hover: float) -> None:
         # the accel I term must always be able to cancel the hover throttle
-        if hover * 1000.0 > self._s[K.A + K.IMAX]:
-            self._s[K.A + K.IMAX] = hover * 1000.0
+        if hover * 1000.0 > self.accel_pid.imax:
+            self.accel_pid.imax = hover * 1000.0
 
     # --- the controller ----------------------------------------------------------------------------
     def update_z_controller(self, est=None, motors=None, attitude=None) -> float:
@@ -218,47 +197,14 @@ class PosControlZ:
         if not self.now_s - self._last_update_s <= ACTIVE_TIMEOUT_S:      # is_active_z()
             self.init_z_controller()
         self._last_update_s = self.now_s
-        est, motors, info = self.est, self.motors, self.accel_pid.info
-        lim_lo, lim_hi = motors.limit_throttle_lower, motors.limit_throttle_upper
-        (thr, self.pos_target, self.accel_target, info.target, info.actual, info.error, info.P, info.I, info.D,
-         info.FF, info.DFF, info.limit, info.PD_limit, info.reset, info.I_term_set) = K.update_z(
+        est, motors = self.est, self.motors
+        thr, self.pos_target, self.accel_target = K.update_z(
             self._s, est.alt_m, est.climb_m_s, est.accel_ef_z, self.pos_target, self.vel_desired,
             self.accel_desired, self.speed_up, self.speed_down, self.accel_max, motors.get_throttle_hover(),
-            lim_lo, lim_hi, not self._slew)
-        if self._slew:
-            thr = self._update_pids_slew(est, motors, lim_lo, lim_hi)
+            motors.limit_throttle_lower, motors.limit_throttle_upper)
+        self.accel_pid.refresh_info()
         self.throttle_out = thr
         self.attitude.set_throttle_out(thr, True, THROTTLE_CUTOFF_HZ)
-        return thr
-
-    def _update_pids_slew(self, est, motors, lim_lo, lim_hi) -> float:
-        """The velocity and accel PIDs as Pid objects (their slew limiter is not in the kernel),
-        the state copied from and back to ``_s``."""
-        st, dt = self._s, self.dt
-        pids = ((K.V, self.vel_pid), (K.A, self.accel_pid))
-        for o, pid in pids:
-            (pid._target, pid._error, pid._derivative, pid._target_derivative, pid._integrator) = (
-                float(st[o + K.TARGET]), float(st[o + K.ERROR]), float(st[o + K.DERIV]),
-                float(st[o + K.TDERIV]), float(st[o + K.INTEG]))
-            pid._reset_filter, pid._i_set, pid.imax = bool(st[o + K.RESET]), bool(st[o + K.I_SET]), float(st[o + K.IMAX])
-        climb = est.climb_m_s * 100.0
-        self.accel_target = self.vel_pid.update_all(float(st[K.VEL_TARGET]), climb, dt, lim_lo or lim_hi) \
-            + self.accel_desired
-        hover = motors.get_throttle_hover()
-        if hover * 1000.0 > self.accel_pid.imax:         # _ensure_imax
-            self.accel_pid.imax = hover * 1000.0
-        thr = self.accel_pid.update_all(self.accel_target, -est.accel_ef_z * 100.0, dt,
-                                        lim_lo or lim_hi) * 0.001 + hover
-        for o, pid in pids:
-            st[o + K.TARGET], st[o + K.ERROR], st[o + K.DERIV] = pid._target, pid._error, pid._derivative
-            st[o + K.TDERIV], st[o + K.INTEG], st[o + K.IMAX] = pid._target_derivative, pid._integrator, pid.imax
-            st[o + K.RESET], st[o + K.I_SET] = float(pid._reset_filter), float(pid._i_set)
-        info = self.accel_pid.info          # what update_z hands back to it next tick
-        for name, k in K.INFO_FIELDS:
-            st[K.A + k] = float(getattr(info, name))
-        st[K.LIMIT_Z] = 1.0 if lim_hi else -1.0 if lim_lo else 0.0
-        r = float(st[K.VEL_Z_RATIO]) + dt * 0.1 * (0.5 - self.vel_pid.error / abs(self.speed_down))
-        st[K.VEL_Z_RATIO] = 0.0 if r < 0.0 else 2.0 if r > 2.0 else r
         return thr
 
     # state the kernel keeps, for the occasional reader
