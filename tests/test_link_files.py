@@ -206,11 +206,48 @@ def test_no_logs_gives_one_entry_with_id_zero(tmp_path):
         e.close()
 
 
-def test_nothing_is_sent_before_the_gcs_heartbeats(emu):
-    m = mavutil.mavlink_connection(f"udpout:127.0.0.1:{emu.udp}", source_system=250, source_component=190)
-    m.mav.log_request_list_send(1, 1, 0, 0xFFFF)
-    assert m.recv_match(type="LOG_ENTRY", blocking=True, timeout=1.0) is None
-    assert [e.id for e in collect(m, ["LOG_ENTRY"], 5.0, until=lambda xs: len(xs) == 2)] == [1, 2]
+def silent_collect(m, types, seconds: float, until) -> list:
+    """Messages of ``types`` for up to ``seconds``, the client never sending a HEARTBEAT."""
+    out, end = [], time.time() + seconds
+    while time.time() < end and not (out and until(out)):
+        msg = m.recv_match(type=types, blocking=True, timeout=0.05)
+        if msg is not None:
+            out.append(msg)
+    return out
+
+
+def test_a_client_that_never_heartbeats_is_served_and_frees_the_unit(emu):
+    # ArduPilot waits on its *own* last HEARTBEAT on the link (sent at 1 Hz), not the client's
+    a = mavutil.mavlink_connection(f"udpout:127.0.0.1:{emu.udp}", source_system=250, source_component=190)
+    a.mav.log_request_list_send(1, 1, 0, 0xFFFF)
+    got = silent_collect(a, ["LOG_ENTRY"], 5.0, until=lambda xs: xs[-1].id == xs[-1].last_log_num)
+    assert [e.id for e in got] == [1, 2]
+    # the answered list released the unit: a second silent client is not told "in progress"
+    b = mavutil.mavlink_connection(f"udpout:127.0.0.1:{emu.udp}", source_system=249, source_component=190)
+    b.mav.log_request_list_send(1, 1, 0, 0xFFFF)
+    got = silent_collect(b, ["LOG_ENTRY", "STATUSTEXT"], 5.0,
+                         until=lambda xs: xs[-1].get_type() == "LOG_ENTRY" and xs[-1].id == xs[-1].last_log_num)
+    assert [e.id for e in got if e.get_type() == "LOG_ENTRY"] == [1, 2]
+    assert "Log download in progress" not in [x.text for x in got if x.get_type() == "STATUSTEXT"]
+    b.mav.log_request_data_send(1, 1, 1, 0, 90 * 5)
+    data = silent_collect(b, ["LOG_DATA"], 5.0, until=lambda xs: len(xs) == 5)
+    assert [d.ofs for d in data] == [0, 90, 180, 270, 360]
+
+
+def test_transfer_pauses_while_our_own_heartbeat_is_over_3_s_old(emu):
+    lt = emu.server.protocol("log_transfer")
+    m = connect(emu.udp)
+    link = emu.server.links[0]
+    with emu.lock:
+        emu.server.set_interval(link, 0, -1)          # the vehicle stops heartbeating on this link
+        link.heartbeat_sent_us = emu.sim.time_us - 3_100_000
+    m.mav.log_request_list_send(m.target_system, m.target_component, 0, 0xFFFF)
+    assert silent_collect(m, ["LOG_ENTRY"], 1.0, until=lambda xs: True) == []
+    assert lt.activity == "list"
+    with emu.lock:
+        emu.server.set_interval(link, 0, 1_000_000)   # heartbeats again: the list goes out
+    got = silent_collect(m, ["LOG_ENTRY"], 5.0, until=lambda xs: xs[-1].id == xs[-1].last_log_num)
+    assert [e.id for e in got] == [1, 2]
 
 
 def test_refused_while_armed_with_one_statustext(emu):

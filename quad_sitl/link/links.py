@@ -82,6 +82,7 @@ class Link:
         self.sysid = self.compid = None  # of the peer (its HEARTBEAT, else its first message)
         self.peer_type = None           # MAV_TYPE from the peer's HEARTBEAT
         self.last_heartbeat_us = None   # sim time of the peer's last HEARTBEAT
+        self.heartbeat_sent_us = None   # sim time of our last HEARTBEAT on this link (log transfer pacing)
         self.last_rx_us = None
         self.closed = False
         self.intervals: dict[int, int] = {}   # msg id -> interval us (scheduler, owned by the server)

@@ -123,7 +123,7 @@ class MavlinkServer(Scheduler, FcMessages):
             link.intervals.clear()
             link.next_due.clear()
             link.next_wake = 0
-            link.last_heartbeat_us = link.last_rx_us = None
+            link.last_heartbeat_us = link.last_rx_us = link.heartbeat_sent_us = None
             link.data.clear()
             self._setup_link(link)
 

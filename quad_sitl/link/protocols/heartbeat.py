@@ -54,6 +54,8 @@ class Heartbeat(Protocol):
 
     def build(self, link):
         fc = self.server.fc
+        # ArduPilot stamps last_heartbeat_time where it sends MSG_HEARTBEAT (the log transfer waits on it)
+        link.heartbeat_sent_us = self.server.time_us
         return link.mav.heartbeat_encode(mavlink2.MAV_TYPE_QUADROTOR, mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA,
                                          self.base_mode(fc), int(getattr(fc, "mode_num", 0)) & 0xFFFFFFFF,
                                          self.system_status(fc), 3)

@@ -16,9 +16,10 @@
 * LOG_REQUEST_END ends any transfer. LOG_ERASE deletes every log except the one open for
   writing (ArduPilot erases all and restarts logging; here the flight logger keeps its file),
   and says what it did in a STATUSTEXT.
-* Sending pauses while the requesting link has sent no HEARTBEAT for 3 s ("give a heartbeat a
-  chance"). ArduPilot counts its own clock, which in SITL is sim time; here it is wall time,
-  so a 1 Hz GCS is not starved when the emulator runs faster than real time.
+* Sending pauses while the vehicle's own last HEARTBEAT on the requesting link is more than 3 s
+  (sim time) old ("give a heartbeat a chance"): ArduPilot stamps ``last_heartbeat_time`` where it
+  sends MSG_HEARTBEAT (GCS_Common.cpp); a HEARTBEAT received from the client does not change
+  it, so a client that never sends one is served as well.
 * Pace: ArduPilot SITL sends 40 LOG_DATA per 400 Hz call (1.4 MB/s at most). Here a wall-clock
   token bucket capped by the link's queue room decides (``file_serving.Pacer``: 3.3 MB/s on
   the wire at most, cut when the client asks again for data already sent), so a download runs
@@ -28,14 +29,13 @@
 from __future__ import annotations
 
 import os
-import time
 
 from quad_sitl.link.file_serving import DiskFile, log_data_msg, Pacer, list_logs, log_dir_of, open_log_path
 from quad_sitl.link.protocols.base import Protocol
 
 MAV_SEVERITY_ERROR, MAV_SEVERITY_INFO = 3, 6
 DATA_LEN = 90
-HEARTBEAT_TIMEOUT_S = 3.0        # wall time since the requester's last HEARTBEAT
+HEARTBEAT_TIMEOUT_US = 3_000_000   # sim time since our last HEARTBEAT on the requesting link
 
 
 class LogTransfer(Protocol):
@@ -59,7 +59,6 @@ class LogTransfer(Protocol):
         self._gap_hw = -1           # furthest gap asked for (repeats of a gap are not new losses)
         self._pending: list = []    # LOG_REQUEST_DATA of the sending link, queued behind the current one
         self.pacer = Pacer(*self.RATE_BYTES_S)
-        self._hb_seen = (None, 0.0)  # (link.last_heartbeat_us, wall time it was first seen)
 
     # --- requests -------------------------------------------------------------------------
     def handle(self, link, msg) -> None:
@@ -172,14 +171,9 @@ class LogTransfer(Protocol):
             return
         if self.server.fc.armed:
             return
-        hb = link.last_heartbeat_us
-        if hb is None:
+        sent = link.heartbeat_sent_us
+        if sent is None or self.server.time_us - sent > HEARTBEAT_TIMEOUT_US:
             return  # "give a heartbeat a chance"
-        now = time.monotonic()
-        if hb != self._hb_seen[0]:
-            self._hb_seen = (hb, now)
-        elif now - self._hb_seen[1] > HEARTBEAT_TIMEOUT_S:
-            return
         if self.activity == "list":
             self._send_list(link)
         else:
