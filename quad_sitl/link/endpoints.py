@@ -14,6 +14,7 @@ names a host; ``bind_host`` (``--bind``) overrides the host of every listener.
 from __future__ import annotations
 
 import socket
+import time
 
 from quad_sitl.errors import InputError
 from quad_sitl.link.links import (RX_BUDGET_BYTES, TX_QUEUE_MAX_BYTES, Endpoint, Link,
@@ -24,7 +25,8 @@ __all__ = ["Endpoint", "Link", "LinkStats", "TX_QUEUE_MAX_BYTES", "RX_BUDGET_BYT
            "TcpOut", "SerialPort", "KINDS", "parse_endpoint", "open_endpoint"]
 
 DATAGRAM_MAX = 1400          # UDP: packets are coalesced up to this size per datagram
-MAX_UDP_PEERS = 16           # per udpin endpoint
+MAX_UDP_PEERS = 16           # per udpin endpoint at once
+PEER_TIMEOUT_S = 10.0        # a udpin peer silent this long (wall time: the peer's clock) is dropped
 DEFAULT_BAUD = 115200
 DEFAULT_LISTEN_HOST = "127.0.0.1"
 SPEC_HELP = "udpout:HOST:PORT, udpin:HOST:PORT, udp:HOST:PORT, tcpin:HOST:PORT, tcp:HOST:PORT or /dev/ttyX[:BAUD]"
@@ -105,6 +107,10 @@ class UdpIn(Endpoint):
         self.sock.setblocking(False)
         self.port = self.sock.getsockname()[1]
         self.peers: dict = {}
+        self.peer_timeout_s = PEER_TIMEOUT_S
+        self.expired_peers = 0
+        self._heard: dict = {}          # addr -> wall time of its last datagram
+        self._next_expiry = 0.0
 
     def fds(self) -> list:
         return [self.sock.fileno()]
@@ -113,6 +119,7 @@ class UdpIn(Endpoint):
         if ready is not None and self.sock.fileno() not in ready:
             return []
         out = []
+        now = time.monotonic()
         for data, addr in _recv_datagrams(self.sock):
             link = self.peers.get(addr)
             if link is None:
@@ -120,8 +127,20 @@ class UdpIn(Endpoint):
                     self.refused_peers += 1
                     continue
                 link = self.peers[addr] = self._new_link(f"{self.kind}:{self.host}:{self.port} <- {addr[0]}:{addr[1]}", addr)
+            self._heard[addr] = now
             out.append((link, data))
         return out
+
+    def housekeeping(self) -> None:
+        """Forget peers that sent nothing for ``peer_timeout_s``: no more streams to them, room for new ones."""
+        now = time.monotonic()
+        if now < self._next_expiry:
+            return
+        self._next_expiry = now + min(1.0, self.peer_timeout_s / 4)
+        for addr in [a for a, t in self._heard.items() if now - t > self.peer_timeout_s]:
+            del self._heard[addr]
+            self._close_link(self.peers.pop(addr))
+            self.expired_peers += 1
 
     def flush(self) -> None:
         for addr, link in self.peers.items():
@@ -131,6 +150,7 @@ class UdpIn(Endpoint):
     def close(self) -> None:
         super().close()
         self.peers.clear()
+        self._heard.clear()
         self.sock.close()
 
 

@@ -88,6 +88,7 @@ class Link:
         self.intervals: dict[int, int] = {}   # msg id -> interval us (scheduler, owned by the server)
         self.next_due: dict[int, int] = {}
         self.next_wake = 0
+        self.stream_stretch = 1.0       # >1: intervals stretched to keep within the server's stream budget
         self.data: dict = {}            # per-protocol state, keyed by protocol name
         self._q: deque = deque()
         self._queued = 0
@@ -172,6 +173,9 @@ class Endpoint:
 
     def flush(self) -> None:
         raise NotImplementedError
+
+    def housekeeping(self) -> None:
+        """Called about ten times a second (sim time): drop dead peers and the like."""
 
     def close(self) -> None:
         for link in list(self.links):

@@ -18,6 +18,22 @@ log = logging.getLogger("quad_sitl.link")
 
 TICK_US = 2500              # the 400 Hz loop: no message can be scheduled faster
 _NEVER = 1 << 62
+_HEARTBEAT = 0
+# Periodic messages per second of sim time, all links together (HEARTBEAT not counted). Beyond
+# it the links asking most are slowed to a fair share, so peers that ask 400 Hz of everything
+# cannot slow the simulation (MAVProxy's default, every stream at 4 Hz, asks 92).
+STREAM_BUDGET_MSGS_S = 1200
+
+
+def fair_share(rates, budget: float) -> float:
+    """The cap c with sum(min(r, c)) == budget (water-filling); inf when everything fits."""
+    remaining, ordered = float(budget), sorted(rates)
+    for i, r in enumerate(ordered):
+        fair = remaining / (len(ordered) - i)
+        if r > fair:
+            return fair
+        remaining -= r
+    return float("inf")
 
 
 def msg_id(name_or_id) -> int | None:
@@ -35,6 +51,21 @@ def msg_name(mid: int) -> str:
 class Scheduler:
     """Needs ``self.sim`` (time_us), ``self.endpoints``, ``self.send(link, msg)``,
     ``self.internal_errors`` and ``self._builders`` / ``self._defaults`` dicts."""
+
+    stream_budget_msgs_s = STREAM_BUDGET_MSGS_S
+    _streams_dirty = True
+
+    def streams_changed(self) -> None:
+        """A link came, went or changed an interval: share the stream budget again."""
+        self._streams_dirty = True
+
+    def _share_budget(self) -> None:
+        self._streams_dirty = False
+        links = [link for ep in self.endpoints for link in ep.links]
+        asked = [sum(1e6 / iv for mid, iv in link.intervals.items() if mid != _HEARTBEAT) for link in links]
+        cap = fair_share(asked, self.stream_budget_msgs_s)
+        for link, rate in zip(links, asked):
+            link.stream_stretch = rate / cap if rate > cap else 1.0
 
     def register_message(self, name_or_id, builder, default_interval_us: int = 0) -> int:
         """``builder(link) -> msg | None`` serves REQUEST_MESSAGE and periodic sending of that id."""
@@ -59,7 +90,8 @@ class Scheduler:
     def set_interval(self, link, mid: int, interval_us: int) -> None:
         """Send ``mid`` every ``interval_us`` on ``link`` (<= 0 stops it); first one at the next tick."""
         if interval_us <= 0:
-            link.intervals.pop(mid, None)
+            if link.intervals.pop(mid, None) is not None:
+                self._streams_dirty = True
             link.next_due.pop(mid, None)
             return
         interval_us = max(int(interval_us), TICK_US)
@@ -67,6 +99,7 @@ class Scheduler:
             link.intervals[mid] = interval_us
             link.next_due[mid] = self.sim.time_us
             link.next_wake = 0
+            self._streams_dirty = True
 
     def build(self, link, mid: int):
         builder = self._builders.get(mid)
@@ -85,16 +118,20 @@ class Scheduler:
         return msg is not None and self.send(link, msg)
 
     def _run_schedule(self, now: int) -> None:
+        if self._streams_dirty:
+            self._share_budget()
         for ep in self.endpoints:
             for link in ep.links:
                 if now < link.next_wake:
                     continue
                 nxt = _NEVER
-                due_map, intervals = link.next_due, link.intervals
+                due_map, intervals, stretch = link.next_due, link.intervals, link.stream_stretch
                 for mid, due in due_map.items():
                     if due <= now:
                         self.send_now(link, mid)
                         iv = intervals[mid]
+                        if stretch != 1.0 and mid != _HEARTBEAT:
+                            iv = int(iv * stretch)
                         due += iv
                         if due <= now:       # fell behind (slow sim start, reboot): no burst
                             due = now + iv

@@ -248,6 +248,7 @@ class MavlinkServer(Scheduler, FcMessages):
         refresh = self._ticks % 40 == 0
         for ep in self.endpoints:
             if refresh:
+                ep.housekeeping()
                 for link in ep.links:
                     link.stats.update_rates(now)
                     self.signing.refresh(link)
@@ -332,11 +333,13 @@ class MavlinkServer(Scheduler, FcMessages):
     def _on_link(self, link) -> None:
         log.info("new link %s", link.name)
         self._links = None
+        self.streams_changed()
         self._setup_link(link)
 
     def _on_link_closed(self, link) -> None:
         log.info("link closed %s", link.name)
         self._links = None
+        self.streams_changed()
         for unit in self.protocols:
             try:
                 unit.on_link_closed(link)

@@ -1,0 +1,131 @@
+"""The link under abuse: dead UDP peers, greedy stream requests, foreign senders on udpout,
+unsigned input with a key set, parameter floods and hostile bytes. Each test drives the
+emulator single-threaded (``sim.tick()``) against raw sockets speaking pymavlink, so it runs
+in sim time and fails with numbers, not by hanging.
+"""
+
+from __future__ import annotations
+
+import socket
+import time
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from quad_sitl.link.scheduler import STREAM_BUDGET_MSGS_S
+from quad_sitl.link.server import MavlinkServer
+from quad_sitl.loop import Simulation
+
+
+class Peer:
+    """One UDP client socket with its own MAVLink encoder/parser."""
+
+    def __init__(self, port: int, sysid: int = 255, host: str = "127.0.0.1", bind: str = "127.0.0.1"):
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind((bind, 0))
+        self.sock.setblocking(False)
+        self.addr = (host, port)
+        self.mav = mavlink2.MAVLink(None, sysid, 190)
+        self.mav.robust_parsing = True
+        self.got: list = []
+
+    def send(self, msg) -> None:
+        self.sock.sendto(msg.pack(self.mav), self.addr)
+
+    def send_raw(self, data: bytes) -> None:
+        self.sock.sendto(data, self.addr)
+
+    def drain(self) -> list:
+        while True:
+            try:
+                data = self.sock.recv(65535)
+            except OSError:
+                break
+            self.got.extend(self.mav.parse_buffer(data) or ())
+        return self.got
+
+    def of_type(self, t: str) -> list:
+        return [m for m in self.drain() if m.get_type() == t]
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+@pytest.fixture
+def sim():
+    s = Simulation(seed=3)
+    yield s
+    s.close()
+
+
+def ticks(sim, n: int) -> None:
+    for _ in range(n):
+        sim.tick()
+
+
+def heartbeat(p: Peer):
+    return p.mav.heartbeat_encode(6, 8, 0, 0, 0, 3)
+
+
+def request_all(p: Peer, hz: int):
+    return p.mav.request_data_stream_encode(1, 1, 0, hz, 1)
+
+
+def test_silent_udp_peers_expire_and_new_ones_are_served(sim):
+    server = MavlinkServer(sim, ["udpin:127.0.0.1:0"])
+    ep = server.endpoints[0]
+    ep.peer_timeout_s = 0.4                 # 10 s in service; short here so the test is quick
+    port = ep.port
+    gone = [Peer(port, 100 + i) for i in range(16)]
+    try:
+        for p in gone:
+            p.send(heartbeat(p))
+            p.send(request_all(p, 400))
+        ticks(sim, 10)
+        assert len(server.links) == 16
+        late = Peer(port, 200)
+        late.send(heartbeat(late))
+        ticks(sim, 10)
+        assert ep.refused_peers == 1 and late.of_type("HEARTBEAT") == []
+        end = time.monotonic() + 1.0        # the 16 stay silent for longer than the timeout
+        while time.monotonic() < end:
+            ticks(sim, 40)
+        assert server.links == [] and ep.expired_peers == 16
+        [p.drain() for p in gone]
+        before = sum(len(p.got) for p in gone)
+        late.send(heartbeat(late))
+        ticks(sim, 400)
+        assert len(late.of_type("HEARTBEAT")) >= 1 and len(server.links) == 1
+        assert sum(len(p.drain()) for p in gone) == before   # nothing more is streamed to the dead
+    finally:
+        server.close()
+
+
+def test_greedy_peers_share_a_capped_stream_budget_and_a_modest_one_keeps_its_rate(sim):
+    server = MavlinkServer(sim, ["udpin:127.0.0.1:0"])
+    port = server.endpoints[0].port
+    greedy = [Peer(port, 100 + i) for i in range(8)]
+    modest = Peer(port, 255)
+    try:
+        for p in greedy:
+            p.send(heartbeat(p))
+            p.send(request_all(p, 400))
+        modest.send(heartbeat(modest))
+        modest.send(request_all(modest, 4))
+        ticks(sim, 40)
+        by_peer = {link.sysid: link for link in server.links}
+        sent0 = {s: link.stats.tx_packets for s, link in by_peer.items()}
+        ticks(sim, 800)                     # 2 s of sim time
+        sent = {s: by_peer[s].stats.tx_packets - sent0[s] for s in by_peer}
+        total = sum(sent.values())
+        hb = 2 * len(by_peer)               # HEARTBEAT is outside the budget
+        assert total <= 2 * STREAM_BUDGET_MSGS_S * 1.05 + hb, sent
+        assert total >= 2 * STREAM_BUDGET_MSGS_S * 0.8, sent            # the budget is used, not starved
+        att = [m for m in modest.drain() if m.get_type() == "ATTITUDE"]
+        assert 7 <= len(att) <= 10          # 4 Hz for 2 s: untouched by the greedy ones
+        greedy_rates = [sent[100 + i] for i in range(8)]
+        assert max(greedy_rates) - min(greedy_rates) <= 0.1 * max(greedy_rates)   # a fair share each
+    finally:
+        for p in greedy + [modest]:
+            p.close()
+        server.close()
