@@ -129,3 +129,29 @@ def test_greedy_peers_share_a_capped_stream_budget_and_a_modest_one_keeps_its_ra
         for p in greedy + [modest]:
             p.close()
         server.close()
+
+
+def test_udpout_reads_only_its_peer(sim):
+    gcs = Peer(0)
+    gcs_port = gcs.sock.getsockname()[1]
+    server = MavlinkServer(sim, [f"udpout:127.0.0.1:{gcs_port}"])
+    rogues = [Peer(0, 66, bind="127.0.0.2"), Peer(0, 67, bind="127.0.0.1")]   # another host, another port
+    try:
+        ticks(sim, 10)
+        hb = gcs.sock.recvfrom(65535)       # our first HEARTBEAT tells where the vehicle sends from
+        vehicle = hb[1]
+        before = sim.params.get("DISARM_DELAY")
+        for r in rogues:
+            r.addr = vehicle
+            r.send(r.mav.param_set_encode(1, 1, b"DISARM_DELAY", 42, mavlink2.MAV_PARAM_TYPE_INT8))
+        ticks(sim, 20)
+        link = server.links[0]
+        assert sim.params.get("DISARM_DELAY") == before and link.stats.rx_packets == 0
+        gcs.addr = vehicle                  # the peer itself is heard
+        gcs.send(gcs.mav.param_set_encode(1, 1, b"DISARM_DELAY", 42, mavlink2.MAV_PARAM_TYPE_INT8))
+        ticks(sim, 20)
+        assert sim.params.get("DISARM_DELAY") == 42 and link.stats.rx_packets == 1
+    finally:
+        for p in rogues + [gcs]:
+            p.close()
+        server.close()

@@ -1,6 +1,7 @@
 """MAVLink transports, named like pymavlink/MAVProxy connection strings, all non-blocking.
 
-``udpout:HOST:PORT`` send there (replies are read, the address is never re-learned);
+``udpout:HOST:PORT`` send there (the socket is connected to it: only that address's replies are
+read, the address is never re-learned; a broadcast address stays unconnected);
 ``udpin:HOST:PORT`` / ``udp:`` listen, one link per peer address seen; ``tcpin:HOST:PORT`` listen,
 one link per accepted client; ``tcp:HOST:PORT`` connect out, reconnecting every second on
 failure; ``/dev/ttyX[:BAUD]`` or ``serial:/dev/ttyX:BAUD`` (also ``,BAUD``) via pyserial.
@@ -73,6 +74,14 @@ class UdpOut(Endpoint):
         self.sock.setblocking(False)
         if self.host.endswith(".255"):
             self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_BROADCAST, 1)
+        else:
+            # connected: the kernel delivers only datagrams from the peer, so nobody else on
+            # the machine or network can inject commands through our ephemeral port
+            try:
+                self.sock.connect(self.addr)
+            except OSError as e:
+                self.sock.close()
+                raise InputError(self.spec, None, f"{self.host}:{self.port}", f"a reachable UDP address ({e.strerror})") from None
         self.link = self._new_link(self.spec, self.addr)
 
     def fds(self) -> list:
