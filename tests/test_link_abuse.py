@@ -14,6 +14,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from quad_sitl.link.scheduler import STREAM_BUDGET_MSGS_S
 from quad_sitl.link.server import MavlinkServer
+from quad_sitl.link.signing import signing_timestamp_now
 from quad_sitl.loop import Simulation
 
 
@@ -154,4 +155,72 @@ def test_udpout_reads_only_its_peer(sim):
     finally:
         for p in rogues + [gcs]:
             p.close()
+        server.close()
+
+
+KEY = bytes(range(1, 33))
+
+
+def tcp_client(port: int) -> socket.socket:
+    c = socket.create_connection(("127.0.0.1", port), timeout=2)
+    c.setblocking(False)
+    return c
+
+
+def param_set(mav, name: bytes, value: float):
+    return mav.param_set_encode(1, 1, name, value, mavlink2.MAV_PARAM_TYPE_INT8)
+
+
+def test_with_a_key_only_the_local_tcp_master_takes_unsigned_input(sim):
+    server = MavlinkServer(sim, ["tcpin:127.0.0.1:0", "udpin:127.0.0.1:0"], signing_key=KEY.hex())
+    tcp_port, udp_port = (ep.port for ep in server.endpoints)
+    udp = Peer(udp_port, 250)
+    signed = Peer(udp_port, 251)
+    signed.mav.signing.secret_key, signed.mav.signing.sign_outgoing = KEY, True
+    signed.mav.signing.timestamp = signing_timestamp_now()
+    tcp = tcp_client(tcp_port)
+    tcp_mav = mavlink2.MAVLink(None, 249, 190)
+    try:
+        ticks(sim, 4)                       # the TCP client is accepted
+        udp.send(param_set(udp.mav, b"DISARM_DELAY", 33))                                  # unsigned, channel 1
+        udp.send(udp.mav.setup_signing_encode(1, 1, [0] * 32, 0))                           # "signing off"
+        udp.send(udp.mav.radio_status_encode(200, 190, 100, 90, 10, 0, 0))
+        ticks(sim, 10)
+        assert sim.params.get("DISARM_DELAY") != 33 and server.signing.key == KEY
+        assert server.signing.setup_refused == 0 and server.signing.rejected == 2  # dropped by the parser
+        udp_link = next(link for link in server.links if link.channel == 1)
+        assert udp_link.stats.rx_packets == 1                                               # RADIO_STATUS only
+        signed.send(param_set(signed.mav, b"DISARM_DELAY", 34))                             # signed: obeyed
+        ticks(sim, 10)
+        assert sim.params.get("DISARM_DELAY") == 34
+        tcp.sendall(param_set(tcp_mav, b"DISARM_DELAY", 35).pack(tcp_mav))                  # channel 0, unsigned
+        ticks(sim, 10)
+        assert sim.params.get("DISARM_DELAY") == 35
+        tcp.sendall(tcp_mav.setup_signing_encode(1, 1, [0] * 32, 0).pack(tcp_mav))          # trusted: obeyed
+        ticks(sim, 10)
+        assert server.signing.key is None
+    finally:
+        tcp.close()
+        udp.close()
+        signed.close()
+        server.close()
+
+
+def test_without_a_key_setup_signing_is_taken_only_on_the_trusted_channel(sim):
+    server = MavlinkServer(sim, ["tcpin:127.0.0.1:0", "udpin:127.0.0.1:0"])
+    tcp_port, udp_port = (ep.port for ep in server.endpoints)
+    udp = Peer(udp_port, 250)
+    tcp = tcp_client(tcp_port)
+    tcp_mav = mavlink2.MAVLink(None, 249, 190)
+    try:
+        ticks(sim, 4)
+        udp.send(udp.mav.setup_signing_encode(1, 1, list(KEY), 1000))   # a stranger's key would lock us out
+        ticks(sim, 10)
+        assert server.signing.key is None and server.signing.setup_refused == 1
+        tcp.sendall(tcp_mav.setup_signing_encode(1, 1, list(KEY), 1000).pack(tcp_mav))
+        ticks(sim, 10)
+        assert server.signing.key == KEY
+    finally:
+        tcp.close()
+        udp.close()
         server.close()

@@ -64,7 +64,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--duration-s", metavar="S", type=float, default=None, help="stop after S seconds of sim time")
     p.add_argument("--signing-key", metavar="FILE", default=None,
                    help="MAVLink2 signing key: file of 32 bytes or 64 hex digits (default <state-dir>/signing.key if present)")
-    p.add_argument("--require-signing", action="store_true", help="refuse unsigned MAVLink input (needs a key)")
+    p.add_argument("--require-signing", action="store_true",
+                   help="refuse unsigned MAVLink input on the first --master link too (needs a key; with a key "
+                        "every other link refuses it anyway, as ArduPilot does off its first port)")
     p.add_argument("--quiet", action="store_true", help="no status panel and no start/stop lines")
     p.set_defaults(func=run)
     return p

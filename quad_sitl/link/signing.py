@@ -2,10 +2,17 @@
 
 The key is 32 bytes: a 64-hex-digit string, ``passphrase:TEXT`` (SHA-256 of TEXT, as MAVProxy's
 ``signing setup TEXT``), or a file holding 32 raw bytes or 64 hex digits. With a key every
-outgoing packet is signed. ``require_signing`` then drops unsigned or badly signed input except
-RADIO_STATUS / RADIO, as ArduPilot does (the drop is counted as a ``signature`` rx error);
-without it unsigned input is accepted too. SETUP_SIGNING installs a new key on all links (all
-zeros = signing off; the unit is protocols/setup_signing.py) and saves it as ``<state_dir>/signing.key`` like ArduPilot's storage.
+outgoing packet is signed, and unsigned or badly signed input is dropped (counted as a
+``signature`` rx error) on every channel but the first, except RADIO_STATUS / RADIO: ArduPilot's
+``accept_unsigned_callback`` (GCS_Signing.cpp) always accepts MAVLINK_COMM_0, "assumed to be
+secure" (USB on a flight controller). Here channel 0 is the first ``--master`` endpoint, by
+default the TCP listener on 127.0.0.1:5760, so only a local process can use it unsigned.
+``require_signing`` drops unsigned input on channel 0 as well.
+
+SETUP_SIGNING (protocols/setup_signing.py) installs a new key on all links (all zeros = signing
+off) and saves it as ``<state_dir>/signing.key`` like ArduPilot's storage. It is obeyed when
+it comes on channel 0 or is itself signed with the current key; an unsigned one from any other
+link is refused (counted in ``setup_refused``), so no network client can switch signing off.
 """
 
 from __future__ import annotations
@@ -21,6 +28,7 @@ KEY_FILE = "signing.key"
 EPOCH_2015 = 1420070400
 # Accepted unsigned even when signing is required (GCS_Signing.cpp accept_unsigned_callback).
 UNSIGNED_OK = frozenset({109, 166})   # RADIO_STATUS, RADIO
+TRUSTED_CHANNEL = 0                   # MAVLINK_COMM_0: the first --master endpoint (local TCP)
 
 
 def signing_timestamp_now() -> int:
@@ -74,9 +82,15 @@ class Signing:
         if self.require and self.key is None:
             raise InputError("--require-signing", None, None, "a signing key (--signing-key FILE)")
         self.rejected = 0       # unsigned/badly signed packets dropped
+        self.setup_refused = 0  # SETUP_SIGNING ignored (unsigned, not on the trusted channel)
 
-    def _allow_unsigned(self, mav, msg_id: int) -> bool:
-        return not self.require or msg_id in UNSIGNED_OK
+    def allow_unsigned(self, channel: int, msg_id: int) -> bool:
+        """With a key: unsigned input only on the trusted channel (unless required), or RADIO_STATUS."""
+        return msg_id in UNSIGNED_OK or (channel == TRUSTED_CHANNEL and not self.require)
+
+    def may_setup(self, link, msg) -> bool:
+        """SETUP_SIGNING is obeyed on the trusted channel, or when signed with the current key."""
+        return link.channel == TRUSTED_CHANNEL or (self.key is not None and msg.get_signed())
 
     def setup_link(self, link) -> None:
         s = link.mav.signing
@@ -86,7 +100,8 @@ class Signing:
         s.secret_key = self.key
         s.sign_outgoing = True
         s.link_id = link.channel & 0xFF
-        s.allow_unsigned_callback = self._allow_unsigned
+        channel = link.channel
+        s.allow_unsigned_callback = lambda mav, msg_id: self.allow_unsigned(channel, msg_id)
         s.timestamp = max(s.timestamp, signing_timestamp_now())
 
     def refresh(self, link) -> None:

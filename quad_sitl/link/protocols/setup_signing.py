@@ -1,7 +1,7 @@
 """SETUP_SIGNING: install a new signing key on every link (all zeros = signing off).
 
-When signing is required the message only gets here if it was itself signed with the current
-key (pymavlink drops it otherwise). The key is saved by quad_sitl.link.signing.Signing.
+Obeyed only on the trusted channel (channel 0, the local TCP master) or when the message is
+itself signed with the current key (see quad_sitl.link.signing); the key is saved there too.
 """
 
 from __future__ import annotations
@@ -14,4 +14,8 @@ class SetupSigning(Protocol):
     handles = ("SETUP_SIGNING",)
 
     def handle(self, link, msg) -> None:
-        self.server.signing.set_key(bytes(msg.secret_key), msg.initial_timestamp)
+        signing = self.server.signing
+        if not signing.may_setup(link, msg):
+            signing.setup_refused += 1
+            return
+        signing.set_key(bytes(msg.secret_key), msg.initial_timestamp)
