@@ -103,6 +103,7 @@ class SimThread:
         self.thread.join(10)
         self.server.close()
         self.sim.close()
+        self.params.close()
 
 
 def client(spec, source_system=255, **kw):

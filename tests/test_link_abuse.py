@@ -6,6 +6,7 @@ in sim time and fails with numbers, not by hanging.
 
 from __future__ import annotations
 
+import math
 import socket
 import time
 
@@ -224,3 +225,50 @@ def test_without_a_key_setup_signing_is_taken_only_on_the_trusted_channel(sim):
         tcp.close()
         udp.close()
         server.close()
+
+
+def test_a_flood_of_349_param_sets_all_land_without_stalling_the_tick(tmp_path):
+    from gcs_harness import SimThread
+    from pymavlink import mavutil
+
+    from quad_sitl.params.files import parse_param_file
+    from quad_sitl.params.store import STATE_FILE, float32
+
+    st = SimThread(["udpin:127.0.0.1:0"], speedup=1.0, state_dir=tmp_path)
+    gaps, last = [], [None]
+
+    def stamp(sim):
+        now = time.perf_counter()
+        if last[0] is not None:
+            gaps.append(now - last[0])
+        last[0] = now
+
+    store = st.params
+    names = [p.name for p in store.table if p.name != "SYSID_THISMAV"][:349]
+    floats = [p for p in store.table if p.type == "FLOAT" and p.lo < p.hi and p.name in names[:200]]
+    wanted = {n: store.values_as_float(n) for n in names}     # most keep their value (still saved) ...
+    wanted.update({p.name: float32(p.lo + 0.25 * (p.hi - p.lo)) for p in floats})   # ... some change
+    c = mavutil.mavlink_connection(f"udpout:127.0.0.1:{st.port()}", source_system=255, source_component=190)
+    try:
+        c.mav.heartbeat_send(6, 8, 0, 0, 0)
+        assert c.recv_match(type="HEARTBEAT", blocking=True, timeout=10) is not None
+        with st.lock:
+            st.sim.tick_hooks.append(stamp)
+        for name, value in wanted.items():                    # one datagram each, as fast as Python sends
+            c.mav.param_set_send(1, 1, name.encode(), value, store.mav_type(name))
+        echoed, end = set(), time.monotonic() + 15
+        while len(echoed) < len(wanted) and time.monotonic() < end:
+            m = c.recv_match(type="PARAM_VALUE", blocking=True, timeout=0.1)
+            if m is not None:
+                echoed.add(m.param_id)
+        assert len(echoed) == len(wanted), f"{len(wanted) - len(echoed)} sets unanswered"
+        assert max(gaps) < 0.1, f"a tick stalled {max(gaps):.3f} s"
+        wrong = {n: (store.get(n), v) for n, v in wanted.items() if store.get(n) != v}
+        assert not wrong, wrong
+        assert store.saves <= 3                               # one debounced write, not 349 fsyncs
+    finally:
+        st.close()                                            # flushes
+        c.close()
+    on_disk = {n: v for n, v, _ in parse_param_file(tmp_path / STATE_FILE)}
+    assert set(on_disk) == set(wanted)
+    assert all(math.isclose(on_disk[n], v, rel_tol=1e-6, abs_tol=1e-9) for n, v in wanted.items())

@@ -161,6 +161,7 @@ def test_persistence_round_trip(tmp_path):
     a = ParamStore(state_dir=tmp_path)
     a.set("ATC_RAT_RLL_P", 0.1476)
     a.set("FLTMODE1", 5)
+    a.close()                                   # saving is debounced: close() flushes
     b = ParamStore(state_dir=tmp_path)
     assert b["ATC_RAT_RLL_P"] == 0.1476 and b["FLTMODE1"] == 5 and b.warnings == []
     assert b.is_saved("FLTMODE1") and not b.is_saved("FLTMODE2")
@@ -169,8 +170,30 @@ def test_persistence_round_trip(tmp_path):
     assert not list(tmp_path.glob("*.tmp"))
 
 
+def test_saving_is_debounced_into_one_write_off_the_setting_thread(tmp_path):
+    s = ParamStore(state_dir=tmp_path)
+    s.save_delay_s = 0.15
+    t0 = time.perf_counter()
+    for k in range(200):
+        s.set("ATC_RAT_RLL_P", 0.1 + 0.001 * k)
+        s.set("FLTMODE1", k % 6)
+    took = time.perf_counter() - t0
+    assert s.saves == 0 and s.dirty and not (tmp_path / STATE_FILE).exists()
+    assert took < 0.15                               # 400 sets, no fsync among them
+    deadline = time.monotonic() + 5
+    while s.saves == 0 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert s.saves == 1 and not s.dirty              # one write for the whole window
+    got = {n: v for n, v, _ in parse_param_file(tmp_path / STATE_FILE)}
+    assert got == {"ATC_RAT_RLL_P": s["ATC_RAT_RLL_P"], "FLTMODE1": 199 % 6}
+    s.set("FLTMODE1", 5)
+    s.close()                                        # flushes the pending set at once
+    assert ParamStore(state_dir=tmp_path)["FLTMODE1"] == 5 and s.saves == 2
+
+
 def test_saved_values_win_over_a_defaults_file(tmp_path):
-    ParamStore(state_dir=tmp_path / "s").set("ATC_RAT_RLL_P", 0.2)
+    with ParamStore(state_dir=tmp_path / "s") as saved:
+        saved.set("ATC_RAT_RLL_P", 0.2)
     defaults = tmp_path / "d.parm"
     defaults.write_text("ATC_RAT_RLL_P 0.3\nATC_RAT_PIT_P 0.3\n")
     s = ParamStore(state_dir=tmp_path / "s")
@@ -203,6 +226,7 @@ WRITER = textwrap.dedent("""
     import sys
     from quad_sitl.params import ParamStore
     s = ParamStore(state_dir=sys.argv[1])
+    s.save_delay_s = 0.01          # save often, so the kill lands in or between writes
     values = [0.01 * k for k in range(1, 100)]
     print("ready", flush=True)
     i = 0

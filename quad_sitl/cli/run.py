@@ -4,7 +4,7 @@ Defaults as ``sim_vehicle.py``: listen on TCP 127.0.0.1:5760 (SERIAL0, channel 0
 UDP 127.0.0.1:14550 (where Mission Planner / QGC listen). Parameters persist in
 ``--state-dir`` (``--wipe`` forgets them, ``--defaults`` files supply defaults that saved values
 override). A DataFlash log is written to ``--log-dir`` (default ``<state-dir>/logs``).
-SIGINT/SIGTERM stop cleanly (logs flushed, exit 0). ``server.request_reboot()`` (sent by
+SIGINT/SIGTERM stop cleanly (logs and pending parameter saves flushed, exit 0). ``server.request_reboot()`` (sent by
 MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN) rebuilds the vehicle from the saved params; links stay up.
 """
 
@@ -155,6 +155,7 @@ class Runner:
     def reboot(self) -> None:
         """Rebuild params (from disk), simulation and FC; the links and their peers stay."""
         self.sim.close()
+        self.params.close()                     # pending debounced sets reach the disk first
         self.params = self._make_params(wipe=False)
         self.sim = self._make_sim()
         self.server.attach(self.sim)
@@ -207,6 +208,7 @@ class Runner:
             achieved = self.pacer.achieved(self.sim.time_us)
             self.server.close()
             self.sim.close()
+            self.params.close()
         if not a.quiet:
             target = "max" if self.speedup is None else f"{self.speedup:g}x"
             print(f"quad-sitl run: stopped ({self.stop_reason}) at {self.sim.time_s:.2f} s sim time, "

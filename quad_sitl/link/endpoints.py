@@ -27,6 +27,7 @@ __all__ = ["Endpoint", "Link", "LinkStats", "TX_QUEUE_MAX_BYTES", "RX_BUDGET_BYT
 
 DATAGRAM_MAX = 1400          # UDP: packets are coalesced up to this size per datagram
 MAX_UDP_PEERS = 16           # per udpin endpoint at once
+UDP_RCVBUF_BYTES = 4 << 20  # a GCS writing hundreds of params at once must not overflow the kernel queue
 PEER_TIMEOUT_S = 10.0        # a udpin peer silent this long (wall time: the peer's clock) is dropped
 DEFAULT_BAUD = 115200
 DEFAULT_LISTEN_HOST = "127.0.0.1"
@@ -51,6 +52,15 @@ def _send_datagrams(sock, link: Link, addr) -> None:
             link.stats.tx_errors += 1
 
 
+def _udp_socket() -> socket.socket:
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:        # the kernel caps it at net.core.rmem_max (212 KB default queue: ~100 small datagrams)
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, UDP_RCVBUF_BYTES)
+    except OSError:
+        pass
+    return sock
+
+
 def _recv_datagrams(sock):
     """Yield (data, addr) until the socket is empty or the per-tick budget is spent."""
     got = 0
@@ -70,7 +80,7 @@ class UdpOut(Endpoint):
 
     def open(self) -> None:
         self.addr = resolve(self.host, self.port, self.spec)
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock = _udp_socket()
         self.sock.setblocking(False)
         if self.host.endswith(".255"):
             self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_BROADCAST, 1)
@@ -106,7 +116,7 @@ class UdpIn(Endpoint):
     listener = True
 
     def open(self) -> None:
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock = _udp_socket()
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             self.sock.bind((self.host, self.port))
