@@ -4,7 +4,7 @@ Defaults as ``sim_vehicle.py``: listen on TCP 127.0.0.1:5760 (SERIAL0, channel 0
 UDP 127.0.0.1:14550 (where Mission Planner / QGC listen). Parameters persist in
 ``--state-dir`` (``--wipe`` forgets them, ``--defaults`` files supply defaults that saved values
 override). A DataFlash log is written to ``--log-dir`` (default ``<state-dir>/logs``).
-SIGINT/SIGTERM stop cleanly (logs flushed, exit 0). ``server.request_reboot()`` (sent by
+SIGINT/SIGTERM stop cleanly (logs and pending parameter saves flushed, exit 0). ``server.request_reboot()`` (sent by
 MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN) rebuilds the vehicle from the saved params; links stay up.
 """
 
@@ -64,7 +64,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--duration-s", metavar="S", type=float, default=None, help="stop after S seconds of sim time")
     p.add_argument("--signing-key", metavar="FILE", default=None,
                    help="MAVLink2 signing key: file of 32 bytes or 64 hex digits (default <state-dir>/signing.key if present)")
-    p.add_argument("--require-signing", action="store_true", help="refuse unsigned MAVLink input (needs a key)")
+    p.add_argument("--require-signing", action="store_true",
+                   help="refuse unsigned MAVLink input on the first --master link too (needs a key; with a key "
+                        "every other link refuses it anyway, as ArduPilot does off its first port)")
     p.add_argument("--quiet", action="store_true", help="no status panel and no start/stop lines")
     p.set_defaults(func=run)
     return p
@@ -153,6 +155,7 @@ class Runner:
     def reboot(self) -> None:
         """Rebuild params (from disk), simulation and FC; the links and their peers stay."""
         self.sim.close()
+        self.params.close()                     # pending debounced sets reach the disk first
         self.params = self._make_params(wipe=False)
         self.sim = self._make_sim()
         self.server.attach(self.sim)
@@ -205,6 +208,7 @@ class Runner:
             achieved = self.pacer.achieved(self.sim.time_us)
             self.server.close()
             self.sim.close()
+            self.params.close()
         if not a.quiet:
             target = "max" if self.speedup is None else f"{self.speedup:g}x"
             print(f"quad-sitl run: stopped ({self.stop_reason}) at {self.sim.time_s:.2f} s sim time, "
