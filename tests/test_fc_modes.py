@@ -166,6 +166,15 @@ def test_prearm_battery_and_parameters():
     s.params.set("BATT_ARM_VOLT", 0.0)
     s.params.set("PSC_ACCZ_P", 0.0)
     assert s.fc.arm() == (False, "PreArm: Bad parameter: PSC_ACCZ_P must be > 0")
+    s.params.set("PSC_ACCZ_P", 0.3)
+    # 4.5.7 SITL with MOT_PWM_MIN/MAX = 0 (RC3 1100..1900): this text, and 0 us out
+    s.params.set("MOT_PWM_MIN", 0)
+    s.params.set("MOT_PWM_MAX", 0)
+    assert s.fc.arm() == (False, "PreArm: Motors: Check MOT_PWM_MIN and MOT_PWM_MAX")
+    s.params.set("MOT_PWM_MIN", 1000)
+    s.params.set("MOT_PWM_MAX", 1000)
+    assert s.fc.arm() == (False, "PreArm: Motors: Check MOT_PWM_MIN and MOT_PWM_MAX")
+    s.params.set("MOT_PWM_MAX", 2000)
     s.params.set("ARMING_CHECK", 0)        # checks off: arms with a warning
     assert s.fc.arm() == (True, "")
     assert (4, "Warning: Arming Checks Disabled") in s.fc.messages

@@ -131,7 +131,7 @@ def fit_vibration(ld, model: Model, start: dict | None = None) -> dict:
             "error_drop": 0.0, "error_drop_raw": 0.0, "error_drop_per_channel": zero, "pinned": [],
             "rate_hz": fs, "_signature": None, "spectral": True,
             "_all_params": dict(values, accel_amp_m_s2=0.0, gyro_amp_rad_s=0.0)}
-    omega = omega_cmd_array(model.vehicle, ld.pwm)
+    omega = omega_cmd_array(model.vehicle, ld.pwm, ld.pwm_range_us)
     f_rot = omega / (2.0 * math.pi)
     air = airborne(ld)
     n_win = int(round(VIB_WINDOW_S * fs))

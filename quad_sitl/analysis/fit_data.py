@@ -75,7 +75,8 @@ def resample(ld, rate_hz: float = FIT_HZ, lagged: bool = False):
         fc = float(params.get(name, 20.0))
         if 0.0 < fc < 0.5 * fs:
             params[name] = rate_hz / math.pi * math.atan(fs / rate_hz * math.tan(math.pi * fc / fs))
-    return LogData(ld.path, raw, params, ld.truncated_at, ld.file_bytes, rate_hz=rate_hz)
+    return LogData(ld.path, raw, params, ld.truncated_at, ld.file_bytes, rate_hz=rate_hz,
+                   param_history=ld.param_history)
 
 
 def _dilate(mask: np.ndarray, k: int) -> np.ndarray:

@@ -157,11 +157,39 @@ def _read(path: Path, decode: str):
         if "TimeUS" in cols and len(cols["TimeUS"]):
             cols["t_s"] = cols["TimeUS"] * 1e-6
             raw[name] = cols
-    with _quiet():
-        params = {str(k): float(v) for k, v in dfr.params.items()}
+    params, history = _params(dfr, size)
     truncated = _stop_point(dfr, raw, size)
     dfr.close()
-    return raw, params, truncated, size
+    return raw, params, history, truncated, size
+
+
+def _params(dfr, size) -> tuple[dict[str, float], dict[str, list]]:
+    """Every PARM record, in file order: the last value of each name, and the (time s, value)
+    changes of the names logged more than once (a learnt MOT_THST_HOVER, a GCS change).
+    Not DFReader's ``params``: it stops collecting at the first GPS record with a valid week
+    (on a 4.6 log 329 of 1077 names)."""
+    mtype = dfr.name_to_id.get("PARM")
+    if mtype is None or mtype not in dfr.formats:
+        return {}, {}
+    fmt = dfr.formats[mtype]
+    offs = np.asarray(dfr.offsets[mtype], dtype=np.int64)
+    offs = offs[offs + fmt.len <= size]
+    dt = _dtype(fmt)
+    if not len(offs) or dt.itemsize != fmt.len - 3 or "Name" not in dt.names or "Value" not in dt.names:
+        return {}, {}
+    buf = np.frombuffer(dfr.data_map, dtype=np.uint8)
+    rec = np.ascontiguousarray(buf[(offs + 3)[:, None] + np.arange(fmt.len - 3)]).view(dt).ravel()
+    t_s = rec["TimeUS"] * 1e-6 if "TimeUS" in dt.names else np.full(len(rec), np.nan)
+    params: dict[str, float] = {}
+    seen: dict[str, list] = {}
+    for raw_name, value, t in zip(rec["Name"], rec["Value"].astype(np.float64), t_s):
+        name = raw_name.split(b"\0", 1)[0].decode("ascii", "replace")
+        if not name:
+            continue
+        params[name] = float(value)
+        seen.setdefault(name, []).append((float(t), float(value)))
+    history = {k: v for k, v in seen.items() if len({x for _, x in v}) > 1}
+    return params, history
 
 
 def _stop_point(dfr, raw, size) -> dict | None:
@@ -210,16 +238,33 @@ def _odd(n: int) -> int:
     return n if n % 2 else n + 1
 
 
+def _pwm_range(params: dict):
+    """The motor output range the log's flight controller used (fc.motors.pwm_output_range) and
+    where it came from; (None, None) without motor parameters in the log."""
+    from quad_sitl.fc.motors import pwm_output_range
+
+    if "MOT_PWM_MIN" not in params and "MOT_PWM_MAX" not in params:
+        return None, None
+    lo, hi = pwm_output_range(params.get)
+    if params.get("MOT_PWM_MIN", 0.0) > 0.0 and lo == params.get("MOT_PWM_MIN"):
+        return (lo, hi), f"MOT_PWM_MIN/MAX {lo:g}..{hi:g} us"
+    ch = int(params.get("RCMAP_THROTTLE", 3))
+    return (lo, hi), (f"RC{ch}_MIN/MAX {lo:g}..{hi:g} us (MOT_PWM_MIN/MAX = {params.get('MOT_PWM_MIN', 0):g}/"
+                      f"{params.get('MOT_PWM_MAX', 0):g} means the throttle channel's range)")
+
+
 class LogData:
     """A log on a common grid. Arrays are (N,) or (N, k); None when the log lacks the message."""
 
-    def __init__(self, path, raw, params, truncated, file_bytes, rate_hz=None):
+    def __init__(self, path, raw, params, truncated, file_bytes, rate_hz=None, param_history=None):
         self.path = str(path)
         self.raw = raw
         self.params = params
+        self.param_history = param_history or {}    # {name: [(t_s, value), ...]} if it changed
         self.truncated_at = truncated
         self.file_bytes = file_bytes
         self.messages_present = tuple(sorted(raw) + (["PARM"] if params else []))
+        self.pwm_range_us, self.pwm_range_source = _pwm_range(params)
         self.rates = {k: round(_rate(v["t_s"]), 2) for k, v in raw.items()}
         base = next((m for m in ("IMU", "ATT", "RATE", "RCOU") if m in raw), None)
         if base is None:
@@ -408,8 +453,8 @@ def load_log(path, rate_hz: float | None = None, decode: str = "bulk") -> LogDat
         raise InputError(str(path), None, str(path), "an existing DataFlash .bin log")
     if decode not in ("bulk", "dfreader"):
         raise InputError("decode", None, decode, "'bulk' or 'dfreader'")
-    raw, params, truncated, size = _read(p, decode)
+    raw, params, history, truncated, size = _read(p, decode)
     if not raw:
         raise InputError(str(path), None, f"{size} bytes", "a DataFlash log with standard messages "
                          "(IMU, ATT, RCOU, ...)")
-    return LogData(p, raw, params, truncated, size, rate_hz)
+    return LogData(p, raw, params, truncated, size, rate_hz, param_history=history)

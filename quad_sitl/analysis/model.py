@@ -53,10 +53,13 @@ def _motor_lag_series(effect, s, omega, dt_s):
 RECONSTRUCTORS = {"motor_lag": _motor_lag_series}
 
 
-def omega_cmd_array(vehicle, pwm_us: np.ndarray) -> np.ndarray:
-    """quad_sitl.sim.motors.Esc.omega_cmd for an (N, 4) PWM array, same constants."""
+def omega_cmd_array(vehicle, pwm_us: np.ndarray, pwm_range_us=None) -> np.ndarray:
+    """quad_sitl.sim.motors.Esc.omega_cmd for an (N, 4) PWM array, same constants. The ESCs
+    are calibrated to the flight controller's output range: ``pwm_range_us`` (the log's, see
+    LogData.pwm_range_us) replaces the vehicle's pwm_min_us..pwm_max_us when given."""
     v = vehicle
-    c = (np.asarray(pwm_us, dtype=float) - v.pwm_min_us) / (v.pwm_max_us - v.pwm_min_us)
+    lo, hi = pwm_range_us or (v.pwm_min_us, v.pwm_max_us)
+    c = (np.asarray(pwm_us, dtype=float) - lo) / (hi - lo)
     c = np.clip((c - v.cmd_min) / (1.0 - v.cmd_min), 0.0, 1.0)
     e = v.thrust_expo
     return v.omega_max_rad_s * np.sqrt((1.0 - e) * c + e * c * c)
@@ -140,10 +143,13 @@ class Model:
         if fc is not None and fc not in (0.0, 1.0):
             raise InputError(self.path, "frame_layout", self.vehicle.frame,
                              f"a quad model for this log (FRAME_CLASS={fc:g} is not a quad)")
-        for p, key in (("MOT_PWM_MIN", "pwm_min_us"), ("MOT_PWM_MAX", "pwm_max_us")):
-            val = ld.params.get(p)
-            if val and abs(val - self.vehicle.values[key]) > 25.0:
-                out.append(f"model {key} = {self.vehicle.values[key]:g} us but the log has {p} = {val:g}")
+        rng = ld.pwm_range_us
+        if rng is not None:
+            model_rng = (self.vehicle.values["pwm_min_us"], self.vehicle.values["pwm_max_us"])
+            if max(abs(a - b) for a, b in zip(rng, model_rng)) > 25.0:
+                out.append(f"model PWM range {model_rng[0]:g}..{model_rng[1]:g} us but the log's output range is "
+                           f"{ld.pwm_range_source}: RCOU is mapped with the log's range (the ESCs are "
+                           "calibrated to it)")
         return out
 
     # --- the array pipeline -------------------------------------------------------------------
@@ -179,7 +185,7 @@ class Model:
         s.on_ground = ground_mask(ld)
         pwm = ld.pwm
         s.pwm_us = [pwm[:, i] for i in range(4)]
-        cmd = omega_cmd_array(v, pwm)
+        cmd = omega_cmd_array(v, pwm, ld.pwm_range_us)
         s.omega_cmd_rad_s = [cmd[:, i] for i in range(4)]
         s.omega_rad_s = list(s.omega_cmd_rad_s)
         s.thrust_n = [zeros] * 4

@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 
 from mavlink_defs.log_formats import LogEvent
+from quad_sitl.fc.motors import check_mot_pwm_params
 
 # AP_Arming::ArmingChecks bits (ARMING_CHECK)
 CHECK_ALL = 1
@@ -151,6 +152,8 @@ class Arming:
         for name in ("PSC_POSZ_P", "PSC_VELZ_P", "PSC_ACCZ_P", "PSC_ACCZ_I"):
             if float(p.get(name)) <= 0.0:
                 return f"Bad parameter: {name} must be > 0"
+        if not check_mot_pwm_params(float(p.get("MOT_PWM_MIN")), float(p.get("MOT_PWM_MAX"))):
+            return "Motors: Check MOT_PWM_MIN and MOT_PWM_MAX"
         return None
 
     def arm_checks(self, fc, method: str):

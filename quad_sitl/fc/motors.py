@@ -33,6 +33,36 @@ FRAMES = {
 }
 
 
+THROTTLE_RADIO_MIN, THROTTLE_RADIO_MAX = 1100.0, 1900.0   # AP_MotorsMulticopter's start values
+
+
+def check_mot_pwm_params(pwm_min: float, pwm_max: float) -> bool:
+    """AP_MotorsMulticopter::check_mot_pwm_params (4.x): MOT_PWM_MIN >= 1 and below MOT_PWM_MAX.
+    4.5.7 refuses to arm otherwise ("PreArm: Motors: Check MOT_PWM_MIN and MOT_PWM_MAX", seen on
+    the SITL binary with both at 0, which then outputs 0 us)."""
+    return pwm_min >= 1.0 and pwm_min < pwm_max
+
+
+def pwm_output_range(get) -> tuple[float, float]:
+    """The output range a log's ArduCopter used: get_pwm_output_min/max as 3.x has them.
+    MOT_PWM_MIN/MAX when both are > 0 and MAX > MIN, else the throttle input channel's
+    RCn_MIN/RCn_MAX (n = RCMAP_THROTTLE, from set_throttle_range, which keeps 1100/1900 if
+    RCn_MAX <= RCn_MIN). 4.x no longer flies with 0 (check_mot_pwm_params; it converts RC3's
+    range into MOT_PWM_MIN/MAX once at boot), so a log that flew with 0 is a 3.x log and used
+    RC3's range: its RCOU at ground idle is RC3_MIN + MOT_SPIN_ARM * range.
+    ``get(name, None)`` gives a parameter's value or None (a dict's get)."""
+    def num(name, default):
+        v = get(name, None)
+        return default if v is None else float(v)
+
+    lo, hi = num("MOT_PWM_MIN", 1000.0), num("MOT_PWM_MAX", 2000.0)
+    if lo > 0.0 and hi > 0.0 and hi > lo:
+        return lo, hi
+    ch = int(num("RCMAP_THROTTLE", 3.0))
+    rlo, rhi = num(f"RC{ch}_MIN", THROTTLE_RADIO_MIN), num(f"RC{ch}_MAX", THROTTLE_RADIO_MAX)
+    return (rlo, rhi) if rhi > rlo else (THROTTLE_RADIO_MIN, THROTTLE_RADIO_MAX)
+
+
 class SpoolState:
     SHUT_DOWN, GROUND_IDLE, SPOOLING_UP, THROTTLE_UNLIMITED, SPOOLING_DOWN = 0, 1, 2, 3, 4
     NAMES = ("SHUT_DOWN", "GROUND_IDLE", "SPOOLING_UP", "THROTTLE_UNLIMITED", "SPOOLING_DOWN")
@@ -280,7 +310,7 @@ class MotorsMatrix:
 
     def direct_pwm(self, pwm_us) -> list:
         """Pass PWM straight to the ESCs (ESC calibration, scripted outputs), clipped to
-        [0, MOT_PWM_MAX]."""
+        [0, the PWM output maximum]."""
         hi = self.pwm_max
         self.pwm = [0.0 if p < 0.0 else hi if p > hi else float(p) for p in pwm_us]
         return self.pwm
