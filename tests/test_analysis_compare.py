@@ -267,7 +267,7 @@ def test_bad_model_files_exit_2_one_line(sysid_log, tmp_path, monkeypatch, capsy
     plus.write_text(Path(THESIS_MODEL).read_text().replace('frame_layout = "quad_x"', 'frame_layout = "quad_plus"'))
     badfx = tmp_path / "fx.toml"
     badfx.write_text(Path(THESIS_MODEL).read_text() + "\n[effects.motor_lag]\ntau_s = 9.0\n")
-    for path, fragment in ((typo, "mass_kgg"), (plus, "FRAME_TYPE=1"), (badfx, "tau_s"),
+    for path, fragment in ((typo, "mass_kgg"), (plus, "FRAME_TYPE 1)"), (badfx, "tau_s"),
                            (tmp_path / "missing.toml", "missing.toml")):
         assert cli(["model", "compare", sysid_log, "--model", path], monkeypatch) == 2
         err = capsys.readouterr().err.strip().splitlines()

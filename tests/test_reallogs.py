@@ -63,3 +63,106 @@ def test_pwm_min_max_zero_maps_rcou_with_the_throttle_channel_range():
     # the log's own output range, not the model's 1000..2000: full output is full speed
     ld462 = load_log(real(LOG_462))
     assert ld462.pwm_range_us == (1120.0, 1920.0)
+
+
+# --- ArduPilot 4.5.7 SITL logs, made at test time (tools/sitl_rate_log.py, cached) -------------------
+def _sitl_tool():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("sitl_rate_log", ROOT / "tools" / "sitl_rate_log.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    why = mod.available()
+    if why:
+        pytest.skip(why)
+    return mod
+
+
+# rangefinder 15 cm above the ground at rest (SITL sonar, RNGFND1_GNDCLEAR 15), IMU batch sampler on
+SENSORS = {"RNGFND1_TYPE": 100, "RNGFND1_GNDCLEAR": 15, "RNGFND1_MIN_CM": 5, "SIM_SONAR_POS_Z": -0.15,
+           "INS_LOG_BAT_MASK": 1}
+
+
+@pytest.fixture(scope="module")
+def sensors_log() -> Path:
+    return _sitl_tool().rate_log(SENSORS)
+
+
+@pytest.fixture(scope="module")
+def rate_log() -> Path:
+    """RATE/IMU/ATT at 400 Hz, RCOU/RCIN/MOTB at 10 Hz, ESC telemetry at 100 Hz; no batch sampler."""
+    return _sitl_tool().rate_log({})
+
+
+# --- 3. RFND is the raw range ------------------------------------------------------------------------
+def test_rangefinder_height_subtracts_the_resting_reading(sensors_log):
+    ld = load_log(sensors_log)
+    assert ld.height_source == "RFND"
+    raw = ld.raw["RFND"]["Dist"][ld.raw["RFND"]["t_s"] < ld.arm_time_s()]
+    assert np.median(raw) == pytest.approx(0.14, abs=0.02)       # the sensor sits 15 cm up
+    assert ld.rfnd_offset_m == pytest.approx(np.median(raw))
+    rest = ld.t_s < ld.arm_time_s()
+    assert abs(np.median(ld.height_agl_m[rest])) < 0.01          # was 0.14 m: never "on the ground"
+    # in the hover (doublets, ~2 m): within 0.15 m of the EKF height above the pre-arm point
+    ekf = -ld.pos_ned[:, 2] - np.median(-ld.pos_ned[rest, 2])
+    high = ekf > 1.5
+    assert high.sum() > 2000 and abs(np.median(ld.height_agl_m[high] - ekf[high])) < 0.15
+
+
+def test_rangefinder_without_a_resting_reading_uses_gndclear(sensors_log):
+    from quad_sitl.analysis.logdata import LogData
+
+    ld = load_log(sensors_log)
+    raw = {k: dict(v) for k, v in ld.raw.items()}
+    keep = raw["RFND"]["t_s"] > ld.arm_time_s() + 3.0            # only readings in flight
+    raw["RFND"] = {k: v[keep] for k, v in raw["RFND"].items()}
+    ld2 = LogData(ld.path, raw, ld.params, None, ld.file_bytes)
+    assert ld2.rfnd_offset_m == pytest.approx(0.15) and "RNGFND1_GNDCLEAR" in ld2.rfnd_offset_source
+
+
+# --- 7. old and odd logs -------------------------------------------------------------------------------
+def test_timems_log_is_read_and_refused_for_its_missing_rcou():
+    from quad_sitl.errors import InputError
+
+    ld = load_log(real(LOG_313))          # 3.1.3: TimeMS, CURR, no RCOU (LOG_BITMASK 958)
+    assert ld.rates["IMU"] == pytest.approx(50.0, abs=1.0) and ld.rates["ATT"] == pytest.approx(10.0, abs=0.5)
+    assert ld.t_s[-1] - ld.t_s[0] > 300.0
+    # CURR in centivolts: a 4S pack, 16.4 V at the start, 14.85 V at the end
+    assert ld.battery_source == "CURR" and ld.voltage_v[0] == pytest.approx(16.4)
+    assert 13.2 < np.median(ld.voltage_v) < 16.8 and ld.params["BATT_CAPACITY"] == 6000.0
+    with pytest.raises(InputError) as e:
+        ld.require("accel")
+    assert "missing RCOU (LOG_BITMASK 958 has no RCOUT bit, 1024" in str(e.value)
+
+
+def test_an_all_ground_log_gets_a_clear_message_not_a_numpy_error():
+    from quad_sitl.analysis.diagnose import diagnose
+    from quad_sitl.errors import InputError
+
+    with pytest.raises(InputError, match=r"0 airborne samples in 0\.\d s of log.*at least a few seconds of flight"):
+        diagnose(load_log(real(LOG_462)))
+
+
+def test_a_plus_log_needs_a_plus_model_and_is_read_with_its_layout(tmp_path):
+    from quad_sitl.analysis.compare import compare
+    from quad_sitl.errors import InputError
+
+    path = real(LOG_PLUS)
+    with pytest.raises(InputError, match=r"QUAD/PLUS \(FRAME_CLASS 1, FRAME_TYPE 0\).*--model.*quad_plus"):
+        compare(path)
+    text = (ROOT / "examples" / "models" / "thesis_model.toml").read_text()
+    plus = tmp_path / "plus.toml"
+    plus.write_text(text.replace('frame_layout = "quad_x"', 'frame_layout = "quad_plus"'))
+    out = compare(path, model=str(plus))
+    assert out["samples"]["used"] == 0 and any("never left the ground" in w for w in out["warnings"])
+
+
+def test_a_hexa_log_is_refused_naming_its_frame():
+    from quad_sitl.analysis.logdata import LogData
+    from quad_sitl.analysis.model import log_frame
+    from quad_sitl.errors import InputError
+
+    ld = load_log(real(LOG_462))
+    hexa = LogData(ld.path, ld.raw, dict(ld.params, FRAME_CLASS=2.0), None, ld.file_bytes)
+    with pytest.raises(InputError, match=r"FRAME_CLASS: got '2 \(HEXA\)'.*no --model can read"):
+        log_frame(hexa)

@@ -80,9 +80,12 @@ def resample(ld, rate_hz: float = FIT_HZ, lagged: bool = False):
 
 
 def _dilate(mask: np.ndarray, k: int) -> np.ndarray:
+    """True within k samples of a True (any length: a log shorter than the window too)."""
     if k <= 0 or not mask.any():
         return mask
-    return np.convolve(mask.astype(float), np.ones(2 * k + 1), mode="same") > 0
+    c = np.concatenate([[0], np.cumsum(mask, dtype=np.int64)])
+    i = np.arange(len(mask))
+    return c[np.minimum(i + k + 1, len(mask))] - c[np.maximum(i - k, 0)] > 0
 
 
 def airborne(ld, model: Model | None = None) -> np.ndarray:
@@ -134,8 +137,10 @@ class Grid:
         self.rate_hz = self.ld.rate_hz
         self.rows = np.flatnonzero(airborne(self.lds[_lagged(model)], model))
         if len(self.rows) < 10 * K_FOLDS:
-            raise InputError(ld.path, None, f"{len(self.rows)} airborne samples",
-                             "a log with at least a few seconds of flight")
+            span = float(ld.t_s[-1] - ld.t_s[0]) if len(ld.t_s) else 0.0
+            raise InputError(ld.path, None, f"{len(self.rows)} airborne samples in {span:.1f} s of log",
+                             "a log with at least a few seconds of flight (the vehicle is on the "
+                             "ground or the log is too short to fit anything)")
         meas = measured(self.ld)
         self.meas = np.column_stack([meas[c] for c in CHANNELS])[self.rows]
         self.folds = np.array_split(np.arange(len(self.rows)), K_FOLDS)

@@ -34,16 +34,21 @@ from quad_sitl.errors import InputError
 STANDARD = {"IMU": "I", "ATT": None, "RATE": None, "RCOU": None, "RCIN": None, "BARO": "I",
             "GPS": "I", "BAT": "Inst", "XKF1": "C", "NKF1": None, "POS": None, "CTUN": None,
             "RFND": "Instance", "ESC": "Instance", "MOTB": None, "VIBE": "IMU", "PIDR": None,
-            "PIDP": None, "PIDY": None, "PIDA": None, "MODE": None, "EV": None, "ARM": None}
+            "PIDP": None, "PIDY": None, "PIDA": None, "MODE": None, "EV": None, "ARM": None,
+            "CURR": None}
+# ArduCopter 3.1-3.3 names of the same fields
+RENAME = {"RCOU": {f"Chan{i}": f"C{i}" for i in range(1, 15)}, "RFND": {"Dist1": "Dist", "Stat1": "Stat"}}
+LOG_BITS = {"RCOU": (10, "RCOUT"), "IMU": (2, "IMU"), "ATT": (0, "ATTITUDE_FAST")}   # LOG_BITMASK bits
 # What each comparison level needs, and what it works without (with a warning).
 LEVEL_NEEDS = {"accel": ("IMU", "RCOU", "ATT"), "kstep": ("IMU", "RCOU", "ATT"),
                "replay": ("RCIN", "ATT", "RCOU")}
-LEVEL_WANTS = {"accel": ("BAT", "XKF1|NKF1|POS|GPS"), "kstep": ("BAT", "XKF1|NKF1|GPS"),
+LEVEL_WANTS = {"accel": ("BAT|CURR", "XKF1|NKF1|POS|GPS"), "kstep": ("BAT|CURR", "XKF1|NKF1|GPS"),
                "replay": ("RATE", "PARM", "MODE")}
 # Effects and the log signals they read (for rate warnings).
 EFFECT_NEEDS = {"motor_lag": ("RCOU", "IMU"), "battery_sag": ("BAT",), "ground_effect": ("height",),
                 "rotor_drag": ("velocity",), "parasitic_drag": ("velocity",), "wind": ("velocity",),
                 "tether": ("velocity", "position"), "gyroscopic": ("RCOU", "IMU")}
+RFND_LOW, RFND_GOOD = 2, 4     # RFND.Stat: OutOfRangeLow, Good (AP_RangeFinder::Status)
 FAST_HZ = 50.0          # "well above 50 Hz": lag/gyroscopic need RCOU and IMU faster than this
 MAX_GRID_HZ = 400.0
 SG_WINDOW_S = 0.025     # Savitzky-Golay window for the gyro derivative (~25 ms)
@@ -154,13 +159,39 @@ def _read(path: Path, decode: str):
         cols["_ofs"] = offs
         if inst is not None and inst in cols:
             cols = {k: v[cols[inst] == 0] for k, v in cols.items()}
-        if "TimeUS" in cols and len(cols["TimeUS"]):
-            cols["t_s"] = cols["TimeUS"] * 1e-6
+        for old, new in RENAME.get(name, {}).items():
+            if old in cols and new not in cols:
+                cols[new] = cols.pop(old)
+        if name == "CURR":
+            cols = _curr_units(dfr.formats[mtype], cols)
+        t_s = _log_time(name, cols)
+        if t_s is not None and len(t_s):
+            cols["t_s"] = t_s
             raw[name] = cols
     params, history = _params(dfr, size)
     truncated = _stop_point(dfr, raw, size)
     dfr.close()
     return raw, params, history, truncated, size
+
+
+def _log_time(name: str, cols: dict):
+    """Log time in s: TimeUS (3.3 on), TimeMS (3.1/3.2; their GPS TimeMS is the GPS time of
+    week, its boot time is T). None for the records without a time stamp (3.1's EV, MODE)."""
+    if "TimeUS" in cols:
+        return cols["TimeUS"] * 1e-6
+    if name == "GPS" and "T" in cols:
+        return cols["T"] * 1e-3
+    if "TimeMS" in cols:
+        return cols["TimeMS"] * 1e-3
+    return None
+
+
+def _curr_units(fmt, cols: dict) -> dict:
+    """3.x CURR (before BAT): Volt and Curr as int16 centivolts / centiamps unless FMTU scaled them."""
+    for i, col in enumerate(fmt.columns):
+        if col in ("Volt", "Curr") and col in cols and fmt.msg_fmts[i] in "hHiI" and fmt.msg_mults[i] is None:
+            cols[col] = cols[col] * 0.01
+    return cols
 
 
 def _params(dfr, size) -> tuple[dict[str, float], dict[str, list]]:
@@ -327,8 +358,9 @@ class LogData:
         if self.has("RCIN"):
             chans = [c for c in (f"C{i}" for i in range(1, 17)) if c in self.raw["RCIN"]]
             self.rcin = self._stack("RCIN", chans, hold=True)
-        self.voltage_v = self.grid("BAT", "Volt")
-        self.current_a = self.grid("BAT", "Curr")
+        self.battery_source = next((m for m in ("BAT", "CURR") if self.has(m)), None)   # CURR: 3.x
+        self.voltage_v = self.grid(self.battery_source, "Volt") if self.battery_source else None
+        self.current_a = self.grid(self.battery_source, "Curr") if self.battery_source else None
         self.vel_ned, self.pos_ned, self.state_source = self._nav()
         self.height_agl_m, self.height_source = self._height()
 
@@ -361,12 +393,23 @@ class LogData:
         return float(self.t_s[0])
 
     def _height(self):
-        """Height above the take-off point (m, up): RFND when present, else XKF1 PD, else baro."""
-        if self.has("RFND"):
-            d = self.grid("RFND", "Dist")
-            if d is not None and self.rot is not None:
-                return d * np.clip(self.rot[:, 2, 2], 0.3, 1.0), "RFND"
+        """Height above the take-off point (m, up): RFND (its raw range minus the resting reading or
+        RNGFND1_GNDCLEAR) when present, else XKF1 PD, else baro."""
         t_arm = self.arm_time_s()
+        self.rfnd_offset_m = self.rfnd_offset_source = None
+        if self.has("RFND") and "Dist" in self.raw["RFND"] and self.rot is not None:
+            r = self.raw["RFND"]
+            stat = r.get("Stat")
+            good = np.ones(len(r["t_s"]), bool) if stat is None else stat == RFND_GOOD
+            if good.sum() > 2:
+                rest, self.rfnd_offset_source = self._rfnd_rest(r["t_s"][good], r["Dist"][good], t_arm)
+                # below its minimum range (on the ground) the sensor reads the rest distance
+                d = np.where(good | (stat == RFND_LOW if stat is not None else False), r["Dist"], np.nan)
+                d = np.where(~good & np.isfinite(d), rest, d)
+                keep = np.isfinite(d)
+                dist = np.interp(self.t_s, r["t_s"][keep], d[keep])
+                self.rfnd_offset_m = rest
+                return dist * np.clip(self.rot[:, 2, 2], 0.3, 1.0) - rest, "RFND"
         before = self.t_s <= t_arm
         if self.pos_ned is not None:
             pd = self.pos_ned[:, 2]
@@ -377,6 +420,17 @@ class LogData:
             ref = float(np.median(alt[before][-400:])) if before.any() else float(alt[0])
             return alt - ref, "BARO"
         return None, None
+
+    def _rfnd_rest(self, t, dist, t_arm):
+        """What RFND.Dist reads at rest (the sensor's height above the ground when landed): the
+        median before arming, else RNGFND1_GNDCLEAR (cm; RNGFND_GNDCLEAR in 3.x), else 0."""
+        before = dist[t <= t_arm]
+        if len(before) >= 5:
+            return float(np.median(before)), f"resting reading {float(np.median(before)):.3f} m before arming"
+        for name in ("RNGFND1_GNDCLEAR", "RNGFND_GNDCLEAR"):
+            if name in self.params:
+                return 0.01 * self.params[name], f"{name} {self.params[name]:g} cm"
+        return 0.0, "no resting reading and no RNGFND1_GNDCLEAR: RFND.Dist taken as the height"
 
     # --- checks ----------------------------------------------------------------------------
     def missing(self, level: str) -> list[str]:
@@ -390,7 +444,17 @@ class LogData:
         if miss:
             raise InputError(self.path, None, "messages " + ", ".join(self.messages_present),
                              f"level {level} needs {' and '.join(LEVEL_NEEDS[level])}; missing "
-                             + ", ".join(miss))
+                             + ", ".join(self.why_missing(m) for m in miss))
+
+    def why_missing(self, msg: str) -> str:
+        """``msg`` and, from LOG_BITMASK, why the log has none of it."""
+        bits = self.params.get("LOG_BITMASK")
+        if msg not in LOG_BITS or bits is None:
+            return msg
+        bit, name = LOG_BITS[msg]
+        if not int(bits) & (1 << bit):
+            return f"{msg} (LOG_BITMASK {int(bits)} has no {name} bit, {1 << bit}: this vehicle never logged it)"
+        return f"{msg} (LOG_BITMASK {int(bits)} asks for it, but the log holds no {msg} record)"
 
     def rate_warnings(self, level: str, effects=()) -> list[str]:
         out = []
@@ -411,8 +475,8 @@ class LogData:
                                f"this log has {self.height_source or 'none'}")
                 elif sig in ("velocity", "position") and self.vel_ned is None:
                     out.append(f"{name} needs the {sig} (XKF1, NKF1 or GPS); this log has none")
-                elif sig == "BAT" and not self.has("BAT"):
-                    out.append(f"{name} needs the battery voltage (BAT); this log has none")
+                elif sig == "BAT" and self.voltage_v is None:
+                    out.append(f"{name} needs the battery voltage (BAT, or CURR in 3.x); this log has none")
         return list(dict.fromkeys(out))
 
     # --- helpers for the model code --------------------------------------------------------
@@ -433,7 +497,10 @@ class LogData:
         return {"path": self.path, "samples": len(self), "rate_hz": self.rate_hz,
                 "t0_s": float(self.t_s[0]), "t1_s": float(self.t_s[-1]), "rates": self.rates,
                 "messages_present": list(self.messages_present), "truncated_at": self.truncated_at,
-                "height_source": self.height_source, "state_source": self.state_source}
+                "height_source": self.height_source, "state_source": self.state_source,
+                "rfnd_offset_m": self.rfnd_offset_m,
+                "pwm_range_us": list(self.pwm_range_us) if self.pwm_range_us else None,
+                "pwm_range_source": self.pwm_range_source}
 
 
 def rotation_matrices(roll, pitch, yaw) -> np.ndarray:

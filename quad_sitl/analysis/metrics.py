@@ -111,7 +111,10 @@ def worst_windows(residuals: dict[str, np.ndarray], t_s: np.ndarray, window_s: f
         valid = cnt >= w // 2
         valid_all |= valid
         per[ch] = np.where(valid, rms, np.nan)
-        s = (scale or {}).get(ch) or float(np.sqrt(np.nanmean(np.where(valid, rms, np.nan) ** 2)) or 1.0)
+        s = (scale or {}).get(ch)
+        if not s:       # no valid window at all (an all-ground log): no scale, and no numpy warning
+            vals = rms[valid & np.isfinite(rms)]
+            s = (float(np.sqrt(np.mean(vals ** 2))) if len(vals) else 0.0) or 1.0
         score += np.where(valid, rms / s, 0.0)
     score /= len(names)
     order = [i for i in np.argsort(-score) if valid_all[i]][:top]

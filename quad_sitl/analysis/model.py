@@ -133,16 +133,11 @@ class Model:
     def check_log(self, ld) -> list[str]:
         """Mismatches between model and log: InputError for the fatal ones, else warnings."""
         out = []
-        frame_type = ld.params.get("FRAME_TYPE")
-        want = {"quad_x": 1.0, "quad_plus": 0.0}[self.vehicle.frame]
-        if frame_type is not None and frame_type in (0.0, 1.0) and frame_type != want:
-            raise InputError(self.path, "frame_layout", self.vehicle.frame,
-                             f"the log's frame (FRAME_TYPE={frame_type:g}, "
-                             f"{'quad_plus' if frame_type == 0 else 'quad_x'})")
-        fc = ld.params.get("FRAME_CLASS")
-        if fc is not None and fc not in (0.0, 1.0):
-            raise InputError(self.path, "frame_layout", self.vehicle.frame,
-                             f"a quad model for this log (FRAME_CLASS={fc:g} is not a quad)")
+        layout, what = log_frame(ld)
+        if layout is not None and layout != self.vehicle.frame:
+            raise InputError(ld.path, "frame", what, f"the model's motor layout {self.vehicle.frame} "
+                             f"({self.path}): give --model a model of this vehicle, with frame_layout = "
+                             f'"{layout}" (quad-sitl model init LOG makes one)')
         rng = ld.pwm_range_us
         if rng is not None:
             model_rng = (self.vehicle.values["pwm_min_us"], self.vehicle.values["pwm_max_us"])
@@ -269,6 +264,33 @@ class Model:
             integ = np.concatenate([np.zeros((1, 3)), np.cumsum(0.5 * (wd[1:] + wd[:-1]), axis=0) * ld.dt_s])
             a[:, 3:] = ld.deriv(integ)
         return {ch: a[:, i] for i, ch in enumerate(CHANNELS)}
+
+
+# ArduCopter FRAME_CLASS / FRAME_TYPE (AP_Motors_Class.h); 3.1-3.4 had one FRAME param (0 +, 1 X)
+FRAME_CLASSES = {0: "UNDEFINED", 1: "QUAD", 2: "HEXA", 3: "OCTA", 4: "OCTAQUAD", 5: "Y6", 6: "HELI",
+                 7: "TRI", 8: "SINGLE", 9: "COAX", 10: "TAILSITTER", 11: "HELI_DUAL", 12: "DODECAHEXA",
+                 13: "HELI_QUAD", 14: "DECA", 15: "SCRIPTING", 16: "6DOF", 17: "DYNAMIC"}
+QUAD_LAYOUTS = {0: "quad_plus", 1: "quad_x"}     # FRAME_TYPE -> the motor layouts modelled here
+
+
+def log_frame(ld) -> tuple[str | None, str]:
+    """The log's motor layout (quad_x / quad_plus) and how the log names it; (None, ...) when the
+    log does not say. A frame no layout here models (HEXA, a V quad, ...) is refused."""
+    p = ld.params
+    cls = p.get("FRAME_CLASS")
+    ftype = p.get("FRAME_TYPE", p.get("FRAME") if cls is None else None)
+    if cls is not None and int(cls) not in (0, 1):
+        raise InputError(ld.path, "FRAME_CLASS", f"{cls:g} ({FRAME_CLASSES.get(int(cls), 'unknown')})",
+                         "a quadcopter log (FRAME_CLASS 1): the model tools have the quad X and plus motor "
+                         "layouts only, no --model can read this frame")
+    if ftype is None:
+        return None, "unknown"
+    what = f"QUAD/{'PLUS' if ftype == 0 else 'X' if ftype == 1 else int(ftype)} " + (
+        f"(FRAME_CLASS {cls:g}, FRAME_TYPE {ftype:g})" if cls is not None else f"(FRAME {ftype:g})")
+    if int(ftype) not in QUAD_LAYOUTS:
+        raise InputError(ld.path, "FRAME_TYPE", what, "a quad X (1) or plus (0) frame: the model tools have "
+                         "those two motor layouts only, no --model can read this one")
+    return QUAD_LAYOUTS[int(ftype)], what
 
 
 def ins_filter_hz(ld, name: str) -> float:
