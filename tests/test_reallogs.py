@@ -166,3 +166,26 @@ def test_a_hexa_log_is_refused_naming_its_frame():
     hexa = LogData(ld.path, ld.raw, dict(ld.params, FRAME_CLASS=2.0), None, ld.file_bytes)
     with pytest.raises(InputError, match=r"FRAME_CLASS: got '2 \(HEXA\)'.*no --model can read"):
         log_frame(hexa)
+
+
+# --- 4. the IMU batch sampler ----------------------------------------------------------------------------
+def test_batch_sampler_is_read_from_a_real_46_log():
+    ld = load_log(real(LOG_462))
+    assert ld.rates["IMU"] < 60.0                      # IMU records: 20 in 0.4 s
+    (seg,) = ld.imu_batch["gyr"]                       # one gyro batch, cut by the 80 kB truncation
+    assert seg["rate_hz"] == pytest.approx(2000.3, abs=0.1) and len(seg["t_s"]) == 576
+    assert np.allclose(np.diff(seg["t_s"]), 1.0 / seg["rate_hz"])
+    # at rest: the same gyro as the (filtered) IMU records, 2 kHz instead of 25 Hz
+    imu = np.column_stack([ld.raw["IMU"][f"Gyr{a}"] for a in "XYZ"])
+    assert np.abs(seg["xyz"].mean(0) - imu.mean(0)).max() < 0.003
+    assert ld.summary()["imu_batch"] == {"gyr": {"batches": 1, "seconds": 0.29, "rate_hz": 2000.3}}
+
+
+def test_batch_sampler_accel_matches_the_imu_on_a_sitl_log(sensors_log):
+    ld = load_log(sensors_log)
+    acc = ld.imu_batch["acc"]
+    assert len(acc) >= 10 and all(abs(g["rate_hz"] - 1000.0) < 1.0 for g in acc)
+    first = acc[0]                                     # on the ground, around arming
+    assert first["t_s"][-1] < ld.arm_time_s() + 0.2
+    sel = (ld.raw["IMU"]["t_s"] >= first["t_s"][0]) & (ld.raw["IMU"]["t_s"] <= first["t_s"][-1])
+    assert np.median(first["xyz"][:, 2]) == pytest.approx(np.median(ld.raw["IMU"]["AccZ"][sel]), abs=0.05)

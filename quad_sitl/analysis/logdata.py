@@ -169,9 +169,61 @@ def _read(path: Path, decode: str):
             cols["t_s"] = t_s
             raw[name] = cols
     params, history = _params(dfr, size)
+    batch = _batch_sampler(dfr, size)
     truncated = _stop_point(dfr, raw, size)
     dfr.close()
-    return raw, params, history, truncated, size
+    return raw, params, history, batch, truncated, size
+
+
+def _records(dfr, name: str, size: int):
+    """All complete records of one type as a numpy structured array (DFFormat layout), with
+    their file offsets; (None, None) when the log has none."""
+    mtype = dfr.name_to_id.get(name)
+    if mtype is None or mtype not in dfr.formats:
+        return None, None
+    fmt = dfr.formats[mtype]
+    offs = np.asarray(dfr.offsets[mtype], dtype=np.int64)
+    offs = offs[offs + fmt.len <= size]
+    dt = _dtype(fmt)
+    if not len(offs) or dt.itemsize != fmt.len - 3:
+        return None, None
+    buf = np.frombuffer(dfr.data_map, dtype=np.uint8)
+    return np.ascontiguousarray(buf[(offs + 3)[:, None] + np.arange(fmt.len - 3)]).view(dt).ravel(), offs
+
+
+BATCH_KINDS = {0: "acc", 1: "gyr"}     # ISBH.type (AP_InertialSensor::IMU_SENSOR_TYPE)
+
+
+def _batch_sampler(dfr, size) -> dict[str, list[dict]]:
+    """The IMU batch sampler (INS_LOG_BAT_MASK): ISBH heads a batch of smp_cnt samples of one
+    sensor (type 0 accel, 1 gyro) from SampleUS at smp_rate; its ISBD records carry 32 samples
+    each (seqno), int16 times 1/mul (m/s^2, rad/s). Returns {"acc"|"gyr": [segment]}, a segment
+    {"t_s", "xyz" (n, 3), "rate_hz"} per batch of IMU instance 0; records lost (logger drops)
+    leave gaps that the sample times keep."""
+    head, head_ofs = _records(dfr, "ISBH", size)
+    data, data_ofs = _records(dfr, "ISBD", size)
+    out: dict[str, list[dict]] = {"acc": [], "gyr": []}
+    if head is None or data is None:
+        return out
+    xyz = np.stack([np.frombuffer(np.ascontiguousarray(data[c]).tobytes(), "<i2").reshape(len(data), -1)
+                    for c in ("x", "y", "z")], axis=-1)
+    order = np.argsort(data_ofs, kind="stable")
+    for k, h in enumerate(head):
+        kind = BATCH_KINDS.get(int(h["type"]))
+        if kind is None or int(h["instance"]) != 0 or not (h["smp_rate"] > 0 and h["mul"] > 0):
+            continue
+        end = head_ofs[k + 1] if k + 1 < len(head) else np.inf      # this batch's ISBD follow its ISBH
+        sel = order[(data_ofs[order] > head_ofs[k]) & (data_ofs[order] < end)]
+        sel = sel[data["N"][sel] == h["N"]]
+        if not len(sel):
+            continue
+        per = xyz.shape[1]
+        idx = (data["seqno"][sel].astype(np.int64)[:, None] * per + np.arange(per)).ravel()
+        t = h["SampleUS"] * 1e-6 + idx / float(h["smp_rate"])
+        vals = xyz[sel].reshape(-1, 3) / float(h["mul"])
+        keep = idx < int(h["smp_cnt"])
+        out[kind].append({"t_s": t[keep], "xyz": vals[keep], "rate_hz": float(h["smp_rate"])})
+    return out
 
 
 def _log_time(name: str, cols: dict):
@@ -199,18 +251,10 @@ def _params(dfr, size) -> tuple[dict[str, float], dict[str, list]]:
     changes of the names logged more than once (a learnt MOT_THST_HOVER, a GCS change).
     Not DFReader's ``params``: it stops collecting at the first GPS record with a valid week
     (on a 4.6 log 329 of 1077 names)."""
-    mtype = dfr.name_to_id.get("PARM")
-    if mtype is None or mtype not in dfr.formats:
+    rec, _ = _records(dfr, "PARM", size)
+    if rec is None or "Name" not in rec.dtype.names or "Value" not in rec.dtype.names:
         return {}, {}
-    fmt = dfr.formats[mtype]
-    offs = np.asarray(dfr.offsets[mtype], dtype=np.int64)
-    offs = offs[offs + fmt.len <= size]
-    dt = _dtype(fmt)
-    if not len(offs) or dt.itemsize != fmt.len - 3 or "Name" not in dt.names or "Value" not in dt.names:
-        return {}, {}
-    buf = np.frombuffer(dfr.data_map, dtype=np.uint8)
-    rec = np.ascontiguousarray(buf[(offs + 3)[:, None] + np.arange(fmt.len - 3)]).view(dt).ravel()
-    t_s = rec["TimeUS"] * 1e-6 if "TimeUS" in dt.names else np.full(len(rec), np.nan)
+    t_s = rec["TimeUS"] * 1e-6 if "TimeUS" in rec.dtype.names else np.full(len(rec), np.nan)
     params: dict[str, float] = {}
     seen: dict[str, list] = {}
     for raw_name, value, t in zip(rec["Name"], rec["Value"].astype(np.float64), t_s):
@@ -287,11 +331,13 @@ def _pwm_range(params: dict):
 class LogData:
     """A log on a common grid. Arrays are (N,) or (N, k); None when the log lacks the message."""
 
-    def __init__(self, path, raw, params, truncated, file_bytes, rate_hz=None, param_history=None):
+    def __init__(self, path, raw, params, truncated, file_bytes, rate_hz=None, param_history=None,
+                 imu_batch=None):
         self.path = str(path)
         self.raw = raw
         self.params = params
         self.param_history = param_history or {}    # {name: [(t_s, value), ...]} if it changed
+        self.imu_batch = imu_batch or {"acc": [], "gyr": []}   # ISBH/ISBD segments, see _batch_sampler
         self.truncated_at = truncated
         self.file_bytes = file_bytes
         self.messages_present = tuple(sorted(raw) + (["PARM"] if params else []))
@@ -493,12 +539,18 @@ class LogData:
     def __len__(self):
         return len(self.t_s)
 
+    def batch_summary(self) -> dict:
+        """Per sensor of the IMU batch sampler: batches, seconds covered, sample rate (Hz)."""
+        return {k: {"batches": len(v), "seconds": round(float(sum(g["t_s"][-1] - g["t_s"][0] for g in v)), 2),
+                    "rate_hz": round(float(np.median([g["rate_hz"] for g in v])), 1)}
+                for k, v in self.imu_batch.items() if v}
+
     def summary(self) -> dict:
         return {"path": self.path, "samples": len(self), "rate_hz": self.rate_hz,
                 "t0_s": float(self.t_s[0]), "t1_s": float(self.t_s[-1]), "rates": self.rates,
                 "messages_present": list(self.messages_present), "truncated_at": self.truncated_at,
                 "height_source": self.height_source, "state_source": self.state_source,
-                "rfnd_offset_m": self.rfnd_offset_m,
+                "rfnd_offset_m": self.rfnd_offset_m, "imu_batch": self.batch_summary(),
                 "pwm_range_us": list(self.pwm_range_us) if self.pwm_range_us else None,
                 "pwm_range_source": self.pwm_range_source}
 
@@ -520,8 +572,8 @@ def load_log(path, rate_hz: float | None = None, decode: str = "bulk") -> LogDat
         raise InputError(str(path), None, str(path), "an existing DataFlash .bin log")
     if decode not in ("bulk", "dfreader"):
         raise InputError("decode", None, decode, "'bulk' or 'dfreader'")
-    raw, params, history, truncated, size = _read(p, decode)
+    raw, params, history, batch, truncated, size = _read(p, decode)
     if not raw:
         raise InputError(str(path), None, f"{size} bytes", "a DataFlash log with standard messages "
                          "(IMU, ATT, RCOU, ...)")
-    return LogData(p, raw, params, truncated, size, rate_hz, param_history=history)
+    return LogData(p, raw, params, truncated, size, rate_hz, param_history=history, imu_batch=batch)
