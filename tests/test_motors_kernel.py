@@ -51,11 +51,23 @@ def drive(seed: int, overrides: dict, ticks: int = 3000):
     return rows, seen
 
 
+def series(seed: int = 7, n: int = 500):
+    """mix_series over random logged-looking inputs (the log rebuild's use)."""
+    import numpy as np
+
+    r = np.random.default_rng(seed)
+    m = MotorsMatrix(ParamStore())
+    return m.mix_series(r.normal(0, 0.2, n), r.normal(0, 0.2, n), r.normal(0, 0.3, n), r.uniform(0, 1, n),
+                        r.uniform(0, 1, n), np.ones(n), r.uniform(0.8, 1.0, n), r.uniform(0.85, 1.0, n),
+                        r.uniform(0.85, 1.1, n))
+
+
 def digest() -> str:
     h = hashlib.sha256()
     for seed, case in enumerate(CASES):
         rows, _ = drive(seed, case)
         h.update("\n".join(rows).encode())
+    h.update(series().tobytes())
     return h.hexdigest()
 
 
@@ -79,13 +91,18 @@ def test_compiled_kernel_matches_plain_python():
     assert digest_without_jit("test_motors_kernel") == digest()
 
 
-def test_actuator_and_pwm_follow_the_thrust_linearisation():
+def _armed_with_compensation() -> MotorsMatrix:
     p = ParamStore()
     p.set("MOT_BAT_VOLT_MAX", 12.6)
     p.set("MOT_BAT_VOLT_MIN", 9.9)
     m = MotorsMatrix(p)
     m.armed = True
     m.set_desired_spool_state(2)
+    return m
+
+
+def test_actuator_and_pwm_follow_the_thrust_linearisation():
+    m = _armed_with_compensation()
     m.set_throttle(0.45)
     m.set_throttle_avg_max(0.45)
     m.set_roll(0.05)
@@ -99,3 +116,30 @@ def test_actuator_and_pwm_follow_the_thrust_linearisation():
     assert repr(m.actuator) == repr(want)
     assert repr(pwm) == repr([1000.0 + 1000.0 * a for a in want])
     assert sum(m.thrust_rpyt_out) == pytest.approx(4 * 0.45 / tl.lift_max, rel=1e-12)
+
+
+def test_mix_series_is_the_output_stage_in_throttle_unlimited():
+    """The log rebuild (mix_series) runs the same mixer and linearisation as output()."""
+    import numpy as np
+
+    m = _armed_with_compensation()
+    rows = []
+    for k, (roll, pitch, yaw, thr) in enumerate(((0.05, -0.1, 0.2, 0.45), (-0.3, 0.2, -0.4, 0.6),
+                                                  (0.0, 0.0, 0.9, 0.3))):
+        m.set_roll(roll)
+        m.set_pitch(pitch)
+        m.set_yaw(yaw)
+        m.set_throttle(thr)
+        m.set_throttle_avg_max(0.5)
+        for _ in range(800 if k == 0 else 1):
+            pwm = m.output(11.1, 0.0025)
+        assert m.spool_state == SpoolState.THROTTLE_UNLIMITED
+        rows.append((roll, pitch, yaw, m.get_throttle(), 0.5, m.get_throttle_thrust_max(), m.lift_max,
+                     m.bat_volt_filt, pwm))
+    cols = [np.array([r[i] for r in rows]) for i in range(8)]
+    out = m.mix_series(*cols)
+    assert out.tolist() == [r[8] for r in rows]
+    # density compensation: every input scaled by 1 / ratio
+    dense = m.mix_series(*cols, air_density_ratio=np.full(3, 0.9))
+    scaled = m.mix_series(*[c / 0.9 for c in cols[:6]], *cols[6:])
+    assert np.array_equal(dense, scaled) and not np.array_equal(dense, out)

@@ -189,3 +189,32 @@ def test_batch_sampler_accel_matches_the_imu_on_a_sitl_log(sensors_log):
     assert first["t_s"][-1] < ld.arm_time_s() + 0.2
     sel = (ld.raw["IMU"]["t_s"] >= first["t_s"][0]) & (ld.raw["IMU"]["t_s"] <= first["t_s"][-1])
     assert np.median(first["xyz"][:, 2]) == pytest.approx(np.median(ld.raw["IMU"]["AccZ"][sel]), abs=0.05)
+
+
+# --- 5. motor commands at the RATE rate ------------------------------------------------------------------
+def test_motor_commands_rebuilt_from_rate_match_rcou_and_improve_the_fit(rate_log):
+    from quad_sitl.analysis.compare import compare
+    from quad_sitl.analysis.logdata import LogData
+
+    ld = load_log(rate_log)
+    info = ld.pwm_info
+    assert info["source"] == "RATE+mixer" and info["logged_rate_hz"] == pytest.approx(10.0, abs=0.1)
+    assert ld.rates["RCOU"] == pytest.approx(400.0, abs=1.0)
+    # at the 10 Hz RCOU stamps: measured 2.0-2.1 us RMS, 95 % within 1 us (PWM is whole us)
+    assert info["rebuild_checked"] > 150 and info["rebuild_rms_us"] < 4.0 and info["rebuild_p95_us"] <= 1.5
+    raw = dict(ld.raw)
+    raw["RCOU"] = raw.pop("RCOU_LOGGED")
+    held = LogData(ld.path, raw, ld.params, None, ld.file_bytes)
+    new, old = compare(ld), compare(held)
+    # the thesis model on this vehicle: angular-acceleration RMS with 400 Hz commands over 10 Hz
+    # (two flights: x 0.54 / 0.51, y 0.53 / 0.45, z 0.76 / 0.54; fit % x -10 -> 40, y -12 -> 41)
+    for ch, most in (("gyr_dot_x", 0.65), ("gyr_dot_y", 0.65), ("gyr_dot_z", 0.85)):
+        assert new["channels"][ch]["rms"] < most * old["channels"][ch]["rms"], ch
+    assert not any("RCOU at 10 Hz" in w for w in new["warnings"])
+    assert any("RCOU at 10 Hz" in w for w in old["warnings"])
+
+
+def test_a_rate_log_at_10_hz_says_why_the_commands_are_not_rebuilt():
+    ld = load_log(real(LOG_364))
+    assert ld.pwm_info["source"] == "RCOU"
+    assert ld.pwm_info["why"] == "RCOU at 10 Hz and RATE at 10 Hz: the motor commands cannot be rebuilt above 10 Hz"

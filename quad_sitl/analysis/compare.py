@@ -132,15 +132,9 @@ def _replay_inputs(ld: LogData):
 
 
 def _param_store(ld: LogData, notes: list):
-    from quad_sitl.params.store import ParamStore
+    from quad_sitl.analysis.motor_rebuild import log_param_store
 
-    store = ParamStore()
-    skipped = []
-    for name, value in sorted(ld.params.items()):
-        try:
-            store.set(name, value, source="log")
-        except Exception:     # unknown to this emulator, or out of its range
-            skipped.append(name)
+    store, skipped = log_param_store(ld.params)
     if skipped:
         notes.append(f"replay: {len(skipped)} log parameters not applied (unknown or invalid here): "
                      + ", ".join(skipped[:8]) + (" ..." if len(skipped) > 8 else ""))

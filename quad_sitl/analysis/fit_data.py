@@ -76,7 +76,7 @@ def resample(ld, rate_hz: float = FIT_HZ, lagged: bool = False):
         if 0.0 < fc < 0.5 * fs:
             params[name] = rate_hz / math.pi * math.atan(fs / rate_hz * math.tan(math.pi * fc / fs))
     return LogData(ld.path, raw, params, ld.truncated_at, ld.file_bytes, rate_hz=rate_hz,
-                   param_history=ld.param_history, imu_batch=ld.imu_batch)
+                   param_history=ld.param_history, imu_batch=ld.imu_batch, pwm_info=ld.pwm_info)
 
 
 def _dilate(mask: np.ndarray, k: int) -> np.ndarray:

@@ -332,12 +332,13 @@ class LogData:
     """A log on a common grid. Arrays are (N,) or (N, k); None when the log lacks the message."""
 
     def __init__(self, path, raw, params, truncated, file_bytes, rate_hz=None, param_history=None,
-                 imu_batch=None):
+                 imu_batch=None, pwm_info=None):
         self.path = str(path)
         self.raw = raw
         self.params = params
         self.param_history = param_history or {}    # {name: [(t_s, value), ...]} if it changed
         self.imu_batch = imu_batch or {"acc": [], "gyr": []}   # ISBH/ISBD segments, see _batch_sampler
+        self.pwm_info = pwm_info or {"source": "RCOU" if "RCOU" in raw else None}   # motor_rebuild
         self.truncated_at = truncated
         self.file_bytes = file_bytes
         self.messages_present = tuple(sorted(raw) + (["PARM"] if params else []))
@@ -551,6 +552,7 @@ class LogData:
                 "messages_present": list(self.messages_present), "truncated_at": self.truncated_at,
                 "height_source": self.height_source, "state_source": self.state_source,
                 "rfnd_offset_m": self.rfnd_offset_m, "imu_batch": self.batch_summary(),
+                "motor_commands": self.pwm_info,
                 "pwm_range_us": list(self.pwm_range_us) if self.pwm_range_us else None,
                 "pwm_range_source": self.pwm_range_source}
 
@@ -576,4 +578,23 @@ def load_log(path, rate_hz: float | None = None, decode: str = "bulk") -> LogDat
     if not raw:
         raise InputError(str(path), None, f"{size} bytes", "a DataFlash log with standard messages "
                          "(IMU, ATT, RCOU, ...)")
-    return LogData(p, raw, params, truncated, size, rate_hz, param_history=history, imu_batch=batch)
+    raw, pwm_info = _motor_commands(p, raw, params)
+    return LogData(p, raw, params, truncated, size, rate_hz, param_history=history, imu_batch=batch,
+                   pwm_info=pwm_info)
+
+
+def _motor_commands(path, raw, params):
+    """RCOU at 10 Hz rebuilt at the RATE rate through the mixer (analysis.motor_rebuild)."""
+    from quad_sitl.analysis.model import log_frame
+    from quad_sitl.analysis.motor_rebuild import rebuild_rcou
+
+    class _Log:         # log_frame's view of a log before it is a LogData
+        pass
+
+    view = _Log()
+    view.params, view.path = params, str(path)
+    try:
+        frame = log_frame(view)[0]
+    except InputError:  # a frame the model tools refuse: check_log says so later
+        frame = None
+    return rebuild_rcou(raw, params, frame)

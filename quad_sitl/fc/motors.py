@@ -279,6 +279,31 @@ class MotorsMatrix:
             self._throttle_thrust_max, self.thr_lin.lift_max, self.limit_roll_pitch, self.limit_yaw,
             self.limit_throttle_lower, self.limit_throttle_upper)
 
+    def mix_series(self, roll, pitch, yaw, throttle, throttle_avg_max, throttle_thrust_max, lift_max,
+                   batt_voltage_filt, air_density_ratio=None):
+        """The mixer and linearisation of ``output`` in THROTTLE_UNLIMITED over whole series
+        (numpy arrays, one row per sample; e.g. a log's RATE and MOTB): the (N, 4) PWM. Runs on
+        a copy of the state: the motors' own state is untouched.
+
+        ``air_density_ratio``: ArduCopter's AP_MOTORS_DENSITY_COMP (4.x) multiplies the mixer's
+        compensation gain by 1 / ratio (constrained to 0.5..1.25, used when 0.3 < ratio < 1.5).
+        The gain multiplies every mixer input alike, so it is applied to the inputs here. (The
+        emulator's own flights do not compensate density.)"""
+        import numpy as np
+
+        if self.params.version != self._pver:
+            self._refresh()
+        gain = 1.0
+        if air_density_ratio is not None:
+            r = np.asarray(air_density_ratio, dtype=np.float64)
+            gain = np.where((r > 0.3) & (r < 1.5), 1.0 / np.clip(r, 0.5, 1.25), 1.0)
+        ins = [np.asarray(x, dtype=np.float64) * gain for x in (roll, pitch, yaw, throttle, throttle_avg_max,
+                                                                 throttle_thrust_max)]
+        cols = [np.ascontiguousarray(x, dtype=np.float64) for x in ins + [lift_max, batt_voltage_filt]]
+        out = np.empty((len(cols[0]), self.num_motors))
+        K.mix_series(np.array(self._s, dtype=np.float64), *cols, out)
+        return out
+
     def _check_for_failed_motor(self, dt: float) -> None:
         check_for_failed_motor_quad(self, 1.0 / (1.0 + 0.5 / dt))
 

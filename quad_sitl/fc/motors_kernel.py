@@ -300,6 +300,22 @@ def _output_step(s, armed, interlock, want, roll_in, pitch_in, yaw_in, throttle_
             llo, lhi, s[LIFT_MAX], s[BATT_FILT], s[BALANCED] != 0.0)
 
 
+def _mix_series(s, roll, pitch, yaw, throttle, avg_max, thr_max, lift, batt_filt, out):
+    """The mixer and the thrust linearisation over a logged series, in THROTTLE_UNLIMITED (the
+    state's parameters and mixer factors, one row per sample): PWM per motor into ``out``
+    (N, 4). Rebuilds ArduCopter's 400 Hz motor outputs from RATE (ROut, POut, YOut, AOut) and
+    MOTB (ThrAvMx, LiftMax, BatVolt) when RCOU is logged at 10 Hz."""
+    lo = s[PWM_MIN]
+    rng = s[PWM_MAX] - lo
+    for n in range(len(roll)):
+        s[LIFT_MAX] = lift[n]
+        s[BATT_FILT] = batt_filt[n]
+        _mix(s, roll[n], pitch[n], yaw[n], throttle[n], avg_max[n], thr_max[n], lift[n], False, False, False,
+             False)
+        for i in range(NUM_MOTORS):
+            out[n, i] = lo + rng * _thrust_to_actuator(s, s[RPYT + i])
+
+
 # compiled bottom-up: a kernel calls only kernels
 _lowpass_alpha = jit.kernel(control_math.lowpass_alpha)
 _update_lift_max = jit.kernel(_update_lift_max)
@@ -310,3 +326,4 @@ _thrust_to_actuator = jit.kernel(_thrust_to_actuator)
 _slew = jit.kernel(_slew)
 _output_to_motors = jit.kernel(_output_to_motors)
 output_step = jit.kernel(_output_step)
+mix_series = jit.kernel(_mix_series)
