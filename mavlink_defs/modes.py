@@ -88,6 +88,9 @@ MODE_REASONS: dict[str, int] = {
     "ekf_failsafe": 6,
     "mission_end": 8,
     "throttle_land_escape": 9,
+    "fence_breach": 10,      # FENCE_BREACHED
+    "brake_timeout": 12,
+    "flip_complete": 13,
     "crash_failsafe": 19,
     "scenario": 2,           # a scenario acts as a ground station
     "initialised": 26,       # INITIALISED: the mode at boot

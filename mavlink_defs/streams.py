@@ -6,7 +6,8 @@ QGC: each group with its own rate). Each group is driven by one per-link paramet
 streams nothing but HEARTBEAT until it is asked. MAV_CMD_SET_MESSAGE_INTERVAL then overrides
 single messages.
 
-Only the messages this emulator can fill are listed (no SCALED_IMU3, GPS2, FENCE_STATUS, ...).
+Only the messages this emulator can fill are listed (no SCALED_IMU3, GPS2, ...); FENCE_STATUS is
+sent only while the fence is enabled.
 ``RC_CHANNELS_RAW`` is sent only on MAVLink1 links, as ArduPilot does. HOME_POSITION,
 GPS_GLOBAL_ORIGIN and EXTENDED_SYS_STATE are in no group (ArduPilot sends them when home is
 set, on request, or at a SET_MESSAGE_INTERVAL rate).
@@ -27,7 +28,7 @@ class Stream(NamedTuple):
 STREAMS: tuple[Stream, ...] = (
     Stream("RAW_SENSORS", 1, "RAW_SENS", ("RAW_IMU", "SCALED_IMU2", "SCALED_PRESSURE")),
     Stream("EXTENDED_STATUS", 2, "EXT_STAT", ("SYS_STATUS", "POWER_STATUS", "MEMINFO", "MISSION_CURRENT",
-                                              "GPS_RAW_INT", "NAV_CONTROLLER_OUTPUT")),
+                                              "GPS_RAW_INT", "NAV_CONTROLLER_OUTPUT", "FENCE_STATUS")),
     Stream("RC_CHANNELS", 3, "RC_CHAN", ("SERVO_OUTPUT_RAW", "RC_CHANNELS", "RC_CHANNELS_RAW")),
     Stream("RAW_CONTROLLER", 4, "RAW_CTRL", ()),
     Stream("POSITION", 6, "POSITION", ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED")),

@@ -35,12 +35,13 @@ CHECK_BATTERY = 256
 # AP_Arming::Method (ARM.Method); keys are the method strings of the FC API
 METHODS = {
     "rc": 0, "rudder": 0, "mavlink": 1, "auxswitch": 2, "motortest": 3, "scenario": 4,
-    "battery_failsafe": 7, "crash": 12, "landed": 13, "radio_failsafe": 16, "disarm_delay": 17,
+    "battery_failsafe": 7, "crash": 12, "landed": 13, "fence_breach": 15, "radio_failsafe": 16, "disarm_delay": 17,
     "unknown": 100,
 }
 GCS_METHODS = ("mavlink", "scenario")
 # disarms the firmware itself decides on: never refused
-INTERNAL_METHODS = ("landed", "disarm_delay", "crash", "radio_failsafe", "battery_failsafe", "motortest")
+INTERNAL_METHODS = ("landed", "disarm_delay", "crash", "radio_failsafe", "battery_failsafe", "motortest",
+                    "fence_breach")
 
 SEV_CRITICAL, SEV_WARNING, SEV_INFO = 2, 4, 6
 
@@ -65,8 +66,9 @@ class Arming:
     def mandatory_checks(self, fc):
         if not fc.est.healthy:
             return "AHRS not healthy"
-        if fc.mode.requires_gps and not fc.est.gps_ok:
-            return "Need Position Estimate"
+        why = self._gps_checks(fc)
+        if why:
+            return why
         if not fc.mode.has_manual_throttle and not fc.est.healthy:
             return "Need Alt Estimate"
         return None
@@ -91,13 +93,31 @@ class Arming:
             why = self._parameter_checks()
             if why:
                 return why
-        if self._check(CHECK_GPS) and fc.mode.requires_gps and not fc.est.gps_ok:
-            return "Need Position Estimate"
+        if self._check(CHECK_GPS):
+            why = self._gps_checks(fc)
+            if why:
+                return why
+        if int(p.get("ARMING_CHECK")) != 0:
+            why = fc.fence.pre_arm_check(fc)
+            if why:
+                return why
         if int(p.get("FS_THR_ENABLE")) != 0 and self._check(CHECK_RC):
             if not fc.rc.has_seen_rc:
                 return "RC not found"
             if fc.rc.throttle_pwm < float(p.get("FS_THR_VALUE")):
                 return "Throttle below failsafe"
+        return None
+
+    @staticmethod
+    def _gps_checks(fc):
+        """AP_Arming_Copter::mandatory_gps_checks: a GPS mode, or a circle/polygon fence, needs a
+        position estimate."""
+        if fc.est.gps_ok:
+            return None
+        if fc.mode.requires_gps:
+            return "Need Position Estimate"
+        if fc.fence.requires_position():
+            return "Fence enabled, need position estimate"
         return None
 
     def _rc_checks(self, fc):

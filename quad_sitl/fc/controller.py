@@ -4,7 +4,7 @@
   estimator -> RC read (radio failsafe, mode switch, stick arming) -> auto-armed flag ->
   flight mode run (attitude targets, throttle; PosControlZ in altitude modes) ->
   rate controller -> motors.output (PWM) -> land detector -> throttle mix -> hover learning
-  -> crash check -> battery failsafe -> auto-disarm -> telemetry
+  -> crash check -> battery failsafe -> fence check (25 Hz, fence.py) -> auto-disarm -> telemetry
 and returns the 4 motor PWMs (motor order 1..4). The supervisors (failsafes, crash check,
 stick arming) are in supervisors.py; ``update`` runs them only when they may act.
 
@@ -21,6 +21,7 @@ from mavlink_defs import modes as M
 from quad_sitl.fc.arming import SEV_WARNING, Arming
 from quad_sitl.fc.attitude import AttitudeControl
 from quad_sitl.fc.estimator import Estimator
+from quad_sitl.fc.fence import Fence
 from quad_sitl.fc.land_detector import (LARGE_ANGLE_ERROR_DEG, LARGE_ANGLE_REQUEST_DEG, LandDetector,
                                         _accel_filter_step)
 from quad_sitl.fc.modes import REGISTRY
@@ -57,7 +58,7 @@ class FlightController(Supervisors):
                  "auto_armed", "failsafe_radio", "failsafe_battery", "batt_voltage_v", "batt_consumed_mah",
                  "_batt_low_t", "_batt_crt_t", "_crash_t", "_stick_arm_t", "_motor_test", "_cfg_version",
                  "_arming_rudder", "_fs_crash_check", "_batt_monitor", "_batt_low_timer", "_batt_low_volt",
-                 "_batt_crt_volt", "_batt_fs_volt", "modes", "mode", "mode_reason", "__dict__")
+                 "_batt_crt_volt", "_batt_fs_volt", "modes", "mode", "mode_reason", "fence", "__dict__")
 
     def __init__(self, params, home=(0.0, 0.0, 0.0), frame: str | None = None):
         self.params = params
@@ -73,6 +74,7 @@ class FlightController(Supervisors):
         self.pos_z.bind(self.est, self.motors, self.attitude)
         self.land = LandDetector(dt)
         self.arming = Arming(params)
+        self.fence = Fence(params)
         self.messages: list[tuple[int, str]] = []
         self.events: list[int] = []
         self.mode_changes: list[tuple[int, int]] = []
@@ -199,6 +201,7 @@ class FlightController(Supervisors):
         self.mode = new
         self.mode_reason = M.MODE_REASONS.get(reason, 0)
         self.mode_changes.append((num, self.mode_reason))
+        self.fence.manual_recovery_start(self.time_s)   # any mode change while breached
         return True, ""
 
     def motor_test(self, seq: int, throttle_pct: float, duration_s: float):
@@ -316,6 +319,8 @@ class FlightController(Supervisors):
             self._batt_low_t = self._batt_crt_t = 0.0
         else:
             self._battery_failsafe_check(dt)
+        if time_us >= self.fence.next_check_us:            # Copter::fence_check, 25 Hz
+            self.fence.run(self)
         if land.land_complete:                              # am.auto_disarm_check(self, dt)
             am.auto_disarm_check(self, dt)
         else:

@@ -100,6 +100,7 @@ class Telemetry:
     def builders(self) -> dict:
         return {n: getattr(self, n.lower()) for n in (
             "SYS_STATUS", "POWER_STATUS", "MEMINFO", "MISSION_CURRENT", "GPS_RAW_INT", "NAV_CONTROLLER_OUTPUT",
+            "FENCE_STATUS",
             "RAW_IMU", "SCALED_IMU2", "SCALED_PRESSURE", "SERVO_OUTPUT_RAW", "RC_CHANNELS", "RC_CHANNELS_RAW",
             "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "ATTITUDE", "SIMSTATE", "AHRS2", "VFR_HUD", "AHRS",
             "SYSTEM_TIME", "BATTERY_STATUS", "EKF_STATUS_REPORT", "VIBRATION", "HOME_POSITION",
@@ -137,12 +138,11 @@ class Telemetry:
         present = SENSORS
         if self.server.sim.logger is not None:
             present |= S.MAV_SYS_STATUS_LOGGING
-        try:
-            if float(self.server.params.get("FENCE_ENABLE")) > 0:
-                present |= S.MAV_SYS_STATUS_GEOFENCE
-        except Exception:
-            pass
-        enabled = present
+        fence = getattr(fc, "fence", None)
+        geo_present, geo_enabled, geo_healthy = fence.sys_status() if fence is not None else (False, False, True)
+        if geo_present:
+            present |= S.MAV_SYS_STATUS_GEOFENCE
+        enabled = present if geo_enabled else present & ~S.MAV_SYS_STATUS_GEOFENCE
         if mode in MANUAL_THROTTLE_MODES:
             enabled &= ~S.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
         if not fc_position_control(fc):
@@ -151,7 +151,7 @@ class Telemetry:
             enabled &= ~S.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
         # health as GCS_MAVLINK::update_sensor_status_flags: GEOFENCE healthy unless breached
         health = present | S.MAV_SYS_STATUS_GEOFENCE
-        if getattr(fc, "fence_breached", False):
+        if not geo_healthy:
             health &= ~S.MAV_SYS_STATUS_GEOFENCE
         if f.gps_fix < 3:
             health &= ~S.MAV_SYS_STATUS_SENSOR_GPS
@@ -170,6 +170,16 @@ class Telemetry:
         return link.mav.sys_status_encode(
             present, enabled, health, load, u16(f.batt_voltage_v * 1000.0), i16(f.batt_current_a * 100.0),
             self._remaining_pct(f), drop, u16(st.rx_errors), 0, 0, 0, u16(self.server.internal_errors))
+
+    def fence_status(self, link):
+        """GCS_MAVLINK::send_fence_status: only while the fence is enabled. No AC_Avoid here, so
+        no velocity limiting is ever active (breach_mitigation NONE)."""
+        fence = getattr(self.server.fc, "fence", None)
+        if fence is None or not fence.enabled:
+            return None
+        return link.mav.fence_status_encode(int(fence.breaches != 0), u16(fence.breach_count),
+                                            fence.mavlink_breach_type(), fence.breach_time_ms & 0xFFFFFFFF,
+                                            S.FENCE_MITIGATE_NONE)
 
     def power_status(self, link):
         return link.mav.power_status_encode(5000, 0, S.MAV_POWER_STATUS_BRICK_VALID)

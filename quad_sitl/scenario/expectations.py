@@ -353,5 +353,31 @@ class FinalPosition(Expectation):
                        f"{self.spec['pe']:g}) m N/E")
 
 
+class MaxDistance(Expectation):
+    kind = "max_distance"
+    keys = _base_keys(kind) + _window_keys() + (
+        Key("max_m", "number", 0.0, 1e5, REQUIRED, "horizontal distance from home"),
+    )
+    doc = "The truth position stays within max_m (horizontal) of home over the window (a geofence holds)."
+    units = "m"
+    example = {"kind": kind, "max_m": 55.0}
+
+    def __init__(self, spec):
+        super().__init__(spec)
+        self.peak = 0.0
+
+    def observe(self, s):
+        s = as_sample(s)
+        if self.in_window(s):
+            self.samples += 1
+            self.peak = max(self.peak, math.hypot(s.pn, s.pe))
+
+    def result(self):
+        limit = self.spec["max_m"]
+        if not self.samples:
+            return self.no_data(limit)
+        return Outcome(self.peak <= limit, self.peak, limit, f"farthest {self.peak:.1f} m from home")
+
+
 REGISTRY: dict[str, type[Expectation]] = {c.kind: c for c in (
-    AltitudeBand, AttitudeRms, LandedDisarmed, MaxTilt, MaxRate, Reaches, FinalPosition)}
+    AltitudeBand, AttitudeRms, LandedDisarmed, MaxTilt, MaxRate, Reaches, FinalPosition, MaxDistance)}

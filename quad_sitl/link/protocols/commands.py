@@ -98,6 +98,7 @@ class Commands(PreflightCommands, Protocol):
             c.MAV_CMD_DO_REPOSITION: self.reposition,
             c.MAV_CMD_DO_FLIGHTTERMINATION: self.terminate,
             c.MAV_CMD_DO_SET_MISSION_CURRENT: self.mission_current,
+            c.MAV_CMD_DO_FENCE_ENABLE: self.fence_enable,
         }
         self._motor_queue: list = []       # remaining (seq, pct, seconds) of a multi-motor test
         self.stats = {"commands": 0, "unsupported": 0, "refused": 0, "errors": 0}
@@ -289,6 +290,21 @@ class Commands(PreflightCommands, Protocol):
         if k.p1 > 0.5:
             self.fc.disarm(force=True, reason="mavlink")
             self.say("Flight terminated (motors stopped)", SEV_CRITICAL)
+        return ACCEPTED
+
+    def fence_enable(self, link, k: Cmd) -> int:
+        """GCS_MAVLINK::handle_command_do_fence_enable: 0 off, 1 on (FENCE_ENABLE not saved),
+        2 the floor off; anything else FAILED."""
+        fence = getattr(self.fc, "fence", None)
+        if fence is None:
+            return UNSUPPORTED
+        action = as_int(k.p1)
+        if action in (0, 1):
+            fence.enable(action == 1)
+        elif action == 2:
+            fence.disable_floor()
+        else:
+            return FAILED
         return ACCEPTED
 
     def mission_current(self, link, k: Cmd) -> int:

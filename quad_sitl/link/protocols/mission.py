@@ -14,6 +14,8 @@ As ArduPilot's GCS_MAVLINK / MissionItemProtocol, without AUTO execution:
   DENIED meanwhile; more than MAX_ITEMS gets NO_SPACE.
 * MISSION_CLEAR_ALL(type, 255 = all) -> MISSION_ACK ACCEPTED. MISSION_SET_CURRENT(seq) and
   MAV_CMD_DO_SET_MISSION_CURRENT (through ``set_current``) -> MISSION_CURRENT to every link.
+* The fence list is handed to the flight controller's geofence (``fc.fence.set_items``) whenever
+  it changes (upload, clear, load at start), where FENCE_TYPE bit 4 enforces it.
 * A MISSION_ITEM(_INT) with ``current`` = 2 outside an upload is a GUIDED goto (MAVProxy's
   ``guided`` command, Mission Planner's "Fly to here"), answered MISSION_ACK.
 
@@ -56,6 +58,7 @@ class Mission(Protocol):
         self.upload: dict | None = None
         self.stats = {"downloads": 0, "uploads": 0, "items_sent": 0, "items_received": 0, "errors": 0}
         self._load()
+        self._publish_fence()
 
     # --- what other units read ---------------------------------------------------------------
     @property
@@ -244,7 +247,13 @@ class Mission(Protocol):
         from pathlib import Path
         return Path(d) / STATE_FILE
 
+    def _publish_fence(self) -> None:
+        fence = getattr(getattr(self.server, "fc", None), "fence", None)
+        if fence is not None:
+            fence.set_items(self.lists[C.MAV_MISSION_TYPE_FENCE])
+
     def _save(self) -> None:
+        self._publish_fence()
         path = self._path()
         if path is None:
             return
