@@ -16,44 +16,10 @@ import pytest
 
 from mavlink_defs import modes as M
 from quad_sitl.fc import fence as F
+from flight_helpers import boot, horizontal, takeoff
 from quad_sitl.loop import Simulation
 
 DEG_PER_M = 1.0 / 111319.49   # the estimator's DEG_PER_M_LAT, close enough for fence vertices
-
-
-class Recorder:
-    def __init__(self, sim):
-        self.messages, self.errors, self.modes = [], [], []
-        sim.add_fc_sink(self)
-
-    def __call__(self, fc, time_us):
-        t = time_us * 1e-6
-        self.messages += [(t, sev, text) for sev, text in fc.messages]
-        self.errors += [(t, sub, code) for sub, code in fc.errors]
-        self.modes += [(t, num, why) for num, why in fc.mode_changes]
-
-
-def boot(**params) -> tuple[Simulation, Recorder]:
-    s = Simulation(seed=11)
-    for k, v in params.items():
-        s.params.set(k, v)
-    rec = Recorder(s)
-    s.run_for(3.0)
-    assert s.run_until(lambda sim: sim.fc.est.gps_ok, 10.0), "no position estimate"
-    return s, rec
-
-
-def takeoff(s, alt_m=10.0):
-    fc = s.fc
-    assert s.set_mode("GUIDED") == (True, "")
-    assert s.arm() == (True, "")
-    assert fc.guided_takeoff(alt_m) == (True, "")
-    assert s.run_until(lambda sim: fc.mode.takeoff_complete, 30.0)
-
-
-def horizontal(s) -> float:
-    st = s.plant.body.state
-    return math.hypot(st[0], st[1])
 
 
 def fly_velocity(s, vn, vd, seconds, each):

@@ -40,4 +40,11 @@ PARAMS = (
     P("FENCE_ALT_MIN", "FLOAT", -10.0, -100.0, 100.0, "m", "minimum altitude above home (acts once the vehicle was above it plus FENCE_MARGIN)"),
     P("FENCE_RADIUS", "FLOAT", 300.0, 30.0, 10000.0, "m", "circular fence radius around home (ArduPilot's SITL copter.parm sets 150)"),
     P("FENCE_MARGIN", "FLOAT", 2.0, 1.0, 10.0, "m", "distance to keep from the fence: pre-arm checks (a breach is on the fence itself)"),
+    P("CIRCLE_RADIUS", "FLOAT", 1000.0, 0.0, 200000.0, "cm", "Circle mode radius; 0 = turn on the spot (panorama)"),
+    P("CIRCLE_RATE", "FLOAT", 20.0, -90.0, 90.0, "deg/s", "Circle mode turn rate; positive clockwise"),
+    P("CIRCLE_OPTIONS", "INT16", 1, 0, 15, "", "Circle options bitmask: 1 = pilot sticks change radius and rate, 2 = face the direction of travel, 4 = start at the centre, 8 = mount ROI at the centre"),
+    P("PHLD_BRAKE_RATE", "INT16", 8, 4, 12, "deg/s", "PosHold rate at which the brake angle builds after the sticks centre"),
+    P("PHLD_BRAKE_ANGLE", "INT16", 3000, 2000, 4500, "cdeg", "PosHold maximum brake lean angle"),
+    P("SRTL_ACCURACY", "FLOAT", 2.0, 0.0, 10.0, "m", "SmartRTL path accuracy: distance between recorded points and simplification tolerance"),
+    P("SRTL_POINTS", "INT16", 300, 0, 500, "", "SmartRTL maximum number of path points; 0 = SmartRTL off", reboot=True),
 )

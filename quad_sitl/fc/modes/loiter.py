@@ -148,14 +148,14 @@ class Loiter(NavMode):
         self._limits_z(fc)
         yaw_rate = climb = 0.0
         if not rc.failsafe:
-            roll, pitch = rc.get_pilot_desired_lean_angles(self.angle_max_rad(fc),
+            roll, pitch = rc.get_pilot_desired_lean_angles(self.pilot_angle_max_rad(fc),
                                                            att.get_althold_lean_angle_max_rad())
-            self.set_pilot_desired_acceleration(fc, roll, pitch)
+            self.pilot_xy(fc, roll, pitch)
             yaw_rate = rc.get_pilot_desired_yaw_rate()
             climb = rc.get_pilot_desired_climb_rate()
             climb = min(max(climb, -self.pilot_speed_dn(fc)), float(p.get("PILOT_SPEED_UP")))
         else:
-            self.clear_pilot_desired_acceleration(fc)
+            self.pilot_xy(fc, None, None)
         if fc.land_complete_maybe:
             px.soften_for_landing_xy()
         st = self.state = self.get_alt_hold_state(fc, climb)
@@ -174,10 +174,31 @@ class Loiter(NavMode):
             if not self.takeoff.running:
                 self.takeoff.start(fc, min(max(float(p.get("PILOT_TKOFF_ALT")), 0.0), 1000.0))
             self.takeoff.do_pilot_takeoff(fc, climb)
-            self.loiter_update(fc)
+            self.xy_update(fc)
         else:
             fc.motors.set_desired_spool_state(DesiredSpoolState.THROTTLE_UNLIMITED)
-            self.loiter_update(fc)
+            self.xy_update(fc)
             pz.set_pos_target_z_from_climb_rate_cm(climb)
-        att.input_euler_angle_roll_pitch_euler_rate_yaw(px.roll, px.pitch, yaw_rate)
+        roll, pitch = self.lean_angles(fc)
+        att.input_euler_angle_roll_pitch_euler_rate_yaw(roll, pitch, yaw_rate)
         pz.update_z_controller()
+
+    # --- the horizontal part (POSHOLD replaces these) ------------------------------------------
+    def pilot_angle_max_rad(self, fc) -> float:
+        return self.angle_max_rad(fc)
+
+    def pilot_xy(self, fc, roll, pitch) -> None:
+        """The pilot's lean angles (rad; None in radio failsafe), every tick."""
+        if roll is None:
+            self.clear_pilot_desired_acceleration(fc)
+        else:
+            self.set_pilot_desired_acceleration(fc, roll, pitch)
+
+    def xy_update(self, fc) -> None:
+        """Flying or taking off: run the horizontal controller."""
+        self.loiter_update(fc)
+
+    def lean_angles(self, fc):
+        """(roll, pitch) rad for the attitude controller."""
+        px = fc.pos_xy
+        return px.roll, px.pitch
