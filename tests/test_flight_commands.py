@@ -75,3 +75,31 @@ def test_condition_yaw_turns_guided_at_the_asked_rate(st, c):
     st.wait_sim(2.0)                                     # the fast turn overshoots and swings
     assert mean_yaw_off(st, c, target - 45.0) < 8.0
     assert st.sim.fc.mode_num == M.GUIDED
+
+
+def user_takeoff(st, c, mode, alt_m, param3):
+    """Mode, throttle stick at mid, arm, NAV_TAKEOFF (COMMAND_LONG): its ACK result."""
+    with st.lock:
+        st.sim.set_rc(3, 1500)
+    assert command(c, M2.MAV_CMD_DO_SET_MODE, M2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode).result == 0
+    assert command(c, M2.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M2.MAV_RESULT_ACCEPTED
+    return command(c, M2.MAV_CMD_NAV_TAKEOFF, 0, 0, param3, 0, 0, 0, alt_m).result
+
+
+def test_nav_takeoff_in_alt_hold_needs_pilot_navigation_and_climbs(st, c):
+    # 4.5.7 binary, ALT_HOLD armed on the ground: param3 0 FAILED, param3 1 ACCEPTED, again FAILED
+    assert user_takeoff(st, c, M.ALT_HOLD, 5.0, 0) == M2.MAV_RESULT_FAILED
+    assert command(c, M2.MAV_CMD_NAV_TAKEOFF, 0, 0, 1, 0, 0, 0, 5.0).result == M2.MAV_RESULT_ACCEPTED
+    assert st.wait_until(lambda s: s.altitude_m() > 4.5, 20, beat=c), st.sim.altitude_m()
+    st.wait_sim(3.0)
+    assert abs(st.sim.altitude_m() - 5.0) < 0.7 and st.sim.fc.mode_num == M.ALT_HOLD
+    assert command(c, M2.MAV_CMD_NAV_TAKEOFF, 0, 0, 1, 0, 0, 0, 8.0).result == M2.MAV_RESULT_FAILED
+
+
+def test_nav_takeoff_in_loiter_climbs_and_holds_position(st, c):
+    assert user_takeoff(st, c, M.LOITER, 4.0, 0) == M2.MAV_RESULT_ACCEPTED
+    assert st.wait_until(lambda s: s.altitude_m() > 3.6, 20, beat=c), st.sim.altitude_m()
+    st.wait_sim(3.0)
+    with st.lock:
+        sn = st.sim.plant.snap
+        assert abs(-sn.pd - 4.0) < 0.6 and math.hypot(sn.pn, sn.pe) < 1.0

@@ -38,6 +38,11 @@ class AltHold(Mode):
             fc.pos_z.set_max_speed_accel_z(-dn, self.p_speed_up, self.p_accel_z)
             self._limits_dn = dn
 
+    def start_takeoff(self, fc, alt_m: float, must_navigate: bool = True) -> bool:
+        """NAV_TAKEOFF: only when the pilot may navigate (param3 != 0: has_user_takeoff is
+        !must_navigate in ArduCopter's ALT_HOLD)."""
+        return not must_navigate and self.do_user_takeoff(fc, alt_m)
+
     def init(self, fc, ignore_checks: bool) -> bool:
         if not fc.pos_z.is_active_z():
             fc.pos_z.init_z_controller()

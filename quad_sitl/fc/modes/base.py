@@ -116,6 +116,17 @@ class Mode:
     def is_taking_off(self, fc) -> bool:
         return self.takeoff.running
 
+    def do_user_takeoff(self, fc, alt_m: float) -> bool:
+        """Mode::do_user_takeoff (NAV_TAKEOFF in a mode with a pilot takeoff): armed, landed and
+        above here; then the pilot-takeoff climb runs to alt_m above its start with the sticks
+        centred (throttle stick up climbs faster, down ends it)."""
+        alt_cm = float(alt_m) * 100.0
+        if not fc.armed or not fc.land_complete or not alt_cm > fc.est.alt_m * 100.0:
+            return False
+        self.takeoff.start(fc, alt_cm)
+        fc.auto_armed = True
+        return True
+
     # --- shared behaviour --------------------------------------------------------------------------
     @staticmethod
     def manual_spool_and_resets(fc, throttle: float) -> float:

@@ -65,8 +65,9 @@ class Guided(NavMode):
         return self.sub != TAKEOFF
 
     # --- commands -------------------------------------------------------------------------------
-    def start_takeoff(self, fc, alt_m: float) -> bool:
-        """Take off to alt_m above home (Mode::do_user_takeoff): armed, landed, above here."""
+    def start_takeoff(self, fc, alt_m: float, must_navigate: bool = True) -> bool:
+        """Take off to alt_m above home (Mode::do_user_takeoff): armed, landed, above here
+        (GUIDED navigates itself: must_navigate does not matter)."""
         if fc.mode is not self or not fc.armed or not fc.land_complete:
             return False
         target = self.home_neu_cm(fc)[2] + float(alt_m) * 100.0

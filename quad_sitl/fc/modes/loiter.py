@@ -133,6 +133,10 @@ class Loiter(NavMode):
         fc.pos_z.set_max_speed_accel_z(-self.pilot_speed_dn(fc), float(p.get("PILOT_SPEED_UP")),
                                        float(p.get("PILOT_ACCEL_Z")))
 
+    def start_takeoff(self, fc, alt_m: float, must_navigate: bool = True) -> bool:
+        """NAV_TAKEOFF: the pilot takeoff to alt_m (POSHOLD inherits it)."""
+        return self.do_user_takeoff(fc, alt_m)
+
     def init(self, fc, ignore_checks: bool) -> bool:
         self.init_target(fc)
         if not fc.pos_z.is_active_z():

@@ -13,7 +13,8 @@ ArduPilot converts COMMAND_LONG locations to); COMMAND_INT honours GLOBAL(_INT) 
 GLOBAL_RELATIVE_ALT(_INT); terrain frames are DENIED. NAV_TAKEOFF altitudes are above home.
 
 Navigation goes through the FC and its mode objects: NAV_TAKEOFF ``fc.mode.start_takeoff(fc,
-alt_m)`` (armed and landed, in any mode that has it: GUIDED), DO_REPOSITION
+alt_m, must_navigate)`` (armed and landed, in any mode that has it: GUIDED, LOITER, POSHOLD, and
+ALT_HOLD when param3 says the pilot may navigate; as the 4.5.7 binary: FAILED otherwise), DO_REPOSITION
 ``fc.modes[GUIDED].set_destination_global(fc, lat, lon, alt_rel_m)`` (after switching to GUIDED
 when the change-mode flag is set, as ArduCopter), DO_CHANGE_SPEED ``fc.change_speed(m_s)``,
 DO_SET_HOME ``fc.set_home(lat, lon, alt_amsl_m)`` / ``fc.set_home_to_current()``; each returns
@@ -209,7 +210,7 @@ class Commands(PreflightCommands, FlightCommands, Protocol):
         start = getattr(fc.mode, "start_takeoff", None)
         if start is None:
             raise Refused(FAILED, f"Takeoff refused: {fc.mode_name} has no takeoff")
-        ok, why = _outcome(start(fc, alt))
+        ok, why = _outcome(start(fc, alt, must_navigate=k.p3 == 0.0))   # param3: pilot may navigate
         if not ok:
             raise Refused(FAILED, f"Takeoff to {alt:g} m failed" + (f": {why}" if why else ""))
         return ACCEPTED
