@@ -103,3 +103,29 @@ def test_nav_takeoff_in_loiter_climbs_and_holds_position(st, c):
     with st.lock:
         sn = st.sim.plant.snap
         assert abs(-sn.pd - 4.0) < 0.6 and math.hypot(sn.pn, sn.pe) < 1.0
+
+
+def aux(c, function, position):
+    return command(c, M2.MAV_CMD_DO_AUX_FUNCTION, function, position).result
+
+
+def test_aux_functions_on_the_ground_and_in_flight(st, c):
+    # on the ground: a mode function high, then low returns to the mode switch's mode (FLTMODE1)
+    assert aux(c, 70, 2) == M2.MAV_RESULT_ACCEPTED                         # ALTHOLD
+    assert st.wait_until(lambda s: s.fc.mode_num == M.ALT_HOLD, 1.0, beat=c)
+    assert aux(c, 70, 0) == M2.MAV_RESULT_ACCEPTED
+    assert st.wait_until(lambda s: s.fc.mode_num == M.STABILIZE, 1.0, beat=c)
+    assert aux(c, 153, 2) == M2.MAV_RESULT_ACCEPTED                        # ARMDISARM high: arm
+    assert st.wait_until(lambda s: s.fc.armed, 1.0, beat=c)
+    assert aux(c, 153, 0) == M2.MAV_RESULT_ACCEPTED
+    assert st.wait_until(lambda s: not s.fc.armed, 1.0, beat=c)
+    # as the 4.5.7 binary: an unknown function FAILED with its text, a position above 2 DENIED
+    assert aux(c, 9999, 2) == M2.MAV_RESULT_FAILED
+    assert aux(c, 4, 3) == M2.MAV_RESULT_DENIED
+    assert aux(c, 9, 2) == M2.MAV_RESULT_FAILED                            # camera trigger: not emulated
+    # in flight: RTL (4) high, as the binary in ALT_HOLD
+    take_off(st, c, 4.0)
+    assert aux(c, 4, 2) == M2.MAV_RESULT_ACCEPTED
+    assert st.wait_until(lambda s: s.fc.mode_num == M.RTL, 1.0, beat=c)
+    assert aux(c, 18, 2) == M2.MAV_RESULT_ACCEPTED                         # LAND
+    assert st.wait_until(lambda s: s.fc.mode_num == M.LAND, 1.0, beat=c)

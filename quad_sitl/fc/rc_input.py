@@ -224,6 +224,11 @@ class RcInput:
             if self._fs_counter == 0:
                 self.failsafe = False
 
+    def reset_mode_switch(self) -> None:
+        """RC_Channel::reset_mode_switch: forget the switch position, so the switch's mode is set
+        again once the position has been steady for the debounce time."""
+        self._sw_current = self._sw_debounce = -1
+
     def read_mode_switch(self):
         """New switch position 0..5 once it has been stable for 200 ms, else None."""
         pos = self._sw_pos             # decoded with the channels (None: off, no signal, out of range)

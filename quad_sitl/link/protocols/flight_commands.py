@@ -1,4 +1,4 @@
-"""In-flight commands of the commands unit: CONDITION_YAW and RUN_PREARM_CHECKS.
+"""In-flight commands of the commands unit: CONDITION_YAW, RUN_PREARM_CHECKS, DO_AUX_FUNCTION.
 
 A mixin of ``commands.Commands`` (it uses ``self.fc``, ``self.say`` and ``Refused``), as
 ArduCopter's GCS_Mavlink.cpp / GCS_Common.cpp handle them:
@@ -9,6 +9,12 @@ ArduCopter's GCS_Mavlink.cpp / GCS_Common.cpp handle them:
   turns (``fc.modes[GUIDED].set_fixed_yaw``).
 * MAV_CMD_RUN_PREARM_CHECKS: TEMPORARILY_REJECTED while armed; else the pre-arm checks run and
   a failure is reported as "PreArm: <reason>" (MAV_SEVERITY_CRITICAL); ACCEPTED either way.
+* MAV_CMD_DO_AUX_FUNCTION (GCS_MAVLINK::handle_do_aux_function): param1 the RCx_OPTION function,
+  param2 the switch position 0 low, 1 middle, 2 high (> 2: DENIED). Emulated: the mode
+  functions (high: that mode; low or middle while in it: back to the mode switch's mode, as
+  RC_Channel_Copter::do_aux_function_change_mode; ACCEPTED even if the mode refuses), ARMDISARM
+  (153: high arms, low disarms) and DISARM (81, high). Others FAILED: "Invalid channel option"
+  for a number ArduCopter does not know (as the 4.5.7 binary for 9999), "not emulated" else.
 """
 
 from __future__ import annotations
@@ -20,6 +26,15 @@ from quad_sitl.link.protocols.preflight import Refused, as_int
 
 C = mavlink2
 ACCEPTED, FAILED, TEMPORARILY_REJECTED = C.MAV_RESULT_ACCEPTED, C.MAV_RESULT_FAILED, C.MAV_RESULT_TEMPORARILY_REJECTED
+
+
+# RC_Channel::AUX_FUNC numbers of the mode functions
+AUX_MODES = {4: M.RTL, 16: M.AUTO, 18: M.LAND, 33: M.BRAKE, 42: M.SMART_RTL, 52: M.ACRO, 55: M.GUIDED,
+             56: M.LOITER, 68: M.STABILIZE, 69: M.POSHOLD, 70: M.ALT_HOLD, 72: M.CIRCLE, 73: M.DRIFT}
+AUX_DISARM, AUX_ARMDISARM = 81, 153
+AUX_HIGH = 2
+AUX_SCRIPTING = range(300, 308)     # ArduCopter 4.5's AUX_FUNC: 0..180 and SCRIPTING_1..8
+AUX_KNOWN_MAX = 180
 
 
 class FlightCommands:
@@ -39,3 +54,28 @@ class FlightCommands:
         if why:
             self.say(f"PreArm: {why}", C.MAV_SEVERITY_CRITICAL)
         return ACCEPTED
+
+    def aux_function(self, link, k) -> int:
+        if not (k.p2 <= 2 and k.p1 <= 65535):
+            raise Refused(C.MAV_RESULT_DENIED, f"Aux function: switch position {k.p2:g} (0..2) or function {k.p1:g}")
+        fn, pos = as_int(k.p1), as_int(k.p2)
+        fc = self.fc
+        if fn in AUX_MODES:
+            if pos == AUX_HIGH:
+                fc.set_mode(AUX_MODES[fn], reason="rc")
+            elif fc.mode_num == AUX_MODES[fn]:
+                fc.rc.reset_mode_switch()
+            return ACCEPTED
+        if fn == AUX_ARMDISARM:
+            if pos == AUX_HIGH:
+                fc.arm(method="auxswitch")
+            else:
+                fc.disarm(force=True, reason="auxswitch")    # not a GCS disarm: allowed in flight
+            return ACCEPTED
+        if fn == AUX_DISARM:
+            if pos == AUX_HIGH:
+                fc.disarm(force=True, reason="auxswitch")
+            return ACCEPTED
+        if fn > AUX_KNOWN_MAX and fn not in AUX_SCRIPTING:
+            raise Refused(FAILED, f"Invalid channel option ({fn})")
+        raise Refused(FAILED, f"Aux function {fn} not emulated")
