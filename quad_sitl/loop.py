@@ -74,6 +74,7 @@ class Simulation:
         self.fc_sinks = []
         self.frame = None
         self._fc_pwm_us = None       # the FC's PWM when a SIM_ENGINE fault scales what the ESC gets
+        self.aux_servo_us = [0] * 12  # SERVO5..16 (no function assigned): set by DO_SET_SERVO, 0 = no pulses
         if logger is not None:
             self.add_fc_sink(logger.fc_events)
 

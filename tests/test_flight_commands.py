@@ -129,3 +129,13 @@ def test_aux_functions_on_the_ground_and_in_flight(st, c):
     assert st.wait_until(lambda s: s.fc.mode_num == M.RTL, 1.0, beat=c)
     assert aux(c, 18, 2) == M2.MAV_RESULT_ACCEPTED                         # LAND
     assert st.wait_until(lambda s: s.fc.mode_num == M.LAND, 1.0, beat=c)
+
+
+def test_do_set_servo_sets_a_free_output_not_a_motor(st, c):
+    assert command(c, M2.MAV_CMD_DO_SET_SERVO, 1, 1700).result == M2.MAV_RESULT_FAILED     # a motor (binary: same)
+    assert wait_text(c, r"Channel 1 is already in use", 5) is not None
+    assert command(c, M2.MAV_CMD_DO_SET_SERVO, 9, 1700).result == M2.MAV_RESULT_ACCEPTED
+    assert command(c, M2.MAV_CMD_DO_SET_SERVO, 17, 1700).result == M2.MAV_RESULT_FAILED
+    assert command(c, M2.MAV_CMD_REQUEST_MESSAGE, M2.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW).result == M2.MAV_RESULT_ACCEPTED
+    m = wait_msg(c, "SERVO_OUTPUT_RAW", 5)
+    assert m is not None and m.servo9_raw == 1700 and m.servo1_raw != 1700

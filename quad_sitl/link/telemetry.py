@@ -252,7 +252,8 @@ class Telemetry:
 
     # --- RC_CHANNELS ------------------------------------------------------------------------
     def servo_output_raw(self, link):
-        pwm = [u16(p) for p in self.server.sim.servo_out_us] + [0] * 16
+        sim = self.server.sim
+        pwm = [u16(p) for p in sim.servo_out_us] + [u16(p) for p in sim.aux_servo_us] + [0] * 16
         return link.mav.servo_output_raw_encode(self.server.time_us & 0xFFFFFFFF, 0, *pwm[:16])
 
     def rc_channels(self, link):

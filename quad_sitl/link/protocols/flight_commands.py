@@ -1,4 +1,5 @@
-"""In-flight commands of the commands unit: CONDITION_YAW, RUN_PREARM_CHECKS, DO_AUX_FUNCTION.
+"""In-flight commands of the commands unit: CONDITION_YAW, RUN_PREARM_CHECKS, DO_AUX_FUNCTION,
+DO_SET_SERVO.
 
 A mixin of ``commands.Commands`` (it uses ``self.fc``, ``self.say`` and ``Refused``), as
 ArduCopter's GCS_Mavlink.cpp / GCS_Common.cpp handle them:
@@ -15,6 +16,9 @@ ArduCopter's GCS_Mavlink.cpp / GCS_Common.cpp handle them:
   RC_Channel_Copter::do_aux_function_change_mode; ACCEPTED even if the mode refuses), ARMDISARM
   (153: high arms, low disarms) and DISARM (81, high). Others FAILED: "Invalid channel option"
   for a number ArduCopter does not know (as the 4.5.7 binary for 9999), "not emulated" else.
+* MAV_CMD_DO_SET_SERVO (ServoRelayEvents::do_set_servo): param1 output 1..16, param2 PWM. The
+  motor outputs 1..4 are FAILED "ServoRelayEvent: Channel N is already in use" (as the binary
+  for channel 1), 5..16 (no function) are set and reported in SERVO_OUTPUT_RAW; others FAILED.
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ AUX_MODES = {4: M.RTL, 16: M.AUTO, 18: M.LAND, 33: M.BRAKE, 42: M.SMART_RTL, 52:
              56: M.LOITER, 68: M.STABILIZE, 69: M.POSHOLD, 70: M.ALT_HOLD, 72: M.CIRCLE, 73: M.DRIFT}
 AUX_DISARM, AUX_ARMDISARM = 81, 153
 AUX_HIGH = 2
+MOTOR_OUTPUTS, SERVO_OUTPUTS = 4, 16
 AUX_SCRIPTING = range(300, 308)     # ArduCopter 4.5's AUX_FUNC: 0..180 and SCRIPTING_1..8
 AUX_KNOWN_MAX = 180
 
@@ -79,3 +84,12 @@ class FlightCommands:
         if fn > AUX_KNOWN_MAX and fn not in AUX_SCRIPTING:
             raise Refused(FAILED, f"Invalid channel option ({fn})")
         raise Refused(FAILED, f"Aux function {fn} not emulated")
+
+    def set_servo(self, link, k) -> int:
+        n, pwm = as_int(k.p1), as_int(k.p2)
+        if not 1 <= n <= SERVO_OUTPUTS:
+            raise Refused(FAILED, f"ServoRelayEvent: no output {n}")
+        if n <= MOTOR_OUTPUTS:
+            raise Refused(FAILED, f"ServoRelayEvent: Channel {n} is already in use")
+        self.server.sim.aux_servo_us[n - MOTOR_OUTPUTS - 1] = min(max(pwm, 0), 65535)
+        return ACCEPTED
