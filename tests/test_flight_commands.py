@@ -139,3 +139,28 @@ def test_do_set_servo_sets_a_free_output_not_a_motor(st, c):
     assert command(c, M2.MAV_CMD_REQUEST_MESSAGE, M2.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW).result == M2.MAV_RESULT_ACCEPTED
     m = wait_msg(c, "SERVO_OUTPUT_RAW", 5)
     assert m is not None and m.servo9_raw == 1700 and m.servo1_raw != 1700
+
+
+def test_pause_stops_guided_and_continue_resumes(st, c):
+    take_off(st, c, 5.0)
+    pos_only = 0xFF8                            # SET_POSITION_TARGET_LOCAL_NED: position only
+    c.mav.set_position_target_local_ned_send(0, 1, 1, M2.MAV_FRAME_LOCAL_NED, pos_only, 40.0, 0, -5.0,
+                                             0, 0, 0, 0, 0, 0, 0, 0)
+    assert st.wait_until(lambda s: math.hypot(s.plant.snap.vn, s.plant.snap.ve) > 3.0, 15, beat=c)
+    assert command(c, M2.MAV_CMD_DO_PAUSE_CONTINUE, 0).result == M2.MAV_RESULT_ACCEPTED
+    st.wait_sim(4.0)                            # WPNAV_ACCEL brakes the ~5 m/s in a few seconds
+    with st.lock:
+        sn = st.sim.plant.snap
+        stopped_n, speed = sn.pn, math.hypot(sn.vn, sn.ve)
+    assert speed < 0.5 and stopped_n < 35.0, (speed, stopped_n)
+    st.wait_sim(2.0)
+    assert abs(st.sim.plant.snap.pn - stopped_n) < 0.5           # holds there
+    assert command(c, M2.MAV_CMD_DO_PAUSE_CONTINUE, 3).result == M2.MAV_RESULT_DENIED
+    assert command(c, M2.MAV_CMD_DO_PAUSE_CONTINUE, 1).result == M2.MAV_RESULT_ACCEPTED
+    assert st.wait_until(lambda s: abs(s.plant.snap.pn - 40.0) < 1.5, 30, beat=c), st.sim.plant.snap.pn
+    # a mode without pause (as the 4.5.7 binary in ALT_HOLD): FAILED, "Failed to pause"
+    with st.lock:
+        st.sim.set_rc(3, 1500)
+    assert command(c, M2.MAV_CMD_DO_SET_MODE, M2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, M.ALT_HOLD).result == 0
+    assert command(c, M2.MAV_CMD_DO_PAUSE_CONTINUE, 0).result == M2.MAV_RESULT_FAILED
+    assert wait_text(c, "Failed to pause", 5) is not None

@@ -46,6 +46,7 @@ class Guided(NavMode):
         self._tk_air = False
 
     def init(self, fc, ignore_checks: bool) -> bool:
+        self.paused = False
         self.capture_yaw(fc)
         self.yaw_fixed = self.yaw_rate = None
         self.yaw_offset = 0.0
@@ -140,6 +141,9 @@ class Guided(NavMode):
     def run(self, fc) -> None:
         if self.ekf_failsafe(fc):
             return
+        if self.paused:
+            self._pause_run(fc)
+            return
         if self.sub == TAKEOFF:
             self._takeoff_run(fc)
             return
@@ -169,6 +173,30 @@ class Guided(NavMode):
             self._fixed_yaw_step(fc)
         yaw = self.auto_yaw(fc) if self.yaw_fixed is None else self.yaw_fixed
         self.attitude_from_pos(fc, yaw)
+        pz.update_z_controller()
+
+    # --- DO_PAUSE_CONTINUE (ModeGuided::pause / resume / pause_control_run) -----------------------
+    paused = False
+
+    def pause(self, fc) -> bool:
+        self.paused = True
+        return True
+
+    def resume(self, fc) -> bool:
+        self.paused = False
+        return True
+
+    def _pause_run(self, fc) -> None:
+        """Stop and hold: zero velocity and acceleration targets; the paused navigation resumes later."""
+        if self.is_disarmed_or_landed(fc):
+            self.ground(fc)
+            return
+        fc.motors.set_desired_spool_state(DesiredSpoolState.THROTTLE_UNLIMITED)
+        px, pz = fc.pos_xy, fc.pos_z
+        px.input_vel_accel_xy(0.0, 0.0, 0.0, 0.0, False)
+        pz.input_vel_accel_z(0.0, 0.0, False)
+        px.update_xy_controller(fc.time_s)
+        self.attitude_from_pos(fc, self.auto_yaw(fc) if self.yaw_fixed is None else self.yaw_fixed)
         pz.update_z_controller()
 
     def _takeoff_run(self, fc) -> None:

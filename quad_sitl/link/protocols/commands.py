@@ -21,7 +21,8 @@ DO_SET_HOME ``fc.set_home(lat, lon, alt_amsl_m)`` / ``fc.set_home_to_current()``
 (ok, reason) or a bool. Whatever the FC lacks or refuses is FAILED with a STATUSTEXT naming it.
 NAV_LAND, NAV_RETURN_TO_LAUNCH, NAV_LOITER_UNLIM and MISSION_START are mode changes (LAND, RTL,
 LOITER, AUTO). The reboot, calibration and motor-test commands are in preflight.py,
-CONDITION_YAW, RUN_PREARM_CHECKS, DO_AUX_FUNCTION and DO_SET_SERVO in flight_commands.py.
+CONDITION_YAW, RUN_PREARM_CHECKS, DO_AUX_FUNCTION, DO_SET_SERVO and DO_PAUSE_CONTINUE in
+flight_commands.py.
 """
 
 from __future__ import annotations
@@ -105,6 +106,7 @@ class Commands(PreflightCommands, FlightCommands, Protocol):
             c.MAV_CMD_RUN_PREARM_CHECKS: self.run_prearm_checks,
             c.MAV_CMD_DO_AUX_FUNCTION: self.aux_function,
             c.MAV_CMD_DO_SET_SERVO: self.set_servo,
+            c.MAV_CMD_DO_PAUSE_CONTINUE: self.pause_continue,
             c.MAV_CMD_DO_FENCE_ENABLE: self.fence_enable,
         }
         self._motor_queue: list = []       # remaining (seq, pct, seconds) of a multi-motor test

@@ -1,5 +1,5 @@
 """In-flight commands of the commands unit: CONDITION_YAW, RUN_PREARM_CHECKS, DO_AUX_FUNCTION,
-DO_SET_SERVO.
+DO_SET_SERVO, DO_PAUSE_CONTINUE.
 
 A mixin of ``commands.Commands`` (it uses ``self.fc``, ``self.say`` and ``Refused``), as
 ArduCopter's GCS_Mavlink.cpp / GCS_Common.cpp handle them:
@@ -19,6 +19,10 @@ ArduCopter's GCS_Mavlink.cpp / GCS_Common.cpp handle them:
 * MAV_CMD_DO_SET_SERVO (ServoRelayEvents::do_set_servo): param1 output 1..16, param2 PWM. The
   motor outputs 1..4 are FAILED "ServoRelayEvent: Channel N is already in use" (as the binary
   for channel 1), 5..16 (no function) are set and reported in SERVO_OUTPUT_RAW; others FAILED.
+* MAV_CMD_DO_PAUSE_CONTINUE (GCS_MAVLINK_Copter::handle_command_pause_continue): param1 0 pauses,
+  1 resumes the mode (``fc.mode.pause(fc)`` / ``resume(fc)``: GUIDED stops and holds); a mode
+  without it FAILED "Failed to pause" / "Failed to resume" (as the binary in ALT_HOLD); other
+  param1 DENIED.
 """
 
 from __future__ import annotations
@@ -92,4 +96,14 @@ class FlightCommands:
         if n <= MOTOR_OUTPUTS:
             raise Refused(FAILED, f"ServoRelayEvent: Channel {n} is already in use")
         self.server.sim.aux_servo_us[n - MOTOR_OUTPUTS - 1] = min(max(pwm, 0), 65535)
+        return ACCEPTED
+
+    def pause_continue(self, link, k) -> int:
+        what = as_int(k.p1)
+        if what not in (0, 1):
+            raise Refused(C.MAV_RESULT_DENIED, f"Pause/continue: param1 {k.p1:g} is neither 0 (pause) nor 1 (resume)")
+        fc = self.fc
+        fn = getattr(fc.mode, "pause" if what == 0 else "resume", None)
+        if fn is None or not fn(fc):
+            raise Refused(FAILED, "Failed to pause" if what == 0 else "Failed to resume")
         return ACCEPTED
