@@ -217,11 +217,13 @@ def test_loiter_hold_and_full_stick_speed():
     p0 = pos(s)
     err = watch(s, 20.0, lambda sim: math.dist(pos(sim), p0))
     assert max(err) < 1.5, f"loiter hold error up to {max(err):.2f} m"
-    # full forward stick (nose down, heading north): settles at LOIT_SPEED
+    # full forward stick (nose down, heading north): settles at LOIT_SPEED. 8 m/s, not the
+    # default 12.5: the vehicle's drag caps level flight at ANGLE_MAX 30 deg at 10.9 m/s
+    s.params.set("LOIT_SPEED", 800)
     s.set_rc(2, STICK_LOW)
     track = watch(s, 22.0, lambda sim: (hspeed(sim), vel(sim)[0], pos(sim)[2]))
     v_end = sum(t[0] for t in track[-40:]) / 40
-    assert v_end == pytest.approx(12.5, rel=0.1), f"speed {v_end:.2f} m/s"
+    assert v_end == pytest.approx(8.0, rel=0.1), f"speed {v_end:.2f} m/s"
     assert all(t[1] > 0.0 for t in track[-40:])                      # going north
     assert max(abs(t[2] - p0[2]) for t in track) < 1.0               # altitude held
     # sticks centred: brakes and holds again

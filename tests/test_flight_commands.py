@@ -164,3 +164,29 @@ def test_pause_stops_guided_and_continue_resumes(st, c):
     assert command(c, M2.MAV_CMD_DO_SET_MODE, M2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, M.ALT_HOLD).result == 0
     assert command(c, M2.MAV_CMD_DO_PAUSE_CONTINUE, 0).result == M2.MAV_RESULT_FAILED
     assert wait_text(c, "Failed to pause", 5) is not None
+
+
+def climb_rate_of_leg(st, c, down_m):
+    """Send a position target straight above/below; the steadiest vertical speed (m/s) of the leg."""
+    c.mav.set_position_target_local_ned_send(0, 1, 1, M2.MAV_FRAME_LOCAL_NED, 0xFF8, 0, 0, down_m,
+                                             0, 0, 0, 0, 0, 0, 0, 0)
+    speeds = []
+    st.wait_until(lambda s: speeds.append(-s.plant.snap.vd) or abs(s.plant.snap.pd - down_m) < 0.3, 40, beat=c)
+    speeds.sort(key=abs)
+    return speeds[int(0.9 * len(speeds))]                         # 90th percentile of |speed|
+
+
+def test_do_change_speed_climb_and_descent_in_guided(st, c):
+    take_off(st, c, 3.0)
+    st.wait_sim(1.0)
+    assert command(c, M2.MAV_CMD_DO_CHANGE_SPEED, 2, 1.0, -1).result == M2.MAV_RESULT_ACCEPTED
+    up = climb_rate_of_leg(st, c, -13.0)
+    assert 0.85 < up < 1.15, up                                   # WPNAV_SPEED_UP would be 2.5 m/s
+    assert command(c, M2.MAV_CMD_DO_CHANGE_SPEED, 3, 0.5, -1).result == M2.MAV_RESULT_ACCEPTED
+    down = climb_rate_of_leg(st, c, -9.0)
+    assert -0.6 < down < -0.4, down                               # WPNAV_SPEED_DN would be 1.5 m/s
+    # ALT_HOLD has no WP legs: FAILED, as the 4.5.7 binary
+    with st.lock:
+        st.sim.set_rc(3, 1500)
+    assert command(c, M2.MAV_CMD_DO_SET_MODE, M2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, M.ALT_HOLD).result == 0
+    assert command(c, M2.MAV_CMD_DO_CHANGE_SPEED, 2, 1.5, -1).result == M2.MAV_RESULT_FAILED

@@ -109,6 +109,7 @@ class WPNav:
         self.pos_xy, self.pos_z = pos_xy, pos_z
         self._version = None
         self.speed_override = None        # cm/s: set_speed_xy (None = WPNAV_SPEED)
+        self.speed_up_set = self.speed_dn_set = None   # cm/s: set_speed_up/down (None = the params)
         self.origin = (0.0, 0.0, 0.0)
         self.destination = (0.0, 0.0, 0.0)
         self.unit = (0.0, 0.0, 0.0)
@@ -124,8 +125,8 @@ class WPNav:
         g = self.params.get
         self._version = getattr(self.params, "version", None)
         self.speed_xy = max(float(g("WPNAV_SPEED")), SPEED_MIN)
-        self.speed_up = abs(float(g("WPNAV_SPEED_UP")))
-        self.speed_dn = abs(float(g("WPNAV_SPEED_DN")))
+        self.speed_up = self.speed_up_set or abs(float(g("WPNAV_SPEED_UP")))
+        self.speed_dn = self.speed_dn_set or abs(float(g("WPNAV_SPEED_DN")))
         self.accel_xy = float(g("WPNAV_ACCEL"))
         self.accel_z = float(g("WPNAV_ACCEL_Z"))
         self.jerk_xy = float(g("WPNAV_JERK")) * 100.0
@@ -146,6 +147,19 @@ class WPNav:
         self.speed_override = max(float(speed_cms), SPEED_MIN)
         self.pos_xy.set_max_speed_accel_xy(self.speed_xy_cms, self.accel_xy)
         self.pos_xy.set_correction_speed_accel_xy(self.speed_xy_cms, self.accel_xy)
+        self._replan()
+
+    def set_speed_z(self, up_cms: float | None = None, down_cms: float | None = None) -> None:
+        """AC_WPNav::set_speed_up / set_speed_down: the climb or descent speed of the legs from now
+        on (until a reboot); a leg in progress is re-planned from where it is at that speed."""
+        if up_cms is not None:
+            self.speed_up_set = self.speed_up = float(up_cms)
+        if down_cms is not None:
+            self.speed_dn_set = self.speed_dn = float(down_cms)
+        self.pos_z.set_max_speed_accel_z(-self.speed_dn, self.speed_up, self.accel_z)
+        self._replan()
+
+    def _replan(self) -> None:
         if self.profile is not None and not self.path_finished:
             s, v, _ = self.profile.at(self.t)
             here = tuple(o + u * s for o, u in zip(self.origin, self.unit))

@@ -137,6 +137,14 @@ class Guided(NavMode):
         """MAV_CMD_DO_CHANGE_SPEED: horizontal WP speed (m/s); a leg in progress adapts."""
         fc.wpnav.set_speed_xy(float(speed_m_s) * 100.0)
 
+    def set_speed_up(self, fc, speed_m_s: float) -> None:
+        """DO_CHANGE_SPEED climb speed (m/s) of the WP legs."""
+        fc.wpnav.set_speed_z(up_cms=float(speed_m_s) * 100.0)
+
+    def set_speed_down(self, fc, speed_m_s: float) -> None:
+        """DO_CHANGE_SPEED descent speed (m/s) of the WP legs."""
+        fc.wpnav.set_speed_z(down_cms=float(speed_m_s) * 100.0)
+
     # --- the tick ---------------------------------------------------------------------------------
     def run(self, fc) -> None:
         if self.ekf_failsafe(fc):

@@ -16,7 +16,9 @@ Navigation goes through the FC and its mode objects: NAV_TAKEOFF ``fc.mode.start
 alt_m, must_navigate)`` (armed and landed, in any mode that has it: GUIDED, LOITER, POSHOLD, and
 ALT_HOLD when param3 says the pilot may navigate; as the 4.5.7 binary: FAILED otherwise), DO_REPOSITION
 ``fc.modes[GUIDED].set_destination_global(fc, lat, lon, alt_rel_m)`` (after switching to GUIDED
-when the change-mode flag is set, as ArduCopter), DO_CHANGE_SPEED ``fc.change_speed(m_s)``,
+when the change-mode flag is set, as ArduCopter), DO_CHANGE_SPEED ``fc.change_speed(m_s)`` (speed
+types 0/1; 2 and 3, climb and descent, ``fc.mode.set_speed_up/down``: GUIDED's WP legs; FAILED
+in a mode without them, as the 4.5.7 binary in ALT_HOLD),
 DO_SET_HOME ``fc.set_home(lat, lon, alt_amsl_m)`` / ``fc.set_home_to_current()``; each returns
 (ok, reason) or a bool. Whatever the FC lacks or refuses is FAILED with a STATUSTEXT naming it.
 NAV_LAND, NAV_RETURN_TO_LAUNCH, NAV_LOITER_UNLIM and MISSION_START are mode changes (LAND, RTL,
@@ -260,9 +262,16 @@ class Commands(PreflightCommands, FlightCommands, Protocol):
     def change_speed(self, link, k: Cmd) -> int:
         if not k.p2 > 0.0:
             raise Refused(FAILED, f"Change speed refused: speed {k.p2:g} m/s")
-        if as_int(k.p1) in (2, 3):
-            raise Refused(FAILED, "Change speed: climb/descent speed changes are not emulated")
         fc = self.fc
+        kind = as_int(k.p1)
+        if kind in (2, 3):                      # climb / descent speed: the mode's WP legs
+            fn = getattr(fc.mode, "set_speed_up" if kind == 2 else "set_speed_down", None)
+            if fn is None:
+                raise Refused(FAILED, f"Change speed: no {'climb' if kind == 2 else 'descent'} speed in {fc.mode_name}")
+            fn(fc, float(k.p2))
+            return ACCEPTED
+        if kind not in (0, 1):
+            raise Refused(FAILED, f"Change speed: speed type {kind} unknown (0/1 ground, 2 climb, 3 descent)")
         if callable(getattr(fc, "change_speed", None)):
             ok, why = _outcome(fc.change_speed(float(k.p2)))
         else:
