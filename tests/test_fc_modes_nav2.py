@@ -62,13 +62,13 @@ def test_circle_speed_limit_and_counter_clockwise():
 
 
 def poshold_stop(brake_rate):
-    """Pitch stick 1300 us for 4 s (about 9 m/s), released: distance and time to stop."""
+    """Pitch stick 1100 us for 5 s (about 8 m/s against the drag), released: distance and time to stop."""
     s, _ = hover_in("POSHOLD", PHLD_BRAKE_RATE=brake_rate)
     ph = s.fc.modes[M.POSHOLD]
     s.run_for(3.0)
     assert (ph.roll_axis.mode, ph.pitch_axis.mode) == (P.LOITER, P.LOITER)
-    s.set_rc(2, 1300)
-    s.run_for(4.0)
+    s.set_rc(2, 1100)
+    s.run_for(5.0)
     n0, _, _, v0, _ = truth(s)
     assert ph.pitch_axis.mode == P.PILOT_OVERRIDE and v0 > 7.0
     s.set_rc(2, 1500)
@@ -93,7 +93,7 @@ def test_poshold_pilot_lean_brake_then_loiter():
     canon = [P.PILOT_OVERRIDE, P.BRAKE, P.BRAKE_READY_TO_LOITER, P.BRAKE_TO_LOITER, P.LOITER]
     assert order == sorted(order, key=canon.index) and order[-1] == P.LOITER     # in that order
     assert {P.PILOT_OVERRIDE, P.BRAKE, P.BRAKE_TO_LOITER} <= set(order)
-    assert 40.0 < dist8 < 65.0 and t8 < 12.0
+    assert 30.0 < dist8 < 50.0 and t8 < 12.0                 # from 10.3 m/s with drag: 37.8 m in 7.7 s
     assert dist12 < dist8 - 5.0 and t12 < t8                 # a faster brake stops sooner
     assert brake8 <= 30.5 and brake12 <= 30.5                # PHLD_BRAKE_ANGLE
     assert drift < 1.0
