@@ -30,6 +30,15 @@ def available() -> bool:
     return numba is not None
 
 
+def new_state(n: int):
+    """A zeroed kernel state of n floats: a float64 array for the compiled kernels, a list of
+    Python floats without numba (so the plain kernels compute with floats, not numpy scalars)."""
+    if numba is None:
+        return [0.0] * n
+    import numpy as np
+    return np.zeros(n)
+
+
 KERNELS: list = []        # every compiled kernel's dispatcher (warm-up coverage is tested)
 PACKAGE_DIR = Path(__file__).resolve().parent
 STAMP_FILE = PACKAGE_DIR / "__pycache__" / "kernel_sources.json"

@@ -70,11 +70,10 @@ def test_pulse_spreads_over_the_settle_time_and_sums_to_the_change():
     left, felt, peak = -2.0, 0.0, 0.0
     t = 0.0
     while left != 0.0 and t < 1.0:
-        acc, left = gear.pulse(left, a, dt)
+        acc, _, _, left, rest_y, rest_z = gear.drain(left, 0.0, 0.0, a, dt)
+        assert rest_y == rest_z == 0.0
         felt += acc * dt
         peak = max(peak, abs(acc))
-        if abs(left) < gear.GEAR_END_M_S:
-            left = 0.0
         t += dt
     assert felt == pytest.approx(-2.0, abs=1e-5)
     assert peak == pytest.approx(2.0 / settle, rel=0.03)   # first step ~ dv / settle

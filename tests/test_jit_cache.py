@@ -60,5 +60,5 @@ def test_the_real_kernels_record_their_source_files():
 
     recorded = json.loads(jit.STAMP_FILE.read_text())
     names = {os.path.basename(p) for p in recorded}
-    assert {"plant_jit.py", "gear.py", "motor_lag.py", "rk4_jit.py"} <= names
+    assert {"plant_jit.py", "gear.py", "motor_lag.py", "rigid_body.py", "motors.py"} <= names
     assert all(jit._stamp(p) == s for p, s in recorded.items())

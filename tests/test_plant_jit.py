@@ -102,8 +102,7 @@ from quad_sitl.sim.motors import rotor_geometry
 k, out = plant_jit.new_arrays()
 xs, ys, dirs = rotor_geometry("quad_x", 0.225)
 k[plant_jit.KT], k[plant_jit.KQ] = 1.2e-5, 2.1e-7
-k[plant_jit.XS:plant_jit.XS + 4], k[plant_jit.YS:plant_jit.YS + 4] = xs, ys
-k[plant_jit.DIRS:plant_jit.DIRS + 4] = dirs
+k[plant_jit.GEO:plant_jit.GEO + 12] = xs + ys + dirs
 k[plant_jit.MASS], k[plant_jit.GRAV] = 1.1, 9.80665
 k[plant_jit.IXX], k[plant_jit.IYY], k[plant_jit.IZZ] = 0.014, 0.0137, 0.0195
 k[plant_jit.LAG_ON], k[plant_jit.ALPHA], k[plant_jit.N_GAINS] = 1.0, 0.02, 2.0

@@ -1,41 +1,47 @@
-"""Rigid body: the numba RK4 and the pure-Python RK4 agree; RK4 conserves what it should."""
+"""Rigid body: the one RK4 (rigid_body.rk4_step) compiled and plain give the same floats; RK4
+conserves what it should."""
 
 import math
 
 import pytest
+from jit_script import run_json
 
-from quad_sitl.sim import rk4_jit
+from quad_sitl import jit
 from quad_sitl.sim.rigid_body import RigidBody, euler_from_quat, quat_from_euler
 
 M, IXX, IYY, IZZ, G = 0.957, 0.0142, 0.0137, 0.0195, 9.80665
 INIT = [1.0, 2.0, -3.0, 0.5, -0.2, 0.1, *quat_from_euler(0.3, -0.2, 1.0), 0.5, -1.0, 2.0]
 
+TRAJECTORY = f"""
+import json
+from quad_sitl.sim.rigid_body import RigidBody
+b = RigidBody({M}, {IXX}, {IYY}, {IZZ}, {G})
+b.state = {INIT!r}
+rows = []
+for n in range(2400):
+    rows.append(repr(b.step(1 / 1200, 0.3, -0.2, -9.0 - 0.001 * (n % 7), 0.01, -0.02, 0.005 * (n % 3))))
+print(json.dumps(rows))
+"""
 
-@pytest.mark.skipif(not rk4_jit.available(), reason="numba not importable")
-def test_jit_matches_python_step():
-    a = RigidBody(M, IXX, IYY, IZZ, G, use_jit=False)
-    b = RigidBody(M, IXX, IYY, IZZ, G, use_jit=True)
-    a.state = INIT
-    b.state = INIT
-    for _ in range(2400):
-        a.step(1 / 1200, 0.3, -0.2, -9.0, 0.01, -0.02, 0.005)
-        b.step(1 / 1200, 0.3, -0.2, -9.0, 0.01, -0.02, 0.005)
-    assert max(abs(x - y) for x, y in zip(a.state, b.state)) < 1e-12
+
+@pytest.mark.skipif(not jit.available(), reason="numba not importable")
+def test_compiled_rk4_matches_plain_python():
+    compiled, plain = run_json(TRAJECTORY, False), run_json(TRAJECTORY, True)
+    assert compiled == plain
+    assert "np." not in compiled[-1] and compiled[-1] != compiled[0]
 
 
-@pytest.mark.parametrize("use_jit", [False, True] if rk4_jit.available() else [False])
-def test_free_fall_is_exact(use_jit):
+def test_free_fall_is_exact():
     # With no force the vehicle falls at g: pd(t) = pd0 + g t^2 / 2 (RK4 is exact for this).
-    b = RigidBody(M, IXX, IYY, IZZ, G, use_jit=use_jit)
+    b = RigidBody(M, IXX, IYY, IZZ, G)
     for _ in range(1200):
         b.step(1 / 1200, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     assert b.state[2] == pytest.approx(0.5 * G, rel=1e-9)
     assert b.state[5] == pytest.approx(G, rel=1e-9)
 
 
-@pytest.mark.parametrize("use_jit", [False, True] if rk4_jit.available() else [False])
-def test_torque_free_spin_conserves_energy_and_momentum(use_jit):
-    b = RigidBody(M, IXX, IYY, IZZ, G, use_jit=use_jit)
+def test_torque_free_spin_conserves_energy_and_momentum():
+    b = RigidBody(M, IXX, IYY, IZZ, G)
     b.state = [0.0] * 6 + [1.0, 0.0, 0.0, 0.0] + [0.3, 4.0, 0.2]
 
     def energy_momentum(s):
@@ -53,7 +59,7 @@ def test_torque_free_spin_conserves_energy_and_momentum(use_jit):
 
 
 def test_constant_yaw_torque_spins_up_as_expected():
-    b = RigidBody(M, IXX, IYY, IZZ, G, use_jit=False)
+    b = RigidBody(M, IXX, IYY, IZZ, G)
     mz = 0.01
     for _ in range(600):  # 0.5 s
         b.step(1 / 1200, 0.0, 0.0, -M * G, 0.0, 0.0, mz)

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 
 from quad_sitl import jit
 from quad_sitl.fc import control_math
@@ -43,9 +42,7 @@ RPYT, ACTUATOR, THRUST_FILT = 37, 41, 45                 # 4 per motor each
 SIZE = 49
 
 
-def new_state(size: int):
-    """A zeroed kernel state: float64 array for numba, list of Python floats without it."""
-    return np.zeros(size) if jit.available() else [0.0] * size
+new_state = jit.new_state
 
 
 def _update_lift_max(s, voltage_v, dt):

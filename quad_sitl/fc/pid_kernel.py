@@ -240,13 +240,7 @@ reset_rate_integrators = jit.kernel(_reset_rate_integrators)
 
 
 # --- state arrays (Python side) ----------------------------------------------------------------
-def new_state(n: int):
-    """A zeroed state of n floats: a float64 array for the compiled kernels, a list of Python
-    floats without numba (so the plain-Python kernels compute with floats, not numpy scalars)."""
-    if jit.available():
-        import numpy as np
-        return np.zeros(n)
-    return [0.0] * n
+new_state = jit.new_state
 
 
 def slice_reader(s, start: int, stop: int):

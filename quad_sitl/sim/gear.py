@@ -9,6 +9,7 @@ that drains into the specific force with the time constant vehicle.gear_settle_s
 pulse integrates to exactly the velocity the contact removed.
 
 Plain float functions: Plant.step calls them, plant_jit compiles the same source.
+
 """
 
 from __future__ import annotations
@@ -30,7 +31,18 @@ def pulse_alpha(dt_s: float, settle_s: float) -> float:
     return 1.0 - math.exp(-dt_s / settle_s)
 
 
-def pulse(dv_m_s: float, alpha: float, dt_s: float):
-    """One step on one axis: (specific force felt, m/s^2; what remains, m/s)."""
-    take = dv_m_s * alpha
-    return take / dt_s, dv_m_s - take
+def drain(d0: float, d1: float, d2: float, alpha: float, dt_s: float):
+    """One step of the reservoir (d0, d1, d2) m/s: (the specific force felt, m/s^2, 3 axes;
+    what remains, 3 axes, emptied below GEAR_END_M_S)."""
+    t0, t1, t2 = d0 * alpha, d1 * alpha, d2 * alpha
+    r0, r1, r2 = d0 - t0, d1 - t1, d2 - t2
+    if abs(r0) + abs(r1) + abs(r2) < GEAR_END_M_S:
+        r0 = r1 = r2 = 0.0
+    return t0 / dt_s, t1 / dt_s, t2 / dt_s, r0, r1, r2
+
+
+def ground_holds(vd: float, r31: float, r32: float, r33: float, fx: float, fy: float, fz: float,
+                 mass_kg: float, gravity: float) -> bool:
+    """At or below ground level, the ground holds the body (Plant's ground contact) unless it
+    climbs: moving up with an upward acceleration (body force, N) of more than g."""
+    return vd > 0.0 or -(r31 * fx + r32 * fy + r33 * fz) / mass_kg <= gravity

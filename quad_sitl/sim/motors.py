@@ -28,7 +28,8 @@ def rotor_geometry(frame: str, arm_length_m: float):
 
 
 def esc_omega_cmd(pwm_us, pwm_min_us, inv_range, cmd_min, inv_live, expo, omega_max):
-    """The ESC map above (commanded rotor speed, rad/s); also compiled in plant_jit."""
+    """The ESC map above (commanded rotor speed, rad/s). This module's functions are plain:
+    Plant.step calls them, plant_jit compiles the same source."""
     c = (pwm_us - pwm_min_us) * inv_range
     c = (c - cmd_min) * inv_live
     if c <= 0.0:
@@ -36,6 +37,22 @@ def esc_omega_cmd(pwm_us, pwm_min_us, inv_range, cmd_min, inv_live, expo, omega_
     if c > 1.0:
         c = 1.0
     return omega_max * math.sqrt((1.0 - expo) * c + expo * c * c)
+
+
+def rotor_thrust_torque(kt, kq, omega_rad_s):
+    """The base rotor model: thrust (N) and drag torque (N.m) of one rotor."""
+    return kt * omega_rad_s * omega_rad_s, kq * omega_rad_s * omega_rad_s
+
+
+def rotor_wrench(t0, t1, t2, t3, q0, q1, q2, q3, geo, o):
+    """Body force z (N) and moments x, y, z (N.m) of the four rotors' thrusts ``t`` and drag
+    torques ``q``: thrust along -z body, arm moments, spin-direction torques. ``geo[o:o+12]``
+    holds the rotors' x (m), y (m) and spin direction, 4 each (rotor_geometry)."""
+    fz = -(t0 + t1 + t2 + t3)
+    mx = -(geo[o + 4] * t0 + geo[o + 5] * t1 + geo[o + 6] * t2 + geo[o + 7] * t3)
+    my = geo[o] * t0 + geo[o + 1] * t1 + geo[o + 2] * t2 + geo[o + 3] * t3
+    mz = geo[o + 8] * q0 + geo[o + 9] * q1 + geo[o + 10] * q2 + geo[o + 11] * q3
+    return fz, mx, my, mz
 
 
 class Esc:

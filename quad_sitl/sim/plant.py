@@ -19,8 +19,8 @@ from __future__ import annotations
 from quad_sitl import jit
 from quad_sitl.sim import gear, plant_jit
 from quad_sitl.sim.battery import Battery
-from quad_sitl.sim.motors import Esc, rotor_geometry
-from quad_sitl.sim.rigid_body import RigidBody, euler_from_quat, quat_from_euler
+from quad_sitl.sim.motors import Esc, rotor_geometry, rotor_thrust_torque, rotor_wrench
+from quad_sitl.sim.rigid_body import RigidBody, body_rotation_uvw, euler_from_quat, quat_from_euler
 from quad_sitl.sim.snapshot import PlantSnapshot
 
 
@@ -41,6 +41,7 @@ class Plant:
         s.thrust_coeff, s.torque_coeff, s.rotor_inertia = v.thrust_coeff, v.torque_coeff, v.inertia_kgm2
         s.gravity, s.air_density = v.gravity_m_s2, v.air_density_kg_m3
         s.rotor_x_m, s.rotor_y_m, s.spin_dir = rotor_geometry(v.frame, v.arm_length_m)
+        self._geo = s.rotor_x_m + s.rotor_y_m + s.spin_dir      # rotor_wrench's layout
         s.voltage_v = self.battery.voltage_v
         self.effects = list(effects)
         self._by_hook = {h: [e for e in self.effects if h in e.hooks()] for h in
@@ -76,9 +77,7 @@ class Plant:
         self._k = k
         s = self.snap
         k[plant_jit.KT], k[plant_jit.KQ] = s.thrust_coeff, s.torque_coeff
-        k[plant_jit.XS:plant_jit.XS + 4] = s.rotor_x_m
-        k[plant_jit.YS:plant_jit.YS + 4] = s.rotor_y_m
-        k[plant_jit.DIRS:plant_jit.DIRS + 4] = s.spin_dir
+        k[plant_jit.GEO:plant_jit.GEO + 12] = self._geo
         b = self.body
         k[plant_jit.MASS], k[plant_jit.GRAV] = b.mass_kg, b.gravity
         k[plant_jit.IXX], k[plant_jit.IYY], k[plant_jit.IZZ] = b.ixx, b.iyy, b.izz
@@ -133,8 +132,9 @@ class Plant:
         s.omega_rad_s = omega
         w0, w1, w2, w3 = omega
         kt, kq = s.thrust_coeff, s.torque_coeff
-        thrust = [kt * w0 * w0, kt * w1 * w1, kt * w2 * w2, kt * w3 * w3]
-        torque = [kq * w0 * w0, kq * w1 * w1, kq * w2 * w2, kq * w3 * w3]
+        (t0, q0), (t1, q1), (t2, q2), (t3, q3) = (rotor_thrust_torque(kt, kq, w0), rotor_thrust_torque(kt, kq, w1),
+                                                  rotor_thrust_torque(kt, kq, w2), rotor_thrust_torque(kt, kq, w3))
+        thrust, torque = [t0, t1, t2, t3], [q0, q1, q2, q3]
         for e in hooks["rotor"]:
             e.rotor(s, thrust, torque)
         s.thrust_n, s.torque_nm = thrust, torque
@@ -155,12 +155,7 @@ class Plant:
         else:
             s.ua, s.va, s.wa = s.u, s.v, s.w
 
-        t0, t1, t2, t3 = thrust
-        xs, ys, dirs = s.rotor_x_m, s.rotor_y_m, s.spin_dir
-        fz = -(t0 + t1 + t2 + t3)
-        mx = -(ys[0] * t0 + ys[1] * t1 + ys[2] * t2 + ys[3] * t3)
-        my = xs[0] * t0 + xs[1] * t1 + xs[2] * t2 + xs[3] * t3
-        mz = dirs[0] * torque[0] + dirs[1] * torque[1] + dirs[2] * torque[2] + dirs[3] * torque[3]
+        fz, mx, my, mz = rotor_wrench(*thrust, *torque, self._geo, 0)
         fx = fy = 0.0
         for e in hooks["wrench"]:
             a, b, c, d, f, g = e.wrench(s)
@@ -264,9 +259,8 @@ class Plant:
         """Rest on flat ground at pd = 0: no sinking, no sliding, level on the gear."""
         s = self.snap
         g = s.gravity
-        r31, r32, r33 = s.r31, s.r32, s.r33
-        up_accel = -(r31 * self.wrench[0] + r32 * self.wrench[1] + r33 * self.wrench[2]) / s.mass_kg
-        if st[5] > 0.0 or up_accel <= g:
+        fx, fy, fz = self.wrench[0], self.wrench[1], self.wrench[2]
+        if gear.ground_holds(st[5], s.r31, s.r32, s.r33, fx, fy, fz, s.mass_kg, g):
             _, _, yaw = euler_from_quat(st[6], st[7], st[8], st[9])
             if not s.on_ground:
                 self.touchdown_speed_m_s = st[5]
@@ -297,12 +291,8 @@ class Plant:
     def _gear_feel(self, dv: list, dt_s: float) -> None:
         a = gear.pulse_alpha(dt_s, self.gear_settle_s)
         sx, sy, sz = self.specific_force
-        ax, dx = gear.pulse(dv[0], a, dt_s)
-        ay, dy = gear.pulse(dv[1], a, dt_s)
-        az, dz = gear.pulse(dv[2], a, dt_s)
+        ax, ay, az, dx, dy, dz = gear.drain(dv[0], dv[1], dv[2], a, dt_s)
         self.specific_force = (sx + ax, sy + ay, sz + az)
-        if abs(dx) + abs(dy) + abs(dz) < gear.GEAR_END_M_S:
-            dx = dy = dz = 0.0
         self._gear_store([dx, dy, dz])
 
     def _sync_snapshot(self):
@@ -310,21 +300,8 @@ class Plant:
         pn, pe, pd, vn, ve, vd, q0, q1, q2, q3, p, q, r = self.body.state
         s.pn, s.pe, s.pd, s.vn, s.ve, s.vd = pn, pe, pd, vn, ve, vd
         s.p, s.q, s.r = p, q, r
-        q00, q11, q22, q33 = q0 * q0, q1 * q1, q2 * q2, q3 * q3
-        q01, q02, q03 = q0 * q1, q0 * q2, q0 * q3
-        q12, q13, q23 = q1 * q2, q1 * q3, q2 * q3
-        r11 = s.r11 = q00 + q11 - q22 - q33
-        r12 = s.r12 = 2.0 * (q12 - q03)
-        r13 = s.r13 = 2.0 * (q13 + q02)
-        r21 = s.r21 = 2.0 * (q12 + q03)
-        r22 = s.r22 = q00 - q11 + q22 - q33
-        r23 = s.r23 = 2.0 * (q23 - q01)
-        r31 = s.r31 = 2.0 * (q13 - q02)
-        r32 = s.r32 = 2.0 * (q23 + q01)
-        r33 = s.r33 = q00 - q11 - q22 + q33
-        s.u = r11 * vn + r21 * ve + r31 * vd
-        s.v = r12 * vn + r22 * ve + r32 * vd
-        s.w = r13 * vn + r23 * ve + r33 * vd
+        (s.r11, s.r12, s.r13, s.r21, s.r22, s.r23, s.r31, s.r32, s.r33,
+         s.u, s.v, s.w) = body_rotation_uvw(q0, q1, q2, q3, vn, ve, vd)
         s.height_agl_m = -pd
 
     # --- truth accessors for sensors, logger and link -----------------------------------

@@ -1,14 +1,13 @@
 """All physics substeps of one control tick in one compiled call (Plant.advance).
 
-The same pipeline as Plant.set_pwm + Plant.step, with the same floating operations in the
-same order, for a plant whose effects all have compiled forms (see effects/base.py): the ESC
-map, motor lag, rotor gains
-(battery sag, thrust/torque scale), base rotor model and wrench, RK4 (rk4_jit), ground
-contact with the gear's touchdown pulse (gear.py) and the snapshot's derived values. The effect formulas come from the effect
-modules (lag_step, rotor_gain), the ESC map from motors and the attitude conversions from
-rigid_body, so nothing
-is written twice. Plant.step (Python hooks) stays the reference and the general path;
-tests/test_plant_jit.py checks the two agree bit-for-bit.
+The same pipeline as Plant.set_pwm + Plant.step for a plant whose effects all have compiled
+forms (see effects/base.py): the ESC map, motor lag, rotor gains (battery sag, thrust/torque
+scale), base rotor model and wrench, RK4, ground contact with the gear's touchdown pulse and
+the snapshot's derived values. Every formula is the plain function Plant.step calls, compiled
+here: the effects' (lag_step, rotor_gain), sim.motors' (ESC map, rotor model and wrench),
+rigid_body's (RK4, rotation, attitude conversions) and gear's, so nothing is written twice.
+Plant.step (Python hooks) is the general path; tests/test_plant_jit.py checks the two agree
+bit for bit.
 
 ``k`` is the plant's persistent float64 array (layout below); ``out`` receives what the
 Python side reads after the tick, in one ``tolist()``.
@@ -19,18 +18,15 @@ from __future__ import annotations
 import numpy as np
 
 from quad_sitl import jit
-from quad_sitl.sim import gear as _gear, rk4_jit
+from quad_sitl.sim import gear as _gear, motors as _motors, rigid_body as _rb
 from quad_sitl.sim.effects.motor_lag import lag_step as _lag_step_py
-from quad_sitl.sim.motors import esc_omega_cmd as _esc_py
-from quad_sitl.sim.rigid_body import euler_from_quat as _euler_py, quat_from_euler as _quat_py
 
 MAX_GAINS = 4
-GEAR_END = _gear.GEAR_END_M_S
 
 # --- layout of k -------------------------------------------------------------------------
 BODY = 0                     # 13 body states (RigidBody's array is a view of k[0:13])
 KT, KQ = 13, 14              # rotor thrust and torque coefficients
-XS, YS, DIRS = 15, 19, 23    # rotor x, y (m) and spin direction, 4 each
+GEO = 15                     # rotor x, y (m) and spin direction, 4 each (motors.rotor_wrench)
 MASS, GRAV, IXX, IYY, IZZ = 27, 28, 29, 30, 31
 LAG_ON, LAG_STARTED, ALPHA, LAG = 32, 33, 34, 35    # LAG: 4 filtered rotor speeds
 N_GAINS, GAINS = 39, 40      # GAINS: (k_thrust, k_torque) per rotor-gain effect, in order
@@ -47,12 +43,16 @@ O_CMD = 54                                         # ESC rotor-speed commands
 OUT_SIZE = 58
 
 _lag_step = jit.kernel(_lag_step_py)
-_esc_omega_cmd = jit.kernel(_esc_py)
-_euler_from_quat = jit.kernel(_euler_py)
-_quat_from_euler = jit.kernel(_quat_py)
+_esc_omega_cmd = jit.kernel(_motors.esc_omega_cmd)
+_rotor_thrust_torque = jit.kernel(_motors.rotor_thrust_torque)
+_rotor_wrench = jit.kernel(_motors.rotor_wrench)
+_body_rotation_uvw = jit.kernel(_rb.body_rotation_uvw)
+_euler_from_quat = jit.kernel(_rb.euler_from_quat)
+_quat_from_euler = jit.kernel(_rb.quat_from_euler)
 _touchdown_dv = jit.kernel(_gear.touchdown_dv)
 _pulse_alpha = jit.kernel(_gear.pulse_alpha)
-_pulse = jit.kernel(_gear.pulse)
+_drain = jit.kernel(_gear.drain)
+_ground_holds = jit.kernel(_gear.ground_holds)
 
 
 def new_arrays():
@@ -63,26 +63,10 @@ def new_arrays():
 
 def _rotation_to(k, out):
     """r11..r33 and body velocity u, v, w of the current state into out (as _sync_snapshot)."""
-    vn, ve, vd = k[3], k[4], k[5]
-    q0, q1, q2, q3 = k[6], k[7], k[8], k[9]
-    q00, q11, q22, q33 = q0 * q0, q1 * q1, q2 * q2, q3 * q3
-    q01, q02, q03 = q0 * q1, q0 * q2, q0 * q3
-    q12, q13, q23 = q1 * q2, q1 * q3, q2 * q3
-    r11 = q00 + q11 - q22 - q33
-    r12 = 2.0 * (q12 - q03)
-    r13 = 2.0 * (q13 + q02)
-    r21 = 2.0 * (q12 + q03)
-    r22 = q00 - q11 + q22 - q33
-    r23 = 2.0 * (q23 - q01)
-    r31 = 2.0 * (q13 - q02)
-    r32 = 2.0 * (q23 + q01)
-    r33 = q00 - q11 - q22 + q33
-    out[O_ROT], out[O_ROT + 1], out[O_ROT + 2] = r11, r12, r13
-    out[O_ROT + 3], out[O_ROT + 4], out[O_ROT + 5] = r21, r22, r23
-    out[O_ROT + 6], out[O_ROT + 7], out[O_ROT + 8] = r31, r32, r33
-    out[O_UVW] = r11 * vn + r21 * ve + r31 * vd
-    out[O_UVW + 1] = r12 * vn + r22 * ve + r32 * vd
-    out[O_UVW + 2] = r13 * vn + r23 * ve + r33 * vd
+    r = _body_rotation_uvw(k[6], k[7], k[8], k[9], k[3], k[4], k[5])
+    for i in range(9):
+        out[O_ROT + i] = r[i]
+    out[O_UVW], out[O_UVW + 1], out[O_UVW + 2] = r[9], r[10], r[11]
 
 
 _rotation_to = jit.kernel(_rotation_to)
@@ -119,8 +103,7 @@ def _advance(k, out, dt, steps, pwm0, pwm1, pwm2, pwm3, on_ground, touchdown, t_
                 k[LAG_STARTED] = 1.0
         # 3-4. base rotor model, then the rotor gains in effect order
         for i in range(4):
-            thrust[i] = kt * w[i] * w[i]
-            torque[i] = kq * w[i] * w[i]
+            thrust[i], torque[i] = _rotor_thrust_torque(kt, kq, w[i])
         for j in range(n_gains):
             gt, gq = k[GAINS + 2 * j], k[GAINS + 2 * j + 1]
             for i in range(4):
@@ -129,18 +112,14 @@ def _advance(k, out, dt, steps, pwm0, pwm1, pwm2, pwm3, on_ground, touchdown, t_
         # 5. no wind: air-relative velocity is the ground velocity before the step
         out[O_AIR], out[O_AIR + 1], out[O_AIR + 2] = out[O_UVW], out[O_UVW + 1], out[O_UVW + 2]
         # 6. base wrench
-        t0, t1, t2, t3 = thrust[0], thrust[1], thrust[2], thrust[3]
-        fz = -(t0 + t1 + t2 + t3)
-        mx = -(k[YS] * t0 + k[YS + 1] * t1 + k[YS + 2] * t2 + k[YS + 3] * t3)
-        my = k[XS] * t0 + k[XS + 1] * t1 + k[XS + 2] * t2 + k[XS + 3] * t3
-        mz = k[DIRS] * torque[0] + k[DIRS + 1] * torque[1] + k[DIRS + 2] * torque[2] + k[DIRS + 3] * torque[3]
+        fz, mx, my, mz = _rotor_wrench(thrust[0], thrust[1], thrust[2], thrust[3], torque[0], torque[1],
+                                       torque[2], torque[3], k, GEO)
         fx = fy = 0.0
         # 7. rigid body, ground contact (with the attitude before the step, as Plant.step)
-        rk4_jit.step(k, dt, fx, fy, fz, mx, my, mz, 1.0 / m, g, k[IXX], k[IYY], k[IZZ])
+        _rb.rk4_step(k, dt, fx, fy, fz, mx, my, mz, 1.0 / m, g, k[IXX], k[IYY], k[IZZ])
         sfx, sfy, sfz = fx / m, fy / m, fz / m
         if k[2] >= 0.0:
-            up_accel = -(out[O_ROT + 6] * fx + out[O_ROT + 7] * fy + out[O_ROT + 8] * fz) / m
-            if k[5] > 0.0 or up_accel <= g:
+            if _ground_holds(k[5], out[O_ROT + 6], out[O_ROT + 7], out[O_ROT + 8], fx, fy, fz, m, g):
                 yaw = _euler_from_quat(k[6], k[7], k[8], k[9])[2]
                 if on_ground == 0.0:
                     touchdown = k[5]
@@ -159,12 +138,8 @@ def _advance(k, out, dt, steps, pwm0, pwm1, pwm2, pwm3, on_ground, touchdown, t_
             on_ground = 0.0
         if k[GEAR] != 0.0 or k[GEAR + 1] != 0.0 or k[GEAR + 2] != 0.0:
             a = _pulse_alpha(dt, k[GEAR_TC])
-            ax, dx = _pulse(k[GEAR], a, dt)
-            ay, dy = _pulse(k[GEAR + 1], a, dt)
-            az, dz = _pulse(k[GEAR + 2], a, dt)
+            ax, ay, az, dx, dy, dz = _drain(k[GEAR], k[GEAR + 1], k[GEAR + 2], a, dt)
             sfx, sfy, sfz = sfx + ax, sfy + ay, sfz + az
-            if abs(dx) + abs(dy) + abs(dz) < GEAR_END:
-                dx = dy = dz = 0.0
             k[GEAR], k[GEAR + 1], k[GEAR + 2] = dx, dy, dz
         energy += (torque[0] * w[0] + torque[1] * w[1] + torque[2] * w[2] + torque[3] * w[3]) * dt
         batt_dt += dt
