@@ -111,38 +111,3 @@ def kernel(fn):
     dispatcher = numba.njit(cache=True)(fn)
     KERNELS.append(dispatcher)
     return dispatcher
-
-
-# (mode, throttle us, seconds): on the ground, then airborne (the navigation modes only run
-# their controllers in the air)
-WARM_UP_FLIGHT = (("STABILIZE", 1000, 0.3), ("ACRO", 1000, 0.3), ("ALT_HOLD", 1800, 1.5),
-                  ("ALT_HOLD", 1500, 0.3), ("LOITER", 1500, 0.5), ("GUIDED", 1500, 0.5),
-                  ("RTL", 1500, 0.5), ("LAND", 1500, 0.5))
-
-
-def warm_up() -> float:
-    """Fly a short throwaway flight through the modes so that every per-tick kernel is
-    compiled (cold cache) or loaded (warm cache) now. A paced run with ground stations then
-    pays a first-run compile (about 17 s here) up front instead of as a stall at the first
-    arm. Returns the wall seconds it took: under a second with a warm cache, mostly loading
-    the cached kernels, which the run would load anyway."""
-    if numba is None:
-        return 0.0
-    import time
-
-    from quad_sitl.loop import Simulation
-
-    t0 = time.perf_counter()
-    sim = Simulation(seed=0)
-    try:
-        sim.run_for(3.0)                      # boot: gyro calibration, GPS fix
-        for mode, throttle_us, seconds in WARM_UP_FLIGHT:
-            sim.set_mode(mode)
-            if not sim.fc.armed:
-                sim.arm(force=True)
-            sim.rc_channels[2] = throttle_us
-            sim.run_for(seconds)
-        sim.plant.step(sim.physics_dt_s)      # the per-substep path of plants with Python-only effects
-    finally:
-        sim.close()
-    return time.perf_counter() - t0

@@ -5,10 +5,11 @@ from __future__ import annotations
 import pytest
 
 
-@pytest.fixture(scope="session", autouse=True)
+@pytest.fixture(scope="session")
 def compiled_kernels():
-    """Compile (cold cache) or load the numba kernels once, up front: a first-run compile inside
-    a paced emulator thread would otherwise eat into a ground-station test's timeouts."""
-    from quad_sitl import jit
+    """The kernels compiled or loaded up front (tests/kernels.py): for tests that start paced
+    runs themselves (``pytestmark = pytest.mark.usefixtures("compiled_kernels")``); the
+    gcs_harness emulators ask for it on their own."""
+    from kernels import ready
 
-    return jit.warm_up()
+    return ready()

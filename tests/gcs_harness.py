@@ -32,6 +32,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2  # noqa: E402
 if mavutil.mavlink.__name__ != mavlink2.__name__:
     mavutil.set_dialect("ardupilotmega")
 
+from kernels import ready as kernels_ready  # noqa: E402
+
 from quad_sitl.link.server import MavlinkServer  # noqa: E402
 from quad_sitl.loop import Pacer, Simulation  # noqa: E402
 from quad_sitl.params.store import ParamStore  # noqa: E402
@@ -43,6 +45,7 @@ M2 = mavlink2
 class SimThread:
     def __init__(self, endpoints=("udpin:127.0.0.1:0",), speedup=4.0, state_dir=None, log_dir=None, seed=3,
                  params=None):
+        kernels_ready()                  # compiled before the paced clock and its timeouts start
         self.params = params if params is not None else ParamStore(state_dir=state_dir)
         logger = None
         if log_dir is not None:
@@ -181,6 +184,7 @@ class RunProcess:
     """``quad-sitl run`` on a free TCP port; ``.port`` once started."""
 
     def __init__(self, *args, state_dir, speedup="4", master="tcpin:127.0.0.1:0", timeout=60.0):
+        kernels_ready()                  # the subprocess then loads them from the cache
         env = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""),
                "PYTHONUNBUFFERED": "1"}
         cmd = [sys.executable, "-c", ENTRY, "run", "--master", master, "--out", "none", "--speedup", str(speedup),

@@ -21,6 +21,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from quad_sitl.cli import run as run_cli
 
+pytestmark = pytest.mark.usefixtures("compiled_kernels")   # paced runs with wall-clock timeouts
 REPO = Path(__file__).resolve().parents[1]
 ENTRY = ("import argparse, sys\nfrom quad_sitl.cli import run\np = argparse.ArgumentParser(prog='quad-sitl')\n"
          "run.add_parser(p.add_subparsers(dest='command', required=True))\n"

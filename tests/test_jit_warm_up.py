@@ -1,4 +1,4 @@
-"""quad_sitl.jit.warm_up compiles (or loads) every per-tick kernel before a paced run, so a
+"""quad_sitl.warm_up compiles (or loads) every per-tick kernel before a paced run, so a
 ground station never sees a first-run compile stall in flight."""
 
 from __future__ import annotations
@@ -6,6 +6,7 @@ from __future__ import annotations
 import pytest
 
 from quad_sitl import jit
+from quad_sitl.warm_up import warm_up
 from quad_sitl.loop import Simulation
 
 pytestmark = pytest.mark.skipif(not jit.available(), reason="numba not available")
@@ -16,7 +17,7 @@ def _compiled():
 
 
 def test_after_warm_up_a_flight_through_the_modes_compiles_nothing_new():
-    took = jit.warm_up()
+    took = warm_up()
     assert took > 0.0
     before = _compiled()
     assert sum(1 for n in before.values() if n > 0) >= 15      # the hot path's kernels are ready

@@ -29,6 +29,8 @@ from quad_sitl.params.store import ParamStore  # noqa: E402
 KEY = bytes(range(32))
 ALL_STREAMS = mavlink2.MAV_DATA_STREAM_ALL
 
+pytestmark = pytest.mark.usefixtures("compiled_kernels")   # paced runs with wall-clock timeouts
+
 
 class CommandsShim(Protocol):
     """Stand-in for the commands unit (used only while the registry has none): routes the three

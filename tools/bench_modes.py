@@ -15,7 +15,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from quad_sitl import jit  # noqa: E402
+from quad_sitl.warm_up import warm_up  # noqa: E402
 from quad_sitl.loop import Simulation  # noqa: E402
 
 
@@ -47,7 +47,7 @@ def _timed(sim, seconds: float) -> float:
 
 def main(argv=None) -> int:
     modes = (argv if argv is not None else sys.argv[1:]) or ["ALT_HOLD", "LOITER", "POSHOLD", "BRAKE"]
-    jit.warm_up()
+    warm_up()
     for mode in modes:
         us = hover_cost_us(mode)
         print(f"{mode:10s} {us:6.1f} us per tick  ({1e6 / (us * 400):5.0f}x real time, no logger)")

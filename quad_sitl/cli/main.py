@@ -54,9 +54,9 @@ def run_fly(args: argparse.Namespace) -> int:
 
     speedup = parse_speedup(args.speedup)
     scenario = Scenario.from_file(args.scenario)      # all validation happens here
-    from quad_sitl import jit
+    from quad_sitl.warm_up import warm_up
 
-    took = jit.warm_up()         # kernels compiled/loaded before the clock starts: the speed is the sim's
+    took = warm_up()         # kernels compiled/loaded before the clock starts: the speed is the sim's
     if took > 3.0:
         print(f"compiled the flight kernels in {took:.0f} s (first run on this machine; cached from now on)",
               file=sys.stderr, flush=True)

@@ -97,9 +97,9 @@ class Runner:
         self.state_dir = Path(args.state_dir)
         self.log_dir = None if args.no_log else Path(args.log_dir) if args.log_dir else self.state_dir / "logs"
         self.params = self._make_params(wipe=args.wipe)
-        from quad_sitl import jit
+        from quad_sitl.warm_up import warm_up
 
-        took = jit.warm_up()                    # compile before the links open, not at the first arm
+        took = warm_up()                    # compile before the links open, not at the first arm
         if took > 3.0 and not args.quiet:
             print(f"quad-sitl run: compiled the flight kernels in {took:.0f} s (first run on this machine; "
                   "cached from now on)", flush=True)
