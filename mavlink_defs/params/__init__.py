@@ -52,4 +52,15 @@ def _check(table: tuple[Param, ...]) -> None:
 
 _check(PARAMS)
 
-__all__ = ["PARAMS", "BY_NAME", "GROUPS", "Param", "MAV_TYPE", "PCK_TYPE", "SIZE", "INT_RANGE", "NAME_MAX"]
+
+def group(*prefixes: str) -> frozenset[str]:
+    """The names of the declared parameters that start with one of ``prefixes``: a consumer's
+    parameter group (what it subscribes to). A prefix that matches nothing is an error, so a
+    renamed or removed parameter cannot silently drop out of a group."""
+    names = frozenset(p.name for p in PARAMS if p.name.startswith(prefixes))
+    for prefix in prefixes:
+        if not any(n.startswith(prefix) for n in names):
+            raise ValueError(f"mavlink_defs.params.group: no parameter starts with {prefix!r}")
+    return names
+
+__all__ = ["PARAMS", "BY_NAME", "GROUPS", "group", "Param", "MAV_TYPE", "PCK_TYPE", "SIZE", "INT_RANGE", "NAME_MAX"]

@@ -20,8 +20,10 @@ from __future__ import annotations
 import math
 
 from mavlink_defs.log_formats import LogEvent
+from mavlink_defs.params import group
 
 # AP_Arming::ArmingChecks bits (ARMING_CHECK)
+PARAM_GROUP = group("DISARM_DELAY", "PILOT_THR_BHV")    # what the per-tick auto-disarm check reads
 CHECK_ALL = 1
 CHECK_BARO = 2
 CHECK_COMPASS = 4
@@ -55,7 +57,12 @@ class Arming:
         # ARM log records: (arm_state, arming_checks, forced, method_id)
         self.records: list[tuple[int, int, int, int]] = []
         self._disarm_timer = 0.0
-        self._pver = object()       # params.version of the cached auto-disarm parameters
+        self._load_disarm_params()
+        params.subscribe_group(PARAM_GROUP, self._load_disarm_params)
+
+    def _load_disarm_params(self) -> None:
+        self._delay = min(max(float(self.params.get("DISARM_DELAY")), 0.0), 127.0)
+        self._thr_bhv = int(self.params.get("PILOT_THR_BHV"))
 
     def _check(self, bit: int) -> bool:
         checks = int(self.params.get("ARMING_CHECK"))
@@ -217,11 +224,6 @@ class Arming:
         if not fc.land.land_complete:           # flying: the usual case
             self._disarm_timer = 0.0
             return False
-        v = getattr(self.params, "version", None)
-        if v is None or v != self._pver:        # runs every tick: params cached per version
-            self._pver = v
-            self._delay = min(max(float(self.params.get("DISARM_DELAY")), 0.0), 127.0)
-            self._thr_bhv = int(self.params.get("PILOT_THR_BHV"))
         delay = self._delay
         if not self.armed or delay == 0.0:
             self._disarm_timer = 0.0

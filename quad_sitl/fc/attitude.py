@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 
+from mavlink_defs.params import group
 from quad_sitl.fc import attitude_kernel as ak
 from quad_sitl.fc import pid_kernel as pk
 from quad_sitl.fc.control_math import Q_IDENTITY, RAD2DEG, ang_vel_to_euler_rate, inv_sqrt_controller, q_to_euler
@@ -41,22 +42,7 @@ ANGLE_LIMIT_THROTTLE_MAX = 0.8
 THR_MIX_CEIL = 5.0                      # AC_ATTITUDE_CONTROL_MAX
 RATE_RELAX_TC = 0.16                    # AC_ATTITUDE_RATE_RELAX_TC
 
-DEFAULTS = {
-    "ATC_ANG_RLL_P": 4.5, "ATC_ANG_PIT_P": 4.5, "ATC_ANG_YAW_P": 4.5,
-    "ATC_ACCEL_R_MAX": 110000.0, "ATC_ACCEL_P_MAX": 110000.0, "ATC_ACCEL_Y_MAX": 27000.0,
-    "ATC_RATE_FF_ENAB": 1, "ATC_INPUT_TC": 0.15, "ATC_SLEW_YAW": 6000.0, "ATC_ANG_LIM_TC": 1.0,
-    "ATC_RATE_R_MAX": 0.0, "ATC_RATE_P_MAX": 0.0, "ATC_RATE_Y_MAX": 0.0,
-    "ATC_THR_MIX_MIN": 0.1, "ATC_THR_MIX_MAX": 0.5, "ATC_THR_MIX_MAN": 0.1, "ATC_ANGLE_BOOST": 1,
-    "ATC_LAND_R_MULT": 1.0, "ATC_LAND_P_MULT": 1.0, "ATC_LAND_Y_MULT": 1.0, "ANGLE_MAX": 3000.0,
-}
-RATE_PID_DEFAULTS = {
-    "ATC_RAT_RLL_": dict(P=0.135, I=0.135, D=0.0036, FF=0.0, IMAX=0.5, FLTT=20.0, FLTE=0.0, FLTD=20.0,
-                         SMAX=0.0, D_FF=0.0, PDMX=0.0),
-    "ATC_RAT_PIT_": dict(P=0.135, I=0.135, D=0.0036, FF=0.0, IMAX=0.5, FLTT=20.0, FLTE=0.0, FLTD=20.0,
-                         SMAX=0.0, D_FF=0.0, PDMX=0.0),
-    "ATC_RAT_YAW_": dict(P=0.18, I=0.018, D=0.0, FF=0.0, IMAX=0.5, FLTT=20.0, FLTE=2.5, FLTD=20.0,
-                         SMAX=0.0, D_FF=0.0, PDMX=0.0),
-}
+PARAM_GROUP = group("ATC_", "ANGLE_MAX")     # what _refresh reads
 
 
 class _Vec:
@@ -93,7 +79,7 @@ class AttitudeControl:
                  "_rate_infos", "_rate_info_values", "_euler_target", "_ang_vel_body", "_att_body", "_gyro",
                  "_thrust_angle", "_thrust_error_angle", "_feedforward_scalar", "_throttle_in", "angle_boost",
                  "_throttle_rpy_mix", "_throttle_rpy_mix_desired", "_althold_lean_angle_max",
-                 "_landed_gain_ratio", "_landed_scale_key", "_pver", "ang_p",
+                 "_landed_gain_ratio", "_landed_scale_key", "ang_p",
                  "accel_max", "rate_max", "rate_ff_enabled", "input_tc", "slew_yaw_rads", "angle_limit_tc",
                  "thr_mix", "angle_boost_enabled", "land_mult", "angle_max_rad", "_sqrt_lim",
                  "_heading_error_max", "__dict__")
@@ -135,8 +121,8 @@ class AttitudeControl:
         self._landed_scale_key = None            # (ratio, land_mult) the scales were made from
         self._pd_scale = self._angle_p_scale = (1.0, 1.0, 1.0)
         self.rate_rp_tc = self.rate_y_tc = 0.0
-        self._pver = object()
         self._refresh()
+        params.subscribe_group(PARAM_GROUP, self._refresh)
 
     @property
     def dt(self) -> float:
@@ -160,7 +146,6 @@ class AttitudeControl:
         return float(self.params.get(name))
 
     def _refresh(self):
-        self._pver = getattr(self.params, "version", None)
         p = self._p
         self.ang_p = (p("ATC_ANG_RLL_P"), p("ATC_ANG_PIT_P"), p("ATC_ANG_YAW_P"))
         self.accel_max = (_rad(p("ATC_ACCEL_R_MAX") * 0.01), _rad(p("ATC_ACCEL_P_MAX") * 0.01),
@@ -179,7 +164,7 @@ class AttitudeControl:
         self._landed_scale_key = None
         for pid, prefix in ((self.pid_roll, "ATC_RAT_RLL_"), (self.pid_pitch, "ATC_RAT_PIT_"),
                             (self.pid_yaw, "ATC_RAT_YAW_")):
-            pid.load(self.params, prefix, RATE_PID_DEFAULTS[prefix])
+            pid.load(self.params, prefix)
         ar, ap, ay = self.accel_max
         self._sqrt_lim = (min(max(ar * 0.5, ACCEL_RP_CONTROLLER_MIN), ACCEL_RP_CONTROLLER_MAX),
                           min(max(ap * 0.5, ACCEL_RP_CONTROLLER_MIN), ACCEL_RP_CONTROLLER_MAX),
@@ -200,10 +185,6 @@ class AttitudeControl:
         hmax = self._heading_error_max
         s[ak.HAS_HEADING_ERROR_MAX] = 0.0 if hmax is None else 1.0
         s[ak.HEADING_ERROR_MAX] = 0.0 if hmax is None else float(hmax)
-
-    def _check_params(self):
-        if getattr(self.params, "version", None) != self._pver:
-            self._refresh()
 
     # --- estimator input ----------------------------------------------------------------------------
     def update_ahrs(self, att_q, gyro) -> None:
@@ -226,8 +207,6 @@ class AttitudeControl:
     def input_euler_angle_roll_pitch_euler_rate_yaw(self, roll_rad: float, pitch_rad: float,
                                                     yaw_rate_rad_s: float) -> None:
         """STABILIZE / ALT_HOLD: lean angles (rad) and an earth-frame yaw rate (rad/s)."""
-        if getattr(self.params, "version", None) != self._pver:     # _check_params()
-            self._refresh()
         b0, b1, b2, b3 = self._att_body
         r = ak.euler_angle_euler_rate_yaw(self._s, roll_rad, pitch_rad, yaw_rate_rad_s, b0, b1, b2, b3,
                                           self._gyro[2])
@@ -238,14 +217,12 @@ class AttitudeControl:
     def input_euler_angle_roll_pitch_yaw(self, roll_rad: float, pitch_rad: float, yaw_rad: float,
                                          slew_yaw: bool = False) -> None:
         """Absolute attitude request (rad); ``slew_yaw`` limits the yaw rate to ATC_SLEW_YAW."""
-        self._check_params()
         b0, b1, b2, b3 = self._att_body
         self._take(ak.euler_angle_yaw(self._s, roll_rad, pitch_rad, yaw_rad, bool(slew_yaw), b0, b1, b2, b3,
                                       self._gyro[2]))
 
     def input_rate_bf_roll_pitch_yaw(self, p_rad_s: float, q_rad_s: float, r_rad_s: float) -> None:
         """ACRO: body-frame rate request (rad/s), with the attitude target integrated."""
-        self._check_params()
         b0, b1, b2, b3 = self._att_body
         self._take(ak.rate_bf(self._s, p_rad_s, q_rad_s, r_rad_s, b0, b1, b2, b3, self._gyro[2]))
 
@@ -262,8 +239,6 @@ class AttitudeControl:
     # --- the rate controller ---------------------------------------------------------------------------
     def rate_controller_run(self, gyro_x: float, gyro_y: float, gyro_z: float, motors=None) -> None:
         """Body-rate PIDs -> ``motors.set_roll/set_pitch/set_yaw``; I held when the mixer saturates."""
-        if getattr(self.params, "version", None) != self._pver:     # _check_params()
-            self._refresh()
         m = motors if motors is not None else self.motors
         mix = self._throttle_rpy_mix
         if mix != self._throttle_rpy_mix_desired or not 0.1 <= mix <= THR_MIX_CEIL:  # else a no-op

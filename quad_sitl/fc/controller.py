@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 
 from mavlink_defs import modes as M
+from mavlink_defs.params import group
 from quad_sitl.fc.arming import SEV_WARNING, Arming
 from quad_sitl.fc.attitude import AttitudeControl
 from quad_sitl.fc.estimator import Estimator
@@ -29,6 +30,7 @@ from quad_sitl.fc.rc_input import RcInput
 from quad_sitl.fc.supervisors import Supervisors
 
 MOTOR_TEST_TIMEOUT_S = 600.0
+PARAM_GROUP = group("ARMING_RUDDER", "FS_CRASH_CHECK", "BATT_")    # what _load_cfg reads
 
 
 class Telemetry:
@@ -53,7 +55,7 @@ class FlightController(Supervisors):
     __slots__ = ("params", "dt", "est", "rc", "motors", "attitude", "pos_z", "land", "arming", "messages",
                  "events", "mode_changes", "errors", "arm_records", "telemetry", "time_us", "time_s",
                  "auto_armed", "failsafe_radio", "failsafe_battery", "batt_voltage_v", "batt_consumed_mah",
-                 "_batt_low_t", "_batt_crt_t", "_crash_t", "_stick_arm_t", "_motor_test", "_cfg_version",
+                 "_batt_low_t", "_batt_crt_t", "_crash_t", "_stick_arm_t", "_motor_test",
                  "_arming_rudder", "_fs_crash_check", "_batt_monitor", "_batt_low_timer", "_batt_low_volt",
                  "_batt_crt_volt", "_batt_fs_volt", "modes", "mode", "mode_reason", "__dict__")
 
@@ -91,8 +93,8 @@ class FlightController(Supervisors):
         self._crash_t = 0.0
         self._stick_arm_t = 0.0
         self._motor_test = None            # (seq, pct, end_s)
-        self._cfg_version = object()       # params.version the cached supervisor params are from
         self._load_cfg()
+        params.subscribe_group(PARAM_GROUP, self._load_cfg)
         self.modes = {n: cls() for n, cls in REGISTRY.items()}
         self.mode = self.modes[M.STABILIZE]
         self.mode.init(self, True)
@@ -100,10 +102,8 @@ class FlightController(Supervisors):
         self.mode_changes.append((M.STABILIZE, self.mode_reason))
 
     def _load_cfg(self) -> None:
-        """Parameters the per-tick supervisors read, cached until ``params.version`` moves
-        (a params object without ``version`` is re-read every tick)."""
+        """Parameters the per-tick supervisors read, cached (again whenever one of them changes)."""
         p = self.params
-        self._cfg_version = getattr(p, "version", None)
         self._arming_rudder = int(p.get("ARMING_RUDDER"))
         self._fs_crash_check = int(p.get("FS_CRASH_CHECK"))
         self._batt_monitor = int(p.get("BATT_MONITOR"))
@@ -112,11 +112,6 @@ class FlightController(Supervisors):
         self._batt_crt_volt = float(p.get("BATT_CRT_VOLT"))
         # at or above this voltage neither failsafe timer runs (-inf: both disabled)
         self._batt_fs_volt = max(v if v > 0.0 else -math.inf for v in (self._batt_low_volt, self._batt_crt_volt))
-
-    def _check_cfg(self) -> None:
-        v = getattr(self.params, "version", None)
-        if v is None or v != self._cfg_version:
-            self._load_cfg()
 
     # --- state ------------------------------------------------------------------------------------
     @property
@@ -219,7 +214,6 @@ class FlightController(Supervisors):
     # --- the tick --------------------------------------------------------------------------------------
     def update(self, time_us: int, frame, rc_channels) -> list:
         """One 400 Hz tick, in ArduCopter's fast-loop order; returns the 4 motor PWMs."""
-        self._check_cfg()
         self._read_sensors(time_us, frame)                  # clock, estimator, battery monitor, AHRS
         self._read_radio(rc_channels)                       # RC, radio failsafe, mode switch, stick arming
         acc_len = self.land.update_accel_filter(self.est, frame)

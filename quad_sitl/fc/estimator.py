@@ -30,6 +30,7 @@ float64 state array; this class loads the parameters and publishes the outputs a
 
 from __future__ import annotations
 
+from mavlink_defs.params import group
 from quad_sitl.fc import estimator_kernel as k
 from quad_sitl.fc.estimator_kernel import DECLINATION_RAD, DEG_PER_M_LAT
 
@@ -37,6 +38,7 @@ __all__ = ["DECLINATION_RAD", "DEG_PER_M_LAT", "Estimator"]
 
 # Parameters read: AHRS_RP_P, AHRS_YAW_P (1/s), INAV_TC_XY, INAV_TC_Z (s), GPS_DELAY_MS
 # (0 = the receiver default, RECEIVER_LAG_MS), INS_GYR_CAL, COMPASS_USE.
+PARAM_GROUP = group("AHRS_RP_P", "AHRS_YAW_P", "INAV_TC_", "GPS_DELAY_MS", "INS_GYR_CAL", "COMPASS_USE")
 RECEIVER_LAG_MS = 100.0  # the simulated receiver's SIM_GPS_LAG_MS default
 
 
@@ -45,7 +47,7 @@ class Estimator:
     # stores); the attributes set in __init__ are slots. __dict__ stays for anything else.
     __slots__ = ("params", "home_lat_deg", "home_lon_deg", "home_alt_m", "q0", "q1", "q2", "q3", "roll",
                  "pitch", "yaw", "gyro_x", "gyro_y", "gyro_z", "pn", "pe", "pd", "vn", "ve", "vd", "alt_m",
-                 "climb_m_s", "accel_ef_z", "healthy", "gps_ok", "_st", "_pver", "__dict__")
+                 "climb_m_s", "accel_ef_z", "healthy", "gps_ok", "_st", "__dict__")
 
     def __init__(self, params, home_lat_deg, home_lon_deg, home_alt_m):
         self.params = params
@@ -57,12 +59,11 @@ class Estimator:
         self.pn = self.pe = self.pd = self.vn = self.ve = self.vd = 0.0
         self.alt_m = self.climb_m_s = self.accel_ef_z = 0.0
         self.healthy = self.gps_ok = False
-        self._pver = object()
         self._load_params()
+        params.subscribe_group(PARAM_GROUP, self._load_params)
 
     def _load_params(self):
         p, st = self.params, self._st
-        self._pver = getattr(p, "version", None)
         st[k.KP] = float(p.get("AHRS_RP_P"))
         st[k.KYAW] = float(p.get("AHRS_YAW_P"))
         tc, tz = max(float(p.get("INAV_TC_XY")), 0.1), max(float(p.get("INAV_TC_Z")), 0.1)
@@ -104,8 +105,6 @@ class Estimator:
         return self.home_lon_deg + self.pe * float(self._st[k.DEG_PER_M_LON])
 
     def update(self, frame, dt_s):
-        if getattr(self.params, "version", None) != self._pver:
-            self._load_params()
         f = frame
         if f.gps_new:
             self._st[k.GPS_IN:k.GPS_IN + 8] = (1.0, f.gps_fix, f.gps_num_sats, f.gps_lat_deg, f.gps_lon_deg,

@@ -25,12 +25,14 @@ from __future__ import annotations
 
 import math
 
+from mavlink_defs.params import group
 from quad_sitl.fc import motors_kernel as K
 
 THST_HOVER_MIN = 0.125          # AP_MOTORS_THST_HOVER_MIN
 THST_HOVER_MAX = 0.6875         # AP_MOTORS_THST_HOVER_MAX
 THST_HOVER_TC = 10.0            # AP_MOTORS_THST_HOVER_TC (s)
 HOVER_LEARN_DISABLED, HOVER_LEARN_ONLY, HOVER_LEARN_AND_SAVE = 0, 1, 2
+PARAM_GROUP = group("MOT_")          # what _refresh reads
 
 # (angle deg, yaw factor, test order) per motor, in motor order 1..4
 FRAMES = {
@@ -62,7 +64,7 @@ class MotorsMatrix:
                  "_throttle_avg_max", "_throttle_filter", "_throttle_filter_hz", "_throttle_out", "armed",
                  "interlock", "_spool_desired", "spool_state", "_throttle_thrust_max", "thrust_balanced",
                  "th_limit", "limit_roll_pitch", "limit_yaw", "limit_throttle_lower", "limit_throttle_upper",
-                 "pwm", "_pver", "_hover_param", "_throttle_hover", "spin_arm", "pwm_min", "pwm_max",
+                 "pwm", "_hover_param", "_throttle_hover", "spin_arm", "pwm_min", "pwm_max",
                  "yaw_headroom", "spool_time", "spool_down_time", "safe_time", "safe_disarm", "slew_up_time",
                  "slew_dn_time", "hover_learn", "__dict__")
 
@@ -103,14 +105,13 @@ class MotorsMatrix:
         self.limit_roll_pitch = self.limit_yaw = True
         self.limit_throttle_lower = self.limit_throttle_upper = True
         self.pwm = [1000.0] * self.num_motors
-        self._pver = None
         self._hover_param = None
         self._refresh()
+        params.subscribe_group(PARAM_GROUP, self._refresh)
 
     # --- parameters --------------------------------------------------------------------------
     def _refresh(self):
         params = self.params
-        self._pver = params.version
         p = lambda name: float(params.get(name))       # noqa: E731
         self.spin_arm = p("MOT_SPIN_ARM")
         self.pwm_min, self.pwm_max = p("MOT_PWM_MIN"), p("MOT_PWM_MAX")
@@ -253,8 +254,6 @@ class MotorsMatrix:
     # --- the output pipeline ------------------------------------------------------------------------
     def output(self, batt_voltage_v: float, dt: float | None = None) -> list:
         """One tick: returns the 4 motor PWM values (us), motor order 1..4."""
-        if self.params.version != self._pver:
-            self._refresh()
         (p0, p1, p2, p3, self._throttle_filter, self._throttle_out, self._throttle_thrust_max, self.spool_state,
          self._spool_desired, self.limit_roll_pitch, self.limit_yaw, self.limit_throttle_lower,
          self.limit_throttle_upper, self.lift_max, self.bat_volt_filt, self.thrust_balanced) = K.output_step(

@@ -23,6 +23,7 @@ The per-tick arithmetic runs compiled (quad_sitl.fc.pos_z_kernel) on the float64
 
 from __future__ import annotations
 
+from mavlink_defs.params import group
 from quad_sitl.fc import pos_z_kernel as K
 from quad_sitl.fc.control_math import sqrt_controller
 from quad_sitl.fc.pid import Pid
@@ -30,6 +31,7 @@ from quad_sitl.fc.pid import Pid
 THROTTLE_CUTOFF_HZ = 2.0      # POSCONTROL_THROTTLE_CUTOFF_FREQ_HZ
 RELAX_TC = 0.16               # POSCONTROL_RELAX_TC: throttle decay when relaxed (s)
 ACTIVE_TIMEOUT_S = 0.2        # POSCONTROL_ACTIVE_TIMEOUT_MS
+PARAM_GROUP = group("PSC_POSZ_", "PSC_VELZ_", "PSC_ACCZ_", "PSC_JERK_Z")   # what _refresh reads
 ACCEL_DOWN_MAX = 750.0        # cm/s^2: the downward acceleration limit never exceeds this
 
 
@@ -62,7 +64,6 @@ class PosControlZ:
         self.accel_pid = Pid(s, K.A, K.A_INFO)
         s[K.DT] = dt
         s[K.VEL_Z_RATIO] = 2.0
-        self._version = None
         self._jerk_key = None        # inputs of the last _update_jerk (modes set limits every tick)
         self.est = self.motors = self.attitude = None
         self.now_s = 0.0
@@ -76,13 +77,13 @@ class PosControlZ:
         self.speed_down = -250.0    # negative (down)
         self.accel_max = 250.0
         self._refresh()
+        params.subscribe_group(PARAM_GROUP, self._refresh)
         self.set_max_speed_accel_z(-float(params.get("PILOT_SPEED_UP")),
                                    float(params.get("PILOT_SPEED_UP")),
                                    float(params.get("PILOT_ACCEL_Z")))
 
     def _refresh(self) -> None:
         p = self.params
-        self._version = p.version
         self.kp_pos = float(p.get("PSC_POSZ_P"))
         self.vel_pid.load(p, "PSC_VELZ_")
         self.accel_pid.load(p, "PSC_ACCZ_")
@@ -192,8 +193,6 @@ class PosControlZ:
         """Run position -> velocity -> acceleration -> throttle; returns the throttle sent."""
         if est is not None:
             self.bind(est, motors, attitude)
-        if self.params.version != self._version:
-            self._refresh()
         if not self.now_s - self._last_update_s <= ACTIVE_TIMEOUT_S:      # is_active_z()
             self.init_z_controller()
         self._last_update_s = self.now_s

@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import math
 
+from mavlink_defs.params import group
+
 ROLL_PITCH_YAW_INPUT_MAX = 4500.0
 THROTTLE_RANGE = 1000
 FS_COUNTER = 3                 # radio.cpp: low throttle samples before the failsafe
@@ -27,6 +29,8 @@ SWITCH_DEBOUNCE_S = 0.2        # RC_Channel SWITCH_DEBOUNCE_TIME_MS
 THROTTLE_ZERO_DEBOUNCE_S = 0.4  # radio.cpp THROTTLE_ZERO_DEBOUNCE_TIME_MS
 # Mode switch PWM bands (RC_Channel::read_mode_switch): upper edges of positions 0..4.
 MODE_SWITCH_EDGES = (1231, 1361, 1491, 1621, 1750)
+# what _refresh reads (RC: RCn_* of the mapped channels and RCMAP_*)
+PARAM_GROUP = group("RC", "FLTMODE_CH", "FS_THR_", "THR_DZ", "PILOT_SPEED_", "PILOT_Y_")
 
 
 def input_expo(x: float, expo: float) -> float:
@@ -102,7 +106,7 @@ class RcInput:
     """Reads the RC channels once per tick and answers the pilot-demand questions."""
     # CPython 3.11 keeps more than 30 instance attributes in a plain dict (slower loads and
     # stores); the attributes set in __init__ are slots. __dict__ stays for anything else.
-    __slots__ = ("params", "_version", "roll_in", "pitch_in", "yaw_in", "roll", "pitch", "yaw", "throttle_in",
+    __slots__ = ("params", "roll_in", "pitch_in", "yaw_in", "roll", "pitch", "yaw", "throttle_in",
                  "throttle_pwm", "channels", "has_seen_rc", "failsafe", "_fs_counter", "throttle_zero", "_t",
                  "_last_nonzero_t", "_sw_current", "_sw_debounce", "_sw_edge_t", "_raw", "_sw_pos", "_lean_key",
                  "ch_roll", "ch_pitch", "ch_thr", "ch_yaw", "fltmode_ch", "fs_thr_enable", "fs_thr_value",
@@ -112,7 +116,6 @@ class RcInput:
 
     def __init__(self, params):
         self.params = params
-        self._version = None
         self.roll_in = self.pitch_in = self.yaw_in = 0      # control_in, -4500..4500
         self.roll = self.pitch = self.yaw = 0.0             # normalised -1..1 (with dead zone)
         self.throttle_in = 0                                # control_in, 0..1000
@@ -132,10 +135,10 @@ class RcInput:
         self._lean_key = None          # get_pilot_desired_lean_angles: ANGLE_MAX of the cache (None: stale)
         self._yaw_rate = self._climb = None   # pilot yaw rate / climb rate of the decoded sticks
         self._refresh()
+        params.subscribe_group(PARAM_GROUP, self._refresh)
 
     def _refresh(self) -> None:
         p = self.params
-        self._version = getattr(p, "version", None)
         self.ch_roll = _Channel(p, int(p.get("RCMAP_ROLL")))
         self.ch_pitch = _Channel(p, int(p.get("RCMAP_PITCH")))
         self.ch_thr = _Channel(p, int(p.get("RCMAP_THROTTLE")))
@@ -155,8 +158,6 @@ class RcInput:
     # --- per-tick read -------------------------------------------------------------------
     def read(self, channels, dt: float, armed: bool) -> None:
         """Decode the channels (radio.cpp read_radio); ``armed`` gates the failsafe."""
-        if getattr(self.params, "version", None) != self._version:
-            self._refresh()
         self._t = t = self._t + dt
         # the sticks rarely move between ticks: decode only when the channels changed
         raw = self._raw

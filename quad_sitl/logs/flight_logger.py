@@ -56,15 +56,14 @@ class FlightLogger:
         self._home_alt_m = vehicle.home_alt_m
         self._home_lat_deg, self._home_lon_deg = vehicle.home_lat_deg, vehicle.home_lon_deg
         self._m_per_deg_lon = 111319.49 * math.cos(math.radians(vehicle.home_lat_deg))
-        self._mask_version = None
         self._refresh_mask()
         self._unsubscribe = params.subscribe(self._on_param)
+        self._unsubscribe_mask = params.subscribe_group(("LOG_BITMASK",), self._refresh_mask)
 
     def _on_param(self, name, value):
         self.writer.write_parm(name, value, self.params.defaults_for(name))
 
     def _refresh_mask(self):
-        self._mask_version = self.params.version
         m = int(self.params.get("LOG_BITMASK"))
         self.mask = m
         att_every = 1 if m & ATT_FAST else (_every(10) if m & ATT_MED else 0)
@@ -75,8 +74,6 @@ class FlightLogger:
         self._all_every_tick = (att_every, self.imu_every, self.rcou_every, self.pid_every) == (1, 1, 1, 1)
 
     def tick(self, sim) -> None:
-        if self.params.version != self._mask_version:
-            self._refresh_mask()
         n = self._ticks
         self._ticks = n + 1
         t = sim.time_us
@@ -222,4 +219,5 @@ class FlightLogger:
 
     def close(self) -> None:
         self._unsubscribe()
+        self._unsubscribe_mask()
         self.writer.close()

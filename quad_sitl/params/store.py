@@ -73,6 +73,7 @@ class ParamStore:
         self.version = 0
         self.warnings: list[str] = []
         self._subscribers: list[Subscriber] = []
+        self._group_subscribers: list[tuple[frozenset, Callable[[], None]]] = []
         self._lock = threading.RLock()
         self.state_dir = Path(state_dir) if state_dir is not None else None
         if self.state_dir is not None:
@@ -227,10 +228,23 @@ class ParamStore:
         self._subscribers.append(callback)
         return lambda: self._subscribers.remove(callback) if callback in self._subscribers else None
 
+    def subscribe_group(self, names, callback: Callable[[], None]) -> Callable[[], None]:
+        """Call ``callback()`` once after each change (set, set_many, set_defaults, wipe) that
+        touches one of ``names`` (a consumer's group, mavlink_defs.params.group); returns an
+        unsubscribe function."""
+        entry = (frozenset(names), callback)
+        self._group_subscribers.append(entry)
+        return lambda: self._group_subscribers.remove(entry) if entry in self._group_subscribers else None
+
     def _notify(self, changed: list[tuple[str, float]]) -> None:
         for name, v in changed:
             for cb in list(self._subscribers):
                 cb(name, v)
+        if changed and self._group_subscribers:
+            touched = {name for name, _ in changed}
+            for names, cb in list(self._group_subscribers):
+                if not names.isdisjoint(touched):
+                    cb()
 
     # --- persistence ----------------------------------------------------------------
     def save(self) -> None:

@@ -24,7 +24,8 @@ As ArduPilot (GCS_Param.cpp), with one deliberate difference for refused sets:
   most ECHO_PER_TICK per tick, the rest on the next ticks (not the unsaved SRn_ mirror of
   REQUEST_DATA_STREAM, which ArduPilot does not announce either).
 
-The flight controller sees a change at its next tick: its caches refresh on ``params.version``.
+The flight controller sees a change at once: each component subscribes to its parameter group
+(``ParamStore.subscribe_group``) and refreshes its cache when one of them changes.
 """
 
 from __future__ import annotations
