@@ -41,23 +41,38 @@ def input_expo(x: float, expo: float) -> float:
     return x
 
 
+def stick_lean(roll_in: float, pitch_in: float, angle_max_deg: float) -> tuple:
+    """The part of rc_input_to_roll_pitch that depends only on the sticks and ANGLE_MAX (deg):
+    (angle max, thrust-vector x and y, their length, roll, pitch unlimited, tan(angle max))."""
+    amax = 85.0 if 85.0 < angle_max_deg else angle_max_deg
+    k = math.radians(amax)
+    tx = -math.tan(k * pitch_in)
+    ty = math.tan(k * roll_in)
+    pitch = -math.atan(tx)
+    n = math.hypot(tx, ty)
+    roll = math.atan(math.cos(pitch) * ty)
+    return amax, tx, ty, n, roll, pitch, math.tan(k)
+
+
+def limit_lean(lean: tuple, angle_limit_deg: float):
+    """(roll, pitch) rad of a ``stick_lean`` with the thrust vector cut to the lean limit
+    (clamped to 10 deg .. ANGLE_MAX)."""
+    amax, tx, ty, n, roll, pitch, tan_amax = lean
+    lim = 10.0 if 10.0 > angle_limit_deg else angle_limit_deg
+    lim = tan_amax if amax < lim else math.tan(math.radians(lim))
+    if n > lim:
+        tx *= lim / n
+        ty *= lim / n
+        pitch = -math.atan(tx)
+        roll = math.atan(math.cos(pitch) * ty)
+    return roll, pitch
+
+
 def rc_input_to_roll_pitch(roll_in: float, pitch_in: float, angle_max_deg: float,
                            angle_limit_deg: float):
     """Normalised sticks -> (roll, pitch) rad. Sticks set the thrust vector's horizontal
     components (tan of the angle) so a diagonal stick leans no further than angle_limit."""
-    angle_max_deg = min(angle_max_deg, 85.0)
-    k = math.radians(angle_max_deg)
-    tx = -math.tan(k * pitch_in)
-    ty = math.tan(k * roll_in)
-    angle_limit_deg = min(max(angle_limit_deg, 10.0), angle_max_deg)
-    lim = math.tan(math.radians(angle_limit_deg))
-    n = math.hypot(tx, ty)
-    if n > lim:
-        tx *= lim / n
-        ty *= lim / n
-    pitch = -math.atan(tx)
-    roll = math.atan(math.cos(pitch) * ty)
-    return roll, pitch
+    return limit_lean(stick_lean(roll_in, pitch_in, angle_max_deg), angle_limit_deg)
 
 
 class _Channel:
@@ -254,7 +269,7 @@ class RcInput:
             self._stick_lean(angle_max_rad)
         if self._lean_free:
             return self._lean_rp
-        return self._limit_lean(self._lean, angle_limit_rad)
+        return limit_lean(self._lean, math.degrees(angle_limit_rad))
 
     def pilot_lean_angles(self, att):
         """get_pilot_desired_lean_angles(ANGLE_MAX, alt-hold lean limit) of the attitude
@@ -266,38 +281,17 @@ class RcInput:
             self._stick_lean(angle_max_rad)
         if self._lean_free:
             return self._lean_rp
-        return self._limit_lean(self._lean, att.get_althold_lean_angle_max_rad())
+        return limit_lean(self._lean, math.degrees(att.get_althold_lean_angle_max_rad()))
 
     def _stick_lean(self, angle_max_rad: float) -> None:
-        """rc_input_to_roll_pitch, the part that only depends on the sticks and ANGLE_MAX,
-        cached until the next decode or ANGLE_MAX change (in ALT_HOLD the limit moves every
-        tick, the sticks rarely)."""
+        """stick_lean cached until the next decode or ANGLE_MAX change (in ALT_HOLD the limit
+        moves every tick, the sticks rarely)."""
         self._lean_key = angle_max_rad
-        amax = math.degrees(angle_max_rad)
-        amax = 85.0 if 85.0 < amax else amax
-        k = math.radians(amax)
-        tx = -math.tan(k * self.pitch)
-        ty = math.tan(k * self.roll)
-        pitch = -math.atan(tx)
-        n = math.hypot(tx, ty)
-        roll = math.atan(math.cos(pitch) * ty)
-        self._lean = (amax, tx, ty, n, roll, pitch, math.tan(k))
-        self._lean_rp = (roll, pitch)
+        self._lean = lean = stick_lean(self.roll, self.pitch, math.degrees(angle_max_rad))
+        amax, n = lean[0], lean[3]
+        self._lean_rp = (lean[4], lean[5])
         # below tan(min(ANGLE_MAX, 10 deg)) no limit can cut the lean (the limit is >= 10 deg)
         self._lean_free = n <= (math.tan(math.radians(amax if amax < 10.0 else 10.0)) if amax > 0.0 else 0.0)
-
-    @staticmethod
-    def _limit_lean(lean, angle_limit_rad: float):
-        amax, tx, ty, n, roll, pitch, tan_amax = lean
-        lim = math.degrees(angle_limit_rad)
-        lim = 10.0 if 10.0 > lim else lim
-        lim = tan_amax if amax < lim else math.tan(math.radians(lim))
-        if n > lim:
-            tx *= lim / n
-            ty *= lim / n
-            pitch = -math.atan(tx)
-            roll = math.atan(math.cos(pitch) * ty)
-        return roll, pitch
 
     def get_pilot_desired_yaw_rate(self) -> float:
         """rad/s: PILOT_Y_RATE at full stick, shaped by PILOT_Y_EXPO."""
