@@ -34,16 +34,21 @@ from quad_sitl.errors import InputError
 STANDARD = {"IMU": "I", "ATT": None, "RATE": None, "RCOU": None, "RCIN": None, "BARO": "I",
             "GPS": "I", "BAT": "Inst", "XKF1": "C", "NKF1": None, "POS": None, "CTUN": None,
             "RFND": "Instance", "ESC": "Instance", "MOTB": None, "VIBE": "IMU", "PIDR": None,
-            "PIDP": None, "PIDY": None, "PIDA": None, "MODE": None, "EV": None, "ARM": None}
+            "PIDP": None, "PIDY": None, "PIDA": None, "MODE": None, "EV": None, "ARM": None,
+            "CURR": None}
+# ArduCopter 3.1-3.3 names of the same fields
+RENAME = {"RCOU": {f"Chan{i}": f"C{i}" for i in range(1, 15)}, "RFND": {"Dist1": "Dist", "Stat1": "Stat"}}
+LOG_BITS = {"RCOU": (10, "RCOUT"), "IMU": (2, "IMU"), "ATT": (0, "ATTITUDE_FAST")}   # LOG_BITMASK bits
 # What each comparison level needs, and what it works without (with a warning).
 LEVEL_NEEDS = {"accel": ("IMU", "RCOU", "ATT"), "kstep": ("IMU", "RCOU", "ATT"),
                "replay": ("RCIN", "ATT", "RCOU")}
-LEVEL_WANTS = {"accel": ("BAT", "XKF1|NKF1|POS|GPS"), "kstep": ("BAT", "XKF1|NKF1|GPS"),
+LEVEL_WANTS = {"accel": ("BAT|CURR", "XKF1|NKF1|POS|GPS"), "kstep": ("BAT|CURR", "XKF1|NKF1|GPS"),
                "replay": ("RATE", "PARM", "MODE")}
 # Effects and the log signals they read (for rate warnings).
 EFFECT_NEEDS = {"motor_lag": ("RCOU", "IMU"), "battery_sag": ("BAT",), "ground_effect": ("height",),
                 "rotor_drag": ("velocity",), "parasitic_drag": ("velocity",), "wind": ("velocity",),
                 "tether": ("velocity", "position"), "gyroscopic": ("RCOU", "IMU")}
+RFND_LOW, RFND_GOOD = 2, 4     # RFND.Stat: OutOfRangeLow, Good (AP_RangeFinder::Status)
 FAST_HZ = 50.0          # "well above 50 Hz": lag/gyroscopic need RCOU and IMU faster than this
 MAX_GRID_HZ = 400.0
 SG_WINDOW_S = 0.025     # Savitzky-Golay window for the gyro derivative (~25 ms)
@@ -154,14 +159,112 @@ def _read(path: Path, decode: str):
         cols["_ofs"] = offs
         if inst is not None and inst in cols:
             cols = {k: v[cols[inst] == 0] for k, v in cols.items()}
-        if "TimeUS" in cols and len(cols["TimeUS"]):
-            cols["t_s"] = cols["TimeUS"] * 1e-6
+        for old, new in RENAME.get(name, {}).items():
+            if old in cols and new not in cols:
+                cols[new] = cols.pop(old)
+        if name == "CURR":
+            cols = _curr_units(dfr.formats[mtype], cols)
+        t_s = _log_time(name, cols)
+        if t_s is not None and len(t_s):
+            cols["t_s"] = t_s
             raw[name] = cols
-    with _quiet():
-        params = {str(k): float(v) for k, v in dfr.params.items()}
+    params, history = _params(dfr, size)
+    batch = _batch_sampler(dfr, size)
     truncated = _stop_point(dfr, raw, size)
     dfr.close()
-    return raw, params, truncated, size
+    return raw, params, history, batch, truncated, size
+
+
+def _records(dfr, name: str, size: int):
+    """All complete records of one type as a numpy structured array (DFFormat layout), with
+    their file offsets; (None, None) when the log has none."""
+    mtype = dfr.name_to_id.get(name)
+    if mtype is None or mtype not in dfr.formats:
+        return None, None
+    fmt = dfr.formats[mtype]
+    offs = np.asarray(dfr.offsets[mtype], dtype=np.int64)
+    offs = offs[offs + fmt.len <= size]
+    dt = _dtype(fmt)
+    if not len(offs) or dt.itemsize != fmt.len - 3:
+        return None, None
+    buf = np.frombuffer(dfr.data_map, dtype=np.uint8)
+    return np.ascontiguousarray(buf[(offs + 3)[:, None] + np.arange(fmt.len - 3)]).view(dt).ravel(), offs
+
+
+BATCH_KINDS = {0: "acc", 1: "gyr"}     # ISBH.type (AP_InertialSensor::IMU_SENSOR_TYPE)
+
+
+def _batch_sampler(dfr, size) -> dict[str, list[dict]]:
+    """The IMU batch sampler (INS_LOG_BAT_MASK): ISBH heads a batch of smp_cnt samples of one
+    sensor (type 0 accel, 1 gyro) from SampleUS at smp_rate; its ISBD records carry 32 samples
+    each (seqno), int16 times 1/mul (m/s^2, rad/s). Returns {"acc"|"gyr": [segment]}, a segment
+    {"t_s", "xyz" (n, 3), "rate_hz"} per batch of IMU instance 0; records lost (logger drops)
+    leave gaps that the sample times keep."""
+    head, head_ofs = _records(dfr, "ISBH", size)
+    data, data_ofs = _records(dfr, "ISBD", size)
+    out: dict[str, list[dict]] = {"acc": [], "gyr": []}
+    if head is None or data is None:
+        return out
+    xyz = np.stack([np.frombuffer(np.ascontiguousarray(data[c]).tobytes(), "<i2").reshape(len(data), -1)
+                    for c in ("x", "y", "z")], axis=-1)
+    order = np.argsort(data_ofs, kind="stable")
+    for k, h in enumerate(head):
+        kind = BATCH_KINDS.get(int(h["type"]))
+        if kind is None or int(h["instance"]) != 0 or not (h["smp_rate"] > 0 and h["mul"] > 0):
+            continue
+        end = head_ofs[k + 1] if k + 1 < len(head) else np.inf      # this batch's ISBD follow its ISBH
+        sel = order[(data_ofs[order] > head_ofs[k]) & (data_ofs[order] < end)]
+        sel = sel[data["N"][sel] == h["N"]]
+        if not len(sel):
+            continue
+        per = xyz.shape[1]
+        idx = (data["seqno"][sel].astype(np.int64)[:, None] * per + np.arange(per)).ravel()
+        t = h["SampleUS"] * 1e-6 + idx / float(h["smp_rate"])
+        vals = xyz[sel].reshape(-1, 3) / float(h["mul"])
+        keep = idx < int(h["smp_cnt"])
+        out[kind].append({"t_s": t[keep], "xyz": vals[keep], "rate_hz": float(h["smp_rate"])})
+    return out
+
+
+def _log_time(name: str, cols: dict):
+    """Log time in s: TimeUS (3.3 on), TimeMS (3.1/3.2; their GPS TimeMS is the GPS time of
+    week, its boot time is T). None for the records without a time stamp (3.1's EV, MODE)."""
+    if "TimeUS" in cols:
+        return cols["TimeUS"] * 1e-6
+    if name == "GPS" and "T" in cols:
+        return cols["T"] * 1e-3
+    if "TimeMS" in cols:
+        return cols["TimeMS"] * 1e-3
+    return None
+
+
+def _curr_units(fmt, cols: dict) -> dict:
+    """3.x CURR (before BAT): Volt and Curr as int16 centivolts / centiamps unless FMTU scaled them."""
+    for i, col in enumerate(fmt.columns):
+        if col in ("Volt", "Curr") and col in cols and fmt.msg_fmts[i] in "hHiI" and fmt.msg_mults[i] is None:
+            cols[col] = cols[col] * 0.01
+    return cols
+
+
+def _params(dfr, size) -> tuple[dict[str, float], dict[str, list]]:
+    """Every PARM record, in file order: the last value of each name, and the (time s, value)
+    changes of the names logged more than once (a learnt MOT_THST_HOVER, a GCS change).
+    Not DFReader's ``params``: it stops collecting at the first GPS record with a valid week
+    (on a 4.6 log 329 of 1077 names)."""
+    rec, _ = _records(dfr, "PARM", size)
+    if rec is None or "Name" not in rec.dtype.names or "Value" not in rec.dtype.names:
+        return {}, {}
+    t_s = rec["TimeUS"] * 1e-6 if "TimeUS" in rec.dtype.names else np.full(len(rec), np.nan)
+    params: dict[str, float] = {}
+    seen: dict[str, list] = {}
+    for raw_name, value, t in zip(rec["Name"], rec["Value"].astype(np.float64), t_s):
+        name = raw_name.split(b"\0", 1)[0].decode("ascii", "replace")
+        if not name:
+            continue
+        params[name] = float(value)
+        seen.setdefault(name, []).append((float(t), float(value)))
+    history = {k: v for k, v in seen.items() if len({x for _, x in v}) > 1}
+    return params, history
 
 
 def _stop_point(dfr, raw, size) -> dict | None:
@@ -210,16 +313,36 @@ def _odd(n: int) -> int:
     return n if n % 2 else n + 1
 
 
+def _pwm_range(params: dict):
+    """The motor output range the log's flight controller used (fc.motors.pwm_output_range) and
+    where it came from; (None, None) without motor parameters in the log."""
+    from quad_sitl.fc.motors import pwm_output_range
+
+    if "MOT_PWM_MIN" not in params and "MOT_PWM_MAX" not in params:
+        return None, None
+    lo, hi = pwm_output_range(params.get)
+    if params.get("MOT_PWM_MIN", 0.0) > 0.0 and lo == params.get("MOT_PWM_MIN"):
+        return (lo, hi), f"MOT_PWM_MIN/MAX {lo:g}..{hi:g} us"
+    ch = int(params.get("RCMAP_THROTTLE", 3))
+    return (lo, hi), (f"RC{ch}_MIN/MAX {lo:g}..{hi:g} us (MOT_PWM_MIN/MAX = {params.get('MOT_PWM_MIN', 0):g}/"
+                      f"{params.get('MOT_PWM_MAX', 0):g} means the throttle channel's range)")
+
+
 class LogData:
     """A log on a common grid. Arrays are (N,) or (N, k); None when the log lacks the message."""
 
-    def __init__(self, path, raw, params, truncated, file_bytes, rate_hz=None):
+    def __init__(self, path, raw, params, truncated, file_bytes, rate_hz=None, param_history=None,
+                 imu_batch=None, pwm_info=None):
         self.path = str(path)
         self.raw = raw
         self.params = params
+        self.param_history = param_history or {}    # {name: [(t_s, value), ...]} if it changed
+        self.imu_batch = imu_batch or {"acc": [], "gyr": []}   # ISBH/ISBD segments, see _batch_sampler
+        self.pwm_info = pwm_info or {"source": "RCOU" if "RCOU" in raw else None}   # motor_rebuild
         self.truncated_at = truncated
         self.file_bytes = file_bytes
         self.messages_present = tuple(sorted(raw) + (["PARM"] if params else []))
+        self.pwm_range_us, self.pwm_range_source = _pwm_range(params)
         self.rates = {k: round(_rate(v["t_s"]), 2) for k, v in raw.items()}
         base = next((m for m in ("IMU", "ATT", "RATE", "RCOU") if m in raw), None)
         if base is None:
@@ -282,8 +405,9 @@ class LogData:
         if self.has("RCIN"):
             chans = [c for c in (f"C{i}" for i in range(1, 17)) if c in self.raw["RCIN"]]
             self.rcin = self._stack("RCIN", chans, hold=True)
-        self.voltage_v = self.grid("BAT", "Volt")
-        self.current_a = self.grid("BAT", "Curr")
+        self.battery_source = next((m for m in ("BAT", "CURR") if self.has(m)), None)   # CURR: 3.x
+        self.voltage_v = self.grid(self.battery_source, "Volt") if self.battery_source else None
+        self.current_a = self.grid(self.battery_source, "Curr") if self.battery_source else None
         self.vel_ned, self.pos_ned, self.state_source = self._nav()
         self.height_agl_m, self.height_source = self._height()
 
@@ -316,12 +440,23 @@ class LogData:
         return float(self.t_s[0])
 
     def _height(self):
-        """Height above the take-off point (m, up): RFND when present, else XKF1 PD, else baro."""
-        if self.has("RFND"):
-            d = self.grid("RFND", "Dist")
-            if d is not None and self.rot is not None:
-                return d * np.clip(self.rot[:, 2, 2], 0.3, 1.0), "RFND"
+        """Height above the take-off point (m, up): RFND (its raw range minus the resting reading or
+        RNGFND1_GNDCLEAR) when present, else XKF1 PD, else baro."""
         t_arm = self.arm_time_s()
+        self.rfnd_offset_m = self.rfnd_offset_source = None
+        if self.has("RFND") and "Dist" in self.raw["RFND"] and self.rot is not None:
+            r = self.raw["RFND"]
+            stat = r.get("Stat")
+            good = np.ones(len(r["t_s"]), bool) if stat is None else stat == RFND_GOOD
+            if good.sum() > 2:
+                rest, self.rfnd_offset_source = self._rfnd_rest(r["t_s"][good], r["Dist"][good], t_arm)
+                # below its minimum range (on the ground) the sensor reads the rest distance
+                d = np.where(good | (stat == RFND_LOW if stat is not None else False), r["Dist"], np.nan)
+                d = np.where(~good & np.isfinite(d), rest, d)
+                keep = np.isfinite(d)
+                dist = np.interp(self.t_s, r["t_s"][keep], d[keep])
+                self.rfnd_offset_m = rest
+                return dist * np.clip(self.rot[:, 2, 2], 0.3, 1.0) - rest, "RFND"
         before = self.t_s <= t_arm
         if self.pos_ned is not None:
             pd = self.pos_ned[:, 2]
@@ -332,6 +467,17 @@ class LogData:
             ref = float(np.median(alt[before][-400:])) if before.any() else float(alt[0])
             return alt - ref, "BARO"
         return None, None
+
+    def _rfnd_rest(self, t, dist, t_arm):
+        """What RFND.Dist reads at rest (the sensor's height above the ground when landed): the
+        median before arming, else RNGFND1_GNDCLEAR (cm; RNGFND_GNDCLEAR in 3.x), else 0."""
+        before = dist[t <= t_arm]
+        if len(before) >= 5:
+            return float(np.median(before)), f"resting reading {float(np.median(before)):.3f} m before arming"
+        for name in ("RNGFND1_GNDCLEAR", "RNGFND_GNDCLEAR"):
+            if name in self.params:
+                return 0.01 * self.params[name], f"{name} {self.params[name]:g} cm"
+        return 0.0, "no resting reading and no RNGFND1_GNDCLEAR: RFND.Dist taken as the height"
 
     # --- checks ----------------------------------------------------------------------------
     def missing(self, level: str) -> list[str]:
@@ -345,7 +491,17 @@ class LogData:
         if miss:
             raise InputError(self.path, None, "messages " + ", ".join(self.messages_present),
                              f"level {level} needs {' and '.join(LEVEL_NEEDS[level])}; missing "
-                             + ", ".join(miss))
+                             + ", ".join(self.why_missing(m) for m in miss))
+
+    def why_missing(self, msg: str) -> str:
+        """``msg`` and, from LOG_BITMASK, why the log has none of it."""
+        bits = self.params.get("LOG_BITMASK")
+        if msg not in LOG_BITS or bits is None:
+            return msg
+        bit, name = LOG_BITS[msg]
+        if not int(bits) & (1 << bit):
+            return f"{msg} (LOG_BITMASK {int(bits)} has no {name} bit, {1 << bit}: this vehicle never logged it)"
+        return f"{msg} (LOG_BITMASK {int(bits)} asks for it, but the log holds no {msg} record)"
 
     def rate_warnings(self, level: str, effects=()) -> list[str]:
         out = []
@@ -366,8 +522,8 @@ class LogData:
                                f"this log has {self.height_source or 'none'}")
                 elif sig in ("velocity", "position") and self.vel_ned is None:
                     out.append(f"{name} needs the {sig} (XKF1, NKF1 or GPS); this log has none")
-                elif sig == "BAT" and not self.has("BAT"):
-                    out.append(f"{name} needs the battery voltage (BAT); this log has none")
+                elif sig == "BAT" and self.voltage_v is None:
+                    out.append(f"{name} needs the battery voltage (BAT, or CURR in 3.x); this log has none")
         return list(dict.fromkeys(out))
 
     # --- helpers for the model code --------------------------------------------------------
@@ -384,11 +540,21 @@ class LogData:
     def __len__(self):
         return len(self.t_s)
 
+    def batch_summary(self) -> dict:
+        """Per sensor of the IMU batch sampler: batches, seconds covered, sample rate (Hz)."""
+        return {k: {"batches": len(v), "seconds": round(float(sum(g["t_s"][-1] - g["t_s"][0] for g in v)), 2),
+                    "rate_hz": round(float(np.median([g["rate_hz"] for g in v])), 1)}
+                for k, v in self.imu_batch.items() if v}
+
     def summary(self) -> dict:
         return {"path": self.path, "samples": len(self), "rate_hz": self.rate_hz,
                 "t0_s": float(self.t_s[0]), "t1_s": float(self.t_s[-1]), "rates": self.rates,
                 "messages_present": list(self.messages_present), "truncated_at": self.truncated_at,
-                "height_source": self.height_source, "state_source": self.state_source}
+                "height_source": self.height_source, "state_source": self.state_source,
+                "rfnd_offset_m": self.rfnd_offset_m, "imu_batch": self.batch_summary(),
+                "motor_commands": self.pwm_info,
+                "pwm_range_us": list(self.pwm_range_us) if self.pwm_range_us else None,
+                "pwm_range_source": self.pwm_range_source}
 
 
 def rotation_matrices(roll, pitch, yaw) -> np.ndarray:
@@ -408,8 +574,27 @@ def load_log(path, rate_hz: float | None = None, decode: str = "bulk") -> LogDat
         raise InputError(str(path), None, str(path), "an existing DataFlash .bin log")
     if decode not in ("bulk", "dfreader"):
         raise InputError("decode", None, decode, "'bulk' or 'dfreader'")
-    raw, params, truncated, size = _read(p, decode)
+    raw, params, history, batch, truncated, size = _read(p, decode)
     if not raw:
         raise InputError(str(path), None, f"{size} bytes", "a DataFlash log with standard messages "
                          "(IMU, ATT, RCOU, ...)")
-    return LogData(p, raw, params, truncated, size, rate_hz)
+    raw, pwm_info = _motor_commands(p, raw, params)
+    return LogData(p, raw, params, truncated, size, rate_hz, param_history=history, imu_batch=batch,
+                   pwm_info=pwm_info)
+
+
+def _motor_commands(path, raw, params):
+    """RCOU at 10 Hz rebuilt at the RATE rate through the mixer (analysis.motor_rebuild)."""
+    from quad_sitl.analysis.model import log_frame
+    from quad_sitl.analysis.motor_rebuild import rebuild_rcou
+
+    class _Log:         # log_frame's view of a log before it is a LogData
+        pass
+
+    view = _Log()
+    view.params, view.path = params, str(path)
+    try:
+        frame = log_frame(view)[0]
+    except InputError:  # a frame the model tools refuse: check_log says so later
+        frame = None
+    return rebuild_rcou(raw, params, frame)

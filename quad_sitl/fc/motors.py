@@ -41,6 +41,36 @@ FRAMES = {
 }
 
 
+THROTTLE_RADIO_MIN, THROTTLE_RADIO_MAX = 1100.0, 1900.0   # AP_MotorsMulticopter's start values
+
+
+def check_mot_pwm_params(pwm_min: float, pwm_max: float) -> bool:
+    """AP_MotorsMulticopter::check_mot_pwm_params (4.x): MOT_PWM_MIN >= 1 and below MOT_PWM_MAX.
+    4.5.7 refuses to arm otherwise ("PreArm: Motors: Check MOT_PWM_MIN and MOT_PWM_MAX", seen on
+    the SITL binary with both at 0, which then outputs 0 us)."""
+    return pwm_min >= 1.0 and pwm_min < pwm_max
+
+
+def pwm_output_range(get) -> tuple[float, float]:
+    """The output range a log's ArduCopter used: get_pwm_output_min/max as 3.x has them.
+    MOT_PWM_MIN/MAX when both are > 0 and MAX > MIN, else the throttle input channel's
+    RCn_MIN/RCn_MAX (n = RCMAP_THROTTLE, from set_throttle_range, which keeps 1100/1900 if
+    RCn_MAX <= RCn_MIN). 4.x no longer flies with 0 (check_mot_pwm_params; it converts RC3's
+    range into MOT_PWM_MIN/MAX once at boot), so a log that flew with 0 is a 3.x log and used
+    RC3's range: its RCOU at ground idle is RC3_MIN + MOT_SPIN_ARM * range.
+    ``get(name, None)`` gives a parameter's value or None (a dict's get)."""
+    def num(name, default):
+        v = get(name, None)
+        return default if v is None else float(v)
+
+    lo, hi = num("MOT_PWM_MIN", 1000.0), num("MOT_PWM_MAX", 2000.0)
+    if lo > 0.0 and hi > 0.0 and hi > lo:
+        return lo, hi
+    ch = int(num("RCMAP_THROTTLE", 3.0))
+    rlo, rhi = num(f"RC{ch}_MIN", THROTTLE_RADIO_MIN), num(f"RC{ch}_MAX", THROTTLE_RADIO_MAX)
+    return (rlo, rhi) if rhi > rlo else (THROTTLE_RADIO_MIN, THROTTLE_RADIO_MAX)
+
+
 class SpoolState:
     SHUT_DOWN, GROUND_IDLE, SPOOLING_UP, THROTTLE_UNLIMITED, SPOOLING_DOWN = 0, 1, 2, 3, 4
     NAMES = ("SHUT_DOWN", "GROUND_IDLE", "SPOOLING_UP", "THROTTLE_UNLIMITED", "SPOOLING_DOWN")
@@ -273,6 +303,29 @@ class MotorsMatrix:
             self._throttle_thrust_max, self.lift_max, self.limit_roll_pitch, self.limit_yaw,
             self.limit_throttle_lower, self.limit_throttle_upper)
 
+    def mix_series(self, roll, pitch, yaw, throttle, throttle_avg_max, throttle_thrust_max, lift_max,
+                   batt_voltage_filt, air_density_ratio=None):
+        """The mixer and linearisation of ``output`` in THROTTLE_UNLIMITED over whole series
+        (numpy arrays, one row per sample; e.g. a log's RATE and MOTB): the (N, 4) PWM. Runs on
+        a copy of the state: the motors' own state is untouched.
+
+        ``air_density_ratio``: ArduCopter's AP_MOTORS_DENSITY_COMP (4.x) multiplies the mixer's
+        compensation gain by 1 / ratio (constrained to 0.5..1.25, used when 0.3 < ratio < 1.5).
+        The gain multiplies every mixer input alike, so it is applied to the inputs here. (The
+        emulator's own flights do not compensate density.)"""
+        import numpy as np
+
+        gain = 1.0
+        if air_density_ratio is not None:
+            r = np.asarray(air_density_ratio, dtype=np.float64)
+            gain = np.where((r > 0.3) & (r < 1.5), 1.0 / np.clip(r, 0.5, 1.25), 1.0)
+        ins = [np.asarray(x, dtype=np.float64) * gain for x in (roll, pitch, yaw, throttle, throttle_avg_max,
+                                                                 throttle_thrust_max)]
+        cols = [np.ascontiguousarray(x, dtype=np.float64) for x in ins + [lift_max, batt_voltage_filt]]
+        out = np.empty((len(cols[0]), self.num_motors))
+        K.mix_series(np.array(self._s, dtype=np.float64), *cols, out)
+        return out
+
     def _floats(self, i: int) -> list:
         return [float(v) for v in self._s[i:i + self.num_motors]]
 
@@ -301,7 +354,7 @@ class MotorsMatrix:
 
     def direct_pwm(self, pwm_us) -> list:
         """Pass PWM straight to the ESCs (ESC calibration, scripted outputs), clipped to
-        [0, MOT_PWM_MAX]."""
+        [0, the PWM output maximum]."""
         hi = self.pwm_max
         self.pwm = [0.0 if p < 0.0 else hi if p > hi else float(p) for p in pwm_us]
         return self.pwm

@@ -1,0 +1,274 @@
+"""The link under abuse: dead UDP peers, greedy stream requests, foreign senders on udpout,
+unsigned input with a key set, parameter floods and hostile bytes. Each test drives the
+emulator single-threaded (``sim.tick()``) against raw sockets speaking pymavlink, so it runs
+in sim time and fails with numbers, not by hanging.
+"""
+
+from __future__ import annotations
+
+import math
+import socket
+import time
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from quad_sitl.link.scheduler import STREAM_BUDGET_MSGS_S
+from quad_sitl.link.server import MavlinkServer
+from quad_sitl.link.signing import signing_timestamp_now
+from quad_sitl.loop import Simulation
+
+
+class Peer:
+    """One UDP client socket with its own MAVLink encoder/parser."""
+
+    def __init__(self, port: int, sysid: int = 255, host: str = "127.0.0.1", bind: str = "127.0.0.1"):
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind((bind, 0))
+        self.sock.setblocking(False)
+        self.addr = (host, port)
+        self.mav = mavlink2.MAVLink(None, sysid, 190)
+        self.mav.robust_parsing = True
+        self.got: list = []
+
+    def send(self, msg) -> None:
+        self.sock.sendto(msg.pack(self.mav), self.addr)
+
+    def send_raw(self, data: bytes) -> None:
+        self.sock.sendto(data, self.addr)
+
+    def drain(self) -> list:
+        while True:
+            try:
+                data = self.sock.recv(65535)
+            except OSError:
+                break
+            self.got.extend(self.mav.parse_buffer(data) or ())
+        return self.got
+
+    def of_type(self, t: str) -> list:
+        return [m for m in self.drain() if m.get_type() == t]
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+@pytest.fixture
+def sim():
+    s = Simulation(seed=3)
+    yield s
+    s.close()
+
+
+def ticks(sim, n: int) -> None:
+    for _ in range(n):
+        sim.tick()
+
+
+def heartbeat(p: Peer):
+    return p.mav.heartbeat_encode(6, 8, 0, 0, 0, 3)
+
+
+def request_all(p: Peer, hz: int):
+    return p.mav.request_data_stream_encode(1, 1, 0, hz, 1)
+
+
+def test_silent_udp_peers_expire_and_new_ones_are_served(sim):
+    server = MavlinkServer(sim, ["udpin:127.0.0.1:0"])
+    ep = server.endpoints[0]
+    ep.peer_timeout_s = 0.4                 # 10 s in service; short here so the test is quick
+    port = ep.port
+    gone = [Peer(port, 100 + i) for i in range(16)]
+    try:
+        for p in gone:
+            p.send(heartbeat(p))
+            p.send(request_all(p, 400))
+        ticks(sim, 10)
+        assert len(server.links) == 16
+        late = Peer(port, 200)
+        late.send(heartbeat(late))
+        ticks(sim, 10)
+        assert ep.refused_peers == 1 and late.of_type("HEARTBEAT") == []
+        end = time.monotonic() + 1.0        # the 16 stay silent for longer than the timeout
+        while time.monotonic() < end:
+            ticks(sim, 40)
+        assert server.links == [] and ep.expired_peers == 16
+        [p.drain() for p in gone]
+        before = sum(len(p.got) for p in gone)
+        late.send(heartbeat(late))
+        ticks(sim, 400)
+        assert len(late.of_type("HEARTBEAT")) >= 1 and len(server.links) == 1
+        assert sum(len(p.drain()) for p in gone) == before   # nothing more is streamed to the dead
+    finally:
+        server.close()
+
+
+def test_greedy_peers_share_a_capped_stream_budget_and_a_modest_one_keeps_its_rate(sim):
+    server = MavlinkServer(sim, ["udpin:127.0.0.1:0"])
+    port = server.endpoints[0].port
+    greedy = [Peer(port, 100 + i) for i in range(8)]
+    modest = Peer(port, 255)
+    try:
+        for p in greedy:
+            p.send(heartbeat(p))
+            p.send(request_all(p, 400))
+        modest.send(heartbeat(modest))
+        modest.send(request_all(modest, 4))
+        ticks(sim, 40)
+        by_peer = {link.sysid: link for link in server.links}
+        sent0 = {s: link.stats.tx_packets for s, link in by_peer.items()}
+        ticks(sim, 800)                     # 2 s of sim time
+        sent = {s: by_peer[s].stats.tx_packets - sent0[s] for s in by_peer}
+        total = sum(sent.values())
+        hb = 2 * len(by_peer)               # HEARTBEAT is outside the budget
+        assert total <= 2 * STREAM_BUDGET_MSGS_S * 1.05 + hb, sent
+        assert total >= 2 * STREAM_BUDGET_MSGS_S * 0.8, sent            # the budget is used, not starved
+        att = [m for m in modest.drain() if m.get_type() == "ATTITUDE"]
+        assert 7 <= len(att) <= 10          # 4 Hz for 2 s: untouched by the greedy ones
+        greedy_rates = [sent[100 + i] for i in range(8)]
+        assert max(greedy_rates) - min(greedy_rates) <= 0.1 * max(greedy_rates)   # a fair share each
+    finally:
+        for p in greedy + [modest]:
+            p.close()
+        server.close()
+
+
+def test_udpout_reads_only_its_peer(sim):
+    gcs = Peer(0)
+    gcs_port = gcs.sock.getsockname()[1]
+    server = MavlinkServer(sim, [f"udpout:127.0.0.1:{gcs_port}"])
+    rogues = [Peer(0, 66, bind="127.0.0.2"), Peer(0, 67, bind="127.0.0.1")]   # another host, another port
+    try:
+        ticks(sim, 10)
+        hb = gcs.sock.recvfrom(65535)       # our first HEARTBEAT tells where the vehicle sends from
+        vehicle = hb[1]
+        before = sim.params.get("DISARM_DELAY")
+        for r in rogues:
+            r.addr = vehicle
+            r.send(r.mav.param_set_encode(1, 1, b"DISARM_DELAY", 42, mavlink2.MAV_PARAM_TYPE_INT8))
+        ticks(sim, 20)
+        link = server.links[0]
+        assert sim.params.get("DISARM_DELAY") == before and link.stats.rx_packets == 0
+        gcs.addr = vehicle                  # the peer itself is heard
+        gcs.send(gcs.mav.param_set_encode(1, 1, b"DISARM_DELAY", 42, mavlink2.MAV_PARAM_TYPE_INT8))
+        ticks(sim, 20)
+        assert sim.params.get("DISARM_DELAY") == 42 and link.stats.rx_packets == 1
+    finally:
+        for p in rogues + [gcs]:
+            p.close()
+        server.close()
+
+
+KEY = bytes(range(1, 33))
+
+
+def tcp_client(port: int) -> socket.socket:
+    c = socket.create_connection(("127.0.0.1", port), timeout=2)
+    c.setblocking(False)
+    return c
+
+
+def param_set(mav, name: bytes, value: float):
+    return mav.param_set_encode(1, 1, name, value, mavlink2.MAV_PARAM_TYPE_INT8)
+
+
+def test_with_a_key_only_the_local_tcp_master_takes_unsigned_input(sim):
+    server = MavlinkServer(sim, ["tcpin:127.0.0.1:0", "udpin:127.0.0.1:0"], signing_key=KEY.hex())
+    tcp_port, udp_port = (ep.port for ep in server.endpoints)
+    udp = Peer(udp_port, 250)
+    signed = Peer(udp_port, 251)
+    signed.mav.signing.secret_key, signed.mav.signing.sign_outgoing = KEY, True
+    signed.mav.signing.timestamp = signing_timestamp_now()
+    tcp = tcp_client(tcp_port)
+    tcp_mav = mavlink2.MAVLink(None, 249, 190)
+    try:
+        ticks(sim, 4)                       # the TCP client is accepted
+        udp.send(param_set(udp.mav, b"DISARM_DELAY", 33))                                  # unsigned, channel 1
+        udp.send(udp.mav.setup_signing_encode(1, 1, [0] * 32, 0))                           # "signing off"
+        udp.send(udp.mav.radio_status_encode(200, 190, 100, 90, 10, 0, 0))
+        ticks(sim, 10)
+        assert sim.params.get("DISARM_DELAY") != 33 and server.signing.key == KEY
+        assert server.signing.setup_refused == 0 and server.signing.rejected == 2  # dropped by the parser
+        udp_link = next(link for link in server.links if link.channel == 1)
+        assert udp_link.stats.rx_packets == 1                                               # RADIO_STATUS only
+        signed.send(param_set(signed.mav, b"DISARM_DELAY", 34))                             # signed: obeyed
+        ticks(sim, 10)
+        assert sim.params.get("DISARM_DELAY") == 34
+        tcp.sendall(param_set(tcp_mav, b"DISARM_DELAY", 35).pack(tcp_mav))                  # channel 0, unsigned
+        ticks(sim, 10)
+        assert sim.params.get("DISARM_DELAY") == 35
+        tcp.sendall(tcp_mav.setup_signing_encode(1, 1, [0] * 32, 0).pack(tcp_mav))          # trusted: obeyed
+        ticks(sim, 10)
+        assert server.signing.key is None
+    finally:
+        tcp.close()
+        udp.close()
+        signed.close()
+        server.close()
+
+
+def test_without_a_key_setup_signing_is_taken_only_on_the_trusted_channel(sim):
+    server = MavlinkServer(sim, ["tcpin:127.0.0.1:0", "udpin:127.0.0.1:0"])
+    tcp_port, udp_port = (ep.port for ep in server.endpoints)
+    udp = Peer(udp_port, 250)
+    tcp = tcp_client(tcp_port)
+    tcp_mav = mavlink2.MAVLink(None, 249, 190)
+    try:
+        ticks(sim, 4)
+        udp.send(udp.mav.setup_signing_encode(1, 1, list(KEY), 1000))   # a stranger's key would lock us out
+        ticks(sim, 10)
+        assert server.signing.key is None and server.signing.setup_refused == 1
+        tcp.sendall(tcp_mav.setup_signing_encode(1, 1, list(KEY), 1000).pack(tcp_mav))
+        ticks(sim, 10)
+        assert server.signing.key == KEY
+    finally:
+        tcp.close()
+        udp.close()
+        server.close()
+
+
+def test_a_flood_of_349_param_sets_all_land_without_stalling_the_tick(tmp_path):
+    from gcs_harness import SimThread
+    from pymavlink import mavutil
+
+    from quad_sitl.params.files import parse_param_file
+    from quad_sitl.params.store import STATE_FILE, float32
+
+    st = SimThread(["udpin:127.0.0.1:0"], speedup=1.0, state_dir=tmp_path)
+    gaps, last = [], [None]
+
+    def stamp(sim):
+        now = time.perf_counter()
+        if last[0] is not None:
+            gaps.append(now - last[0])
+        last[0] = now
+
+    store = st.params
+    names = [p.name for p in store.table if p.name != "SYSID_THISMAV"][:349]
+    floats = [p for p in store.table if p.type == "FLOAT" and p.lo < p.hi and p.name in names[:200]]
+    wanted = {n: store.values_as_float(n) for n in names}     # most keep their value (still saved) ...
+    wanted.update({p.name: float32(p.lo + 0.25 * (p.hi - p.lo)) for p in floats})   # ... some change
+    c = mavutil.mavlink_connection(f"udpout:127.0.0.1:{st.port()}", source_system=255, source_component=190)
+    try:
+        c.mav.heartbeat_send(6, 8, 0, 0, 0)
+        assert c.recv_match(type="HEARTBEAT", blocking=True, timeout=10) is not None
+        with st.lock:
+            st.sim.tick_hooks.append(stamp)
+        for name, value in wanted.items():                    # one datagram each, as fast as Python sends
+            c.mav.param_set_send(1, 1, name.encode(), value, store.mav_type(name))
+        echoed, end = set(), time.monotonic() + 15
+        while len(echoed) < len(wanted) and time.monotonic() < end:
+            m = c.recv_match(type="PARAM_VALUE", blocking=True, timeout=0.1)
+            if m is not None:
+                echoed.add(m.param_id)
+        assert len(echoed) == len(wanted), f"{len(wanted) - len(echoed)} sets unanswered"
+        assert max(gaps) < 0.1, f"a tick stalled {max(gaps):.3f} s"
+        wrong = {n: (store.get(n), v) for n, v in wanted.items() if store.get(n) != v}
+        assert not wrong, wrong
+        assert store.saves <= 3                               # one debounced write, not 349 fsyncs
+    finally:
+        st.close()                                            # flushes
+        c.close()
+    on_disk = {n: v for n, v, _ in parse_param_file(tmp_path / STATE_FILE)}
+    assert set(on_disk) == set(wanted)
+    assert all(math.isclose(on_disk[n], v, rel_tol=1e-6, abs_tol=1e-9) for n, v in wanted.items())
