@@ -296,16 +296,26 @@ def test_mode_registry_matches_mavlink_defs():
     assert len(set(M.MODES.values())) == len(M.MODES)
 
 
+GROUND_REFUSED = (M.SMART_RTL, M.FLIP)
+
+
 @pytest.mark.parametrize("num", IMPLEMENTED)
 def test_mode_contract(num):
-    """init/run/exit do not raise, on the ground disarmed and in flight armed."""
+    """init/run/exit do not raise, on the ground disarmed and in flight armed. SMART_RTL (no path
+    before arming) and FLIP (only in flight) refuse on the ground, with the 4.5.7 binary's text."""
     s = Sim()
     s.run(1.5)
-    assert s.fc.set_mode(num) == (True, "")
-    assert (s.fc.mode_num, s.fc.mode_name) == (num, M.MODES[num])
+    if num in GROUND_REFUSED:
+        text = f"Mode change to {REGISTRY[num].display_name or M.MODES[num]} failed: init failed"
+        assert s.fc.set_mode(num) == (False, text) and s.fc.mode_num == M.STABILIZE
+    else:
+        assert s.fc.set_mode(num) == (True, "")
+        assert (s.fc.mode_num, s.fc.mode_name) == (num, M.MODES[num])
     s.run(0.5)
     assert s.fc.set_mode("STABILIZE")[0]
     s.takeoff_to(4.0)
+    if num == M.SMART_RTL:
+        s.fc.srtl_path.set_home(s.fc)       # armed before the GPS fix: the path starts here
     assert s.fc.set_mode(num)[0]
     s.run(1.0)
     assert all(math.isfinite(p) for p in s.plant.snap.pwm_us)

@@ -4,7 +4,8 @@
   estimator -> RC read (radio failsafe, mode switch, stick arming) -> auto-armed flag ->
   flight mode run (attitude targets, throttle; PosControlZ in altitude modes) ->
   rate controller -> motors.output (PWM) -> land detector -> throttle mix -> hover learning
-  -> crash check -> battery failsafe -> fence check (25 Hz, fence.py) -> auto-disarm -> telemetry
+  -> crash check -> battery failsafe -> fence check (25 Hz, fence.py) -> SmartRTL path (3 Hz)
+  -> auto-disarm -> telemetry
 and returns the 4 motor PWMs (motor order 1..4). The supervisors (failsafes, crash check,
 stick arming) are in supervisors.py; ``update`` runs them only when they may act.
 
@@ -28,6 +29,7 @@ from quad_sitl.fc.modes import REGISTRY
 from quad_sitl.fc.motors import MotorsMatrix
 from quad_sitl.fc.pos_z import PosControlZ
 from quad_sitl.fc.rc_input import RcInput
+from quad_sitl.fc.smart_rtl_path import SmartRTLPath
 from quad_sitl.fc.supervisors import (CRASH_ACCEL_MAX, CRASH_ANGLE_DEVIATION_DEG, FLT_EPSILON,
                                       HOVER_LEARN_MAX_TILT, LAND_CHECK_ACCEL_MOVING, RAD2DEG, Supervisors)
 
@@ -58,7 +60,8 @@ class FlightController(Supervisors):
                  "auto_armed", "failsafe_radio", "failsafe_battery", "batt_voltage_v", "batt_consumed_mah",
                  "_batt_low_t", "_batt_crt_t", "_crash_t", "_stick_arm_t", "_motor_test", "_cfg_version",
                  "_arming_rudder", "_fs_crash_check", "_batt_monitor", "_batt_low_timer", "_batt_low_volt",
-                 "_batt_crt_volt", "_batt_fs_volt", "modes", "mode", "mode_reason", "fence", "__dict__")
+                 "_batt_crt_volt", "_batt_fs_volt", "modes", "mode", "mode_reason", "fence", "srtl_path",
+                 "__dict__")
 
     def __init__(self, params, home=(0.0, 0.0, 0.0), frame: str | None = None):
         self.params = params
@@ -75,6 +78,7 @@ class FlightController(Supervisors):
         self.land = LandDetector(dt)
         self.arming = Arming(params)
         self.fence = Fence(params)
+        self.srtl_path = SmartRTLPath(params)
         self.messages: list[tuple[int, str]] = []
         self.events: list[int] = []
         self.mode_changes: list[tuple[int, int]] = []
@@ -155,6 +159,7 @@ class FlightController(Supervisors):
             self.motors.armed = True
             self._crash_t = 0.0
             self._home_on_arming()
+            self.srtl_path.set_home(self)
         self._drain()
         return ok, reason
 
@@ -194,7 +199,7 @@ class FlightController(Supervisors):
         elif not new.init(self, ignore_checks):
             why = "init failed"
         if why:
-            text = f"Mode change to {new.name} failed: {why}"
+            text = f"Mode change to {new.display_name or new.name} failed: {why}"
             self.messages.append((SEV_WARNING, text))
             return False, text
         self.mode.exit(self)
@@ -321,6 +326,8 @@ class FlightController(Supervisors):
             self._battery_failsafe_check(dt)
         if time_us >= self.fence.next_check_us:            # Copter::fence_check, 25 Hz
             self.fence.run(self)
+        if time_us >= self.srtl_path.next_update_us:       # smart_rtl_save_position, 3 Hz
+            self.srtl_path.update(self, armed and self.mode.number != M.SMART_RTL)
         if land.land_complete:                              # am.auto_disarm_check(self, dt)
             am.auto_disarm_check(self, dt)
         else:

@@ -72,21 +72,28 @@ class Supervisors:
 
     def _failsafe_action(self, action: int, reason: str) -> None:
         """Copter::do_failsafe_action. RTL needs a position estimate and a home (set_mode
-        refuses it otherwise) and falls back to LAND; SmartRTL and AUTO are not emulated, so
-        their actions take the fallback ArduPilot takes when they cannot start."""
+        refuses it otherwise) and falls back to LAND; SmartRTL needs its path (else RTL or LAND,
+        with ArduCopter's texts); AUTO is not emulated, so its action takes the RTL fallback."""
         if action == FS_ACT_NONE:
             return
         # (LAND while already in LAND: the pause ends at once, 4 s after the landing began)
+        if action in (FS_ACT_SMARTRTL_OR_RTL, FS_ACT_SMARTRTL_OR_LAND):
+            if self.set_mode(M.SMART_RTL, reason=reason)[0]:
+                return
+            then_rtl = action == FS_ACT_SMARTRTL_OR_RTL
+            self.messages.append((SEV_WARNING, "SmartRTL Unavailable, Trying RTL Mode" if then_rtl
+                                  else "SmartRTL Unavailable, Using Land Mode"))
+            action = FS_ACT_RTL if then_rtl else FS_ACT_LAND
         if action == FS_ACT_TERMINATE:
             self.disarm(True, reason)
-        elif action in (FS_ACT_RTL, FS_ACT_SMARTRTL_OR_RTL, FS_ACT_AUTO_LAND_START_OR_RTL):
+        elif action in (FS_ACT_RTL, FS_ACT_AUTO_LAND_START_OR_RTL):
             if not self.set_mode(M.RTL, reason=reason)[0]:
                 self._failsafe_land(reason)
         elif action == FS_ACT_BRAKE_OR_LAND:
             if not self.set_mode(M.BRAKE, reason=reason)[0]:
                 self.messages.append((SEV_WARNING, "Trying Land Mode"))
                 self._failsafe_land(reason)
-        else:                                   # LAND, SmartRTL or LAND, unknown
+        else:                                   # LAND, unknown
             self._failsafe_land(reason)
 
     def _radio_failsafe_check(self) -> None:

@@ -1,7 +1,8 @@
 """The uniform flight-mode interface (ArduCopter/mode.h ``class Mode``) and shared helpers.
 
 A mode is a small class. Identity is class data:
-  number, name          ArduCopter custom_mode number and name (mavlink_defs.modes)
+  number, name          ArduCopter custom_mode number and name (mavlink_defs.modes);
+                        display_name the firmware's own spelling when it differs (SMARTRTL)
   requires_gps          needs a position estimate (refused without GPS when armed)
   has_manual_throttle   the pilot's stick sets the throttle directly
   allows_arming         the vehicle may be armed in this mode
@@ -82,6 +83,7 @@ class TakeOff:
 class Mode:
     number: int = -1
     name: str = ""
+    display_name: str = ""      # mode.h name() where it differs from ``name`` (mode-change texts)
     requires_gps: bool = False
     has_manual_throttle: bool = False
     allows_arming: bool = True

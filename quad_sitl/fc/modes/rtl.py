@@ -103,17 +103,21 @@ class RTL(NavMode):
                 wp.set_wp_destination_neu_cm(n, e, self.home_neu_cm(fc)[2] + final)
                 self.state = FINAL_DESCENT
             else:
-                px, pz = fc.pos_xy, fc.pos_z
-                px.set_max_speed_accel_xy(wp.speed_xy, wp.accel_xy)
-                px.set_correction_speed_accel_xy(wp.speed_xy, wp.accel_xy)
-                if not px.is_active_xy():
-                    px.init_xy_controller()
-                if not pz.is_active_z():
-                    pz.init_z_controller()
-                self.capture_yaw(fc)
-                self.state = LAND
-                self.is_landing = True
+                self.start_land(fc)
         self.state_complete = False
+
+    def start_land(self, fc) -> None:
+        """Into the LAND stage: controllers running at WPNav limits, yaw held, landing flag."""
+        wp, px, pz = fc.wpnav, fc.pos_xy, fc.pos_z
+        px.set_max_speed_accel_xy(wp.speed_xy, wp.accel_xy)
+        px.set_correction_speed_accel_xy(wp.speed_xy, wp.accel_xy)
+        if not px.is_active_xy():
+            px.init_xy_controller()
+        if not pz.is_active_z():
+            pz.init_z_controller()
+        self.capture_yaw(fc)
+        self.state = LAND
+        self.is_landing = True
 
     # --- the tick ----------------------------------------------------------------------------------
     def run(self, fc) -> None:
@@ -124,21 +128,26 @@ class RTL(NavMode):
         if self.state == LAND:
             self._land_run(fc)
             return
-        if self.is_disarmed_or_landed(fc):
-            self.ground(fc)
+        if not self.fly_wpnav(fc, self.state == RETURN_HOME):
             return
-        wp, px, pz = fc.wpnav, fc.pos_xy, fc.pos_z
-        fc.motors.set_desired_spool_state(DesiredSpoolState.THROTTLE_UNLIMITED)
-        wp.update_wpnav()
-        px.update_xy_controller(fc.time_s)
-        yaw = self.auto_yaw(fc, rtl=True) if self.state == RETURN_HOME else self.yaw_hold
-        self.attitude_from_pos(fc, yaw)
-        pz.update_z_controller()
         if self.state in (INITIAL_CLIMB, RETURN_HOME):
-            self.state_complete = wp.reached_wp_destination()
+            self.state_complete = fc.wpnav.reached_wp_destination()
         elif self.state == LOITER_AT_HOME:
             loit_s = max(float(fc.params.get("RTL_LOIT_TIME")), 0.0) * 0.001
             self.state_complete = fc.time_s - self.loiter_start_s >= loit_s
+
+    def fly_wpnav(self, fc, auto_yaw: bool) -> bool:
+        """One tick along the WPNav leg (idle on the ground); False when on the ground. Yaw:
+        WP_YAW_BEHAVIOR's (``auto_yaw``) or held."""
+        if self.is_disarmed_or_landed(fc):
+            self.ground(fc)
+            return False
+        fc.motors.set_desired_spool_state(DesiredSpoolState.THROTTLE_UNLIMITED)
+        fc.wpnav.update_wpnav()
+        fc.pos_xy.update_xy_controller(fc.time_s)
+        self.attitude_from_pos(fc, self.auto_yaw(fc, rtl=True) if auto_yaw else self.yaw_hold)
+        fc.pos_z.update_z_controller()
+        return True
 
     def _land_run(self, fc) -> None:
         m, px, pz = fc.motors, fc.pos_xy, fc.pos_z
