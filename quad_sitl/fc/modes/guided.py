@@ -224,15 +224,8 @@ class Guided(NavMode):
         rates ang_vel rad/s), and a climb rate (cm/s) or, with use_thrust, a throttle 0..1."""
         if fc.mode is not self:
             return False
-        if self.sub != ANGLE:                    # angle_control_start
-            if self.sub == TAKEOFF:
-                self.takeoff.stop()
-            self.sub = ANGLE
-            wp, pz = fc.wpnav, fc.pos_z
-            pz.set_max_speed_accel_z(-wp.speed_dn, wp.speed_up, wp.accel_z)
-            if not pz.is_active_z():
-                pz.init_z_controller()
-            self.yaw_fixed = self.yaw_rate = None
+        if self.sub != ANGLE:
+            self.angle_control_start(fc)
         self.ang_att = None if q is None else q_to_euler(q)
         self.ang_vel = tuple(float(w) for w in ang_vel)
         self.ang_use_thrust = bool(use_thrust)
@@ -240,6 +233,17 @@ class Guided(NavMode):
         self.ang_climb = 0.0 if use_thrust else float(climb_cms_or_thrust)
         self.ang_s = fc.time_s
         return True
+
+    def angle_control_start(self, fc) -> None:
+        """ModeGuided::angle_control_start: the ANGLE sub-mode, WPNav vertical limits."""
+        if self.sub == TAKEOFF:
+            self.takeoff.stop()
+        self.sub = ANGLE
+        wp, pz = fc.wpnav, fc.pos_z
+        pz.set_max_speed_accel_z(-wp.speed_dn, wp.speed_up, wp.accel_z)
+        if not pz.is_active_z():
+            pz.init_z_controller()
+        self.yaw_fixed = self.yaw_rate = None
 
     def _angle_run(self, fc) -> None:
         """ModeGuided::angle_control_run. The attitude goes through input_euler_angle_roll_pitch_yaw

@@ -1,7 +1,8 @@
 """Offboard control in GUIDED: SET_POSITION_TARGET_LOCAL_NED, SET_POSITION_TARGET_GLOBAL_INT and
 SET_ATTITUDE_TARGET, as ArduCopter 4.x's GCS_MAVLINK_Copter handlers.
 
-Outside GUIDED every one of them is ignored (no ACK, no text), as ArduCopter does. An input
+Outside GUIDED every one of them is ignored (no ACK, no text), as ArduCopter does; GUIDED_NOGPS
+takes SET_ATTITUDE_TARGET only. An input
 ArduCopter rejects (unknown frame, a type_mask combination it has no controller for, NaN or
 >1000 m/s velocities, a non-unit quaternion, FORCE_SET with acceleration) re-initialises GUIDED:
 the vehicle holds at its stopping point (``mode_guided.init(true)``).
@@ -82,12 +83,14 @@ class Offboard(Protocol):
         return self.server.fc
 
     def _guided(self):
-        """The GUIDED mode object when it is the current mode, else None."""
+        """The GUIDED (or GUIDED_NOGPS) mode object when it is the current mode, else None."""
         fc = self.fc
-        return fc.mode if getattr(fc, "mode_num", None) == M.GUIDED else None
+        return fc.mode if getattr(fc, "mode_num", None) in (M.GUIDED, M.GUIDED_NOGPS) else None
 
     def handle(self, link, msg) -> None:
         g = self._guided()
+        if g is not None and g.number == M.GUIDED_NOGPS and msg.get_type() != "SET_ATTITUDE_TARGET":
+            g = None                            # no position control without GPS
         if g is None:
             self.stats["not_guided"] += 1
             return
