@@ -97,3 +97,43 @@ def test_poshold_pilot_lean_brake_then_loiter():
     assert dist12 < dist8 - 5.0 and t12 < t8                 # a faster brake stops sooner
     assert brake8 <= 30.5 and brake12 <= 30.5                # PHLD_BRAKE_ANGLE
     assert drift < 1.0
+
+
+def body_vel(s):
+    """(forward, right) m/s, heading rad, altitude m of the plant."""
+    _, _, up, vn, ve = truth(s)
+    y = s.plant.euler()[2]
+    return vn * math.cos(y) + ve * math.sin(y), -vn * math.sin(y) + ve * math.cos(y), y, up
+
+
+def test_drift_throttle_assist():
+    from quad_sitl.fc.modes.drift import throttle_assist
+    assert throttle_assist(100.0, 0.5) == pytest.approx(0.5 - 0.18)          # full gain at mid stick
+    assert throttle_assist(-500.0, 0.5) == pytest.approx(0.8)                # capped at +0.3
+    assert throttle_assist(100.0, 0.8) == 0.8                                # outside 0.213..0.787
+
+
+def test_drift_turns_with_the_roll_stick_and_brakes():
+    s, _ = hover_in("DRIFT")
+    s.run_for(2.0)
+    assert math.hypot(*body_vel(s)[:2]) < 0.3
+    s.set_rc(2, 1300)                                   # pitch forward: accelerate
+    s.run_for(3.0)
+    fwd, right, _, _ = body_vel(s)
+    assert fwd > 5.0 and abs(right) < 0.5
+    s.set_rc(1, 1700)                                   # roll stick right: a right turn
+    yaws = []
+    for _ in range(40):
+        s.run_for(0.1)
+        yaws.append(body_vel(s)[2])
+    ang = unwrap(yaws)
+    rate = math.degrees(ang[-1] - ang[10]) / 3.0
+    # stick 1700 us = 1421 cdeg (of ANGLE_MAX 30 deg) x 202.5/45 = 64 deg/s, less 7-14 % at 3.5-7 m/s
+    print(f"FIG drift: turn {rate:.1f} deg/s at roll stick 1700 us")
+    assert 50.0 < rate < 66.0
+    s.set_rc(1, 1500)
+    s.set_rc(2, 1500)                                   # released: the pitch brake stops it
+    t0 = s.time_s
+    while s.time_s - t0 < 10.0 and math.hypot(*body_vel(s)[:2]) > 0.3:
+        s.run_for(0.1)
+    assert s.time_s - t0 < 6.0 and s.fc.mode_num == M.DRIFT
