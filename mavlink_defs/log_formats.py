@@ -161,6 +161,7 @@ class LogErrorSubsystem(enum.IntEnum):
     CRASH_CHECK = 12
     EKFCHECK = 16
     FAILSAFE_EKFINAV = 17
+    NAVIGATION = 22
     FAILSAFE_VIBE = 29
 
 

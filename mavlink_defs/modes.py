@@ -68,6 +68,11 @@ MODES: dict[int, str] = {
 
 BY_NAME: dict[str, int] = {name: num for num, name in MODES.items()}
 
+# Numbers the ArduCopter 4.5.7 SITL build does not have (its MODE_SPORT_ENABLED and the
+# helicopter-only AUTOROTATE are off): it answers "No such mode 13", as for any unknown number.
+# (Checked on the binary: every number 0..28 set while disarmed.)
+NOT_BUILT: frozenset[int] = frozenset((SPORT, AUTOROTATE))
+
 # Short text names ArduPilot prints in "Mode change to X failed" and the MODE log (mode.h name4()).
 NAME4: dict[int, str] = {
     STABILIZE: "STAB", ACRO: "ACRO", ALT_HOLD: "ALT", AUTO: "AUTO", GUIDED: "GUID", LOITER: "LOIT",

@@ -296,13 +296,13 @@ def test_mode_registry_matches_mavlink_defs():
     assert len(set(M.MODES.values())) == len(M.MODES)
 
 
-GROUND_REFUSED = (M.SMART_RTL, M.FLIP)
+GROUND_REFUSED = (M.FLIP,)
 
 
 @pytest.mark.parametrize("num", IMPLEMENTED)
 def test_mode_contract(num):
-    """init/run/exit do not raise, on the ground disarmed and in flight armed. SMART_RTL (no path
-    before arming) and FLIP (only in flight) refuse on the ground, with the 4.5.7 binary's text."""
+    """init/run/exit do not raise, on the ground disarmed and in flight armed. FLIP (only in
+    flight) refuses on the ground, with the 4.5.7 binary's text."""
     s = Sim()
     s.run(1.5)
     if num in GROUND_REFUSED:
@@ -314,8 +314,6 @@ def test_mode_contract(num):
     s.run(0.5)
     assert s.fc.set_mode("STABILIZE")[0]
     s.takeoff_to(4.0)
-    if num == M.SMART_RTL:
-        s.fc.srtl_path.set_home(s.fc)       # armed before the GPS fix: the path starts here
     assert s.fc.set_mode(num)[0]
     s.run(1.0)
     assert all(math.isfinite(p) for p in s.plant.snap.pwm_us)
@@ -336,9 +334,12 @@ def Telemetry_names():
 def test_set_mode_rejects_unknown_and_unimplemented():
     s = Sim()
     assert s.fc.set_mode("NOT_A_MODE")[0] is False
-    num = next(n for n in M.MODES if n not in IMPLEMENTED)
+    num = next(n for n in M.MODES if n not in IMPLEMENTED and n not in M.NOT_BUILT)
     ok, why = s.fc.set_mode(num)
     assert not ok and M.MODES[num] in why and s.fc.mode_num == M.STABILIZE
+    # modes the 4.5.7 build lacks answer as unknown numbers do (seen on the binary)
+    assert s.fc.set_mode(M.SPORT) == (False, "No such mode 13")
+    assert s.fc.set_mode(8) == (False, "No such mode 8")
 
 
 def test_flight_mode_switch_bands():

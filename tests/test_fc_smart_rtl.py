@@ -66,3 +66,18 @@ def test_smart_rtl_unavailable_falls_back():
     texts = [t for _, _, t in rec.messages]
     assert fc.mode_num == M.RTL
     assert "SmartRTL Unavailable, Trying RTL Mode" in texts
+
+
+def test_smart_rtl_needs_a_home_first():
+    """As the 4.5.7 binary: refused before the first position fix ("init failed"), accepted on
+    the ground once home is known."""
+    from quad_sitl.loop import Simulation
+    s = Simulation(seed=3)
+    s.params.set("SIM_GPS_DISABLE", 1)                 # no fix yet
+    s.run_for(2.0)
+    assert s.fc.home is None
+    assert s.set_mode("SMART_RTL") == (False, "Mode change to SMARTRTL failed: init failed")
+    s.params.set("SIM_GPS_DISABLE", 0)
+    assert s.run_until(lambda sim: sim.fc.home is not None, 15.0)
+    s.run_for(0.5)                                     # the 3 Hz path update sees the new home
+    assert s.set_mode("SMART_RTL") == (True, "")

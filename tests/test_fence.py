@@ -139,3 +139,17 @@ def test_fence_needs_position_and_enable_command():
     fc.fence.enable(False)          # DO_FENCE_ENABLE 0: FENCE_ENABLE itself is left as it is
     assert s.params.get("FENCE_ENABLE") == 1 and fc.fence.sys_status() == (True, False, True)
     assert fc.arm(method="mavlink") == (True, "")
+
+
+def test_guided_destination_outside_fence_refused_and_smart_rtl_action():
+    s, rec = boot(FENCE_ENABLE=1, FENCE_RADIUS=40, FENCE_ACTION=5)
+    fc = s.fc
+    takeoff(s)
+    hn, he, _ = fc.home_ned()
+    assert fc.guided_goto_ned(hn + 60.0, he, -10.0) == (False, "destination refused")   # outside 40 m
+    s.run_for(0.01)
+    assert (22, 5) in [(sub, code) for _, sub, code in rec.errors]                      # NAVIGATION
+    assert fc.guided_goto_ned(hn + 30.0, he, -10.0) == (True, "")
+    assert fc.guided_goto_ned(hn + 20.0, he, -150.0)[0] is False                        # above ALT_MAX
+    fly_velocity(s, 3.0, 0.0, 20.0, lambda sim: None)
+    assert fc.mode_num == M.SMART_RTL and fc.mode_reason == 10      # FENCE_ACTION 5: SmartRTL

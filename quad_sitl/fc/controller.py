@@ -158,8 +158,9 @@ class FlightController(Supervisors):
         if ok and not self.motors.armed:
             self.motors.armed = True
             self._crash_t = 0.0
+            if not self.home_locked:
+                self.srtl_path.set_home(self)       # (with set_home_to_current_location)
             self._home_on_arming()
-            self.srtl_path.set_home(self)
         self._drain()
         return ok, reason
 
@@ -185,7 +186,7 @@ class FlightController(Supervisors):
             return True, ""
         new = self.modes.get(num)
         if new is None:
-            text = f"No such mode {num}" if num not in M.MODES else \
+            text = f"No such mode {num}" if num not in M.MODES or num in M.NOT_BUILT else \
                 f"Mode change to {M.MODES[num]} failed: not implemented"
             self.messages.append((SEV_WARNING, text))
             return False, text

@@ -1,8 +1,12 @@
 """The SmartRTL path (AP_SmartRTL): where the vehicle has been, simplified, for SMART_RTL to
 fly back along.
 
-* ``set_home(fc)`` at arming: the path restarts with the current position as its first point,
-  if there is a position estimate and SRTL_POINTS > 0; otherwise SmartRTL stays unavailable.
+* ``set_home(fc)`` whenever home is set to the current location (Copter's
+  set_home_to_current_location): when home is first known (the first position fix, on the
+  ground or in flight) and at arming unless home is locked. The path restarts with the current
+  position as its first point if there is a position estimate and SRTL_POINTS > 0; otherwise
+  SmartRTL stays unavailable. (On the 4.5.7 binary SMART_RTL is refused with "init failed"
+  before the EKF has a position and accepted on the ground after.)
 * ``update(fc)`` at 3 Hz (Copter's smart_rtl_save_position rate), while armed and not in
   SMART_RTL: a point is added once the vehicle is SRTL_ACCURACY from the last one. Without a
   position for 15 s the path is given up ("SmartRTL deactivated: bad position").
@@ -95,11 +99,13 @@ class SmartRTLPath:
         self.active = False
         self.next_update_us = 0
         self._bad_since_s = None
+        self._home_known = False                # set_home has run since the home was known
 
     def _accuracy(self) -> float:
         return max(float(self.params.get("SRTL_ACCURACY")), 0.0)
 
     def set_home(self, fc) -> None:
+        self._home_known = fc.home is not None
         self.points = []
         self.active = False
         self.max_points = int(self.params.get("SRTL_POINTS"))
@@ -116,6 +122,8 @@ class SmartRTLPath:
 
     def update(self, fc, save_position: bool) -> None:
         self.next_update_us = fc.time_us + UPDATE_INTERVAL_US
+        if not self._home_known and fc.home is not None:     # home just became known
+            self.set_home(fc)
         if not self.active:
             return
         est = fc.est

@@ -5,7 +5,8 @@ Sub-modes:
             lift-off (as Mode::auto_takeoff_run: TKOFF_SLEW_TIME ramp, lift-off on accel /
             climb / throttle), then a vertical WPNav leg to alt_m above home at
             WPNAV_SPEED_UP / WPNAV_ACCEL_Z, horizontal position held; then holds there.
-  WP        ``set_destination_ned`` / ``set_destination_global``: a straight WPNav leg
+  WP        ``set_destination_ned`` / ``set_destination_global``: a straight WPNav leg (refused,
+            ERR NAVIGATION 5, when the destination is outside an enabled fence)
             (WPNAV_SPEED, _SPEED_UP/_DN, _ACCEL, _ACCEL_Z, _JERK), then position hold at the
             destination. Entering GUIDED in flight holds at the stopping point.
   VELOCITY  ``set_velocity_ned``: jerk-limited velocity following (PSC_JERK_XY/Z, WPNAV
@@ -24,12 +25,14 @@ from __future__ import annotations
 import math
 
 from mavlink_defs import modes as M
+from mavlink_defs.log_formats import LogErrorSubsystem
 from quad_sitl.fc.modes.nav_base import NavMode
 from quad_sitl.fc.control_math import q_to_euler, wrap_pi
 from quad_sitl.fc.motors import DesiredSpoolState, SpoolState
 
 GUIDED_TIMEOUT_S = 3.0     # GUID_TIMEOUT default: velocity commands go stale
 TAKEOFF, WP, VELOCITY, ANGLE = "takeoff", "wp", "velocity", "angle"
+ERR_DEST_OUTSIDE_FENCE = 5   # LogErrorCode of LogErrorSubsystem.NAVIGATION
 
 
 class Guided(NavMode):
@@ -86,6 +89,10 @@ class Guided(NavMode):
         """Fly to (n, e, d) m from the estimator origin; optional final yaw (rad)."""
         vals = (float(n_m), float(e_m), float(d_m))
         if fc.mode is not self or not all(math.isfinite(v) for v in vals):
+            return False
+        # a destination outside the fence is refused (AC_Fence::check_destination_within_fence)
+        if not fc.fence.within(fc, vals[0], vals[1], -vals[2] - fc.home_ned()[2]):
+            fc.errors.append((int(LogErrorSubsystem.NAVIGATION), ERR_DEST_OUTSIDE_FENCE))
             return False
         if self.sub == TAKEOFF:
             self.takeoff.stop()
