@@ -1,4 +1,10 @@
-"""FLIP and GUIDED_NOGPS flown closed loop on the real Simulation (truth = the plant's state)."""
+"""FLIP and GUIDED_NOGPS flown closed loop on the real Simulation (truth = the plant's state).
+
+Reference (ArduCopter 4.5.7 SITL binary, thesis_f450.json frame, ALT_HOLD at 15 m, sticks centred
+by RC override, FLIP): a right roll flip of 353 deg (ATTITUDE rollspeed integrated at 50 Hz) in
+1.12 s, back in ALT_HOLD, 15.0 -> 13.4 m at its end and 10.6 m once ALT_HOLD stopped the sink.
+Here the same flip takes 1.12 s too; the sink is larger (about 2.5 m in the flip, 6 m after).
+"""
 
 from __future__ import annotations
 

@@ -1,5 +1,7 @@
 """CIRCLE and POSHOLD flown closed loop on the real Simulation (truth = the plant's state).
 
+Reference (ArduCopter 4.5.7 SITL binary, thesis_f450.json frame, CIRCLE entered at 15 m with
+sticks centred by RC override): radius 9.64 m mean (9.26..10.05), 18.02 s a turn.
 Reference figures from the defaults: CIRCLE_RADIUS 10 m, CIRCLE_RATE 20 deg/s (18 s a turn; the
 AC_Circle speed limit sqrt(0.5 WPNAV_ACCEL r) = 3.54 m/s does not bind at 10 m), PHLD_BRAKE_RATE
 8 deg/s, PHLD_BRAKE_ANGLE 30 deg.

@@ -19,7 +19,7 @@ from quad_sitl.fc.wpnav import SpeedProfile
 from quad_sitl.loop import Simulation
 
 THR_MID, THR_HIGH, STICK_LOW = 1500, 1900, 1100
-NAV_MODES = (M.GUIDED, M.LOITER, M.RTL, M.BRAKE, M.POSHOLD)
+NAV_MODES = (M.GUIDED, M.LOITER, M.RTL, M.BRAKE, M.POSHOLD, M.CIRCLE, M.DRIFT, M.SMART_RTL)
 
 
 # --- helpers --------------------------------------------------------------------------------------
@@ -316,9 +316,10 @@ def test_no_gps_nav_modes_refused():
     assert s.arm()[0]
     s.run_for(1.0)
     for num in NAV_MODES:
-        ok, why = s.set_mode(num)
-        assert ok is False and "requires position" in why, (num, why)
+        name = fc.modes[num].display_name or M.MODES[num]
+        assert s.set_mode(num) == (False, f"Mode change to {name} failed: requires position"), num
         assert fc.mode_num == M.ALT_HOLD
+    assert s.set_mode("GUIDED_NOGPS") == (True, "")        # attitude only: no position needed
 
 
 def test_gps_loss_in_loiter_lands():
