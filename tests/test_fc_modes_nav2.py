@@ -64,15 +64,15 @@ def test_circle_speed_limit_and_counter_clockwise():
 
 
 def poshold_stop(brake_rate):
-    """Pitch stick 1300 us for 4 s (about 9 m/s), released: distance and time to stop."""
+    """Pitch stick 1300 us for 2 s (about 4 m/s), released: distance and time to stop."""
     s, _ = hover_in("POSHOLD", PHLD_BRAKE_RATE=brake_rate)
     ph = s.fc.modes[M.POSHOLD]
     s.run_for(3.0)
     assert (ph.roll_axis.mode, ph.pitch_axis.mode) == (P.LOITER, P.LOITER)
     s.set_rc(2, 1300)
-    s.run_for(4.0)
+    s.run_for(2.0)
     n0, _, _, v0, _ = truth(s)
-    assert ph.pitch_axis.mode == P.PILOT_OVERRIDE and v0 > 7.0
+    assert ph.pitch_axis.mode == P.PILOT_OVERRIDE and v0 > 3.5
     s.set_rc(2, 1500)
     t0, seen, max_brake = s.time_s, [], 0.0
     while s.time_s - t0 < 20.0 and ph.pitch_axis.mode != P.LOITER:
@@ -95,8 +95,9 @@ def test_poshold_pilot_lean_brake_then_loiter():
     canon = [P.PILOT_OVERRIDE, P.BRAKE, P.BRAKE_READY_TO_LOITER, P.BRAKE_TO_LOITER, P.LOITER]
     assert order == sorted(order, key=canon.index) and order[-1] == P.LOITER     # in that order
     assert {P.PILOT_OVERRIDE, P.BRAKE, P.BRAKE_TO_LOITER} <= set(order)
-    assert 40.0 < dist8 < 65.0 and t8 < 12.0
-    assert dist12 < dist8 - 5.0 and t12 < t8                 # a faster brake stops sooner
+    # (the 4.5.7 binary, same stick, with its frame model's drag: 4.4 m/s, stopped in 8.1 m / 3.0 s)
+    assert 8.0 < dist8 < 18.0 and t8 < 7.0                   # (t: until the axis is in LOITER)
+    assert dist12 < dist8 - 1.5 and t12 < t8                 # a faster brake stops sooner
     assert brake8 <= 30.5 and brake12 <= 30.5                # PHLD_BRAKE_ANGLE
     assert drift < 1.0
 

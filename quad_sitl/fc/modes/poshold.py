@@ -2,8 +2,9 @@
 
 Per axis (roll against the rightward velocity, pitch against the forward one), a small state
 machine:
-  PILOT_OVERRIDE  the stick's lean angle goes straight to the attitude controller (up to
-                  ANGLE_MAX, as STABILIZE), no position hold;
+  PILOT_OVERRIDE  the stick's lean angle goes to the attitude controller (up to ANGLE_MAX, as
+                  STABILIZE), no position hold; a lean the stick gives back decays by 1.25 % per
+                  tick or the brake rate, whichever is faster, unless the stick is past 18 deg;
   BRAKE           stick centred: a brake angle from the velocity, -g v (1 + 500 / (|v| + 60))
                   (cdeg, v in cm/s, g = (15 PHLD_BRAKE_RATE + 95) / 100), slewed at
                   PHLD_BRAKE_RATE deg/s and limited to PHLD_BRAKE_ANGLE; it ends when the speed
@@ -31,6 +32,8 @@ SPEED_0_CMS = 10.0                 # POSHOLD_SPEED_0: braking is over below this
 BRAKE_TO_LOITER_S = 1.5            # POSHOLD_BRAKE_TO_LOITER_TIMER
 CONTROLLER_TO_PILOT_S = 0.5        # POSHOLD_CONTROLLER_TO_PILOT_MIX_TIMER
 BRAKE_TIME_ESTIMATE_MAX_S = 6.0    # POSHOLD_BRAKE_TIME_ESTIMATE_MAX
+SMOOTH_RATE_FACTOR = 0.0125       # POSHOLD_SMOOTH_RATE_FACTOR: per-tick decay of a released lean
+STICK_RELEASE_SMOOTH_CD = 1800.0   # POSHOLD_STICK_RELEASE_SMOOTH_ANGLE: above it the stick passes at once
 CD = math.pi / 18000.0             # rad per centidegree
 
 
@@ -99,9 +102,12 @@ class PosHold(Loiter):
         for ax, stick, vel in ((ra, self.stick[0], vel_right), (pa, self.stick[1], -vel_fw)):
             if ax.mode == PILOT_OVERRIDE:
                 f = ax.pilot_cd
-                if (f > 0.0 and not stick > 0.0) or (f < 0.0 and not stick < 0.0):
-                    # releasing or reversing the stick: the lean decays at the brake rate
-                    f = max(f - step, stick) if f > 0.0 else min(f + step, stick)
+                if (f > 0.0 > stick) or (f < 0.0 < stick) or abs(stick) > STICK_RELEASE_SMOOTH_CD:
+                    f = stick
+                elif f != 0.0:
+                    # the stick pulls the lean toward zero: 1.25 % per tick or the brake rate
+                    dec = max(abs(f) * SMOOTH_RATE_FACTOR, max(1.0, step))
+                    f = max(f - dec, stick) if f > 0.0 else min(f + dec, stick)
                 else:
                     f = stick
                 ax.pilot_cd = f
