@@ -132,6 +132,8 @@ def test_drift_turns_with_the_roll_stick_and_brakes():
     ang = unwrap(yaws)
     rate = math.degrees(ang[-1] - ang[10]) / 3.0
     # stick 1700 us = 1421 cdeg (of ANGLE_MAX 30 deg) x 202.5/45 = 64 deg/s, less 7-14 % at 3.5-7 m/s
+    # (the 4.5.7 binary turned 46.4 deg/s: its RC1 spans 1000..2000 us, so 1700 is 1125 cdeg there,
+    # and the same formula gives 46.8 deg/s at its 3.8 m/s)
     print(f"FIG drift: turn {rate:.1f} deg/s at roll stick 1700 us")
     assert 50.0 < rate < 66.0
     s.set_rc(1, 1500)
