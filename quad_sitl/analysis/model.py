@@ -53,10 +53,13 @@ def _motor_lag_series(effect, s, omega, dt_s):
 RECONSTRUCTORS = {"motor_lag": _motor_lag_series}
 
 
-def omega_cmd_array(vehicle, pwm_us: np.ndarray) -> np.ndarray:
-    """quad_sitl.sim.motors.Esc.omega_cmd for an (N, 4) PWM array, same constants."""
+def omega_cmd_array(vehicle, pwm_us: np.ndarray, pwm_range_us=None) -> np.ndarray:
+    """quad_sitl.sim.motors.Esc.omega_cmd for an (N, 4) PWM array, same constants. The ESCs
+    are calibrated to the flight controller's output range: ``pwm_range_us`` (the log's, see
+    LogData.pwm_range_us) replaces the vehicle's pwm_min_us..pwm_max_us when given."""
     v = vehicle
-    c = (np.asarray(pwm_us, dtype=float) - v.pwm_min_us) / (v.pwm_max_us - v.pwm_min_us)
+    lo, hi = pwm_range_us or (v.pwm_min_us, v.pwm_max_us)
+    c = (np.asarray(pwm_us, dtype=float) - lo) / (hi - lo)
     c = np.clip((c - v.cmd_min) / (1.0 - v.cmd_min), 0.0, 1.0)
     e = v.thrust_expo
     return v.omega_max_rad_s * np.sqrt((1.0 - e) * c + e * c * c)
@@ -130,20 +133,18 @@ class Model:
     def check_log(self, ld) -> list[str]:
         """Mismatches between model and log: InputError for the fatal ones, else warnings."""
         out = []
-        frame_type = ld.params.get("FRAME_TYPE")
-        want = {"quad_x": 1.0, "quad_plus": 0.0}[self.vehicle.frame]
-        if frame_type is not None and frame_type in (0.0, 1.0) and frame_type != want:
-            raise InputError(self.path, "frame_layout", self.vehicle.frame,
-                             f"the log's frame (FRAME_TYPE={frame_type:g}, "
-                             f"{'quad_plus' if frame_type == 0 else 'quad_x'})")
-        fc = ld.params.get("FRAME_CLASS")
-        if fc is not None and fc not in (0.0, 1.0):
-            raise InputError(self.path, "frame_layout", self.vehicle.frame,
-                             f"a quad model for this log (FRAME_CLASS={fc:g} is not a quad)")
-        for p, key in (("MOT_PWM_MIN", "pwm_min_us"), ("MOT_PWM_MAX", "pwm_max_us")):
-            val = ld.params.get(p)
-            if val and abs(val - self.vehicle.values[key]) > 25.0:
-                out.append(f"model {key} = {self.vehicle.values[key]:g} us but the log has {p} = {val:g}")
+        layout, what = log_frame(ld)
+        if layout is not None and layout != self.vehicle.frame:
+            raise InputError(ld.path, "frame", what, f"the model's motor layout {self.vehicle.frame} "
+                             f"({self.path}): give --model a model of this vehicle, with frame_layout = "
+                             f'"{layout}" (quad-sitl model init LOG makes one)')
+        rng = ld.pwm_range_us
+        if rng is not None:
+            model_rng = (self.vehicle.values["pwm_min_us"], self.vehicle.values["pwm_max_us"])
+            if max(abs(a - b) for a, b in zip(rng, model_rng)) > 25.0:
+                out.append(f"model PWM range {model_rng[0]:g}..{model_rng[1]:g} us but the log's output range is "
+                           f"{ld.pwm_range_source}: RCOU is mapped with the log's range (the ESCs are "
+                           "calibrated to it)")
         return out
 
     # --- the array pipeline -------------------------------------------------------------------
@@ -179,7 +180,7 @@ class Model:
         s.on_ground = ground_mask(ld)
         pwm = ld.pwm
         s.pwm_us = [pwm[:, i] for i in range(4)]
-        cmd = omega_cmd_array(v, pwm)
+        cmd = omega_cmd_array(v, pwm, ld.pwm_range_us)
         s.omega_cmd_rad_s = [cmd[:, i] for i in range(4)]
         s.omega_rad_s = list(s.omega_cmd_rad_s)
         s.thrust_n = [zeros] * 4
@@ -263,6 +264,33 @@ class Model:
             integ = np.concatenate([np.zeros((1, 3)), np.cumsum(0.5 * (wd[1:] + wd[:-1]), axis=0) * ld.dt_s])
             a[:, 3:] = ld.deriv(integ)
         return {ch: a[:, i] for i, ch in enumerate(CHANNELS)}
+
+
+# ArduCopter FRAME_CLASS / FRAME_TYPE (AP_Motors_Class.h); 3.1-3.4 had one FRAME param (0 +, 1 X)
+FRAME_CLASSES = {0: "UNDEFINED", 1: "QUAD", 2: "HEXA", 3: "OCTA", 4: "OCTAQUAD", 5: "Y6", 6: "HELI",
+                 7: "TRI", 8: "SINGLE", 9: "COAX", 10: "TAILSITTER", 11: "HELI_DUAL", 12: "DODECAHEXA",
+                 13: "HELI_QUAD", 14: "DECA", 15: "SCRIPTING", 16: "6DOF", 17: "DYNAMIC"}
+QUAD_LAYOUTS = {0: "quad_plus", 1: "quad_x"}     # FRAME_TYPE -> the motor layouts modelled here
+
+
+def log_frame(ld) -> tuple[str | None, str]:
+    """The log's motor layout (quad_x / quad_plus) and how the log names it; (None, ...) when the
+    log does not say. A frame no layout here models (HEXA, a V quad, ...) is refused."""
+    p = ld.params
+    cls = p.get("FRAME_CLASS")
+    ftype = p.get("FRAME_TYPE", p.get("FRAME") if cls is None else None)
+    if cls is not None and int(cls) not in (0, 1):
+        raise InputError(ld.path, "FRAME_CLASS", f"{cls:g} ({FRAME_CLASSES.get(int(cls), 'unknown')})",
+                         "a quadcopter log (FRAME_CLASS 1): the model tools have the quad X and plus motor "
+                         "layouts only, no --model can read this frame")
+    if ftype is None:
+        return None, "unknown"
+    what = f"QUAD/{'PLUS' if ftype == 0 else 'X' if ftype == 1 else int(ftype)} " + (
+        f"(FRAME_CLASS {cls:g}, FRAME_TYPE {ftype:g})" if cls is not None else f"(FRAME {ftype:g})")
+    if int(ftype) not in QUAD_LAYOUTS:
+        raise InputError(ld.path, "FRAME_TYPE", what, "a quad X (1) or plus (0) frame: the model tools have "
+                         "those two motor layouts only, no --model can read this one")
+    return QUAD_LAYOUTS[int(ftype)], what
 
 
 def ins_filter_hz(ld, name: str) -> float:

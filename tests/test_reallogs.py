@@ -1,0 +1,220 @@
+"""The model tools on real ArduCopter logs (../shared/reallogs/, see its PROVENANCE.md).
+
+The logs are read from the shared folder, never copied into the repository; each test skips
+with the reason when its log is absent. Figures asserted were read off the logs (noted per
+test).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from quad_sitl.analysis.logdata import load_log
+from quad_sitl.analysis.model import load_model, omega_cmd_array
+
+ROOT = Path(__file__).resolve().parents[1]
+REAL = ROOT.parent / "shared" / "reallogs"
+LOG_364 = "real_copter364_fmuv5_quad.bin"          # 3.6.4, IMU 25 Hz, RCOU 10 Hz, MOT_PWM_MIN/MAX 0
+LOG_462 = "real_copter462_pixhawk4_quad_trunc80k.bin"   # 4.6.2, 0.4 s on the ground, 1077 PARM
+LOG_313 = "real_copter313_px4v2_2014.bin"          # 3.1.3, TimeMS, no RCOU, CURR
+LOG_PLUS = "sitl_copter470dev_plus_matlabjson.BIN"  # 4.7-dev SITL, QUAD/PLUS
+
+
+def real(name: str) -> Path:
+    path = REAL / name
+    if not path.is_file():
+        pytest.skip(f"real log {path} not present (../shared/reallogs/ is not part of the repository)")
+    return path
+
+
+# --- 1. parameters ---------------------------------------------------------------------------------
+def test_params_come_from_every_parm_record():
+    ld = load_log(real(LOG_462))
+    # DFReader's params dict stops at the first GPS record with a valid week: 329 names there
+    assert len(ld.params) == 1077
+    assert ld.params["MOT_PWM_MIN"] == 1120.0 and ld.params["MOT_PWM_MAX"] == 1920.0
+    assert ld.params["FRAME_CLASS"] == 1.0 and ld.params["FRAME_TYPE"] == 1.0
+    assert ld.params["MOT_THST_HOVER"] == pytest.approx(0.3123, abs=1e-4)
+
+
+def test_params_logged_again_keep_their_history_and_the_last_value():
+    ld = load_log(real(LOG_364))
+    hover = ld.param_history["MOT_THST_HOVER"]        # learnt in flight: logged three times
+    assert [round(v, 3) for _, v in hover] == [0.14, 0.159, 0.259]
+    assert ld.params["MOT_THST_HOVER"] == hover[-1][1]
+    assert [t for t, _ in hover] == sorted(t for t, _ in hover)
+
+
+# --- 2. MOT_PWM_MIN/MAX = 0 --------------------------------------------------------------------------
+def test_pwm_min_max_zero_maps_rcou_with_the_throttle_channel_range():
+    ld = load_log(real(LOG_364))
+    assert (ld.params["MOT_PWM_MIN"], ld.params["MOT_PWM_MAX"]) == (0.0, 0.0)
+    assert ld.pwm_range_us == (1094.0, 1934.0) and "RC3_MIN/MAX" in ld.pwm_range_source
+    v = load_model().vehicle
+    omega = omega_cmd_array(v, np.array([[1094.0] * 4, [1934.0] * 4]), ld.pwm_range_us)
+    assert omega[0, 0] == 0.0 and omega[1, 0] == pytest.approx(v.omega_max_rad_s)
+    # what 3.6.4 output armed at ground idle: RC3_MIN + MOT_SPIN_ARM * range = 1178 us
+    values, counts = np.unique(ld.raw["RCOU"]["C1"], return_counts=True)
+    lo, hi = ld.pwm_range_us
+    assert values[np.argmax(counts)] == pytest.approx(lo + ld.params["MOT_SPIN_ARM"] * (hi - lo), abs=1.0)
+    # the log's own output range, not the model's 1000..2000: full output is full speed
+    ld462 = load_log(real(LOG_462))
+    assert ld462.pwm_range_us == (1120.0, 1920.0)
+
+
+# --- ArduPilot 4.5.7 SITL logs, made at test time (tools/sitl_rate_log.py, cached) -------------------
+def _sitl_tool():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("sitl_rate_log", ROOT / "tools" / "sitl_rate_log.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    why = mod.available()
+    if why:
+        pytest.skip(why)
+    return mod
+
+
+# rangefinder 15 cm above the ground at rest (SITL sonar, RNGFND1_GNDCLEAR 15), IMU batch sampler on
+SENSORS = {"RNGFND1_TYPE": 100, "RNGFND1_GNDCLEAR": 15, "RNGFND1_MIN_CM": 5, "SIM_SONAR_POS_Z": -0.15,
+           "INS_LOG_BAT_MASK": 1}
+
+
+@pytest.fixture(scope="module")
+def sensors_log() -> Path:
+    return _sitl_tool().rate_log(SENSORS)
+
+
+@pytest.fixture(scope="module")
+def rate_log() -> Path:
+    """RATE/IMU/ATT at 400 Hz, RCOU/RCIN/MOTB at 10 Hz, ESC telemetry at 100 Hz; no batch sampler."""
+    return _sitl_tool().rate_log({})
+
+
+# --- 3. RFND is the raw range ------------------------------------------------------------------------
+def test_rangefinder_height_subtracts_the_resting_reading(sensors_log):
+    ld = load_log(sensors_log)
+    assert ld.height_source == "RFND"
+    raw = ld.raw["RFND"]["Dist"][ld.raw["RFND"]["t_s"] < ld.arm_time_s()]
+    assert np.median(raw) == pytest.approx(0.14, abs=0.02)       # the sensor sits 15 cm up
+    assert ld.rfnd_offset_m == pytest.approx(np.median(raw))
+    rest = ld.t_s < ld.arm_time_s()
+    assert abs(np.median(ld.height_agl_m[rest])) < 0.01          # was 0.14 m: never "on the ground"
+    # in the hover (doublets, ~2 m): within 0.15 m of the EKF height above the pre-arm point
+    ekf = -ld.pos_ned[:, 2] - np.median(-ld.pos_ned[rest, 2])
+    high = ekf > 1.5
+    assert high.sum() > 2000 and abs(np.median(ld.height_agl_m[high] - ekf[high])) < 0.15
+
+
+def test_rangefinder_without_a_resting_reading_uses_gndclear(sensors_log):
+    from quad_sitl.analysis.logdata import LogData
+
+    ld = load_log(sensors_log)
+    raw = {k: dict(v) for k, v in ld.raw.items()}
+    keep = raw["RFND"]["t_s"] > ld.arm_time_s() + 3.0            # only readings in flight
+    raw["RFND"] = {k: v[keep] for k, v in raw["RFND"].items()}
+    ld2 = LogData(ld.path, raw, ld.params, None, ld.file_bytes)
+    assert ld2.rfnd_offset_m == pytest.approx(0.15) and "RNGFND1_GNDCLEAR" in ld2.rfnd_offset_source
+
+
+# --- 7. old and odd logs -------------------------------------------------------------------------------
+def test_timems_log_is_read_and_refused_for_its_missing_rcou():
+    from quad_sitl.errors import InputError
+
+    ld = load_log(real(LOG_313))          # 3.1.3: TimeMS, CURR, no RCOU (LOG_BITMASK 958)
+    assert ld.rates["IMU"] == pytest.approx(50.0, abs=1.0) and ld.rates["ATT"] == pytest.approx(10.0, abs=0.5)
+    assert ld.t_s[-1] - ld.t_s[0] > 300.0
+    # CURR in centivolts: a 4S pack, 16.4 V at the start, 14.85 V at the end
+    assert ld.battery_source == "CURR" and ld.voltage_v[0] == pytest.approx(16.4)
+    assert 13.2 < np.median(ld.voltage_v) < 16.8 and ld.params["BATT_CAPACITY"] == 6000.0
+    with pytest.raises(InputError) as e:
+        ld.require("accel")
+    assert "missing RCOU (LOG_BITMASK 958 has no RCOUT bit, 1024" in str(e.value)
+
+
+def test_an_all_ground_log_gets_a_clear_message_not_a_numpy_error():
+    from quad_sitl.analysis.diagnose import diagnose
+    from quad_sitl.errors import InputError
+
+    with pytest.raises(InputError, match=r"0 airborne samples in 0\.\d s of log.*at least a few seconds of flight"):
+        diagnose(load_log(real(LOG_462)))
+
+
+def test_a_plus_log_needs_a_plus_model_and_is_read_with_its_layout(tmp_path):
+    from quad_sitl.analysis.compare import compare
+    from quad_sitl.errors import InputError
+
+    path = real(LOG_PLUS)
+    with pytest.raises(InputError, match=r"QUAD/PLUS \(FRAME_CLASS 1, FRAME_TYPE 0\).*--model.*quad_plus"):
+        compare(path)
+    text = (ROOT / "examples" / "models" / "thesis_model.toml").read_text()
+    plus = tmp_path / "plus.toml"
+    plus.write_text(text.replace('frame_layout = "quad_x"', 'frame_layout = "quad_plus"'))
+    out = compare(path, model=str(plus))
+    assert out["samples"]["used"] == 0 and any("never left the ground" in w for w in out["warnings"])
+
+
+def test_a_hexa_log_is_refused_naming_its_frame():
+    from quad_sitl.analysis.logdata import LogData
+    from quad_sitl.analysis.model import log_frame
+    from quad_sitl.errors import InputError
+
+    ld = load_log(real(LOG_462))
+    hexa = LogData(ld.path, ld.raw, dict(ld.params, FRAME_CLASS=2.0), None, ld.file_bytes)
+    with pytest.raises(InputError, match=r"FRAME_CLASS: got '2 \(HEXA\)'.*no --model can read"):
+        log_frame(hexa)
+
+
+# --- 4. the IMU batch sampler ----------------------------------------------------------------------------
+def test_batch_sampler_is_read_from_a_real_46_log():
+    ld = load_log(real(LOG_462))
+    assert ld.rates["IMU"] < 60.0                      # IMU records: 20 in 0.4 s
+    (seg,) = ld.imu_batch["gyr"]                       # one gyro batch, cut by the 80 kB truncation
+    assert seg["rate_hz"] == pytest.approx(2000.3, abs=0.1) and len(seg["t_s"]) == 576
+    assert np.allclose(np.diff(seg["t_s"]), 1.0 / seg["rate_hz"])
+    # at rest: the same gyro as the (filtered) IMU records, 2 kHz instead of 25 Hz
+    imu = np.column_stack([ld.raw["IMU"][f"Gyr{a}"] for a in "XYZ"])
+    assert np.abs(seg["xyz"].mean(0) - imu.mean(0)).max() < 0.003
+    assert ld.summary()["imu_batch"] == {"gyr": {"batches": 1, "seconds": 0.29, "rate_hz": 2000.3}}
+
+
+def test_batch_sampler_accel_matches_the_imu_on_a_sitl_log(sensors_log):
+    ld = load_log(sensors_log)
+    acc = ld.imu_batch["acc"]
+    assert len(acc) >= 10 and all(abs(g["rate_hz"] - 1000.0) < 1.0 for g in acc)
+    first = acc[0]                                     # on the ground, around arming
+    assert first["t_s"][-1] < ld.arm_time_s() + 0.2
+    sel = (ld.raw["IMU"]["t_s"] >= first["t_s"][0]) & (ld.raw["IMU"]["t_s"] <= first["t_s"][-1])
+    assert np.median(first["xyz"][:, 2]) == pytest.approx(np.median(ld.raw["IMU"]["AccZ"][sel]), abs=0.05)
+
+
+# --- 5. motor commands at the RATE rate ------------------------------------------------------------------
+def test_motor_commands_rebuilt_from_rate_match_rcou_and_improve_the_fit(rate_log):
+    from quad_sitl.analysis.compare import compare
+    from quad_sitl.analysis.logdata import LogData
+
+    ld = load_log(rate_log)
+    info = ld.pwm_info
+    assert info["source"] == "RATE+mixer" and info["logged_rate_hz"] == pytest.approx(10.0, abs=0.1)
+    assert ld.rates["RCOU"] == pytest.approx(400.0, abs=1.0)
+    # at the 10 Hz RCOU stamps: measured 2.0-2.1 us RMS, 95 % within 1 us (PWM is whole us)
+    assert info["rebuild_checked"] > 150 and info["rebuild_rms_us"] < 4.0 and info["rebuild_p95_us"] <= 1.5
+    raw = dict(ld.raw)
+    raw["RCOU"] = raw.pop("RCOU_LOGGED")
+    held = LogData(ld.path, raw, ld.params, None, ld.file_bytes)
+    new, old = compare(ld), compare(held)
+    # the thesis model on this vehicle: angular-acceleration RMS with 400 Hz commands over 10 Hz
+    # (two flights: x 0.54 / 0.51, y 0.53 / 0.45, z 0.76 / 0.54; fit % x -10 -> 40, y -12 -> 41)
+    for ch, most in (("gyr_dot_x", 0.65), ("gyr_dot_y", 0.65), ("gyr_dot_z", 0.85)):
+        assert new["channels"][ch]["rms"] < most * old["channels"][ch]["rms"], ch
+    assert not any("RCOU at 10 Hz" in w for w in new["warnings"])
+    assert any("RCOU at 10 Hz" in w for w in old["warnings"])
+
+
+def test_a_rate_log_at_10_hz_says_why_the_commands_are_not_rebuilt():
+    ld = load_log(real(LOG_364))
+    assert ld.pwm_info["source"] == "RCOU"
+    assert ld.pwm_info["why"] == "RCOU at 10 Hz and RATE at 10 Hz: the motor commands cannot be rebuilt above 10 Hz"
