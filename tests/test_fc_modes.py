@@ -305,13 +305,21 @@ def test_mode_registry_matches_mavlink_defs():
     assert len(set(M.MODES.values())) == len(M.MODES)
 
 
+GROUND_REFUSED = (M.FLIP,)
+
+
 @pytest.mark.parametrize("num", IMPLEMENTED)
 def test_mode_contract(num):
-    """init/run/exit do not raise, on the ground disarmed and in flight armed."""
+    """init/run/exit do not raise, on the ground disarmed and in flight armed. FLIP (only in
+    flight) refuses on the ground, with the 4.5.7 binary's text."""
     s = Sim()
     s.run(1.5)
-    assert s.fc.set_mode(num) == (True, "")
-    assert (s.fc.mode_num, s.fc.mode_name) == (num, M.MODES[num])
+    if num in GROUND_REFUSED:
+        text = f"Mode change to {REGISTRY[num].display_name or M.MODES[num]} failed: init failed"
+        assert s.fc.set_mode(num) == (False, text) and s.fc.mode_num == M.STABILIZE
+    else:
+        assert s.fc.set_mode(num) == (True, "")
+        assert (s.fc.mode_num, s.fc.mode_name) == (num, M.MODES[num])
     s.run(0.5)
     assert s.fc.set_mode("STABILIZE")[0]
     s.takeoff_to(4.0)
@@ -335,9 +343,12 @@ def Telemetry_names():
 def test_set_mode_rejects_unknown_and_unimplemented():
     s = Sim()
     assert s.fc.set_mode("NOT_A_MODE")[0] is False
-    num = next(n for n in M.MODES if n not in IMPLEMENTED)
+    num = next(n for n in M.MODES if n not in IMPLEMENTED and n not in M.NOT_BUILT)
     ok, why = s.fc.set_mode(num)
     assert not ok and M.MODES[num] in why and s.fc.mode_num == M.STABILIZE
+    # modes the 4.5.7 build lacks answer as unknown numbers do (seen on the binary)
+    assert s.fc.set_mode(M.SPORT) == (False, "No such mode 13")
+    assert s.fc.set_mode(8) == (False, "No such mode 8")
 
 
 def test_flight_mode_switch_bands():

@@ -1,5 +1,7 @@
 """CIRCLE and POSHOLD flown closed loop on the real Simulation (truth = the plant's state).
 
+Reference (ArduCopter 4.5.7 SITL binary, thesis_f450.json frame, CIRCLE entered at 15 m with
+sticks centred by RC override): radius 9.64 m mean (9.26..10.05), 18.02 s a turn.
 Reference figures from the defaults: CIRCLE_RADIUS 10 m, CIRCLE_RATE 20 deg/s (18 s a turn; the
 AC_Circle speed limit sqrt(0.5 WPNAV_ACCEL r) = 3.54 m/s does not bind at 10 m), PHLD_BRAKE_RATE
 8 deg/s, PHLD_BRAKE_ANGLE 30 deg.
@@ -62,15 +64,15 @@ def test_circle_speed_limit_and_counter_clockwise():
 
 
 def poshold_stop(brake_rate):
-    """Pitch stick 1300 us for 4 s (about 9 m/s), released: distance and time to stop."""
+    """Pitch stick 1300 us for 2 s (about 4 m/s), released: distance and time to stop."""
     s, _ = hover_in("POSHOLD", PHLD_BRAKE_RATE=brake_rate)
     ph = s.fc.modes[M.POSHOLD]
     s.run_for(3.0)
     assert (ph.roll_axis.mode, ph.pitch_axis.mode) == (P.LOITER, P.LOITER)
     s.set_rc(2, 1300)
-    s.run_for(4.0)
+    s.run_for(2.0)
     n0, _, _, v0, _ = truth(s)
-    assert ph.pitch_axis.mode == P.PILOT_OVERRIDE and v0 > 7.0
+    assert ph.pitch_axis.mode == P.PILOT_OVERRIDE and v0 > 3.5
     s.set_rc(2, 1500)
     t0, seen, max_brake = s.time_s, [], 0.0
     while s.time_s - t0 < 20.0 and ph.pitch_axis.mode != P.LOITER:
@@ -93,7 +95,50 @@ def test_poshold_pilot_lean_brake_then_loiter():
     canon = [P.PILOT_OVERRIDE, P.BRAKE, P.BRAKE_READY_TO_LOITER, P.BRAKE_TO_LOITER, P.LOITER]
     assert order == sorted(order, key=canon.index) and order[-1] == P.LOITER     # in that order
     assert {P.PILOT_OVERRIDE, P.BRAKE, P.BRAKE_TO_LOITER} <= set(order)
-    assert 40.0 < dist8 < 65.0 and t8 < 12.0
-    assert dist12 < dist8 - 5.0 and t12 < t8                 # a faster brake stops sooner
+    # (the 4.5.7 binary, same stick, with its frame model's drag: 4.4 m/s, stopped in 8.1 m / 3.0 s)
+    assert 8.0 < dist8 < 18.0 and t8 < 7.0                   # (t: until the axis is in LOITER)
+    assert dist12 < dist8 - 1.5 and t12 < t8                 # a faster brake stops sooner
     assert brake8 <= 30.5 and brake12 <= 30.5                # PHLD_BRAKE_ANGLE
     assert drift < 1.0
+
+
+def body_vel(s):
+    """(forward, right) m/s, heading rad, altitude m of the plant."""
+    _, _, up, vn, ve = truth(s)
+    y = s.plant.euler()[2]
+    return vn * math.cos(y) + ve * math.sin(y), -vn * math.sin(y) + ve * math.cos(y), y, up
+
+
+def test_drift_throttle_assist():
+    from quad_sitl.fc.modes.drift import throttle_assist
+    assert throttle_assist(100.0, 0.5) == pytest.approx(0.5 - 0.18)          # full gain at mid stick
+    assert throttle_assist(-500.0, 0.5) == pytest.approx(0.8)                # capped at +0.3
+    assert throttle_assist(100.0, 0.8) == 0.8                                # outside 0.213..0.787
+
+
+def test_drift_turns_with_the_roll_stick_and_brakes():
+    s, _ = hover_in("DRIFT")
+    s.run_for(2.0)
+    assert math.hypot(*body_vel(s)[:2]) < 0.3
+    s.set_rc(2, 1300)                                   # pitch forward: accelerate
+    s.run_for(3.0)
+    fwd, right, _, _ = body_vel(s)
+    assert fwd > 5.0 and abs(right) < 0.5
+    s.set_rc(1, 1700)                                   # roll stick right: a right turn
+    yaws = []
+    for _ in range(40):
+        s.run_for(0.1)
+        yaws.append(body_vel(s)[2])
+    ang = unwrap(yaws)
+    rate = math.degrees(ang[-1] - ang[10]) / 3.0
+    # stick 1700 us = 1421 cdeg (of ANGLE_MAX 30 deg) x 202.5/45 = 64 deg/s, less 7-14 % at 3.5-7 m/s
+    # (the 4.5.7 binary turned 46.4 deg/s: its RC1 spans 1000..2000 us, so 1700 is 1125 cdeg there,
+    # and the same formula gives 46.8 deg/s at its 3.8 m/s)
+    print(f"FIG drift: turn {rate:.1f} deg/s at roll stick 1700 us")
+    assert 50.0 < rate < 66.0
+    s.set_rc(1, 1500)
+    s.set_rc(2, 1500)                                   # released: the pitch brake stops it
+    t0 = s.time_s
+    while s.time_s - t0 < 10.0 and math.hypot(*body_vel(s)[:2]) > 0.3:
+        s.run_for(0.1)
+    assert s.time_s - t0 < 6.0 and s.fc.mode_num == M.DRIFT

@@ -4,7 +4,8 @@
   estimator -> RC read (radio failsafe, mode switch, stick arming) -> auto-armed flag ->
   flight mode run (attitude targets, throttle; PosControlZ in altitude modes) ->
   rate controller -> motors.output (PWM) -> land detector -> throttle mix -> hover learning
-  -> crash check -> battery failsafe -> fence check (25 Hz, fence.py) -> auto-disarm -> telemetry
+  -> crash check -> battery failsafe -> fence check (25 Hz, fence.py) -> SmartRTL path (3 Hz)
+  -> auto-disarm -> telemetry
 and returns the 4 motor PWMs (motor order 1..4). The supervisors (failsafes, crash check,
 stick arming) are in supervisors.py; each tests its usual outcome (nothing to do) first.
 
@@ -28,6 +29,7 @@ from quad_sitl.fc.modes import REGISTRY
 from quad_sitl.fc.motors import MotorsMatrix
 from quad_sitl.fc.pos_z import PosControlZ
 from quad_sitl.fc.rc_input import RcInput
+from quad_sitl.fc.smart_rtl_path import SmartRTLPath
 from quad_sitl.fc.supervisors import Supervisors
 
 MOTOR_TEST_TIMEOUT_S = 600.0
@@ -58,7 +60,8 @@ class FlightController(Supervisors):
                  "auto_armed", "failsafe_radio", "failsafe_battery", "batt_voltage_v", "batt_consumed_mah",
                  "_batt_low_t", "_batt_crt_t", "_crash_t", "_stick_arm_t", "_motor_test",
                  "_arming_rudder", "_fs_crash_check", "_batt_monitor", "_batt_low_timer", "_batt_low_volt",
-                 "_batt_crt_volt", "_batt_fs_volt", "modes", "mode", "mode_reason", "fence", "__dict__")
+                 "_batt_crt_volt", "_batt_fs_volt", "modes", "mode", "mode_reason", "fence", "srtl_path",
+                 "__dict__")
 
     def __init__(self, params, home=(0.0, 0.0, 0.0), frame: str | None = None):
         self.params = params
@@ -75,6 +78,7 @@ class FlightController(Supervisors):
         self.land = LandDetector(dt)
         self.arming = Arming(params)
         self.fence = Fence(params)
+        self.srtl_path = SmartRTLPath(params)
         self.messages: list[tuple[int, str]] = []
         self.events: list[int] = []
         self.mode_changes: list[tuple[int, int]] = []
@@ -147,6 +151,8 @@ class FlightController(Supervisors):
         if ok and not self.motors.armed:
             self.motors.armed = True
             self._crash_t = 0.0
+            if not self.home_locked:
+                self.srtl_path.set_home(self)       # (with set_home_to_current_location)
             self._home_on_arming()
         self._drain()
         return ok, reason
@@ -173,7 +179,7 @@ class FlightController(Supervisors):
             return True, ""
         new = self.modes.get(num)
         if new is None:
-            text = f"No such mode {num}" if num not in M.MODES else \
+            text = f"No such mode {num}" if num not in M.MODES or num in M.NOT_BUILT else \
                 f"Mode change to {M.MODES[num]} failed: not implemented"
             self.messages.append((SEV_WARNING, text))
             return False, text
@@ -187,7 +193,7 @@ class FlightController(Supervisors):
         elif not new.init(self, ignore_checks):
             why = "init failed"
         if why:
-            text = f"Mode change to {new.name} failed: {why}"
+            text = f"Mode change to {new.display_name or new.name} failed: {why}"
             self.messages.append((SEV_WARNING, text))
             return False, text
         self.mode.exit(self)
@@ -230,6 +236,7 @@ class FlightController(Supervisors):
         self._crash_check(self.dt, err_deg, acc_len)
         self._battery_failsafe_check(self.dt)
         self._fence_check(time_us)
+        self._smart_rtl_save_position(time_us)
         self.arming.auto_disarm_check(self, self.dt)
         self._drain()                                       # arming and land detector messages, events
         self._update_telemetry(frame)
@@ -238,6 +245,10 @@ class FlightController(Supervisors):
     def _fence_check(self, time_us: int) -> None:
         if time_us >= self.fence.next_check_us:            # Copter::fence_check, 25 Hz
             self.fence.run(self)
+
+    def _smart_rtl_save_position(self, time_us: int) -> None:
+        if time_us >= self.srtl_path.next_update_us:       # 3 Hz
+            self.srtl_path.update(self, self.armed and self.mode.number != M.SMART_RTL)
 
     def _read_sensors(self, time_us: int, frame) -> None:
         self.time_us = time_us

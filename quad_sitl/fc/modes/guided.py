@@ -5,7 +5,8 @@ Sub-modes:
             lift-off (as Mode::auto_takeoff_run: TKOFF_SLEW_TIME ramp, lift-off on accel /
             climb / throttle), then a vertical WPNav leg to alt_m above home at
             WPNAV_SPEED_UP / WPNAV_ACCEL_Z, horizontal position held; then holds there.
-  WP        ``set_destination_ned`` / ``set_destination_global``: a straight WPNav leg
+  WP        ``set_destination_ned`` / ``set_destination_global``: a straight WPNav leg (refused,
+            ERR NAVIGATION 5, when the destination is outside an enabled fence)
             (WPNAV_SPEED, _SPEED_UP/_DN, _ACCEL, _ACCEL_Z, _JERK), then position hold at the
             destination. Entering GUIDED in flight holds at the stopping point.
   VELOCITY  ``set_velocity_ned``: jerk-limited velocity following (PSC_JERK_XY/Z, WPNAV
@@ -24,12 +25,14 @@ from __future__ import annotations
 import math
 
 from mavlink_defs import modes as M
+from mavlink_defs.log_formats import LogErrorSubsystem
 from quad_sitl.fc.modes.nav_base import NavMode
 from quad_sitl.fc.control_math import q_to_euler, wrap_pi
 from quad_sitl.fc.motors import DesiredSpoolState, SpoolState
 
 GUIDED_TIMEOUT_S = 3.0     # GUID_TIMEOUT default: velocity commands go stale
 TAKEOFF, WP, VELOCITY, ANGLE = "takeoff", "wp", "velocity", "angle"
+ERR_DEST_OUTSIDE_FENCE = 5   # LogErrorCode of LogErrorSubsystem.NAVIGATION
 
 
 class Guided(NavMode):
@@ -86,6 +89,10 @@ class Guided(NavMode):
         """Fly to (n, e, d) m from the estimator origin; optional final yaw (rad)."""
         vals = (float(n_m), float(e_m), float(d_m))
         if fc.mode is not self or not all(math.isfinite(v) for v in vals):
+            return False
+        # a destination outside the fence is refused (AC_Fence::check_destination_within_fence)
+        if not fc.fence.within(fc, vals[0], vals[1], -vals[2] - fc.home_ned()[2]):
+            fc.errors.append((int(LogErrorSubsystem.NAVIGATION), ERR_DEST_OUTSIDE_FENCE))
             return False
         if self.sub == TAKEOFF:
             self.takeoff.stop()
@@ -224,15 +231,8 @@ class Guided(NavMode):
         rates ang_vel rad/s), and a climb rate (cm/s) or, with use_thrust, a throttle 0..1."""
         if fc.mode is not self:
             return False
-        if self.sub != ANGLE:                    # angle_control_start
-            if self.sub == TAKEOFF:
-                self.takeoff.stop()
-            self.sub = ANGLE
-            wp, pz = fc.wpnav, fc.pos_z
-            pz.set_max_speed_accel_z(-wp.speed_dn, wp.speed_up, wp.accel_z)
-            if not pz.is_active_z():
-                pz.init_z_controller()
-            self.yaw_fixed = self.yaw_rate = None
+        if self.sub != ANGLE:
+            self.angle_control_start(fc)
         self.ang_att = None if q is None else q_to_euler(q)
         self.ang_vel = tuple(float(w) for w in ang_vel)
         self.ang_use_thrust = bool(use_thrust)
@@ -240,6 +240,17 @@ class Guided(NavMode):
         self.ang_climb = 0.0 if use_thrust else float(climb_cms_or_thrust)
         self.ang_s = fc.time_s
         return True
+
+    def angle_control_start(self, fc) -> None:
+        """ModeGuided::angle_control_start: the ANGLE sub-mode, WPNav vertical limits."""
+        if self.sub == TAKEOFF:
+            self.takeoff.stop()
+        self.sub = ANGLE
+        wp, pz = fc.wpnav, fc.pos_z
+        pz.set_max_speed_accel_z(-wp.speed_dn, wp.speed_up, wp.accel_z)
+        if not pz.is_active_z():
+            pz.init_z_controller()
+        self.yaw_fixed = self.yaw_rate = None
 
     def _angle_run(self, fc) -> None:
         """ModeGuided::angle_control_run. The attitude goes through input_euler_angle_roll_pitch_yaw
