@@ -6,6 +6,7 @@ in sim time and fails with numbers, not by hanging.
 
 from __future__ import annotations
 
+import json
 import math
 import socket
 import time
@@ -272,3 +273,62 @@ def test_a_flood_of_349_param_sets_all_land_without_stalling_the_tick(tmp_path):
     on_disk = {n: v for n, v, _ in parse_param_file(tmp_path / STATE_FILE)}
     assert set(on_disk) == set(wanted)
     assert all(math.isclose(on_disk[n], v, rel_tol=1e-6, abs_tol=1e-9) for n, v in wanted.items())
+
+
+def test_hostile_mix_on_udp_and_tcp_leaves_speed_and_heartbeats_to_a_gcs_within_10_percent(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from gcs_harness import SimThread
+
+    gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    gcs.bind(("127.0.0.1", 0))
+    gcs.settimeout(0.05)
+    speedup = 1.0
+    st = SimThread(["udpin:127.0.0.1:0", "tcpin:127.0.0.1:0", f"udpout:127.0.0.1:{gcs.getsockname()[1]}"],
+                   speedup=speedup)
+    server = st.server
+    fuzz = Path(__file__).resolve().parents[1] / "tools" / "fuzz_mix.py"
+    mav = mavlink2.MAVLink(None, 255, 190)
+    mav.robust_parsing = True
+    proc = None
+
+    def input_cpu_s() -> float:       # reading datagrams + parsing, all links
+        return server.parse_budget.spent_s + sum(ep.read_budget.spent_s for ep in server.endpoints)
+
+    try:
+        st.wait_sim(1.0)
+        proc = subprocess.Popen([sys.executable, str(fuzz), "--udp", f"127.0.0.1:{st.port(0)}",
+                                 "--tcp", f"127.0.0.1:{st.port(1)}", "--seconds", "4", "--seed", "7", "--json"],
+                                stdout=subprocess.PIPE, text=True)
+        time.sleep(0.8)                                   # the attacker is up to full rate
+        with st.lock:
+            heartbeats, w0, s0 = 0, time.monotonic(), st.sim.time_us
+            clock = server.input_clock
+            cpu0, idle0, in0 = clock.cpu_s, clock.idle_s, input_cpu_s()
+        while time.monotonic() - w0 < 2.5:
+            try:
+                data = gcs.recv(65535)
+            except OSError:
+                continue
+            heartbeats += sum(m.get_type() == "HEARTBEAT" for m in mav.parse_buffer(data) or ())
+        with st.lock:
+            wall, sim_s = time.monotonic() - w0, (st.sim.time_us - s0) * 1e-6
+            cpu, idle, spent = clock.cpu_s - cpu0, clock.idle_s - idle0, input_cpu_s() - in0
+        assert sim_s / wall >= 0.9 * speedup, f"{sim_s / wall:.2f}x under attack, target {speedup}x"
+        assert heartbeats >= 0.9 * sim_s - 1, f"{heartbeats} heartbeats in {sim_s:.1f} s of sim time"
+        # the bound itself, free of the machine's load: input costs at most ~9 % of the sim's own
+        # CPU time plus of the time the loop slept (5 % parsing, 2 % reading per UDP socket)
+        bound = 0.09 * (cpu + idle) + 0.02 + 0.005 * 2         # + the initial bursts
+        assert spent <= bound, f"input took {spent * 1e3:.1f} ms, bound {bound * 1e3:.1f} ms"
+        out, _ = proc.communicate(timeout=30)
+        sent = json.loads(out)
+        assert sent["udp"]["datagrams"] > 10_000 and sent["tcp"]["bytes"] > 10_000, sent   # TCP: pushed back
+        errors = sum(link.stats.rx_errors for link in server.links)
+        assert errors > 100                              # the mix did arrive and was parsed in part
+    finally:
+        if proc is not None and proc.poll() is None:
+            proc.kill()
+        st.close()
+        gcs.close()

@@ -324,11 +324,17 @@ def test_robustness_bad_input_and_flood(make):
     t = socket.create_connection(("127.0.0.1", st.port(1)))
     flood = b"".join(mav.param_request_list_encode(1, 1).pack(mav) for _ in range(2500))
     flood += b"".join(hb for _ in range(2500))
-    t0 = st.sim.time_us
+    t0, w0 = st.sim.time_us, time.monotonic()
     t.sendall(flood)
     st.wait_sim(2.0)
+    assert time.monotonic() - w0 < 2.0 / 8 * 2               # the sim kept (about) its 8x pace
     tcp = [link for link in st.server.links if link.endpoint.kind == "tcpin"][0]
-    assert tcp.stats.rx_packets >= 5000 and st.sim.time_us - t0 >= 2_000_000
+    # parsed at a bounded share of wall time, so the whole flood takes a few seconds of wall time
+    end = time.monotonic() + 30
+    while tcp.stats.rx_packets < 5000 and time.monotonic() < end:
+        time.sleep(0.05)
+    assert tcp.stats.rx_packets >= 5000
+    assert tcp.stats.rx_dropped_bytes == 0                        # TCP: the backlog pushes back, nothing lost
     t.settimeout(5)
     assert t.recv(4096)                                                # still answering
     u.close()

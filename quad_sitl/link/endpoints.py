@@ -19,7 +19,7 @@ import time
 
 from quad_sitl.errors import InputError
 from quad_sitl.link.links import (RX_BUDGET_BYTES, TX_QUEUE_MAX_BYTES, Endpoint, Link,
-                                  LinkStats, resolve)
+                                  LinkStats, ParseBudget, resolve)
 from quad_sitl.link.stream_endpoints import SerialPort, TcpIn, TcpOut
 
 __all__ = ["Endpoint", "Link", "LinkStats", "TX_QUEUE_MAX_BYTES", "RX_BUDGET_BYTES", "UdpOut", "UdpIn", "TcpIn",
@@ -61,18 +61,30 @@ def _udp_socket() -> socket.socket:
     return sock
 
 
-def _recv_datagrams(sock):
-    """Yield (data, addr) until the socket is empty or the per-tick budget is spent."""
-    got = 0
-    while got < RX_BUDGET_BYTES:
+def _recv_datagrams(sock, budget: ParseBudget | None):
+    """(data, addr) read until the socket is empty, the per-tick bytes or the CPU ``budget``
+    are spent (a flood of tiny datagrams costs ~1 us each to read; the kernel drops the rest)."""
+    out, got = [], 0
+    if budget is not None:
+        budget.refill()
+    clock = time.thread_time
+    start = clock()
+    while got < RX_BUDGET_BYTES and (budget is None or budget.available):
         try:
             data, addr = sock.recvfrom(65535)
         except (BlockingIOError, InterruptedError):
-            return
+            break
         except OSError:          # e.g. ICMP port unreachable surfaced on Linux
-            return
+            break
         got += len(data)
-        yield data, addr
+        out.append((data, addr))
+        if budget is not None and len(out) % 16 == 0:
+            now = clock()
+            budget.spend(now - start)
+            start = now
+    if budget is not None:
+        budget.spend(clock() - start)
+    return out
 
 
 class UdpOut(Endpoint):
@@ -100,7 +112,7 @@ class UdpOut(Endpoint):
     def poll(self, ready=None) -> list:
         if ready is not None and self.sock.fileno() not in ready:
             return []
-        return [(self.link, data) for data, _ in _recv_datagrams(self.sock)]
+        return [(self.link, data) for data, _ in _recv_datagrams(self.sock, self.read_budget)]
 
     def flush(self) -> None:
         if self.link._q:
@@ -139,7 +151,7 @@ class UdpIn(Endpoint):
             return []
         out = []
         now = time.monotonic()
-        for data, addr in _recv_datagrams(self.sock):
+        for data, addr in _recv_datagrams(self.sock, self.read_budget):
             link = self.peers.get(addr)
             if link is None:
                 if len(self.peers) >= MAX_UDP_PEERS:

@@ -5,11 +5,18 @@ Endpoints (endpoints.py) create links; the server packs messages with ``link.mav
 ``file`` is the link's queue writer) and flushes the queue through the endpoint each tick.
 The queue is capped at TX_QUEUE_MAX_BYTES: beyond it the oldest packets are dropped and counted
 in ``stats.tx_drops``, so a slow peer never grows memory or stalls the simulation.
+
+Input waits in the link's ``rx_backlog`` (at most RX_BACKLOG_MAX_BYTES; stream transports stop
+reading when it is full, UDP drops and counts the excess) until the server parses it. Parsing
+costs about 0.5-1.3 us per byte in pymavlink whatever the bytes are, so each link spends from
+its own ``ParseBudget`` (a share of the simulation's time): a hostile peer pours in as much as it likes and
+is parsed at a bounded cost, while a ground station never comes near its share.
 """
 
 from __future__ import annotations
 
 import socket
+import time
 from collections import deque
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
@@ -18,20 +25,82 @@ from quad_sitl.errors import InputError
 
 RX_BUDGET_BYTES = 16384      # per link per tick (400 Hz: 6.5 MB/s of sim time, far above real MAVLink)
 TX_QUEUE_MAX_BYTES = 262144  # per link; beyond it the oldest packets are dropped
+RX_BACKLOG_MAX_BYTES = 65536  # per link: input read but not parsed yet
+NOISY_MIN_ERRORS = 3         # rx errors in a 0.1 s (sim) window before a link can count as noisy ...
+NOISY_ERROR_RATIO = 0.25     # ... and more than this many per good packet (loopback GCS: 0; a bad serial line: a few %)
+LIGHT_BACKLOG_BYTES = 2048   # a link with no more input waiting is parsed even when the server's budget is spent
+LINK_PARSE_SHARE = 0.04      # of the sim's CPU time (and of its idle time) one link may spend being parsed
+LINK_PARSE_BURST_S = 0.02    # ... with bursts of this much (a 349-param upload is ~6 ms of parsing)
+
+
+class InputClock:
+    """What input handling may be paid from: the CPU time the simulation thread used and the
+    time the run loop slept to keep --speedup (``note_idle``). Advanced once per tick, from the
+    simulation thread; time the OS did not give us counts as neither."""
+
+    __slots__ = ("cpu_s", "idle_s", "_last_cpu")
+
+    def __init__(self):
+        self.cpu_s = self.idle_s = 0.0
+        self._last_cpu = None
+
+    def tick(self) -> None:
+        cpu = time.thread_time()
+        if self._last_cpu is not None and cpu > self._last_cpu:
+            self.cpu_s += cpu - self._last_cpu
+        self._last_cpu = cpu
+
+    def note_idle(self, seconds: float) -> None:
+        self.idle_s += max(0.0, seconds)
+
+
+class ParseBudget:
+    """A token bucket of CPU seconds for work on input (reading, parsing), holding at most
+    ``burst_s``, filled by ``share`` of the clock's CPU time and ``idle_share`` of its idle time:
+    flat out, input costs at most ``share`` of the simulation's own time whatever the machine's
+    load; paced, it may also use a little of the time the loop would sleep anyway."""
+
+    __slots__ = ("clock", "share", "idle_share", "burst_s", "tokens_s", "spent_s", "_mark")
+
+    def __init__(self, clock: InputClock, share: float, idle_share: float, burst_s: float):
+        self.clock, self.share, self.idle_share, self.burst_s = clock, share, idle_share, burst_s
+        self.tokens_s = burst_s
+        self.spent_s = 0.0
+        self._mark = (clock.cpu_s, clock.idle_s)
+
+    def refill(self) -> None:
+        c = self.clock
+        cpu0, idle0 = self._mark
+        self.tokens_s = min(self.burst_s, self.tokens_s + self.share * (c.cpu_s - cpu0)
+                            + self.idle_share * (c.idle_s - idle0))
+        self._mark = (c.cpu_s, c.idle_s)
+
+    @property
+    def available(self) -> bool:
+        return self.tokens_s > 0.0
+
+    def spend(self, seconds: float) -> None:
+        self.tokens_s -= seconds
+        self.spent_s += seconds
 
 
 class LinkStats:
     """Counters of one link; rates (packets per sim second) are refreshed by the server."""
 
-    __slots__ = ("rx_packets", "rx_bytes", "rx_errors", "errors", "rx_other_target", "tx_packets",
-                 "tx_bytes", "tx_drops", "tx_errors", "rx_rate", "tx_rate", "_mark")
+    __slots__ = ("rx_packets", "rx_bytes", "rx_errors", "errors", "rx_other_target", "rx_dropped_bytes",
+                 "rx_parse_s", "tx_packets", "tx_bytes", "tx_drops", "tx_errors", "rx_rate", "tx_rate", "noisy",
+                 "_mark", "_noise_mark")
 
     def __init__(self):
         self.rx_packets = self.rx_bytes = self.rx_errors = self.rx_other_target = 0
+        self.rx_dropped_bytes = 0          # input dropped unparsed (backlog full)
+        self.rx_parse_s = 0.0              # wall time spent parsing this link
         self.tx_packets = self.tx_bytes = self.tx_drops = self.tx_errors = 0
         self.errors: dict[str, int] = {}   # rx error kind -> count (bad_crc, bad_data, unknown_msg, ...)
         self.rx_rate = self.tx_rate = 0.0
+        self.noisy = False                 # mostly bad input in the last window: no streams
         self._mark = None                  # (time_us, rx_packets, tx_packets) of the last rate update
+        self._noise_mark = (0, 0)          # (rx_packets, rx_errors) at the last noise check
 
     def error(self, kind: str) -> None:
         self.rx_errors += 1
@@ -47,9 +116,20 @@ class LinkStats:
             self.tx_rate = (self.tx_packets - self._mark[2]) * 1e6 / dt
             self._mark = (now_us, self.rx_packets, self.tx_packets)
 
+    def update_noise(self) -> None:
+        """Called every 0.1 s of sim time: ``noisy`` after a window of mostly errors, until a
+        window with good packets and no error."""
+        good, bad = self.rx_packets - self._noise_mark[0], self.rx_errors - self._noise_mark[1]
+        if bad >= NOISY_MIN_ERRORS and bad > NOISY_ERROR_RATIO * good:
+            self.noisy = True
+        elif bad == 0 and good > 0:
+            self.noisy = False
+        self._noise_mark = (self.rx_packets, self.rx_errors)
+
     def as_dict(self) -> dict:
         return {"rx_packets": self.rx_packets, "rx_bytes": self.rx_bytes, "rx_errors": self.rx_errors,
                 "errors": dict(self.errors), "rx_other_target": self.rx_other_target,
+                "rx_dropped_bytes": self.rx_dropped_bytes, "rx_parse_s": self.rx_parse_s,
                 "tx_packets": self.tx_packets, "tx_bytes": self.tx_bytes, "tx_drops": self.tx_drops,
                 "tx_errors": self.tx_errors, "rx_rate": self.rx_rate, "tx_rate": self.tx_rate}
 
@@ -93,6 +173,8 @@ class Link:
         self._q: deque = deque()
         self._queued = 0
         self._partial = b""             # stream transports: bytes of a half-sent write
+        self.rx_backlog = bytearray()   # input not parsed yet (server.tick parses it within budget)
+        self.parse_budget: ParseBudget | None = None   # set by the server (None: unlimited)
 
     def __repr__(self) -> str:
         return f"<Link {self.name}>"
@@ -123,6 +205,24 @@ class Link:
         self.take_queue()
         self._partial = b""
 
+    @property
+    def rx_room(self) -> int:
+        """Bytes the backlog can still take (stream transports read no more than this)."""
+        return max(0, RX_BACKLOG_MAX_BYTES - len(self.rx_backlog))
+
+    def feed(self, data: bytes) -> None:
+        """Queue input for parsing; what does not fit is dropped and counted."""
+        room = self.rx_room
+        if len(data) > room:
+            self.stats.rx_dropped_bytes += len(data) - room
+            data = data[:room]
+        self.rx_backlog += data
+
+    def take_input(self, n: int) -> bytes:
+        chunk = bytes(self.rx_backlog[:n])
+        del self.rx_backlog[:n]
+        return chunk
+
     def reset_parser(self) -> None:
         m = self.mav
         m.buf = bytearray()
@@ -135,6 +235,7 @@ class Endpoint:
     """One connection string. Subclasses implement open/poll/flush/close."""
 
     kind = "?"
+    read_budget = None    # ParseBudget for reading datagrams (set by the server; None: unlimited)
     listener = False      # binds a local port (udpin, tcpin): ``port`` is the port actually bound
 
     def __init__(self, spec: str, host: str, port: int, channel: int, on_link=None, on_close=None):

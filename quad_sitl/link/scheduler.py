@@ -21,7 +21,8 @@ _NEVER = 1 << 62
 _HEARTBEAT = 0
 # Periodic messages per second of sim time, all links together (HEARTBEAT not counted). Beyond
 # it the links asking most are slowed to a fair share, so peers that ask 400 Hz of everything
-# cannot slow the simulation (MAVProxy's default, every stream at 4 Hz, asks 92).
+# cannot slow the simulation (MAVProxy's default, every stream at 4 Hz, asks 92). A link whose
+# input was mostly errors in the last second (``stats.noisy``) gets HEARTBEAT only.
 STREAM_BUDGET_MSGS_S = 1200
 
 
@@ -61,7 +62,7 @@ class Scheduler:
 
     def _share_budget(self) -> None:
         self._streams_dirty = False
-        links = [link for ep in self.endpoints for link in ep.links]
+        links = [link for ep in self.endpoints for link in ep.links if not link.stats.noisy]
         asked = [sum(1e6 / iv for mid, iv in link.intervals.items() if mid != _HEARTBEAT) for link in links]
         cap = fair_share(asked, self.stream_budget_msgs_s)
         for link, rate in zip(links, asked):
@@ -124,6 +125,9 @@ class Scheduler:
             for link in ep.links:
                 if now < link.next_wake:
                     continue
+                if link.stats.noisy:                # a link sending mostly garbage gets heartbeats only
+                    link.next_wake = self._heartbeat_only(link, now)
+                    continue
                 nxt = _NEVER
                 due_map, intervals, stretch = link.next_due, link.intervals, link.stream_stretch
                 for mid, due in due_map.items():
@@ -139,3 +143,15 @@ class Scheduler:
                     if due < nxt:
                         nxt = due
                 link.next_wake = nxt
+
+    def _heartbeat_only(self, link, now: int) -> int:
+        """Send HEARTBEAT when due (the other messages wait and restart without a burst); next wake."""
+        iv = link.intervals.get(_HEARTBEAT)
+        if iv is None:
+            return now + 1_000_000
+        due = link.next_due.get(_HEARTBEAT, now)
+        if due <= now:
+            self.send_now(link, _HEARTBEAT)
+            due = max(due + iv, now + 1)
+            link.next_due[_HEARTBEAT] = due
+        return due

@@ -1,8 +1,10 @@
 """MavlinkServer: endpoints + parsing + routing + protocol units + a per-link message scheduler.
 
 Installed as a tick hook (``sim.tick_hooks.append(server.tick)``); each 400 Hz tick it
-1. polls every endpoint (bounded bytes per link), parses with the link's own pymavlink
-   instance (robust parsing), counts bad data / CRC / unknown ids / signature rejects;
+1. polls every endpoint (bounded bytes per link) into the links' backlogs, parses them with
+   each link's own pymavlink instance (robust parsing) within CPU-time budgets (per link and
+   all together, a share of the sim's own time: hostile bytes cannot slow the sim), counts bad data / CRC / unknown ids /
+   signature rejects;
 2. routes messages addressed to us (target_system 0 or SYSID_THISMAV; target_component 0 or
    ours) to the protocol units listing their type; others are only counted;
 3. sends the flight controller's new STATUSTEXTs, runs every unit's ``update(now_us)`` and the
@@ -14,6 +16,7 @@ from __future__ import annotations
 
 import logging
 import select
+import time
 import traceback
 from collections import deque
 
@@ -21,6 +24,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from quad_sitl.link.endpoints import open_endpoint
 from quad_sitl.link.fc_messages import FcMessages
+from quad_sitl.link.links import (LIGHT_BACKLOG_BYTES, LINK_PARSE_BURST_S, LINK_PARSE_SHARE, InputClock,
+                                  ParseBudget)
 from quad_sitl.link.scheduler import TICK_US, Scheduler, msg_id, msg_name
 
 __all__ = ["MavlinkServer", "TICK_US", "msg_id", "msg_name"]
@@ -30,6 +35,11 @@ log = logging.getLogger("quad_sitl.link")
 MAX_CHANNEL = 6             # SR0_..SR6_
 STATUSTEXT_LEN = 50
 STATUSTEXT_MAX = 200        # longer texts are cut (4 chunks)
+PARSE_CHUNK_BYTES = 1024    # input parsed per step (~0.5-1.3 ms at most) between budget checks
+PARSE_SHARE = 0.05          # of the sim's CPU (and idle) time all links together may spend being parsed ...
+PARSE_BURST_S = 0.02        # ... with bursts of this much
+UDP_READ_SHARE = 0.02       # of the sim's CPU (and idle) time one UDP socket may spend in recvfrom
+UDP_READ_BURST_S = 0.005
 
 
 def _classify(reason: str) -> str:
@@ -71,11 +81,15 @@ class MavlinkServer(Scheduler, FcMessages):
         self._links = None
         self._updaters = []
         self.signing = Signing(self, signing_key, require_signing)
+        self.input_clock = InputClock()
+        self.parse_budget = ParseBudget(self.input_clock, PARSE_SHARE, PARSE_SHARE, PARSE_BURST_S)
         self.attach(sim)
         try:
             for i, spec in enumerate(endpoints):
-                self.endpoints.append(open_endpoint(spec, min(i, MAX_CHANNEL), self._on_link,
-                                                    self._on_link_closed, bind_host=bind_host))
+                ep = open_endpoint(spec, min(i, MAX_CHANNEL), self._on_link, self._on_link_closed,
+                                   bind_host=bind_host)
+                ep.read_budget = ParseBudget(self.input_clock, UDP_READ_SHARE, UDP_READ_SHARE, UDP_READ_BURST_S)
+                self.endpoints.append(ep)
                 self._links = None
         except Exception:
             self.close()
@@ -220,8 +234,13 @@ class MavlinkServer(Scheduler, FcMessages):
             self._fd_versions = None
             return set()
 
+    def note_idle(self, seconds: float) -> None:
+        """The run loop slept this long to keep --speedup: input handling may use a share of it."""
+        self.input_clock.note_idle(seconds)
+
     def tick(self, sim=None) -> None:
         now = self.sim.time_us
+        self.input_clock.tick()
         ready = self._ready_fds()
         for ep in self.endpoints:
             if not ready and not ep.always_poll:
@@ -234,6 +253,7 @@ class MavlinkServer(Scheduler, FcMessages):
                 continue
             for link, data in items:
                 self._receive(link, data, now)
+        self._parse_input(now)
         if not self._fc_sink:
             self._drain_fc_messages()
         for name, update in self._updaters:
@@ -250,7 +270,11 @@ class MavlinkServer(Scheduler, FcMessages):
             if refresh:
                 ep.housekeeping()
                 for link in ep.links:
+                    noisy = link.stats.noisy
                     link.stats.update_rates(now)
+                    link.stats.update_noise()
+                    if link.stats.noisy != noisy:
+                        self.streams_changed()
                     self.signing.refresh(link)
             try:
                 ep.flush()
@@ -260,6 +284,36 @@ class MavlinkServer(Scheduler, FcMessages):
 
     def _receive(self, link, data: bytes, now: int) -> None:
         link.stats.rx_bytes += len(data)
+        link.feed(data)
+
+    def _parse_input(self, now: int) -> None:
+        """Parse the links' backlogs, the least busy link first, each within its own CPU-time
+        budget and all within the server's (a clean link with only a little input waiting, as a
+        ground station has, is served even when the server's budget is gone), so hostile input
+        has a bounded cost per tick."""
+        pending = [link for link in self.links if link.rx_backlog]
+        if not pending:
+            return
+        clock = time.thread_time          # CPU time of this (the simulation's) thread
+        server_budget = self.parse_budget
+        server_budget.refill()
+        for link in pending:
+            link.parse_budget.refill()
+        pending.sort(key=lambda link: -link.parse_budget.tokens_s)
+        for link in pending:
+            budget = link.parse_budget
+            light = len(link.rx_backlog) <= LIGHT_BACKLOG_BYTES and not link.stats.noisy
+            while (link.rx_backlog and not link.closed and budget.available
+                   and (server_budget.available or light)):
+                chunk = link.take_input(PARSE_CHUNK_BYTES)
+                t0 = clock()
+                self._parse(link, chunk, now)
+                spent = clock() - t0
+                budget.spend(spent)
+                server_budget.spend(spent)
+                link.stats.rx_parse_s += spent
+
+    def _parse(self, link, data: bytes, now: int) -> None:
         try:
             msgs = link.mav.parse_buffer(data)
         except Exception:
@@ -320,6 +374,8 @@ class MavlinkServer(Scheduler, FcMessages):
     # --- links ----------------------------------------------------------------------------
     def _setup_link(self, link) -> None:
         link.mav.srcSystem, link.mav.srcComponent = self.sysid, self.compid
+        if link.parse_budget is None:
+            link.parse_budget = ParseBudget(self.input_clock, LINK_PARSE_SHARE, LINK_PARSE_SHARE, LINK_PARSE_BURST_S)
         self.signing.setup_link(link)
         for mid, iv in self._defaults.items():
             self.set_interval(link, mid, iv)

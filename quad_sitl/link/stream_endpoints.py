@@ -111,7 +111,7 @@ class TcpIn(Endpoint):
         for link, conn in list(self.clients.items()):
             if ready is not None and conn.fileno() not in ready:
                 continue
-            data, alive = _stream_read(conn.recv)
+            data, alive = _stream_read(conn.recv, min(RX_BUDGET_BYTES, link.rx_room))
             if data:
                 out.append((link, data))
             if not alive:
@@ -195,7 +195,7 @@ class TcpOut(Endpoint):
             self._try_connect()
             if not self.connected:
                 return []
-        data, alive = _stream_read(self.sock.recv)
+        data, alive = _stream_read(self.sock.recv, min(RX_BUDGET_BYTES, self.link.rx_room))
         if not alive:
             self._disconnect()
         return [(self.link, data)] if data else []
@@ -241,7 +241,7 @@ class SerialPort(Endpoint):
     def poll(self, ready=None) -> list:
         if ready is not None and self.fd not in ready:
             return []
-        data, _alive = _stream_read(self._read)   # a serial port is never "closed" by the peer
+        data, _alive = _stream_read(self._read, min(RX_BUDGET_BYTES, self.link.rx_room))   # a serial port is never "closed" by the peer
         return [(self.link, data)] if data else []
 
     def flush(self) -> None:

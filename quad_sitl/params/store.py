@@ -213,6 +213,18 @@ class ParamStore:
         self._notify(changed)
         return checked
 
+    def set_volatile(self, name: str, value: object, source: str = "mavlink") -> float:
+        """Validate and store one value that is not persisted (e.g. an SRn_ rate a GCS asked for)."""
+        v = self.validate(name, value, source)
+        with self._lock:
+            changed = self.values[name] != v
+            if changed:
+                self.values[name] = v
+                self.version += 1
+        if changed:
+            self._notify([(name, v)])
+        return v
+
     def set_defaults(self, items, source: str = "defaults") -> list[tuple[str, float]]:
         """Replace defaults (like ArduPilot --defaults): saved values still win; not persisted."""
         pairs = list(items.items()) if isinstance(items, dict) else list(items)

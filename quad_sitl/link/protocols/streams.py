@@ -15,8 +15,6 @@ scheduled in sim time by the server and sent from its tick.
 
 from __future__ import annotations
 
-import inspect
-
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from mavlink_defs.streams import ALL_EXCEPT_PARAMS, BY_ID, MAV_DATA_STREAM_ALL, STREAMS, sr_param
@@ -107,33 +105,10 @@ class Streams(Protocol):
             self._mirror(sr_param(link.channel, s), hz)
 
     def _mirror(self, name: str, value: float) -> None:
-        """Write SRn_ without saving it (Copter does not persist stream rates).
-
-        Uses a non-persisting setter if the store has one (``set_volatile`` & co., or
-        ``set(..., save=False)``); otherwise the validated value goes straight into
-        ``params.values`` (not marked as set, so the next save does not write it).
-        """
-        params = self.server.params
-        setter = None
-        for attr in ("set_volatile", "set_nosave", "set_unsaved", "set_transient"):
-            if callable(getattr(params, attr, None)):
-                setter = getattr(params, attr)
-                break
-        else:
-            try:
-                if "save" in inspect.signature(params.set).parameters:
-                    setter = lambda n, v: params.set(n, v, save=False)  # noqa: E731
-            except (TypeError, ValueError, AttributeError):
-                pass
+        """Write SRn_ without saving it (Copter does not persist stream rates)."""
         self._mirroring = True
         try:
-            if setter is not None:
-                setter(name, value)
-            elif isinstance(getattr(params, "values", None), dict) and hasattr(params, "validate"):
-                v = params.validate(name, value, "mavlink")
-                if params.values.get(name) != v:
-                    params.values[name] = v
-                    params.version = getattr(params, "version", 0) + 1
+            self.server.params.set_volatile(name, value)
         except Exception:
             pass            # e.g. a rate above the SRn_ range (50): the link still uses it
         finally:
