@@ -67,7 +67,7 @@ def _recv_datagrams(sock, budget: ParseBudget | None):
     out, got = [], 0
     if budget is not None:
         budget.refill()
-    clock = time.thread_time
+    clock = time.perf_counter      # cheap; counts any preemption against the budget (the safe side)
     start = clock()
     while got < RX_BUDGET_BYTES and (budget is None or budget.available):
         try:

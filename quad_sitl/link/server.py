@@ -294,7 +294,7 @@ class MavlinkServer(Scheduler, FcMessages):
         pending = [link for link in self.links if link.rx_backlog]
         if not pending:
             return
-        clock = time.thread_time          # CPU time of this (the simulation's) thread
+        clock = time.perf_counter         # cheap; counts any preemption against the budget (the safe side)
         server_budget = self.parse_budget
         server_budget.refill()
         for link in pending:
