@@ -318,9 +318,9 @@ def test_hostile_mix_on_udp_and_tcp_leaves_speed_and_heartbeats_to_a_gcs_within_
             cpu, idle, spent = clock.cpu_s - cpu0, clock.idle_s - idle0, input_cpu_s() - in0
         assert sim_s / wall >= 0.9 * speedup, f"{sim_s / wall:.2f}x under attack, target {speedup}x"
         assert heartbeats >= 0.9 * sim_s - 1, f"{heartbeats} heartbeats in {sim_s:.1f} s of sim time"
-        # the bound itself, free of the machine's load: input costs at most ~9 % of the sim's own
-        # CPU time plus of the time the loop slept (5 % parsing, 2 % reading per UDP socket)
-        bound = 0.09 * (cpu + idle) + 0.02 + 0.005 * 2         # + the initial bursts
+        # the bound itself, free of the machine's load: input costs at most 9 % of the sim's own
+        # CPU time (5 % parsing, 2 % reading per UDP socket) and 3 % of the time the loop slept
+        bound = 0.09 * cpu + 0.03 * idle + 0.02 + 0.005 * 2     # + the initial bursts
         assert spent <= bound, f"input took {spent * 1e3:.1f} ms, bound {bound * 1e3:.1f} ms"
         out, _ = proc.communicate(timeout=30)
         sent = json.loads(out)

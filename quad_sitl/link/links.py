@@ -28,8 +28,10 @@ TX_QUEUE_MAX_BYTES = 262144  # per link; beyond it the oldest packets are droppe
 RX_BACKLOG_MAX_BYTES = 65536  # per link: input read but not parsed yet
 NOISY_MIN_ERRORS = 3         # rx errors in a 0.1 s (sim) window before a link can count as noisy ...
 NOISY_ERROR_RATIO = 0.25     # ... and more than this many per good packet (loopback GCS: 0; a bad serial line: a few %)
-LIGHT_BACKLOG_BYTES = 2048   # a link with no more input waiting is parsed even when the server's budget is spent
-LINK_PARSE_SHARE = 0.04      # of the sim's CPU time (and of its idle time) one link may spend being parsed
+LIGHT_BACKLOG_BYTES = 16384  # a clean link with no more input waiting (a 349-param upload is 13 KB) is
+                             # parsed even when the server's budget is spent
+IDLE_SHARE = 0.01            # of the loop's sleep that input handling may use on top of its CPU share
+LINK_PARSE_SHARE = 0.04      # of the sim's CPU time one link may spend being parsed
 LINK_PARSE_BURST_S = 0.02    # ... with bursts of this much (a 349-param upload is ~6 ms of parsing)
 
 

@@ -24,8 +24,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from quad_sitl.link.endpoints import open_endpoint
 from quad_sitl.link.fc_messages import FcMessages
-from quad_sitl.link.links import (LIGHT_BACKLOG_BYTES, LINK_PARSE_BURST_S, LINK_PARSE_SHARE, InputClock,
-                                  ParseBudget)
+from quad_sitl.link.links import (IDLE_SHARE, LIGHT_BACKLOG_BYTES, LINK_PARSE_BURST_S, LINK_PARSE_SHARE,
+                                  InputClock, ParseBudget)
 from quad_sitl.link.scheduler import TICK_US, Scheduler, msg_id, msg_name
 
 __all__ = ["MavlinkServer", "TICK_US", "msg_id", "msg_name"]
@@ -36,9 +36,9 @@ MAX_CHANNEL = 6             # SR0_..SR6_
 STATUSTEXT_LEN = 50
 STATUSTEXT_MAX = 200        # longer texts are cut (4 chunks)
 PARSE_CHUNK_BYTES = 1024    # input parsed per step (~0.5-1.3 ms at most) between budget checks
-PARSE_SHARE = 0.05          # of the sim's CPU (and idle) time all links together may spend being parsed ...
+PARSE_SHARE = 0.05          # of the sim's CPU time all links together may spend being parsed ...
 PARSE_BURST_S = 0.02        # ... with bursts of this much
-UDP_READ_SHARE = 0.02       # of the sim's CPU (and idle) time one UDP socket may spend in recvfrom
+UDP_READ_SHARE = 0.02       # of the sim's CPU time one UDP socket may spend in recvfrom
 UDP_READ_BURST_S = 0.005
 
 
@@ -82,13 +82,13 @@ class MavlinkServer(Scheduler, FcMessages):
         self._updaters = []
         self.signing = Signing(self, signing_key, require_signing)
         self.input_clock = InputClock()
-        self.parse_budget = ParseBudget(self.input_clock, PARSE_SHARE, PARSE_SHARE, PARSE_BURST_S)
+        self.parse_budget = ParseBudget(self.input_clock, PARSE_SHARE, IDLE_SHARE, PARSE_BURST_S)
         self.attach(sim)
         try:
             for i, spec in enumerate(endpoints):
                 ep = open_endpoint(spec, min(i, MAX_CHANNEL), self._on_link, self._on_link_closed,
                                    bind_host=bind_host)
-                ep.read_budget = ParseBudget(self.input_clock, UDP_READ_SHARE, UDP_READ_SHARE, UDP_READ_BURST_S)
+                ep.read_budget = ParseBudget(self.input_clock, UDP_READ_SHARE, IDLE_SHARE, UDP_READ_BURST_S)
                 self.endpoints.append(ep)
                 self._links = None
         except Exception:
@@ -375,7 +375,7 @@ class MavlinkServer(Scheduler, FcMessages):
     def _setup_link(self, link) -> None:
         link.mav.srcSystem, link.mav.srcComponent = self.sysid, self.compid
         if link.parse_budget is None:
-            link.parse_budget = ParseBudget(self.input_clock, LINK_PARSE_SHARE, LINK_PARSE_SHARE, LINK_PARSE_BURST_S)
+            link.parse_budget = ParseBudget(self.input_clock, LINK_PARSE_SHARE, IDLE_SHARE, LINK_PARSE_BURST_S)
         self.signing.setup_link(link)
         for mid, iv in self._defaults.items():
             self.set_interval(link, mid, iv)
