@@ -64,9 +64,7 @@ class SimThread:
             while not self._stop:
                 with self.lock:
                     self.sim.tick()
-                before = time.perf_counter()
                 pacer.pace(self.sim.time_us)
-                self.server.note_idle(time.perf_counter() - before)
         except BaseException as e:      # surfaced by the tests through st.error
             self.error = e
             raise

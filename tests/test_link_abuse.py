@@ -77,7 +77,7 @@ def request_all(p: Peer, hz: int):
 def test_silent_udp_peers_expire_and_new_ones_are_served(sim):
     server = MavlinkServer(sim, ["udpin:127.0.0.1:0"])
     ep = server.endpoints[0]
-    ep.peer_timeout_s = 0.4                 # 10 s in service; short here so the test is quick
+    ep.peer_timeout_s = 1.0                 # 10 s in service; short here so the test is quick
     port = ep.port
     gone = [Peer(port, 100 + i) for i in range(16)]
     try:
@@ -90,7 +90,7 @@ def test_silent_udp_peers_expire_and_new_ones_are_served(sim):
         late.send(heartbeat(late))
         ticks(sim, 10)
         assert ep.refused_peers == 1 and late.of_type("HEARTBEAT") == []
-        end = time.monotonic() + 1.0        # the 16 stay silent for longer than the timeout
+        end = time.monotonic() + 2.5        # the 16 stay silent for longer than the timeout
         while time.monotonic() < end:
             ticks(sim, 40)
         assert server.links == [] and ep.expired_peers == 16

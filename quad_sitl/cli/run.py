@@ -14,7 +14,6 @@ import argparse
 import math
 import signal
 import sys
-import time
 from pathlib import Path
 
 from quad_sitl.errors import EXIT_BAD_INPUT, EXIT_OK, InputError
@@ -190,9 +189,7 @@ class Runner:
             while self.stop_reason is None:
                 sim = self.sim
                 sim.tick()
-                before = time.perf_counter()
                 self.pacer.pace(sim.time_us)
-                self.server.note_idle(time.perf_counter() - before)   # slack the links may use for input
                 if self.server.reboot_requested:
                     self.reboot()
                     end_us = None if end_us is None else max(end_us - sim.time_us, 0)

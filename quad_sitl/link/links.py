@@ -30,30 +30,30 @@ NOISY_MIN_ERRORS = 3         # rx errors in a 0.1 s (sim) window before a link c
 NOISY_ERROR_RATIO = 0.25     # ... and more than this many per good packet (loopback GCS: 0; a bad serial line: a few %)
 LIGHT_BACKLOG_BYTES = 16384  # a clean link with no more input waiting (a 349-param upload is 13 KB) is
                              # parsed even when the server's budget is spent
-IDLE_SHARE = 0.01            # of the loop's sleep that input handling may use on top of its CPU share
+IDLE_SHARE = 0.01            # of the sim thread's off-CPU time input handling may use on top of its CPU share
 LINK_PARSE_SHARE = 0.04      # of the sim's CPU time one link may spend being parsed
 LINK_PARSE_BURST_S = 0.02    # ... with bursts of this much (a 349-param upload is ~6 ms of parsing)
 
 
 class InputClock:
     """What input handling may be paid from: the CPU time the simulation thread used and the
-    time the run loop slept to keep --speedup (``note_idle``). Advanced once per tick, from the
-    simulation thread; time the OS did not give us counts as neither."""
+    wall time it spent off the CPU (sleeping to keep --speedup, or waiting for a busy machine:
+    that is why only a small share of it is ever used). Advanced once per tick, from the
+    simulation thread."""
 
-    __slots__ = ("cpu_s", "idle_s", "_last_cpu")
+    __slots__ = ("cpu_s", "idle_s", "_last")
 
     def __init__(self):
         self.cpu_s = self.idle_s = 0.0
-        self._last_cpu = None
+        self._last = None
 
     def tick(self) -> None:
-        cpu = time.thread_time()
-        if self._last_cpu is not None and cpu > self._last_cpu:
-            self.cpu_s += cpu - self._last_cpu
-        self._last_cpu = cpu
-
-    def note_idle(self, seconds: float) -> None:
-        self.idle_s += max(0.0, seconds)
+        wall, cpu = time.perf_counter(), time.thread_time()
+        if self._last is not None:
+            d_cpu = max(0.0, cpu - self._last[1])
+            self.cpu_s += d_cpu
+            self.idle_s += max(0.0, (wall - self._last[0]) - d_cpu)
+        self._last = (wall, cpu)
 
 
 class ParseBudget:

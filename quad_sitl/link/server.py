@@ -234,10 +234,6 @@ class MavlinkServer(Scheduler, FcMessages):
             self._fd_versions = None
             return set()
 
-    def note_idle(self, seconds: float) -> None:
-        """The run loop slept this long to keep --speedup: input handling may use a share of it."""
-        self.input_clock.note_idle(seconds)
-
     def tick(self, sim=None) -> None:
         now = self.sim.time_us
         self.input_clock.tick()
@@ -307,21 +303,22 @@ class MavlinkServer(Scheduler, FcMessages):
                    and (server_budget.available or light)):
                 chunk = link.take_input(PARSE_CHUNK_BYTES)
                 t0 = clock()
-                self._parse(link, chunk, now)
-                spent = clock() - t0
+                msgs = self._parse(link, chunk)
+                spent = clock() - t0      # the handlers are not charged: a burst read's reply is the GCS's due
                 budget.spend(spent)
                 server_budget.spend(spent)
                 link.stats.rx_parse_s += spent
+                for msg in msgs:
+                    self._on_message(link, msg, now)
 
-    def _parse(self, link, data: bytes, now: int) -> None:
+    @staticmethod
+    def _parse(link, data: bytes) -> list:
         try:
-            msgs = link.mav.parse_buffer(data)
+            return link.mav.parse_buffer(data) or []
         except Exception:
             link.stats.error("parse_exception")
             link.reset_parser()
-            return
-        for msg in msgs or ():
-            self._on_message(link, msg, now)
+            return []
 
     def _on_message(self, link, msg, now: int) -> None:
         t = msg.get_type()
