@@ -198,7 +198,7 @@ def test_motor_commands_rebuilt_from_rate_match_rcou_and_improve_the_fit(rate_lo
 
     ld = load_log(rate_log)
     info = ld.pwm_info
-    assert info["source"] == "RATE+mixer" and info["logged_rate_hz"] == pytest.approx(10.0, abs=0.1)
+    assert info["source"] == "RATE" and info["logged_rate_hz"] == pytest.approx(10.0, abs=0.1)
     assert ld.rates["RCOU"] == pytest.approx(400.0, abs=1.0)
     # at the 10 Hz RCOU stamps: measured 2.0-2.1 us RMS, 95 % within 1 us (PWM is whole us)
     assert info["rebuild_checked"] > 150 and info["rebuild_rms_us"] < 4.0 and info["rebuild_p95_us"] <= 1.5
@@ -218,3 +218,100 @@ def test_a_rate_log_at_10_hz_says_why_the_commands_are_not_rebuilt():
     ld = load_log(real(LOG_364))
     assert ld.pwm_info["source"] == "RCOU"
     assert ld.pwm_info["why"] == "RCOU at 10 Hz and RATE at 10 Hz: the motor commands cannot be rebuilt above 10 Hz"
+
+
+# --- 6. what the rates can identify ---------------------------------------------------------------------
+def test_effects_the_rates_cannot_identify_are_named_and_never_fitted():
+    from quad_sitl.analysis.diagnose import diagnose
+
+    ld = load_log(real(LOG_364))         # IMU 25 Hz, RCOU and RATE 10 Hz
+    out = diagnose(ld, str(ROOT / "examples" / "models" / "thesis_model.toml"))   # no effects: all candidates
+    ident = out["identifiability"]
+    assert not ident["motor_lag"]["identifiable"] and "well above 50 Hz" in ident["motor_lag"]["why"]
+    assert not ident["gyroscopic"]["identifiable"] and "IMU at 25 Hz" in ident["gyroscopic"]["why"]
+    for name in ("torque_scale", "cg_offset"):       # only angular-acceleration channels
+        assert not ident[name]["identifiable"] and "cannot resolve the angular accelerations" in ident[name]["why"]
+        assert name in out["skipped"] and name not in [r["effect"] for r in out["ranking"]]
+    assert ident["thrust_scale"]["identifiable"] and ident["thrust_scale"]["channels_used"] == ["acc_z"]
+    assert ident["thrust_scale"]["channels_unresolved"] == ["gyr_dot_x", "gyr_dot_y"]
+    for r in out["ranking"]:              # no fit used an unresolved channel
+        if "channels_changed" in r:
+            assert not set(r["channels_changed"]) & {"gyr_dot_x", "gyr_dot_y", "gyr_dot_z"}, r["effect"]
+    assert not out["accepted"]
+    assert any(w.startswith("channels gyr_dot_x, gyr_dot_y, gyr_dot_z are not fitted") for w in out["warnings"])
+
+
+def test_a_400_hz_rate_log_can_identify_motor_lag(rate_log):
+    ld = load_log(rate_log)
+    assert ld.channel_limits() == {}
+    ident = ld.identifiability({"motor_lag": ("gyr_dot_x",), "gyroscopic": ("gyr_dot_x",)})
+    assert ident["motor_lag"]["identifiable"] and ident["gyroscopic"]["identifiable"]
+    assert ld.esc_rpm is None and "0 RPM while the motors run" in ld.esc_rpm_note   # SITL JSON frame
+    assert ld.rates["ESC1"] == pytest.approx(100.0, abs=1.0)
+
+
+def test_fit_refuses_an_effect_the_log_cannot_identify():
+    from quad_sitl.analysis.fit import fit_effect
+    from quad_sitl.errors import InputError
+
+    with pytest.raises(InputError, match=r"--effect: got 'motor_lag', expected an effect this log can identify"):
+        fit_effect(load_log(real(LOG_364)), None, "motor_lag")
+
+
+# --- 8. the wrong-vehicle warning ------------------------------------------------------------------------
+def test_compare_warns_when_the_log_is_another_vehicle():
+    from quad_sitl.analysis.compare import compare
+
+    out = compare(real(LOG_364))
+    (w,) = [w for w in out["warnings"] if w.startswith("this log looks like another vehicle")]
+    # measured: hover at 39 % of 1094..1934 us (1420 us) vs 59 % for the thesis model; acc_z -4.47
+    assert "hovers at 39 % of the PWM range" in w and "needs 59 %" in w
+    assert "acc_z is off by -4.4" in w and "quad-sitl model init LOG" in w and "--model" in w
+
+
+def test_no_wrong_vehicle_warning_on_the_models_own_vehicle(tmp_path):
+    from quad_sitl.analysis.compare import compare
+    from quad_sitl.scenario.runner import Scenario
+
+    doc = {"name": "hover", "duration_s": 16.0, "seed": 2, "params": {"LOG_BITMASK": 442367},
+           "timeline": [{"at_s": 0.5, "mode": "ALT_HOLD"}, {"at_s": 2.0, "action": "arm"},
+                        {"at_s": 3.0, "action": "rc", "channel": 3, "pwm": 1800},
+                        {"action": "wait", "until": "altitude", "above_m": 2.0, "timeout_s": 15.0},
+                        {"action": "rc", "channel": 3, "pwm": 1500}]}
+    log = Scenario.from_dict(doc, "hover.toml", tmp_path).run(log_dir=tmp_path).log_path
+    out = compare(log)
+    assert not any("another vehicle" in w for w in out["warnings"]), out["warnings"]
+    assert abs(out["channels"]["acc_z"]["bias"]) < 0.3
+
+
+# --- 9. every real log through the CLI -------------------------------------------------------------------
+REAL_LOGS = sorted(p.name for p in REAL.glob("*") if p.suffix.lower() == ".bin") if REAL.is_dir() else []
+
+
+@pytest.mark.parametrize("name", REAL_LOGS or ["(none)"])
+def test_every_real_log_gives_a_result_or_a_one_line_reason(name, tmp_path, capsys):
+    """compare (with its report), diagnose and fit: exit 0, or 2 with one `error:` line; never a
+    traceback or a numpy / Runtime warning."""
+    import warnings
+
+    from quad_sitl.cli import main as cli_main
+
+    path = real(name)
+    runs = (["model", "compare", path, "--report", tmp_path / "report"], ["model", "compare", path, "--json"],
+            ["model", "diagnose", path, "--json"],
+            ["model", "fit", path, "--effect", "thrust_scale", "--out", tmp_path / "fit.toml"])
+    for argv in runs:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            rc = cli_main.main([str(a) for a in argv])
+        out, err = capsys.readouterr()
+        what = f"{' '.join(map(str, argv[:2]))} {name}"
+        assert not caught, (what, [str(w.message) for w in caught])
+        assert "Traceback" not in err and "Warning" not in err, (what, err)
+        assert rc in (0, 2), (what, rc, err)
+        if rc == 2:
+            lines = err.strip().splitlines()
+            assert len(lines) == 1 and lines[0].startswith("error: "), (what, err)
+        elif "--json" in argv:
+            import json
+            json.loads(out)

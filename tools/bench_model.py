@@ -74,20 +74,29 @@ def _run_diagnose(ld, model):
     return None if fn is None else fn(ld, model)
 
 
-def analyse(log: str) -> dict:
-    """Child process: time each step; peak memory is read by the parent. One core: the
-    process is pinned to one CPU and BLAS to one thread (set in the parent's env)."""
+def child_read(log: str):
+    """A child process's first steps: pinned to one CPU (BLAS to one thread: the parent's env),
+    the model tools imported and the log read, each timed. Returns (ld, times, t0)."""
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     times = {}
     t0 = time.perf_counter()
-    from quad_sitl.analysis.compare import compare
+    import quad_sitl.analysis.compare  # noqa: F401
+    import quad_sitl.analysis.diagnose  # noqa: F401
     from quad_sitl.analysis.logdata import load_log
-    from quad_sitl.analysis.model import load_model
     times["import_s"] = time.perf_counter() - t0
     t = time.perf_counter()
     ld = load_log(log)
     times["read_s"] = time.perf_counter() - t
+    return ld, times, t0
+
+
+def analyse(log: str) -> dict:
+    """Child process: time each step; peak memory is read by the parent."""
+    from quad_sitl.analysis.compare import compare
+    from quad_sitl.analysis.model import load_model
+
+    ld, times, t0 = child_read(log)
     model = load_model(THESIS_MODEL)
     t = time.perf_counter()
     r = compare(ld, model=model)

@@ -277,6 +277,12 @@ def run_compare(log, model=None, baseline=None, level: str = "accel", k_s: float
         label = "model" if i == 0 else "baseline"
         step(f"{level}: {label}", 0.0)
         evs.append(evaluate(ld, m, level, k_s, progress=lambda f, lb=label: step(f"replay: {lb}", f)))
+    if level == "accel":      # the model's mean vertical-acceleration error in flight
+        ev = evs[0]
+        r = (ev.measured["acc_z"] - ev.predicted["acc_z"])[ev.used]
+        if len(r):
+            warnings = [w for w in warnings if not w.startswith("this log looks like another vehicle")]
+            warnings += [w for w in mdl.wrong_vehicle(ld, float(np.mean(r))) if w not in warnings]
     main = summarize(evs[0], ld)
     for ch, m in main["channels"].items():
         if m.get("low_signal"):

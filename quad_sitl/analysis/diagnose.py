@@ -304,8 +304,19 @@ def diagnose(log, model=None, progress: bool = False, candidates=None, max_accep
         if needs and not any(x in model.effects for x in needs):
             skipped[n] = f"acts only through {' or '.join(needs)}, which the model lacks"
             names.remove(n)
+    ident = ld.identifiability({n: REGISTRY[n].channels for n in names})
+    for n in list(names):
+        if not ident[n]["identifiable"]:
+            skipped[n] = "not identifiable from this log: " + ident[n]["why"]
+            names.remove(n)
     warnings = model.check_log(ld) + ld.rate_warnings("accel", names)
+    limits = ld.channel_limits()
+    if limits:
+        warnings.append(f"channels {', '.join(limits)} are not fitted: {next(iter(limits.values()))}")
     data = FitData(ld, model)
+    k = CHANNELS.index("acc_z")
+    warnings = [w for w in warnings if not w.startswith("this log looks like another vehicle")] + model.wrong_vehicle(
+        ld, float(np.mean(data.low.r0[:, k])))
     current = model
     accepted: list[dict] = []
     latest: dict[str, dict] = {}
@@ -401,5 +412,6 @@ def diagnose(log, model=None, progress: bool = False, candidates=None, max_accep
             "not_separable": [p["effects"] for p in pairs.values()],
             "not_separable_detail": list(pairs.values()), "unexplained": unexplained,
             "accepted": [a["effect"] for a in accepted], "summary": summary, "skipped": skipped,
+            "identifiability": ident, "rates": ld.rates, "motor_commands": ld.pwm_info,
             "warnings": warnings, "rules": {"delta_bic_gt": ACCEPT_DBIC, "error_drop_gt": ACCEPT_DROP,
                                             "not_pinned": True, "folds": K_FOLDS, "soft_l1_f_scale": F_SCALE}}

@@ -208,8 +208,12 @@ def fit_on_grid(grid: Grid, model: Model, name: str, start: dict | None = None, 
         ch = np.flatnonzero(size > 1e-4 * max(size.max(), 1e-300))   # not touchdown smear
         seed = j_all[:, ch].reshape(-1, len(free)) if len(ch) else None
         seed_exact = True
+    if not grid.resolved[ch].all():      # a channel the log cannot resolve never informs a fit
+        keep = grid.resolved[ch]
+        seed = None if seed is None else seed.reshape(len(grid.rows), len(ch), -1)[:, keep].reshape(-1, len(free))
+        ch = ch[keep]
     if len(ch) == 0:
-        ch = np.arange(6)
+        ch = np.flatnonzero(grid.resolved)
         seed = None
     scale = grid.scale[ch]
 
@@ -286,7 +290,7 @@ def fit_on_grid(grid: Grid, model: Model, name: str, start: dict | None = None, 
         b = -(fr[train] * swr[train]).ravel()
         step = np.clip(x + np.linalg.lstsq(a, b, rcond=None)[0], lb, ub) - x
         h1[ch] += np.sum(((fr[fold] + jr[fold] @ step) * scale) ** 2, 0)
-    own = np.array([c in REGISTRY[name].channels for c in CHANNELS])
+    own = np.array([c in REGISTRY[name].channels for c in CHANNELS]) & grid.resolved
     drop_c = 1.0 - np.sqrt(h1 / np.maximum(h0, 1e-300))
     drop = 1.0 - math.sqrt(np.sum((wn * h1)[own]) / max(np.sum((wn * h0)[own]), 1e-300))
     tol = 1e-3 * (ub - lb)
@@ -343,6 +347,9 @@ def fit_effect(log, model, effect_name: str, data: FitData | None = None) -> dic
     if needs and not any(n in base.effects for n in needs):
         raise InputError("--effect", None, effect_name, f"a model with one of {', '.join(needs)} "
                          f"({effect_name} acts only through them)")
+    why = ld.effect_limit(effect_name, REGISTRY[effect_name].channels)
+    if why:
+        raise InputError(ld.path, "--effect", effect_name, f"an effect this log can identify ({effect_name} {why})")
     warnings = base.check_log(ld) + ld.rate_warnings("accel", [effect_name])
     if effect_name in SPECTRAL:
         from quad_sitl.analysis.diagnose import fit_vibration

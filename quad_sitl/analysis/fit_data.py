@@ -143,6 +143,8 @@ class Grid:
                              "ground or the log is too short to fit anything)")
         meas = measured(self.ld)
         self.meas = np.column_stack([meas[c] for c in CHANNELS])[self.rows]
+        limits = ld.channel_limits()       # channels the log's rates cannot resolve: never fitted
+        self.resolved = np.array([c not in limits for c in CHANNELS])
         self.folds = np.array_split(np.arange(len(self.rows)), K_FOLDS)
         self.r0 = self.meas - self.pred(model)
         self.scale = np.maximum(1.4826 * np.median(np.abs(self.r0 - np.median(self.r0, 0)), 0), 1e-9)

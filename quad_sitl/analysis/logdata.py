@@ -48,6 +48,7 @@ LEVEL_WANTS = {"accel": ("BAT|CURR", "XKF1|NKF1|POS|GPS"), "kstep": ("BAT|CURR",
 EFFECT_NEEDS = {"motor_lag": ("RCOU", "IMU"), "battery_sag": ("BAT",), "ground_effect": ("height",),
                 "rotor_drag": ("velocity",), "parasitic_drag": ("velocity",), "wind": ("velocity",),
                 "tether": ("velocity", "position"), "gyroscopic": ("RCOU", "IMU")}
+CMD_RESOLVE_HZ = 50.0   # motor commands slower than this cannot resolve the angular accelerations
 RFND_LOW, RFND_GOOD = 2, 4     # RFND.Stat: OutOfRangeLow, Good (AP_RangeFinder::Status)
 FAST_HZ = 50.0          # "well above 50 Hz": lag/gyroscopic need RCOU and IMU faster than this
 MAX_GRID_HZ = 400.0
@@ -157,6 +158,11 @@ def _read(path: Path, decode: str):
         with _quiet():
             cols = (_decode_bulk if decode == "bulk" else _decode_dfreader)(dfr, mtype, offs)
         cols["_ofs"] = offs
+        if name == "ESC" and "Instance" in cols and "TimeUS" in cols:   # one per motor: ESC1..ESC4
+            for motor in range(1, 5):
+                sel = cols["Instance"] == motor - 1
+                if sel.any():
+                    raw[f"ESC{motor}"] = {k: v[sel] for k, v in cols.items()} | {"t_s": cols["TimeUS"][sel] * 1e-6}
         if inst is not None and inst in cols:
             cols = {k: v[cols[inst] == 0] for k, v in cols.items()}
         for old, new in RENAME.get(name, {}).items():
@@ -339,6 +345,7 @@ class LogData:
         self.param_history = param_history or {}    # {name: [(t_s, value), ...]} if it changed
         self.imu_batch = imu_batch or {"acc": [], "gyr": []}   # ISBH/ISBD segments, see _batch_sampler
         self.pwm_info = pwm_info or {"source": "RCOU" if "RCOU" in raw else None}   # motor_rebuild
+        self.pwm_source = self.pwm_info        # (the same, by the name model init reads)
         self.truncated_at = truncated
         self.file_bytes = file_bytes
         self.messages_present = tuple(sorted(raw) + (["PARM"] if params else []))
@@ -408,8 +415,25 @@ class LogData:
         self.battery_source = next((m for m in ("BAT", "CURR") if self.has(m)), None)   # CURR: 3.x
         self.voltage_v = self.grid(self.battery_source, "Volt") if self.battery_source else None
         self.current_a = self.grid(self.battery_source, "Curr") if self.battery_source else None
+        self.esc_rpm, self.esc_rpm_note = self._esc_rpm()
         self.vel_ned, self.pos_ned, self.state_source = self._nav()
         self.height_agl_m, self.height_source = self._height()
+
+    def _esc_rpm(self):
+        """ESC telemetry RPM per motor (ESC records, ~100 Hz in 4.x) on the grid, (N, 4); None with
+        the reason when the log lacks it for a motor or reports no RPM while the motors run."""
+        have = [m for m in range(1, 5) if self.has(f"ESC{m}") and "RPM" in self.raw[f"ESC{m}"]]
+        if not have:
+            return None, "no ESC telemetry"
+        if len(have) < 4:
+            return None, f"ESC telemetry for motors {have} only"
+        rpm = np.column_stack([self.grid(f"ESC{m}", "RPM") for m in range(1, 5)])
+        spinning = self.pwm is not None and self.pwm_range_us is not None and np.any(
+            self.pwm.min(axis=1) > self.pwm_range_us[0] + 0.2 * (self.pwm_range_us[1] - self.pwm_range_us[0]))
+        if spinning and not np.any(rpm > 0):
+            return None, "ESC telemetry reports 0 RPM while the motors run (no RPM sensing, e.g. SITL's JSON frame)"
+        hz = min(self.rates.get(f"ESC{m}", 0.0) for m in range(1, 5))
+        return rpm, f"ESC telemetry RPM at {hz:g} Hz"
 
     def _nav(self):
         for ekf in ("XKF1", "NKF1"):
@@ -526,6 +550,52 @@ class LogData:
                     out.append(f"{name} needs the battery voltage (BAT, or CURR in 3.x); this log has none")
         return list(dict.fromkeys(out))
 
+    # --- what the log's rates can resolve -------------------------------------------------------
+    def _commands(self) -> str:
+        info = self.pwm_info or {}
+        hz = self.rates.get("RCOU", 0.0)
+        if info.get("source") == "RATE":
+            return f"motor commands at {hz:g} Hz (rebuilt from RATE)"
+        return info.get("why") or f"motor commands at {hz:g} Hz (RCOU)"
+
+    def channel_limits(self) -> dict[str, str]:
+        """Channels the log cannot resolve, with why: the angular accelerations follow the motor
+        commands within tens of ms, which commands logged slower than CMD_RESOLVE_HZ alias."""
+        hz = self.rates.get("RCOU", 0.0)
+        if hz >= CMD_RESOLVE_HZ:
+            return {}
+        why = f"{self._commands()}; slower than {CMD_RESOLVE_HZ:g} Hz they cannot resolve the angular accelerations"
+        return {ch: why for ch in ("gyr_dot_x", "gyr_dot_y", "gyr_dot_z")}
+
+    def effect_limit(self, name: str, channels=()) -> str | None:
+        """Why effect ``name`` (acting on ``channels``) cannot be identified from this log, or None."""
+        if name in ("motor_lag", "gyroscopic"):
+            cmd, imu = self.rates.get("RCOU", 0.0), self.rates.get("IMU", 0.0)
+            if min(cmd, imu) < 2 * FAST_HZ:
+                return (f"{name} needs motor commands and IMU well above {FAST_HZ:g} Hz; this log has "
+                        f"{self._commands()} and IMU at {imu:g} Hz")
+        if name == "battery_sag" and self.voltage_v is None:
+            return "needs the battery voltage (BAT, or CURR in 3.x); this log has none"
+        if "height" in EFFECT_NEEDS.get(name, ()) and self.height_source in (None, "BARO"):
+            return f"needs a reliable height above ground (RFND or EKF); this log has {self.height_source or 'none'}"
+        if any(x in EFFECT_NEEDS.get(name, ()) for x in ("velocity", "position")) and self.vel_ned is None:
+            return "needs the velocity (XKF1, NKF1 or GPS); this log has none"
+        limits = self.channel_limits()
+        if channels and all(c in limits for c in channels):
+            return f"acts only on {', '.join(channels)}: " + limits[channels[0]]
+        return None
+
+    def identifiability(self, effects: dict) -> dict:
+        """Per effect ({name: channels}): identifiable or not and why, and the channels used."""
+        limits = self.channel_limits()
+        out = {}
+        for name, channels in effects.items():
+            why = self.effect_limit(name, channels)
+            used = [c for c in channels if c not in limits]
+            out[name] = {"identifiable": why is None, "why": why or "", "channels_used": used,
+                         "channels_unresolved": [c for c in channels if c in limits]}
+        return out
+
     # --- helpers for the model code --------------------------------------------------------
     def deriv(self, x: np.ndarray) -> np.ndarray:
         """The same Savitzky-Golay derivative as gyro_dot (apply it to model outputs too)."""
@@ -552,7 +622,7 @@ class LogData:
                 "messages_present": list(self.messages_present), "truncated_at": self.truncated_at,
                 "height_source": self.height_source, "state_source": self.state_source,
                 "rfnd_offset_m": self.rfnd_offset_m, "imu_batch": self.batch_summary(),
-                "motor_commands": self.pwm_info,
+                "motor_commands": self.pwm_info, "esc_rpm": self.esc_rpm_note,
                 "pwm_range_us": list(self.pwm_range_us) if self.pwm_range_us else None,
                 "pwm_range_source": self.pwm_range_source}
 

@@ -138,6 +138,7 @@ class Model:
             raise InputError(ld.path, "frame", what, f"the model's motor layout {self.vehicle.frame} "
                              f"({self.path}): give --model a model of this vehicle, with frame_layout = "
                              f'"{layout}" (quad-sitl model init LOG makes one)')
+        out += self.wrong_vehicle(ld)
         rng = ld.pwm_range_us
         if rng is not None:
             model_rng = (self.vehicle.values["pwm_min_us"], self.vehicle.values["pwm_max_us"])
@@ -146,6 +147,34 @@ class Model:
                            f"{ld.pwm_range_source}: RCOU is mapped with the log's range (the ESCs are "
                            "calibrated to it)")
         return out
+
+    def hover_command(self) -> float:
+        """The ESC command (fraction of the PWM range) at which this model's four rotors carry
+        its weight: the inverse of omega_cmd_array's map."""
+        v = self.vehicle
+        ratio = v.mass_kg * v.gravity_m_s2 / (4.0 * v.thrust_coeff * v.omega_max_rad_s ** 2)   # T / Tmax
+        e = v.thrust_expo
+        live = ratio if e == 0.0 else (-(1.0 - e) + math.sqrt((1.0 - e) ** 2 + 4.0 * e * ratio)) / (2.0 * e)
+        return v.cmd_min + (1.0 - v.cmd_min) * live
+
+    def wrong_vehicle(self, ld, acc_z_bias_m_s2: float | None = None) -> list[str]:
+        """One warning when the log is clearly from another vehicle than this model: its hover
+        command (the logged PWM in steady hover, else MOT_THST_HOVER through the log's thrust
+        curve) is far from the command this model needs to hover, or (after an evaluation) the
+        model's vertical acceleration is biased in hover."""
+        signs = []
+        want = self.hover_command()
+        got, how = hover_command_of_log(ld)
+        if got is not None and abs(got - want) > WRONG_HOVER_CMD:
+            signs.append(f"it hovers at {100 * got:.0f} % of the PWM range ({how}) where model {self.name} "
+                         f"needs {100 * want:.0f} %")
+        if acc_z_bias_m_s2 is not None and abs(acc_z_bias_m_s2) > WRONG_ACC_Z_BIAS:
+            signs.append(f"the model's acc_z is off by {acc_z_bias_m_s2:+.2f} m/s^2 on average in flight "
+                         f"({'too little' if acc_z_bias_m_s2 < 0 else 'too much'} thrust)")
+        if not signs:
+            return []
+        return [f"this log looks like another vehicle than model {self.name}: " + "; ".join(signs)
+                + ". Make this vehicle's model with `quad-sitl model init LOG --out MY.toml` and pass it with --model"]
 
     # --- the array pipeline -------------------------------------------------------------------
     def snapshot(self, ld) -> PlantSnapshot:
@@ -291,6 +320,31 @@ def log_frame(ld) -> tuple[str | None, str]:
         raise InputError(ld.path, "FRAME_TYPE", what, "a quad X (1) or plus (0) frame: the model tools have "
                          "those two motor layouts only, no --model can read this one")
     return QUAD_LAYOUTS[int(ftype)], what
+
+
+WRONG_HOVER_CMD = 0.10     # hover command differences beyond this share of the PWM range
+WRONG_ACC_Z_BIAS = 1.0     # m/s^2 (10 % of g) of mean acc_z residual in flight
+
+
+def hover_command_of_log(ld) -> tuple[float | None, str]:
+    """The log's hover command as a fraction of its PWM range: the median mean PWM of steady,
+    level, airborne samples (>= 2 s of them), else MOT_THST_HOVER through the log's own thrust
+    linearisation (fc.thrust_linear) and MOT_SPIN_MIN/MAX; (None, why) without either."""
+    from quad_sitl.fc.thrust_linear import ThrustLinearization
+
+    rng = ld.pwm_range_us or (1000.0, 2000.0)
+    if ld.pwm is not None and ld.roll is not None:
+        steady = ~ground_mask(ld) & (np.abs(ld.roll) < 0.1) & (np.abs(ld.pitch) < 0.1)
+        if ld.vel_ned is not None:
+            steady &= np.abs(ld.vel_ned[:, 2]) < 0.3
+        if steady.sum() * ld.dt_s >= 2.0:
+            pwm = float(np.median(ld.pwm[steady].mean(axis=1)))
+            return (pwm - rng[0]) / (rng[1] - rng[0]), f"median PWM {pwm:.0f} us in {steady.sum() * ld.dt_s:.0f} s of hover"
+    p = ld.params
+    if "MOT_THST_HOVER" in p:
+        tl = ThrustLinearization(p.get("MOT_THST_EXPO", 0.65), p.get("MOT_SPIN_MIN", 0.15), p.get("MOT_SPIN_MAX", 0.95))
+        return tl.thrust_to_actuator(p["MOT_THST_HOVER"]), f"MOT_THST_HOVER {p['MOT_THST_HOVER']:.3f}"
+    return None, "no hover and no MOT_THST_HOVER"
 
 
 def ins_filter_hz(ld, name: str) -> float:

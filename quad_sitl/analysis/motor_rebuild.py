@@ -82,7 +82,8 @@ def rebuild_rcou(raw: dict, params: dict, frame: str | None) -> tuple[dict, dict
     if frame is None or "MOT_SPIN_MIN" not in params:
         info["why"] = "the log's frame or MOT_ parameters are missing: the mixer cannot be rebuilt"
         return raw, info
-    store, _ = log_param_store(params)
+    lo, hi = pwm_output_range(params.get)          # 3.x flew MOT_PWM_MIN/MAX = 0 on RC3's range
+    store, _ = log_param_store(dict(params, MOT_PWM_MIN=lo, MOT_PWM_MAX=hi))
     motors = MotorsMatrix(store, frame)
     t = rate["t_s"]
     sel = (t >= rcou["t_s"][0]) & (t <= rcou["t_s"][-1])
@@ -94,7 +95,6 @@ def rebuild_rcou(raw: dict, params: dict, frame: str | None) -> tuple[dict, dict
                else hover + (1.0 - hover) * at("ThLimit"))
     pwm = motors.mix_series(rate["ROut"][sel], rate["POut"][sel], rate["YOut"][sel], rate["AOut"][sel],
                             at("ThrAvMx"), thr_max, at("LiftMax"), at("BatVolt"), air_density_ratio(raw, t))
-    lo, hi = pwm_output_range(params.get)
     logged = np.column_stack([rcou[f"C{i}"] for i in range(1, 5)])
     idx = np.clip(np.searchsorted(rcou["t_s"], t - 1e-7, side="right") - 1, 0, len(rcou["t_s"]) - 1)
     held = logged[idx]
@@ -112,12 +112,14 @@ def rebuild_rcou(raw: dict, params: dict, frame: str | None) -> tuple[dict, dict
     limit = max(AGREE_US, AGREE_FRAC * (hi - lo))
     info.update(rebuild_rms_us=round(rms, 2), rebuild_p95_us=round(float(np.percentile(np.abs(err), 95)), 2),
                 rebuild_checked=int(ok.sum()))
-    if rms > limit:
+    if rms > limit:     # (the RCOU stamps in flight; ground and spool-up hold the logged RCOU)
         info["why"] = (f"the mixer rebuilt from RATE differs from the logged RCOU by {rms:.1f} us RMS "
                        f"(> {limit:.1f} us): RCOU at {hz_rcou:.3g} Hz is used as logged")
         return raw, info
     out = dict(raw)
     out["RCOU_LOGGED"] = rcou
     out["RCOU"] = dict({f"C{i + 1}": pwm[:, i] for i in range(4)}, t_s=t, TimeUS=t * 1e6)
-    info.update(source="RATE+mixer", rate_hz=round(hz_rate, 2), logged_rate_hz=round(hz_rcou, 2))
+    info.update(source="RATE", rate_hz=round(hz_rate, 2), logged_rate_hz=round(hz_rcou, 2),
+                rcou_samples=int(len(logged)), rcou_matched=int(np.sum(np.abs(err).max(axis=1) <= limit)),
+                share_rebuilt=round(float(flying.mean()), 4), rms_us_at_matched_rcou=round(rms, 2))
     return out, info
