@@ -315,3 +315,14 @@ def test_every_real_log_gives_a_result_or_a_one_line_reason(name, tmp_path, caps
         elif "--json" in argv:
             import json
             json.loads(out)
+
+
+def test_a_real_log_cut_after_a_few_records_is_refused_in_one_line(tmp_path):
+    from quad_sitl.analysis.compare import compare
+    from quad_sitl.errors import InputError
+
+    cut = tmp_path / "cut.bin"
+    cut.write_bytes(real(LOG_462).read_bytes()[:49635])    # 2 IMU records: the derivative needs 5
+    with pytest.raises(InputError, match=r"got '1 samples \(0\.00 s\) where IMU, ATT, RCOU overlap', "
+                                         r"expected a log with more than 5 samples"):
+        compare(cut)

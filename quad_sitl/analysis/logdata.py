@@ -368,6 +368,13 @@ class LogData:
         if rate_hz is None and len(tb) > 2 and np.all(np.abs(np.diff(tb) * hz - 1.0) < 0.05):
             self.t_s = tb.copy()     # regular IMU timing: use its own stamps (exact samples)
         self.sg_window = _odd(round(SG_WINDOW_S * self.rate_hz))
+        if len(self.t_s) <= self.sg_window:     # too short for the derivative (a log cut early)
+            span = float(t1 - t0) if t1 > t0 else 0.0
+            lack = [m for m in ("IMU", "ATT", "RCOU") if m not in raw]
+            raise InputError(path, None, f"{len(self.t_s)} samples ({span:.2f} s) where "
+                             + ", ".join(m for m in ("IMU", "ATT", "RCOU") if m in raw) + " overlap"
+                             + (f", no {' or '.join(lack)} records" if lack else ""),
+                             f"a log with more than {self.sg_window} samples of IMU, ATT and RCOU at {hz:g} Hz")
         self._fill()
 
     # --- resampling ---------------------------------------------------------------------
