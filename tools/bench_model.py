@@ -81,6 +81,8 @@ def child_read(log: str):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     times = {}
     t0 = time.perf_counter()
+    import scipy.signal  # noqa: F401  (imported lazily by the log reader: count it here)
+
     import quad_sitl.analysis.compare  # noqa: F401
     import quad_sitl.analysis.diagnose  # noqa: F401
     from quad_sitl.analysis.logdata import load_log

@@ -102,9 +102,12 @@ def main(argv=None) -> int:
     ok = True
     for k in range(max(args.repeat, 1)):
         t0 = time.perf_counter()
+        ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         proc = subprocess.run([sys.executable, __file__, "--analyse", str(log)], capture_output=True, text=True,
                               env=env)
         wall = time.perf_counter() - t0
+        ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime)     # less sensitive to a busy machine
         if proc.returncode != 0:
             print(proc.stderr, file=sys.stderr)
             return 1
@@ -118,7 +121,7 @@ def main(argv=None) -> int:
         steps = ", ".join(f"{n} {'-' if v is None else f'{v:.2f} s'}" for n, v in tm.items())
         good = tm["total_s"] < TARGET_S and peak_mb < TARGET_MB
         ok &= good
-        print(f"run {k + 1}: {steps}; child wall {wall:.2f} s; peak RSS {peak_mb:.0f} MB "
+        print(f"run {k + 1}: {steps}; child wall {wall:.2f} s, CPU {cpu:.2f} s; peak RSS {peak_mb:.0f} MB "
               f"(target < {TARGET_S:g} s and < {TARGET_MB:g} MB: {'ok' if good else 'OVER'})"
               + ("" if tm["model_init_s"] is not None else "  [model init: not available on this branch]"))
     return 0 if ok else 1
