@@ -1,5 +1,5 @@
 """The compiled motor output kernel (quad_sitl.fc.motors_kernel): bit-identical to the same
-source run as plain Python (QUAD_SITL_NO_JIT=1), and consistent with ThrustLinearization."""
+source run as plain Python (QUAD_SITL_NO_JIT=1), and consistent with its thrust linearisation."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ from quad_sitl.params.store import ParamStore
 
 CASES = ({}, {"MOT_BAT_VOLT_MAX": 12.6, "MOT_BAT_VOLT_MIN": 9.9}, {"MOT_THST_EXPO": 0.0},
          {"MOT_SLEW_UP_TIME": 0.2, "MOT_SLEW_DN_TIME": 0.1, "MOT_SAFE_DISARM": 1, "MOT_SPOOL_TIM_DN": 0.3})
-FIELDS = ("_throttle_filter", "_throttle_out", "_throttle_thrust_max", "_spool_state", "_spool_desired",
+FIELDS = ("_throttle_filter", "_throttle_out", "_throttle_thrust_max", "spool_state", "_spool_desired",
           "limit_roll_pitch", "limit_yaw", "limit_throttle_lower", "limit_throttle_upper", "thrust_balanced",
           "thrust_rpyt_out", "actuator", "_thrust_filt", "pwm")
 
@@ -47,7 +47,7 @@ def drive(seed: int, overrides: dict, ticks: int = 3000):
         volts += rng.gauss(0.0, 0.05)
         pwm = m.output(volts, 0.0025)
         seen.add(m.spool_state)
-        rows.append(repr((pwm, [getattr(m, f) for f in FIELDS], m.thr_lin.lift_max, m.thr_lin.batt_voltage_filt)))
+        rows.append(repr((pwm, [getattr(m, f) for f in FIELDS], m.lift_max, m.bat_volt_filt)))
     return rows, seen
 
 
@@ -110,12 +110,11 @@ def test_actuator_and_pwm_follow_the_thrust_linearisation():
     for _ in range(800):
         pwm = m.output(11.1, 0.0025)
     assert m.spool_state == SpoolState.THROTTLE_UNLIMITED
-    tl = m.thr_lin
-    assert 0.85 < tl.batt_voltage_filt < 0.95 and tl.lift_max < 1.0
-    want = [tl.thrust_to_actuator(t) for t in m.thrust_rpyt_out]
+    assert 0.85 < m.bat_volt_filt < 0.95 and m.lift_max < 1.0
+    want = [m.thrust_to_actuator(t) for t in m.thrust_rpyt_out]
     assert repr(m.actuator) == repr(want)
     assert repr(pwm) == repr([1000.0 + 1000.0 * a for a in want])
-    assert sum(m.thrust_rpyt_out) == pytest.approx(4 * 0.45 / tl.lift_max, rel=1e-12)
+    assert sum(m.thrust_rpyt_out) == pytest.approx(4 * 0.45 / m.lift_max, rel=1e-12)
 
 
 def test_mix_series_is_the_output_stage_in_throttle_unlimited():

@@ -123,7 +123,7 @@ class MavlinkServer(Scheduler, FcMessages):
             link.intervals.clear()
             link.next_due.clear()
             link.next_wake = 0
-            link.last_heartbeat_us = link.last_rx_us = None
+            link.last_heartbeat_us = link.last_rx_us = link.heartbeat_sent_us = None
             link.data.clear()
             self._setup_link(link)
 
@@ -248,6 +248,7 @@ class MavlinkServer(Scheduler, FcMessages):
         refresh = self._ticks % 40 == 0
         for ep in self.endpoints:
             if refresh:
+                ep.housekeeping()
                 for link in ep.links:
                     link.stats.update_rates(now)
                     self.signing.refresh(link)
@@ -332,11 +333,13 @@ class MavlinkServer(Scheduler, FcMessages):
     def _on_link(self, link) -> None:
         log.info("new link %s", link.name)
         self._links = None
+        self.streams_changed()
         self._setup_link(link)
 
     def _on_link_closed(self, link) -> None:
         log.info("link closed %s", link.name)
         self._links = None
+        self.streams_changed()
         for unit in self.protocols:
             try:
                 unit.on_link_closed(link)
