@@ -329,9 +329,8 @@ WRONG_ACC_Z_BIAS = 1.0     # m/s^2 (10 % of g) of mean acc_z residual in flight
 def hover_command_of_log(ld) -> tuple[float | None, str]:
     """The log's hover command as a fraction of its PWM range: the median mean PWM of steady,
     level, airborne samples (>= 2 s of them), else MOT_THST_HOVER through the log's own thrust
-    linearisation (fc.thrust_linear) and MOT_SPIN_MIN/MAX; (None, why) without either."""
-    from quad_sitl.fc.thrust_linear import ThrustLinearization
-
+    linearisation and MOT_SPIN_MIN/MAX (the emulator's motors with the log's parameters, full
+    battery); (None, why) without either."""
     rng = ld.pwm_range_us or (1000.0, 2000.0)
     if ld.pwm is not None and ld.roll is not None:
         steady = ~ground_mask(ld) & (np.abs(ld.roll) < 0.1) & (np.abs(ld.pitch) < 0.1)
@@ -342,8 +341,11 @@ def hover_command_of_log(ld) -> tuple[float | None, str]:
             return (pwm - rng[0]) / (rng[1] - rng[0]), f"median PWM {pwm:.0f} us in {steady.sum() * ld.dt_s:.0f} s of hover"
     p = ld.params
     if "MOT_THST_HOVER" in p:
-        tl = ThrustLinearization(p.get("MOT_THST_EXPO", 0.65), p.get("MOT_SPIN_MIN", 0.15), p.get("MOT_SPIN_MAX", 0.95))
-        return tl.thrust_to_actuator(p["MOT_THST_HOVER"]), f"MOT_THST_HOVER {p['MOT_THST_HOVER']:.3f}"
+        from quad_sitl.analysis.motor_rebuild import log_param_store
+        from quad_sitl.fc.motors import MotorsMatrix
+
+        motors = MotorsMatrix(log_param_store(p)[0])
+        return motors.thrust_to_actuator(p["MOT_THST_HOVER"]), f"MOT_THST_HOVER {p['MOT_THST_HOVER']:.3f}"
     return None, "no hover and no MOT_THST_HOVER"
 
 
