@@ -306,6 +306,10 @@ def test_mode_contract(num):
     s.run(0.5)
     assert s.fc.set_mode("STABILIZE")[0]
     s.takeoff_to(4.0)
+    if num == M.AUTO:       # armed, AUTO needs a mission (ArduCopter: "init failed" without one)
+        assert s.fc.set_mode(num)[0] is False
+        s.fc.mission.replace([dict(frame=3, command=16, current=0, autocontinue=1, param1=0.0, param2=0.0,
+                                   param3=0.0, param4=0.0, x=0, y=0, z=6.0)])
     assert s.fc.set_mode(num)[0]
     s.run(1.0)
     assert all(math.isfinite(p) for p in s.plant.snap.pwm_us)

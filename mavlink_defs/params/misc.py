@@ -35,4 +35,7 @@ PARAMS = (
     P("BRD_SAFETY_DEFLT", "INT8", 0, 0, 1, "", "safety switch state at boot: 0 = disabled (as in SITL)", reboot=True),
     P("BRD_OPTIONS", "INT32", 0, 0, 65535, "", "board options bitmask (accepted for compatibility, no effect here)"),
     P("MIS_TOTAL", "INT16", 0, 0, 32766, "", "number of mission items stored (maintained by the mission code)"),
+    P("MIS_RESTART", "INT8", 0, 0, 1, "", "entering AUTO: 0 = resume the mission where it stopped, 1 = restart it from the first command"),
+    P("MIS_OPTIONS", "INT16", 0, 0, 7, "", "mission options bitmask: 1 = clear the stored mission at boot (2 and 4 are not emulated)"),
+    P("CAM1_TYPE", "INT8", 0, 0, 7, "", "camera 1 type: 0 = none (camera commands do nothing), any other value = a camera that triggers and logs CAM records", reboot=True),
 )

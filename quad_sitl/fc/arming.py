@@ -35,12 +35,12 @@ CHECK_BATTERY = 256
 # AP_Arming::Method (ARM.Method); keys are the method strings of the FC API
 METHODS = {
     "rc": 0, "rudder": 0, "mavlink": 1, "auxswitch": 2, "motortest": 3, "scenario": 4,
-    "battery_failsafe": 7, "crash": 12, "landed": 13, "radio_failsafe": 16, "disarm_delay": 17,
+    "battery_failsafe": 7, "crash": 12, "landed": 13, "mission_exit": 14, "radio_failsafe": 16, "disarm_delay": 17,
     "unknown": 100,
 }
 GCS_METHODS = ("mavlink", "scenario")
 # disarms the firmware itself decides on: never refused
-INTERNAL_METHODS = ("landed", "disarm_delay", "crash", "radio_failsafe", "battery_failsafe", "motortest")
+INTERNAL_METHODS = ("landed", "mission_exit", "disarm_delay", "crash", "radio_failsafe", "battery_failsafe", "motortest")
 
 SEV_CRITICAL, SEV_WARNING, SEV_INFO = 2, 4, 6
 

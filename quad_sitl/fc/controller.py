@@ -20,9 +20,11 @@ import math
 from mavlink_defs import modes as M
 from quad_sitl.fc.arming import SEV_WARNING, Arming
 from quad_sitl.fc.attitude import AttitudeControl
+from quad_sitl.fc.camera import Camera
 from quad_sitl.fc.estimator import Estimator
 from quad_sitl.fc.land_detector import (LARGE_ANGLE_ERROR_DEG, LARGE_ANGLE_REQUEST_DEG, LandDetector,
                                         _accel_filter_step)
+from quad_sitl.fc.mission import Mission
 from quad_sitl.fc.modes import REGISTRY
 from quad_sitl.fc.motors import MotorsMatrix
 from quad_sitl.fc.pos_z import PosControlZ
@@ -78,6 +80,8 @@ class FlightController(Supervisors):
         self.mode_changes: list[tuple[int, int]] = []
         self.errors: list[tuple[int, int]] = []
         self.arm_records = self.arming.records
+        self.mission = Mission(self.messages)       # the stored mission (AUTO executes it)
+        self.camera = Camera(params)
         self.telemetry = Telemetry()
         t = self.telemetry
         t.pid_roll, t.pid_pitch = self.attitude.pid_roll.info, self.attitude.pid_pitch.info
@@ -259,6 +263,7 @@ class FlightController(Supervisors):
                                      frame.acc_x, frame.acc_y, frame.acc_z)
         att.landed_gain_reduction(land.land_complete)
         mode.run(self)
+        self.camera.update(self, frame)
         att.rate_controller_run(est.gyro_x, est.gyro_y, est.gyro_z, motors)
         pwm = motors.output(self.batt_voltage_v, dt)
         if self._motor_test is not None:

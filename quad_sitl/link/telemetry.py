@@ -178,15 +178,19 @@ class Telemetry:
         return link.mav.meminfo_encode(0, 65535, 131072)
 
     def mission_current(self, link):
+        """As GCS_MAVLINK::send_mission_current (4.5.7 SITL): total = items without home (0 with
+        no mission); state NO_MISSION, NOT_STARTED (stopped), ACTIVE (running) or COMPLETE."""
         fc = self.server.fc
-        mission = self.server.protocol("mission")
-        seq = int(getattr(mission, "current_seq", 0) or 0)
-        count = int(getattr(mission, "count", 0) or 0)
-        state = S.MISSION_STATE_NO_MISSION if count <= 1 else (
-            S.MISSION_STATE_ACTIVE if int(getattr(fc, "mode_num", 0)) == M.AUTO else S.MISSION_STATE_NOT_STARTED)
+        ms = getattr(fc, "mission", None)
         auto = 1 if int(getattr(fc, "mode_num", 0)) == M.AUTO else 0
-        total = u16(count - 1) if count > 1 else UINT16_MAX          # home (item 0) excluded
-        return link.mav.mission_current_encode(u16(seq), total, state, auto)
+        if ms is None:
+            return link.mav.mission_current_encode(0, 0, S.MISSION_STATE_NO_MISSION, auto)
+        if not ms.present:
+            state = S.MISSION_STATE_NO_MISSION
+        else:
+            state = {"running": S.MISSION_STATE_ACTIVE, "complete": S.MISSION_STATE_COMPLETE}.get(
+                ms.state, S.MISSION_STATE_NOT_STARTED)
+        return link.mav.mission_current_encode(u16(ms.current_seq), u16(ms.num_commands - 1), state, auto)
 
     def gps_raw_int(self, link):
         f = self.server.sim.frame

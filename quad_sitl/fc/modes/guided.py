@@ -42,8 +42,6 @@ class Guided(NavMode):
         self.yaw_fixed = None            # rad, explicit yaw target
         self.vel_cmd = (0.0, 0.0, 0.0)   # cm/s north, east, up
         self.vel_cmd_s = 0.0
-        self.takeoff_alt_cm = 0.0        # NEU z target of the takeoff
-        self._tk_air = False
 
     def init(self, fc, ignore_checks: bool) -> bool:
         self.capture_yaw(fc)
@@ -71,13 +69,7 @@ class Guided(NavMode):
         target = self.home_neu_cm(fc)[2] + float(alt_m) * 100.0
         if not math.isfinite(target) or target <= fc.est.alt_m * 100.0:
             return False
-        wp = fc.wpnav
-        wp.wp_and_spline_init()
-        fc.pos_z.set_max_speed_accel_z(-wp.speed_dn, wp.speed_up, wp.accel_z)
-        self.takeoff_alt_cm = target
-        self.takeoff.start(fc, target - fc.pos_z.pos_target)
-        self._tk_air = False
-        self.capture_yaw(fc)
+        self.auto_takeoff_start(fc, target)
         self.sub = TAKEOFF
         fc.auto_armed = True
         return True
@@ -166,29 +158,7 @@ class Guided(NavMode):
         pz.update_z_controller()
 
     def _takeoff_run(self, fc) -> None:
-        """Mode::auto_takeoff_run: ground throttle ramp, then the vertical leg."""
-        if not fc.motors.armed or not fc.auto_armed:
-            self.ground(fc)
-            return
-        m, px, pz, wp = fc.motors, fc.pos_xy, fc.pos_z, fc.wpnav
-        m.set_desired_spool_state(DesiredSpoolState.THROTTLE_UNLIMITED)
-        if fc.land_complete and not self._tk_air:
-            px.relax_velocity_controller_xy()
-            self.takeoff.do_pilot_takeoff(fc, 0.0)   # ramps the throttle, clears land_complete
-            fc.attitude.input_euler_angle_roll_pitch_euler_rate_yaw(0.0, 0.0, 0.0)
-            self.capture_yaw(fc)
-            return
-        if not self._tk_air:                         # lift-off: climb straight up from here
-            self._tk_air = True
-            self.takeoff.stop()
-            wp.wp_and_spline_init()
-            n, e, _ = wp.origin
-            wp.set_wp_destination_neu_cm(n, e, self.takeoff_alt_cm)
-        wp.update_wpnav()
-        px.update_xy_controller(fc.time_s)
-        self.attitude_from_pos(fc, self.yaw_hold)
-        pz.update_z_controller()
-        if wp.path_finished:
+        if self.auto_takeoff_run(fc):
             self.sub = WP                            # takeoff complete: hold at the top
 
     # --- yaw rate and the ANGLE sub-mode (SET_ATTITUDE_TARGET), ArduCopter mode_guided.cpp ----------

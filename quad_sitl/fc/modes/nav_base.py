@@ -10,12 +10,16 @@ RTL, BRAKE, POSHOLD). Not a mode itself (no number, so the registry skips it).
     est.alt_m``); ``home_neu_cm(fc)`` is home in that frame; altitudes "relative to home" add it.
   * yaw: ``auto_yaw(fc, rtl)`` follows WP_YAW_BEHAVIOR (0 hold, 1 face the direction of travel,
     2 the same except in RTL, 3/4 treated as 1).
+  * takeoff (GUIDED and AUTO, Mode::auto_takeoff_run): ``auto_takeoff_start(fc, alt_cm)`` then
+    ``auto_takeoff_run(fc)`` every tick: throttle ramp on the ground until lift-off, then a
+    vertical WPNav leg to the target (NEU cm), position held; True once the leg has ended.
 """
 
 from __future__ import annotations
 
 from mavlink_defs import modes as M
 from quad_sitl.fc.modes.base import Mode
+from quad_sitl.fc.motors import DesiredSpoolState
 
 SEV_CRITICAL = 2
 
@@ -26,6 +30,8 @@ class NavMode(Mode):
     def __init__(self):
         super().__init__()
         self.yaw_hold = 0.0          # rad: the heading kept while auto yaw has no direction
+        self.takeoff_alt_cm = 0.0    # NEU z target of the takeoff
+        self._tk_air = False
 
     # --- helpers ----------------------------------------------------------------------------
     @staticmethod
@@ -71,3 +77,38 @@ class NavMode(Mode):
         self.make_safe_ground_handling(fc)
         fc.pos_xy.relax_velocity_controller_xy()
         self.capture_yaw(fc)
+
+    # --- takeoff (Mode::auto_takeoff_run) ------------------------------------------------------
+    def auto_takeoff_start(self, fc, target_u_cm: float) -> None:
+        wp = fc.wpnav
+        wp.wp_and_spline_init()
+        fc.pos_z.set_max_speed_accel_z(-wp.speed_dn, wp.speed_up, wp.accel_z)
+        self.takeoff_alt_cm = target_u_cm
+        self.takeoff.start(fc, target_u_cm - fc.pos_z.pos_target)
+        self._tk_air = False
+        self.capture_yaw(fc)
+
+    def auto_takeoff_run(self, fc, yaw=None) -> bool:
+        """One tick of the takeoff; True once the climb leg has ended."""
+        if not fc.motors.armed or not fc.auto_armed:
+            self.ground(fc)
+            return False
+        m, px, pz, wp = fc.motors, fc.pos_xy, fc.pos_z, fc.wpnav
+        m.set_desired_spool_state(DesiredSpoolState.THROTTLE_UNLIMITED)
+        if fc.land_complete and not self._tk_air:
+            px.relax_velocity_controller_xy()
+            self.takeoff.do_pilot_takeoff(fc, 0.0)   # ramps the throttle, clears land_complete
+            fc.attitude.input_euler_angle_roll_pitch_euler_rate_yaw(0.0, 0.0, 0.0)
+            self.capture_yaw(fc)
+            return False
+        if not self._tk_air:                         # lift-off: climb straight up from here
+            self._tk_air = True
+            self.takeoff.stop()
+            wp.wp_and_spline_init()
+            n, e, _ = wp.origin
+            wp.set_wp_destination_neu_cm(n, e, self.takeoff_alt_cm)
+        wp.update_wpnav()
+        px.update_xy_controller(fc.time_s)
+        self.attitude_from_pos(fc, self.yaw_hold if yaw is None else yaw)
+        pz.update_z_controller()
+        return wp.path_finished

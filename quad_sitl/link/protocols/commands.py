@@ -18,8 +18,9 @@ alt_m)`` (armed and landed, in any mode that has it: GUIDED), DO_REPOSITION
 when the change-mode flag is set, as ArduCopter), DO_CHANGE_SPEED ``fc.change_speed(m_s)``,
 DO_SET_HOME ``fc.set_home(lat, lon, alt_amsl_m)`` / ``fc.set_home_to_current()``; each returns
 (ok, reason) or a bool. Whatever the FC lacks or refuses is FAILED with a STATUSTEXT naming it.
-NAV_LAND, NAV_RETURN_TO_LAUNCH, NAV_LOITER_UNLIM and MISSION_START are mode changes (LAND, RTL,
-LOITER, AUTO). The reboot, calibration and motor-test commands are in preflight.py.
+NAV_LAND, NAV_RETURN_TO_LAUNCH and NAV_LOITER_UNLIM are mode changes (LAND, RTL, LOITER);
+MISSION_START is AUTO plus auto-armed and the mission (re)started (``fc.modes[AUTO].mission_start``);
+DO_LAND_START jumps the mission to the nearest DO_LAND_START item and flies it in AUTO. The reboot, calibration and motor-test commands are in preflight.py.
 """
 
 from __future__ import annotations
@@ -83,7 +84,8 @@ class Commands(PreflightCommands, Protocol):
             c.MAV_CMD_NAV_LAND: lambda link, k: self.mode(M.LAND),
             c.MAV_CMD_NAV_RETURN_TO_LAUNCH: lambda link, k: self.mode(M.RTL),
             c.MAV_CMD_NAV_LOITER_UNLIM: lambda link, k: self.mode(M.LOITER),
-            c.MAV_CMD_MISSION_START: lambda link, k: self.mode(M.AUTO),
+            c.MAV_CMD_MISSION_START: self.mission_start,
+            c.MAV_CMD_DO_LAND_START: self.land_start,
             c.MAV_CMD_DO_SET_HOME: self.set_home,
             c.MAV_CMD_GET_HOME_POSITION: lambda link, k: self.request(link, c.MAVLINK_MSG_ID_HOME_POSITION, 0),
             c.MAV_CMD_REQUEST_MESSAGE: lambda link, k: self.request(link, k.p1, k.p2),
@@ -289,6 +291,30 @@ class Commands(PreflightCommands, Protocol):
         if k.p1 > 0.5:
             self.fc.disarm(force=True, reason="mavlink")
             self.say("Flight terminated (motors stopped)", SEV_CRITICAL)
+        return ACCEPTED
+
+    def mission_start(self, link, k: Cmd) -> int:
+        auto = self.fc.modes.get(M.AUTO)
+        ok, why = auto.mission_start(self.fc) if auto is not None else (False, "AUTO not available")
+        if not ok:
+            raise Refused(FAILED, why)
+        return ACCEPTED
+
+    def land_start(self, link, k: Cmd) -> int:
+        """AP_Mission::jump_to_landing_sequence, then AUTO (Copter's MAV_CMD_DO_LAND_START)."""
+        fc = self.fc
+        ms = fc.mission
+        here = (fc.est.pn, fc.est.pe)
+        idx = ms.landing_sequence_start(here, lambda c: fc.location_to_ned(c.x * 1e-7, c.y * 1e-7, 0.0)[:2]) \
+            if fc.est.gps_ok else 0
+        if idx == 0 or not ms.set_current(idx):
+            raise Refused(FAILED, "Unable to start landing sequence")
+        ok, why = fc.set_mode(M.AUTO, reason="gcs")
+        if not ok:
+            raise Refused(FAILED, why)
+        if ms.state != "running":
+            ms.resume()
+        self.say("Landing sequence start", C.MAV_SEVERITY_INFO)
         return ACCEPTED
 
     def mission_current(self, link, k: Cmd) -> int:

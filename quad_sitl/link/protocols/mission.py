@@ -31,6 +31,7 @@ import time
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from mavlink_defs import modes as M
+from quad_sitl.fc.mission import MAX_COMMANDS, check_item
 from quad_sitl.link.protocols.base import Protocol
 
 C = mavlink2
@@ -51,11 +52,29 @@ class Mission(Protocol):
 
     def __init__(self, server):
         super().__init__(server)
-        self.lists: dict[int, list[dict]] = {t: [] for t in TYPES}   # mission list holds items 1..
-        self.current_seq = 0
+        self.lists: dict[int, list[dict]] = {t: [] for t in TYPES}   # fence and rally lists
         self.upload: dict | None = None
+        self._sent_seq = None                 # MISSION_CURRENT seq last announced
         self.stats = {"downloads": 0, "uploads": 0, "items_sent": 0, "items_received": 0, "errors": 0}
         self._load()
+
+    @property
+    def mission(self):
+        """The FC's stored mission (quad_sitl.fc.mission.Mission): the list of type 0."""
+        return self.server.fc.mission
+
+    @property
+    def current_seq(self) -> int:
+        return self.mission.current_seq
+
+    def _list(self, mtype: int) -> list[dict]:
+        return self.mission.items if mtype == C.MAV_MISSION_TYPE_MISSION else self.lists[mtype]
+
+    def _replace(self, mtype: int, items: list[dict]) -> None:
+        if mtype == C.MAV_MISSION_TYPE_MISSION:
+            self.mission.replace(items)
+        else:
+            self.lists[mtype] = items
 
     # --- what other units read ---------------------------------------------------------------
     @property
@@ -64,18 +83,28 @@ class Mission(Protocol):
         return self.count_of(C.MAV_MISSION_TYPE_MISSION)
 
     def count_of(self, mtype: int) -> int:
-        return len(self.lists.get(mtype, ())) + (1 if mtype == C.MAV_MISSION_TYPE_MISSION else 0)
+        if mtype not in TYPES:
+            return 0
+        return len(self._list(mtype)) + (1 if mtype == C.MAV_MISSION_TYPE_MISSION else 0)
 
     def items(self, mtype: int = 0) -> list[dict]:
-        return list(self.lists.get(mtype, ()))
+        return list(self._list(mtype)) if mtype in TYPES else []
 
     def set_current(self, seq: int) -> bool:
-        if not 0 <= seq < max(self.count, 1):
+        """MISSION_SET_CURRENT / DO_SET_MISSION_CURRENT; in AUTO a stopped or finished mission
+        resumes from there."""
+        ms, fc = self.mission, self.server.fc
+        if not ms.set_current(seq):
             return False
-        self.current_seq = seq
+        if fc.mode_num == M.AUTO and ms.state != "running":
+            ms.resume()
+        self._announce_current()
+        return True
+
+    def _announce_current(self) -> None:
+        self._sent_seq = self.mission.current_seq
         for link in self.server.links:
             self.server.send_now(link, C.MAVLINK_MSG_ID_MISSION_CURRENT)
-        return True
 
     # --- messages ----------------------------------------------------------------------------------
     def handle(self, link, msg) -> None:
@@ -101,8 +130,7 @@ class Mission(Protocol):
             self._receive_item(link, msg, mtype, t == "MISSION_ITEM_INT")
         elif t == "MISSION_CLEAR_ALL":
             for mt in (TYPES if mtype == C.MAV_MISSION_TYPE_ALL else (mtype,)):
-                self.lists[mt] = []
-            self.current_seq = 0
+                self._replace(mt, [])
             self._save()
             self._ack(link, msg, C.MAV_MISSION_ACCEPTED, mtype)
 
@@ -120,7 +148,7 @@ class Mission(Protocol):
                             param1=0.0, param2=0.0, param3=0.0, param4=0.0, x=int(round(lat * 1e7)),
                             y=int(round(lon * 1e7)), z=float(alt))
             seq -= 1
-        items = self.lists[mtype]
+        items = self._list(mtype)
         return items[seq] if 0 <= seq < len(items) else None
 
     def _send_item(self, link, msg, seq: int, mtype: int, as_int: bool) -> None:
@@ -148,14 +176,18 @@ class Mission(Protocol):
         if up is not None and (up["link"] is not link or up["sysid"] != msg.get_srcSystem()):
             self._ack(link, msg, C.MAV_MISSION_DENIED, mtype)    # another GCS is uploading
             return
-        if count > MAX_ITEMS + (1 if mtype == 0 else 0):
+        limit = MAX_COMMANDS if mtype == C.MAV_MISSION_TYPE_MISSION else MAX_ITEMS
+        if count > limit:
             self._ack(link, msg, C.MAV_MISSION_NO_SPACE, mtype)
+            if mtype == C.MAV_MISSION_TYPE_MISSION:
+                self.server.statustext(C.MAV_SEVERITY_WARNING, f"Only {limit} items are supported", link)
             return
         if count <= 0:
             self.upload = None
-            self.lists[mtype] = []
+            self._replace(mtype, [])
             self._save()
             self._ack(link, msg, C.MAV_MISSION_ACCEPTED, mtype)
+            self._flight_plan_received(link, mtype)
             return
         self.stats["uploads"] += 1
         self.upload = {"link": link, "sysid": msg.get_srcSystem(), "compid": msg.get_srcComponent(),
@@ -185,9 +217,13 @@ class Mission(Protocol):
             self._request_next()
             return
         item = _fields(msg, is_int)
-        if item is None:
+        result = C.MAV_MISSION_INVALID if item is None else C.MAV_MISSION_ACCEPTED
+        if item is not None and mtype == C.MAV_MISSION_TYPE_MISSION and seq > 0:
+            result = check_item(item)
+        if result != C.MAV_MISSION_ACCEPTED:       # the upload ends; the stored list is kept
             self.stats["errors"] += 1
-            self._ack(link, msg, C.MAV_MISSION_INVALID, mtype)
+            self.upload = None
+            self._ack(link, msg, result, mtype)
             return
         up["items"].append(item)
         up["next"] += 1
@@ -196,12 +232,15 @@ class Mission(Protocol):
             self._request_next()
             return
         items = up["items"][1:] if mtype == C.MAV_MISSION_TYPE_MISSION else up["items"]
-        self.lists[mtype] = items
+        self._replace(mtype, items)
         self.upload = None
-        if mtype == C.MAV_MISSION_TYPE_MISSION and self.current_seq >= self.count:
-            self.current_seq = 0
         self._save()
         self._ack(link, msg, C.MAV_MISSION_ACCEPTED, mtype)
+        self._flight_plan_received(link, mtype)
+
+    def _flight_plan_received(self, link, mtype: int) -> None:
+        if mtype == C.MAV_MISSION_TYPE_MISSION:
+            self.server.statustext(C.MAV_SEVERITY_INFO, "Flight plan received", link)
 
     def _guided_goto(self, link, msg, mtype: int, is_int: bool) -> None:
         item = _fields(msg, is_int)
@@ -220,6 +259,7 @@ class Mission(Protocol):
         self._ack(link, msg, C.MAV_MISSION_ACCEPTED if ok else C.MAV_MISSION_ERROR, mtype)
 
     def update(self, now_us: int) -> None:
+        self._mission_progress()
         up = self.upload
         if up is None:
             return
@@ -231,6 +271,26 @@ class Mission(Protocol):
                                                                    C.MAV_MISSION_OPERATION_CANCELLED, up["type"]))
         elif now - up["last"] > RESEND_S:
             self._request_next()
+
+    def _mission_progress(self) -> None:
+        """MISSION_ITEM_REACHED and CAMERA_FEEDBACK for what the FC did; MISSION_CURRENT when the
+        current item changed."""
+        fc, server = self.server.fc, self.server
+        ms = fc.mission
+        while ms.reached:
+            seq = ms.reached.popleft()
+            for link in server.links:
+                server.send(link, link.mav.mission_item_reached_encode(seq))
+        cam = fc.camera
+        while cam.feedback:
+            shot = cam.feedback.popleft()
+            for link in server.links:
+                server.send(link, link.mav.camera_feedback_encode(
+                    shot.time_us, 0, 0, shot.image, int(round(shot.lat_deg * 1e7)), int(round(shot.lon_deg * 1e7)),
+                    shot.alt_amsl_m, shot.alt_rel_m, shot.roll_deg, shot.pitch_deg, shot.yaw_deg, 0.0,
+                    C.CAMERA_FEEDBACK_PHOTO, shot.image))
+        if ms.current_seq != self._sent_seq:
+            self._announce_current()
 
     def on_link_closed(self, link) -> None:
         if self.upload is not None and self.upload["link"] is link:
@@ -251,7 +311,7 @@ class Mission(Protocol):
         try:
             from quad_sitl.params.files import atomic_write_text
             path.parent.mkdir(parents=True, exist_ok=True)
-            atomic_write_text(path, json.dumps({str(t): v for t, v in self.lists.items()}, indent=0))
+            atomic_write_text(path, json.dumps({str(t): self._list(t) for t in TYPES}, indent=0))
         except OSError:
             self.stats["errors"] += 1
 
@@ -264,7 +324,9 @@ class Mission(Protocol):
             for t in TYPES:
                 items = data.get(str(t), [])
                 if isinstance(items, list) and all(isinstance(i, dict) and set(FIELDS) <= set(i) for i in items):
-                    self.lists[t] = items[:MAX_ITEMS]
+                    if t == C.MAV_MISSION_TYPE_MISSION and int(self.server.params.get("MIS_OPTIONS")) & 1:
+                        items = []                # MIS_OPTIONS bit 0: clear the mission at boot
+                    self._replace(t, items[:MAX_ITEMS])
         except (OSError, ValueError, AttributeError):
             self.stats["errors"] += 1
 

@@ -1,0 +1,166 @@
+"""AUTO flies the stored mission: a real pymavlink client over loopback, the sim at 30x.
+
+What ArduCopter 4.5.7 SITL answered to the same (checked against the binary, instance 1):
+armed AUTO without a mission -> COMMAND_ACK FAILED + "Mode change to AUTO failed: init failed";
+arming in AUTO -> "Arm: AUTO mode not armable" (this project prefixes every arming check with
+"PreArm: ", see quad_sitl/fc/arming.py); a good upload -> MISSION_ACK ACCEPTED +
+"Flight plan received"; an item out of order -> MISSION_ACK INVALID_SEQUENCE; an unknown command
+-> UNSUPPORTED; latitude / longitude out of range -> INVALID_PARAM5_X / INVALID_PARAM6_Y;
+MISSION_COUNT 651 -> NO_SPACE + "Only 650 items are supported"; each started item ->
+"Mission: N <type>", each reached navigation item -> MISSION_ITEM_REACHED.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from gcs_harness import M2, SimThread, client, command, wait_msg
+from mavlink_defs import modes as M
+from quad_sitl.params.store import ParamStore
+
+SPEEDUP = 30.0
+
+
+@pytest.fixture
+def st(tmp_path):
+    params = ParamStore(state_dir=tmp_path / "state")
+    params.set("CAM1_TYPE", 1)
+    s = SimThread(speedup=SPEEDUP, state_dir=tmp_path / "state", params=params)
+    yield s
+    s.close()
+
+
+def loc(home, dn, de):
+    lat = home[0] + dn / 111319.5
+    lon = home[1] + de / (111319.5 * math.cos(math.radians(home[0])))
+    return int(round(lat * 1e7)), int(round(lon * 1e7))
+
+
+def item(cmd, xy=(0, 0), alt=0.0, p1=0.0, p2=0.0, p3=0.0, p4=0.0, frame=M2.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
+    return (frame, cmd, p1, p2, p3, p4, xy[0], xy[1], alt)
+
+
+def upload(c, items, gap_at=None):
+    """Answer the vehicle's requests like a GCS (item 0 = home placeholder); returns the
+    MISSION_ACK. ``gap_at``: send item gap_at + 1 when gap_at is asked for."""
+    allitems = [item(M2.MAV_CMD_NAV_WAYPOINT, frame=M2.MAV_FRAME_GLOBAL_INT)] + list(items)
+    c.mav.mission_count_send(1, 1, len(allitems), 0)
+    while True:
+        m = wait_msg(c, ["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], 10)
+        assert m is not None, "the vehicle stopped asking"
+        if m.get_type() == "MISSION_ACK":
+            return m
+        seq = m.seq + 1 if gap_at is not None and m.seq == gap_at else m.seq
+        f, cmd, p1, p2, p3, p4, x, y, z = allitems[seq]
+        c.mav.mission_item_int_send(1, 1, seq, f, cmd, 0, 1, p1, p2, p3, p4, x, y, z, 0)
+        if gap_at is not None and seq != m.seq:
+            return wait_msg(c, "MISSION_ACK", 10)
+
+
+def download_commands(c):
+    c.mav.mission_request_list_send(1, 1, 0)
+    n = wait_msg(c, "MISSION_COUNT", 10).count
+    out = []
+    for seq in range(1, n):
+        c.mav.mission_request_int_send(1, 1, seq, 0)
+        out.append(wait_msg(c, "MISSION_ITEM_INT", 10, lambda m: m.seq == seq).command)
+    return out
+
+
+def test_bad_uploads_keep_the_old_mission_and_auto_needs_one(st):
+    c = client(f"udpout:127.0.0.1:{st.port()}")
+    assert wait_msg(c, "HEARTBEAT", 10) is not None
+    assert st.wait_until(lambda s: s.fc.est.gps_ok and s.fc.est.healthy, 60)
+    with st.lock:
+        home = st.sim.fc.current_location()
+    # armed without a mission: AUTO refused with ArduCopter's reason
+    assert command(c, M2.MAV_CMD_DO_SET_MODE, 1, M.GUIDED).result == M2.MAV_RESULT_ACCEPTED
+    assert st.wait_until(lambda s: s.fc.arm()[0], 30)
+    ack = command(c, M2.MAV_CMD_DO_SET_MODE, 1, M.AUTO)
+    assert ack.result == M2.MAV_RESULT_FAILED
+    assert wait_msg(c, "STATUSTEXT", 5, lambda m: m.text == "Mode change to AUTO failed: init failed")
+    with st.lock:
+        st.sim.fc.disarm(force=True)
+    good = [item(M2.MAV_CMD_NAV_TAKEOFF, alt=10), item(M2.MAV_CMD_NAV_WAYPOINT, loc(home, 20, 0), 10),
+            item(M2.MAV_CMD_NAV_LAND)]
+    assert upload(c, good).type == M2.MAV_MISSION_ACCEPTED
+    assert wait_msg(c, "STATUSTEXT", 5, lambda m: m.text == "Flight plan received")
+    stored = [M2.MAV_CMD_NAV_TAKEOFF, M2.MAV_CMD_NAV_WAYPOINT, M2.MAV_CMD_NAV_LAND]
+    assert download_commands(c) == stored
+    wp = (M2.MAV_CMD_NAV_WAYPOINT,)
+    cases = [
+        (dict(items=good + [item(*wp, loc(home, 5, 5), 5)], gap_at=2), M2.MAV_MISSION_INVALID_SEQUENCE),
+        (dict(items=[item(*wp, loc(home, 5, 0), 5), item(31000)]), M2.MAV_MISSION_UNSUPPORTED),
+        (dict(items=[item(*wp, (950000000, 0), 5)]), M2.MAV_MISSION_INVALID_PARAM5_X),
+        (dict(items=[item(*wp, (0, 1900000000), 5)]), M2.MAV_MISSION_INVALID_PARAM6_Y),
+    ]
+    for kw, want in cases:
+        assert upload(c, **kw).type == want, kw
+        assert download_commands(c) == stored, f"the old mission changed after {want}"
+    c.mav.mission_count_send(1, 1, 651, 0)
+    assert wait_msg(c, "MISSION_ACK", 5).type == M2.MAV_MISSION_NO_SPACE
+    assert wait_msg(c, "STATUSTEXT", 5, lambda m: m.text == "Only 650 items are supported")
+    assert download_commands(c) == stored
+    # arming in AUTO is refused as ArduCopter does
+    assert command(c, M2.MAV_CMD_DO_SET_MODE, 1, M.AUTO).result == M2.MAV_RESULT_ACCEPTED
+    assert command(c, M2.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M2.MAV_RESULT_FAILED
+    assert wait_msg(c, "STATUSTEXT", 5, lambda m: m.text == "PreArm: AUTO mode not armable")
+
+
+def test_mission_flies_to_the_end_and_persists(st, tmp_path):
+    c = client(f"udpout:127.0.0.1:{st.port()}")
+    assert wait_msg(c, "HEARTBEAT", 10) is not None
+    assert st.wait_until(lambda s: s.fc.est.gps_ok and s.fc.est.healthy, 60)
+    with st.lock:
+        home = st.sim.fc.current_location()
+    items = [item(M2.MAV_CMD_NAV_TAKEOFF, alt=8),
+             item(M2.MAV_CMD_NAV_WAYPOINT, loc(home, 15, 0), 8, p1=1),
+             item(M2.MAV_CMD_DO_DIGICAM_CONTROL, (1, 0)),
+             item(M2.MAV_CMD_DO_JUMP, p1=2, p2=1),
+             item(M2.MAV_CMD_NAV_WAYPOINT, loc(home, 15, 15), 10),
+             item(M2.MAV_CMD_NAV_LAND)]
+    assert upload(c, items).type == M2.MAV_MISSION_ACCEPTED
+    assert command(c, M2.MAV_CMD_DO_SET_MODE, 1, M.GUIDED).result == M2.MAV_RESULT_ACCEPTED
+    assert st.wait_until(lambda s: s.fc.arm()[0], 30)
+    assert command(c, M2.MAV_CMD_DO_SET_MODE, 1, M.AUTO).result == M2.MAV_RESULT_ACCEPTED
+    assert command(c, M2.MAV_CMD_MISSION_START).result == M2.MAV_RESULT_ACCEPTED
+    reached, texts, shots, currents = [], [], [], set()
+    end = st.sim.time_us + int(150e6)
+    while st.sim.time_us < end:
+        m = wait_msg(c, ["MISSION_ITEM_REACHED", "STATUSTEXT", "CAMERA_FEEDBACK", "MISSION_CURRENT"], 5)
+        if m is None:
+            continue
+        t = m.get_type()
+        if t == "MISSION_ITEM_REACHED":
+            reached.append(m.seq)
+        elif t == "STATUSTEXT":
+            texts.append(m.text)
+            if m.text == "Disarming motors":
+                break
+        elif t == "CAMERA_FEEDBACK":
+            shots.append(m)
+        else:
+            currents.add(m.seq)
+    # the jump repeats item 2 once; LAND is never "reached": touchdown disarms
+    assert reached == [1, 2, 2, 5], (reached, texts)
+    for text in ("Mission: 1 Takeoff", "Mission: 2 WP", "Mission: 3 DigiCamCtrl", "Mission: 4 Jump 1/1",
+                 "Reached command #2", "Mission: 5 WP", "Mission: 6 Land"):
+        assert text in texts, (text, texts)
+    assert {1, 2, 5, 6} <= currents
+    assert [s.img_idx for s in shots] == [1, 2]                 # one picture per pass
+    with st.lock:
+        fc = st.sim.fc
+        assert not fc.armed     # (the disarm resets the mission to item 1, as ArduCopter)
+        n, e, _ = fc.location_to_ned(home[0], home[1], 0.0)
+        dn, de = fc.est.pn - n, fc.est.pe - e
+    assert math.hypot(dn - 15.0, de - 15.0) < 1.5, (dn, de)    # landed under the last waypoint
+    assert abs(shots[0].lat * 1e-7 - (home[0] + 15 / 111319.5)) < 2e-5
+    # the mission is in the state dir: a new vehicle has it
+    st2 = SimThread(speedup=SPEEDUP, state_dir=tmp_path / "state")
+    try:
+        assert len(st2.sim.fc.mission.items) == len(items)
+        assert st2.sim.fc.mission.cmd(4).id == M2.MAV_CMD_DO_JUMP
+    finally:
+        st2.close()
