@@ -248,6 +248,12 @@ SIM = LogFormat("SIM", 39, "QccCfLLffff", "TimeUS,Roll,Pitch,Yaw,Alt,Lat,Lng,Q1,
                 "SITL truth: attitude (deg), altitude AMSL (m), lat/lon (deg), attitude quaternion")
 SIM2 = LogFormat("SIM2", 59, "Qdddffff", "TimeUS,PN,PE,PD,VN,VE,VD,As", "smmmnnnn", "F0000000",
                  "SITL truth: NED position from home (m), NED velocity (m/s), airspeed")
+CMD = LogFormat("CMD", 61, "QHHHffffLLfB", "TimeUS,CTot,CNum,CId,Prm1,Prm2,Prm3,Prm4,Lat,Lng,Alt,Frame",
+                "s-------DUm-", "F-------GG0-",
+                "Mission command started (AP_Mission): count, index, MAV_CMD id, params, location, frame")
+CAM = LogFormat("CAM", 62, "QBHIHLLeeefff", "TimeUS,I,Img,GPSTime,GPSWeek,Lat,Lng,Alt,RelAlt,GPSAlt,R,P,Y",
+                "s#---DUmmmddd", "F----GGBBB000",
+                "Camera shot (AP_Camera): image number, GPS time, location, AMSL/relative/GPS altitude, attitude")
 SIMX = LogFormat("SIMX", 60, "Qffff", "TimeUS,O1,O2,O3,O4", "sEEEE", "F0000",
                  "Emulator-only (not ArduPilot): true rotor speeds of motors 1-4 (rad/s)")
 
@@ -255,7 +261,7 @@ SIMX = LogFormat("SIMX", 60, "Qffff", "TimeUS,O1,O2,O3,O4", "sEEEE", "F0000",
 ALL_FORMATS: tuple[LogFormat, ...] = (
     FMT, UNIT, FMTU, MULT, PARM, MSG, MODE, EV, ERR, ARM, VER,
     ATT, RATE, IMU, BARO, GPS, BAT, RCIN, RCOU, CTUN, PIDR, PIDP, PIDY, PIDA,
-    MOTB, XKF1, VIBE, MAG, SIM, SIM2, SIMX,
+    MOTB, XKF1, VIBE, MAG, SIM, SIM2, SIMX, CMD, CAM,
 )
 FORMATS_BY_NAME: dict[str, LogFormat] = {f.name: f for f in ALL_FORMATS}
 

@@ -16,7 +16,7 @@ import math
 
 import pytest
 
-from gcs_harness import M2, SimThread, client, command, wait_msg
+from gcs_harness import M2, REPO, SimThread, client, command, wait_msg
 from mavlink_defs import modes as M
 from quad_sitl.params.store import ParamStore
 
@@ -164,3 +164,47 @@ def test_mission_flies_to_the_end_and_persists(st, tmp_path):
         assert st2.sim.fc.mission.cmd(4).id == M2.MAV_CMD_DO_JUMP
     finally:
         st2.close()
+
+
+# --- QGC WPL 110 files, the headless scenario and `quad-sitl run --mission` ---------------------
+EXAMPLE = REPO / "examples" / "scenarios"
+
+
+def test_waypoints_file_round_trip_and_bad_lines(tmp_path):
+    from quad_sitl.errors import InputError
+    from quad_sitl.fc import mission_file
+    items = mission_file.read(EXAMPLE / "square_mission.waypoints")
+    assert [i["command"] for i in items] == [22, 16, 203, 16, 16, 21]
+    assert items[1]["x"] == int(round(40.33237966 * 1e7)) and items[1]["param1"] == 1.0
+    out = tmp_path / "saved.waypoints"
+    mission_file.write(out, (40.3322, -3.7652, 667.0), items)
+    assert mission_file.read(out) == items
+    bad = {"QGC WPL 100\n": "line 1", "QGC WPL 110\n0 1 0 16 0 0 0 0 1 2 3 1\n2 0 3 16 0 0 0 0 1 2 3 1\n": "line 3: seq",
+           "QGC WPL 110\n0 1 0 16 0 0 0 0 1 2 3 1\n1 0 3 16 0 0 0 0 1 200 3 1\n": "line 3",
+           "QGC WPL 110\n0 1 0 16 0 0 0 0 1 2 3 1\n1 0 3 9999 0 0 0 0 1 2 3 1\n": "line 3",
+           "QGC WPL 110\n0 1 0 16 0 0 x 0 1 2 3 1\n": "line 2"}
+    for text, where in bad.items():
+        f = tmp_path / "bad.waypoints"
+        f.write_text(text)
+        with pytest.raises(InputError) as e:
+            mission_file.read(f)
+        assert e.value.key == where and str(f) in str(e.value)
+
+
+def test_example_scenario_flies_its_mission():
+    from quad_sitl.scenario.runner import run_scenario
+    result = run_scenario(EXAMPLE / "auto_mission.toml")
+    assert result.passed, result.summary()
+
+
+def test_run_with_a_bad_mission_file_exits_2(tmp_path):
+    import subprocess
+    import sys
+    f = tmp_path / "m.waypoints"
+    f.write_text("QGC WPL 110\n0 1 0 16 0 0 0 0 1 2 3 1\n1 0 3 16 0 0 0 0 95 2 3 1\n")
+    p = subprocess.run([sys.executable, "-m", "quad_sitl", "run", "--mission", str(f), "--state-dir",
+                        str(tmp_path / "s"), "--quiet", "--duration-s", "1"], capture_output=True, text=True,
+                       timeout=60, cwd=REPO)
+    assert p.returncode == 2
+    assert p.stderr.strip() == f"error: {f}: line 3: got 95.0, expected a latitude within +-90 deg"
+    assert not (tmp_path / "s" / "missions.json").exists()

@@ -58,6 +58,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--wipe", action="store_true", help="forget saved parameters first (ArduPilot -w)")
     p.add_argument("--defaults", metavar="FILE", action="append", default=[],
                    help="parameter defaults file (repeatable; saved values still win)")
+    p.add_argument("--mission", metavar="FILE", default=None,
+                   help="QGC WPL 110 mission file stored at start (replaces the saved mission)")
     p.add_argument("--log-dir", metavar="DIR", default=None, help="DataFlash log directory (default <state-dir>/logs)")
     p.add_argument("--no-log", action="store_true", help="do not write a DataFlash log")
     p.add_argument("--seed", metavar="N", type=int, default=0, help="random seed of sensors and effects (default 0)")
@@ -94,6 +96,10 @@ class Runner:
         for spec in specs:                      # malformed endpoints fail before anything is built
             parse_endpoint(spec, bind_host=args.bind)
         self.vehicle = load_vehicle(args.vehicle)
+        mission = None
+        if args.mission is not None:            # a bad file fails before anything is built
+            from quad_sitl.fc import mission_file
+            mission = mission_file.read(args.mission)
         self.state_dir = Path(args.state_dir)
         self.log_dir = None if args.no_log else Path(args.log_dir) if args.log_dir else self.state_dir / "logs"
         self.params = self._make_params(wipe=args.wipe)
@@ -113,6 +119,8 @@ class Runner:
         except Exception:
             self.sim.close()
             raise
+        if mission is not None:
+            self.server.protocol("mission").store(mission)
         self.stop_reason = None
         self.reboots = 0
         self.pacer = None

@@ -17,6 +17,7 @@ from quad_sitl.logs.dataflash import DataFlashWriter, LogDirectory
 # LOG_BITMASK bits (ArduCopter defines.h)
 ATT_FAST, ATT_MED, GPS_BIT, CTUN_BIT, RCIN_BIT, IMU_BIT = 1 << 0, 1 << 1, 1 << 2, 1 << 4, 1 << 6, 1 << 7
 CURRENT_BIT, RCOUT_BIT, PID_BIT, COMPASS_BIT, MOTBATT_BIT, IMU_FAST = 1 << 9, 1 << 10, 1 << 12, 1 << 13, 1 << 17, 1 << 18
+CMD_BIT, CAMERA_BIT = 1 << 8, 1 << 15
 
 TICK_HZ = 400
 RAD2DEG = 180.0 / math.pi
@@ -150,6 +151,8 @@ class FlightLogger:
             self._rcou(t, round(pwm[0]), round(pwm[1]), round(pwm[2]), round(pwm[3]), 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
 
     def _ten_hz(self, sim, fc, frame, tel, t):
+        if len(fc.mission.started) != self._n_cmd or len(fc.camera.shots) != self._n_cam:
+            self._mission_records(fc)
         m = self.mask
         if m & CTUN_BIT:
             self._ctun(t, tel.thr_in, tel.angle_boost, tel.thr_out, tel.thr_hover, tel.des_alt_m, tel.alt_m,
@@ -205,6 +208,22 @@ class FlightLogger:
         sz = sz + 0.0309 * (d * d - sz)
         self._vibe_mean = (mx, my, mz)
         self._vibe_sq = (sx, sy, sz)
+
+    _n_cmd = _n_cam = 0      # mission commands / camera shots already written
+
+    def _mission_records(self, fc) -> None:
+        """CMD for every started mission command (LOG_BITMASK CMD), CAM for every shot (CAMERA)."""
+        w, m = self.writer, self.mask
+        started, shots = fc.mission.started, fc.camera.shots
+        if m & CMD_BIT:
+            total = fc.mission.num_commands
+            for t, c in started[self._n_cmd:]:
+                w.write("CMD", t, total, c.index, c.id, c.p1, c.p2, c.p3, c.p4, c.x * 1e-7, c.y * 1e-7, c.z, c.frame)
+        if m & CAMERA_BIT:
+            for s in shots[self._n_cam:]:
+                w.write("CAM", s.time_us, 0, s.image, s.gps_week_ms, s.gps_week, s.lat_deg, s.lon_deg, s.alt_amsl_m,
+                        s.alt_rel_m, s.gps_alt_m, s.roll_deg, s.pitch_deg, s.yaw_deg)
+        self._n_cmd, self._n_cam = len(started), len(shots)
 
     def fc_events(self, fc, t):
         """Simulation sink: write what the FC queued (MODE, ARM, EV, ERR, MSG) at time t."""

@@ -67,6 +67,7 @@ class ScenarioSpec:
     faults: list[dict]
     expect: list[dict]
     recordings: dict[int, Recording] = field(default_factory=dict)  # timeline index -> data
+    mission: list[dict] | None = None        # MISSION_ITEM_INT fields of items 1.. (QGC WPL file)
 
     def build_params(self):
         """A fresh ParamStore with params_file, then [params], applied."""
@@ -116,6 +117,9 @@ def parse_scenario(doc: dict, source: str = "<dict>", base_dir: str | Path = "."
         expect=[_expectation(raw, f"expect[{i}]", source) for i, raw in enumerate(top["expect"])],
     )
     _check_params(spec)
+    if top["mission"] is not None:
+        from quad_sitl.fc import mission_file
+        spec.mission = mission_file.read(_relative_file(top["mission"], base_dir, source, "mission"))
     for i, step in enumerate(timeline):
         if step["action"] == "replay":
             spec.recordings[i] = _recording(step, f"timeline[{i}]", base_dir, source)

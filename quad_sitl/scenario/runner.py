@@ -17,6 +17,7 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from mavlink_defs import modes as M
 from mavlink_defs.modes import MODES
 from quad_sitl.errors import InputError
 from quad_sitl.scenario.expectations import REGISTRY as EXPECTATIONS
@@ -127,6 +128,9 @@ class Timeline:
             ok, reason = sim.set_mode(step["mode"])
             self.log_event(t, f"{where} mode {MODES[step['mode']]}: "
                            f"{sim.fc.mode_name if ok else 'refused: ' + str(reason)}", not ok)
+        elif action == "mission_start":
+            ok, reason = sim.fc.modes[M.AUTO].mission_start(sim.fc)
+            self.log_event(t, f"{where} mission start: {'started' if ok else 'refused: ' + str(reason)}", not ok)
         elif action == "set_param":
             for name, value in step["pairs"]:
                 sim.params.set(name, value, source="scenario")
@@ -176,6 +180,8 @@ class Timeline:
             return not sim.fc.armed
         if until == "armed":
             return bool(sim.fc.armed)
+        if until == "mission_complete":
+            return sim.fc.mission.state == "complete"
         return sim.fc.mode_num == step["mode"]
 
     @staticmethod
@@ -310,6 +316,8 @@ class Scenario:
             except OSError as exc:
                 raise InputError("--log-dir", None, str(log_dir), f"a writable directory ({exc.strerror})") from None
         sim = Simulation(spec.vehicle, params, seed=seed, logger=logger, initial_state=spec.initial)
+        if spec.mission is not None:
+            sim.fc.mission.replace(spec.mission)
         timeline = Timeline(spec)
         faults = Faults(spec, timeline)
         sim.tick_hooks += [faults, timeline]

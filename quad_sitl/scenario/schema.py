@@ -131,6 +131,7 @@ TOP_LEVEL = (
     Key("vehicle", "str", default="thesis_f450",
         doc="built-in vehicle name or a vehicle TOML path relative to the scenario file"),
     Key("params_file", "str", doc="ArduPilot .param/.parm file (relative path), applied before [params]"),
+    Key("mission", "str", doc="QGC WPL 110 mission file (relative path) stored in the vehicle before the run"),
     Key("params", "table", default={}, doc="NAME = value; ArduCopter 3.2 names are converted to 4.x"),
     Key("vehicle_overrides", "table", default={}, doc="dotted vehicle keys: frame.mass_kg = 1.0"),
     Key("effects", "table", default={},
@@ -172,8 +173,8 @@ FAULT = (
     Key("note", "str", default=""),
 )
 
-ACTIONS = ("arm", "disarm", "mode", "rc", "replay", "wait", "set_param")
-WAIT_UNTIL = ("altitude", "landed", "disarmed", "armed", "mode")
+ACTIONS = ("arm", "disarm", "mode", "rc", "replay", "wait", "set_param", "mission_start")
+WAIT_UNTIL = ("altitude", "landed", "disarmed", "armed", "mode", "mission_complete")
 _COMMON = (
     Key("action", "str", default=None, choices=ACTIONS, doc="what the step does ('mode' if only mode is given)"),
     Key("at_s", "number", 0.0, MAX_DURATION_S, None,
@@ -183,6 +184,7 @@ _COMMON = (
 STEP_KEYS = {
     "arm": _COMMON + (Key("force", "bool", default=False, doc="skip the pre-arm checks"),),
     "disarm": _COMMON + (Key("force", "bool", default=False, doc="disarm even when flying"),),
+    "mission_start": _COMMON,   # MAV_CMD_MISSION_START: AUTO, auto-armed, the mission started
     "mode": _COMMON + (Key("mode", "mode", default=REQUIRED, doc="ArduCopter mode name or number"),),
     "rc": _COMMON + (
         Key("channel", "int", 1, 16, None, "RC channel (1 roll, 2 pitch, 3 throttle, 4 yaw, 5 mode)"),

@@ -90,6 +90,11 @@ class Mission(Protocol):
     def items(self, mtype: int = 0) -> list[dict]:
         return list(self._list(mtype)) if mtype in TYPES else []
 
+    def store(self, items: list[dict]) -> None:
+        """Replace the stored mission (``quad-sitl run --mission``) and save it."""
+        self._replace(C.MAV_MISSION_TYPE_MISSION, items)
+        self._save()
+
     def set_current(self, seq: int) -> bool:
         """MISSION_SET_CURRENT / DO_SET_MISSION_CURRENT; in AUTO a stopped or finished mission
         resumes from there."""
