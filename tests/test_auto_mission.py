@@ -191,10 +191,25 @@ def test_waypoints_file_round_trip_and_bad_lines(tmp_path):
         assert e.value.key == where and str(f) in str(e.value)
 
 
-def test_example_scenario_flies_its_mission():
+def test_example_scenario_flies_its_mission_and_logs_cmd_and_cam(tmp_path):
+    from pymavlink import DFReader
+
     from quad_sitl.scenario.runner import run_scenario
-    result = run_scenario(EXAMPLE / "auto_mission.toml")
+    result = run_scenario(EXAMPLE / "auto_mission.toml", log_dir=tmp_path)
     assert result.passed, result.summary()
+    log = DFReader.DFReader_binary(result.log_path)
+    cmds, cams = [], []
+    while (m := log.recv_match(type=["CMD", "CAM"])) is not None:
+        (cmds if m.get_type() == "CMD" else cams).append(m)
+    # the whole mission at log start (home + 6 items), then each command as it starts, except
+    # the camera command (ArduCopter logs no CMD for what AP_Mission runs itself)
+    assert [(c.CNum, c.CId) for c in cmds[:7]] == [(0, 16), (1, 22), (2, 16), (3, 203), (4, 16), (5, 16), (6, 21)]
+    assert all(c.CTot == 7 for c in cmds)
+    assert [c.CNum for c in cmds[7:]] == [1, 2, 4, 5, 6]
+    assert abs(cmds[2].Lat - 40.33237966) < 1e-7 and cmds[2].Alt == 10.0 and cmds[2].Frame == 3
+    assert len(cams) == 1 and cams[0].Img == 1
+    assert abs(cams[0].Lat - 40.33237966) < 2e-5 and 8.0 < cams[0].RelAlt < 12.0   # shot at waypoint 2
+    assert cmds[8].TimeUS < cams[0].TimeUS <= cmds[9].TimeUS      # after WP 2 started, with WP 4
 
 
 def test_run_with_a_bad_mission_file_exits_2(tmp_path):

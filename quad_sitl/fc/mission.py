@@ -74,6 +74,15 @@ class MissionCommand(NamedTuple):
         return self.frame in GLOBAL_FRAMES and not (self.x == 0 and self.y == 0)
 
 
+def xy_scale(frame: int, command: int) -> float:
+    """MISSION_ITEM (float) x/y -> MISSION_ITEM_INT x/y: degE7 for a location in a global frame,
+    m x 1e4 in a local one, param5/6 unscaled for commands without a location (as ArduPilot's
+    AP_Mission::mission_item_to_mission_item_int)."""
+    if command not in LOCATION_CMDS and command in SUPPORTED:
+        return 1.0
+    return 1e7 if frame in GLOBAL_FRAMES else 1e4
+
+
 def is_nav(cmd_id: int) -> bool:
     return cmd_id <= C.MAV_CMD_NAV_LAST
 

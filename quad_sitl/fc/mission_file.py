@@ -13,7 +13,7 @@ import math
 from pathlib import Path
 
 from quad_sitl.errors import InputError
-from quad_sitl.fc.mission import GLOBAL_FRAMES, MAX_COMMANDS, check_item
+from quad_sitl.fc.mission import MAX_COMMANDS, check_item, xy_scale
 
 HEADER = "QGC WPL 110"
 
@@ -46,7 +46,7 @@ def read(path: str | Path) -> list[dict]:
             raise InputError(str(path), f"{where}: seq", seq, f"{len(items)} (items numbered from 0 in order)")
         if not all(math.isfinite(v) for v in (lat, lon, alt)):
             raise InputError(str(path), f"{where}: location", f"{lat} {lon} {alt}", "finite numbers")
-        scale = 1e7 if frame in GLOBAL_FRAMES else 1e4
+        scale = xy_scale(frame, command)
         item = dict(frame=frame, command=command, current=current, autocontinue=auto, param1=p1, param2=p2,
                     param3=p3, param4=p4, x=int(round(lat * scale)), y=int(round(lon * scale)), z=alt)
         if seq > 0:
@@ -69,7 +69,7 @@ def write(path: str | Path, home, items: list[dict]) -> None:
     h = dict(frame=0, command=16, current=1, autocontinue=1, param1=0.0, param2=0.0, param3=0.0, param4=0.0,
              x=int(round(home[0] * 1e7)), y=int(round(home[1] * 1e7)), z=float(home[2]))
     for seq, it in enumerate([h] + list(items)):
-        scale = 1e-7 if int(it["frame"]) in GLOBAL_FRAMES else 1e-4
+        scale = 1.0 / xy_scale(int(it["frame"]), int(it["command"]))
         vals = [seq, int(it["current"]) if seq == 0 else 0, int(it["frame"]), int(it["command"])]
         vals += [f"{float(it[k]):.8f}" for k in ("param1", "param2", "param3", "param4")]
         vals += [f"{it['x'] * scale:.8f}", f"{it['y'] * scale:.8f}", f"{float(it['z']):.6f}", int(it["autocontinue"])]

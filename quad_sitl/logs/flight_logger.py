@@ -18,6 +18,8 @@ from quad_sitl.logs.dataflash import DataFlashWriter, LogDirectory
 ATT_FAST, ATT_MED, GPS_BIT, CTUN_BIT, RCIN_BIT, IMU_BIT = 1 << 0, 1 << 1, 1 << 2, 1 << 4, 1 << 6, 1 << 7
 CURRENT_BIT, RCOUT_BIT, PID_BIT, COMPASS_BIT, MOTBATT_BIT, IMU_FAST = 1 << 9, 1 << 10, 1 << 12, 1 << 13, 1 << 17, 1 << 18
 CMD_BIT, CAMERA_BIT = 1 << 8, 1 << 15
+# mission commands AP_Mission runs itself: no CMD record when they start (4.5.7 SITL log)
+NO_CMD_RECORD = frozenset((203, 206))      # DO_DIGICAM_CONTROL, DO_SET_CAM_TRIGG_DIST
 
 TICK_HZ = 400
 RAD2DEG = 180.0 / math.pi
@@ -151,8 +153,9 @@ class FlightLogger:
             self._rcou(t, round(pwm[0]), round(pwm[1]), round(pwm[2]), round(pwm[3]), 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
 
     def _ten_hz(self, sim, fc, frame, tel, t):
-        if len(fc.mission.started) != self._n_cmd or len(fc.camera.shots) != self._n_cam:
-            self._mission_records(fc)
+        ms = fc.mission
+        if len(ms.started) != self._n_cmd or len(fc.camera.shots) != self._n_cam or ms.version != self._mission_version:
+            self._mission_records(fc, t)
         m = self.mask
         if m & CTUN_BIT:
             self._ctun(t, tel.thr_in, tel.angle_boost, tel.thr_out, tel.thr_hover, tel.des_alt_m, tel.alt_m,
@@ -210,20 +213,34 @@ class FlightLogger:
         self._vibe_sq = (sx, sy, sz)
 
     _n_cmd = _n_cam = 0      # mission commands / camera shots already written
+    _mission_version = None  # the stored mission last written whole
 
-    def _mission_records(self, fc) -> None:
-        """CMD for every started mission command (LOG_BITMASK CMD), CAM for every shot (CAMERA)."""
-        w, m = self.writer, self.mask
-        started, shots = fc.mission.started, fc.camera.shots
+    def _mission_records(self, fc, t) -> None:
+        """CMD records (LOG_BITMASK CMD), as ArduCopter: the whole stored mission (home as CNum 0)
+        at log start and after every change, then every command the vehicle itself starts
+        (AP_Mission runs the camera commands without one); CAM for every shot (CAMERA)."""
+        w, m, ms = self.writer, self.mask, fc.mission
+        shots = fc.camera.shots
         if m & CMD_BIT:
-            total = fc.mission.num_commands
-            for t, c in started[self._n_cmd:]:
-                w.write("CMD", t, total, c.index, c.id, c.p1, c.p2, c.p3, c.p4, c.x * 1e-7, c.y * 1e-7, c.z, c.frame)
+            total = ms.num_commands
+            if ms.version != self._mission_version:
+                self._mission_version = ms.version
+                home = fc.home or (0.0, 0.0, 0.0)      # home unset: zeros, as AP's item 0
+                w.write("CMD", t, total, 0, 16, 0.0, 0.0, 0.0, 0.0, home[0], home[1], home[2], 0)
+                for i in range(1, total):
+                    self._write_cmd(t, total, ms.cmd(i))
+            for tc, c in ms.started[self._n_cmd:]:
+                if c.id not in NO_CMD_RECORD:
+                    self._write_cmd(tc, total, c)
         if m & CAMERA_BIT:
             for s in shots[self._n_cam:]:
                 w.write("CAM", s.time_us, 0, s.image, s.gps_week_ms, s.gps_week, s.lat_deg, s.lon_deg, s.alt_amsl_m,
                         s.alt_rel_m, s.gps_alt_m, s.roll_deg, s.pitch_deg, s.yaw_deg)
-        self._n_cmd, self._n_cam = len(started), len(shots)
+        self._n_cmd, self._n_cam = len(ms.started), len(shots)
+
+    def _write_cmd(self, t, total, c) -> None:
+        self.writer.write("CMD", t, total, c.index, c.id, c.p1, c.p2, c.p3, c.p4, c.x * 1e-7, c.y * 1e-7, c.z,
+                          c.frame)
 
     def fc_events(self, fc, t):
         """Simulation sink: write what the FC queued (MODE, ARM, EV, ERR, MSG) at time t."""

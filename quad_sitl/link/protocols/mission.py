@@ -31,7 +31,7 @@ import time
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from mavlink_defs import modes as M
-from quad_sitl.fc.mission import MAX_COMMANDS, check_item
+from quad_sitl.fc.mission import MAX_COMMANDS, check_item, xy_scale
 from quad_sitl.link.protocols.base import Protocol
 
 C = mavlink2
@@ -168,7 +168,7 @@ class Mission(Protocol):
                                                  it["param1"], it["param2"], it["param3"], it["param4"],
                                                  it["x"], it["y"], it["z"], mtype)
         else:
-            scale = 1e-7 if it["frame"] in GLOBAL_FRAMES else 1e-4
+            scale = 1.0 / xy_scale(it["frame"], it["command"])
             m = link.mav.mission_item_encode(ts, tc, seq, it["frame"], it["command"], current, it["autocontinue"],
                                              it["param1"], it["param2"], it["param3"], it["param4"],
                                              it["x"] * scale, it["y"] * scale, it["z"], mtype)
@@ -343,7 +343,7 @@ def _fields(msg, is_int: bool) -> dict | None:
     if not is_int:
         if not (math.isfinite(x) and math.isfinite(y)):
             return None
-        scale = 1e7 if frame in GLOBAL_FRAMES else 1e4
+        scale = xy_scale(frame, int(msg.command))
         x, y = int(round(x * scale)), int(round(y * scale))
         if not (-2**31 <= x < 2**31 and -2**31 <= y < 2**31):
             return None
