@@ -223,3 +223,93 @@ def test_run_with_a_bad_mission_file_exits_2(tmp_path):
     assert p.returncode == 2
     assert p.stderr.strip() == f"error: {f}: line 3: got 95.0, expected a latitude within +-90 deg"
     assert not (tmp_path / "s" / "missions.json").exists()
+
+
+# --- real ground stations: MAVProxy `wp load` + `mode auto`, MAVSDK mission_raw -----------------
+def test_mavproxy_wp_load_and_mode_auto_fly_the_mission_to_the_end(tmp_path):
+    from mavproxy_harness import MAVProxy
+    st = SimThread(["tcpin:127.0.0.1:0"], speedup=SPEEDUP, state_dir=tmp_path / "state")
+    mp = MAVProxy(st.port(), tmp_path, "wp,mode,arm,rc,cmdlong,misc", streamrate=2)
+    try:
+        mp.expect("online system 1", 30)
+        assert st.wait_until(lambda s: s.fc.est.healthy and s.fc.est.gps_ok, 60)
+        with st.lock:
+            home = st.sim.fc.current_location()
+        lines = ["QGC WPL 110", f"0\t1\t0\t16\t0\t0\t0\t0\t{home[0]:.8f}\t{home[1]:.8f}\t{home[2]:.3f}\t1",
+                 "1\t0\t3\t22\t0\t0\t0\t0\t0\t0\t8\t1"]
+        for i, (dn, de) in enumerate(((12, 0), (12, 12)), start=2):
+            lat, lon = (v * 1e-7 for v in loc(home, dn, de))
+            lines.append(f"{i}\t0\t3\t16\t0\t0\t0\t0\t{lat:.8f}\t{lon:.8f}\t8\t1")
+        lines.append("4\t0\t3\t20\t0\t0\t0\t0\t0\t0\t0\t1")          # RTL: lands at home
+        (tmp_path / "m.txt").write_text("\n".join(lines) + "\n")
+        mp.send(f"wp load {tmp_path / 'm.txt'}")
+        mp.expect(r"Sent all 5 waypoints|Flight plan received", 30)
+        assert st.wait_until(lambda s: len(s.fc.mission.items) == 4, 10)
+        mp.send("mode GUIDED")
+        assert st.wait_until(lambda s: s.fc.mode_num == M.GUIDED, 20)
+        for _ in range(10):
+            mp.send("arm throttle")
+            if st.wait_until(lambda s: s.fc.armed, 4):
+                break
+        mp.send("mode AUTO")
+        assert st.wait_until(lambda s: s.fc.mode_num == M.AUTO, 20)
+        mp.send("rc 3 1500")                  # throttle up: auto-armed, the takeoff starts
+        mp.expect("Mission: 1 Takeoff", 20)
+        assert st.wait_until(lambda s: s.fc.mission.last_reached == 3, 120), st.sim.fc.mission.last_reached
+        mp.expect("Reached command #3", 20)
+        assert st.wait_until(lambda s: not s.fc.armed, 150), st.sim.altitude_m()
+        with st.lock:
+            fc = st.sim.fc
+            n, e, _ = fc.location_to_ned(home[0], home[1], 0.0)
+            dist = math.hypot(fc.est.pn - n, fc.est.pe - e)
+        assert dist < 1.5, dist                                      # RTL landed at home
+        mp.expect("DISARMED", 20)
+    finally:
+        mp.close()
+        st.close()
+
+
+def test_mavsdk_mission_raw_uploads_and_flies(tmp_path):
+    pytest.importorskip("mavsdk.asyncio")
+    import asyncio
+
+    from mavsdk.asyncio.plugins.mission_raw import MissionItem, MissionRawAsync
+    from test_mavsdk import T, connect, free_udp_port
+
+    port = free_udp_port()
+    st = SimThread([f"udpout:127.0.0.1:{port}"], speedup=SPEEDUP, state_dir=tmp_path / "state")
+
+    async def session():
+        m, system = await connect(f"udpin://127.0.0.1:{port}")
+        mr = MissionRawAsync(system)
+        assert st.wait_until(lambda s: s.fc.est.healthy and s.fc.est.gps_ok, 60)
+        with st.lock:
+            home = st.sim.fc.current_location()
+        rel = M2.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+
+        def mi(seq, cmd, x=0, y=0, z=0.0, p1=0.0):
+            return MissionItem(seq, rel, cmd, 1 if seq == 0 else 0, 1, p1, 0.0, 0.0, float("nan"), x, y, z, 0)
+
+        # raw items as ArduPilot numbers them: 0 is home (the vehicle keeps its own)
+        items = [mi(0, M2.MAV_CMD_NAV_WAYPOINT), mi(1, M2.MAV_CMD_NAV_TAKEOFF, z=6.0),
+                 mi(2, M2.MAV_CMD_NAV_WAYPOINT, *loc(home, 10, 0), 6.0), mi(3, M2.MAV_CMD_NAV_LAND, *loc(home, 10, 5))]
+        await asyncio.wait_for(mr.upload_mission(items), T)
+        got = await asyncio.wait_for(mr.download_mission(), T)
+        assert [(i.command, i.x, i.y) for i in got[1:]] == [(i.command, i.x, i.y) for i in items[1:]]
+        assert abs(got[0].x * 1e-7 - home[0]) < 1e-5 and got[0].command == M2.MAV_CMD_NAV_WAYPOINT
+        with st.lock:
+            assert st.sim.fc.set_mode(M.GUIDED)[0]
+        assert st.wait_until(lambda s: s.fc.arm()[0], 30)
+        await asyncio.wait_for(mr.start_mission(), T)             # MISSION_START in AUTO
+        assert st.wait_until(lambda s: s.fc.mode_num == M.AUTO and s.fc.mission.last_reached >= 2, 90)
+        assert st.wait_until(lambda s: not s.fc.armed, 90)
+        with st.lock:
+            fc = st.sim.fc
+            n, e, _ = fc.location_to_ned(*(v * 1e-7 for v in loc(home, 10, 5)), 0.0)
+            return math.hypot(fc.est.pn - n, fc.est.pe - e)
+
+    try:
+        dist = asyncio.run(session())
+    finally:
+        st.close()
+    assert dist < 1.5, dist                                         # landed at the LAND item
