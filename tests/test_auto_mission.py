@@ -313,3 +313,107 @@ def test_mavsdk_mission_raw_uploads_and_flies(tmp_path):
     finally:
         st.close()
     assert dist < 1.5, dist                                         # landed at the LAND item
+
+
+# --- the mission items, headless (no link: the FC and its mission directly) ----------------------
+def test_items_speed_yaw_loiter_delay_roi_turns_and_the_hold_at_the_end():
+    from quad_sitl.loop import Simulation
+    params = ParamStore()
+    params.set("CAM1_TYPE", 1)
+    sim = Simulation(params=params, seed=5)
+    fc = sim.fc
+    assert sim.run_until(lambda s: s.fc.est.gps_ok and s.fc.est.healthy, 60)
+    sim.run_for(10.0)
+    home = fc.current_location()
+
+    def it(cmd, dn_de=None, alt=0.0, p1=0.0, p2=0.0, p3=0.0, p4=0.0, x=0):
+        xy = loc(home, *dn_de) if dn_de else (x, 0)
+        f, c, a, b, cc, d, x_, y_, z = item(cmd, xy, alt, p1, p2, p3, p4)
+        return dict(frame=f, command=c, current=0, autocontinue=1, param1=a, param2=b, param3=cc, param4=d,
+                    x=x_, y=y_, z=z)
+    C_ = M2
+    fc.mission.replace([
+        it(C_.MAV_CMD_NAV_TAKEOFF, alt=10),                                       # 1
+        it(C_.MAV_CMD_DO_CHANGE_SPEED, p1=1, p2=3.0),                             # 2
+        it(C_.MAV_CMD_NAV_WAYPOINT, (30, 0), 10),                                 # 3
+        it(C_.MAV_CMD_CONDITION_YAW, p1=90, p2=30, p3=1),                         # 4 (runs during 5)
+        it(C_.MAV_CMD_NAV_LOITER_TIME, (30, 0), 10, p1=6),                        # 5
+        it(C_.MAV_CMD_CONDITION_DELAY, p1=3),                                     # 6 (during 8)
+        it(C_.MAV_CMD_DO_DIGICAM_CONTROL, x=1),                                   # 7
+        it(C_.MAV_CMD_NAV_WAYPOINT, (30, 20), 10),                                # 8
+        it(C_.MAV_CMD_DO_SET_ROI, (0, 0), 0),                                     # 9 (during 10)
+        it(C_.MAV_CMD_NAV_WAYPOINT, (10, 20), 10),                                # 10
+        it(C_.MAV_CMD_DO_SET_ROI_NONE),                                           # 11
+        it(C_.MAV_CMD_NAV_LOITER_TURNS, (10, 30), 10, p1=1, p3=5),                # 12
+    ])
+    assert fc.set_mode(M.GUIDED)[0] and fc.arm()[0]
+    assert fc.set_mode(M.AUTO)[0] and fc.modes[M.AUTO].mission_start(fc)[0]
+    starts, rows = {}, []
+    n0, e0, _ = fc.location_to_ned(home[0], home[1], 0.0)
+    seen = 0
+    while sim.time_s < 400 and fc.mission.state != "complete":
+        sim.tick()
+        for t, c in fc.mission.started[seen:]:
+            starts.setdefault(c.index, t * 1e-6)
+        seen = len(fc.mission.started)
+        est = fc.est
+        rows.append((sim.time_s, fc.mission.current_seq, math.hypot(est.vn, est.ve), est.yaw,
+                     est.pn - n0, est.pe - e0))
+    assert fc.mission.state == "complete" and fc.armed and fc.mode_num == M.AUTO
+    leg3 = [r for r in rows if r[1] == 3]
+    assert 2.7 < max(r[2] for r in leg3) < 3.3                          # DO_CHANGE_SPEED 3 m/s
+    loiter = [r for r in rows if r[1] == 5]
+    assert starts[8] - starts[5] >= 6.0                                  # LOITER_TIME 6 s (plus the yaw)
+    late = [math.degrees(r[3]) for r in loiter[len(loiter) // 2:]]
+    assert abs(sum(late) / len(late) - 90.0) < 4.0 and max(abs(y - 90.0) for y in late) < 15.0   # CONDITION_YAW
+    shot = fc.camera.shots[0]
+    assert abs(shot.time_us * 1e-6 - starts[8] - 3.0) < 0.01            # CONDITION_DELAY 3 s then the shot
+    end10 = [r for r in rows if r[1] == 10][-1]
+    to_roi = math.atan2(-end10[5], -end10[4])
+    assert abs(math.remainder(end10[3] - to_roi, 2 * math.pi)) < math.radians(10)   # faces the ROI
+    turns = [r for r in rows if r[1] == 12 and r[0] > starts[12] + 8.0]
+    radii = [math.hypot(r[4] - 10.0, r[5] - 30.0) for r in turns[len(turns) // 2:]]
+    assert 4.0 < min(radii) and max(radii) < 6.0, (min(radii), max(radii))       # circling r = 5 m
+    ang = [math.atan2(r[5] - 30.0, r[4] - 10.0) for r in turns]
+    swept = sum(abs(math.remainder(b - a, 2 * math.pi)) for a, b in zip(ang, ang[1:]))
+    assert swept > 1.6 * math.pi                                        # about a full turn
+    # mission complete, not landed: it holds where it stopped (ModeAuto::exit_mission -> loiter)
+    sim.run_for(1.0)
+    p0 = (fc.est.pn, fc.est.pe)
+    sim.run_for(5.0)
+    assert fc.mode_num == M.AUTO and fc.armed and math.hypot(fc.est.pn - p0[0], fc.est.pe - p0[1]) < 0.5
+    assert abs(fc.est.alt_m - 10.0) < 1.0
+
+
+def test_mission_set_current_and_do_land_start_over_mavlink(st):
+    c = client(f"udpout:127.0.0.1:{st.port()}")
+    assert wait_msg(c, "HEARTBEAT", 10) is not None
+    assert st.wait_until(lambda s: s.fc.est.gps_ok and s.fc.est.healthy, 60)
+    with st.lock:
+        home = st.sim.fc.current_location()
+    items = [item(M2.MAV_CMD_NAV_TAKEOFF, alt=6),
+             item(M2.MAV_CMD_NAV_LOITER_UNLIM, loc(home, 0, 0), 6),            # 2: would hold forever
+             item(M2.MAV_CMD_NAV_WAYPOINT, loc(home, 40, 0), 6),               # 3: skipped by set current
+             item(M2.MAV_CMD_NAV_WAYPOINT, loc(home, 0, 8), 6),                # 4
+             item(M2.MAV_CMD_NAV_LOITER_UNLIM, loc(home, 0, 8), 6),            # 5: holds
+             item(M2.MAV_CMD_DO_LAND_START),                                   # 6
+             item(M2.MAV_CMD_NAV_LAND, loc(home, 6, 8))]                       # 7
+    assert upload(c, items).type == M2.MAV_MISSION_ACCEPTED
+    assert command(c, M2.MAV_CMD_DO_SET_MODE, 1, M.GUIDED).result == M2.MAV_RESULT_ACCEPTED
+    assert st.wait_until(lambda s: s.fc.arm()[0], 30)
+    assert command(c, M2.MAV_CMD_MISSION_START).result == M2.MAV_RESULT_ACCEPTED
+    assert st.wait_until(lambda s: s.fc.mission.current_seq == 2 and s.altitude_m() > 5.0, 60)
+    c.mav.mission_set_current_send(1, 1, 4)
+    assert wait_msg(c, "MISSION_CURRENT", 5, lambda m: m.seq == 4) is not None
+    assert st.wait_until(lambda s: s.fc.mission.current_seq == 5, 60)
+    assert wait_msg(c, "MISSION_ITEM_REACHED", 10, lambda m: m.seq == 4) is not None
+    ack = command(c, M2.MAV_CMD_DO_LAND_START)
+    assert ack.result == M2.MAV_RESULT_ACCEPTED
+    assert wait_msg(c, "STATUSTEXT", 5, lambda m: m.text == "Landing sequence start")
+    assert wait_msg(c, "MISSION_CURRENT", 5, lambda m: m.seq == 7) is not None
+    assert st.wait_until(lambda s: not s.fc.armed, 90)
+    with st.lock:
+        fc = st.sim.fc
+        n, e, _ = fc.location_to_ned(*(v * 1e-7 for v in loc(home, 6, 8)), 0.0)
+        assert math.hypot(fc.est.pn - n, fc.est.pe - e) < 1.5
+        assert fc.mission.last_reached == 4                                # item 3 was never flown

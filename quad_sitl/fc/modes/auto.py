@@ -64,6 +64,7 @@ class Auto(NavMode):
         self.yaw_fixed = None            # rad, CONDITION_YAW target
         self.yaw_now = None              # rad, the slewed CONDITION_YAW target
         self.yaw_rate = 0.0              # rad/s; 0 = ATC_SLEW_YAW
+        self.cond_yaw = 0.0              # rad, the running CONDITION_YAW's target
         self.delay_end_s = 0.0
         self.circle = None               # (centre n, e, u, radius cm, dir, total rad)
         self.circle_angle = self.circle_start = 0.0
@@ -293,7 +294,8 @@ class Auto(NavMode):
             ang = math.radians(cmd.p1)
             if cmd.p4 != 0.0:
                 ang = now + (-ang if cmd.p3 < 0.0 else ang)
-            self.yaw_fixed, self.yaw_now = wrap_pi(ang), now
+            self.yaw_fixed = self.cond_yaw = wrap_pi(ang)
+            self.yaw_now = now
             self.yaw_rate = math.radians(max(cmd.p2, 0.0))
         elif c == C.MAV_CMD_DO_CHANGE_SPEED:
             if cmd.p2 > 0.0:
@@ -345,8 +347,10 @@ class Auto(NavMode):
         if c == C.MAV_CMD_CONDITION_DELAY:
             return fc.time_s >= self.delay_end_s
         if c == C.MAV_CMD_CONDITION_YAW:
-            return self.yaw_fixed is None or (self.yaw_now == self.yaw_fixed
-                                              and abs(wrap_pi(fc.est.yaw - self.yaw_fixed)) <= YAW_REACHED_RAD)
+            if self.yaw_fixed is None:            # a waypoint took the yaw back: fixed again
+                self.yaw_fixed = self.cond_yaw    # (ModeAuto::verify_yaw)
+                self.yaw_now = fc.attitude.get_att_target_euler_rad()[2]
+            return self.yaw_now == self.yaw_fixed and abs(wrap_pi(fc.est.yaw - self.yaw_fixed)) <= YAW_REACHED_RAD
         return True                               # do commands act at once
 
     def _verify_wp(self, fc, cmd) -> bool:
