@@ -59,6 +59,15 @@ def upload(c, items, gap_at=None):
             return wait_msg(c, "MISSION_ACK", 10)
 
 
+def ready_client(st):
+    """A pymavlink client once the vehicle has a position estimate; (client, location)."""
+    c = client(f"udpout:127.0.0.1:{st.port()}")
+    assert wait_msg(c, "HEARTBEAT", 10) is not None
+    assert st.wait_until(lambda s: s.fc.est.gps_ok and s.fc.est.healthy, 60)
+    with st.lock:
+        return c, st.sim.fc.current_location()
+
+
 def download_commands(c):
     c.mav.mission_request_list_send(1, 1, 0)
     n = wait_msg(c, "MISSION_COUNT", 10).count
@@ -70,11 +79,7 @@ def download_commands(c):
 
 
 def test_bad_uploads_keep_the_old_mission_and_auto_needs_one(st):
-    c = client(f"udpout:127.0.0.1:{st.port()}")
-    assert wait_msg(c, "HEARTBEAT", 10) is not None
-    assert st.wait_until(lambda s: s.fc.est.gps_ok and s.fc.est.healthy, 60)
-    with st.lock:
-        home = st.sim.fc.current_location()
+    c, home = ready_client(st)
     # armed without a mission: AUTO refused with ArduCopter's reason
     assert command(c, M2.MAV_CMD_DO_SET_MODE, 1, M.GUIDED).result == M2.MAV_RESULT_ACCEPTED
     assert st.wait_until(lambda s: s.fc.arm()[0], 30)
@@ -110,11 +115,7 @@ def test_bad_uploads_keep_the_old_mission_and_auto_needs_one(st):
 
 
 def test_mission_flies_to_the_end_and_persists(st, tmp_path):
-    c = client(f"udpout:127.0.0.1:{st.port()}")
-    assert wait_msg(c, "HEARTBEAT", 10) is not None
-    assert st.wait_until(lambda s: s.fc.est.gps_ok and s.fc.est.healthy, 60)
-    with st.lock:
-        home = st.sim.fc.current_location()
+    c, home = ready_client(st)
     items = [item(M2.MAV_CMD_NAV_TAKEOFF, alt=8),
              item(M2.MAV_CMD_NAV_WAYPOINT, loc(home, 15, 0), 8, p1=1),
              item(M2.MAV_CMD_DO_DIGICAM_CONTROL, (1, 0)),
@@ -386,11 +387,7 @@ def test_items_speed_yaw_loiter_delay_roi_turns_and_the_hold_at_the_end():
 
 
 def test_mission_set_current_and_do_land_start_over_mavlink(st):
-    c = client(f"udpout:127.0.0.1:{st.port()}")
-    assert wait_msg(c, "HEARTBEAT", 10) is not None
-    assert st.wait_until(lambda s: s.fc.est.gps_ok and s.fc.est.healthy, 60)
-    with st.lock:
-        home = st.sim.fc.current_location()
+    c, home = ready_client(st)
     items = [item(M2.MAV_CMD_NAV_TAKEOFF, alt=6),
              item(M2.MAV_CMD_NAV_LOITER_UNLIM, loc(home, 0, 0), 6),            # 2: would hold forever
              item(M2.MAV_CMD_NAV_WAYPOINT, loc(home, 40, 0), 6),               # 3: skipped by set current

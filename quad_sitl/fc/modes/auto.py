@@ -183,16 +183,10 @@ class Auto(NavMode):
                 self.is_landing = True
                 self.capture_yaw(fc)
             return
-        m, px = fc.motors, fc.pos_xy
         if self.is_disarmed_or_landed(fc):
             self.ground(fc)
             return
-        m.set_desired_spool_state(DesiredSpoolState.THROTTLE_UNLIMITED)
-        if fc.land_complete_maybe:
-            px.soften_for_landing_xy()
-        px.input_vel_accel_xy(0.0, 0.0, 0.0, 0.0)
-        px.update_xy_controller(fc.time_s)
-        self.attitude_from_pos(fc, self._yaw(fc))
+        self.land_hold_position(fc, self._yaw(fc))
         fc.modes[M.LAND].land_run_vertical_control(fc, False)
 
     # --- yaw ---------------------------------------------------------------------------------------

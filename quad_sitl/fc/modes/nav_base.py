@@ -72,6 +72,18 @@ class NavMode(Mode):
         px = fc.pos_xy
         fc.attitude.input_euler_angle_roll_pitch_yaw(px.roll, px.pitch, yaw, True)
 
+    def land_hold_position(self, fc, yaw: float) -> None:
+        """Landing with a position estimate: spool up, hold the horizontal position (velocity
+        shaped to zero, softened once the land detector says "maybe") and yaw; the caller runs
+        the vertical control (Mode::land_run_horizontal_control without repositioning)."""
+        px = fc.pos_xy
+        fc.motors.set_desired_spool_state(DesiredSpoolState.THROTTLE_UNLIMITED)
+        if fc.land_complete_maybe:
+            px.soften_for_landing_xy()
+        px.input_vel_accel_xy(0.0, 0.0, 0.0, 0.0)
+        px.update_xy_controller(fc.time_s)
+        self.attitude_from_pos(fc, yaw)
+
     def ground(self, fc) -> None:
         """Disarmed or landed: idle, controllers relaxed, target yaw follows the vehicle."""
         self.make_safe_ground_handling(fc)

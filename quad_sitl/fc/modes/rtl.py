@@ -141,20 +141,14 @@ class RTL(NavMode):
             self.state_complete = fc.time_s - self.loiter_start_s >= loit_s
 
     def _land_run(self, fc) -> None:
-        m, px, pz = fc.motors, fc.pos_xy, fc.pos_z
+        m, pz = fc.motors, fc.pos_z
         self.state_complete = fc.land_complete
         if fc.land_complete and m.spool_state == SpoolState.GROUND_IDLE:
             fc.disarm(force=True, reason="landed")
         if self.is_disarmed_or_landed(fc):
             self.ground(fc)
             return
-        m.set_desired_spool_state(DesiredSpoolState.THROTTLE_UNLIMITED)
-        # horizontal: hold the position (Mode::land_run_horizontal_control without repositioning)
-        if fc.land_complete_maybe:
-            px.soften_for_landing_xy()
-        px.input_vel_accel_xy(0.0, 0.0, 0.0, 0.0)
-        px.update_xy_controller(fc.time_s)
-        self.attitude_from_pos(fc, self.yaw_hold)
+        self.land_hold_position(fc, self.yaw_hold)
         # vertical: Mode::land_run_vertical_control on the height above home
         p = fc.params
         alt_low = max(float(p.get("LAND_ALT_LOW")), 100.0)

@@ -1,25 +1,31 @@
-"""The mission protocol (missions, fences, rally points) so ground stations connect cleanly.
-
-As ArduPilot's GCS_MAVLINK / MissionItemProtocol, without AUTO execution:
+"""The mission protocol (missions, fences, rallies), as ArduPilot's GCS_MAVLINK / MissionItemProtocol.
 
 * Download: MISSION_REQUEST_LIST(mission_type) -> MISSION_COUNT; MISSION_REQUEST_INT(seq) ->
   MISSION_ITEM_INT (the deprecated MISSION_REQUEST -> MISSION_ITEM). Mission item 0 is always
   home (NAV_WAYPOINT, MAV_FRAME_GLOBAL, AMSL), so an empty mission has count 1; fence and
   rally lists start empty (count 0). A bad seq gets MISSION_ACK INVALID_SEQUENCE.
 * Upload: MISSION_COUNT(n) -> MISSION_REQUEST_INT(0..n-1), each answered by a MISSION_ITEM_INT
-  (or MISSION_ITEM) -> MISSION_ACK ACCEPTED once all are in; then the list is replaced. An item
-  out of order gets MISSION_ACK INVALID_SEQUENCE (the upload stays open); a request is resent
-  after 1 s of silence and the upload is cancelled (MISSION_ACK OPERATION_CANCELLED) when no item
-  came for 8 s, wall clock, as the peer is a program in real time. One upload at a time; another GCS is
-  DENIED meanwhile; more than MAX_ITEMS gets NO_SPACE.
+  (or MISSION_ITEM) -> MISSION_ACK ACCEPTED once all are in (plus "Flight plan received" for a
+  mission); then the list is replaced. An item out of order gets MISSION_ACK INVALID_SEQUENCE
+  (the upload stays open); a mission item this vehicle cannot fly gets UNSUPPORTED, a latitude /
+  longitude out of range INVALID_PARAM5_X / INVALID_PARAM6_Y (quad_sitl.fc.mission.check_item),
+  and the upload ends with the stored list untouched. A request is resent after 1 s of silence
+  and the upload is cancelled (OPERATION_CANCELLED) when no item came for 8 s, wall clock, as the
+  peer is a program in real time. One upload at a time; another GCS is DENIED meanwhile; a
+  mission of more than 650 items (home included; fences/rallies MAX_ITEMS) gets NO_SPACE and
+  "Only 650 items are supported", as 4.5.7 SITL.
 * MISSION_CLEAR_ALL(type, 255 = all) -> MISSION_ACK ACCEPTED. MISSION_SET_CURRENT(seq) and
   MAV_CMD_DO_SET_MISSION_CURRENT (through ``set_current``) -> MISSION_CURRENT to every link.
 * A MISSION_ITEM(_INT) with ``current`` = 2 outside an upload is a GUIDED goto (MAVProxy's
   ``guided`` command, Mission Planner's "Fly to here"), answered MISSION_ACK.
+* While AUTO flies: MISSION_ITEM_REACHED for each reached navigation item, CAMERA_FEEDBACK for
+  each camera shot, MISSION_CURRENT whenever the current item changes.
 
-Items are kept as MISSION_ITEM_INT fields (x, y as degE7 for global frames, m x 1e4 for local
-ones) and saved to ``<state_dir>/missions.json`` (atomic write) when the server has a state dir.
-The telemetry builder of MISSION_CURRENT reads ``current_seq`` and ``count``.
+The mission list lives in the flight controller (``fc.mission``, quad_sitl/fc/mission.py), which
+AUTO executes; fences and rallies here. Items are MISSION_ITEM_INT fields (x, y degE7 for a
+location in a global frame, m x 1e4 in a local one, unscaled param5/6 for commands without a
+location) and are saved to ``<state_dir>/missions.json`` (atomic write) when the server has a
+state dir; MIS_OPTIONS bit 0 clears the saved mission at start.
 """
 
 from __future__ import annotations
