@@ -5,7 +5,7 @@ armed AUTO without a mission -> COMMAND_ACK FAILED + "Mode change to AUTO failed
 arming in AUTO -> "Arm: AUTO mode not armable" (this project prefixes every arming check with
 "PreArm: ", see quad_sitl/fc/arming.py); a good upload -> MISSION_ACK ACCEPTED +
 "Flight plan received"; an item out of order -> MISSION_ACK INVALID_SEQUENCE; an unknown command
--> UNSUPPORTED; latitude / longitude out of range -> INVALID_PARAM5_X / INVALID_PARAM6_Y;
+(and DO_SET_ROI_LOCATION / DO_SET_ROI_NONE) -> UNSUPPORTED; latitude / longitude out of range -> INVALID_PARAM5_X / INVALID_PARAM6_Y;
 MISSION_COUNT 651 -> NO_SPACE + "Only 650 items are supported"; each started item ->
 "Mission: N <type>", each reached navigation item -> MISSION_ITEM_REACHED.
 """
@@ -94,12 +94,18 @@ def test_bad_uploads_keep_the_old_mission_and_auto_needs_one(st):
     assert wait_msg(c, "STATUSTEXT", 5, lambda m: m.text == "Flight plan received")
     stored = [M2.MAV_CMD_NAV_TAKEOFF, M2.MAV_CMD_NAV_WAYPOINT, M2.MAV_CMD_NAV_LAND]
     assert download_commands(c) == stored
+    assert st.params.get("MIS_TOTAL") == 4                              # home included, as 4.5.7
+    # no DO_LAND_START in the mission; a set-current past the end
+    assert command(c, M2.MAV_CMD_DO_LAND_START).result == M2.MAV_RESULT_FAILED
+    assert wait_msg(c, "STATUSTEXT", 5, lambda m: m.text == "Unable to start landing sequence")
+    assert command(c, M2.MAV_CMD_DO_SET_MISSION_CURRENT, 9).result == M2.MAV_RESULT_DENIED
     wp = (M2.MAV_CMD_NAV_WAYPOINT,)
     cases = [
         (dict(items=good + [item(*wp, loc(home, 5, 5), 5)], gap_at=2), M2.MAV_MISSION_INVALID_SEQUENCE),
         (dict(items=[item(*wp, loc(home, 5, 0), 5), item(31000)]), M2.MAV_MISSION_UNSUPPORTED),
         (dict(items=[item(*wp, (950000000, 0), 5)]), M2.MAV_MISSION_INVALID_PARAM5_X),
         (dict(items=[item(*wp, (0, 1900000000), 5)]), M2.MAV_MISSION_INVALID_PARAM6_Y),
+        (dict(items=[item(M2.MAV_CMD_DO_SET_ROI_LOCATION, loc(home, 5, 5))]), M2.MAV_MISSION_UNSUPPORTED),
     ]
     for kw, want in cases:
         assert upload(c, **kw).type == want, kw

@@ -35,7 +35,8 @@ GLOBAL_FRAMES = {C.MAV_FRAME_GLOBAL, C.MAV_FRAME_GLOBAL_RELATIVE_ALT, C.MAV_FRAM
                  C.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT}
 AMSL_FRAMES = {C.MAV_FRAME_GLOBAL, C.MAV_FRAME_GLOBAL_INT}
 
-# the commands this emulator executes, with AP_Mission::Mission_Command::type()'s names
+# the commands this emulator executes, with AP_Mission::Mission_Command::type()'s names (4.5.7
+# SITL answers UNSUPPORTED to DO_SET_ROI_LOCATION and DO_SET_ROI_NONE in a mission: so do we)
 TYPE_NAMES = {
     C.MAV_CMD_NAV_WAYPOINT: "WP", C.MAV_CMD_NAV_SPLINE_WAYPOINT: "SplineWP",
     C.MAV_CMD_NAV_RETURN_TO_LAUNCH: "RTL", C.MAV_CMD_NAV_LOITER_UNLIM: "LoitUnlim",
@@ -43,14 +44,13 @@ TYPE_NAMES = {
     C.MAV_CMD_NAV_TAKEOFF: "Takeoff", C.MAV_CMD_NAV_LAND: "Land",
     C.MAV_CMD_CONDITION_DELAY: "CondDelay", C.MAV_CMD_CONDITION_YAW: "CondYaw",
     C.MAV_CMD_DO_CHANGE_SPEED: "ChangeSpeed", C.MAV_CMD_DO_SET_ROI: "SetROI",
-    C.MAV_CMD_DO_SET_ROI_LOCATION: "SetROI", C.MAV_CMD_DO_SET_ROI_NONE: "SetROI",
     C.MAV_CMD_DO_DIGICAM_CONTROL: "DigiCamCtrl", C.MAV_CMD_DO_SET_CAM_TRIGG_DIST: "SetCamTrigDst",
     C.MAV_CMD_DO_LAND_START: "LandStart", C.MAV_CMD_DO_JUMP: "Jump",
 }
 SUPPORTED = frozenset(TYPE_NAMES)
 # commands whose x/y are a location (checked on upload: lat +-90, lon +-180)
 LOCATION_CMDS = frozenset(c for c in SUPPORTED if c <= C.MAV_CMD_NAV_LAST) | {
-    C.MAV_CMD_DO_SET_ROI, C.MAV_CMD_DO_SET_ROI_LOCATION, C.MAV_CMD_DO_LAND_START}
+    C.MAV_CMD_DO_SET_ROI, C.MAV_CMD_DO_LAND_START}
 
 
 class MissionCommand(NamedTuple):
@@ -153,10 +153,6 @@ class Mission:
         return MissionCommand(index, int(it["command"]), float(it["param1"]), float(it["param2"]),
                               float(it["param3"]), float(it["param4"]), int(it["x"]), int(it["y"]),
                               float(it["z"]), int(it["frame"]))
-
-    def starts_with_takeoff(self) -> bool:
-        c = self._next_cmd(1, count_jumps=False)
-        return c is not None and c.id == C.MAV_CMD_NAV_TAKEOFF
 
     def has_nav_after(self, index: int) -> bool:
         """A navigation command follows index (jumps not followed)."""

@@ -1,7 +1,8 @@
 """AUTO (ArduCopter/mode_auto.cpp): fly the stored mission (fc.mission, quad_sitl/fc/mission.py).
 
-Entry: refused while armed without a mission ("Mode change to AUTO failed: init failed") or
-armed on the ground when the first command is not a TAKEOFF ("Auto: Missing Takeoff Cmd").
+Entry: refused while armed without a mission ("Mode change to AUTO failed: init failed"); armed
+on the ground with a first command that is not a TAKEOFF it is accepted and waits on the
+ground, as 4.5.7 SITL (later ArduCopters refuse it).
 Not armable ("Arm: AUTO mode not armable"); arm in GUIDED/LOITER/STABILIZE, then AUTO, and
 raise the throttle or send MISSION_START (auto-armed) so the takeoff starts. The mission
 starts (MIS_RESTART 1) or resumes (0) once a position estimate exists.
@@ -18,8 +19,8 @@ Sub-modes (the running navigation command):
            LAND; on touchdown disarm (the mission stays at the LAND item)
   RTL      NAV_RETURN_TO_LAUNCH: the RTL mode's state machine; done once landed
   LOITER   after the last item (not landed): hold at the stopping point
-Do commands: DO_CHANGE_SPEED (param2 m/s), DO_SET_ROI / DO_SET_ROI_LOCATION (face the location;
-0,0 = none) / DO_SET_ROI_NONE, CONDITION_YAW (param1 deg, param2 deg/s, param3 -1 ccw / 1 cw,
+Do commands: DO_CHANGE_SPEED (param2 m/s), DO_SET_ROI (face the location; 0,0 = no ROI; 4.5.7
+refuses DO_SET_ROI_LOCATION / DO_SET_ROI_NONE in missions), CONDITION_YAW (param1 deg, param2 deg/s, param3 -1 ccw / 1 cw,
 param4 1 relative), CONDITION_DELAY (param1 s), DO_DIGICAM_CONTROL (param5 = 1 shoots),
 DO_SET_CAM_TRIGG_DIST (param1 m, param3 = 1 also shoots now), DO_LAND_START (a marker).
 Yaw: the ROI, else a CONDITION_YAW target (until the next waypoint), else WP_YAW_BEHAVIOR.
@@ -38,7 +39,7 @@ from quad_sitl.fc.modes.nav_base import NavMode
 from quad_sitl.fc.motors import DesiredSpoolState, SpoolState
 
 C = mavlink2
-SEV_CRITICAL, SEV_INFO = C.MAV_SEVERITY_CRITICAL, C.MAV_SEVERITY_INFO
+SEV_INFO = C.MAV_SEVERITY_INFO
 TAKEOFF, WP, CIRCLE, LAND, RTL, LOITER = "takeoff", "wp", "circle", "land", "rtl", "loiter"
 YAW_REACHED_RAD = math.radians(2.0)     # ModeAuto::verify_yaw: within 2 deg
 CIRCLE_RATE_DEG_S = 20.0                # AC_Circle CIRCLE_RATE default
@@ -75,9 +76,6 @@ class Auto(NavMode):
     def init(self, fc, ignore_checks: bool) -> bool:
         ms = fc.mission
         if not ms.present and not ignore_checks:
-            return False
-        if fc.armed and fc.land_complete and not ms.starts_with_takeoff():
-            fc.messages.append((SEV_CRITICAL, "Auto: Missing Takeoff Cmd"))
             return False
         self.fc = fc
         self.sub, self.waiting_to_start = LOITER, True
@@ -294,10 +292,8 @@ class Auto(NavMode):
         elif c == C.MAV_CMD_DO_CHANGE_SPEED:
             if cmd.p2 > 0.0:
                 self.set_speed(fc, cmd.p2)
-        elif c in (C.MAV_CMD_DO_SET_ROI, C.MAV_CMD_DO_SET_ROI_LOCATION):
+        elif c == C.MAV_CMD_DO_SET_ROI:
             self.roi_neu = self._target_neu(fc, cmd, (0.0, 0.0, 0.0)) if cmd.has_latlon else None
-        elif c == C.MAV_CMD_DO_SET_ROI_NONE:
-            self.roi_neu = None
         elif c == C.MAV_CMD_DO_DIGICAM_CONTROL:
             if int(cmd.x) == 1:
                 fc.camera.take_picture(fc)

@@ -308,7 +308,8 @@ class Commands(PreflightCommands, Protocol):
         idx = ms.landing_sequence_start(here, lambda c: fc.location_to_ned(c.x * 1e-7, c.y * 1e-7, 0.0)[:2]) \
             if fc.est.gps_ok else 0
         if idx == 0 or not ms.set_current(idx):
-            raise Refused(FAILED, "Unable to start landing sequence")
+            self.say("Unable to start landing sequence")
+            raise Refused(FAILED, "Mode change to AUTO RTL failed: No landing sequence found")
         ok, why = fc.set_mode(M.AUTO, reason="gcs")
         if not ok:
             raise Refused(FAILED, why)
@@ -320,7 +321,7 @@ class Commands(PreflightCommands, Protocol):
     def mission_current(self, link, k: Cmd) -> int:
         mission = self.server.protocol("mission")
         if mission is None or not mission.set_current(as_int(k.p1)):
-            raise Refused(FAILED, f"Mission: no item {as_int(k.p1)}")
+            raise Refused(DENIED, f"Mission: no item {as_int(k.p1)}")
         return ACCEPTED
 
     # --- messages and identity (reboot, calibration and motor test: preflight.py) -----------------

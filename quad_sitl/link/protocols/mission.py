@@ -79,6 +79,9 @@ class Mission(Protocol):
     def _replace(self, mtype: int, items: list[dict]) -> None:
         if mtype == C.MAV_MISSION_TYPE_MISSION:
             self.mission.replace(items)
+            params = self.server.params            # MIS_TOTAL: the stored count, home included
+            if params.get("MIS_TOTAL") != self.mission.num_commands:
+                params.set("MIS_TOTAL", self.mission.num_commands)
         else:
             self.lists[mtype] = items
 
