@@ -219,6 +219,36 @@ def test_example_scenario_flies_its_mission_and_logs_cmd_and_cam(tmp_path):
     assert cmds[8].TimeUS < cams[0].TimeUS <= cmds[9].TimeUS      # after WP 2 started, with WP 4
 
 
+def test_run_mission_file_is_stored_and_downloads_and_tools_script_round_trips(tmp_path):
+    import subprocess
+    import sys
+
+    from gcs_harness import RunProcess
+    from quad_sitl.fc import mission_file
+    want = mission_file.read(EXAMPLE / "square_mission.waypoints")
+    run = RunProcess("--mission", str(EXAMPLE / "square_mission.waypoints"), "--no-log", state_dir=tmp_path / "s")
+    try:
+        c = run.connect()
+        assert download_commands(c) == [i["command"] for i in want]
+        c.close()
+        tool = [sys.executable, str(REPO / "tools" / "mission_file.py")]
+        out = tmp_path / "down.waypoints"
+        p = subprocess.run(tool + ["download", str(out), "--master", f"tcp:127.0.0.1:{run.port}"],
+                           capture_output=True, text=True, timeout=60)
+        assert p.returncode == 0, p.stderr
+        assert mission_file.read(out) == want                  # the file, item for item
+        small = tmp_path / "small.waypoints"
+        mission_file.write(small, (0.0, 0.0, 0.0), want[:2])
+        p = subprocess.run(tool + ["upload", str(small), "--master", f"tcp:127.0.0.1:{run.port}"],
+                           capture_output=True, text=True, timeout=60)
+        assert p.returncode == 0 and "MAV_MISSION_ACCEPTED" in p.stdout, (p.stdout, p.stderr)
+    finally:
+        run.stop()
+    saved = tmp_path / "s" / "missions.json"
+    import json
+    assert [i["command"] for i in json.loads(saved.read_text())["0"]] == [22, 16]   # persisted
+
+
 def test_run_with_a_bad_mission_file_exits_2(tmp_path):
     import subprocess
     import sys
