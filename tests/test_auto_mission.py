@@ -450,3 +450,20 @@ def test_mission_set_current_and_do_land_start_over_mavlink(st):
         n, e, _ = fc.location_to_ned(*(v * 1e-7 for v in loc(home, 6, 8)), 0.0)
         assert math.hypot(fc.est.pn - n, fc.est.pe - e) < 1.5
         assert fc.mission.last_reached == 4                                # item 3 was never flown
+
+
+def test_mission_reached_expectation_pass_and_fail():
+    from quad_sitl.scenario.expectations import REGISTRY, Sample
+    from quad_sitl.scenario.schema import check
+
+    def run(item, by_s, reached_at):
+        spec = {"kind": "mission_reached", "item": item} | ({} if by_s is None else {"by_s": by_s})
+        e = REGISTRY["mission_reached"](check(spec, REGISTRY["mission_reached"].keys, "expect[0]", "test"))
+        for i in range(100):
+            t = i * 1.0
+            e.observe(Sample(t, 10.0, 0.0, 0.0, 0, 0, 0, 0, 0, 0, 0, 0, 0, True, False,
+                             mission_reached=3 if t >= reached_at else 2))
+        return e.result()
+    assert run(3, 60.0, 40.0).passed and run(3, 60.0, 40.0).measured == 40.0
+    assert not run(3, 30.0, 40.0).passed                     # too late
+    assert not run(4, None, 40.0).passed                     # never reached

@@ -49,6 +49,7 @@ class Sample:
     r_dps: float
     armed: bool
     on_ground: bool
+    mission_reached: int = 0      # the last mission item AUTO reached (0: none yet)
 
     @classmethod
     def from_sim(cls, sim) -> "Sample":
@@ -59,7 +60,7 @@ class Sample:
                    roll * DEG, pitch * DEG, yaw * DEG,
                    tel.des_roll_deg, tel.des_pitch_deg, tel.des_yaw_deg,
                    snap.p * DEG, snap.q * DEG, snap.r * DEG,
-                   bool(sim.fc.armed), bool(snap.on_ground))
+                   bool(sim.fc.armed), bool(snap.on_ground), sim.fc.mission.last_reached)
 
 
 def wrap_deg(angle: float) -> float:
@@ -353,5 +354,34 @@ class FinalPosition(Expectation):
                        f"{self.spec['pe']:g}) m N/E")
 
 
+class MissionReached(Expectation):
+    kind = "mission_reached"
+    keys = _base_keys(kind) + (
+        Key("item", "int", 1, 649, REQUIRED, "mission item (seq) AUTO must reach"),
+        Key("by_s", "number", 0.0, MAX_DURATION_S, None, "latest sim time (default: the end of the run)"),
+    )
+    doc = ("AUTO reaches mission item `item` (MISSION_ITEM_REACHED) by by_s; a NAV_LAND item is never "
+           "reached (touchdown disarms), as in ArduCopter: check landed_disarmed for it.")
+    units = "s"
+    example = {"kind": kind, "item": 2}
+
+    def __init__(self, spec):
+        super().__init__(spec)
+        self.at = None
+
+    def observe(self, s):
+        s = as_sample(s)
+        self.samples += 1
+        if self.at is None and s.mission_reached == self.spec["item"]:
+            self.at = s.t_s
+
+    def result(self):
+        by_s = self.spec["by_s"]
+        if self.at is None:
+            return Outcome(False, None, by_s, f"mission item {self.spec['item']} never reached")
+        ok = by_s is None or self.at <= by_s
+        return Outcome(ok, self.at, by_s, f"item {self.spec['item']} reached at {self.at:.2f} s")
+
+
 REGISTRY: dict[str, type[Expectation]] = {c.kind: c for c in (
-    AltitudeBand, AttitudeRms, LandedDisarmed, MaxTilt, MaxRate, Reaches, FinalPosition)}
+    AltitudeBand, AttitudeRms, LandedDisarmed, MaxTilt, MaxRate, Reaches, FinalPosition, MissionReached)}
