@@ -132,11 +132,14 @@ def test_mission_flies_to_the_end_and_persists(st, tmp_path):
     assert command(c, M2.MAV_CMD_DO_SET_MODE, 1, M.GUIDED).result == M2.MAV_RESULT_ACCEPTED
     assert st.wait_until(lambda s: s.fc.arm()[0], 30)
     assert command(c, M2.MAV_CMD_DO_SET_MODE, 1, M.AUTO).result == M2.MAV_RESULT_ACCEPTED
+    c.mav.request_data_stream_send(1, 1, M2.MAV_DATA_STREAM_EXTENDED_STATUS, 4, 1)
     assert command(c, M2.MAV_CMD_MISSION_START).result == M2.MAV_RESULT_ACCEPTED
-    reached, texts, shots, currents = [], [], [], set()
+    reached, texts, shots, currents, nav = [], [], [], set(), []
+    seq = 0
     end = st.sim.time_us + int(150e6)
     while st.sim.time_us < end:
-        m = wait_msg(c, ["MISSION_ITEM_REACHED", "STATUSTEXT", "CAMERA_FEEDBACK", "MISSION_CURRENT"], 5)
+        m = wait_msg(c, ["MISSION_ITEM_REACHED", "STATUSTEXT", "CAMERA_FEEDBACK", "MISSION_CURRENT",
+                         "NAV_CONTROLLER_OUTPUT"], 5)
         if m is None:
             continue
         t = m.get_type()
@@ -148,8 +151,11 @@ def test_mission_flies_to_the_end_and_persists(st, tmp_path):
                 break
         elif t == "CAMERA_FEEDBACK":
             shots.append(m)
+        elif t == "NAV_CONTROLLER_OUTPUT":
+            nav.append((seq, m.wp_dist, m.target_bearing))
         else:
             currents.add(m.seq)
+            seq = m.seq
     # the jump repeats item 2 once; LAND is never "reached": touchdown disarms
     assert reached == [1, 2, 2, 5], (reached, texts)
     for text in ("Mission: 1 Takeoff", "Mission: 2 WP", "Mission: 3 DigiCamCtrl", "Mission: 4 Jump 1/1",
@@ -157,6 +163,10 @@ def test_mission_flies_to_the_end_and_persists(st, tmp_path):
         assert text in texts, (text, texts)
     assert {1, 2, 5, 6} <= currents
     assert [s.img_idx for s in shots] == [1, 2]                 # one picture per pass
+    north = [(d, b) for q, d, b in nav if q == 2 and d > 3]      # the 15 m leg north: as 4.5.7 SITL,
+    assert north and max(d for d, _ in north) <= 16 and all(min(b, 360 - b) <= 3 for _, b in north), north
+    east = [(d, b) for q, d, b in nav if q == 5 and d > 3]       # horizontal distance (m), bearing 0..359
+    assert east and all(abs(b - 90) <= 3 for _, b in east), sorted(set(east))
     with st.lock:
         fc = st.sim.fc
         assert not fc.armed     # (the disarm resets the mission to item 1, as ArduCopter)

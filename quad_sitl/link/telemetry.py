@@ -212,7 +212,10 @@ class Telemetry:
         yaw = getattr(tel, "des_yaw_deg", fc.est.yaw * RAD2DEG)
         des_alt = getattr(tel, "des_alt_m", None)
         alt_err = (des_alt - fc.est.alt_m) if des_alt is not None else 0.0
-        return link.mav.nav_controller_output_encode(roll, pitch, i16(wrap_180(yaw)), 0, 0, alt_err, 0.0, 0.0)
+        nav = getattr(fc.mode, "nav_controller_info", None)      # (bearing deg, distance m, xtrack m)
+        bearing, dist, xtrack = nav(fc) if nav is not None else (0.0, 0.0, 0.0)
+        return link.mav.nav_controller_output_encode(roll, pitch, i16(wrap_180(yaw)), i16(round(bearing) % 360),
+                                                     u16(dist), alt_err, 0.0, xtrack)
 
     # --- RAW_SENSORS ------------------------------------------------------------------------
     def raw_imu(self, link):

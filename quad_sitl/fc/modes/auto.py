@@ -187,6 +187,16 @@ class Auto(NavMode):
         self.land_hold_position(fc, self._yaw(fc))
         fc.modes[M.LAND].land_run_vertical_control(fc, False)
 
+    def nav_controller_info(self, fc):
+        """NAV_CONTROLLER_OUTPUT's target_bearing (deg), wp_dist (m, horizontal) and xtrack_error (m):
+        the WPNav leg's destination while one is flown, else zeros (as ModeAuto::wp_distance)."""
+        wp = fc.wpnav
+        if self.sub not in (WP, CIRCLE, LAND) or not wp.active:
+            return 0.0, 0.0, 0.0
+        d = wp.destination
+        dist = math.hypot(d[0] - fc.est.pn * 100.0, d[1] - fc.est.pe * 100.0) * 0.01
+        return math.degrees(wp.bearing_to_destination_rad()) % 360.0, dist, wp.crosstrack_error_cm() * 0.01
+
     # --- yaw ---------------------------------------------------------------------------------------
     def _yaw(self, fc) -> float:
         if self.roi_neu is not None:
