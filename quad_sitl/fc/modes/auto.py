@@ -331,10 +331,7 @@ class Auto(NavMode):
         if c in WP_CMDS or c in LOITER_CMDS:
             return self._verify_wp(fc, cmd)
         if c == C.MAV_CMD_NAV_LOITER_TURNS:
-            if self.circle is None or self.circle_angle < self.circle[5]:
-                return False
-            fc.messages.append((SEV_INFO, f"Reached command #{cmd.index}"))
-            return True
+            return self.circle is not None and self.circle_angle >= self.circle[5]   # (no text: verify_circle)
         if c == C.MAV_CMD_NAV_LAND:
             if self.is_landing and fc.land_complete and fc.motors.spool_state == SpoolState.GROUND_IDLE \
                     and fc.armed:

@@ -283,6 +283,7 @@ class Mission(Protocol):
             if not link.closed:
                 self.server.send(link, link.mav.mission_ack_encode(up["sysid"], up["compid"],
                                                                    C.MAV_MISSION_OPERATION_CANCELLED, up["type"]))
+                self.server.statustext(C.MAV_SEVERITY_WARNING, "Mission upload timeout", link)
         elif now - up["last"] > RESEND_S:
             self._request_next()
 
