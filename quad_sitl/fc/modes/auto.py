@@ -14,7 +14,8 @@ Sub-modes (the running navigation command):
            WPNAV_RADIUS (param2, the acceptance radius, is not used by Copter 4.5), then the
            delay / loiter time (param1 s) runs; "Reached command #N" when done
   CIRCLE   NAV_LOITER_TURNS: fly to the edge, then param1 turns of radius param3 m (negative
-           = counter-clockwise) at CIRCLE_RATE_DEG_S, limited to WPNAV_SPEED
+           = counter-clockwise) at |CIRCLE_RATE|, limited to WPNAV_SPEED (a simpler circle than the
+           CIRCLE mode's AC_Circle: no angular acceleration ramp)
   LAND     NAV_LAND: fly to the location (if given) at the current altitude, then descend as
            LAND; on touchdown disarm (the mission stays at the LAND item)
   RTL      NAV_RETURN_TO_LAUNCH: the RTL mode's state machine; done once landed
@@ -42,7 +43,6 @@ C = mavlink2
 SEV_INFO = C.MAV_SEVERITY_INFO
 TAKEOFF, WP, CIRCLE, LAND, RTL, LOITER = "takeoff", "wp", "circle", "land", "rtl", "loiter"
 YAW_REACHED_RAD = math.radians(2.0)     # ModeAuto::verify_yaw: within 2 deg
-CIRCLE_RATE_DEG_S = 20.0                # AC_Circle CIRCLE_RATE default
 LOITER_CMDS = (C.MAV_CMD_NAV_LOITER_TIME, C.MAV_CMD_NAV_LOITER_UNLIM)
 WP_CMDS = (C.MAV_CMD_NAV_WAYPOINT, C.MAV_CMD_NAV_SPLINE_WAYPOINT)
 
@@ -159,7 +159,7 @@ class Auto(NavMode):
             self.ground(fc)
             return
         n, e, u, r, direction, _ = self.circle
-        rate = min(math.radians(CIRCLE_RATE_DEG_S), fc.wpnav.speed_xy_cms / r) if r > 0.0 else 0.0
+        rate = min(math.radians(abs(float(fc.params.get("CIRCLE_RATE")))), fc.wpnav.speed_xy_cms / r) if r > 0.0 else 0.0
         self.circle_angle += rate * fc.dt
         a = self.circle_start + direction * self.circle_angle
         px, pz = fc.pos_xy, fc.pos_z
