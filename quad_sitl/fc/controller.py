@@ -22,9 +22,11 @@ from mavlink_defs import modes as M
 from mavlink_defs.params import group
 from quad_sitl.fc.arming import SEV_WARNING, Arming
 from quad_sitl.fc.attitude import AttitudeControl
+from quad_sitl.fc.camera import Camera
 from quad_sitl.fc.estimator import Estimator
 from quad_sitl.fc.fence import Fence
 from quad_sitl.fc.land_detector import LandDetector
+from quad_sitl.fc.mission import Mission
 from quad_sitl.fc.modes import REGISTRY
 from quad_sitl.fc.motors import MotorsMatrix
 from quad_sitl.fc.pos_z import PosControlZ
@@ -84,6 +86,8 @@ class FlightController(Supervisors):
         self.mode_changes: list[tuple[int, int]] = []
         self.errors: list[tuple[int, int]] = []
         self.arm_records = self.arming.records
+        self.mission = Mission(self.messages)       # the stored mission (AUTO executes it)
+        self.camera = Camera(params)
         self.telemetry = Telemetry()
         t = self.telemetry
         t.pid_roll, t.pid_pitch = self.attitude.pid_roll.info, self.attitude.pid_pitch.info
@@ -228,6 +232,7 @@ class FlightController(Supervisors):
         acc_len = self.land.update_accel_filter(self.est, frame)
         self.attitude.landed_gain_reduction(self.land.land_complete)
         self.mode.run(self)                                 # attitude targets, throttle (PosControlZ)
+        self.camera.update(self, frame)                     # distance-triggered camera shots
         pwm = self._run_rate_and_motors()                   # rate PIDs, mixer, linearisation, PWM
         lean_deg, err_deg = self.attitude.target_lean_and_error_deg()
         self._update_land_detector(lean_deg, err_deg, acc_len)
