@@ -291,21 +291,28 @@ def test_mode_registry_matches_mavlink_defs():
         assert issubclass(cls, Mode)
         assert M.MODES[num] == cls.name and cls.number == num
         assert M.BY_NAME[cls.name] == num
-        for attr in ("requires_gps", "allows_arming", "has_manual_throttle", "is_landing"):
+        for attr in ("requires_gps", "allows_arming", "has_manual_throttle", "is_landing", "needs_flight"):
             assert isinstance(getattr(cls, attr), bool)
     assert len(set(M.MODES.values())) == len(M.MODES)
 
 
 @pytest.mark.parametrize("num", IMPLEMENTED)
 def test_mode_contract(num):
-    """init/run/exit do not raise, on the ground disarmed and in flight armed."""
+    """init/run/exit do not raise, on the ground disarmed and in flight armed (a mode that
+    needs flight refuses the ground and is entered from ALT_HOLD)."""
     s = Sim()
     s.run(1.5)
-    assert s.fc.set_mode(num) == (True, "")
-    assert (s.fc.mode_num, s.fc.mode_name) == (num, M.MODES[num])
+    if REGISTRY[num].needs_flight:
+        assert s.fc.set_mode(num)[0] is False and s.fc.mode_num == M.STABILIZE
+    else:
+        assert s.fc.set_mode(num) == (True, "")
+        assert (s.fc.mode_num, s.fc.mode_name) == (num, M.MODES[num])
     s.run(0.5)
     assert s.fc.set_mode("STABILIZE")[0]
     s.takeoff_to(4.0)
+    if REGISTRY[num].needs_flight:
+        assert s.fc.set_mode(M.ALT_HOLD)[0]
+        s.run(0.5)
     assert s.fc.set_mode(num)[0]
     s.run(1.0)
     assert all(math.isfinite(p) for p in s.plant.snap.pwm_us)

@@ -24,7 +24,8 @@ import math
 
 from quad_sitl.fc import attitude_kernel as ak
 from quad_sitl.fc import pid_kernel as pk
-from quad_sitl.fc.control_math import Q_IDENTITY, RAD2DEG, ang_vel_to_euler_rate, inv_sqrt_controller, q_to_euler
+from quad_sitl.fc.control_math import (Q_IDENTITY, RAD2DEG, ang_vel_to_euler_rate, inv_sqrt_controller,
+                                     lowpass_alpha, q_from_rotation_vector, q_mul, q_normalize, q_to_euler)
 from quad_sitl.fc.pid import Pid
 
 _rad = math.radians
@@ -180,6 +181,10 @@ class AttitudeControl:
         for pid, prefix in ((self.pid_roll, "ATC_RAT_RLL_"), (self.pid_pitch, "ATC_RAT_PIT_"),
                             (self.pid_yaw, "ATC_RAT_YAW_")):
             pid.load(self.params, prefix, RATE_PID_DEFAULTS[prefix])
+        self._apply_gains()
+
+    def _apply_gains(self) -> None:
+        """The kernel's copy of the angle gains and what follows from them and the yaw rate P."""
         ar, ap, ay = self.accel_max
         self._sqrt_lim = (min(max(ar * 0.5, ACCEL_RP_CONTROLLER_MIN), ACCEL_RP_CONTROLLER_MAX),
                           min(max(ap * 0.5, ACCEL_RP_CONTROLLER_MIN), ACCEL_RP_CONTROLLER_MAX),
@@ -204,6 +209,62 @@ class AttitudeControl:
     def _check_params(self):
         if getattr(self.params, "version", None) != self._pver:
             self._refresh()
+
+    # --- AUTOTUNE's handles (AC_AttitudeControl's setters that AC_AutoTune uses) -----------------
+    def rate_pid(self, axis: int) -> Pid:
+        """The rate PID of axis 0 roll, 1 pitch, 2 yaw; its gains may be set in flight."""
+        return (self.pid_roll, self.pid_pitch, self.pid_yaw)[axis]
+
+    def set_angle_p(self, axis: int, kp: float) -> None:
+        """ATC_ANG_*_P of one axis, in flight, without touching the parameter."""
+        if self.ang_p[axis] == kp:
+            return
+        gains = list(self.ang_p)
+        gains[axis] = float(kp)
+        self.ang_p = tuple(gains)
+        self._apply_gains()
+
+    def set_accel_max_cdss(self, axis: int, accel_cdss: float) -> None:
+        """ATC_ACCEL_*_MAX of one axis (cdeg/s^2), in flight, without touching the parameter."""
+        value = _rad(float(accel_cdss) * 0.01)
+        if self.accel_max[axis] == value:
+            return
+        accel = list(self.accel_max)
+        accel[axis] = value
+        self.accel_max = tuple(accel)
+        self._apply_gains()
+
+    def set_rate_ff_enabled(self, enabled: bool) -> None:
+        self.rate_ff_enabled = bool(enabled)
+        self._s[ak.RATE_FF] = 1.0 if enabled else 0.0
+
+    def max_rate_step_bf(self, axis: int) -> float:
+        """rad/s: the largest body-rate step the rate loop answers without saturating
+        (AC_AttitudeControl::max_rate_step_bf_*: hover throttle x 2 over the P+D gain)."""
+        pid, dt = self.rate_pid(axis), self._dt
+        alpha = min(lowpass_alpha(dt, pid.filt_e_hz), lowpass_alpha(dt, pid.filt_d_hz))
+        rem = 1.0 - alpha
+        thr_hover = min(max(self.motors.get_throttle_hover(), 0.1), 0.5)
+        return 2.0 * thr_hover / ((rem * rem * rem * alpha * pid.kd) / dt + pid.kp)
+
+    def max_angle_step_bf(self, axis: int) -> float:
+        """rad: ``max_rate_step_bf`` over the angle P."""
+        return self.max_rate_step_bf(axis) / self.ang_p[axis]
+
+    def set_rate_bf_target(self, axis: int, rate_rad_s: float) -> None:
+        """Override one axis of the body-rate target after the mode's input (rate_bf_*_target)."""
+        target = list(self._ang_vel_body)
+        target[axis] = float(rate_rad_s)
+        self._ang_vel_body = tuple(target)
+
+    def input_angle_step_bf_roll_pitch_yaw(self, roll_rad: float, pitch_rad: float, yaw_rad: float) -> None:
+        """Rotate the attitude target by a body-frame step, no feed-forward, then run the
+        attitude controller (input_angle_step_bf_roll_pitch_yaw)."""
+        q = q_normalize(q_mul(self._att_target, q_from_rotation_vector(roll_rad, pitch_rad, yaw_rad)))
+        self._att_target = q
+        self._euler_target = q_to_euler(q)
+        self._euler_rate_target = self._ang_vel_target = (0.0, 0.0, 0.0)
+        self.attitude_controller_run_quat()
 
     # --- estimator input ----------------------------------------------------------------------------
     def update_ahrs(self, att_q, gyro) -> None:

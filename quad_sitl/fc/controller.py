@@ -161,6 +161,8 @@ class FlightController(Supervisors):
             self.motors.save_learned_hover()
             self.auto_armed = False
             self.land.set_land_complete(True)
+            for mode in self.modes.values():
+                mode.on_disarm(self, mode is self.mode)
         self._drain()
         return ok, why
 

@@ -6,6 +6,7 @@ A mode is a small class. Identity is class data:
   has_manual_throttle   the pilot's stick sets the throttle directly
   allows_arming         the vehicle may be armed in this mode
   is_landing            the mode is landing (land detector / throttle mix logic)
+  needs_flight          entered only when armed and flying, from ALT_HOLD (AUTOTUNE, FLIP)
 Behaviour is three hooks, all taking the FlightController ``fc``:
   init(fc, ignore_checks) -> bool   on entry; False refuses the mode change
   run(fc)                           every 400 Hz tick, after the estimator and RC read;
@@ -86,6 +87,7 @@ class Mode:
     has_manual_throttle: bool = False
     allows_arming: bool = True
     is_landing: bool = False
+    needs_flight: bool = False         # init refuses unless armed and flying (AUTOTUNE, FLIP)
     _run_params_version = None
 
     def __init__(self):
@@ -112,6 +114,9 @@ class Mode:
 
     def exit(self, fc) -> None:
         self.takeoff.stop()
+
+    def on_disarm(self, fc, active: bool) -> None:
+        """Called on every mode when the vehicle disarms; ``active``: it is the current one."""
 
     def is_taking_off(self, fc) -> bool:
         return self.takeoff.running
