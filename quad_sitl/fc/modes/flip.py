@@ -38,6 +38,7 @@ class Flip(Mode):
     number = M.FLIP
     name = M.MODES[M.FLIP]
     allows_arming = False
+    needs_flight = True
 
     def __init__(self):
         super().__init__()
