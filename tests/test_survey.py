@@ -67,7 +67,7 @@ def test_mission_is_takeoff_speed_lines_with_triggers_then_rtl():
     off = [it["param1"] for it in plan.items[5:-1:4]]
     assert all(v == pytest.approx(plan.spec.trigger_dist_m) for v in on) and off == [0.0] * len(plan.lines)
     # lawnmower: the second line is flown the other way
-    a = [plan.frame.to_ac(it["lat_deg"], it["lon_deg"])[0] for it in plan.items if it["command"] == C.MAV_CMD_NAV_WAYPOINT]
+    a = [plan.frame.to_ac(it["x"] * 1e-7, it["y"] * 1e-7)[0] for it in plan.items if it["command"] == C.MAV_CMD_NAV_WAYPOINT]
     assert a[1] > a[0] and a[3] < a[2]
 
 

@@ -15,10 +15,10 @@ import argparse
 import json
 import sys
 
-from quad_sitl.cli import bench, model, run
+from quad_sitl.cli import bench, model, run, survey
 from quad_sitl.errors import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, InputError
 
-SUBCOMMAND_MODULES = (bench, model, run)   # each has add_parser(subparsers)
+SUBCOMMAND_MODULES = (bench, model, run, survey)   # each has add_parser(subparsers)
 
 
 # --- fly --------------------------------------------------------------------------------

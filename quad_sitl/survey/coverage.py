@@ -48,6 +48,18 @@ def read_shots(path) -> list[Shot]:
     return shots
 
 
+def read_track(path) -> list[tuple[float, float]]:
+    """(lat, lon) of the flight, from POS (the estimate) or else GPS records."""
+    from pymavlink import DFReader
+
+    log = DFReader.DFReader_binary(str(path), zero_time_base=True)
+    track: dict[str, list[tuple[float, float]]] = {"POS": [], "GPS": []}
+    while (m := log.recv_match(type=("POS", "GPS"))) is not None:
+        if m.Lat != 0.0 or m.Lng != 0.0:
+            track[m.get_type()].append((m.Lat, m.Lng))
+    return track["POS"] or track["GPS"]
+
+
 def footprint_ac(plan: SurveyPlan, shot: Shot) -> list[tuple[float, float]]:
     """The footprint's corners in the farm's row frame (a along, c across), metres."""
     s = plan.spec

@@ -139,7 +139,7 @@ class SurveyPlan:
     polygon_ac: list[tuple[float, float]]
     rows: list[PanelRow]
     lines: list[FlightLine]
-    items: list[dict] = field(default_factory=list)   # mission items 1.. (home is item 0)
+    items: list[dict] = field(default_factory=list)   # items 1.. as MISSION_ITEM_INT fields (home is 0)
 
     @property
     def track_length_m(self) -> float:
@@ -235,7 +235,8 @@ def flight_lines(spec: SurveySpec, rows: list[PanelRow]) -> list[FlightLine]:
 def _item(command: int, lat: float = 0.0, lon: float = 0.0, alt: float = 0.0, p1: float = 0.0,
           p2: float = 0.0, p3: float = 0.0, p4: float = 0.0) -> dict:
     return {"frame": C.MAV_FRAME_GLOBAL_RELATIVE_ALT, "command": command, "current": 0, "autocontinue": 1,
-            "param1": p1, "param2": p2, "param3": p3, "param4": p4, "lat_deg": lat, "lon_deg": lon, "alt_m": alt}
+            "param1": p1, "param2": p2, "param3": p3, "param4": p4,
+            "x": int(round(lat * 1e7)), "y": int(round(lon * 1e7)), "z": alt}
 
 
 def mission_items(spec: SurveySpec, frame: FarmFrame, lines: list[FlightLine]) -> list[dict]:
