@@ -46,7 +46,8 @@ def test_rows_lines_and_footprint_follow_the_geometry():
     assert all(abs(r.length_m - 80.0) < 0.01 for r in plan.rows)
     w = 2 * 20.0 * math.tan(math.radians(35.0 / 2))
     assert spec.footprint_cross_m == pytest.approx(w)
-    assert spec.trigger_dist_m == pytest.approx(2 * 20.0 * math.tan(math.radians(27.0 / 2)) * 0.3)
+    along = 2 * 20.0 * math.tan(math.radians(27.0 / 2))
+    assert spec.trigger_dist_m == pytest.approx(along * 0.3 - 2 * 20.0 * math.tan(math.radians(1.5)))
     gaps = [b.c_m - a.c_m for a, b in zip(plan.lines, plan.lines[1:])]
     assert gaps and all(g == pytest.approx(w * 0.4) for g in gaps)
     # every row lies inside some line's footprint band
@@ -76,7 +77,10 @@ def test_ideal_pictures_cover_every_row_with_the_requested_overlap():
     report = coverage_report(plan, ideal_shots(plan))
     assert report["ok"], report["rows"]
     assert all(r["coverage"] > 0.999 for r in report["rows"])
-    assert all(r["front_overlap_min"] == pytest.approx(0.7, abs=0.01) for r in report["rows"])
+    # pictures taken level overlap by more than asked: the spacing leaves room for tilt
+    planned = 1.0 - plan.spec.trigger_dist_m / plan.spec.footprint_along_m
+    assert all(r["front_overlap_min"] == pytest.approx(planned, abs=0.01) for r in report["rows"])
+    assert planned > 0.75
     assert report["side_overlap_min"] == pytest.approx(0.6, abs=0.01)
 
 
@@ -122,3 +126,57 @@ def test_non_convex_farm_is_refused():
     with pytest.raises(InputError) as err:
         plan_survey(farm(((20, 10), (20, 90), (30, 50), (60, 90), (60, 10))))
     assert err.value.key == "corners"
+
+
+# --- the CLI and the example flight -------------------------------------------------------------
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+FARM = REPO / "examples" / "survey" / "solar_farm.toml"
+ENTRY = "import sys; from quad_sitl.cli.main import main; sys.exit(main())"
+
+
+def cli(*args, cwd=REPO):
+    return subprocess.run([sys.executable, "-c", ENTRY, *args], cwd=cwd, capture_output=True, text=True,
+                          timeout=600)
+
+
+def test_plan_cli_writes_the_example_mission_exactly(tmp_path):
+    out = tmp_path / "farm.waypoints"
+    r = cli("survey", "plan", "--farm", str(FARM), "--out", str(out), "--home=40.3322,-3.7652,667")
+    assert r.returncode == 0, r.stderr
+    assert "6 panel rows, 5 flight lines" in r.stdout
+    # the example scenario flies the committed file: it is what the planner writes
+    assert out.read_text() == (REPO / "examples" / "survey" / "solar_farm.waypoints").read_text()
+
+
+def test_plan_cli_bad_option_is_one_line_exit_2(tmp_path):
+    r = cli("survey", "plan", "--farm", str(FARM), "--alt", "500", "--out", str(tmp_path / "x.waypoints"))
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert r.stderr.strip().count("\n") == 0 and "alt_m" in r.stderr and "500" in r.stderr
+    assert not (tmp_path / "x.waypoints").exists()
+
+
+def test_the_solar_survey_flown_in_auto_in_wind_covers_every_row(tmp_path):
+    from quad_sitl.scenario.runner import Scenario
+    from quad_sitl.survey.coverage import read_shots
+    from quad_sitl.survey.plan import load_spec
+
+    result = Scenario.from_file(REPO / "examples" / "scenarios" / "solar_survey.toml").run(log_dir=tmp_path)
+    assert result.passed, result.summary()
+    log = next(tmp_path.glob("*.BIN"))
+    plan = plan_survey(load_spec(FARM))
+    shots = read_shots(log)
+    # one CAM record per trigger distance along 5 lines (ArduCopter's distance trigger)
+    expected = sum((ln.a_end_m - ln.a_start_m) / plan.spec.trigger_dist_m + 1 for ln in plan.lines)
+    assert abs(len(shots) - expected) <= 0.05 * expected
+    report = coverage_report(plan, shots)
+    assert report["ok"], report["rows"]
+    assert report["lines_flown"] == len(plan.lines)
+    assert all(r["front_overlap_min"] >= plan.spec.front_overlap for r in report["rows"])
+    png = tmp_path / "coverage.png"
+    r = cli("survey", "check", str(log), "--farm", str(FARM), "--plot", str(png))
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "every row covered" in r.stdout and png.stat().st_size > 20_000

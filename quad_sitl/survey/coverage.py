@@ -54,7 +54,7 @@ def read_track(path) -> list[tuple[float, float]]:
 
     log = DFReader.DFReader_binary(str(path), zero_time_base=True)
     track: dict[str, list[tuple[float, float]]] = {"POS": [], "GPS": []}
-    while (m := log.recv_match(type=("POS", "GPS"))) is not None:
+    while (m := log.recv_match(type=["POS", "GPS"])) is not None:
         if m.Lat != 0.0 or m.Lng != 0.0:
             track[m.get_type()].append((m.Lat, m.Lng))
     return track["POS"] or track["GPS"]
@@ -125,8 +125,8 @@ def coverage_report(plan: SurveyPlan, shots: list[Shot]) -> dict:
                 per_line.append(seen)
         covered = _union_length([iv for seen in per_line for iv in seen]) / row.length_m
         # the front overlap along the row, from the line that sees most of it
-        best = max(per_line, key=_union_length, default=[])
-        fronts = [(a1 - b0) / min(a1 - a0, b1 - b0)
+        best = sorted(max(per_line, key=_union_length, default=[]))
+        fronts = [(min(a1, b1) - b0) / min(a1 - a0, b1 - b0)
                   for (a0, a1), (b0, b1) in zip(best, best[1:]) if min(a1 - a0, b1 - b0) > 0.0]
         front = min(fronts) if fronts else 0.0
         rows.append({"row": row.index, "length_m": round(row.length_m, 1),

@@ -5,7 +5,8 @@ edge (corner 1 -> corner 2) at ``row_pitch_m`` centre to centre, the first half 
 that edge. The camera looks straight down from the body (no gimbal), its long side across the
 track. Flight lines run along the rows, spaced so that neighbouring footprints overlap by
 ``side_overlap``; along a line the camera fires every ``trigger_dist_m`` so that consecutive
-footprints overlap by ``front_overlap``. Each line is extended by half a footprint at both
+footprints overlap by ``front_overlap`` even when the two pictures lean apart by
+``tilt_margin_deg`` each (wind and turbulence tilt the vehicle; the camera has no gimbal). Each line is extended by half a footprint at both
 ends, so the first and last pictures of a row still hold the row's end.
 
 The mission is what Mission Planner's survey grid writes: take off, set the speed, then per
@@ -52,6 +53,7 @@ class SurveySpec:
     front_overlap: float = 0.7
     side_overlap: float = 0.6
     speed_m_s: float = 4.0
+    tilt_margin_deg: float = 1.5                     # attitude the pictures may be taken at
     source: str = "survey"                           # where the spec came from, for errors
 
     def __post_init__(self):
@@ -68,6 +70,7 @@ class SurveySpec:
         check.range("front_overlap", self.front_overlap, 0.0, 0.95)
         check.range("side_overlap", self.side_overlap, 0.0, 0.95)
         check.range("speed_m_s", self.speed_m_s, 0.5, 20.0)
+        check.range("tilt_margin_deg", self.tilt_margin_deg, 0.0, 15.0)
 
     @property
     def footprint_cross_m(self) -> float:
@@ -78,8 +81,15 @@ class SurveySpec:
         return 2.0 * self.alt_m * math.tan(math.radians(self.fov_along_deg) / 2.0)
 
     @property
+    def tilt_shift_m(self) -> float:
+        """How far a picture moves on the ground when taken at ``tilt_margin_deg``."""
+        return self.alt_m * math.tan(math.radians(self.tilt_margin_deg))
+
+    @property
     def trigger_dist_m(self) -> float:
-        return self.footprint_along_m * (1.0 - self.front_overlap)
+        """Spacing for the front overlap even when two pictures lean apart by the margin."""
+        return max(self.footprint_along_m * (1.0 - self.front_overlap) - 2.0 * self.tilt_shift_m,
+                   0.05 * self.footprint_along_m)
 
     @property
     def line_spacing_m(self) -> float:
@@ -261,7 +271,7 @@ def plan_survey(spec: SurveySpec) -> SurveyPlan:
 
 
 SPEC_KEYS = ("corners", "row_pitch_m", "alt_m", "fov_cross_deg", "fov_along_deg", "front_overlap",
-             "side_overlap", "speed_m_s")
+             "side_overlap", "speed_m_s", "tilt_margin_deg")
 
 
 def load_spec(path, overrides: dict | None = None) -> SurveySpec:
