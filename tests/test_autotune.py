@@ -73,9 +73,12 @@ def test_roll_tune_of_the_thesis_vehicle_finishes_and_saves_on_disarm():
     assert tuner.min_d <= roll.rd <= at.RD_MAX and at.RP_MIN <= roll.rp <= at.RP_MAX
     assert at.SP_MIN <= roll.sp <= at.SP_MAX and roll.accel >= at.RP_ACCEL_MIN
     assert tuner.axes_completed == 1
-    # the reports a ground station shows, every 2 s while tuning
-    assert said(sim, "AutoTune: (R) Rate D Up") and said(sim, "AutoTune: (R) Angle P Up")
-    assert said(sim, "AutoTune: success ")
+    # the reports a ground station shows (4.5.7's texts): every 2 s while tuning, then the gains
+    assert said(sim, "AutoTune: Roll Rate D Up 0%") and said(sim, "AutoTune: Roll Angle P Up")
+    assert said(sim, "AutoTune: Roll complete")
+    assert said(sim, "AutoTune: Roll Rate: P:")[0] == \
+        f"AutoTune: Roll Rate: P:{roll.rp:0.3f}, I:{roll.rp:0.3f}, D:{roll.rd:0.4f}"
+    assert said(sim, "AutoTune: Roll Angle P:")[0] == f"AutoTune: Roll Angle P:{roll.sp:0.3f}, Max Accel:{roll.accel:0.0f}"
     # nothing is written before the disarm
     assert {n: float(sim.params.get(n)) for n in TUNED} == before
     sim.set_rc(3, 1100)                                   # descend and land in AUTOTUNE
@@ -98,7 +101,8 @@ def test_leaving_autotune_restores_the_original_gains_and_disarming_elsewhere_fo
     assert sim.set_mode("AUTOTUNE")[0]
     table = convert_table(THESIS_TABLE_3_2)
     pid = sim.fc.attitude.rate_pid(at.ROLL)
-    assert sim.run_until(lambda s: bool(said(s, "AutoTune: Start Test")), 30.0)
+    tuner = sim.fc.modes[M.AUTOTUNE].tuner
+    assert sim.run_until(lambda s: tuner.step == at.TESTING, 30.0)      # a twitch began
     sim.run_for(8.0)
     # while tuning, I is a tenth of the original P between twitches, a hundredth during one
     assert pid.ki <= at.PI_RATIO_FOR_TESTING * table["ATC_RAT_RLL_P"] * (1 + 1e-9)

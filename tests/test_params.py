@@ -242,6 +242,9 @@ def test_kill_9_during_saves_leaves_a_valid_store(tmp_path, delay_s):
     proc = subprocess.Popen([sys.executable, "-c", WRITER, str(tmp_path)], stdout=subprocess.PIPE)
     try:
         assert proc.stdout.readline().strip() == b"ready"
+        end = time.monotonic() + 20.0      # the first save has landed (slow on a loaded machine)
+        while not (tmp_path / STATE_FILE).exists() and time.monotonic() < end:
+            time.sleep(0.005)
         time.sleep(delay_s)
     finally:
         os.kill(proc.pid, signal.SIGKILL)

@@ -2,7 +2,9 @@
 
 Defaults are ArduCopter 4.x multicopter defaults. Ranges are wider than ArduPilot's
 advisory @Range so that converted Copter 3.2 gains (e.g. the thesis' yaw I of 0.002)
-still load; gains are never negative.
+still load, and so that what AUTOTUNE writes fits: angle P up to AUTOTUNE_SP_MAX (40) and the
+twitch acceleration it measured (4.5.7's own autotune wrote ATC_ANG_RLL_P 36 and
+ATC_ACCEL_R_MAX 315380 on the thesis frame); gains are never negative.
 """
 
 from mavlink_defs.params.param import Param as P
@@ -37,13 +39,13 @@ def _rate_pid(ax: str) -> tuple:
 
 
 PARAMS = (
-    P("ATC_ANG_RLL_P", "FLOAT", 4.5, 0.5, 20.0, "1/s", "roll angle P: target rate (rad/s) per rad of angle error"),
-    P("ATC_ANG_PIT_P", "FLOAT", 4.5, 0.5, 20.0, "1/s", "pitch angle P: target rate (rad/s) per rad of angle error"),
-    P("ATC_ANG_YAW_P", "FLOAT", 4.5, 0.5, 20.0, "1/s", "yaw angle P: target rate (rad/s) per rad of heading error"),
+    P("ATC_ANG_RLL_P", "FLOAT", 4.5, 0.5, 40.0, "1/s", "roll angle P: target rate (rad/s) per rad of angle error"),
+    P("ATC_ANG_PIT_P", "FLOAT", 4.5, 0.5, 40.0, "1/s", "pitch angle P: target rate (rad/s) per rad of angle error"),
+    P("ATC_ANG_YAW_P", "FLOAT", 4.5, 0.5, 40.0, "1/s", "yaw angle P: target rate (rad/s) per rad of heading error"),
 ) + _rate_pid("RLL") + _rate_pid("PIT") + _rate_pid("YAW") + (
-    P("ATC_ACCEL_R_MAX", "FLOAT", 110000.0, 0.0, 180000.0, "cdeg/s/s", "roll acceleration limit for input shaping; 0 = off"),
-    P("ATC_ACCEL_P_MAX", "FLOAT", 110000.0, 0.0, 180000.0, "cdeg/s/s", "pitch acceleration limit for input shaping; 0 = off"),
-    P("ATC_ACCEL_Y_MAX", "FLOAT", 27000.0, 0.0, 72000.0, "cdeg/s/s", "yaw acceleration limit for input shaping; 0 = off"),
+    P("ATC_ACCEL_R_MAX", "FLOAT", 110000.0, 0.0, 720000.0, "cdeg/s/s", "roll acceleration limit for input shaping; 0 = off"),
+    P("ATC_ACCEL_P_MAX", "FLOAT", 110000.0, 0.0, 720000.0, "cdeg/s/s", "pitch acceleration limit for input shaping; 0 = off"),
+    P("ATC_ACCEL_Y_MAX", "FLOAT", 27000.0, 0.0, 720000.0, "cdeg/s/s", "yaw acceleration limit for input shaping; 0 = off"),
     P("ATC_RATE_FF_ENAB", "INT8", 1, 0, 1, "", "body-rate feed-forward and input shaping on/off"),
     P("ATC_INPUT_TC", "FLOAT", 0.15, 0.0, 1.0, "s", "attitude input time constant (lower = crisper stick response)"),
     P("ATC_SLEW_YAW", "FLOAT", 6000.0, 500.0, 18000.0, "cdeg/s", "yaw target slew rate in autonomous modes"),

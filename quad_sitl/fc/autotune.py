@@ -1,4 +1,4 @@
-"""The twitch autotuner of ArduCopter 4.x (AC_AutoTune + AC_AutoTune_Multi), for AUTOTUNE.
+"""The twitch autotuner of ArduCopter 4.5 (AC_AutoTune + AC_AutoTune_Multi), for AUTOTUNE.
 
 Per axis (AUTOTUNE_AXES: roll, pitch, yaw in that order) it runs the tune sequence
   RD_UP   rate D up until the bounce back after a rate twitch exceeds AUTOTUNE_AGGR,
@@ -6,11 +6,13 @@ Per axis (AUTOTUNE_AXES: roll, pitch, yaw in that order) it runs the tune sequen
   RP_UP   rate P up until the twitch overshoots the target rate,
   SP_DOWN angle P down until an angle twitch no longer overshoots,
   SP_UP   angle P up until it does (and the measured twitch acceleration becomes ATC_ACCEL_*),
-each tune type ending after AUTOTUNE_SUCCESS_COUNT results in a row. A twitch starts from
+each tune type ending after AUTOTUNE_SUCCESS_COUNT results in a row (the angle P then backs
+off by 10 %). A twitch starts from
 level (WAITING_FOR_LEVEL: 0.5 s within 2.5 deg and 5 deg/s), steps the rate (or angle)
 target of one axis in body frame with the tested gains, measures the filtered rate (or
 angle), and UPDATE_GAINS moves the gains with ArduPilot's rules; the direction alternates.
-Between twitches the original gains fly, with I at a tenth of P.
+Between twitches the original gains fly, with I at a tenth of P. The texts are 4.5.7's: every
+2 s "AutoTune: Roll Rate D Up 50%", per finished axis its gains, then "AutoTune: Success".
 
 Angles are centidegrees and rates centidegrees/s inside, as in ArduPilot, so the texts sent
 to the ground station read the same. The gains are set on the attitude controller's PIDs
@@ -24,7 +26,7 @@ import math
 from quad_sitl.fc.pid_kernel import lowpass_alpha
 
 ROLL, PITCH, YAW = 0, 1, 2
-AXIS_CHAR = "RPY"
+AXIS_NAMES = ("Roll", "Pitch", "Yaw")
 RD_UP, RD_DOWN, RP_UP, SP_DOWN, SP_UP, TUNE_COMPLETE = range(6)
 TUNE_SEQUENCE = (RD_UP, RD_DOWN, RP_UP, SP_DOWN, SP_UP, TUNE_COMPLETE)   # AC_AutoTune_Multi
 TYPE_NAMES = ("Rate D Up", "Rate D Down", "Rate P Up", "Angle P Down", "Angle P Up", "Tune Complete")
@@ -37,17 +39,18 @@ ANNOUNCE_INTERVAL_S = 2.0               # AUTOTUNE_ANNOUNCE_INTERVAL_MS
 LEVEL_ANGLE_CD, LEVEL_RATE_RP_CDS, LEVEL_RATE_Y_CDS = 250.0, 500.0, 750.0
 REQUIRED_LEVEL_TIME_S, LEVEL_TIMEOUT_S, LEVEL_WARNING_INTERVAL_S = 0.5, 2.0, 5.0
 PILOT_OVERRIDE_TIMEOUT_S = 0.5
-TESTING_STEP_TIMEOUT_S = 5.0
+TESTING_STEP_TIMEOUT_S = 1.0            # AC_AutoTune_Multi (4.5)
 Y_FILT_FREQ_HZ = 10.0
 TARGET_ANGLE_RLLPIT_CD, TARGET_RATE_RLLPIT_CDS = 2000.0, 18000.0
 TARGET_MIN_ANGLE_RLLPIT_CD, TARGET_MIN_RATE_RLLPIT_CDS = 1000.0, 4500.0
 TARGET_ANGLE_YAW_CD, TARGET_RATE_YAW_CDS = 3000.0, 9000.0
 TARGET_MIN_ANGLE_YAW_CD, TARGET_MIN_RATE_YAW_CDS = 500.0, 1500.0
-RP_ACCEL_MIN, Y_ACCEL_MIN = 20000.0, 10000.0          # cdeg/s^2
+RP_ACCEL_MIN, Y_ACCEL_MIN = 4000.0, 1000.0            # cdeg/s^2
 RD_STEP = RP_STEP = SP_STEP = 0.05
 PI_RATIO_FOR_TESTING, PI_RATIO_FINAL, YAW_PI_RATIO_FINAL = 0.1, 1.0, 0.1
 RD_MAX, RLPF_MIN, RLPF_MAX = 0.200, 1.0, 5.0
-RP_MIN, RP_MAX, SP_MIN, SP_MAX = 0.01, 2.0, 0.5, 20.0
+RP_MIN, RP_MAX, SP_MIN, SP_MAX = 0.01, 2.0, 0.5, 40.0
+SP_BACKOFF = 0.9                        # the angle P found is reduced to 90 %
 D_UP_DOWN_MARGIN = 0.2
 SEV_CRITICAL, SEV_NOTICE, SEV_INFO = 2, 5, 6
 RATE_PREFIX = ("ATC_RAT_RLL_", "ATC_RAT_PIT_", "ATC_RAT_YAW_")
@@ -216,7 +219,6 @@ class AutoTune:
         self.pilot_override, self.override_time_s = False, 0.0
         self.last_override_warning_s = self.announce_s = self.level_fail_warning_s = -1e9
         self.step_time_limit_s, self.test_accel_max = REQUIRED_LEVEL_TIME_S, 0.0
-        self.level_problem = ("None", 0.0, 0.0)
         self.rotation_rate = self.lean_angle = 0.0
         self._rate_filt_alpha_hz, self._rate_filt = 0.0, 0.0
 
@@ -237,14 +239,15 @@ class AutoTune:
             g = self.tune[a] if kind == GAIN_TUNED else o
             if g.rp == 0.0:
                 continue
-            if kind == GAIN_INTRA_TEST:     # ArduPilot takes the tested axis' P for every axis
-                ki = self.orig[self.axis].rp * PI_RATIO_FOR_TESTING
+            if kind == GAIN_INTRA_TEST:
+                ki = o.rp * PI_RATIO_FOR_TESTING
             elif kind == GAIN_TUNED:
-                ki = self.tune[self.axis].rp * (YAW_PI_RATIO_FINAL if self.axis == YAW else PI_RATIO_FINAL)
+                ki = g.rp * (YAW_PI_RATIO_FINAL if a == YAW else PI_RATIO_FINAL)
             else:
                 ki = o.ri
             filters = {} if kind == GAIN_TUNED else {"filt_t_hz": o.fltt, "slew_max": o.smax}
-            _set(att.rate_pid(a), kp=g.rp, kd=g.rd, kff=g.rff, ki=ki, filt_e_hz=g.flte, **filters)
+            kd = 0.0 if kind == GAIN_TUNED and a == YAW else g.rd
+            _set(att.rate_pid(a), kp=g.rp, kd=kd, kff=o.rff, ki=ki, filt_e_hz=g.flte, **filters)
             att.set_angle_p(a, g.sp)
             att.set_accel_max_cdss(a, g.accel)
 
@@ -260,7 +263,6 @@ class AutoTune:
             if not self._currently_level(fc, roll_cd, pitch_cd):
                 self.step_start_s = now
             if now - self.step_start_s > REQUIRED_LEVEL_TIME_S:
-                self._say(SEV_INFO, "AutoTune: Start Test")
                 self.step, self.step_start_s = TESTING, now
                 self.step_time_limit_s = TESTING_STEP_TIMEOUT_S
                 self.twitch_first_iter = True
@@ -304,13 +306,14 @@ class AutoTune:
         elif self.tune_type == RP_UP:
             t.rp = max(RP_MIN, t.rp)
         elif self.tune_type == SP_UP:
-            t.sp = max(SP_MIN, t.sp)
+            t.sp = max(SP_MIN, t.sp * SP_BACKOFF)
             t.accel = max(Y_ACCEL_MIN if self.axis == YAW else RP_ACCEL_MIN, self.test_accel_max)
         self.tune_seq_curr += 1
         self.tune_type = TUNE_SEQUENCE[self.tune_seq_curr]
         if self.tune_type != TUNE_COMPLETE:
             return
         self.tune_seq_curr, self.tune_type = 0, TUNE_SEQUENCE[0]
+        self._report_final_gains()
         self.axes_completed |= 1 << self.axis
         later = [a for a in self._enabled_axes() if a > self.axis]
         if later:
@@ -329,15 +332,11 @@ class AutoTune:
         r, p, y = self._angles_cd(fc)
         est = fc.est
         # the rates are compared signed, as ArduPilot's check_level does
-        checks = (("Angle(R)", abs(r - roll_cd), LEVEL_ANGLE_CD), ("Angle(P)", abs(p - pitch_cd), LEVEL_ANGLE_CD),
-                  ("Angle(Y)", abs(_wrap_180_cd(y - self.desired_yaw_cd)), LEVEL_ANGLE_CD),
-                  ("Rate(R)", est.gyro_x * CD, LEVEL_RATE_RP_CDS), ("Rate(P)", est.gyro_y * CD, LEVEL_RATE_RP_CDS),
-                  ("Rate(Y)", est.gyro_z * CD, LEVEL_RATE_Y_CDS))
-        for issue, current, maximum in checks:
-            if current > mul * maximum:
-                self.level_problem = (issue, current, mul * maximum)
-                return False
-        return True
+        checks = ((abs(r - roll_cd), LEVEL_ANGLE_CD), (abs(p - pitch_cd), LEVEL_ANGLE_CD),
+                  (abs(_wrap_180_cd(y - self.desired_yaw_cd)), LEVEL_ANGLE_CD),
+                  (est.gyro_x * CD, LEVEL_RATE_RP_CDS), (est.gyro_y * CD, LEVEL_RATE_RP_CDS),
+                  (est.gyro_z * CD, LEVEL_RATE_Y_CDS))
+        return all(current <= mul * maximum for current, maximum in checks)
 
     # --- the twitch ---------------------------------------------------------------------------------
     def _twitch_test_init(self, fc) -> None:
@@ -573,27 +572,16 @@ class AutoTune:
         if now - self.announce_s < ANNOUNCE_INTERVAL_S:
             return
         self.announce_s = now
-        t = self.tune[self.axis]
-        self._say(SEV_INFO, f"AutoTune: ({AXIS_CHAR[self.axis]}) {TYPE_NAMES[self.tune_type]}")
-        self._say(SEV_INFO, self._step_text())
-        if self.lean_angle != 0.0:
-            self._say(SEV_INFO, f"AutoTune: lean={self.lean_angle:f} target={self.target_angle:f}")
-        if self.rotation_rate != 0.0:
-            self._say(SEV_INFO, f"AutoTune: rotation={self.rotation_rate * 0.01:f} target={self.target_rate * 0.01:f}")
-        if self.tune_type in (RD_UP, RD_DOWN, RP_UP):
-            d = t.flte if self.axis == YAW else t.rd
-            self._say(SEV_INFO, f"AutoTune: p={t.rp:f} d={d:f}")
-        elif self.tune_type in (SP_DOWN, SP_UP):
-            self._say(SEV_INFO, f"AutoTune: p={t.sp:f} accel={t.accel:f}")
-        self._say(SEV_INFO, f"AutoTune: success {self.counter}/{SUCCESS_COUNT}")
+        self._say(SEV_INFO, f"AutoTune: {AXIS_NAMES[self.axis]} {TYPE_NAMES[self.tune_type]} "
+                            f"{self.counter * (100 // SUCCESS_COUNT)}%")
 
-    def _step_text(self) -> str:
-        if self.pilot_override:
-            return "AutoTune: Paused: Pilot Override Active"
-        if self.step == WAITING_FOR_LEVEL:
-            issue, cur, mx = self.level_problem
-            return f"AutoTune: Leveling ({issue} {cur * 0.01:4.1f} > {mx * 0.01:4.1f})"
-        return "AutoTune: Updating Gains" if self.step == UPDATE_GAINS else "AutoTune: Testing"
+    def _report_final_gains(self) -> None:
+        a, t = self.axis, self.tune[self.axis]
+        name = AXIS_NAMES[a]
+        ri = t.rp * (YAW_PI_RATIO_FINAL if a == YAW else PI_RATIO_FINAL)
+        self._say(SEV_NOTICE, f"AutoTune: {name} complete")
+        self._say(SEV_NOTICE, f"AutoTune: {name} Rate: P:{t.rp:0.3f}, I:{ri:0.3f}, D:{0.0 if a == YAW else t.rd:0.4f}")
+        self._say(SEV_NOTICE, f"AutoTune: {name} Angle P:{t.sp:0.3f}, Max Accel:{t.accel:0.0f}")
 
     def _say(self, severity: int, text: str) -> None:
         self.messages.append((severity, text))
