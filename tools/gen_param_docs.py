@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 from mavlink_defs.params import GROUPS, MAV_TYPE, PARAMS
+from mavlink_defs.params.ardupilot_457 import ARDUPILOT_457_PARAM_COUNT, DIFFERENCES
 from quad_sitl.params.convert32 import DROPPED, LEGACY_NAMES, PID_SCALE, PID_SCALE_X
 from quad_sitl.params.store import fmt_number
 
@@ -33,7 +34,14 @@ def render() -> str:
         f"column gives the MAV_PARAM_TYPE ({', '.join(f'{t} = {c}' for t, c in MAV_TYPE.items())}).",
         "Unlike ArduPilot, the emulator enforces the range: an out-of-range, NaN or unknown write is refused",
         "and the value stays. Integer values are rounded like ArduPilot (add 0.01 away from zero, truncate).",
-        "Parameters marked *reboot* take effect at the next start.",
+        "Parameters marked *reboot* take effect at the next start. Parameters marked *GCS screen only*",
+        "are published so a ground station's setup screen works: the value is kept, saved and sent, and",
+        f"nothing in the emulator acts on it ({sum(p.screen for p in PARAMS)} of {len(PARAMS)}).",
+        "",
+        f"ArduCopter 4.5.7 SITL publishes {ARDUPILOT_457_PARAM_COUNT} parameters. Every name here is one of",
+        "them with the same default, except the rows of",
+        "[Differences from ArduCopter 4.5.7](#differences-from-arducopter-457) (checked by",
+        "`tests/test_params_conformance.py`).",
         "",
         "Parameter files: Mission Planner `NAME,VALUE`, MAVProxy `NAME VALUE`, `#` comments. Copter 3.2/3.3",
         f"names ({len(LEGACY_NAMES)} known, e.g. `RATE_RLL_P`, `STB_RLL_P`, `THR_MID`) are converted on load:",
@@ -42,15 +50,21 @@ def render() -> str:
         "",
         "## Contents",
         "",
+        "- [Differences from ArduCopter 4.5.7](#differences-from-arducopter-457)",
     ]
     for title, params in GROUPS:
         anchor = "".join(c for c in title.lower().replace(" ", "-") if c.isalnum() or c in "-_")
         lines.append(f"- [{title}](#{anchor}) ({len(params)})")
+    lines += ["", "## Differences from ArduCopter 4.5.7", "",
+              "From `mavlink_defs/params/ardupilot_457.py`. *default*: the name is in 4.5.7, the default differs;",
+              "*absent*: 4.5.7 has no such name. Patterns are shell-style (`RC[1-8]_MIN`).", "",
+              "| Parameters | Kind | Reason |", "|---|---|---|"]
+    lines += [f"| `{d.pattern}` | {d.kind} | {_cell(d.reason)} |" for d in DIFFERENCES]
     for title, params in GROUPS:
         lines += ["", f"## {title}", "", "| Name | Type | Default | Range | Units | Description |",
                   "|---|---|---|---|---|---|"]
         for p in params:
-            doc = p.doc + (" *(reboot)*" if p.reboot else "")
+            doc = p.doc + (" *(reboot)*" if p.reboot else "") + (" *(GCS screen only)*" if p.screen else "")
             lines.append(f"| `{p.name}` | {p.type} | {fmt_number(p.default)} | "
                          f"{fmt_number(p.lo)} .. {fmt_number(p.hi)} | {p.units} | {_cell(doc)} |")
     return "\n".join(lines) + "\n"

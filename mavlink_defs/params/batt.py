@@ -17,4 +17,14 @@ PARAMS = (
     P("BATT_LOW_TIMER", "INT8", 10, 0, 120, "s", "time below a threshold before the failsafe triggers"),
     P("BATT_ARM_VOLT", "FLOAT", 0.0, 0.0, 100.0, "V", "minimum voltage to arm; 0 = no check"),
     P("BATT_ARM_MAH", "INT32", 0, 0, 1000000, "mAh", "minimum remaining capacity to arm; 0 = no check"),
+    P("BATT_SERIAL_NUM", "INT32", -1, -1, 2147483647, "", "battery serial number (reported, no effect)", screen=True),
+    P("BATT_OPTIONS", "INT32", 0, 0, 0, "", "monitor options (none emulated, so only 0)", screen=True),
+    # the analog monitor: the simulated power module presents V / 10.1 and I / 17 at its pins
+    # (sensors.POWER_MODULE_*); reading = (pin - offset) x multiplier, as AP_BattMonitor_Analog
+    P("BATT_VOLT_PIN", "INT8", 13, -1, 127, "", "voltage sense pin (SITL's; the simulated monitor has one)", screen=True),
+    P("BATT_CURR_PIN", "INT8", 12, -1, 127, "", "current sense pin (SITL's; the simulated monitor has one)", screen=True),
+    P("BATT_VOLT_MULT", "FLOAT", 10.1, 0.0, 100.0, "", "voltage divider: reading = (pin V - BATT_VLT_OFFSET) x this"),
+    P("BATT_AMP_PERVLT", "FLOAT", 17.0, 0.0, 500.0, "A/V", "current sensor: reading = (pin V - BATT_AMP_OFFSET) x this"),
+    P("BATT_AMP_OFFSET", "FLOAT", 0.0, -5.0, 5.0, "V", "current sensor pin voltage at zero current"),
+    P("BATT_VLT_OFFSET", "FLOAT", 0.0, -5.0, 5.0, "V", "voltage sensor pin offset"),
 )

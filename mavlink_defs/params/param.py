@@ -18,6 +18,9 @@ class Param(NamedTuple):
     units: str       # '' when unitless
     doc: str
     reboot: bool = False  # takes effect only after a restart
+    # published so a ground station's setup screen works; the emulator keeps the value and acts
+    # on nothing else (docs/params.md marks these rows)
+    screen: bool = False
 
 
 # MAV_PARAM_TYPE codes (common.xml) used by ArduPilot's mav_param_type().

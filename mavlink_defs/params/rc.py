@@ -21,9 +21,13 @@ def _channel(n: int) -> tuple:
     )
 
 
-PARAMS = sum((_channel(n) for n in range(1, 9)), ()) + (
+PARAMS = sum((_channel(n) for n in range(1, 17)), ()) + (
     P("RC_OPTIONS", "INT32", 32, 0, 65535, "", "RC options bitmask: 32 = arming check on throttle low"),
     P("RC_OVERRIDE_TIME", "FLOAT", 3.0, -1.0, 120.0, "s", "how long an RC_CHANNELS_OVERRIDE holds without a refresh; -1 = forever"),
+    P("RC_PROTOCOLS", "INT32", 1, 0, 1048575, "",
+      "RC input protocols bitmask (the simulated receiver is MAVLink/SITL RC either way)", screen=True),
+    P("RC_SPEED", "INT16", 490, 50, 490, "Hz", "ESC update rate (the simulated ESCs follow every 400 Hz tick)",
+      screen=True),
     P("RC_FS_TIMEOUT", "FLOAT", 1.0, 0.5, 10.0, "s", "RC input silence before the radio failsafe"),
     P("RCMAP_ROLL", "INT8", 1, 1, 16, "", "input channel for roll", reboot=True),
     P("RCMAP_PITCH", "INT8", 2, 1, 16, "", "input channel for pitch", reboot=True),

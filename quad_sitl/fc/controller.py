@@ -4,8 +4,9 @@
   estimator -> RC read (radio failsafe, mode switch, stick arming) -> auto-armed flag ->
   flight mode run (attitude targets, throttle; PosControlZ in altitude modes) ->
   rate controller -> motors.output (PWM) -> land detector -> throttle mix -> hover learning
-  -> crash check -> battery failsafe -> auto-disarm -> telemetry
-and returns the 4 motor PWMs (motor order 1..4). The supervisors (failsafes, crash check,
+  -> crash check -> battery failsafe -> auto-disarm -> telemetry -> servo outputs
+and returns the PWMs of outputs 1..4, the simulated motors' wires (SERVOn_FUNCTION maps the
+motor PWMs onto them; by default motor n on output n, servo_out.py). The supervisors (failsafes, crash check,
 stick arming) are in supervisors.py; ``update`` runs them only when they may act.
 
 ``messages`` (severity, text), ``events`` (EV ids), ``mode_changes`` (mode, ModeReason),
@@ -27,6 +28,7 @@ from quad_sitl.fc.modes import REGISTRY
 from quad_sitl.fc.motors import MotorsMatrix
 from quad_sitl.fc.pos_z import PosControlZ
 from quad_sitl.fc.rc_input import RcInput
+from quad_sitl.fc.servo_out import ServoOutputs
 from quad_sitl.fc.supervisors import (CRASH_ACCEL_MAX, CRASH_ANGLE_DEVIATION_DEG, FLT_EPSILON,
                                       HOVER_LEARN_MAX_TILT, LAND_CHECK_ACCEL_MOVING, RAD2DEG, Supervisors)
 
@@ -53,7 +55,7 @@ class FlightController(Supervisors):
     # CPython 3.11 keeps more than 30 instance attributes in a plain dict (slower loads and
     # stores); the attributes set in __init__ are slots. __dict__ stays for anything else.
     __slots__ = ("params", "dt", "est", "rc", "motors", "attitude", "pos_z", "land", "arming", "messages",
-                 "events", "mode_changes", "errors", "arm_records", "telemetry", "time_us", "time_s",
+                 "events", "mode_changes", "errors", "arm_records", "telemetry", "time_us", "time_s", "servo",
                  "auto_armed", "failsafe_radio", "failsafe_battery", "batt_voltage_v", "batt_consumed_mah",
                  "_batt_low_t", "_batt_crt_t", "_crash_t", "_stick_arm_t", "_motor_test", "_cfg_version",
                  "_arming_rudder", "_fs_crash_check", "_batt_monitor", "_batt_low_timer", "_batt_low_volt",
@@ -73,6 +75,7 @@ class FlightController(Supervisors):
         self.pos_z.bind(self.est, self.motors, self.attitude)
         self.land = LandDetector(dt)
         self.arming = Arming(params)
+        self.servo = ServoOutputs(params)
         self.messages: list[tuple[int, str]] = []
         self.events: list[int] = []
         self.mode_changes: list[tuple[int, int]] = []
@@ -349,7 +352,7 @@ class FlightController(Supervisors):
         t.thr_av_max = motors._throttle_avg_max                   # throttle_avg_max
         t.thr_out_motors = motors._throttle_out                   # get_throttle_out()
         t.fail_flags = float(motors.fail_flags)
-        return pwm
+        return self.servo.output(pwm, rc_channels)
 
     def _drain(self) -> None:
         am, ev = self.arming, self.events

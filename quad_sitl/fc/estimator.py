@@ -36,7 +36,7 @@ from quad_sitl.fc.estimator_kernel import DECLINATION_RAD, DEG_PER_M_LAT
 __all__ = ["DECLINATION_RAD", "DEG_PER_M_LAT", "Estimator"]
 
 # Parameters read: AHRS_RP_P, AHRS_YAW_P (1/s), INAV_TC_XY, INAV_TC_Z (s), GPS_DELAY_MS
-# (0 = the receiver default, RECEIVER_LAG_MS), INS_GYR_CAL, COMPASS_USE.
+# (0 = the receiver default, RECEIVER_LAG_MS), INS_GYR_CAL, COMPASS_USE, COMPASS_ENABLE.
 RECEIVER_LAG_MS = 100.0  # the simulated receiver's SIM_GPS_LAG_MS default
 
 
@@ -74,7 +74,7 @@ class Estimator:
             st[i:i + 3] = g
         st[k.LAG_US] = (float(p.get("GPS_DELAY_MS")) or RECEIVER_LAG_MS) * 1000.0
         st[k.GYR_CAL] = float(p.get("INS_GYR_CAL") >= 0.5)
-        st[k.USE_MAG] = float(p.get("COMPASS_USE") >= 0.5)
+        st[k.USE_MAG] = float(p.get("COMPASS_USE") >= 0.5 and p.get("COMPASS_ENABLE") >= 0.5)
 
     def calibrate_gyros(self):
         """Restart the boot gyro calibration (MAV_CMD_PREFLIGHT_CALIBRATION)."""

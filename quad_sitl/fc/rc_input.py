@@ -56,7 +56,7 @@ def rc_input_to_roll_pitch(roll_in: float, pitch_in: float, angle_max_deg: float
     return roll, pitch
 
 
-class _Channel:
+class RcChannel:
     """Calibration of one input channel (RCn_MIN/TRIM/MAX/DZ/REVERSED)."""
 
     __slots__ = ("n", "rmin", "rtrim", "rmax", "dz", "rev")
@@ -136,10 +136,10 @@ class RcInput:
     def _refresh(self) -> None:
         p = self.params
         self._version = getattr(p, "version", None)
-        self.ch_roll = _Channel(p, int(p.get("RCMAP_ROLL")))
-        self.ch_pitch = _Channel(p, int(p.get("RCMAP_PITCH")))
-        self.ch_thr = _Channel(p, int(p.get("RCMAP_THROTTLE")))
-        self.ch_yaw = _Channel(p, int(p.get("RCMAP_YAW")))
+        self.ch_roll = RcChannel(p, int(p.get("RCMAP_ROLL")))
+        self.ch_pitch = RcChannel(p, int(p.get("RCMAP_PITCH")))
+        self.ch_thr = RcChannel(p, int(p.get("RCMAP_THROTTLE")))
+        self.ch_yaw = RcChannel(p, int(p.get("RCMAP_YAW")))
         self.fltmode_ch = int(p.get("FLTMODE_CH"))
         self.fs_thr_enable = int(p.get("FS_THR_ENABLE"))
         self.fs_thr_value = float(p.get("FS_THR_VALUE"))

@@ -242,8 +242,8 @@ class Telemetry:
 
     # --- RC_CHANNELS ------------------------------------------------------------------------
     def servo_output_raw(self, link):
-        pwm = [u16(p) for p in self.server.sim.plant.snap.pwm_us] + [0] * 16
-        return link.mav.servo_output_raw_encode(self.server.time_us & 0xFFFFFFFF, 0, *pwm[:16])
+        pwm = [u16(p) for p in self.server.fc.servo.outputs_us()]
+        return link.mav.servo_output_raw_encode(self.server.time_us & 0xFFFFFFFF, 0, *pwm)
 
     def rc_channels(self, link):
         rc = [u16(c) for c in self.server.sim.rc_channels[:16]]

@@ -1,5 +1,8 @@
 """The 400 Hz IMU chain of SensorSuite.sample as kernels: white noise and bias on the truth,
-then the INS low-pass filters (ArduPilot LowPassFilter2p, 2-pole Butterworth, direct form II).
+then the INS calibration (INS_GYROFFS subtracted; INS_ACCOFFS subtracted, then x INS_ACCSCAL, as
+AP_InertialSensor_Backend corrects a raw sample) and the INS low-pass filters (ArduPilot
+LowPassFilter2p, 2-pole Butterworth, direct form II). With the default calibration (0 and 1)
+the correction changes no bit.
 
 ``k`` holds the constants and the filter state (layout below). With numba it is a float64
 array; with QUAD_SITL_NO_JIT=1 the same functions run as plain Python on a list, so every
@@ -18,11 +21,14 @@ GYRO_SIGMA, ACC_SIGMA = 6, 7       # 1-sigma white noise, rad/s and m/s^2
 GYRO_ON, ACC_ON = 8, 9             # filter on (1.0) or off (0.0)
 GYRO_COEF, ACC_COEF = 10, 15       # (b0, b1, b2, a1, a2)
 GYRO_STATE, ACC_STATE = 20, 26     # (d1, d2) per axis
-SIZE = 32
+GYRO_OFS, ACC_OFS, ACC_SCALE = 32, 35, 38   # INS_GYROFFS rad/s, INS_ACCOFFS m/s^2, INS_ACCSCAL (x, y, z)
+SIZE = 41
 
 
 def new_state():
-    return np.zeros(SIZE) if jit.available() else [0.0] * SIZE
+    k = np.zeros(SIZE) if jit.available() else [0.0] * SIZE
+    k[ACC_SCALE] = k[ACC_SCALE + 1] = k[ACC_SCALE + 2] = 1.0
+    return k
 
 
 def _noise(k, p, q, r, ax, ay, az, n0, n1, n2, n3, n4, n5):
@@ -48,8 +54,19 @@ def _lpf(k, c, i, x):
 _lpf_k = jit.kernel(_lpf)
 
 
+def _correct(k, gx, gy, gz, ax, ay, az):
+    """The INS calibration of one raw sample (rad/s, m/s^2)."""
+    return (gx - k[GYRO_OFS], gy - k[GYRO_OFS + 1], gz - k[GYRO_OFS + 2],
+            (ax - k[ACC_OFS]) * k[ACC_SCALE], (ay - k[ACC_OFS + 1]) * k[ACC_SCALE + 1],
+            (az - k[ACC_OFS + 2]) * k[ACC_SCALE + 2])
+
+
+correct = jit.kernel(_correct)
+
+
 def _filters(k, gx, gy, gz, ax, ay, az):
-    """The INS filters that are on, in place on their state; returns the six outputs."""
+    """The INS calibration, then the filters that are on (in place on their state); the six outputs."""
+    gx, gy, gz, ax, ay, az = correct(k, gx, gy, gz, ax, ay, az)
     if k[GYRO_ON] != 0.0:
         gx = _lpf_k(k, GYRO_COEF, GYRO_STATE, gx)
         gy = _lpf_k(k, GYRO_COEF, GYRO_STATE + 2, gy)

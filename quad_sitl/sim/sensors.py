@@ -43,7 +43,10 @@ _WEEK_MS = 604800000
 # SIM_BARO_DRIFT m/s, SIM_GPS_DISABLE, SIM_GPS_HZ, SIM_GPS_LAG_MS, SIM_GPS_NOISE m (1-sigma of
 # a slow Gauss-Markov wander, see GPS_NOISE_TAU_S), SIM_GPS_NUMSATS, SIM_GPS_GLITCH_X/Y deg and
 # _Z m, SIM_MAG_RND mGauss, SIM_VIB_FREQ_X/Y/Z Hz, SIM_VIB_MOT_MAX Hz, SIM_VIB_MOT_MULT,
-# INS_GYRO_FILTER / INS_ACCEL_FILTER Hz. ``params`` is a ParamStore (or anything with
+# INS_GYRO_FILTER / INS_ACCEL_FILTER Hz; the calibration the firmware applies to the raw
+# readings: INS_GYROFFS_*, INS_ACCOFFS_*, INS_ACCSCAL_*, COMPASS_ENABLE, COMPASS_OFS_* (mGauss),
+# COMPASS_SCALE, COMPASS_DIA_*/ODI_*, COMPASS_ORIENT with COMPASS_EXTERNAL, and the analog battery
+# monitor's BATT_VOLT_MULT, BATT_VLT_OFFSET, BATT_AMP_PERVLT, BATT_AMP_OFFSET. ``params`` is a ParamStore (or anything with
 # ``get(name)`` and ``version``).
 
 GPS_NOISE_TAU_S = 20.0  # correlation time of the GPS position error (Gauss-Markov)
@@ -53,6 +56,9 @@ GPS_HDOP = 0.7
 IMU_TEMP_C = 35.0
 IMU_RATE_HZ = 400.0
 BATT_V_NOISE, BATT_I_NOISE = 0.01, 0.05  # V, A (1-sigma)
+# The simulated power module's sense pins, as ArduPilot SITL's: V / 10.1 and I / 17 (A/V), so
+# ArduCopter's BATT_VOLT_MULT / BATT_AMP_PERVLT defaults read true values (AP_BattMonitor_Analog)
+POWER_MODULE_VOLT_DIV, POWER_MODULE_AMP_PER_V = 10.1, 17.0
 BARO_PERIOD_US, MAG_PERIOD_US, BATT_PERIOD_US = 20000, 10000, 100000
 
 
@@ -108,6 +114,35 @@ def isa_pressure_pa(alt_m):
     return 101325.0 * (1.0 - 2.25577e-5 * alt_m) ** 5.25588
 
 
+def rotation_rows(code: int):
+    """ArduPilot's Rotation enum 0..15 as a matrix (rows): yaw 45 deg x (code % 8), after a roll
+    of 180 deg for 8..15 (ROTATION_ROLL_180_YAW_45 ... rotate the vector by Rz(yaw) Rx(180))."""
+    yaw = math.radians(45.0 * (code % 8))
+    c, s = math.cos(yaw), math.sin(yaw)
+    if code % 2 == 0:                 # exact for the multiples of 90 deg
+        c, s = round(c), round(s)
+    f = -1.0 if code >= 8 else 1.0    # Rx(180): y -> -y, z -> -z
+    return ((c, -s * f, 0.0), (s, c * f, 0.0), (0.0, 0.0, f))
+
+
+def compass_correction(p):
+    """(rotation rows, offsets G, scale, soft-iron rows) of AP_Compass's rotate_field and
+    correct_field from the COMPASS_ parameters, or None when they change nothing."""
+    g = lambda n: float(p.get(n))  # noqa: E731
+    orient = int(g("COMPASS_ORIENT")) if int(g("COMPASS_EXTERNAL")) else 0
+    ofs = tuple(g(f"COMPASS_OFS_{a}") * 1e-3 for a in "XYZ")
+    scale = g("COMPASS_SCALE") or 1.0
+    (dx, dy, dz), (oxy, oxz, oyz) = ((g(f"COMPASS_DIA_{a}") for a in "XYZ"), (g(f"COMPASS_ODI_{a}") for a in "XYZ"))
+    soft = ((dx, oxy, oxz), (oxy, dy, oyz), (oxz, oyz, dz))
+    if orient == 0 and ofs == (0.0, 0.0, 0.0) and scale == 1.0 and soft == ((1, 0, 0), (0, 1, 0), (0, 0, 1)):
+        return None
+    return rotation_rows(orient), ofs, scale, soft
+
+
+def _mul(rows, v):
+    return tuple(r[0] * v[0] + r[1] * v[1] + r[2] * v[2] for r in rows)
+
+
 def _lpf2p_coeffs(fs, fc):
     """ArduPilot LowPassFilter2p (Butterworth, bilinear): (b0, b1, b2, a1, a2) or None = off."""
     if fc <= 0.0 or fc >= 0.5 * fs:
@@ -142,6 +177,7 @@ class SensorSuite:
         self._gps_pending = deque()
         self._gps_err = [0.0, 0.0, 0.0]
         self._gps_err_start = True
+        self.mag_raw_g = (0.0, 0.0, 0.0)
         self._batt_last_us = None
         self._imu = imu_jit.new_state()  # IMU noise constants, INS filter coefficients and state
         self._filt_init = False
@@ -167,6 +203,10 @@ class SensorSuite:
         self._gps_noise = g("SIM_GPS_NOISE")
         self._gps_sats = int(g("SIM_GPS_NUMSATS"))
         self._sm = g("SIM_MAG_RND") * 1e-3  # mGauss -> gauss
+        mon = (g("BATT_VOLT_MULT"), g("BATT_VLT_OFFSET"), g("BATT_AMP_PERVLT"), g("BATT_AMP_OFFSET"))
+        self._batt_cal = None if mon == (POWER_MODULE_VOLT_DIV, 0.0, POWER_MODULE_AMP_PER_V, 0.0) else mon
+        self._mag_on = g("COMPASS_ENABLE") >= 0.5
+        self._mag_cal = compass_correction(p)
         self._glitch = (g("SIM_GPS_GLITCH_X"), g("SIM_GPS_GLITCH_Y"), g("SIM_GPS_GLITCH_Z"))
         self._vib_freq = (g("SIM_VIB_FREQ_X"), g("SIM_VIB_FREQ_Y"), g("SIM_VIB_FREQ_Z"))
         self._vib_mot = g("SIM_VIB_MOT_MAX")
@@ -178,6 +218,9 @@ class SensorSuite:
         k[imu_jit.GYRO_BIAS:imu_jit.GYRO_BIAS + 3] = self._gb
         k[imu_jit.ACC_BIAS:imu_jit.ACC_BIAS + 3] = self._ab
         k[imu_jit.GYRO_SIGMA], k[imu_jit.ACC_SIGMA] = self._sg, self._sa
+        for at, prefix in ((imu_jit.GYRO_OFS, "INS_GYROFFS"), (imu_jit.ACC_OFS, "INS_ACCOFFS"),
+                           (imu_jit.ACC_SCALE, "INS_ACCSCAL")):
+            k[at:at + 3] = [g(f"{prefix}_{ax}") for ax in "XYZ"]
         for on, coef, c in ((imu_jit.GYRO_ON, imu_jit.GYRO_COEF, self._gflt),
                             (imu_jit.ACC_ON, imu_jit.ACC_COEF, self._aflt)):
             k[on] = 0.0 if c is None else 1.0
@@ -277,7 +320,8 @@ class SensorSuite:
         return dax, day, daz, dg
 
     def _init_filters(self, gx, gy, gz, ax, ay, az):
-        """Start the filters at steady state on the first sample (as LowPassFilter2p.reset)."""
+        """Start the filters at steady state on the first (calibrated) sample (LowPassFilter2p.reset)."""
+        gx, gy, gz, ax, ay, az = imu_jit.correct(self._imu, gx, gy, gz, ax, ay, az)
         for c, at, vals in ((self._gflt, imu_jit.GYRO_STATE, (gx, gy, gz)),
                             (self._aflt, imu_jit.ACC_STATE, (ax, ay, az))):
             if c is not None:
@@ -302,9 +346,18 @@ class SensorSuite:
         bits = self.rngs["mag"].getrandbits
         sm = self._sm
         f = self.frame
-        f.mag_x = s.r11 * mn + s.r21 * me + s.r31 * md + sm * _GAUSS[bits(16)]
-        f.mag_y = s.r12 * mn + s.r22 * me + s.r32 * md + sm * _GAUSS[bits(16)]
-        f.mag_z = s.r13 * mn + s.r23 * me + s.r33 * md + sm * _GAUSS[bits(16)]
+        raw = (s.r11 * mn + s.r21 * me + s.r31 * md + sm * _GAUSS[bits(16)],
+               s.r12 * mn + s.r22 * me + s.r32 * md + sm * _GAUSS[bits(16)],
+               s.r13 * mn + s.r23 * me + s.r33 * md + sm * _GAUSS[bits(16)])
+        self.mag_raw_g = raw           # what a compass calibration fits (before COMPASS_ corrections)
+        cal = self._mag_cal
+        if not self._mag_on:
+            raw = (0.0, 0.0, 0.0)
+        elif cal is not None:          # rotate_field, then correct_field: + offsets, x scale, soft iron
+            rot, ofs, scale, soft = cal
+            m = _mul(rot, raw)
+            raw = _mul(soft, tuple((m[i] + ofs[i]) * scale for i in range(3)))
+        f.mag_x, f.mag_y, f.mag_z = raw
 
     def _sample_batt(self, time_us, battery):
         bits = self.rngs["batt"].getrandbits
@@ -312,8 +365,14 @@ class SensorSuite:
         if self._batt_last_us is not None:
             f.batt_consumed_mah += f.batt_current_a * (time_us - self._batt_last_us) / 3.6e6
         self._batt_last_us = time_us
-        f.batt_voltage_v = battery.voltage_v + BATT_V_NOISE * _GAUSS[bits(16)]
-        f.batt_current_a = battery.current_a + BATT_I_NOISE * _GAUSS[bits(16)]
+        v = battery.voltage_v + BATT_V_NOISE * _GAUSS[bits(16)]
+        i = battery.current_a + BATT_I_NOISE * _GAUSS[bits(16)]
+        cal = self._batt_cal
+        if cal is not None:            # the analog monitor: (pin - offset) x multiplier
+            v_mult, v_ofs, a_per_v, a_ofs = cal
+            v = (v / POWER_MODULE_VOLT_DIV - v_ofs) * v_mult
+            i = (i / POWER_MODULE_AMP_PER_V - a_ofs) * a_per_v
+        f.batt_voltage_v, f.batt_current_a = v, i
 
     def _capture_gps(self, time_us, s):
         """Truth (plus the receiver's error) at the measurement time; delivered lag later."""
