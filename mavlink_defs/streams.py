@@ -6,7 +6,9 @@ QGC: each group with its own rate). Each group is driven by one per-link paramet
 streams nothing but HEARTBEAT until it is asked. MAV_CMD_SET_MESSAGE_INTERVAL then overrides
 single messages.
 
-Only the messages this emulator can fill are listed (no SCALED_IMU3, GPS2, FENCE_STATUS, ...).
+Only the messages this emulator can fill are listed (no SCALED_IMU3, GPS2, FENCE_STATUS, WIND,
+TERRAIN_REPORT, ...); docs/ardupilot_differences.md compares each group with what ArduCopter 4.5.7
+SITL streams. ESC_TELEMETRY_1_TO_4 is in EXTRA3, where 4.5.7 sends it (measured on the binary).
 ``RC_CHANNELS_RAW`` is sent only on MAVLink1 links, as ArduPilot does. HOME_POSITION,
 GPS_GLOBAL_ORIGIN and EXTENDED_SYS_STATE are in no group (ArduPilot sends them when home is
 set, on request, or at a SET_MESSAGE_INTERVAL rate).
@@ -33,7 +35,8 @@ STREAMS: tuple[Stream, ...] = (
     Stream("POSITION", 6, "POSITION", ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED")),
     Stream("EXTRA1", 10, "EXTRA1", ("ATTITUDE", "SIMSTATE", "AHRS2")),
     Stream("EXTRA2", 11, "EXTRA2", ("VFR_HUD",)),
-    Stream("EXTRA3", 12, "EXTRA3", ("AHRS", "SYSTEM_TIME", "BATTERY_STATUS", "EKF_STATUS_REPORT", "VIBRATION")),
+    Stream("EXTRA3", 12, "EXTRA3", ("AHRS", "SYSTEM_TIME", "BATTERY_STATUS", "EKF_STATUS_REPORT", "VIBRATION",
+                                    "ESC_TELEMETRY_1_TO_4")),
     # PARAMS paces PARAM_VALUE during a list download (the params unit owns that); ADSB has nothing.
     Stream("PARAMS", 0xFF01, "PARAMS", ()),
     Stream("ADSB", 0xFF02, "ADSB", ()),

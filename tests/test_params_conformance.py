@@ -95,5 +95,5 @@ def test_screen_only_rows_documented():
     screen = [p for _, group in GROUPS for p in group if p.screen]
     assert screen, "no screen-only rows"
     for p in screen:
-        row = next(line for line in text.splitlines() if line.startswith(f"| `{p.name}` |"))
+        row = next(line for line in text.splitlines() if line.startswith(f"| `{p.name}` | {p.type} |"))
         assert "GCS screen only" in row

@@ -12,13 +12,13 @@ import math
 
 from mavlink_defs.params import (
     acro, arming, atc, batt, compass, ek3, fltmode, fs, gps, ins, log, misc, mot, nav, pilot, psc, rc, rngfnd,
-    serial, servo, sim, sr,
+    serial, servo, sim, sr, terrain,
 )
 from mavlink_defs.params.param import INT_RANGE, MAV_TYPE, NAME_MAX, PCK_TYPE, SIZE, Param
 
 # Module order = table order: vehicle first (SYSID_THISMAV is what GCSs look at), SIM_ last.
 _MODULES = (misc, pilot, fltmode, fs, nav, acro, log, arming, rc, atc, psc, mot, ins, compass, gps, ek3, batt,
-            rngfnd, servo, serial, sr, sim)
+            rngfnd, terrain, servo, serial, sr, sim)
 
 GROUPS: tuple[tuple[str, tuple[Param, ...]], ...] = tuple((m.GROUP, m.PARAMS) for m in _MODULES)
 PARAMS: tuple[Param, ...] = tuple(p for _, group in GROUPS for p in group)

@@ -68,6 +68,9 @@ DIFFERENCES: tuple[Difference, ...] = (
     Difference("SIM_GPS_NOISE", "default", "a slowly wandering GPS error by default (ArduPilot SITL: 0)"),
     Difference("SIM_OPOS_*", "default",
                "0 = the vehicle file's home; ArduPilot SITL writes the --home location into them at boot"),
+    Difference("TERRAIN_ENABLE", "default",
+               "0: no terrain database is kept (4.5.7: 1, asking the ground station for grid blocks with "
+               "TERRAIN_REQUEST); TERRAIN_CHECK is answered with 'no terrain'"),
     # --- names 4.5.7 does not have -------------------------------------------------------------
     Difference("INAV_TC_[XZ]*", "absent",
                "Copter 3.x names (AP_InertialNav) kept for the complementary filter's time constants; 4.x "

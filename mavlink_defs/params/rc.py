@@ -17,7 +17,9 @@ def _channel(n: int) -> tuple:
         P(f"RC{n}_MAX", "INT16", 1900, 800, 2200, "PWM", f"RC{n} ({role}) maximum PWM"),
         P(f"RC{n}_REVERSED", "INT8", 0, 0, 1, "", f"RC{n} reversed"),
         P(f"RC{n}_DZ", "INT16", _DZ.get(n, 0), 0, 200, "PWM", f"RC{n} dead zone around trim"),
-        P(f"RC{n}_OPTION", "INT16", 0, 0, 400, "", f"RC{n} auxiliary function (e.g. 7 = save WP, 41 = arm/disarm); 0 = none"),
+        P(f"RC{n}_OPTION", "INT16", 0, 0, 400, "",
+          f"RC{n} auxiliary function (e.g. 7 = save WP, 41 = arm/disarm); 0 = none. No auxiliary function is "
+          "emulated yet", screen=True),
     )
 
 

@@ -18,6 +18,7 @@ from quad_sitl.link.vehicle_state import (MANUAL_THROTTLE_MODES, fc_position_con
 
 G = 9.80665
 RAD2DEG = 180.0 / math.pi
+RAD_S_TO_RPM = 60.0 / (2.0 * math.pi)
 GPS_UNIX_OFFSET_S = 315964800 - 18          # GPS epoch in unix time, minus the leap seconds
 INT16_MAX, UINT16_MAX = 32767, 65535
 S = mavlink2
@@ -81,6 +82,7 @@ class Telemetry:
         self.clip = [0, 0, 0]
         self._rtc_offset_us = None
         self._prearm = (None, True)      # (time_us checked, result)
+        self._esc_count = 0              # ESC telemetry packets sent (ESC_TELEMETRY_1_TO_4.count)
 
     # per tick: vibration metric (AP_InertialSensor::calc_vibration_and_clipping) and the RTC
     def update(self, now_us: int) -> None:
@@ -102,7 +104,7 @@ class Telemetry:
             "SYS_STATUS", "POWER_STATUS", "MEMINFO", "MISSION_CURRENT", "GPS_RAW_INT", "NAV_CONTROLLER_OUTPUT",
             "RAW_IMU", "SCALED_IMU2", "SCALED_PRESSURE", "SERVO_OUTPUT_RAW", "RC_CHANNELS", "RC_CHANNELS_RAW",
             "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "ATTITUDE", "SIMSTATE", "AHRS2", "VFR_HUD", "AHRS",
-            "SYSTEM_TIME", "BATTERY_STATUS", "EKF_STATUS_REPORT", "VIBRATION", "HOME_POSITION",
+            "SYSTEM_TIME", "BATTERY_STATUS", "EKF_STATUS_REPORT", "VIBRATION", "ESC_TELEMETRY_1_TO_4", "HOME_POSITION",
             "GPS_GLOBAL_ORIGIN", "EXTENDED_SYS_STATE")}
 
     # --- helpers ----------------------------------------------------------------------------
@@ -341,6 +343,19 @@ class Telemetry:
     def vibration(self, link):
         v = [math.sqrt(max(x, 0.0)) for x in self._sq]
         return link.mav.vibration_encode(self.server.time_us, v[0], v[1], v[2], *(c & 0xFFFFFFFF for c in self.clip))
+
+    def esc_telemetry_1_to_4(self, link):
+        """The simulated ESCs on outputs 1..4 (SITL's SIM_ESC_TELEM): rpm of each rotor, the pack
+        voltage, an equal share of the pack current and charge; no ESC temperature is simulated (0)."""
+        f, plant = self.server.sim.frame, self.server.sim.plant
+        if f is None:
+            return None
+        rpm = [u16(w * RAD_S_TO_RPM) for w in plant.snap.omega_rad_s[:4]]
+        n = len(rpm)
+        self._esc_count = (self._esc_count + 1) & 0xFFFF
+        return link.mav.esc_telemetry_1_to_4_encode(
+            [0] * n, [u16(f.batt_voltage_v * 100.0)] * n, [u16(f.batt_current_a * 100.0 / n)] * n,
+            [u16(f.batt_consumed_mah / n)] * n, rpm, [self._esc_count] * n)
 
     # --- on request -------------------------------------------------------------------------
     def home_position(self, link):

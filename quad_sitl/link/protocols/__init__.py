@@ -40,3 +40,5 @@ from quad_sitl.link.protocols.gcs_failsafe import GcsFailsafe  # noqa: E402
 REGISTRY.append(GcsFailsafe)
 from quad_sitl.link.protocols.offboard import Offboard  # noqa: E402
 REGISTRY.append(Offboard)
+from quad_sitl.link.protocols.terrain import Terrain  # noqa: E402
+REGISTRY.append(Terrain)
