@@ -92,7 +92,7 @@ def test_calibration_simulated_and_refused_armed(st, c):
     assert st.wait_until(lambda s: s.fc.est.healthy, 10)
     assert command(c, M2.MAV_CMD_PREFLIGHT_CALIBRATION).result == M2.MAV_RESULT_UNSUPPORTED
     assert arm_when_ready(c, force=True).result == M2.MAV_RESULT_ACCEPTED
-    assert command(c, M2.MAV_CMD_PREFLIGHT_CALIBRATION, 1).result == M2.MAV_RESULT_DENIED
+    assert command(c, M2.MAV_CMD_PREFLIGHT_CALIBRATION, 1).result == M2.MAV_RESULT_FAILED
     assert wait_text(c, "disarm first", 5) is not None
 
 

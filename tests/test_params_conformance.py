@@ -53,6 +53,8 @@ def test_every_default_as_457_or_listed(ref):
 def test_no_stale_exception(ref):
     """Each row matches at least one parameter that really differs in that way."""
     for d in DIFFERENCES:
+        if d.kind == "live":        # met only by a running 4.5.7 (test_ardupilot_conformance.py)
+            continue
         if d.kind == "absent":
             hits = [p.name for p in PARAMS if fnmatchcase(p.name, d.pattern) and p.name not in ref]
         else:

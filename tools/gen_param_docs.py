@@ -57,7 +57,8 @@ def render() -> str:
         lines.append(f"- [{title}](#{anchor}) ({len(params)})")
     lines += ["", "## Differences from ArduCopter 4.5.7", "",
               "From `mavlink_defs/params/ardupilot_457.py`. *default*: the name is in 4.5.7, the default differs;",
-              "*absent*: 4.5.7 has no such name. Patterns are shell-style (`RC[1-8]_MIN`).", "",
+              "*absent*: 4.5.7 has no such name; *live*: the list agrees, a running 4.5.7 SITL writes another value",
+              "at boot (met by `tests/test_ardupilot_conformance.py`). Patterns are shell-style (`RC[1-8]_MIN`).", "",
               "| Parameters | Kind | Reason |", "|---|---|---|"]
     lines += [f"| `{d.pattern}` | {d.kind} | {_cell(d.reason)} |" for d in DIFFERENCES]
     for title, params in GROUPS:

@@ -7,7 +7,8 @@ that list with the same default (compared as C floats), except the rows below; i
 on a row that no longer matches a real difference. docs/params.md renders this table.
 
 ``pattern`` is an fnmatch pattern over parameter names; ``kind`` is "default" (the name is in
-4.5.7, our default differs) or "absent" (4.5.7 has no such name).
+4.5.7, our default differs), "absent" (4.5.7 has no such name) or "live" (the list agrees, but a
+running 4.5.7 SITL writes another value at boot; tests/test_ardupilot_conformance.py meets these).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ ARDUPILOT_457_PARAM_COUNT = 1390   # lines of params-ArduCopter-4.5.7-sx1.parm (
 
 class Difference(NamedTuple):
     pattern: str
-    kind: str      # "default" | "absent"
+    kind: str      # "default" | "absent" | "live"
     reason: str
 
 
@@ -71,6 +72,13 @@ DIFFERENCES: tuple[Difference, ...] = (
     Difference("TERRAIN_ENABLE", "default",
                "0: no terrain database is kept (4.5.7: 1, asking the ground station for grid blocks with "
                "TERRAIN_REQUEST); TERRAIN_CHECK is answered with 'no terrain'"),
+    # --- values a running 4.5.7 SITL writes at boot (the list file was taken before) ------------
+    Difference("COMPASS_DEC", "live", "4.5.7 computes it from the position (COMPASS_AUTODEC 1) once GPS has a fix; "
+               "quad_sitl's estimator takes the simulated field's own direction and leaves it 0"),
+    Difference("BATT_CAPACITY", "live", "4.5.7 SITL copies the frame model's battery (2600 mAh for thesis_f450.json); "
+               "quad_sitl keeps ArduCopter's 3300 and simulates the pack from the vehicle file"),
+    Difference("SIM_SPEEDUP", "live", "4.5.7 SITL writes its --speedup into it; quad-sitl run's --speedup is not a param"),
+    Difference("SIM_BATT_CAP_AH", "live", "4.5.7 SITL writes the frame model's battery capacity into it"),
     # --- names 4.5.7 does not have -------------------------------------------------------------
     Difference("INAV_TC_[XZ]*", "absent",
                "Copter 3.x names (AP_InertialNav) kept for the complementary filter's time constants; 4.x "
@@ -82,9 +90,9 @@ DIFFERENCES: tuple[Difference, ...] = (
 )
 
 
-def difference_for(name: str, kind: str) -> Difference | None:
-    """The first row of that kind whose pattern matches the name."""
+def difference_for(name: str, *kinds: str) -> Difference | None:
+    """The first row of one of those kinds whose pattern matches the name."""
     for d in DIFFERENCES:
-        if d.kind == kind and fnmatchcase(name, d.pattern):
+        if d.kind in kinds and fnmatchcase(name, d.pattern):
             return d
     return None

@@ -65,7 +65,7 @@ class PreflightCommands:
         """Simulated: gyro re-runs the estimator's boot gyro calibration; the others only report."""
         fc = self.fc
         if fc.armed:
-            raise Refused(DENIED, "Calibration refused: disarm first")
+            raise Refused(FAILED, "Calibration refused: disarm first")   # 4.5.7: FAILED
         done = []
         if k.p1 == 1.0:
             self._gyro_cal(fc.est)
