@@ -36,7 +36,7 @@ STREAMS: tuple[Stream, ...] = (
     Stream("EXTRA1", 10, "EXTRA1", ("ATTITUDE", "SIMSTATE", "AHRS2")),
     Stream("EXTRA2", 11, "EXTRA2", ("VFR_HUD",)),
     Stream("EXTRA3", 12, "EXTRA3", ("AHRS", "SYSTEM_TIME", "BATTERY_STATUS", "EKF_STATUS_REPORT", "VIBRATION",
-                                    "ESC_TELEMETRY_1_TO_4")),
+                                    "ESC_TELEMETRY_1_TO_4", "MAG_CAL_PROGRESS", "MAG_CAL_REPORT")),
     # PARAMS paces PARAM_VALUE during a list download (the params unit owns that); ADSB has nothing.
     Stream("PARAMS", 0xFF01, "PARAMS", ()),
     Stream("ADSB", 0xFF02, "ADSB", ()),

@@ -85,10 +85,10 @@ def test_every_command_gets_exactly_one_ack(st, c):
     assert not st.server.handler_errors
 
 
-def test_calibration_simulated_and_refused_armed(st, c):
+def test_calibration_gyro_baro_and_refused_armed(st, c):
     ack = command(c, M2.MAV_CMD_PREFLIGHT_CALIBRATION, 1, 0, 1)
     assert ack.result == M2.MAV_RESULT_ACCEPTED
-    assert wait_text(c, r"Calibration \(simulated\) done: gyro, barometer", 5) is not None
+    assert wait_text(c, r"^Barometer calibration complete$", 5) is not None
     assert st.wait_until(lambda s: s.fc.est.healthy, 10)
     assert command(c, M2.MAV_CMD_PREFLIGHT_CALIBRATION).result == M2.MAV_RESULT_UNSUPPORTED
     assert arm_when_ready(c, force=True).result == M2.MAV_RESULT_ACCEPTED

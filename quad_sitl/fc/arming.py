@@ -11,6 +11,13 @@ A failure returns (False, "PreArm: <why>") and queues the text at severity CRITI
 (ArduPilot prefixes the arm-time checks with "Arm: "; we use "PreArm: " for all of them,
 as docs/ARCHITECTURE.md asks.)
 
+Calibration state enters the pre-arm checks through ``set_blocker(key, check_bit, text)`` /
+``clear_blocker(key)``: a calibration in progress or failed (link/protocols/calibration.py)
+refuses arming under its ARMING_CHECK bit ("3D Accel calibration needed" after a failed accel
+calibration, "RC calibrating", "Compass calibration running", ...). (ArduPilot also reads
+exactly-zero INS_ACCOFFS as never calibrated; the simulated IMU is ideal, so zero is its
+calibration here: docs/ardupilot_differences.md.)
+
 ``disarm(fc, force, method)``: from a ground station only when landed unless forced.
 ``auto_disarm_check(fc, dt)``: DISARM_DELAY seconds after landing with the throttle low.
 """
@@ -56,6 +63,14 @@ class Arming:
         self.records: list[tuple[int, int, int, int]] = []
         self._disarm_timer = 0.0
         self._pver = object()       # params.version of the cached auto-disarm parameters
+        self._blockers: dict[str, tuple[int, str]] = {}    # key -> (ARMING_CHECK bit, reason)
+
+    def set_blocker(self, key: str, check_bit: int, text: str) -> None:
+        """Refuse arming with ``text`` while ``key`` is set and ARMING_CHECK has ``check_bit``."""
+        self._blockers[key] = (check_bit, text)
+
+    def clear_blocker(self, key: str) -> None:
+        self._blockers.pop(key, None)
 
     def _check(self, bit: int) -> bool:
         checks = int(self.params.get("ARMING_CHECK"))
@@ -79,6 +94,9 @@ class Arming:
             r = fc.est
             if not (math.isfinite(r.roll) and math.isfinite(r.pitch)):
                 return "EKF attitude is bad"
+        for bit, text in self._blockers.values():
+            if self._check(bit):
+                return text
         if self._check(CHECK_RC):
             why = self._rc_checks(fc)
             if why:

@@ -101,6 +101,14 @@ class Plant:
         self._gear_store([0.0, 0.0, 0.0])
         self._sync_snapshot()
 
+    def place(self, roll=0.0, pitch=0.0, yaw=0.0) -> None:
+        """The vehicle held at rest in this attitude (turned by hand for a sensor calibration):
+        the state at rest there and the specific force the IMU feels at rest, R^T (0, 0, -g).
+        Call it after every advance (a tick hook): physics alone would let it fall or level it."""
+        self.set_state(roll=roll, pitch=pitch, yaw=yaw)
+        s, g = self.snap, self.vehicle.gravity_m_s2
+        self.specific_force = (-g * s.r31, -g * s.r32, -g * s.r33)
+
     def set_pwm(self, pwm_us):
         """Latch the motor PWM (whole microseconds, as ArduPilot's outputs); the ESC map is
         evaluated here, once per control tick."""

@@ -329,6 +329,10 @@ class SensorSuite:
                 self._imu[at:at + 6] = [d[0], d[0], d[1], d[1], d[2], d[2]]
         self._filt_init = True
 
+    def recalibrate_baro(self) -> None:
+        """MAV_CMD_PREFLIGHT_CALIBRATION baro: the next sample is the new ground reference."""
+        self._baro_ref = None
+
     # --- slower sensors ---------------------------------------------------------------
     def _sample_baro(self, time_us, s):
         rng = self.rngs["baro"]

@@ -42,3 +42,5 @@ from quad_sitl.link.protocols.offboard import Offboard  # noqa: E402
 REGISTRY.append(Offboard)
 from quad_sitl.link.protocols.terrain import Terrain  # noqa: E402
 REGISTRY.append(Terrain)
+from quad_sitl.link.protocols.calibration import Calibration  # noqa: E402
+REGISTRY.append(Calibration)

@@ -19,7 +19,8 @@ when the change-mode flag is set, as ArduCopter), DO_CHANGE_SPEED ``fc.change_sp
 DO_SET_HOME ``fc.set_home(lat, lon, alt_amsl_m)`` / ``fc.set_home_to_current()``; each returns
 (ok, reason) or a bool. Whatever the FC lacks or refuses is FAILED with a STATUSTEXT naming it.
 NAV_LAND, NAV_RETURN_TO_LAUNCH, NAV_LOITER_UNLIM and MISSION_START are mode changes (LAND, RTL,
-LOITER, AUTO). The reboot, calibration and motor-test commands are in preflight.py.
+LOITER, AUTO). The reboot, calibration and motor-test commands are in preflight.py (the
+calibrations themselves in calibration.py).
 """
 
 from __future__ import annotations
@@ -93,6 +94,10 @@ class Commands(PreflightCommands, Protocol):
             c.MAV_CMD_DO_SEND_BANNER: self.banner,
             c.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: self.reboot,
             c.MAV_CMD_PREFLIGHT_CALIBRATION: self.calibration,
+            c.MAV_CMD_ACCELCAL_VEHICLE_POS: lambda link, k: self._calibration_unit().accel_position(link, k),
+            c.MAV_CMD_DO_START_MAG_CAL: lambda link, k: self._calibration_unit().start_mag_cal(link, k),
+            c.MAV_CMD_DO_ACCEPT_MAG_CAL: lambda link, k: self._calibration_unit().accept_mag_cal(link, k),
+            c.MAV_CMD_DO_CANCEL_MAG_CAL: lambda link, k: self._calibration_unit().cancel_mag_cal(link, k),
             c.MAV_CMD_DO_MOTOR_TEST: self.motor_test,
             c.MAV_CMD_DO_CHANGE_SPEED: self.change_speed,
             c.MAV_CMD_DO_REPOSITION: self.reposition,

@@ -6,9 +6,8 @@ also holds ``Refused`` (a refusal: MAV_RESULT + STATUSTEXT) and ``as_int`` that 
 * MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: param1 1 (or 3, bootloader) -> ``server.request_reboot()``
   after the ACK (the run loop rebuilds the vehicle from the saved params); refused (FAILED)
   while armed unless param4 is ArduPilot's 20190226; other param1 values UNSUPPORTED.
-* MAV_CMD_PREFLIGHT_CALIBRATION (simulated): refused while armed; gyro (param1 = 1) restarts
-  the estimator's boot gyro calibration (the vehicle must be still), the others (compass,
-  baro, radio, accel / level, ESC) only report; one STATUSTEXT says what was "calibrated".
+* MAV_CMD_PREFLIGHT_CALIBRATION, MAV_CMD_ACCELCAL_VEHICLE_POS and the compass calibration
+  commands (DO_START/ACCEPT/CANCEL_MAG_CAL): handed to the calibration unit (calibration.py).
 * MAV_CMD_DO_MOTOR_TEST (Mission Planner's Motor Test screen): param1 motor in test order
   (1..4, A..D clockwise from front right), param2 throttle type (percent, PWM, pilot stick),
   param3 value, param4 seconds, param5 motor count (a sequence: each next motor after the
@@ -62,37 +61,14 @@ class PreflightCommands:
         return ACCEPTED
 
     def calibration(self, link, k) -> int:
-        """Simulated: gyro re-runs the estimator's boot gyro calibration; the others only report."""
-        fc = self.fc
-        if fc.armed:
-            raise Refused(FAILED, "Calibration refused: disarm first")   # 4.5.7: FAILED
-        done = []
-        if k.p1 == 1.0:
-            self._gyro_cal(fc.est)
-            done.append("gyro")
-        if k.p2 == 1.0:
-            done.append("compass")
-        if k.p3 == 1.0:
-            done.append("barometer")
-        if k.p4 in (1.0, 4.0):
-            done.append("radio trim" if k.p4 == 4.0 else "radio")
-        if k.p5 in (1.0, 2.0, 4.0):
-            done.append({1.0: "accel", 2.0: "level (AHRS trim)", 4.0: "simple accel"}[k.p5])
-        if k.p7 == 3.0:
-            done.append("ESC")
-        if not done:
-            raise Refused(UNSUPPORTED, "Calibration: nothing requested")
-        self.say(f"Calibration (simulated) done: {', '.join(done)}", SEV_INFO)
-        return ACCEPTED
+        """MAV_CMD_PREFLIGHT_CALIBRATION: the calibration unit runs it (calibration.py)."""
+        return self._calibration_unit().preflight(link, k)
 
-    @staticmethod
-    def _gyro_cal(est) -> None:
-        cal = getattr(est, "calibrate_gyros", None)
-        if callable(cal):
-            cal()
-        elif hasattr(est, "_cal") and hasattr(est, "_t_s"):
-            est._cal = [0.0, 0.0, 0.0, 0, None]     # Estimator: restart the boot gyro calibration
-            est._t_s = 0.0
+    def _calibration_unit(self):
+        unit = self.server.protocol("calibration")
+        if unit is None:
+            raise Refused(UNSUPPORTED, "Calibration: not available")
+        return unit
 
     def motor_test(self, link, k) -> int:
         """MAV_CMD_DO_MOTOR_TEST: seq (test order 1..4), throttle type, value, timeout, motor count."""
