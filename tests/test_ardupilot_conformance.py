@@ -9,7 +9,10 @@ compares:
 2. streams: each SRn_ group requested alone at the same rate (REQUEST_DATA_STREAM): the message
    types each vehicle sends; what differs must be in STREAM_DIFFERENCES;
 3. commands: the COMMAND_ACK result of the same 30 commands in the same states (disarmed in
-   STABILIZE, armed, disarmed in GUIDED); what differs must be in COMMAND_DIFFERENCES.
+   STABILIZE, armed, disarmed in GUIDED); what differs must be in COMMAND_DIFFERENCES;
+4. calibration: a 6-position accel calibration on the level vehicle (prompt, position requests,
+   ACKs, "Calibration FAILED" when the second position is the first again, the FAILED position
+   report, the pre-arm text) and the start / progress / cancel of a compass calibration.
 docs/ardupilot_differences.md gives the reasons of both tables (a test checks it names each).
 Skips with the reason when the binary is absent.
 """
@@ -103,6 +106,7 @@ class Vehicle(threading.Thread):
         self.params: dict[str, float] = {}
         self.streams: dict[str, set[str]] = {}
         self.acks: list[int | None] = []
+        self.calibration: list = []
         self.error: BaseException | None = None
 
     def run(self):
@@ -114,6 +118,7 @@ class Vehicle(threading.Thread):
             for group in GROUPS:
                 self.streams[group] = self._stream(group)
             self.acks = [self._command(cmd, p, pause) for _, cmd, p, pause in SCRIPT]
+            self.calibration = self._calibrations()
         except BaseException as e:          # re-raised by the test thread
             self.error = e
 
@@ -166,6 +171,35 @@ class Vehicle(threading.Thread):
             counts[m.get_type()] = counts.get(m.get_type(), 0) + 1
         # a group's message comes at the group rate: at least 2 in 3 s (one-off replies do not count)
         return {t for t, n in counts.items() if t not in NOT_STREAMED and n >= 2}
+
+    def _calibrations(self) -> list:
+        """What a ground station sees of the accel and compass calibrations, as comparable items."""
+        c, out = self.c, []
+        pos_req = lambda p: lambda m: m.command == C.MAV_CMD_ACCELCAL_VEHICLE_POS and m.param1 == p  # noqa: E731
+        drain(c)
+        out.append(("accel start", self._command(C.MAV_CMD_PREFLIGHT_CALIBRATION, (0, 0, 0, 0, 1), 0)))
+        text = wait_msg(c, "STATUSTEXT", 10, lambda m: m.text.startswith("Place vehicle"))
+        out.append(("prompt", None if text is None else (text.severity, text.text)))
+        for pos in (1, 2):
+            req = wait_msg(c, "COMMAND_LONG", 10, pos_req(pos))
+            out.append((f"request {pos}", None if req is None else (req.target_system, req.target_component)))
+            out.append((f"answer {pos}", self._command(C.MAV_CMD_ACCELCAL_VEHICLE_POS, (pos,), 0)))
+        text = wait_msg(c, "STATUSTEXT", 10, lambda m: m.text.startswith("Calibration"))
+        out.append(("result", None if text is None else (text.severity, text.text)))
+        out.append(("failed report", wait_msg(c, "COMMAND_LONG", 10, pos_req(C.ACCELCAL_VEHICLE_POS_FAILED))
+                    is not None))
+        out.append(("answer after failure", self._command(C.MAV_CMD_ACCELCAL_VEHICLE_POS, (3,), 0)))
+        drain(c)
+        out.append(("arm uncalibrated", self._command(C.MAV_CMD_COMPONENT_ARM_DISARM, (1,), 0)))
+        text = wait_msg(c, "STATUSTEXT", 5, lambda m: "Accel" in m.text)
+        out.append(("arm refusal", None if text is None else text.text.split(": ", 1)[-1]))
+        c.mav.request_data_stream_send(1, 1, BY_NAME["EXTRA3"].stream_id, STREAM_HZ, 1)
+        out.append(("mag start", self._command(C.MAV_CMD_DO_START_MAG_CAL, (0, 1, 0, 0, 0), 0)))
+        prog = wait_msg(c, "MAG_CAL_PROGRESS", 10, lambda m: m.compass_id == 0)   # 4.5.7 SITL has 3 compasses
+        out.append(("mag progress", None if prog is None else prog.cal_status))
+        out.append(("mag cancel", self._command(C.MAV_CMD_DO_CANCEL_MAG_CAL, (0,), 0)))
+        c.mav.request_data_stream_send(1, 1, 0, 0, 0)
+        return out
 
     def _command(self, cmd: int, params: tuple, pause: float) -> int | None:
         c = self.c
@@ -243,6 +277,14 @@ def test_command_acks_match(side_by_side):
     assert None not in qs, [label for (label, *_), r in zip(SCRIPT, qs) if r is None]
     differ = {label: (a, q) for (label, *_), a, q in zip(SCRIPT, ap, qs) if a != q}
     assert differ == COMMAND_DIFFERENCES
+
+
+def test_calibration_flows_match(side_by_side):
+    ap, qs = side_by_side["ardupilot"].calibration, side_by_side["quad_sitl"].calibration
+    assert [k for k, _ in qs] == [k for k, _ in ap]
+    differ = {k: (a, q) for (k, a), (_, q) in zip(ap, qs) if a != q}
+    assert differ == {}, differ
+    assert dict(qs)["prompt"] == (C.MAV_SEVERITY_CRITICAL, "Place vehicle level and press any key.")
 
 
 def test_differences_are_documented():
