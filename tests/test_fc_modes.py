@@ -300,21 +300,34 @@ def test_mode_registry_matches_mavlink_defs():
         assert issubclass(cls, Mode)
         assert M.MODES[num] == cls.name and cls.number == num
         assert M.BY_NAME[cls.name] == num
-        for attr in ("requires_gps", "allows_arming", "has_manual_throttle", "is_landing"):
+        for attr in ("requires_gps", "allows_arming", "has_manual_throttle", "is_landing", "needs_flight"):
             assert isinstance(getattr(cls, attr), bool)
     assert len(set(M.MODES.values())) == len(M.MODES)
 
 
 @pytest.mark.parametrize("num", IMPLEMENTED)
 def test_mode_contract(num):
-    """init/run/exit do not raise, on the ground disarmed and in flight armed."""
+    """init/run/exit do not raise, on the ground disarmed and in flight armed. A mode that needs
+    flight (FLIP, AUTOTUNE) refuses the ground, with the 4.5.7 binary's text, and is entered from
+    ALT_HOLD."""
     s = Sim()
     s.run(1.5)
-    assert s.fc.set_mode(num) == (True, "")
-    assert (s.fc.mode_num, s.fc.mode_name) == (num, M.MODES[num])
+    if REGISTRY[num].needs_flight:
+        text = f"Mode change to {REGISTRY[num].display_name or M.MODES[num]} failed: init failed"
+        assert s.fc.set_mode(num) == (False, text) and s.fc.mode_num == M.STABILIZE
+    else:
+        assert s.fc.set_mode(num) == (True, "")
+        assert (s.fc.mode_num, s.fc.mode_name) == (num, M.MODES[num])
     s.run(0.5)
     assert s.fc.set_mode("STABILIZE")[0]
     s.takeoff_to(4.0)
+    if num == M.AUTO:       # armed, AUTO needs a mission (ArduCopter: "init failed" without one)
+        assert s.fc.set_mode(num)[0] is False
+        s.fc.mission.replace([dict(frame=3, command=16, current=0, autocontinue=1, param1=0.0, param2=0.0,
+                                   param3=0.0, param4=0.0, x=0, y=0, z=6.0)])
+    if REGISTRY[num].needs_flight:
+        assert s.fc.set_mode(M.ALT_HOLD)[0]
+        s.run(0.5)
     assert s.fc.set_mode(num)[0]
     s.run(1.0)
     assert all(math.isfinite(p) for p in s.plant.snap.pwm_us)
@@ -335,9 +348,12 @@ def Telemetry_names():
 def test_set_mode_rejects_unknown_and_unimplemented():
     s = Sim()
     assert s.fc.set_mode("NOT_A_MODE")[0] is False
-    num = next(n for n in M.MODES if n not in IMPLEMENTED)
+    num = next(n for n in M.MODES if n not in IMPLEMENTED and n not in M.NOT_BUILT)
     ok, why = s.fc.set_mode(num)
     assert not ok and M.MODES[num] in why and s.fc.mode_num == M.STABILIZE
+    # modes the 4.5.7 build lacks answer as unknown numbers do (seen on the binary)
+    assert s.fc.set_mode(M.SPORT) == (False, "No such mode 13")
+    assert s.fc.set_mode(8) == (False, "No such mode 8")
 
 
 def test_flight_mode_switch_bands():

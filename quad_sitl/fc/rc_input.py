@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import math
 
+from mavlink_defs.params import group
+
 ROLL_PITCH_YAW_INPUT_MAX = 4500.0
 THROTTLE_RANGE = 1000
 FS_COUNTER = 3                 # radio.cpp: low throttle samples before the failsafe
@@ -27,6 +29,8 @@ SWITCH_DEBOUNCE_S = 0.2        # RC_Channel SWITCH_DEBOUNCE_TIME_MS
 THROTTLE_ZERO_DEBOUNCE_S = 0.4  # radio.cpp THROTTLE_ZERO_DEBOUNCE_TIME_MS
 # Mode switch PWM bands (RC_Channel::read_mode_switch): upper edges of positions 0..4.
 MODE_SWITCH_EDGES = (1231, 1361, 1491, 1621, 1750)
+# what _refresh reads (RC: RCn_* of the mapped channels and RCMAP_*)
+PARAM_GROUP = group("RC", "FLTMODE_CH", "FS_THR_", "THR_DZ", "PILOT_SPEED_", "PILOT_Y_")
 
 
 def input_expo(x: float, expo: float) -> float:
@@ -37,26 +41,41 @@ def input_expo(x: float, expo: float) -> float:
     return x
 
 
+def stick_lean(roll_in: float, pitch_in: float, angle_max_deg: float) -> tuple:
+    """The part of rc_input_to_roll_pitch that depends only on the sticks and ANGLE_MAX (deg):
+    (angle max, thrust-vector x and y, their length, roll, pitch unlimited, tan(angle max))."""
+    amax = 85.0 if 85.0 < angle_max_deg else angle_max_deg
+    k = math.radians(amax)
+    tx = -math.tan(k * pitch_in)
+    ty = math.tan(k * roll_in)
+    pitch = -math.atan(tx)
+    n = math.hypot(tx, ty)
+    roll = math.atan(math.cos(pitch) * ty)
+    return amax, tx, ty, n, roll, pitch, math.tan(k)
+
+
+def limit_lean(lean: tuple, angle_limit_deg: float):
+    """(roll, pitch) rad of a ``stick_lean`` with the thrust vector cut to the lean limit
+    (clamped to 10 deg .. ANGLE_MAX)."""
+    amax, tx, ty, n, roll, pitch, tan_amax = lean
+    lim = 10.0 if 10.0 > angle_limit_deg else angle_limit_deg
+    lim = tan_amax if amax < lim else math.tan(math.radians(lim))
+    if n > lim:
+        tx *= lim / n
+        ty *= lim / n
+        pitch = -math.atan(tx)
+        roll = math.atan(math.cos(pitch) * ty)
+    return roll, pitch
+
+
 def rc_input_to_roll_pitch(roll_in: float, pitch_in: float, angle_max_deg: float,
                            angle_limit_deg: float):
     """Normalised sticks -> (roll, pitch) rad. Sticks set the thrust vector's horizontal
     components (tan of the angle) so a diagonal stick leans no further than angle_limit."""
-    angle_max_deg = min(angle_max_deg, 85.0)
-    k = math.radians(angle_max_deg)
-    tx = -math.tan(k * pitch_in)
-    ty = math.tan(k * roll_in)
-    angle_limit_deg = min(max(angle_limit_deg, 10.0), angle_max_deg)
-    lim = math.tan(math.radians(angle_limit_deg))
-    n = math.hypot(tx, ty)
-    if n > lim:
-        tx *= lim / n
-        ty *= lim / n
-    pitch = -math.atan(tx)
-    roll = math.atan(math.cos(pitch) * ty)
-    return roll, pitch
+    return limit_lean(stick_lean(roll_in, pitch_in, angle_max_deg), angle_limit_deg)
 
 
-class _Channel:
+class RcChannel:
     """Calibration of one input channel (RCn_MIN/TRIM/MAX/DZ/REVERSED)."""
 
     __slots__ = ("n", "rmin", "rtrim", "rmax", "dz", "rev")
@@ -102,7 +121,7 @@ class RcInput:
     """Reads the RC channels once per tick and answers the pilot-demand questions."""
     # CPython 3.11 keeps more than 30 instance attributes in a plain dict (slower loads and
     # stores); the attributes set in __init__ are slots. __dict__ stays for anything else.
-    __slots__ = ("params", "_version", "roll_in", "pitch_in", "yaw_in", "roll", "pitch", "yaw", "throttle_in",
+    __slots__ = ("params", "roll_in", "pitch_in", "yaw_in", "roll", "pitch", "yaw", "throttle_in",
                  "throttle_pwm", "channels", "has_seen_rc", "failsafe", "_fs_counter", "throttle_zero", "_t",
                  "_last_nonzero_t", "_sw_current", "_sw_debounce", "_sw_edge_t", "_raw", "_sw_pos", "_lean_key",
                  "ch_roll", "ch_pitch", "ch_thr", "ch_yaw", "fltmode_ch", "fs_thr_enable", "fs_thr_value",
@@ -112,7 +131,6 @@ class RcInput:
 
     def __init__(self, params):
         self.params = params
-        self._version = None
         self.roll_in = self.pitch_in = self.yaw_in = 0      # control_in, -4500..4500
         self.roll = self.pitch = self.yaw = 0.0             # normalised -1..1 (with dead zone)
         self.throttle_in = 0                                # control_in, 0..1000
@@ -132,14 +150,14 @@ class RcInput:
         self._lean_key = None          # get_pilot_desired_lean_angles: ANGLE_MAX of the cache (None: stale)
         self._yaw_rate = self._climb = None   # pilot yaw rate / climb rate of the decoded sticks
         self._refresh()
+        params.subscribe_group(PARAM_GROUP, self._refresh)
 
     def _refresh(self) -> None:
         p = self.params
-        self._version = getattr(p, "version", None)
-        self.ch_roll = _Channel(p, int(p.get("RCMAP_ROLL")))
-        self.ch_pitch = _Channel(p, int(p.get("RCMAP_PITCH")))
-        self.ch_thr = _Channel(p, int(p.get("RCMAP_THROTTLE")))
-        self.ch_yaw = _Channel(p, int(p.get("RCMAP_YAW")))
+        self.ch_roll = RcChannel(p, int(p.get("RCMAP_ROLL")))
+        self.ch_pitch = RcChannel(p, int(p.get("RCMAP_PITCH")))
+        self.ch_thr = RcChannel(p, int(p.get("RCMAP_THROTTLE")))
+        self.ch_yaw = RcChannel(p, int(p.get("RCMAP_YAW")))
         self.fltmode_ch = int(p.get("FLTMODE_CH"))
         self.fs_thr_enable = int(p.get("FS_THR_ENABLE"))
         self.fs_thr_value = float(p.get("FS_THR_VALUE"))
@@ -155,8 +173,6 @@ class RcInput:
     # --- per-tick read -------------------------------------------------------------------
     def read(self, channels, dt: float, armed: bool) -> None:
         """Decode the channels (radio.cpp read_radio); ``armed`` gates the failsafe."""
-        if getattr(self.params, "version", None) != self._version:
-            self._refresh()
         self._t = t = self._t + dt
         # the sticks rarely move between ticks: decode only when the channels changed
         raw = self._raw
@@ -258,7 +274,7 @@ class RcInput:
             self._stick_lean(angle_max_rad)
         if self._lean_free:
             return self._lean_rp
-        return self._limit_lean(self._lean, angle_limit_rad)
+        return limit_lean(self._lean, math.degrees(angle_limit_rad))
 
     def pilot_lean_angles(self, att):
         """get_pilot_desired_lean_angles(ANGLE_MAX, alt-hold lean limit) of the attitude
@@ -270,38 +286,17 @@ class RcInput:
             self._stick_lean(angle_max_rad)
         if self._lean_free:
             return self._lean_rp
-        return self._limit_lean(self._lean, att.get_althold_lean_angle_max_rad())
+        return limit_lean(self._lean, math.degrees(att.get_althold_lean_angle_max_rad()))
 
     def _stick_lean(self, angle_max_rad: float) -> None:
-        """rc_input_to_roll_pitch, the part that only depends on the sticks and ANGLE_MAX,
-        cached until the next decode or ANGLE_MAX change (in ALT_HOLD the limit moves every
-        tick, the sticks rarely)."""
+        """stick_lean cached until the next decode or ANGLE_MAX change (in ALT_HOLD the limit
+        moves every tick, the sticks rarely)."""
         self._lean_key = angle_max_rad
-        amax = math.degrees(angle_max_rad)
-        amax = 85.0 if 85.0 < amax else amax
-        k = math.radians(amax)
-        tx = -math.tan(k * self.pitch)
-        ty = math.tan(k * self.roll)
-        pitch = -math.atan(tx)
-        n = math.hypot(tx, ty)
-        roll = math.atan(math.cos(pitch) * ty)
-        self._lean = (amax, tx, ty, n, roll, pitch, math.tan(k))
-        self._lean_rp = (roll, pitch)
+        self._lean = lean = stick_lean(self.roll, self.pitch, math.degrees(angle_max_rad))
+        amax, n = lean[0], lean[3]
+        self._lean_rp = (lean[4], lean[5])
         # below tan(min(ANGLE_MAX, 10 deg)) no limit can cut the lean (the limit is >= 10 deg)
         self._lean_free = n <= (math.tan(math.radians(amax if amax < 10.0 else 10.0)) if amax > 0.0 else 0.0)
-
-    @staticmethod
-    def _limit_lean(lean, angle_limit_rad: float):
-        amax, tx, ty, n, roll, pitch, tan_amax = lean
-        lim = math.degrees(angle_limit_rad)
-        lim = 10.0 if 10.0 > lim else lim
-        lim = tan_amax if amax < lim else math.tan(math.radians(lim))
-        if n > lim:
-            tx *= lim / n
-            ty *= lim / n
-            pitch = -math.atan(tx)
-            roll = math.atan(math.cos(pitch) * ty)
-        return roll, pitch
 
     def get_pilot_desired_yaw_rate(self) -> float:
         """rad/s: PILOT_Y_RATE at full stick, shaped by PILOT_Y_EXPO."""

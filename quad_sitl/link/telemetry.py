@@ -18,6 +18,7 @@ from quad_sitl.link.vehicle_state import (MANUAL_THROTTLE_MODES, fc_position_con
 
 G = 9.80665
 RAD2DEG = 180.0 / math.pi
+RAD_S_TO_RPM = 60.0 / (2.0 * math.pi)
 GPS_UNIX_OFFSET_S = 315964800 - 18          # GPS epoch in unix time, minus the leap seconds
 INT16_MAX, UINT16_MAX = 32767, 65535
 S = mavlink2
@@ -81,6 +82,7 @@ class Telemetry:
         self.clip = [0, 0, 0]
         self._rtc_offset_us = None
         self._prearm = (None, True)      # (time_us checked, result)
+        self._esc_count = 0              # ESC telemetry packets sent (ESC_TELEMETRY_1_TO_4.count)
 
     # per tick: vibration metric (AP_InertialSensor::calc_vibration_and_clipping) and the RTC
     def update(self, now_us: int) -> None:
@@ -103,7 +105,7 @@ class Telemetry:
             "FENCE_STATUS",
             "RAW_IMU", "SCALED_IMU2", "SCALED_PRESSURE", "SERVO_OUTPUT_RAW", "RC_CHANNELS", "RC_CHANNELS_RAW",
             "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "ATTITUDE", "SIMSTATE", "AHRS2", "VFR_HUD", "AHRS",
-            "SYSTEM_TIME", "BATTERY_STATUS", "EKF_STATUS_REPORT", "VIBRATION", "HOME_POSITION",
+            "SYSTEM_TIME", "BATTERY_STATUS", "EKF_STATUS_REPORT", "VIBRATION", "ESC_TELEMETRY_1_TO_4", "HOME_POSITION",
             "GPS_GLOBAL_ORIGIN", "EXTENDED_SYS_STATE")}
 
     # --- helpers ----------------------------------------------------------------------------
@@ -188,15 +190,19 @@ class Telemetry:
         return link.mav.meminfo_encode(0, 65535, 131072)
 
     def mission_current(self, link):
+        """As GCS_MAVLINK::send_mission_current (4.5.7 SITL): total = items without home (0 with
+        no mission); state NO_MISSION, NOT_STARTED (stopped), ACTIVE (running) or COMPLETE."""
         fc = self.server.fc
-        mission = self.server.protocol("mission")
-        seq = int(getattr(mission, "current_seq", 0) or 0)
-        count = int(getattr(mission, "count", 0) or 0)
-        state = S.MISSION_STATE_NO_MISSION if count <= 1 else (
-            S.MISSION_STATE_ACTIVE if int(getattr(fc, "mode_num", 0)) == M.AUTO else S.MISSION_STATE_NOT_STARTED)
+        ms = getattr(fc, "mission", None)
         auto = 1 if int(getattr(fc, "mode_num", 0)) == M.AUTO else 0
-        total = u16(count - 1) if count > 1 else UINT16_MAX          # home (item 0) excluded
-        return link.mav.mission_current_encode(u16(seq), total, state, auto)
+        if ms is None:
+            return link.mav.mission_current_encode(0, 0, S.MISSION_STATE_NO_MISSION, auto)
+        if not ms.present:
+            state = S.MISSION_STATE_NO_MISSION
+        else:
+            state = {"running": S.MISSION_STATE_ACTIVE, "complete": S.MISSION_STATE_COMPLETE}.get(
+                ms.state, S.MISSION_STATE_NOT_STARTED)
+        return link.mav.mission_current_encode(u16(ms.current_seq), u16(ms.num_commands - 1), state, auto)
 
     def gps_raw_int(self, link):
         f = self.server.sim.frame
@@ -218,7 +224,10 @@ class Telemetry:
         yaw = getattr(tel, "des_yaw_deg", fc.est.yaw * RAD2DEG)
         des_alt = getattr(tel, "des_alt_m", None)
         alt_err = (des_alt - fc.est.alt_m) if des_alt is not None else 0.0
-        return link.mav.nav_controller_output_encode(roll, pitch, i16(wrap_180(yaw)), 0, 0, alt_err, 0.0, 0.0)
+        nav = getattr(fc.mode, "nav_controller_info", None)      # (bearing deg, distance m, xtrack m)
+        bearing, dist, xtrack = nav(fc) if nav is not None else (0.0, 0.0, 0.0)
+        return link.mav.nav_controller_output_encode(roll, pitch, i16(wrap_180(yaw)), i16(round(bearing) % 360),
+                                                     u16(dist), alt_err, 0.0, xtrack)
 
     # --- RAW_SENSORS ------------------------------------------------------------------------
     def raw_imu(self, link):
@@ -252,9 +261,8 @@ class Telemetry:
 
     # --- RC_CHANNELS ------------------------------------------------------------------------
     def servo_output_raw(self, link):
-        sim = self.server.sim
-        pwm = [u16(p) for p in sim.servo_out_us] + [u16(p) for p in sim.aux_servo_us] + [0] * 16
-        return link.mav.servo_output_raw_encode(self.server.time_us & 0xFFFFFFFF, 0, *pwm[:16])
+        pwm = [u16(p) for p in self.server.fc.servo.outputs_us()]
+        return link.mav.servo_output_raw_encode(self.server.time_us & 0xFFFFFFFF, 0, *pwm)
 
     def rc_channels(self, link):
         rc = [u16(c) for c in self.server.sim.rc_channels[:16]]
@@ -352,6 +360,19 @@ class Telemetry:
     def vibration(self, link):
         v = [math.sqrt(max(x, 0.0)) for x in self._sq]
         return link.mav.vibration_encode(self.server.time_us, v[0], v[1], v[2], *(c & 0xFFFFFFFF for c in self.clip))
+
+    def esc_telemetry_1_to_4(self, link):
+        """The simulated ESCs on outputs 1..4 (SITL's SIM_ESC_TELEM): rpm of each rotor, the pack
+        voltage, an equal share of the pack current and charge; no ESC temperature is simulated (0)."""
+        f, plant = self.server.sim.frame, self.server.sim.plant
+        if f is None:
+            return None
+        rpm = [u16(w * RAD_S_TO_RPM) for w in plant.snap.omega_rad_s[:4]]
+        n = len(rpm)
+        self._esc_count = (self._esc_count + 1) & 0xFFFF
+        return link.mav.esc_telemetry_1_to_4_encode(
+            [0] * n, [u16(f.batt_voltage_v * 100.0)] * n, [u16(f.batt_current_a * 100.0 / n)] * n,
+            [u16(f.batt_consumed_mah / n)] * n, rpm, [self._esc_count] * n)
 
     # --- on request -------------------------------------------------------------------------
     def home_position(self, link):

@@ -5,7 +5,8 @@ Sub-modes:
             lift-off (as Mode::auto_takeoff_run: TKOFF_SLEW_TIME ramp, lift-off on accel /
             climb / throttle), then a vertical WPNav leg to alt_m above home at
             WPNAV_SPEED_UP / WPNAV_ACCEL_Z, horizontal position held; then holds there.
-  WP        ``set_destination_ned`` / ``set_destination_global``: a straight WPNav leg
+  WP        ``set_destination_ned`` / ``set_destination_global``: a straight WPNav leg (refused,
+            ERR NAVIGATION 5, when the destination is outside an enabled fence)
             (WPNAV_SPEED, _SPEED_UP/_DN, _ACCEL, _ACCEL_Z, _JERK), then position hold at the
             destination. Entering GUIDED in flight holds at the stopping point.
   VELOCITY  ``set_velocity_ned``: jerk-limited velocity following (PSC_JERK_XY/Z, WPNAV
@@ -24,12 +25,14 @@ from __future__ import annotations
 import math
 
 from mavlink_defs import modes as M
+from mavlink_defs.log_formats import LogErrorSubsystem
 from quad_sitl.fc.modes.nav_base import NavMode
 from quad_sitl.fc.control_math import q_to_euler, wrap_pi
 from quad_sitl.fc.motors import DesiredSpoolState, SpoolState
 
 GUIDED_TIMEOUT_S = 3.0     # GUID_TIMEOUT default: velocity commands go stale
 TAKEOFF, WP, VELOCITY, ANGLE = "takeoff", "wp", "velocity", "angle"
+ERR_DEST_OUTSIDE_FENCE = 5   # LogErrorCode of LogErrorSubsystem.NAVIGATION
 
 
 class Guided(NavMode):
@@ -42,8 +45,6 @@ class Guided(NavMode):
         self.yaw_fixed = None            # rad, explicit yaw target
         self.vel_cmd = (0.0, 0.0, 0.0)   # cm/s north, east, up
         self.vel_cmd_s = 0.0
-        self.takeoff_alt_cm = 0.0        # NEU z target of the takeoff
-        self._tk_air = False
 
     def init(self, fc, ignore_checks: bool) -> bool:
         self.paused = False
@@ -74,13 +75,7 @@ class Guided(NavMode):
         target = self.home_neu_cm(fc)[2] + float(alt_m) * 100.0
         if not math.isfinite(target) or target <= fc.est.alt_m * 100.0:
             return False
-        wp = fc.wpnav
-        wp.wp_and_spline_init()
-        fc.pos_z.set_max_speed_accel_z(-wp.speed_dn, wp.speed_up, wp.accel_z)
-        self.takeoff_alt_cm = target
-        self.takeoff.start(fc, target - fc.pos_z.pos_target)
-        self._tk_air = False
-        self.capture_yaw(fc)
+        self.auto_takeoff_start(fc, target)
         self.sub = TAKEOFF
         fc.auto_armed = True
         return True
@@ -89,6 +84,10 @@ class Guided(NavMode):
         """Fly to (n, e, d) m from the estimator origin; optional final yaw (rad)."""
         vals = (float(n_m), float(e_m), float(d_m))
         if fc.mode is not self or not all(math.isfinite(v) for v in vals):
+            return False
+        # a destination outside the fence is refused (AC_Fence::check_destination_within_fence)
+        if not fc.fence.within(fc, vals[0], vals[1], -vals[2] - fc.home_ned()[2]):
+            fc.errors.append((int(LogErrorSubsystem.NAVIGATION), ERR_DEST_OUTSIDE_FENCE))
             return False
         if self.sub == TAKEOFF:
             self.takeoff.stop()
@@ -208,29 +207,7 @@ class Guided(NavMode):
         pz.update_z_controller()
 
     def _takeoff_run(self, fc) -> None:
-        """Mode::auto_takeoff_run: ground throttle ramp, then the vertical leg."""
-        if not fc.motors.armed or not fc.auto_armed:
-            self.ground(fc)
-            return
-        m, px, pz, wp = fc.motors, fc.pos_xy, fc.pos_z, fc.wpnav
-        m.set_desired_spool_state(DesiredSpoolState.THROTTLE_UNLIMITED)
-        if fc.land_complete and not self._tk_air:
-            px.relax_velocity_controller_xy()
-            self.takeoff.do_pilot_takeoff(fc, 0.0)   # ramps the throttle, clears land_complete
-            fc.attitude.input_euler_angle_roll_pitch_euler_rate_yaw(0.0, 0.0, 0.0)
-            self.capture_yaw(fc)
-            return
-        if not self._tk_air:                         # lift-off: climb straight up from here
-            self._tk_air = True
-            self.takeoff.stop()
-            wp.wp_and_spline_init()
-            n, e, _ = wp.origin
-            wp.set_wp_destination_neu_cm(n, e, self.takeoff_alt_cm)
-        wp.update_wpnav()
-        px.update_xy_controller(fc.time_s)
-        self.attitude_from_pos(fc, self.yaw_hold)
-        pz.update_z_controller()
-        if wp.path_finished:
+        if self.auto_takeoff_run(fc):
             self.sub = WP                            # takeoff complete: hold at the top
 
     # --- yaw rate and the ANGLE sub-mode (SET_ATTITUDE_TARGET), ArduCopter mode_guided.cpp ----------
@@ -294,15 +271,8 @@ class Guided(NavMode):
         rates ang_vel rad/s), and a climb rate (cm/s) or, with use_thrust, a throttle 0..1."""
         if fc.mode is not self:
             return False
-        if self.sub != ANGLE:                    # angle_control_start
-            if self.sub == TAKEOFF:
-                self.takeoff.stop()
-            self.sub = ANGLE
-            wp, pz = fc.wpnav, fc.pos_z
-            pz.set_max_speed_accel_z(-wp.speed_dn, wp.speed_up, wp.accel_z)
-            if not pz.is_active_z():
-                pz.init_z_controller()
-            self.yaw_fixed = self.yaw_rate = None
+        if self.sub != ANGLE:
+            self.angle_control_start(fc)
         self.ang_att = None if q is None else q_to_euler(q)
         self.ang_vel = tuple(float(w) for w in ang_vel)
         self.ang_use_thrust = bool(use_thrust)
@@ -310,6 +280,17 @@ class Guided(NavMode):
         self.ang_climb = 0.0 if use_thrust else float(climb_cms_or_thrust)
         self.ang_s = fc.time_s
         return True
+
+    def angle_control_start(self, fc) -> None:
+        """ModeGuided::angle_control_start: the ANGLE sub-mode, WPNav vertical limits."""
+        if self.sub == TAKEOFF:
+            self.takeoff.stop()
+        self.sub = ANGLE
+        wp, pz = fc.wpnav, fc.pos_z
+        pz.set_max_speed_accel_z(-wp.speed_dn, wp.speed_up, wp.accel_z)
+        if not pz.is_active_z():
+            pz.init_z_controller()
+        self.yaw_fixed = self.yaw_rate = None
 
     def _angle_run(self, fc) -> None:
         """ModeGuided::angle_control_run. The attitude goes through input_euler_angle_roll_pitch_yaw

@@ -21,10 +21,11 @@ types 0/1; 2 and 3, climb and descent, ``fc.mode.set_speed_up/down``: GUIDED's W
 in a mode without them, as the 4.5.7 binary in ALT_HOLD),
 DO_SET_HOME ``fc.set_home(lat, lon, alt_amsl_m)`` / ``fc.set_home_to_current()``; each returns
 (ok, reason) or a bool. Whatever the FC lacks or refuses is FAILED with a STATUSTEXT naming it.
-NAV_LAND, NAV_RETURN_TO_LAUNCH, NAV_LOITER_UNLIM and MISSION_START are mode changes (LAND, RTL,
-LOITER, AUTO). The reboot, calibration and motor-test commands are in preflight.py,
-CONDITION_YAW, RUN_PREARM_CHECKS, DO_AUX_FUNCTION, DO_SET_SERVO and DO_PAUSE_CONTINUE in
-flight_commands.py.
+NAV_LAND, NAV_RETURN_TO_LAUNCH and NAV_LOITER_UNLIM are mode changes (LAND, RTL, LOITER);
+MISSION_START is AUTO plus auto-armed and the mission (re)started (``fc.modes[AUTO].mission_start``);
+DO_LAND_START jumps the mission to the nearest DO_LAND_START item and flies it in AUTO. The reboot, calibration and motor-test commands are in preflight.py
+(the calibrations themselves in calibration.py); CONDITION_YAW, RUN_PREARM_CHECKS,
+DO_AUX_FUNCTION, DO_SET_SERVO and DO_PAUSE_CONTINUE in flight_commands.py.
 """
 
 from __future__ import annotations
@@ -89,7 +90,8 @@ class Commands(PreflightCommands, FlightCommands, Protocol):
             c.MAV_CMD_NAV_LAND: lambda link, k: self.mode(M.LAND),
             c.MAV_CMD_NAV_RETURN_TO_LAUNCH: lambda link, k: self.mode(M.RTL),
             c.MAV_CMD_NAV_LOITER_UNLIM: lambda link, k: self.mode(M.LOITER),
-            c.MAV_CMD_MISSION_START: lambda link, k: self.mode(M.AUTO),
+            c.MAV_CMD_MISSION_START: self.mission_start,
+            c.MAV_CMD_DO_LAND_START: self.land_start,
             c.MAV_CMD_DO_SET_HOME: self.set_home,
             c.MAV_CMD_GET_HOME_POSITION: lambda link, k: self.request(link, c.MAVLINK_MSG_ID_HOME_POSITION, 0),
             c.MAV_CMD_REQUEST_MESSAGE: lambda link, k: self.request(link, k.p1, k.p2),
@@ -99,6 +101,10 @@ class Commands(PreflightCommands, FlightCommands, Protocol):
             c.MAV_CMD_DO_SEND_BANNER: self.banner,
             c.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: self.reboot,
             c.MAV_CMD_PREFLIGHT_CALIBRATION: self.calibration,
+            c.MAV_CMD_ACCELCAL_VEHICLE_POS: lambda link, k: self._calibration_unit().accel_position(link, k),
+            c.MAV_CMD_DO_START_MAG_CAL: lambda link, k: self._calibration_unit().start_mag_cal(link, k),
+            c.MAV_CMD_DO_ACCEPT_MAG_CAL: lambda link, k: self._calibration_unit().accept_mag_cal(link, k),
+            c.MAV_CMD_DO_CANCEL_MAG_CAL: lambda link, k: self._calibration_unit().cancel_mag_cal(link, k),
             c.MAV_CMD_DO_MOTOR_TEST: self.motor_test,
             c.MAV_CMD_DO_CHANGE_SPEED: self.change_speed,
             c.MAV_CMD_DO_REPOSITION: self.reposition,
@@ -310,6 +316,31 @@ class Commands(PreflightCommands, FlightCommands, Protocol):
             self.say("Flight terminated (motors stopped)", SEV_CRITICAL)
         return ACCEPTED
 
+    def mission_start(self, link, k: Cmd) -> int:
+        auto = self.fc.modes.get(M.AUTO)
+        ok, why = auto.mission_start(self.fc) if auto is not None else (False, "AUTO not available")
+        if not ok:
+            raise Refused(FAILED, why)
+        return ACCEPTED
+
+    def land_start(self, link, k: Cmd) -> int:
+        """AP_Mission::jump_to_landing_sequence, then AUTO (Copter's MAV_CMD_DO_LAND_START)."""
+        fc = self.fc
+        ms = fc.mission
+        here = (fc.est.pn, fc.est.pe)
+        idx = ms.landing_sequence_start(here, lambda c: fc.location_to_ned(c.x * 1e-7, c.y * 1e-7, 0.0)[:2]) \
+            if fc.est.gps_ok else 0
+        if idx == 0 or not ms.set_current(idx):
+            self.say("Unable to start landing sequence")
+            raise Refused(FAILED, "Mode change to AUTO RTL failed: No landing sequence found")
+        ok, why = fc.set_mode(M.AUTO, reason="gcs")
+        if not ok:
+            raise Refused(FAILED, why)
+        if ms.state != "running":
+            ms.resume()
+        self.say("Landing sequence start", C.MAV_SEVERITY_INFO)
+        return ACCEPTED
+
     def fence_enable(self, link, k: Cmd) -> int:
         """GCS_MAVLINK::handle_command_do_fence_enable: 0 off, 1 on (FENCE_ENABLE not saved),
         2 the floor off; anything else FAILED."""
@@ -328,7 +359,7 @@ class Commands(PreflightCommands, FlightCommands, Protocol):
     def mission_current(self, link, k: Cmd) -> int:
         mission = self.server.protocol("mission")
         if mission is None or not mission.set_current(as_int(k.p1)):
-            raise Refused(FAILED, f"Mission: no item {as_int(k.p1)}")
+            raise Refused(DENIED, f"Mission: no item {as_int(k.p1)}")
         return ACCEPTED
 
     # --- messages and identity (reboot, calibration and motor test: preflight.py) -----------------
