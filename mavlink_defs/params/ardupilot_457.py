@@ -70,8 +70,6 @@ DIFFERENCES: tuple[Difference, ...] = (
     Difference("SIM_GYR1_RND", "default", "sensor noise on by default (ArduPilot SITL: 0, noiseless)"),
     Difference("SIM_BARO_RND", "default", "sensor noise on by default (copter.parm sets 0)"),
     Difference("SIM_GPS_NOISE", "default", "a slowly wandering GPS error by default (ArduPilot SITL: 0)"),
-    Difference("SIM_OPOS_*", "default",
-               "0 = the vehicle file's home; ArduPilot SITL writes the --home location into them at boot"),
     Difference("TERRAIN_ENABLE", "default",
                "0: no terrain database is kept (4.5.7: 1, asking the ground station for grid blocks with "
                "TERRAIN_REQUEST); TERRAIN_CHECK is answered with 'no terrain'"),
@@ -80,7 +78,7 @@ DIFFERENCES: tuple[Difference, ...] = (
                "quad_sitl's estimator takes the simulated field's own direction and leaves it 0"),
     Difference("BATT_CAPACITY", "live", "4.5.7 SITL copies the frame model's battery (2600 mAh for thesis_f450.json); "
                "quad_sitl keeps ArduCopter's 3300 and simulates the pack from the vehicle file"),
-    Difference("SIM_SPEEDUP", "live", "4.5.7 SITL writes its --speedup into it; quad-sitl run's --speedup is not a param"),
+    Difference("SIM_SPEEDUP", "live", "4.5.7 SITL writes its --speedup into it; quad-sitl run's --speedup wins at start without writing it (a PARAM_SET paces at once)"),
     Difference("SIM_BATT_CAP_AH", "live", "4.5.7 SITL writes the frame model's battery capacity into it"),
     # --- names 4.5.7 does not have -------------------------------------------------------------
     Difference("INAV_TC_[XZ]*", "absent",
@@ -88,8 +86,6 @@ DIFFERENCES: tuple[Difference, ...] = (
                "has the EKF instead"),
     Difference("ATC_LAND_[RPY]_MULT", "absent",
                "landed-gain multipliers of newer ArduCopter (AC_AttitudeControl on master); not in 4.5.7"),
-    Difference("SIM_WIND_TC", "absent", "quad_sitl's turbulence time constant (SITL's wind model has none)"),
-    Difference("SIM_TETH_*", "absent", "the tether effect of quad_sitl; 4.5.7 has no tether simulation"),
 )
 
 
