@@ -412,4 +412,7 @@ def load_log(path, rate_hz: float | None = None, decode: str = "bulk") -> LogDat
     if not raw:
         raise InputError(str(path), None, f"{size} bytes", "a DataFlash log with standard messages "
                          "(IMU, ATT, RCOU, ...)")
-    return LogData(p, raw, params, truncated, size, rate_hz)
+    ld = LogData(p, raw, params, truncated, size, rate_hz)
+    from quad_sitl.analysis.rate_pwm import apply_rate_pwm   # RCOU at 10 Hz: rebuilt from RATE
+    apply_rate_pwm(ld)
+    return ld

@@ -1,0 +1,259 @@
+"""Real ArduCopter 4.5.7 SITL logs of the thesis frame: the test set of `model init`/`diagnose`.
+
+    python tools/make_sitl_logset.py            # makes (or reuses) every flight, prints the paths
+    python tools/make_sitl_logset.py null_a wind
+
+Each flight runs ../shared/ardupilot-sitl/arducopter (instance 8, TCP 5840) with
+thesis_f450.json in a private temp dir and flies, through pymavlink in GUIDED: take-off
+to 8 m, hover, doublets on roll, pitch, yaw and climb rate (SET_ATTITUDE_TARGET), forward
+flight out and back, hover, LAND. ArduPilot's own physics, so the vehicle is "another
+vehicle" to quad_sitl's models. The flights differ only in SIM_ parameters:
+
+    null_a, null_b  nothing injected (null_b: other doublet timing, other noise draws)
+    wind            3 m/s steady wind from the north-east (SIM_WIND_T 1: no height scaling)
+    weak_motor      motor 1 gives 80 % of its thrust (SIM_ENGINE_FAIL 0, SIM_ENGINE_MUL 0.8)
+    vibration       rotor-rate vibration (SIM_VIB_MOT_MAX 300 with SIM_ACC1_RND 3 m/s^2)
+
+Logs are cached under $QUAD_SITL_SITL_LOGS (default $TMPDIR/quad_sitl_sitl_logs), in a
+folder keyed by this file's content, so a changed flight plan makes new logs and tests reuse
+them otherwise. Nothing is written into the repository.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+SITL_DIR = REPO.parent / "shared" / "ardupilot-sitl"
+BINARY = SITL_DIR / "arducopter"
+INSTANCE = 8
+PORT = 5760 + 10 * INSTANCE
+SPEEDUP = 4
+HOME = "-35.363261,149.165230,584,353"
+
+COMMON = {
+    "FRAME_CLASS": 1, "FRAME_TYPE": 1,
+    "LOG_BITMASK": 395263,          # ATTITUDE_FAST|MED, GPS, PM, CTUN, NTUN, RCIN, IMU, CMD, CURRENT, RCOUT, MOTBATT, IMU_FAST
+    "SCHED_LOOP_RATE": 400,
+    "SIM_ESC_TELEM": 1,
+}
+FLIGHTS = {
+    "null_a": {"seed": 1, "params": {}},
+    "null_b": {"seed": 2, "params": {}},
+    "wind": {"seed": 3, "params": {"SIM_WIND_SPD": 3.0, "SIM_WIND_DIR": 45.0, "SIM_WIND_T": 1}},
+    "weak_motor": {"seed": 4, "params": {"SIM_ENGINE_FAIL": 0, "SIM_ENGINE_MUL": 0.8}},
+    "vibration": {"seed": 5, "params": {"SIM_VIB_MOT_MAX": 300.0, "SIM_ACC1_RND": 3.0}},
+}
+
+
+def available() -> str | None:
+    """None when the SITL binary can run here, else why not (for pytest.skip)."""
+    if not BINARY.exists():
+        return f"ArduPilot SITL binary not found at {BINARY}"
+    if not os.access(BINARY, os.X_OK):
+        return f"{BINARY} is not executable"
+    return None
+
+
+def cache_dir() -> Path:
+    key = hashlib.sha256(Path(__file__).read_bytes()).hexdigest()[:12]
+    root = Path(os.environ.get("QUAD_SITL_SITL_LOGS") or Path(tempfile.gettempdir()) / "quad_sitl_sitl_logs")
+    return root / key
+
+
+def log_path(name: str) -> Path:
+    return cache_dir() / f"{name}.bin"
+
+
+# --- the flight ---------------------------------------------------------------------------------
+class Flight:
+    """One pymavlink client on the SITL, with sim time from the autopilot's time_boot_ms."""
+
+    def __init__(self, conn):
+        self.m = conn
+        self.t_s = 0.0
+        self.last = {}
+
+    def pump(self, timeout=0.05):
+        msg = self.m.recv_match(blocking=True, timeout=timeout)
+        while msg is not None:
+            tb = getattr(msg, "time_boot_ms", None)
+            if tb is not None and msg.get_type() in ("ATTITUDE", "GLOBAL_POSITION_INT", "SYSTEM_TIME"):
+                self.t_s = max(self.t_s, tb * 1e-3)
+            self.last[msg.get_type()] = msg
+            if msg.get_type() == "STATUSTEXT":
+                self.last.setdefault("_text", []).append(msg.text)
+            msg = self.m.recv_match(blocking=False)
+
+    def wait(self, dt_s, each=None):
+        """Wait dt_s of sim time, calling each(t_rel) at ~20 Hz of sim time."""
+        t0 = self.t_s
+        nxt = t0
+        while self.t_s - t0 < dt_s:
+            if each is not None and self.t_s >= nxt:
+                each(self.t_s - t0)
+                nxt = self.t_s + 0.05
+            self.pump(0.01)
+
+    def until(self, cond, timeout_s, what):
+        t0 = self.t_s
+        w0 = time.monotonic()
+        while not cond():
+            self.pump(0.05)
+            if self.t_s - t0 > timeout_s or time.monotonic() - w0 > 4 * timeout_s / SPEEDUP + 30:
+                raise RuntimeError(f"SITL: timed out waiting for {what}; last texts {self.last.get('_text', [])[-5:]}")
+
+    def set_param(self, name, value):
+        from pymavlink import mavutil
+
+        self.m.mav.param_set_send(self.m.target_system, self.m.target_component, name.encode(),
+                                  float(value), mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
+
+    def mode(self, name):
+        mode_id = self.m.mode_mapping()[name]
+        self.m.set_mode(mode_id)
+        self.until(lambda: self.last.get("HEARTBEAT") is not None
+                   and self.last["HEARTBEAT"].custom_mode == mode_id, 10, f"mode {name}")
+
+    def attitude(self, roll_deg=0.0, pitch_deg=0.0, yaw_deg=None, climb=0.5):
+        """SET_ATTITUDE_TARGET: angles (yaw absolute), thrust = climb-rate demand (0.5 = hold)."""
+        from pymavlink import mavutil
+
+        if yaw_deg is None:
+            yaw_deg = self.yaw0
+        r, p, y = (math.radians(a) / 2 for a in (roll_deg, pitch_deg, yaw_deg))
+        q = [math.cos(r) * math.cos(p) * math.cos(y) + math.sin(r) * math.sin(p) * math.sin(y),
+             math.sin(r) * math.cos(p) * math.cos(y) - math.cos(r) * math.sin(p) * math.sin(y),
+             math.cos(r) * math.sin(p) * math.cos(y) + math.sin(r) * math.cos(p) * math.sin(y),
+             math.cos(r) * math.cos(p) * math.sin(y) - math.sin(r) * math.sin(p) * math.cos(y)]
+        self.m.mav.set_attitude_target_send(0, self.m.target_system, self.m.target_component,
+                                            0b00000111, q, 0.0, 0.0, 0.0, climb)
+        _ = mavutil
+
+
+def _doublet(amp, half_s, t):
+    return amp if t < half_s else -amp if t < 2 * half_s else 0.0
+
+
+def fly(fl: Flight, seed: int):
+    from pymavlink import mavutil
+
+    fl.until(lambda: "GPS_RAW_INT" in fl.last and fl.last["GPS_RAW_INT"].fix_type >= 3, 60, "a GPS fix")
+    fl.mode("GUIDED")
+    w0 = time.monotonic()
+    while True:     # arming in GUIDED needs the EKF on GPS (~42 s of sim time)
+        fl.m.mav.command_long_send(fl.m.target_system, fl.m.target_component,
+                                   mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+        fl.wait(1.0)
+        hb = fl.last.get("HEARTBEAT")
+        if hb is not None and hb.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
+            break
+        if time.monotonic() - w0 > 120:
+            raise RuntimeError(f"SITL: would not arm; last texts {fl.last.get('_text', [])[-5:]}")
+    fl.m.mav.command_long_send(fl.m.target_system, fl.m.target_component,
+                               mavutil.mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 0, 8.0)
+    fl.until(lambda: "GLOBAL_POSITION_INT" in fl.last and fl.last["GLOBAL_POSITION_INT"].relative_alt > 7500,
+             30, "take-off to 8 m")
+    fl.wait(3.0)
+    fl.yaw0 = math.degrees(fl.last["ATTITUDE"].yaw)
+    hold = lambda t: fl.attitude()                                   # noqa: E731
+    fl.wait(6.0, hold)                                               # hover
+    half = 0.4 + 0.1 * (seed % 3)                                    # the doublet timing per flight
+    for axis, amp in (("roll", 12.0), ("pitch", 12.0), ("roll", -8.0), ("pitch", -8.0)):
+        fl.wait(4 * half + 1.5, lambda t: fl.attitude(**{f"{axis}_deg": _doublet(amp, half, t)}))
+    for amp in (45.0, -45.0):                                        # yaw doublets
+        fl.wait(5.0, lambda t: fl.attitude(yaw_deg=fl.yaw0 + _doublet(amp, 1.0, t)))
+    for c in (0.9, 0.15):                                            # climb / sink doublets
+        fl.wait(5.0, lambda t: fl.attitude(climb=c if t < 1.5 else 1.0 - c if t < 3.0 else 0.5))
+    for sign in (1.0, -1.0):                                         # forward flight out and back
+        fl.wait(10.0, lambda t: fl.attitude(pitch_deg=-sign * (15.0 if t < 5.0 else -15.0 if t < 7.5 else 0.0)))
+    fl.wait(6.0, hold)
+    fl.mode("LAND")
+    fl.until(lambda: not (fl.last["HEARTBEAT"].base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED),
+             40, "landing and disarm")
+    fl.wait(1.0)
+
+
+def make(name: str, out: Path) -> Path:
+    from pymavlink import mavutil
+
+    spec = FLIGHTS[name]
+    with tempfile.TemporaryDirectory(prefix=f"sitl_{name}_") as tmp:
+        tmp = Path(tmp)
+        shutil.copy(SITL_DIR / "thesis_f450.json", tmp / "frame.json")
+        params = dict(COMMON, **spec["params"])
+        (tmp / "extra.parm").write_text("".join(f"{k} {v}\n" for k, v in params.items()))
+        cmd = [str(BINARY), "--model", "x:frame.json", "--speedup", str(SPEEDUP), f"-I{INSTANCE}",
+               "--home", HOME, "--defaults", f"{SITL_DIR / 'copter.parm'},extra.parm", "-w"]
+        proc = subprocess.Popen(cmd, cwd=tmp, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            conn = None
+            for _ in range(100):
+                try:
+                    conn = mavutil.mavlink_connection(f"tcp:127.0.0.1:{PORT}", source_system=255, autoreconnect=False)
+                    break
+                except OSError:
+                    time.sleep(0.2)
+            if conn is None:
+                raise RuntimeError(f"SITL: no MAVLink on tcp:127.0.0.1:{PORT}")
+            conn.wait_heartbeat(timeout=30)
+            conn.mav.request_data_stream_send(conn.target_system, conn.target_component,
+                                              mavutil.mavlink.MAV_DATA_STREAM_ALL, 20, 1)
+            fly(Flight(conn), spec["seed"])
+            conn.close()
+        finally:
+            proc.terminate()
+            try:
+                proc.wait(10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        logs = sorted((tmp / "logs").glob("*.BIN"), key=lambda p: p.stat().st_mtime)
+        if not logs:
+            raise RuntimeError(f"SITL flight {name}: no log written")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        part = out.with_suffix(".part")
+        shutil.copy(logs[-1], part)
+        os.replace(part, out)       # atomic: a half-made log is never taken for a cached one
+    return out
+
+
+def logset(names=None) -> dict[str, Path]:
+    """{flight name: log path}, making the flights not cached yet."""
+    out = {}
+    for name in names or FLIGHTS:
+        p = log_path(name)
+        if not p.exists():
+            make(name, p)
+        out[name] = p
+    return out
+
+
+def main(argv=None) -> int:
+    why = available()
+    if why:
+        print(f"error: {why}", file=sys.stderr)
+        return 2
+    names = (argv if argv is not None else sys.argv[1:]) or list(FLIGHTS)
+    bad = [n for n in names if n not in FLIGHTS]
+    if bad:
+        print(f"error: unknown flight {bad[0]!r}; expected one of {', '.join(FLIGHTS)}", file=sys.stderr)
+        return 2
+    for name in names:
+        t0 = time.monotonic()
+        cached = log_path(name).exists()
+        p = logset([name])[name]
+        print(f"{name}: {p} ({'cached' if cached else f'made in {time.monotonic() - t0:.0f} s'})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
