@@ -145,39 +145,78 @@ def _from_bench(book: _Book, bench_path):
     book.set("torque_coeff", kq, "bench", f"{bench_path} torque slope", q.slope_stderr)
 
 
-def _fit_inertia(data: FitData, model: Model, book: _Book, keys=("ixx_kgm2", "iyy_kgm2")):
+def _fit_inertia(data: FitData, model: Model, book: _Book, bench: bool = False):
     """gyr_dot = M/I - (gyroscopic coupling)/I: the measured angular acceleration regressed on
     the model's, per axis (the model's is linear in 1/I); stderr from the residual, with the
-    samples' correlation time."""
+    samples' correlation time. Yaw sees k_Q/Izz: without bench data the ratio goes into k_Q
+    (Izz assumed), with bench k_Q into Izz."""
     g = data.low
     pred = g.pred(model)
-    v = model.vehicle.copy()
-    for key, c in zip(keys, (3, 4)):
+    vals = {}
+    z_key = "izz_kgm2" if bench else "torque_coeff"
+    for key, c in (("ixx_kgm2", 3), ("iyy_kgm2", 4), (z_key, 5)):
         x, y = pred[:, c], g.meas[:, c]
         sxx = float(x @ x)
         if sxx <= 0:
             continue
-        ratio = float(x @ y) / sxx                    # I_model / I_true
+        ratio = float(x @ y) / sxx                    # I_model / I_true (or k_Q,true / k_Q,model)
         r = y - ratio * x
         tau = float(tau_samples(r[:, None])[0])
         se_ratio = math.sqrt(float(r @ r) / max(len(r) - 1, 1) * tau / sxx)
         if not ratio > 0.05:
             continue
-        val = v.values[key] / ratio
-        v.values[key] = val
-        book.v.values[key] = val
-        book.set(key, val, "fitted", MANOEUVRE[key], stderr=val * se_ratio / ratio)
-    return Model(v, model.name)
+        old = model.vehicle.values[key]
+        vals[key] = old * ratio if key == "torque_coeff" else old / ratio
+        se = old * se_ratio if key == "torque_coeff" else vals[key] * se_ratio / ratio
+        axis = MANOEUVRE["torque_coeff"] if c == 5 else MANOEUVRE[key]
+        book.set(key, vals[key], "fitted", axis + (" with the bench k_Q" if key == "izz_kgm2" else ""), stderr=se)
+    return model.with_values(**vals)
 
 
-def _fold(model: Model, res: dict, book: _Book) -> Model:
-    """A fitted scale effect into its constant: k *= 1 + scale."""
+def _fold(model: Model, res: dict, book: _Book, bench: bool = False) -> Model:
+    """A fitted scale effect into its constant. Without bench data: k_T or k_Q *= 1 + scale.
+    With bench k_T and k_Q: the thrust scale goes into omega_max (T = k_T w^2, so w *=
+    sqrt(1 + scale)) and the torque scale into Izz (gyr_dot_z = M_z / Izz)."""
     name = res["effect"]
-    key = FOLD[name]
     s, se = res["params"]["scale"], res["stderr"]["scale"]
-    val = model.vehicle.values[key] * (1.0 + s)
-    book.set(key, val, "fitted", MANOEUVRE[key], stderr=abs(model.vehicle.values[key]) * se)
+    key = FOLD[name]
+    old = model.vehicle.values
+    if bench and name == "thrust_scale":
+        key, k, dk = "omega_max_rad_s", math.sqrt(1.0 + s), 0.5 * se / math.sqrt(1.0 + s)
+    elif bench and name == "torque_scale":
+        key, k, dk = "izz_kgm2", 1.0 / (1.0 + s), se / (1.0 + s) ** 2
+    else:
+        k, dk = 1.0 + s, se
+    val = old[key] * k
+    book.set(key, val, "fitted", MANOEUVRE[FOLD[name]] + (" with the bench coefficient" if bench else ""),
+             stderr=abs(old[key]) * dk)
     return model.without_effect(name).with_values(**{key: val})
+
+
+def hover_thrust_share(ld) -> tuple[float, str]:
+    """The hover throttle (thrust share of full-pack maximum): CTUN.ThH (learnt) in flight,
+    else MOT_THST_HOVER."""
+    if ld.has("CTUN") and "ThH" in ld.raw["CTUN"]:
+        th = ld.raw["CTUN"]["ThH"]
+        th = th[(th > 0.05) & (th < 0.95)]
+        if len(th):
+            return float(np.median(th[len(th) // 2:])), "CTUN.ThH (learnt hover throttle)"
+    return float(ld.params.get("MOT_THST_HOVER", 0.35)), "MOT_THST_HOVER"
+
+
+def _start_thrust(book: _Book, ld, bench: bool) -> None:
+    """Start values from the hover throttle: 4 k_T w_max^2 * hover share = m g."""
+    share, what = hover_thrust_share(ld)
+    v = book.v.values
+    t_max = v["mass_kg"] * v["gravity_m_s2"] / (4.0 * max(share, 0.05))
+    if bench:
+        v["omega_max_rad_s"] = math.sqrt(t_max / v["thrust_coeff"])
+    else:
+        v["thrust_coeff"] = t_max / v["omega_max_rad_s"] ** 2
+        book.set("omega_max_rad_s", v["omega_max_rad_s"], "assumed",
+                 "the thesis' full-throttle speed (only k_T w_max^2 is seen; give --bench)")
+    book.rows["hover_thrust_share"] = {"key": "hover_thrust_share", "value": share, "stderr": None, "units": "-",
+                                       "how": "param", "source": f"log {what} (start value of the thrust fit)"}
 
 
 def init_model(ld, mass_kg=None, prop_in=None, arm_m=None, bench=None, name=None, progress=False) -> dict:
@@ -197,6 +236,7 @@ def init_model(ld, mass_kg=None, prop_in=None, arm_m=None, bench=None, name=None
     _from_params(book, ld, mass_kg, prop_in, arm_m)
     if bench is not None:
         _from_bench(book, bench)
+    _start_thrust(book, ld, bench is not None)
     model = Model(base)
     vref = base.values["cells"] * CELL_FULL_V
     model = model.with_effect("battery_sag", {"v_ref_v": vref})
@@ -205,9 +245,10 @@ def init_model(ld, mass_kg=None, prop_in=None, arm_m=None, bench=None, name=None
     steps = []
     # thrust first (the hover fixes it), then roll/pitch inertia, then the baseline effects
     data = FitData(ld, model)
-    model = _fold(model, fit_on_grid(data.low, model, "thrust_scale"), book)
+    has_bench = bench is not None
+    model = _fold(model, fit_on_grid(data.low, model, "thrust_scale"), book, has_bench)
     data.rebase(model)
-    model = _fit_inertia(data, model, book)
+    model = _fit_inertia(data, model, book, has_bench)
     data.rebase(model)
     d = diagnose(ld, model, candidates=BASELINE_EFFECTS, max_accept=len(BASELINE_EFFECTS), progress=progress)
     steps.append({"step": "baseline effects", "accepted": d["accepted"], "summary": d["summary"]})
@@ -216,8 +257,7 @@ def init_model(ld, mass_kg=None, prop_in=None, arm_m=None, bench=None, name=None
             continue
         n = entry["effect"]
         if n in FOLD:
-            model = _fold(model.with_effect(n, entry["_all_params"] if "_all_params" in entry else
-                                            dict(entry.get("fixed", {}), **entry["params"])), entry, book)
+            model = _fold(model, entry, book, has_bench)
         else:
             model = model.with_effect(n, dict(entry.get("fixed", {}), **entry["params"]))
             effects_src[n] = {k: f"fitted by quad-sitl model init ({MANOEUVRE.get(n, n)}), +- {entry['stderr'][k]:.3g}"
@@ -228,27 +268,30 @@ def init_model(ld, mass_kg=None, prop_in=None, arm_m=None, bench=None, name=None
     # once more on top of the effects: thrust, then inertia (their values move a little)
     data = FitData(ld, model)
     t2 = fit_on_grid(data.grid("thrust_scale"), model, "thrust_scale")
-    model = _fold(model.with_effect("thrust_scale", t2["_all_params"]), t2, book)
+    model = _fold(model, t2, book, has_bench)
     data.rebase(model)
-    model = _fit_inertia(data, model, book)
+    model = _fit_inertia(data, model, book, has_bench)
     v = model.vehicle
-    ratio = base_izz_ratio()
-    izz = ratio * (v.values["ixx_kgm2"] + v.values["iyy_kgm2"])
-    kq = v.values["torque_coeff"] * izz / v.values["izz_kgm2"]       # keeps the fitted k_Q/Izz
-    model = model.with_values(izz_kgm2=izz, torque_coeff=kq)
-    book.v.values.update(izz_kgm2=izz, torque_coeff=kq)
-    book.set("izz_kgm2", izz, "assumed", f"the thesis' Izz/(Ixx+Iyy) = {ratio:.3f} times the fitted Ixx+Iyy "
-             "(the yaw doublets give k_Q/Izz only)")
-    tq = book.rows.get("torque_coeff")
-    se_q = None if tq is None or tq["stderr"] is None else tq["stderr"] * kq / max(tq["value"], 1e-300)
-    book.set("torque_coeff", kq, "fitted" if tq and tq["how"] == "fitted" else "assumed",
-             MANOEUVRE["torque_coeff"] + ", at the assumed Izz" if tq and tq["how"] == "fitted"
-             else "the thesis value", stderr=se_q)
-    ratio_q = kq / v.values["thrust_coeff"]
-    book.rows["yaw_torque_ratio_m"] = {"key": "yaw_torque_ratio_m", "value": ratio_q, "units": "m",
-                                       "stderr": None if se_q is None else ratio_q * se_q / kq,
-                                       "how": book.rows["torque_coeff"]["how"],
-                                       "source": "k_Q / k_T from the yaw doublets and the hover"}
+    if not has_bench:       # the yaw doublets see k_Q/Izz only: Izz assumed, k_Q keeps the ratio
+        ratio = base_izz_ratio()
+        izz = ratio * (v.values["ixx_kgm2"] + v.values["iyy_kgm2"])
+        tq = book.rows.get("torque_coeff")
+        kq = v.values["torque_coeff"] * izz / v.values["izz_kgm2"]
+        se_q = None if tq is None or tq["stderr"] is None else tq["stderr"] * kq / max(tq["value"], 1e-300)
+        model = model.with_values(izz_kgm2=izz, torque_coeff=kq)
+        book.set("izz_kgm2", izz, "assumed", f"the thesis' Izz/(Ixx+Iyy) = {ratio:.3f} times the fitted "
+                 "Ixx+Iyy (the yaw doublets give k_Q/Izz only; give --bench)")
+        fitted_q = tq is not None and tq["how"] == "fitted"
+        book.set("torque_coeff", kq, "fitted" if fitted_q else "assumed",
+                 MANOEUVRE["torque_coeff"] + ", at the assumed Izz" if fitted_q else "the thesis value",
+                 stderr=se_q if fitted_q else None)
+        v = model.vehicle
+    kq, kt = v.values["torque_coeff"], v.values["thrust_coeff"]
+    se_q = book.rows.get("torque_coeff", {}).get("stderr")
+    book.rows["yaw_torque_ratio_m"] = {"key": "yaw_torque_ratio_m", "value": kq / kt, "units": "m",
+                                       "stderr": None if se_q is None else se_q / kt,
+                                       "how": book.rows.get("torque_coeff", {}).get("how", "assumed"),
+                                       "source": "k_Q / k_T (yaw doublets and hover, or bench)"}
     for key in v.values:      # every other constant: its source stays as set (param/user/assumed)
         v.sources[key] = book.v.sources.get(key, v.sources.get(key, ""))
     v.name, v.description, v.path = base.name, base.description, base.path

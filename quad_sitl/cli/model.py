@@ -4,8 +4,8 @@
                                 [--k S] [--rate HZ] [--report DIR] [--json]
     quad-sitl model effects [--json]
 
-`diagnose` and `fit` live in quad_sitl/cli/model_diagnose.py (add_subcommands), registered
-here when that module exists, so that each file has one owner.
+`diagnose` and `fit` live in quad_sitl/cli/model_diagnose.py, `init` in quad_sitl/cli/model_init.py
+(add_subcommands each), registered here when the module exists, so that each file has one owner.
 """
 
 from __future__ import annotations
@@ -43,8 +43,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     e = sub.add_parser("effects", help="list the effect library: parameters, channels, excitation, confusions")
     e.add_argument("--json", action="store_true", help="print as JSON")
     e.set_defaults(func=run_effects)
-    if importlib.util.find_spec("quad_sitl.cli.model_diagnose") is not None:
-        importlib.import_module("quad_sitl.cli.model_diagnose").add_subcommands(sub)
+    for mod in ("quad_sitl.cli.model_diagnose", "quad_sitl.cli.model_init"):
+        if importlib.util.find_spec(mod) is not None:
+            importlib.import_module(mod).add_subcommands(sub)
     return p
 
 

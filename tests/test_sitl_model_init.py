@@ -1,0 +1,123 @@
+"""`model init` and `diagnose` on real ArduCopter 4.5.7 SITL logs of the thesis frame.
+
+The logs come from tools/make_sitl_logset.py (ArduPilot's own physics, faults injected with
+SIM_ params), made once per machine and cached outside the repo (~40 s a flight cold).
+Skipped with the reason when ../shared/ardupilot-sitl/arducopter is absent.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+_spec = importlib.util.spec_from_file_location("sitl_diagnosis_table", ROOT / "tools" / "sitl_diagnosis_table.py")
+table = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(table)
+logset = table.logset
+
+pytestmark = pytest.mark.skipif(logset.available() is not None, reason=str(logset.available()))
+
+FRAME_IXX, FRAME_IYY = 0.0142014, 0.0137221       # thesis_f450.json moment_inertia
+
+
+@pytest.fixture(scope="module")
+def logs():
+    return logset.logset(["null_a", "null_b", "wind", "weak_motor"])
+
+
+@pytest.fixture(scope="module")
+def init(logs):
+    from quad_sitl.analysis.logdata import load_log
+    from quad_sitl.analysis.model_init import init_model
+
+    return init_model(load_log(logs["null_a"]))
+
+
+def test_motor_commands_rebuilt_from_rate_match_every_airborne_rcou_sample(logs):
+    from quad_sitl.analysis.logdata import load_log
+
+    ld = load_log(logs["null_a"])
+    info = ld.pwm_source
+    assert info["source"] == "RATE"
+    logged = ld.raw["RCOU_LOGGED"]
+    t = logged["t_s"]
+    k = np.clip(np.searchsorted(ld.t_s, t), 0, len(ld) - 1)
+    airborne = ld.height_agl_m[k] > 1.0
+    assert airborne.sum() > 500
+    err = np.max(np.abs(np.column_stack([logged[f"C{i}"] for i in range(1, 5)]) - ld.pwm[np.minimum(k + 1, len(ld) - 1)]), 1)
+    assert np.mean(err[airborne] <= 20.0) > 0.98, np.percentile(err[airborne], [50, 90, 99])
+    assert info["rms_us_at_matched_rcou"] < 6.0
+    assert ld.rates["RCOU"] == pytest.approx(ld.rate_hz)
+
+
+def test_init_takes_params_fits_with_stderr_and_marks_the_rest_assumed(init, tmp_path):
+    from quad_sitl.analysis.model import load_model
+    from quad_sitl.analysis.model_init import save_init
+
+    rows = {r["key"]: r for r in init["values"]}
+    assert rows["thrust_expo"]["how"] == "param" and rows["thrust_expo"]["value"] == pytest.approx(0.65)
+    assert rows["cmd_min"]["how"] == "param" and rows["cmd_min"]["value"] == pytest.approx(0.15)
+    assert rows["capacity_mah"]["value"] == 2600 and rows["cells"]["value"] == 3
+    assert rows["mass_kg"]["how"] == "assumed" and rows["izz_kgm2"]["how"] == "assumed"
+    for key in ("thrust_coeff", "ixx_kgm2", "iyy_kgm2", "torque_coeff", "effects.rotor_drag.k_d"):
+        assert rows[key]["how"] == "fitted" and rows[key]["stderr"] > 0, key
+        assert "(" in rows[key]["source"], rows[key]["source"]          # names the manoeuvre
+    # ArduPilot's frame has these inertias: the doublets find them within 6 %
+    assert rows["ixx_kgm2"]["value"] == pytest.approx(FRAME_IXX, rel=0.06)
+    assert rows["iyy_kgm2"]["value"] == pytest.approx(FRAME_IYY, rel=0.06)
+    path = save_init(init, tmp_path / "mine.toml")
+    m = load_model(path)
+    assert m.vehicle.values["thrust_coeff"] == pytest.approx(rows["thrust_coeff"]["value"])
+    assert "rotor_drag" in m.effects and "battery_sag" in m.effects
+    text = path.read_text()
+    assert "assumed:" in text and "fitted by quad-sitl model init" in text
+
+
+def test_a_second_null_flight_accepts_nothing_with_the_init_model_but_not_with_the_thesis_one(init, logs):
+    from quad_sitl.analysis.diagnose import diagnose
+    from quad_sitl.analysis.logdata import load_log
+
+    ld = load_log(logs["null_b"])
+    assert diagnose(ld, init["model"])["accepted"] == []
+    # the thesis model differs from ArduPilot's frame (thrust map): a "hidden effect" it is not
+    assert diagnose(ld, None, candidates=["thrust_scale"])["accepted"] == ["thrust_scale"]
+
+
+@pytest.mark.parametrize("flight", ["wind", "weak_motor"])
+def test_injected_effect_found_first_and_its_channels_error_falls_by_half(init, logs, flight):
+    from quad_sitl.analysis.diagnose import diagnose
+    from quad_sitl.analysis.logdata import load_log
+
+    injected, want, channels = table.EXPECT[flight]
+    ld = load_log(logs[flight])
+    d = diagnose(ld, init["model"])
+    assert d["accepted"][:1] == [want], d["summary"]
+    first = next(r for r in d["ranking"] if r["effect"] == want)
+    m2 = init["model"].with_effect(want, dict(first.get("fixed", {}), **first["params"]))
+    before, after = table.channel_rms(ld, init["model"], channels), table.channel_rms(ld, m2, channels)
+    drops = {c: 1 - after[c] / before[c] for c in channels}
+    assert max(drops.values()) >= 0.5 and all(d >= 0.5 for c, d in drops.items() if c in ("acc_x", "acc_y",
+                                                                                         "gyr_dot_x", "gyr_dot_y")), drops
+    if want == "wind":
+        assert first["params"]["speed_m_s"] == pytest.approx(3.0, rel=0.1)
+        assert first["params"]["direction_deg"] == pytest.approx(45.0, abs=10.0)
+    else:
+        assert first["params"]["eps1"] < -0.1 and all(abs(first["params"][f"eps{i}"]) < 0.05 for i in (2, 3, 4))
+
+
+def test_cli_writes_the_model_and_bad_input_is_one_line_and_exit_2(logs, tmp_path, capsys):
+    from quad_sitl.cli.main import main
+
+    out = tmp_path / "mine.toml"
+    for argv, what in ((["model", "init", str(tmp_path / "none.bin"), "--out", str(out)], "none.bin"),
+                       (["model", "init", str(logs["null_a"]), "--out", str(tmp_path / "no" / "x.toml")], "--out"),
+                       (["model", "init", str(logs["null_a"]), "--out", str(out), "--mass-kg", "-1"], "--mass-kg"),
+                       (["model", "init", str(logs["null_a"]), "--out", str(out), "--bench", "nope.csv"], "--bench")):
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("error:") and what in err[0], err
+        assert not out.exists()
