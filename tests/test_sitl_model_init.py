@@ -26,7 +26,7 @@ FRAME_IXX, FRAME_IYY = 0.0142014, 0.0137221       # thesis_f450.json moment_iner
 
 @pytest.fixture(scope="module")
 def logs():
-    return logset.logset(["null_a", "null_b", "wind", "weak_motor"])
+    return logset.logset(["null_a", "null_b", "wind", "weak_motor", "vibration"])
 
 
 @pytest.fixture(scope="module")
@@ -121,3 +121,18 @@ def test_cli_writes_the_model_and_bad_input_is_one_line_and_exit_2(logs, tmp_pat
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith("error:") and what in err[0], err
         assert not out.exists()
+
+
+def test_rotor_rate_vibration_is_found_at_the_esc_rpm_with_arduPilots_equal_axis_split(init, logs):
+    """ArduPilot's SITL adds the same sin(phase) to x, y and z per motor (AP_InertialSensor_SITL
+    generate_accel), at ESC RPM / 60 (~83 Hz here) while the init model's map says ~57 Hz."""
+    from quad_sitl.analysis.diagnose import diagnose
+    from quad_sitl.analysis.logdata import load_log
+
+    d = diagnose(load_log(logs["vibration"]), init["model"])
+    assert d["accepted"][:1] == ["vibration"], d["summary"]
+    r = d["ranking"][0]
+    assert r["rotor_hz_source"] == "ESC telemetry RPM"
+    assert 75.0 < r["rotor_hz"][0] < r["rotor_hz"][1] < 92.0
+    assert r["params"]["z_ratio"] == pytest.approx(1.0, abs=0.25)
+    assert min(r["error_drop_per_channel"][c] for c in ("acc_x", "acc_y", "acc_z")) > 0.15

@@ -12,7 +12,9 @@ vehicle" to quad_sitl's models. The flights differ only in SIM_ parameters:
     null_a, null_b  nothing injected (null_b: other doublet timing, other noise draws)
     wind            3 m/s steady wind from the north-east (SIM_WIND_T 1: no height scaling)
     weak_motor      motor 1 gives 80 % of its thrust (SIM_ENGINE_FAIL 0, SIM_ENGINE_MUL 0.8)
-    vibration       rotor-rate vibration (SIM_VIB_MOT_MAX 300 with SIM_ACC1_RND 3 m/s^2)
+    long            null_a's manoeuvres eight times (~10 minutes), made only when asked (benchmark)
+    vibration       rotor-rate vibration (SIM_VIB_MOT_MAX 130 Hz: ~83 Hz at hover, where quad_sitl
+                    models expect ~57 Hz; SIM_ACC1_RND 3 m/s^2 amplitude; ESC telemetry RPM follows it)
 
 Logs are cached under $QUAD_SITL_SITL_LOGS (default $TMPDIR/quad_sitl_sitl_logs), in a
 folder keyed by this file's content, so a changed flight plan makes new logs and tests reuse
@@ -50,7 +52,9 @@ FLIGHTS = {
     "null_b": {"seed": 2, "params": {}},
     "wind": {"seed": 3, "params": {"SIM_WIND_SPD": 3.0, "SIM_WIND_DIR": 45.0, "SIM_WIND_T": 1}},
     "weak_motor": {"seed": 4, "params": {"SIM_ENGINE_FAIL": 0, "SIM_ENGINE_MUL": 0.8}},
-    "vibration": {"seed": 5, "params": {"SIM_VIB_MOT_MAX": 300.0, "SIM_ACC1_RND": 3.0}},
+    "vibration": {"seed": 5, "params": {"SIM_VIB_MOT_MAX": 130.0, "SIM_ACC1_RND": 3.0}},
+    # the benchmark's 10-minute log (tools/bench_model_init.py): the manoeuvres eight times over
+    "long": {"seed": 6, "params": {}, "repeat": 8, "only_on_request": True},
 }
 
 
@@ -108,7 +112,9 @@ class Flight:
         w0 = time.monotonic()
         while not cond():
             self.pump(0.05)
-            if self.t_s - t0 > timeout_s or time.monotonic() - w0 > 4 * timeout_s / SPEEDUP + 30:
+            # sim time decides; the wall-clock guard only catches a stalled SITL (a loaded
+            # machine runs it well below --speedup)
+            if self.t_s - t0 > timeout_s or time.monotonic() - w0 > 20 * timeout_s + 60:
                 raise RuntimeError(f"SITL: timed out waiting for {what}; last texts {self.last.get('_text', [])[-5:]}")
 
     def set_param(self, name, value):
@@ -143,7 +149,21 @@ def _doublet(amp, half_s, t):
     return amp if t < half_s else -amp if t < 2 * half_s else 0.0
 
 
-def fly(fl: Flight, seed: int):
+def manoeuvres(fl: Flight, seed: int, hold):
+    """Hover, doublets on roll, pitch, yaw and climb rate, forward flight out and back (~75 s)."""
+    fl.wait(6.0, hold)                                               # hover
+    half = 0.4 + 0.1 * (seed % 3)                                    # the doublet timing per flight
+    for axis, amp in (("roll", 12.0), ("pitch", 12.0), ("roll", -8.0), ("pitch", -8.0)):
+        fl.wait(4 * half + 1.5, lambda t: fl.attitude(**{f"{axis}_deg": _doublet(amp, half, t)}))
+    for amp in (45.0, -45.0):                                        # yaw doublets
+        fl.wait(5.0, lambda t: fl.attitude(yaw_deg=fl.yaw0 + _doublet(amp, 1.0, t)))
+    for c in (0.9, 0.15):                                            # climb / sink doublets
+        fl.wait(5.0, lambda t: fl.attitude(climb=c if t < 1.5 else 1.0 - c if t < 3.0 else 0.5))
+    for sign in (1.0, -1.0):                                         # forward flight out and back
+        fl.wait(10.0, lambda t: fl.attitude(pitch_deg=-sign * (15.0 if t < 5.0 else -15.0 if t < 7.5 else 0.0)))
+
+
+def fly(fl: Flight, seed: int, repeat: int = 1):
     from pymavlink import mavutil
 
     fl.until(lambda: "GPS_RAW_INT" in fl.last and fl.last["GPS_RAW_INT"].fix_type >= 3, 60, "a GPS fix")
@@ -165,20 +185,12 @@ def fly(fl: Flight, seed: int):
     fl.wait(3.0)
     fl.yaw0 = math.degrees(fl.last["ATTITUDE"].yaw)
     hold = lambda t: fl.attitude()                                   # noqa: E731
-    fl.wait(6.0, hold)                                               # hover
-    half = 0.4 + 0.1 * (seed % 3)                                    # the doublet timing per flight
-    for axis, amp in (("roll", 12.0), ("pitch", 12.0), ("roll", -8.0), ("pitch", -8.0)):
-        fl.wait(4 * half + 1.5, lambda t: fl.attitude(**{f"{axis}_deg": _doublet(amp, half, t)}))
-    for amp in (45.0, -45.0):                                        # yaw doublets
-        fl.wait(5.0, lambda t: fl.attitude(yaw_deg=fl.yaw0 + _doublet(amp, 1.0, t)))
-    for c in (0.9, 0.15):                                            # climb / sink doublets
-        fl.wait(5.0, lambda t: fl.attitude(climb=c if t < 1.5 else 1.0 - c if t < 3.0 else 0.5))
-    for sign in (1.0, -1.0):                                         # forward flight out and back
-        fl.wait(10.0, lambda t: fl.attitude(pitch_deg=-sign * (15.0 if t < 5.0 else -15.0 if t < 7.5 else 0.0)))
+    for _ in range(repeat):
+        manoeuvres(fl, seed, hold)
     fl.wait(6.0, hold)
     fl.mode("LAND")
-    fl.until(lambda: not (fl.last["HEARTBEAT"].base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED),
-             40, "landing and disarm")
+    fl.until(lambda: not (fl.last["HEARTBEAT"].base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+             or "Disarming motors" in fl.last.get("_text", []), 90, "landing and disarm")
     fl.wait(1.0)
 
 
@@ -207,7 +219,7 @@ def make(name: str, out: Path) -> Path:
             conn.wait_heartbeat(timeout=30)
             conn.mav.request_data_stream_send(conn.target_system, conn.target_component,
                                               mavutil.mavlink.MAV_DATA_STREAM_ALL, 20, 1)
-            fly(Flight(conn), spec["seed"])
+            fly(Flight(conn), spec["seed"], spec.get("repeat", 1))
             conn.close()
         finally:
             proc.terminate()
@@ -229,7 +241,7 @@ def make(name: str, out: Path) -> Path:
 def logset(names=None) -> dict[str, Path]:
     """{flight name: log path}, making the flights not cached yet."""
     out = {}
-    for name in names or FLIGHTS:
+    for name in names or [n for n in FLIGHTS if not FLIGHTS[n].get("only_on_request")]:
         p = log_path(name)
         if not p.exists():
             make(name, p)
@@ -242,7 +254,7 @@ def main(argv=None) -> int:
     if why:
         print(f"error: {why}", file=sys.stderr)
         return 2
-    names = (argv if argv is not None else sys.argv[1:]) or list(FLIGHTS)
+    names = (argv if argv is not None else sys.argv[1:]) or [n for n in FLIGHTS if not FLIGHTS[n].get("only_on_request")]
     bad = [n for n in names if n not in FLIGHTS]
     if bad:
         print(f"error: unknown flight {bad[0]!r}; expected one of {', '.join(FLIGHTS)}", file=sys.stderr)

@@ -35,7 +35,7 @@ EXPECT = {
     "wind": ("SIM_WIND_SPD 3 m/s from 45 deg, SIM_WIND_T 1", "wind", ("acc_x", "acc_y")),
     "weak_motor": ("SIM_ENGINE_FAIL 0 (motor 1), SIM_ENGINE_MUL 0.8", "motor_mismatch",
                    ("gyr_dot_x", "gyr_dot_y", "gyr_dot_z")),
-    "vibration": ("SIM_VIB_MOT_MAX 300, SIM_ACC1_RND 3 m/s^2", "vibration", ("acc_x", "acc_y", "acc_z")),
+    "vibration": ("SIM_VIB_MOT_MAX 130, SIM_ACC1_RND 3 m/s^2", "vibration", ("acc_x", "acc_y", "acc_z")),
 }
 
 

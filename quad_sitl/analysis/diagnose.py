@@ -34,7 +34,9 @@ import math
 import numpy as np
 
 from quad_sitl.analysis.fit import F_SCALE, SPEC, fit_in, public
-from quad_sitl.analysis.fit_data import FAST, K_FOLDS, FitData, airborne, unexplained as _unexplained
+from quad_sitl.analysis.fit_data import FAST, K_FOLDS, FitData, airborne, biases as _biases
+from quad_sitl.analysis.fit_data import unexplained as _unexplained
+from quad_sitl.analysis.logdata import esc_rpm
 from quad_sitl.analysis.model import Model, load_model, omega_cmd_array
 from quad_sitl.errors import InputError
 from quad_sitl.sim.effects import REGISTRY
@@ -89,7 +91,7 @@ def _probe_vibration(model: Model, omega_ref: float) -> np.ndarray:
     out, dt = np.zeros((4, 6)), 2.0 * math.pi / omega_ref / 64.0     # 64 samples per revolution
     for i in range(4):
         eff = REGISTRY["vibration"](rng=random.Random(i), accel_amp_m_s2=1.0, gyro_amp_rad_s=1.0,
-                                    omega_ref_rad_s=omega_ref)
+                                    omega_ref_rad_s=omega_ref, z_ratio=1.0)
         s.omega_rad_s = [omega_ref if j == i else 0.0 for j in range(4)]
         acc = np.zeros((256, 6))
         for k in range(256):
@@ -111,12 +113,49 @@ def _filter_gain2(rate_hz: float, cutoff_hz: float, f: np.ndarray) -> np.ndarray
     return np.abs(np.exp(-2j * np.pi * np.outer(f, k) / rate_hz) @ h) ** 2
 
 
+VIB_SCALES = np.arange(0.5, 3.0001, 0.02)   # rotor-speed scales searched (true / model 1P)
+VIB_SCALE_GAIN = 2.0    # a scale other than 1 must lift the band/flank ratio this much over scale 1
+
+
+def _band_scale(sig, starts, n_win, fs, f_rot, gain, freqs, t_lin, win) -> float:
+    """The scale k of the model's rotor frequencies whose 1P band stands out most over its
+    flanks in the whitened IMU spectrum (median over the steady windows); 1.0 unless k beats
+    scale 1 by VIB_SCALE_GAIN. Bands must stay below 0.95 Nyquist."""
+    ratios = np.full((len(starts), len(VIB_SCALES)), np.nan)
+    df = freqs[1]
+    for w, i in enumerate(starts):
+        x = sig[i:i + n_win]
+        x = x - x.mean(0) - t_lin * (t_lin * x).sum(0) / (t_lin ** 2).sum()
+        white = np.abs(np.fft.rfft(x * win[:, None], axis=0)) ** 2 / gain
+        white = (white / np.maximum(np.median(white[freqs > 5.0], 0), 1e-300)).sum(1)
+        fm = f_rot[i:i + n_win].mean(0)
+        for j, k in enumerate(VIB_SCALES):
+            lo_f, hi_f, fb = 0.93 * k * fm.min() - 2 * df, 1.07 * k * fm.max() + 2 * df, k * float(fm.mean())
+            if 1.6 * fb > 0.95 * fs / 2:
+                break
+            band = (freqs >= lo_f) & (freqs <= hi_f)
+            flank = ((freqs >= 0.55 * fb) & (freqs <= 0.75 * fb)) | ((freqs >= 1.35 * fb) & (freqs <= 1.6 * fb))
+            if band.any() and flank.any():
+                ratios[w, j] = white[band].mean() / max(white[flank].mean(), 1e-300)
+    cols = ~np.all(np.isnan(ratios), axis=0)
+    if not cols.any():
+        return 1.0
+    score = np.full(len(VIB_SCALES), np.nan)
+    score[cols] = np.nanmedian(ratios[:, cols], axis=0)
+    one = int(np.argmin(np.abs(VIB_SCALES - 1.0)))
+    best = int(np.nanargmax(score))
+    if best == one or not score[best] > VIB_SCALE_GAIN * (score[one] if np.isfinite(score[one]) else 0.0):
+        return 1.0
+    return float(VIB_SCALES[best])
+
+
 def fit_vibration(ld, model: Model, start: dict | None = None) -> dict:
     """Vibration amplitudes from the 1P band power of the IMU, window by window.
 
     Per 3 s window (accelerometer: the model's residual; gyro: as logged): the band power
-    around the rotors' 1P frequencies (omega_i / 2 pi, from RCOU through the model's ESC
-    map) minus the noise floor from the flanks; the template is the vibration hook's own
+    around the rotors' 1P frequencies (ESC telemetry RPM where the log has it, else omega_i /
+    2 pi from RCOU through the model's ESC map, scaled by a band search when the line sits
+    elsewhere: other props turn at other speeds) minus the noise floor from the flanks; the template is the vibration hook's own
     output per rotor (probed) times (omega/omega_ref)^4 and the INS filter gain. Least squares over windows gives A^2 (accel) and G^2 (gyro);
     delta BIC and held-out error drop (K window folds) are on the band-power excess.
     """
@@ -124,15 +163,22 @@ def fit_vibration(ld, model: Model, start: dict | None = None) -> dict:
     omega_ref = values["omega_ref_rad_s"]
     fs = ld.rate_hz
     zero = {c: 0.0 for c in CHANNELS}
-    base = {"effect": "vibration", "params": {"accel_amp_m_s2": 0.0, "gyro_amp_rad_s": 0.0},
-            "stderr": {"accel_amp_m_s2": math.inf, "gyro_amp_rad_s": math.inf},
-            "units": {"accel_amp_m_s2": "m/s^2", "gyro_amp_rad_s": "rad/s"}, "fixed": {"omega_ref_rad_s": omega_ref},
+    base = {"effect": "vibration", "params": {"accel_amp_m_s2": 0.0, "gyro_amp_rad_s": 0.0,
+                                              "z_ratio": float(values["z_ratio"])},
+            "stderr": {"accel_amp_m_s2": math.inf, "gyro_amp_rad_s": math.inf, "z_ratio": math.inf},
+            "units": {"accel_amp_m_s2": "m/s^2", "gyro_amp_rad_s": "rad/s", "z_ratio": "-"},
+            "fixed": {"omega_ref_rad_s": omega_ref},
             "correlation": {}, "delta_bic": 0.0, "log_lr": 0.0, "explained": 0.0, "explained_per_channel": zero,
             "error_drop": 0.0, "error_drop_raw": 0.0, "error_drop_per_channel": zero, "pinned": [],
             "rate_hz": fs, "_signature": None, "spectral": True,
             "_all_params": dict(values, accel_amp_m_s2=0.0, gyro_amp_rad_s=0.0)}
     omega = omega_cmd_array(model.vehicle, ld.pwm)
     f_rot = omega / (2.0 * math.pi)
+    esc = esc_rpm(ld)
+    base["rotor_hz_source"] = "the model's ESC map"
+    if esc is not None:       # the real rotor speeds: the 1P lines sit there, whatever the model says
+        f_rot = np.maximum(esc, 0.0) / 60.0
+        base["rotor_hz_source"] = "ESC telemetry RPM"
     air = airborne(ld)
     n_win = int(round(VIB_WINDOW_S * fs))
     ok = air & (f_rot.min(axis=1) > 5.0)
@@ -161,6 +207,12 @@ def fit_vibration(ld, model: Model, start: dict | None = None) -> dict:
     gain = np.column_stack([_filter_gain2(fs, ca, freqs)] * 3 + [_filter_gain2(fs, cg, freqs)] * 3)
     gain = np.maximum(gain, 1e-12)
     t_lin = np.linspace(-1.0, 1.0, n_win)[:, None]
+    if esc is None:   # the model's rotor speed may be off (other props): search a band of scales
+        k = _band_scale(sig, starts, n_win, fs, f_rot, gain, freqs, t_lin, win)
+        if k != 1.0:
+            f_rot = f_rot * k
+            base["rotor_hz_source"] = f"the model's ESC map x {k:.2f} (the 1P line found by a band search)"
+        base["rotor_hz_scale"] = k
     exc, tmpl, floor, hf, fbar, near = [], [], [], [], [], []
     for i in starts:
         x = sig[i:i + n_win]
@@ -192,21 +244,35 @@ def fit_vibration(ld, model: Model, start: dict | None = None) -> dict:
         near.append(np.min(np.abs(pk - fm)) <= max(2.0 * df, 0.03 * fb))
     exc, tmpl, floor, hf = (np.array(a) for a in (exc, tmpl, floor, hf))
     e, g = exc / floor, tmpl / floor
-    groups = ((slice(0, 3), "accel_amp_m_s2"), (slice(3, 6), "gyro_amp_rad_s"))
+    # the axis split is fitted: in-plane (acc x, y) and vertical (acc z) band powers apart,
+    # z_ratio^2 = theta_z / theta_xy; the gyro's yaw part then takes the same ratio
     folds = np.array_split(np.arange(len(starts)), K_FOLDS)
     params, std, lr, h0, h1 = {}, {}, 0.0, np.zeros(6), np.zeros(6)
-    theta = np.zeros(6)
+    theta, theta_se = np.zeros(6), np.zeros(6)
     n_obs = e.size
-    for sl, pname in groups:
+    zr_hi = next(p.hi for p in REGISTRY["vibration"].params if p.name == "z_ratio")
+
+    def lsq(sl):
         ee, gg = e[:, sl], g[:, sl]
         th = max(float(np.sum(ee * gg) / max(np.sum(gg * gg), 1e-300)), 0.0)
-        rss0, rss1 = float(np.sum(ee ** 2)), float(np.sum((ee - th * gg) ** 2))
-        s2 = rss1 / max(ee.size - 1, 1)
-        sd = math.sqrt(s2 / max(np.sum(gg * gg), 1e-300))
-        params[pname] = math.sqrt(th)
-        std[pname] = sd / (2.0 * max(math.sqrt(th), 1e-12)) if th > 0 else math.sqrt(sd)
-        lr += ee.size * math.log(max(rss0, 1e-300) / max(rss1, 1e-300))
-        theta[sl] = th
+        rss1 = float(np.sum((ee - th * gg) ** 2))
+        return th, math.sqrt(rss1 / max(ee.size - 1, 1) / max(np.sum(gg * gg), 1e-300))
+
+    (t_xy, s_xy), (t_z, s_z) = lsq(slice(0, 2)), lsq(slice(2, 3))
+    zr = min(math.sqrt(t_z / t_xy), zr_hi) if t_xy > 0 else (zr_hi if t_z > 0 else float(values["z_ratio"]))
+    amp2 = t_xy if zr < zr_hi else t_z / zr_hi ** 2        # all along z: the in-plane part at the bound
+    theta[0:2], theta[2] = amp2, amp2 * zr * zr
+    g[:, 5] *= zr * zr
+    tmpl[:, 5] *= zr * zr
+    theta[3:6], s_g = lsq(slice(3, 6))
+    params = {"accel_amp_m_s2": math.sqrt(amp2), "gyro_amp_rad_s": math.sqrt(theta[3]), "z_ratio": zr}
+    half = lambda th, sd: sd / (2.0 * math.sqrt(th)) if th > 0 else math.sqrt(sd)   # noqa: E731
+    std = {"accel_amp_m_s2": half(amp2, s_xy), "gyro_amp_rad_s": half(theta[3], s_g),
+           "z_ratio": zr / 2.0 * math.hypot(s_z / t_z, s_xy / t_xy) if t_z > 0 and t_xy > 0 else math.inf}
+    for sl in (slice(0, 2), slice(2, 3), slice(3, 6)):
+        ee, gg = e[:, sl], g[:, sl]
+        lr += ee.size * math.log(max(float(np.sum(ee ** 2)), 1e-300)
+                                 / max(float(np.sum((ee - theta[sl.start] * gg) ** 2)), 1e-300))
         for fold in folds:
             tr = np.setdiff1d(np.arange(len(starts)), fold)
             tk = max(float(np.sum(ee[tr] * gg[tr]) / max(np.sum(gg[tr] ** 2), 1e-300)), 0.0)
@@ -220,7 +286,7 @@ def fit_vibration(ld, model: Model, start: dict | None = None) -> dict:
     names6 = list(CHANNELS[:3]) + ["gyr_x", "gyr_y", "gyr_z"]
     drop_c = 1.0 - np.sqrt(h1 / np.maximum(h0, 1e-300))
     base.update({
-        "params": params, "stderr": std, "delta_bic": lr - 2.0 * math.log(n_obs), "log_lr": lr,
+        "params": params, "stderr": std, "delta_bic": lr - 3.0 * math.log(n_obs), "log_lr": lr,
         "explained": float(min(np.sum(theta * tmpl / floor) / max(np.sum(hf / floor), 1e-300), 1.0)),
         "explained_per_channel": dict(zip(names6, map(float, explained_c))),
         "error_drop": float(np.clip(1.0 - math.sqrt(h1.sum() / max(h0.sum(), 1e-300)), 0.0, 1.0)),
@@ -374,7 +440,9 @@ def diagnose(log, model=None, progress: bool = False, candidates=None, max_accep
     done = {a["effect"] for a in accepted}
     pairs = {k: v for k, v in pairs.items() if not k <= done}
     # what is left, on the grid that represents the final model best (a motor lag: 100 Hz)
-    unexplained = _unexplained(data.grid(FAST[0]) if any(n in FAST for n in current.effects) else data.low)
+    final_grid = data.grid(FAST[0]) if any(n in FAST for n in current.effects) else data.low
+    unexplained = _unexplained(final_grid)
+    bias = _biases(final_grid)
     ranking = []
     rest = sorted((latest[n] for n in names if n not in done), key=lambda r: -_score(r))
     for r in accepted + rest:
@@ -397,9 +465,12 @@ def diagnose(log, model=None, progress: bool = False, candidates=None, max_accep
             for a in accepted) + (f"; structure remains: {left}" if left else "")
     else:
         summary = NO_EFFECT + (f" in the library, but structure remains: {left}" if left else "")
+    if bias:
+        summary += "; constant biases: " + ", ".join(
+            f"{b['channel']} {b['bias']:+.3g} {b['units']} ({b['meaning']})" for b in bias)
     return {"log": ld.path, "model": model.path, "ranking": ranking,
             "not_separable": [p["effects"] for p in pairs.values()],
-            "not_separable_detail": list(pairs.values()), "unexplained": unexplained,
+            "not_separable_detail": list(pairs.values()), "unexplained": unexplained, "biases": bias,
             "accepted": [a["effect"] for a in accepted], "summary": summary, "skipped": skipped,
             "warnings": warnings, "rules": {"delta_bic_gt": ACCEPT_DBIC, "error_drop_gt": ACCEPT_DROP,
                                             "not_pinned": True, "folds": K_FOLDS, "soft_l1_f_scale": F_SCALE}}

@@ -65,7 +65,7 @@ SPEC: dict[str, dict] = {
              "fixed": {"turb_m_s": 0.0, "gust_m_s": 0.0},
              "starts": [{"direction_deg": d} for d in (0.0, 90.0, 180.0, 270.0)],
              "needs_any": ("rotor_drag", "parasitic_drag")},
-    "vibration": {"free": ("accel_amp_m_s2", "gyro_amp_rad_s")},
+    "vibration": {"free": ("accel_amp_m_s2", "gyro_amp_rad_s", "z_ratio")},
     "thrust_scale": {"free": ("scale",)},
     "torque_scale": {"free": ("scale",)},
 }

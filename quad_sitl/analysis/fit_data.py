@@ -179,6 +179,38 @@ class FitData:
             g.rebase(model)
 
 
+# --- constant biases ------------------------------------------------------------------------------
+BIAS_SIGMAS = 5.0                  # a mean this many standard errors from zero (correlated samples)
+BIAS_MIN = {"acc": 0.05, "gyr": 0.05}   # m/s^2 and rad/s^2: smaller ones are not worth naming
+
+
+def biases(grid) -> list[dict]:
+    """Channels whose residual has a constant mean the model does not predict (the structure
+    search below removes means, so it would never see them): value, standard error (with
+    the residual's correlation time) and what it would be -- an accelerometer offset or a
+    tilted IMU (acc_x/acc_y: asin(b / g)), or a constant moment."""
+    r = grid.r0
+    n = len(r)
+    tau = tau_samples(r - r.mean(0))
+    out = []
+    for c, ch in enumerate(CHANNELS):
+        m = float(r[:, c].mean())
+        se = float(r[:, c].std() * math.sqrt(tau[c] / max(n, 1)))
+        if abs(m) < BIAS_MIN[ch[:3]] or abs(m) < BIAS_SIGMAS * se:
+            continue
+        if ch in ("acc_x", "acc_y"):
+            deg = math.degrees(math.asin(max(-1.0, min(1.0, m / 9.80665))))
+            what = f"an accelerometer offset, or the IMU mounted {abs(deg):.1f} deg off level " \
+                   f"({'pitch' if ch == 'acc_x' else 'roll'} trim)"
+        elif ch == "acc_z":
+            what = "an accelerometer offset or scale error, or a thrust/mass error the model's hover does not fit"
+        else:
+            what = "a constant moment: CG offset, a tilted motor or a trim the model lacks"
+        out.append({"channel": ch, "bias": m, "stderr": se, "units": "m/s^2" if ch.startswith("acc") else "rad/s^2",
+                    "meaning": what})
+    return out
+
+
 # --- what a residual correlates with ------------------------------------------------------------
 UNEXPLAINED_R = 0.3
 POOR_FIT = 0.3

@@ -33,7 +33,7 @@ from quad_sitl.errors import InputError
 # What we read (never SIM/SIM2/SIMX): message -> instance column to keep at 0, or None.
 STANDARD = {"IMU": "I", "ATT": None, "RATE": None, "RCOU": None, "RCIN": None, "BARO": "I",
             "GPS": "I", "BAT": "Inst", "XKF1": "C", "NKF1": None, "POS": None, "CTUN": None,
-            "RFND": "Instance", "ESC": "Instance", "MOTB": None, "VIBE": "IMU", "PIDR": None,
+            "RFND": "Instance", "ESC": None, "MOTB": None, "VIBE": "IMU", "PIDR": None,
             "PIDP": None, "PIDY": None, "PIDA": None, "MODE": None, "EV": None, "ARM": None}
 # What each comparison level needs, and what it works without (with a warning).
 LEVEL_NEEDS = {"accel": ("IMU", "RCOU", "ATT"), "kstep": ("IMU", "RCOU", "ATT"),
@@ -389,6 +389,22 @@ class LogData:
                 "t0_s": float(self.t_s[0]), "t1_s": float(self.t_s[-1]), "rates": self.rates,
                 "messages_present": list(self.messages_present), "truncated_at": self.truncated_at,
                 "height_source": self.height_source, "state_source": self.state_source}
+
+
+def esc_rpm(ld) -> np.ndarray | None:
+    """(N, 4) ESC telemetry RPM per motor on the grid (ESC records, all four instances), or
+    None when the log has no ESC telemetry with turning motors in flight."""
+    if not ld.has("ESC") or "RPM" not in ld.raw["ESC"] or "Instance" not in ld.raw["ESC"]:
+        return None
+    esc = ld.raw["ESC"]
+    cols = []
+    for i in range(4):
+        sel = esc["Instance"] == i
+        if sel.sum() < 2:
+            return None
+        cols.append(np.interp(ld.t_s, esc["t_s"][sel], esc["RPM"][sel]))
+    rpm = np.column_stack(cols)
+    return rpm if np.mean(rpm.min(axis=1) > 100.0) > 0.2 else None
 
 
 def rotation_matrices(roll, pitch, yaw) -> np.ndarray:

@@ -139,6 +139,9 @@ def print_diagnose(out: dict) -> None:
         for u in out["unexplained"]:
             con.print(f"  {u['channel']} correlates with {u['correlates_with']} (r = {u['r']:+.2f}, "
                       f"RMS {u['rms']:.3g})")
+    for b in out.get("biases", []):
+        con.print(f"constant bias: {b['channel']} {b['bias']:+.3g} ± {b['stderr']:.2g} {b['units']} "
+                  f"({escape(b['meaning'])})")
     for name, why in out.get("skipped", {}).items():
         con.print(f"[dim]skipped {name}: {escape(why)}[/dim]")
     for w in out["warnings"]:

@@ -7,10 +7,11 @@ the dynamics. Each rotor's imbalance is a force turning with the prop at 1P
 
     acc_x += A sum a_i cos(phi_i)
     acc_y += A sum -spin_dir_i a_i sin(phi_i)        (CCW seen from above turns x -> -y in FRD)
-    acc_z += Z A sum a_i sin(phi_i)                   (smaller vertical 1P part)
+    acc_z += Z A sum a_i sin(phi_i)                   (the vertical 1P part, Z = z_ratio)
     gyro  += G sum a_i (u_y sin(phi_i), -u_x sin(phi_i), Z (u_x f_y - u_y f_x))
 
-A = accel_amp_m_s2, G = gyro_amp_rad_s (per rotor at omega_ref), Z = Z_RATIO = 0.3,
+A = accel_amp_m_s2, G = gyro_amp_rad_s (per rotor at omega_ref), Z = z_ratio (0.3 by default:
+a prop imbalance shakes mostly in the rotor plane; a hard or tilted mount can shake along z),
 (u_x, u_y) the unit vector to rotor i, (f_x, f_y) its unit in-plane force. The phases
 phi_i integrate omega_i over the snapshot time s.t_s and start at random values from
 ``self.rng`` (random.Random(0) if None): a seed gives the same signal.
@@ -39,13 +40,12 @@ class Vibration(Effect):
         EffectParam("accel_amp_m_s2", "m/s^2", 3.0, 0.0, 100.0, "1P accelerometer amplitude per rotor at omega_ref"),
         EffectParam("gyro_amp_rad_s", "rad/s", 0.05, 0.0, 5.0, "1P gyro amplitude per rotor at omega_ref"),
         EffectParam("omega_ref_rad_s", "rad/s", 330.0, 50.0, 3000.0, "rotor speed at which the amplitudes hold"),
+        EffectParam("z_ratio", "-", 0.3, 0.0, 10.0, "vertical (and yaw) 1P amplitude per unit in-plane amplitude"),
     )
     channels = ("acc_x", "acc_y", "acc_z")
     excited_by = "any flight with spinning rotors; seen in the IMU spectrum at 1P = omega/2pi, not in the low-pass"
     confused_with = ("structural resonance", "IMU sensor noise")
-    doc = "sensor-only: acc += A (omega_i/omega_ref)^2 (cos phi_i, -s_i sin phi_i, 0.3 sin phi_i), phi_i = int omega_i dt"
-
-    Z_RATIO = 0.3
+    doc = "sensor-only: acc += A (omega_i/omega_ref)^2 (cos phi_i, -s_i sin phi_i, Z sin phi_i), phi_i = int omega_i dt"
 
     def reset(self):
         if self.rng is None:
@@ -85,7 +85,7 @@ class Vibration(Effect):
             gx += ry * sn
             gy -= rx * sn
             gz += rx * fy - ry * c
-        amp, gamp, zr = self.accel_amp_m_s2, self.gyro_amp_rad_s, self.Z_RATIO
+        amp, gamp, zr = self.accel_amp_m_s2, self.gyro_amp_rad_s, self.z_ratio
         acc[0] = acc[0] + amp * ax
         acc[1] = acc[1] + amp * ay
         acc[2] = acc[2] + amp * zr * az
