@@ -16,9 +16,10 @@ vehicle" to quad_sitl's models. The flights differ only in SIM_ parameters:
     vibration       rotor-rate vibration (SIM_VIB_MOT_MAX 130 Hz: ~83 Hz at hover, where quad_sitl
                     models expect ~57 Hz; SIM_ACC1_RND 3 m/s^2 amplitude; ESC telemetry RPM follows it)
 
-Logs are cached under $QUAD_SITL_SITL_LOGS (default $TMPDIR/quad_sitl_sitl_logs), in a
-folder keyed by this file's content, so a changed flight plan makes new logs and tests reuse
-them otherwise. Nothing is written into the repository.
+Logs are cached under $QUAD_SITL_SITL_LOGS (default $TMPDIR/quad_sitl_sitl_logs), each
+named by a key of what makes it (params, its spec, the flight plan's code), so a changed
+flight makes a new log and tests reuse them otherwise. A log whose logger dropped IMU
+records (a loaded machine) is flown again. Nothing is written into the repository.
 """
 
 from __future__ import annotations
@@ -68,13 +69,36 @@ def available() -> str | None:
 
 
 def cache_dir() -> Path:
-    key = hashlib.sha256(Path(__file__).read_bytes()).hexdigest()[:12]
-    root = Path(os.environ.get("QUAD_SITL_SITL_LOGS") or Path(tempfile.gettempdir()) / "quad_sitl_sitl_logs")
-    return root / key
+    return Path(os.environ.get("QUAD_SITL_SITL_LOGS") or Path(tempfile.gettempdir()) / "quad_sitl_sitl_logs")
+
+
+def flight_key(name: str) -> str:
+    """What makes a flight: the common params, its own spec, the flight plan's code."""
+    import json
+
+    src = Path(__file__).read_text()
+    plan = src[src.index("# --- the flight"):src.index("def make(")]
+    text = json.dumps([COMMON, FLIGHTS[name], SPEEDUP, HOME], sort_keys=True) + plan
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
 def log_path(name: str) -> Path:
-    return cache_dir() / f"{name}.bin"
+    return cache_dir() / f"{name}-{flight_key(name)}.bin"
+
+
+MAX_DROP_SHARE = 0.002   # IMU intervals longer than 1.5 samples: the logger dropped records
+TRIES = 3
+
+
+def drop_share(path: Path) -> float:
+    """Share of the 400 Hz IMU intervals that are gaps (DataFlash drops on a loaded machine)."""
+    import numpy as np
+
+    from quad_sitl.analysis.logdata import load_log
+
+    t = load_log(path).raw["IMU"]["t_s"]
+    d = np.diff(t)
+    return float(np.mean(d > 1.5 * np.median(d))) if len(d) else 1.0
 
 
 # --- the flight ---------------------------------------------------------------------------------
@@ -239,12 +263,21 @@ def make(name: str, out: Path) -> Path:
 
 
 def logset(names=None) -> dict[str, Path]:
-    """{flight name: log path}, making the flights not cached yet."""
+    """{flight name: log path}, making the flights not cached yet. A log whose logger dropped
+    IMU records (a loaded machine) is flown again, up to TRIES times."""
     out = {}
     for name in names or [n for n in FLIGHTS if not FLIGHTS[n].get("only_on_request")]:
         p = log_path(name)
+        for _ in range(TRIES if not p.exists() else 0):
+            tmp = make(name, p.with_suffix(".try.bin"))
+            share = drop_share(tmp)
+            if share <= MAX_DROP_SHARE:
+                os.replace(tmp, p)
+                break
+            print(f"{name}: the SITL logger dropped {100 * share:.1f} % of the IMU records; flying again",
+                  file=sys.stderr)
         if not p.exists():
-            make(name, p)
+            raise RuntimeError(f"SITL flight {name}: the logger kept dropping records (machine too loaded)")
         out[name] = p
     return out
 

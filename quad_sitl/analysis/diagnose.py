@@ -36,7 +36,7 @@ import numpy as np
 from quad_sitl.analysis.fit import F_SCALE, SPEC, fit_in, public
 from quad_sitl.analysis.fit_data import FAST, K_FOLDS, FitData, airborne, biases as _biases
 from quad_sitl.analysis.fit_data import unexplained as _unexplained
-from quad_sitl.analysis.logdata import esc_rpm
+from quad_sitl.analysis.logdata import esc_rpm, imu_gaps
 from quad_sitl.analysis.model import Model, load_model, omega_cmd_array
 from quad_sitl.errors import InputError
 from quad_sitl.sim.effects import REGISTRY
@@ -181,7 +181,7 @@ def fit_vibration(ld, model: Model, start: dict | None = None) -> dict:
         base["rotor_hz_source"] = "ESC telemetry RPM"
     air = airborne(ld)
     n_win = int(round(VIB_WINDOW_S * fs))
-    ok = air & (f_rot.min(axis=1) > 5.0)
+    ok = air & (f_rot.min(axis=1) > 5.0) & ~imu_gaps(ld)     # no window across a logger drop
     fmax = float(np.percentile(f_rot[ok].max(axis=1), 95)) if ok.any() else 0.0
     if not ok.any() or fs < 2.6 * fmax or n_win < 32:
         base["not_testable"] = (f"the IMU is logged at {fs:g} Hz: the rotor frequency (~{fmax:.0f} Hz) "

@@ -407,6 +407,17 @@ def esc_rpm(ld) -> np.ndarray | None:
     return rpm if np.mean(rpm.min(axis=1) > 100.0) > 0.2 else None
 
 
+def imu_gaps(ld) -> np.ndarray:
+    """(N,) True where the grid sample lies in a gap of the logged IMU (no IMU record within
+    1.5 grid steps: the logger dropped records, DSF.Dp): spectra must not span these."""
+    if not ld.has("IMU"):
+        return np.ones(len(ld), bool)
+    t = ld.raw["IMU"]["t_s"]
+    i = np.clip(np.searchsorted(t, ld.t_s), 1, len(t) - 1)
+    near = np.minimum(np.abs(t[i] - ld.t_s), np.abs(ld.t_s - t[i - 1]))
+    return near > 1.5 * ld.dt_s
+
+
 def rotation_matrices(roll, pitch, yaw) -> np.ndarray:
     """(N, 3, 3) body(FRD) -> NED rotations from ZYX Euler angles (rad), as ArduPilot."""
     cr, sr, cp, sp, cy, sy = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)
