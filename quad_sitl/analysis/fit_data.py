@@ -81,7 +81,8 @@ def resample(ld, rate_hz: float = FIT_HZ, lagged: bool = False):
 def _dilate(mask: np.ndarray, k: int) -> np.ndarray:
     if k <= 0 or not mask.any():
         return mask
-    return np.convolve(mask.astype(float), np.ones(2 * k + 1), mode="same") > 0
+    # "full" then the centred slice: right for masks shorter than the kernel too ("same" is not)
+    return np.convolve(mask.astype(float), np.ones(2 * k + 1), mode="full")[k:k + len(mask)] > 0
 
 
 def airborne(ld, model: Model | None = None) -> np.ndarray:

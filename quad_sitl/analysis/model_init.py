@@ -31,7 +31,7 @@ import math
 
 import numpy as np
 
-from quad_sitl.analysis.fit_data import FitData, tau_samples
+from quad_sitl.analysis.fit_data import FitData, airborne, tau_samples
 from quad_sitl.analysis.model import Model, model_toml
 from quad_sitl.errors import InputError
 from quad_sitl.sim.effects import REGISTRY
@@ -46,6 +46,7 @@ MANOEUVRE = {"thrust_coeff": "hover and climbs (acc_z)", "ixx_kgm2": "roll doubl
              "rotor_drag": "forward flight (acc_x, acc_y)", "parasitic_drag": "forward flight and climbs",
              "motor_lag": "roll/pitch/yaw doublets (angular acceleration phase)"}
 CELL_FULL_V = 4.2
+MIN_FLIGHT_S = 10.0
 INCH_M = 0.0254
 
 
@@ -225,6 +226,10 @@ def init_model(ld, mass_kg=None, prop_in=None, arm_m=None, bench=None, name=None
     from quad_sitl.analysis.fit import fit_on_grid
 
     ld.require("accel")
+    flown_s = float(airborne(ld).sum()) * ld.dt_s
+    if flown_s < MIN_FLIGHT_S:
+        raise InputError(ld.path, None, f"{flown_s:.1f} s of flight", f"a log with at least {MIN_FLIGHT_S:g} s of "
+                         "flight for model init (hover, doublets on roll/pitch/yaw/throttle, forward flight)")
     base = load_vehicle(None).copy()
     base.effects = {}
     base.name = name or "my_vehicle"
