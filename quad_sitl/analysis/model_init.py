@@ -256,7 +256,8 @@ def init_model(ld, mass_kg=None, prop_in=None, arm_m=None, bench=None, name=None
     model = _fit_inertia(data, model, book, has_bench)
     data.rebase(model)
     d = diagnose(ld, model, candidates=BASELINE_EFFECTS, max_accept=len(BASELINE_EFFECTS), progress=progress)
-    steps.append({"step": "baseline effects", "accepted": d["accepted"], "summary": d["summary"]})
+    steps.append({"step": "baseline effects", "accepted": d["accepted"], "summary": d["summary"],
+                  "not_found": {e["effect"]: e["reason"] for e in d["ranking"] if not e["accepted"]}})
     for entry in d["ranking"]:
         if not entry["accepted"]:
             continue

@@ -85,4 +85,6 @@ def print_init(r: dict) -> None:
                   f"{src['rms_us_at_matched_rcou']:.1f} us)")
     for s in r["steps"]:
         con.print(f"{s['step']}: {escape(s['summary'])}")
+        for name, why in s.get("not_found", {}).items():
+            con.print(f"  not in the model: {name} ({escape(why)})")
     con.print(f"wrote {escape(r['out'])}; next: quad-sitl model diagnose LOG2 --model {escape(r['out'])}")
