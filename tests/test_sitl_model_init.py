@@ -41,8 +41,8 @@ def test_motor_commands_rebuilt_from_rate_match_every_airborne_rcou_sample(logs)
     from quad_sitl.analysis.logdata import load_log
 
     ld = load_log(logs["null_a"])
-    info = ld.pwm_source
-    assert info["source"] == "RATE"
+    info = ld.pwm_info
+    assert info["source"] == "RATE+mixer", info
     logged = ld.raw["RCOU_LOGGED"]
     t = logged["t_s"]
     k = np.clip(np.searchsorted(ld.t_s, t), 0, len(ld) - 1)
@@ -50,8 +50,8 @@ def test_motor_commands_rebuilt_from_rate_match_every_airborne_rcou_sample(logs)
     assert airborne.sum() > 500
     err = np.max(np.abs(np.column_stack([logged[f"C{i}"] for i in range(1, 5)]) - ld.pwm[np.minimum(k + 1, len(ld) - 1)]), 1)
     assert np.mean(err[airborne] <= 20.0) > 0.98, np.percentile(err[airborne], [50, 90, 99])
-    assert info["rms_us_at_matched_rcou"] < 6.0
-    assert ld.rates["RCOU"] == pytest.approx(ld.rate_hz)
+    assert info["rebuild_rms_us"] < 6.0
+    assert ld.rates["RCOU"] == pytest.approx(ld.rates["RATE"], rel=0.01)
 
 
 def test_init_takes_params_fits_with_stderr_and_marks_the_rest_assumed(init, tmp_path):

@@ -302,7 +302,7 @@ def init_model(ld, mass_kg=None, prop_in=None, arm_m=None, bench=None, name=None
         v.sources[key] = book.v.sources.get(key, v.sources.get(key, ""))
     v.name, v.description, v.path = base.name, base.description, base.path
     return {"model": model, "values": list(book.rows.values()), "effect_sources": effects_src,
-            "steps": steps, "log": ld.path, "pwm_source": getattr(ld, "pwm_source", None),
+            "steps": steps, "log": ld.path, "pwm_source": ld.pwm_info,
             "rates": ld.rates}
 
 

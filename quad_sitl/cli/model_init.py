@@ -79,10 +79,11 @@ def print_init(r: dict) -> None:
         t.add_row(row["key"], _pm(row["value"], row["stderr"], row["units"]), row["how"], escape(row["source"]))
     con.print(t)
     src = r.get("pwm_source") or {}
-    if src.get("source") == "RATE":
-        con.print(f"motor commands rebuilt from RATE ({100 * src['share_rebuilt']:.0f} % of the samples; "
-                  f"{src['rcou_matched']}/{src['rcou_samples']} RCOU samples matched, RMS "
-                  f"{src['rms_us_at_matched_rcou']:.1f} us)")
+    if src.get("source") == "RATE+mixer":
+        con.print(f"motor commands rebuilt from RATE at {src['rate_hz']:g} Hz (RCOU at {src['logged_rate_hz']:g} Hz; "
+                  f"{src['rebuild_rms_us']:.1f} us RMS against {src['rebuild_checked']} RCOU records in flight)")
+    elif src.get("why"):
+        con.print(f"motor commands: {escape(src['why'])}")
     for s in r["steps"]:
         con.print(f"{s['step']}: {escape(s['summary'])}")
         for name, why in s.get("not_found", {}).items():

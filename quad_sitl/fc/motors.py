@@ -7,6 +7,14 @@ throttle filter -> battery compensation (lift_max) -> spool logic -> mixer
 (``output_armed_stabilizing``, sets the ``limit_*`` flags for the I-term anti-windup) ->
 thrust linearisation -> PWM list (motor order 1..4).
 
+Thrust linearisation and battery-voltage compensation (AP_Motors_Thrust_Linearization.cpp):
+each motor's thrust, as a fraction of the full-battery maximum, is taken to follow
+``T = (1 - a) u + a u^2`` with ``u = throttle * V/Vmax`` and ``a = MOT_THST_EXPO``, the throttle
+spanning MOT_SPIN_MIN..MOT_SPIN_MAX of the output range; V/Vmax is the battery voltage clamped to
+[MOT_BAT_VOLT_MIN (>= 0.6 MAX), MOT_BAT_VOLT_MAX], over MAX, low-passed at 0.5 Hz (``bat_volt_filt``),
+and ``lift_max = (V/Vmax)(1 - a) + a (V/Vmax)^2``. The formulas are motors_kernel's
+(``thrust_to_actuator``, ``actuator_to_thrust``, ``update_lift_max``), run by ``output``.
+
 Quad X (AP_MotorsMatrix setup_quad_matrix, MOTOR_FRAME_TYPE_X): MOT_1 +45 deg (front right,
 CCW), MOT_2 -135 (rear left, CCW), MOT_3 -45 (front left, CW), MOT_4 +135 (rear right, CW);
 roll factor cos(angle+90), pitch factor cos(angle), yaw +1 CCW / -1 CW, then normalised to
@@ -18,8 +26,6 @@ from __future__ import annotations
 import math
 
 from quad_sitl.fc import motors_kernel as K
-from quad_sitl.fc.mixer_quad import check_for_failed_motor_quad
-from quad_sitl.fc.thrust_linear import ThrustLinearization
 
 THST_HOVER_MIN = 0.125          # AP_MOTORS_THST_HOVER_MIN
 THST_HOVER_MAX = 0.6875         # AP_MOTORS_THST_HOVER_MAX
@@ -31,6 +37,36 @@ FRAMES = {
     "quad_x": ((45.0, 1.0, 1), (-135.0, 1.0, 3), (-45.0, -1.0, 4), (135.0, -1.0, 2)),
     "quad_plus": ((90.0, 1.0, 2), (-90.0, 1.0, 4), (0.0, -1.0, 1), (180.0, -1.0, 3)),
 }
+
+
+THROTTLE_RADIO_MIN, THROTTLE_RADIO_MAX = 1100.0, 1900.0   # AP_MotorsMulticopter's start values
+
+
+def check_mot_pwm_params(pwm_min: float, pwm_max: float) -> bool:
+    """AP_MotorsMulticopter::check_mot_pwm_params (4.x): MOT_PWM_MIN >= 1 and below MOT_PWM_MAX.
+    4.5.7 refuses to arm otherwise ("PreArm: Motors: Check MOT_PWM_MIN and MOT_PWM_MAX", seen on
+    the SITL binary with both at 0, which then outputs 0 us)."""
+    return pwm_min >= 1.0 and pwm_min < pwm_max
+
+
+def pwm_output_range(get) -> tuple[float, float]:
+    """The output range a log's ArduCopter used: get_pwm_output_min/max as 3.x has them.
+    MOT_PWM_MIN/MAX when both are > 0 and MAX > MIN, else the throttle input channel's
+    RCn_MIN/RCn_MAX (n = RCMAP_THROTTLE, from set_throttle_range, which keeps 1100/1900 if
+    RCn_MAX <= RCn_MIN). 4.x no longer flies with 0 (check_mot_pwm_params; it converts RC3's
+    range into MOT_PWM_MIN/MAX once at boot), so a log that flew with 0 is a 3.x log and used
+    RC3's range: its RCOU at ground idle is RC3_MIN + MOT_SPIN_ARM * range.
+    ``get(name, None)`` gives a parameter's value or None (a dict's get)."""
+    def num(name, default):
+        v = get(name, None)
+        return default if v is None else float(v)
+
+    lo, hi = num("MOT_PWM_MIN", 1000.0), num("MOT_PWM_MAX", 2000.0)
+    if lo > 0.0 and hi > 0.0 and hi > lo:
+        return lo, hi
+    ch = int(num("RCMAP_THROTTLE", 3.0))
+    rlo, rhi = num(f"RC{ch}_MIN", THROTTLE_RADIO_MIN), num(f"RC{ch}_MAX", THROTTLE_RADIO_MAX)
+    return (rlo, rhi) if rhi > rlo else (THROTTLE_RADIO_MIN, THROTTLE_RADIO_MAX)
 
 
 class SpoolState:
@@ -52,9 +88,9 @@ class MotorsMatrix:
     # The numeric state lives in ``_s`` (motors_kernel layout); the attributes the other FC
     # components read or write every tick are plain slots, mirrored from the kernel's result.
     __slots__ = ("params", "frame", "dt", "roll_factor", "pitch_factor", "yaw_factor", "test_order",
-                 "num_motors", "thr_lin", "_s", "_roll_in", "_pitch_in", "_yaw_in", "_throttle_in",
-                 "_throttle_avg_max", "_throttle_filter", "_throttle_filter_hz", "_throttle_out", "_armed",
-                 "interlock", "_spool_desired", "_spool_state", "_throttle_thrust_max", "thrust_balanced",
+                 "num_motors", "lift_max", "bat_volt_filt", "_s", "_roll_in", "_pitch_in", "_yaw_in", "_throttle_in",
+                 "_throttle_avg_max", "_throttle_filter", "_throttle_filter_hz", "_throttle_out", "armed",
+                 "interlock", "_spool_desired", "spool_state", "_throttle_thrust_max", "thrust_balanced",
                  "th_limit", "limit_roll_pitch", "limit_yaw", "limit_throttle_lower", "limit_throttle_upper",
                  "pwm", "_pver", "_hover_param", "_throttle_hover", "spin_arm", "pwm_min", "pwm_max",
                  "yaw_headroom", "spool_time", "spool_down_time", "safe_time", "safe_disarm", "slew_up_time",
@@ -73,7 +109,7 @@ class MotorsMatrix:
         self.test_order = [o for _, _, o in geo]
         self.num_motors = len(geo)
         assert self.num_motors == K.NUM_MOTORS, "the output kernel is written for quads"
-        self.thr_lin = ThrustLinearization()
+        self.lift_max = self.bat_volt_filt = 1.0     # (mirrored from the kernel state every output)
         s = self._s = K.new_state(K.SIZE)
         s[K.ROLL_F:K.ROLL_F + 4] = self.roll_factor
         s[K.PITCH_F:K.PITCH_F + 4] = self.pitch_factor
@@ -87,10 +123,10 @@ class MotorsMatrix:
         self._throttle_filter_hz = 0.0
         self._throttle_out = 0.0
         # state
-        self._armed = False
+        self.armed = False
         self.interlock = True
         self._spool_desired = _WANT_SD
-        self._spool_state = _SD
+        self.spool_state = _SD
         self._throttle_thrust_max = 0.0
         self.thrust_balanced = True
         self.th_limit = 1.0             # (copied into the kernel state by _refresh)
@@ -106,9 +142,6 @@ class MotorsMatrix:
         params = self.params
         self._pver = params.version
         p = lambda name: float(params.get(name))       # noqa: E731
-        tl = self.thr_lin
-        tl.configure(p("MOT_THST_EXPO"), p("MOT_SPIN_MIN"), p("MOT_SPIN_MAX"),
-                     p("MOT_BAT_VOLT_MAX"), p("MOT_BAT_VOLT_MIN"))
         self.spin_arm = p("MOT_SPIN_ARM")
         self.pwm_min, self.pwm_max = p("MOT_PWM_MIN"), p("MOT_PWM_MAX")
         self.yaw_headroom = p("MOT_YAW_HEADROOM") * 0.001
@@ -125,8 +158,9 @@ class MotorsMatrix:
             self._hover_param = hover
             self._throttle_hover = hover
         s = self._s
-        s[K.SPIN_ARM], s[K.SPIN_MIN], s[K.SPIN_MAX], s[K.EXPO] = self.spin_arm, tl.spin_min, tl.spin_max, tl.expo
-        s[K.VBAT_MAX], s[K.VBAT_MIN] = tl.batt_voltage_max, tl.batt_voltage_min
+        s[K.SPIN_ARM], s[K.SPIN_MIN], s[K.SPIN_MAX] = self.spin_arm, p("MOT_SPIN_MIN"), p("MOT_SPIN_MAX")
+        s[K.EXPO] = max(-1.0, min(1.0, p("MOT_THST_EXPO")))
+        s[K.VBAT_MAX], s[K.VBAT_MIN] = p("MOT_BAT_VOLT_MAX"), p("MOT_BAT_VOLT_MIN")
         s[K.PWM_MIN], s[K.PWM_MAX], s[K.YAW_HEADROOM] = self.pwm_min, self.pwm_max, self.yaw_headroom
         s[K.SPOOL_TIME], s[K.SPOOL_DN_TIME] = self.spool_time, self.spool_down_time
         s[K.SAFE_TIME], s[K.SAFE_DISARM] = self.safe_time, float(self.safe_disarm)
@@ -148,29 +182,30 @@ class MotorsMatrix:
     def set_throttle_avg_max(self, v: float) -> None:
         self._throttle_avg_max = 0.0 if v < 0.0 else 1.0 if v > 1.0 else v
 
+    def set_rpy(self, roll: float, pitch: float, yaw: float) -> None:
+        """The rate controllers' outputs (-1..1), the three at once."""
+        self._roll_in, self._pitch_in, self._yaw_in = roll, pitch, yaw
+
+    def set_throttle_inputs(self, throttle: float, avg_max: float, filt_cutoff_hz: float) -> None:
+        """The attitude controller's throttle, throttle_avg_max and filter cutoff, at once."""
+        self._throttle_in = throttle
+        self._throttle_avg_max = 0.0 if avg_max < 0.0 else 1.0 if avg_max > 1.0 else avg_max
+        self._throttle_filter_hz = filt_cutoff_hz
+
     def set_throttle_filter_cutoff(self, hz: float) -> None:
         self._throttle_filter_hz = hz
 
     def get_rpy(self):
         return self._roll_in, self._pitch_in, self._yaw_in
 
-    @property
-    def armed(self) -> bool:
-        return self._armed
-
-    @armed.setter
-    def armed(self, value: bool) -> None:
-        self._armed = bool(value)
-
     def set_desired_spool_state(self, state) -> None:
         if isinstance(state, str):
             state = DesiredSpoolState.NAMES.index(state.upper())
-        if self._armed or state == _WANT_SD:
+        if self.armed or state == _WANT_SD:
             self._spool_desired = int(state)
 
-    spool_state = property(lambda self: self._spool_state)
     desired_spool_state = property(lambda self: self._spool_desired)
-    spool_state_name = property(lambda self: SpoolState.NAMES[self._spool_state])
+    spool_state_name = property(lambda self: SpoolState.NAMES[self.spool_state])
 
     # --- outputs for the controllers and the logger -------------------------------------------
     def get_throttle(self) -> float:
@@ -192,14 +227,36 @@ class MotorsMatrix:
         return self._throttle_thrust_max
 
     def get_lift_max(self) -> float:
-        return self.thr_lin.lift_max
+        return self.lift_max
 
-    # MOTB: LiftMax, BatVolt (filtered battery voltage / MOT_BAT_VOLT_MAX, 1 with compensation off),
-    # ThLimit (``th_limit``), ThrAvMax, ThrOut (``throttle_out``), FailFlags
-    lift_max = property(lambda self: self.thr_lin.lift_max)
-    bat_volt_filt = property(lambda self: self.thr_lin.batt_voltage_filt)
+    def get_compensation_gain(self) -> float:
+        """1/lift_max: scales the mixer inputs so attitude gains hold as the battery sags."""
+        return K.compensation_gain(self.lift_max)
+
+    def thrust_to_actuator(self, thrust: float) -> float:
+        """Actuator (0..1 of the output range) for a thrust demand (0..1), at the current battery."""
+        return K.thrust_to_actuator(self._s, float(thrust))
+
+    def actuator_to_thrust(self, actuator: float) -> float:
+        return K.actuator_to_thrust(self._s, float(actuator))
+
+    # MOTB: LiftMax (``lift_max``), BatVolt (``bat_volt_filt``: filtered battery voltage /
+    # MOT_BAT_VOLT_MAX, 1 with compensation off), ThLimit (``th_limit``), ThrAvMax, ThrOut
+    # (``throttle_out``), FailFlags
     throttle_avg_max = property(lambda self: self._throttle_avg_max)
     throttle_out = property(lambda self: self._throttle_out)
+
+    def fill_telemetry(self, t) -> None:
+        """RATE outputs and throttle, CTUN hover throttle, MOTB."""
+        t.rate_out_x, t.rate_out_y, t.rate_out_z = self._roll_in, self._pitch_in, self._yaw_in
+        t.thr_out = self._throttle_filter
+        t.thr_hover = self.get_throttle_hover()
+        t.lift_max = self.lift_max
+        t.bat_volt_filt_v = self.bat_volt_filt
+        t.th_limit = self.th_limit
+        t.thr_av_max = self._throttle_avg_max
+        t.thr_out_motors = self._throttle_out
+        t.fail_flags = float(self.fail_flags)
 
     @property
     def fail_flags(self) -> int:
@@ -228,29 +285,49 @@ class MotorsMatrix:
         """One tick: returns the 4 motor PWM values (us), motor order 1..4."""
         if self.params.version != self._pver:
             self._refresh()
-        tl = self.thr_lin
-        (p0, p1, p2, p3, self._throttle_filter, self._throttle_out, self._throttle_thrust_max, self._spool_state,
+        (p0, p1, p2, p3, self._throttle_filter, self._throttle_out, self._throttle_thrust_max, self.spool_state,
          self._spool_desired, self.limit_roll_pitch, self.limit_yaw, self.limit_throttle_lower,
-         self.limit_throttle_upper, tl.lift_max, tl.batt_voltage_filt, self.thrust_balanced) = K.output_step(
-            self._s, self._armed, self.interlock, self._spool_desired, self._roll_in, self._pitch_in,
+         self.limit_throttle_upper, self.lift_max, self.bat_volt_filt, self.thrust_balanced) = K.output_step(
+            self._s, self.armed, self.interlock, self._spool_desired, self._roll_in, self._pitch_in,
             self._yaw_in, self._throttle_in, self._throttle_avg_max, self._throttle_filter_hz, batt_voltage_v,
             self.dt if dt is None else dt)
         self.pwm = pwm = [p0, p1, p2, p3]
         return pwm
 
-    # the mixer and the failed-motor check alone, on the current attributes (tests, tools;
-    # ``output`` runs both inside its kernel)
+    # the mixer alone, on the current attributes (tests, tools; ``output`` runs it in its kernel)
     def output_armed_stabilizing(self) -> None:
         """The mixer: roll/pitch first, then as much yaw as fits (at least MOT_YAW_HEADROOM),
         RPY scaled down when it cannot fit, throttle moved to give RPY the room it needs."""
         (self._throttle_out, self.limit_roll_pitch, self.limit_yaw, self.limit_throttle_lower,
          self.limit_throttle_upper) = K.mix(
             self._s, self._roll_in, self._pitch_in, self._yaw_in, self._throttle_filter, self._throttle_avg_max,
-            self._throttle_thrust_max, self.thr_lin.lift_max, self.limit_roll_pitch, self.limit_yaw,
+            self._throttle_thrust_max, self.lift_max, self.limit_roll_pitch, self.limit_yaw,
             self.limit_throttle_lower, self.limit_throttle_upper)
 
-    def _check_for_failed_motor(self, dt: float) -> None:
-        check_for_failed_motor_quad(self, 1.0 / (1.0 + 0.5 / dt))
+    def mix_series(self, roll, pitch, yaw, throttle, throttle_avg_max, throttle_thrust_max, lift_max,
+                   batt_voltage_filt, air_density_ratio=None):
+        """The mixer and linearisation of ``output`` in THROTTLE_UNLIMITED over whole series
+        (numpy arrays, one row per sample; e.g. a log's RATE and MOTB): the (N, 4) PWM. Runs on
+        a copy of the state: the motors' own state is untouched.
+
+        ``air_density_ratio``: ArduCopter's AP_MOTORS_DENSITY_COMP (4.x) multiplies the mixer's
+        compensation gain by 1 / ratio (constrained to 0.5..1.25, used when 0.3 < ratio < 1.5).
+        The gain multiplies every mixer input alike, so it is applied to the inputs here. (The
+        emulator's own flights do not compensate density.)"""
+        import numpy as np
+
+        if self.params.version != self._pver:
+            self._refresh()
+        gain = 1.0
+        if air_density_ratio is not None:
+            r = np.asarray(air_density_ratio, dtype=np.float64)
+            gain = np.where((r > 0.3) & (r < 1.5), 1.0 / np.clip(r, 0.5, 1.25), 1.0)
+        ins = [np.asarray(x, dtype=np.float64) * gain for x in (roll, pitch, yaw, throttle, throttle_avg_max,
+                                                                 throttle_thrust_max)]
+        cols = [np.ascontiguousarray(x, dtype=np.float64) for x in ins + [lift_max, batt_voltage_filt]]
+        out = np.empty((len(cols[0]), self.num_motors))
+        K.mix_series(np.array(self._s, dtype=np.float64), *cols, out)
+        return out
 
     def _floats(self, i: int) -> list:
         return [float(v) for v in self._s[i:i + self.num_motors]]
@@ -280,7 +357,7 @@ class MotorsMatrix:
 
     def direct_pwm(self, pwm_us) -> list:
         """Pass PWM straight to the ESCs (ESC calibration, scripted outputs), clipped to
-        [0, MOT_PWM_MAX]."""
+        [0, the PWM output maximum]."""
         hi = self.pwm_max
         self.pwm = [0.0 if p < 0.0 else hi if p > hi else float(p) for p in pwm_us]
         return self.pwm

@@ -1,6 +1,7 @@
 """MAVLink transports, named like pymavlink/MAVProxy connection strings, all non-blocking.
 
-``udpout:HOST:PORT`` send there (replies are read, the address is never re-learned);
+``udpout:HOST:PORT`` send there (the socket is connected to it: only that address's replies are
+read, the address is never re-learned; a broadcast address stays unconnected);
 ``udpin:HOST:PORT`` / ``udp:`` listen, one link per peer address seen; ``tcpin:HOST:PORT`` listen,
 one link per accepted client; ``tcp:HOST:PORT`` connect out, reconnecting every second on
 failure; ``/dev/ttyX[:BAUD]`` or ``serial:/dev/ttyX:BAUD`` (also ``,BAUD``) via pyserial.
@@ -14,6 +15,7 @@ names a host; ``bind_host`` (``--bind``) overrides the host of every listener.
 from __future__ import annotations
 
 import socket
+import time
 
 from quad_sitl.errors import InputError
 from quad_sitl.link.links import (RX_BUDGET_BYTES, TX_QUEUE_MAX_BYTES, Endpoint, Link,
@@ -24,7 +26,9 @@ __all__ = ["Endpoint", "Link", "LinkStats", "TX_QUEUE_MAX_BYTES", "RX_BUDGET_BYT
            "TcpOut", "SerialPort", "KINDS", "parse_endpoint", "open_endpoint"]
 
 DATAGRAM_MAX = 1400          # UDP: packets are coalesced up to this size per datagram
-MAX_UDP_PEERS = 16           # per udpin endpoint
+MAX_UDP_PEERS = 16           # per udpin endpoint at once
+UDP_RCVBUF_BYTES = 4 << 20  # a GCS writing hundreds of params at once must not overflow the kernel queue
+PEER_TIMEOUT_S = 10.0        # a udpin peer silent this long (wall time: the peer's clock) is dropped
 DEFAULT_BAUD = 115200
 DEFAULT_LISTEN_HOST = "127.0.0.1"
 SPEC_HELP = "udpout:HOST:PORT, udpin:HOST:PORT, udp:HOST:PORT, tcpin:HOST:PORT, tcp:HOST:PORT or /dev/ttyX[:BAUD]"
@@ -48,6 +52,15 @@ def _send_datagrams(sock, link: Link, addr) -> None:
             link.stats.tx_errors += 1
 
 
+def _udp_socket() -> socket.socket:
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:        # the kernel caps it at net.core.rmem_max (212 KB default queue: ~100 small datagrams)
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, UDP_RCVBUF_BYTES)
+    except OSError:
+        pass
+    return sock
+
+
 def _recv_datagrams(sock):
     """Yield (data, addr) until the socket is empty or the per-tick budget is spent."""
     got = 0
@@ -67,10 +80,18 @@ class UdpOut(Endpoint):
 
     def open(self) -> None:
         self.addr = resolve(self.host, self.port, self.spec)
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock = _udp_socket()
         self.sock.setblocking(False)
         if self.host.endswith(".255"):
             self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_BROADCAST, 1)
+        else:
+            # connected: the kernel delivers only datagrams from the peer, so nobody else on
+            # the machine or network can inject commands through our ephemeral port
+            try:
+                self.sock.connect(self.addr)
+            except OSError as e:
+                self.sock.close()
+                raise InputError(self.spec, None, f"{self.host}:{self.port}", f"a reachable UDP address ({e.strerror})") from None
         self.link = self._new_link(self.spec, self.addr)
 
     def fds(self) -> list:
@@ -95,7 +116,7 @@ class UdpIn(Endpoint):
     listener = True
 
     def open(self) -> None:
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock = _udp_socket()
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             self.sock.bind((self.host, self.port))
@@ -105,6 +126,10 @@ class UdpIn(Endpoint):
         self.sock.setblocking(False)
         self.port = self.sock.getsockname()[1]
         self.peers: dict = {}
+        self.peer_timeout_s = PEER_TIMEOUT_S
+        self.expired_peers = 0
+        self._heard: dict = {}          # addr -> wall time of its last datagram
+        self._next_expiry = 0.0
 
     def fds(self) -> list:
         return [self.sock.fileno()]
@@ -113,6 +138,7 @@ class UdpIn(Endpoint):
         if ready is not None and self.sock.fileno() not in ready:
             return []
         out = []
+        now = time.monotonic()
         for data, addr in _recv_datagrams(self.sock):
             link = self.peers.get(addr)
             if link is None:
@@ -120,8 +146,20 @@ class UdpIn(Endpoint):
                     self.refused_peers += 1
                     continue
                 link = self.peers[addr] = self._new_link(f"{self.kind}:{self.host}:{self.port} <- {addr[0]}:{addr[1]}", addr)
+            self._heard[addr] = now
             out.append((link, data))
         return out
+
+    def housekeeping(self) -> None:
+        """Forget peers that sent nothing for ``peer_timeout_s``: no more streams to them, room for new ones."""
+        now = time.monotonic()
+        if now < self._next_expiry:
+            return
+        self._next_expiry = now + min(1.0, self.peer_timeout_s / 4)
+        for addr in [a for a, t in self._heard.items() if now - t > self.peer_timeout_s]:
+            del self._heard[addr]
+            self._close_link(self.peers.pop(addr))
+            self.expired_peers += 1
 
     def flush(self) -> None:
         for addr, link in self.peers.items():
@@ -131,6 +169,7 @@ class UdpIn(Endpoint):
     def close(self) -> None:
         super().close()
         self.peers.clear()
+        self._heard.clear()
         self.sock.close()
 
 
