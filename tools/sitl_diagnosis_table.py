@@ -117,6 +117,17 @@ def markdown(res: dict) -> str:
             ch = "-"
         out.append(f"| {r['flight']} | {r['injected']} | {', '.join(r['accepted']) or 'nothing'} | {fitted} | "
                    f"{ch} | {r['seconds']:.1f} |")
+    out += ["", "Notes:", "",
+            "- Wind and the weak motor: the error on the effect's channels falls by 98-100 %. The weak motor's "
+            "yaw channel keeps a constant bias (named in the summary): motor_mismatch's eps scales a motor's thrust "
+            "only (its drag torque keeps k_Q w^2), so a weaker motor's lost yaw torque stays in the residual.",
+            "- Vibration is found at the ESC telemetry RPM (~83 Hz; the init model's ESC map says ~57 Hz) with "
+            "ArduPilot's equal axis split (z_ratio 1.0: AP_InertialSensor_SITL adds the same sin(phase) to x, y "
+            "and z). Its held-out drop (the windows' 1P band power) stays below 50 %: ArduPilot jitters each "
+            "sample's frequency by up to 12 % and keeps the amplitude fixed, where the library's effect is a "
+            "clean 1P line with amplitude ~ omega^2.",
+            "- Not modelled by the library: the yaw-rate damping of ArduPilot's frame (gyr_dot_z ~ gyro_z in "
+            "every summary)."]
     out += ["", "Summaries:", ""] + [f"- {r['flight']}: {r['summary']}" for r in res["rows"]]
     return "\n".join(out) + "\n"
 
