@@ -20,8 +20,10 @@ from __future__ import annotations
 import math
 
 from mavlink_defs.log_formats import LogEvent
+from mavlink_defs.params import group
 from quad_sitl.fc.motors import check_mot_pwm_params
 
+PARAM_GROUP = group("DISARM_DELAY", "PILOT_THR_BHV")    # what the per-tick auto-disarm check reads
 # AP_Arming::ArmingChecks bits (ARMING_CHECK)
 CHECK_ALL = 1
 CHECK_BARO = 2
@@ -36,13 +38,14 @@ CHECK_BATTERY = 256
 # AP_Arming::Method (ARM.Method); keys are the method strings of the FC API
 METHODS = {
     "rc": 0, "rudder": 0, "mavlink": 1, "auxswitch": 2, "motortest": 3, "scenario": 4,
-    "battery_failsafe": 7, "crash": 12, "landed": 13, "fence_breach": 15, "radio_failsafe": 16, "disarm_delay": 17,
+    "battery_failsafe": 7, "crash": 12, "landed": 13, "mission_exit": 14, "fence_breach": 15, "radio_failsafe": 16,
+    "disarm_delay": 17,
     "unknown": 100,
 }
 GCS_METHODS = ("mavlink", "scenario")
 # disarms the firmware itself decides on: never refused
-INTERNAL_METHODS = ("landed", "disarm_delay", "crash", "radio_failsafe", "battery_failsafe", "motortest",
-                    "fence_breach")
+INTERNAL_METHODS = ("landed", "mission_exit", "disarm_delay", "crash", "radio_failsafe", "battery_failsafe",
+                    "motortest", "fence_breach")
 
 SEV_CRITICAL, SEV_WARNING, SEV_INFO = 2, 4, 6
 
@@ -57,7 +60,12 @@ class Arming:
         # ARM log records: (arm_state, arming_checks, forced, method_id)
         self.records: list[tuple[int, int, int, int]] = []
         self._disarm_timer = 0.0
-        self._pver = object()       # params.version of the cached auto-disarm parameters
+        self._load_disarm_params()
+        params.subscribe_group(PARAM_GROUP, self._load_disarm_params)
+
+    def _load_disarm_params(self) -> None:
+        self._delay = min(max(float(self.params.get("DISARM_DELAY")), 0.0), 127.0)
+        self._thr_bhv = int(self.params.get("PILOT_THR_BHV"))
 
     def _check(self, bit: int) -> bool:
         checks = int(self.params.get("ARMING_CHECK"))
@@ -240,11 +248,6 @@ class Arming:
         if not fc.land.land_complete:           # flying: the usual case
             self._disarm_timer = 0.0
             return False
-        v = getattr(self.params, "version", None)
-        if v is None or v != self._pver:        # runs every tick: params cached per version
-            self._pver = v
-            self._delay = min(max(float(self.params.get("DISARM_DELAY")), 0.0), 127.0)
-            self._thr_bhv = int(self.params.get("PILOT_THR_BHV"))
         delay = self._delay
         if not self.armed or delay == 0.0:
             self._disarm_timer = 0.0

@@ -4,7 +4,8 @@
   estimator -> RC read (radio failsafe, mode switch, stick arming) -> auto-armed flag ->
   flight mode run (attitude targets, throttle; PosControlZ in altitude modes) ->
   rate controller -> motors.output (PWM) -> land detector -> throttle mix -> hover learning
-  -> crash check -> battery failsafe -> fence check (25 Hz, fence.py) -> auto-disarm -> telemetry
+  -> crash check -> battery failsafe -> fence check (25 Hz, fence.py) -> SmartRTL path (3 Hz)
+  -> auto-disarm -> telemetry
 and returns the 4 motor PWMs (motor order 1..4). The supervisors (failsafes, crash check,
 stick arming) are in supervisors.py; each tests its usual outcome (nothing to do) first.
 
@@ -18,18 +19,23 @@ from __future__ import annotations
 import math
 
 from mavlink_defs import modes as M
+from mavlink_defs.params import group
 from quad_sitl.fc.arming import SEV_WARNING, Arming
 from quad_sitl.fc.attitude import AttitudeControl
+from quad_sitl.fc.camera import Camera
 from quad_sitl.fc.estimator import Estimator
 from quad_sitl.fc.fence import Fence
 from quad_sitl.fc.land_detector import LandDetector
+from quad_sitl.fc.mission import Mission
 from quad_sitl.fc.modes import REGISTRY
 from quad_sitl.fc.motors import MotorsMatrix
 from quad_sitl.fc.pos_z import PosControlZ
 from quad_sitl.fc.rc_input import RcInput
+from quad_sitl.fc.smart_rtl_path import SmartRTLPath
 from quad_sitl.fc.supervisors import Supervisors
 
 MOTOR_TEST_TIMEOUT_S = 600.0
+PARAM_GROUP = group("ARMING_RUDDER", "FS_CRASH_CHECK", "BATT_")    # what _load_cfg reads
 
 
 class Telemetry:
@@ -54,9 +60,10 @@ class FlightController(Supervisors):
     __slots__ = ("params", "dt", "est", "rc", "motors", "attitude", "pos_z", "land", "arming", "messages",
                  "events", "mode_changes", "errors", "arm_records", "telemetry", "time_us", "time_s",
                  "auto_armed", "failsafe_radio", "failsafe_battery", "batt_voltage_v", "batt_consumed_mah",
-                 "_batt_low_t", "_batt_crt_t", "_crash_t", "_stick_arm_t", "_motor_test", "_cfg_version",
+                 "_batt_low_t", "_batt_crt_t", "_crash_t", "_stick_arm_t", "_motor_test",
                  "_arming_rudder", "_fs_crash_check", "_batt_monitor", "_batt_low_timer", "_batt_low_volt",
-                 "_batt_crt_volt", "_batt_fs_volt", "modes", "mode", "mode_reason", "fence", "__dict__")
+                 "_batt_crt_volt", "_batt_fs_volt", "modes", "mode", "mode_reason", "fence", "srtl_path",
+                 "__dict__")
 
     def __init__(self, params, home=(0.0, 0.0, 0.0), frame: str | None = None):
         self.params = params
@@ -73,11 +80,14 @@ class FlightController(Supervisors):
         self.land = LandDetector(dt)
         self.arming = Arming(params)
         self.fence = Fence(params)
+        self.srtl_path = SmartRTLPath(params)
         self.messages: list[tuple[int, str]] = []
         self.events: list[int] = []
         self.mode_changes: list[tuple[int, int]] = []
         self.errors: list[tuple[int, int]] = []
         self.arm_records = self.arming.records
+        self.mission = Mission(self.messages)       # the stored mission (AUTO executes it)
+        self.camera = Camera(params)
         self.telemetry = Telemetry()
         t = self.telemetry
         t.pid_roll, t.pid_pitch = self.attitude.pid_roll.info, self.attitude.pid_pitch.info
@@ -93,8 +103,8 @@ class FlightController(Supervisors):
         self._crash_t = 0.0
         self._stick_arm_t = 0.0
         self._motor_test = None            # (seq, pct, end_s)
-        self._cfg_version = object()       # params.version the cached supervisor params are from
         self._load_cfg()
+        params.subscribe_group(PARAM_GROUP, self._load_cfg)
         self.modes = {n: cls() for n, cls in REGISTRY.items()}
         self.mode = self.modes[M.STABILIZE]
         self.mode.init(self, True)
@@ -102,10 +112,8 @@ class FlightController(Supervisors):
         self.mode_changes.append((M.STABILIZE, self.mode_reason))
 
     def _load_cfg(self) -> None:
-        """Parameters the per-tick supervisors read, cached until ``params.version`` moves
-        (a params object without ``version`` is re-read every tick)."""
+        """Parameters the per-tick supervisors read, cached (again whenever one of them changes)."""
         p = self.params
-        self._cfg_version = getattr(p, "version", None)
         self._arming_rudder = int(p.get("ARMING_RUDDER"))
         self._fs_crash_check = int(p.get("FS_CRASH_CHECK"))
         self._batt_monitor = int(p.get("BATT_MONITOR"))
@@ -114,11 +122,6 @@ class FlightController(Supervisors):
         self._batt_crt_volt = float(p.get("BATT_CRT_VOLT"))
         # at or above this voltage neither failsafe timer runs (-inf: both disabled)
         self._batt_fs_volt = max(v if v > 0.0 else -math.inf for v in (self._batt_low_volt, self._batt_crt_volt))
-
-    def _check_cfg(self) -> None:
-        v = getattr(self.params, "version", None)
-        if v is None or v != self._cfg_version:
-            self._load_cfg()
 
     # --- state ------------------------------------------------------------------------------------
     @property
@@ -152,6 +155,8 @@ class FlightController(Supervisors):
         if ok and not self.motors.armed:
             self.motors.armed = True
             self._crash_t = 0.0
+            if not self.home_locked:
+                self.srtl_path.set_home(self)       # (with set_home_to_current_location)
             self._home_on_arming()
         self._drain()
         return ok, reason
@@ -163,6 +168,8 @@ class FlightController(Supervisors):
             self.motors.save_learned_hover()
             self.auto_armed = False
             self.land.set_land_complete(True)
+            for mode in self.modes.values():
+                mode.on_disarm(self, mode is self.mode)
         self._drain()
         return ok, why
 
@@ -178,7 +185,7 @@ class FlightController(Supervisors):
             return True, ""
         new = self.modes.get(num)
         if new is None:
-            text = f"No such mode {num}" if num not in M.MODES else \
+            text = f"No such mode {num}" if num not in M.MODES or num in M.NOT_BUILT else \
                 f"Mode change to {M.MODES[num]} failed: not implemented"
             self.messages.append((SEV_WARNING, text))
             return False, text
@@ -192,7 +199,7 @@ class FlightController(Supervisors):
         elif not new.init(self, ignore_checks):
             why = "init failed"
         if why:
-            text = f"Mode change to {new.name} failed: {why}"
+            text = f"Mode change to {new.display_name or new.name} failed: {why}"
             self.messages.append((SEV_WARNING, text))
             return False, text
         self.mode.exit(self)
@@ -222,12 +229,12 @@ class FlightController(Supervisors):
     # --- the tick --------------------------------------------------------------------------------------
     def update(self, time_us: int, frame, rc_channels) -> list:
         """One 400 Hz tick, in ArduCopter's fast-loop order; returns the 4 motor PWMs."""
-        self._check_cfg()
         self._read_sensors(time_us, frame)                  # clock, estimator, battery monitor, AHRS
         self._read_radio(rc_channels)                       # RC, radio failsafe, mode switch, stick arming
         acc_len = self.land.update_accel_filter(self.est, frame)
         self.attitude.landed_gain_reduction(self.land.land_complete)
         self.mode.run(self)                                 # attitude targets, throttle (PosControlZ)
+        self.camera.update(self, frame)                     # distance-triggered camera shots
         pwm = self._run_rate_and_motors()                   # rate PIDs, mixer, linearisation, PWM
         lean_deg, err_deg = self.attitude.target_lean_and_error_deg()
         self._update_land_detector(lean_deg, err_deg, acc_len)
@@ -236,6 +243,7 @@ class FlightController(Supervisors):
         self._crash_check(self.dt, err_deg, acc_len)
         self._battery_failsafe_check(self.dt)
         self._fence_check(time_us)
+        self._smart_rtl_save_position(time_us)
         self.arming.auto_disarm_check(self, self.dt)
         self._drain()                                       # arming and land detector messages, events
         self._update_telemetry(frame)
@@ -244,6 +252,10 @@ class FlightController(Supervisors):
     def _fence_check(self, time_us: int) -> None:
         if time_us >= self.fence.next_check_us:            # Copter::fence_check, 25 Hz
             self.fence.run(self)
+
+    def _smart_rtl_save_position(self, time_us: int) -> None:
+        if time_us >= self.srtl_path.next_update_us:       # 3 Hz
+            self.srtl_path.update(self, self.armed and self.mode.number != M.SMART_RTL)
 
     def _read_sensors(self, time_us: int, frame) -> None:
         self.time_us = time_us
