@@ -118,12 +118,15 @@ def test_esc_map_vectorised_matches_scalar():
 
 def test_truncated_log_reads_what_is_valid(sysid_log, tmp_path):
     data = sysid_log.read_bytes()
+    half = len(data) // 2
+    if data[half:half + 2] == b"\xa3\x95":     # a record starts there: cut inside it, not on its boundary
+        half += 1
     cut = tmp_path / "half.bin"
-    cut.write_bytes(data[: len(data) // 2])
+    cut.write_bytes(data[:half])
     ld = load_log(cut)
     stop = ld.truncated_at
-    assert stop is not None and stop["file_bytes"] == len(data) // 2
-    assert 0 < stop["offset_bytes"] <= len(data) // 2 and stop["lost_bytes"] < 256
+    assert stop is not None and stop["file_bytes"] == half
+    assert 0 < stop["offset_bytes"] <= half and stop["lost_bytes"] < 256
     full = load_log(sysid_log)
     assert 0.4 * full.t_s[-1] < stop["time_s"] < 0.6 * full.t_s[-1]
     assert abs(ld.t_s[-1] - stop["time_s"]) < 0.1

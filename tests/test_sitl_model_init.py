@@ -42,7 +42,7 @@ def test_motor_commands_rebuilt_from_rate_match_every_airborne_rcou_sample(logs)
 
     ld = load_log(logs["null_a"])
     info = ld.pwm_info
-    assert info["source"] == "RATE+mixer", info
+    assert info["source"] == "RATE", info
     logged = ld.raw["RCOU_LOGGED"]
     t = logged["t_s"]
     k = np.clip(np.searchsorted(ld.t_s, t), 0, len(ld) - 1)

@@ -79,7 +79,7 @@ def print_init(r: dict) -> None:
         t.add_row(row["key"], _pm(row["value"], row["stderr"], row["units"]), row["how"], escape(row["source"]))
     con.print(t)
     src = r.get("pwm_source") or {}
-    if src.get("source") == "RATE+mixer":
+    if src.get("source") == "RATE":
         con.print(f"motor commands rebuilt from RATE at {src['rate_hz']:g} Hz (RCOU at {src['logged_rate_hz']:g} Hz; "
                   f"{src['rebuild_rms_us']:.1f} us RMS against {src['rebuild_checked']} RCOU records in flight)")
     elif src.get("why"):
