@@ -118,11 +118,12 @@ def test_esc_map_vectorised_matches_scalar():
 
 def test_truncated_log_reads_what_is_valid(sysid_log, tmp_path):
     data = sysid_log.read_bytes()
-    half = len(data) // 2
-    if data[half:half + 2] == b"\xa3\x95":     # a record starts there: cut inside it, not on its boundary
-        half += 1
     cut = tmp_path / "half.bin"
+    half = len(data) // 2
     cut.write_bytes(data[:half])
+    if load_log(cut).truncated_at is None:      # half landed exactly on a record boundary: cut mid-record
+        half += 1
+        cut.write_bytes(data[:half])
     ld = load_log(cut)
     stop = ld.truncated_at
     assert stop is not None and stop["file_bytes"] == half

@@ -5,8 +5,9 @@
   flight mode run (attitude targets, throttle; PosControlZ in altitude modes) ->
   rate controller -> motors.output (PWM) -> land detector -> throttle mix -> hover learning
   -> crash check -> battery failsafe -> fence check (25 Hz, fence.py) -> SmartRTL path (3 Hz)
-  -> auto-disarm -> telemetry
-and returns the 4 motor PWMs (motor order 1..4). The supervisors (failsafes, crash check,
+  -> auto-disarm -> telemetry -> servo outputs
+and returns the PWMs of outputs 1..4, the simulated motors' wires (SERVOn_FUNCTION maps the
+motor PWMs onto them; by default motor n on output n, servo_out.py). The supervisors (failsafes, crash check,
 stick arming) are in supervisors.py; each tests its usual outcome (nothing to do) first.
 
 ``messages`` (severity, text), ``events`` (EV ids), ``mode_changes`` (mode, ModeReason),
@@ -31,6 +32,7 @@ from quad_sitl.fc.modes import REGISTRY
 from quad_sitl.fc.motors import MotorsMatrix
 from quad_sitl.fc.pos_z import PosControlZ
 from quad_sitl.fc.rc_input import RcInput
+from quad_sitl.fc.servo_out import ServoOutputs
 from quad_sitl.fc.smart_rtl_path import SmartRTLPath
 from quad_sitl.fc.supervisors import Supervisors
 
@@ -58,7 +60,7 @@ class FlightController(Supervisors):
     # CPython 3.11 keeps more than 30 instance attributes in a plain dict (slower loads and
     # stores); the attributes set in __init__ are slots. __dict__ stays for anything else.
     __slots__ = ("params", "dt", "est", "rc", "motors", "attitude", "pos_z", "land", "arming", "messages",
-                 "events", "mode_changes", "errors", "arm_records", "telemetry", "time_us", "time_s",
+                 "events", "mode_changes", "errors", "arm_records", "telemetry", "time_us", "time_s", "servo",
                  "auto_armed", "failsafe_radio", "failsafe_battery", "batt_voltage_v", "batt_consumed_mah",
                  "_batt_low_t", "_batt_crt_t", "_crash_t", "_stick_arm_t", "_motor_test",
                  "_arming_rudder", "_fs_crash_check", "_batt_monitor", "_batt_low_timer", "_batt_low_volt",
@@ -79,6 +81,7 @@ class FlightController(Supervisors):
         self.pos_z.bind(self.est, self.motors, self.attitude)
         self.land = LandDetector(dt)
         self.arming = Arming(params)
+        self.servo = ServoOutputs(params)
         self.fence = Fence(params)
         self.srtl_path = SmartRTLPath(params)
         self.messages: list[tuple[int, str]] = []
@@ -228,7 +231,7 @@ class FlightController(Supervisors):
 
     # --- the tick --------------------------------------------------------------------------------------
     def update(self, time_us: int, frame, rc_channels) -> list:
-        """One 400 Hz tick, in ArduCopter's fast-loop order; returns the 4 motor PWMs."""
+        """One 400 Hz tick, in ArduCopter's fast-loop order; returns the PWMs of outputs 1..4."""
         self._read_sensors(time_us, frame)                  # clock, estimator, battery monitor, AHRS
         self._read_radio(rc_channels)                       # RC, radio failsafe, mode switch, stick arming
         acc_len = self.land.update_accel_filter(self.est, frame)
@@ -247,7 +250,7 @@ class FlightController(Supervisors):
         self.arming.auto_disarm_check(self, self.dt)
         self._drain()                                       # arming and land detector messages, events
         self._update_telemetry(frame)
-        return pwm
+        return self.servo.output(pwm, rc_channels)          # SRV_Channels: motors onto outputs 1..4
 
     def _fence_check(self, time_us: int) -> None:
         if time_us >= self.fence.next_check_us:            # Copter::fence_check, 25 Hz
