@@ -214,7 +214,8 @@ def test_defaults_files_mission_planner_mavproxy_and_copter32(tmp_path):
     mavproxy = tmp_path / "mavproxy.parm"
     mavproxy.write_text("ATC_RAT_YAW_P    0.3\nLAND_SPEED       40   # comment\n")
     state = tmp_path / "state"
-    ParamStore(state_dir=state).set("LAND_SPEED", 45)         # a saved value wins over defaults
+    with ParamStore(state_dir=state) as saved:                # a saved value wins over defaults
+        saved.set("LAND_SPEED", 45)
     run = RunProcess("--defaults", str(mp), "--defaults", str(mavproxy), "--defaults", str(REPO_PARM),
                      state_dir=state)
     try:
@@ -278,6 +279,11 @@ def test_floods_and_garbage_leave_the_store_intact(make):
             c.port.sendto(bytes(rnd.randrange(256) for _ in range(300)), c.destination_addr)   # garbage bytes
     st.wait_sim(1.0)
     assert st.sim.time_us > t0 and st.error is None
+    # the flood (4500 packets, a few eaten by the garbage) is parsed within the link's CPU budget: wait for it
+    link = st.server.links[0]
+    done = st.wait_until(lambda sim: link.stats.rx_packets >= 4400 and not link.rx_backlog, sim_timeout=300,
+                         wall_timeout=60)
+    assert done, (link.stats.as_dict(), len(link.rx_backlog), link.parse_budget.tokens_s)
     assert dict(st.params.items()) == before and st.params.version == version
     assert not st.server.handler_errors and st.server.internal_errors == 0
     drain(c)

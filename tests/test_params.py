@@ -228,6 +228,9 @@ WRITER = textwrap.dedent("""
     s = ParamStore(state_dir=sys.argv[1])
     s.save_delay_s = 0.01          # save often, so the kill lands in or between writes
     values = [0.01 * k for k in range(1, 100)]
+    s.set("ATC_RAT_RLL_P", values[0])
+    s.set("ANGLE_MAX", 1000)
+    s.flush()                      # the file exists before the first kill can land
     print("ready", flush=True)
     i = 0
     while True:
