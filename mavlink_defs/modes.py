@@ -68,6 +68,11 @@ MODES: dict[int, str] = {
 
 BY_NAME: dict[str, int] = {name: num for num, name in MODES.items()}
 
+# Numbers the ArduCopter 4.5.7 SITL build does not have (its MODE_SPORT_ENABLED and the
+# helicopter-only AUTOROTATE are off): it answers "No such mode 13", as for any unknown number.
+# (Checked on the binary: every number 0..28 set while disarmed.)
+NOT_BUILT: frozenset[int] = frozenset((SPORT, AUTOROTATE))
+
 # Short text names ArduPilot prints in "Mode change to X failed" and the MODE log (mode.h name4()).
 NAME4: dict[int, str] = {
     STABILIZE: "STAB", ACRO: "ACRO", ALT_HOLD: "ALT", AUTO: "AUTO", GUIDED: "GUID", LOITER: "LOIT",
@@ -88,6 +93,9 @@ MODE_REASONS: dict[str, int] = {
     "ekf_failsafe": 6,
     "mission_end": 8,
     "throttle_land_escape": 9,
+    "fence_breach": 10,      # FENCE_BREACHED
+    "brake_timeout": 12,
+    "flip_complete": 13,
     "crash_failsafe": 19,
     "scenario": 2,           # a scenario acts as a ground station
     "initialised": 26,       # INITIALISED: the mode at boot

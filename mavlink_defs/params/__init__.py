@@ -11,12 +11,12 @@ from __future__ import annotations
 import math
 
 from mavlink_defs.params import (
-    acro, arming, atc, batt, fltmode, fs, ins, log, misc, mot, nav, pilot, psc, rc, sim, sr,
+    acro, arming, atc, autotune, batt, fltmode, fs, ins, log, misc, mot, nav, pilot, psc, rc, sim, sr,
 )
 from mavlink_defs.params.param import INT_RANGE, MAV_TYPE, NAME_MAX, PCK_TYPE, SIZE, Param
 
 # Module order = table order: vehicle first (SYSID_THISMAV is what GCSs look at), SIM_ last.
-_MODULES = (misc, pilot, fltmode, fs, nav, acro, log, arming, rc, atc, psc, mot, ins, batt, sr, sim)
+_MODULES = (misc, pilot, fltmode, fs, nav, acro, autotune, log, arming, rc, atc, psc, mot, ins, batt, sr, sim)
 
 GROUPS: tuple[tuple[str, tuple[Param, ...]], ...] = tuple((m.GROUP, m.PARAMS) for m in _MODULES)
 PARAMS: tuple[Param, ...] = tuple(p for _, group in GROUPS for p in group)
@@ -52,4 +52,15 @@ def _check(table: tuple[Param, ...]) -> None:
 
 _check(PARAMS)
 
-__all__ = ["PARAMS", "BY_NAME", "GROUPS", "Param", "MAV_TYPE", "PCK_TYPE", "SIZE", "INT_RANGE", "NAME_MAX"]
+
+def group(*prefixes: str) -> frozenset[str]:
+    """The names of the declared parameters that start with one of ``prefixes``: a consumer's
+    parameter group (what it subscribes to). A prefix that matches nothing is an error, so a
+    renamed or removed parameter cannot silently drop out of a group."""
+    names = frozenset(p.name for p in PARAMS if p.name.startswith(prefixes))
+    for prefix in prefixes:
+        if not any(n.startswith(prefix) for n in names):
+            raise ValueError(f"mavlink_defs.params.group: no parameter starts with {prefix!r}")
+    return names
+
+__all__ = ["PARAMS", "BY_NAME", "GROUPS", "group", "Param", "MAV_TYPE", "PCK_TYPE", "SIZE", "INT_RANGE", "NAME_MAX"]

@@ -53,10 +53,13 @@ def _motor_lag_series(effect, s, omega, dt_s):
 RECONSTRUCTORS = {"motor_lag": _motor_lag_series}
 
 
-def omega_cmd_array(vehicle, pwm_us: np.ndarray) -> np.ndarray:
-    """quad_sitl.sim.motors.Esc.omega_cmd for an (N, 4) PWM array, same constants."""
+def omega_cmd_array(vehicle, pwm_us: np.ndarray, pwm_range_us=None) -> np.ndarray:
+    """quad_sitl.sim.motors.Esc.omega_cmd for an (N, 4) PWM array, same constants. The ESCs
+    are calibrated to the flight controller's output range: ``pwm_range_us`` (the log's, see
+    LogData.pwm_range_us) replaces the vehicle's pwm_min_us..pwm_max_us when given."""
     v = vehicle
-    c = (np.asarray(pwm_us, dtype=float) - v.pwm_min_us) / (v.pwm_max_us - v.pwm_min_us)
+    lo, hi = pwm_range_us or (v.pwm_min_us, v.pwm_max_us)
+    c = (np.asarray(pwm_us, dtype=float) - lo) / (hi - lo)
     c = np.clip((c - v.cmd_min) / (1.0 - v.cmd_min), 0.0, 1.0)
     e = v.thrust_expo
     return v.omega_max_rad_s * np.sqrt((1.0 - e) * c + e * c * c)
@@ -130,21 +133,48 @@ class Model:
     def check_log(self, ld) -> list[str]:
         """Mismatches between model and log: InputError for the fatal ones, else warnings."""
         out = []
-        frame_type = ld.params.get("FRAME_TYPE")
-        want = {"quad_x": 1.0, "quad_plus": 0.0}[self.vehicle.frame]
-        if frame_type is not None and frame_type in (0.0, 1.0) and frame_type != want:
-            raise InputError(self.path, "frame_layout", self.vehicle.frame,
-                             f"the log's frame (FRAME_TYPE={frame_type:g}, "
-                             f"{'quad_plus' if frame_type == 0 else 'quad_x'})")
-        fc = ld.params.get("FRAME_CLASS")
-        if fc is not None and fc not in (0.0, 1.0):
-            raise InputError(self.path, "frame_layout", self.vehicle.frame,
-                             f"a quad model for this log (FRAME_CLASS={fc:g} is not a quad)")
-        for p, key in (("MOT_PWM_MIN", "pwm_min_us"), ("MOT_PWM_MAX", "pwm_max_us")):
-            val = ld.params.get(p)
-            if val and abs(val - self.vehicle.values[key]) > 25.0:
-                out.append(f"model {key} = {self.vehicle.values[key]:g} us but the log has {p} = {val:g}")
+        layout, what = log_frame(ld)
+        if layout is not None and layout != self.vehicle.frame:
+            raise InputError(ld.path, "frame", what, f"the model's motor layout {self.vehicle.frame} "
+                             f"({self.path}): give --model a model of this vehicle, with frame_layout = "
+                             f'"{layout}" (quad-sitl model init LOG makes one)')
+        out += self.wrong_vehicle(ld)
+        rng = ld.pwm_range_us
+        if rng is not None:
+            model_rng = (self.vehicle.values["pwm_min_us"], self.vehicle.values["pwm_max_us"])
+            if max(abs(a - b) for a, b in zip(rng, model_rng)) > 25.0:
+                out.append(f"model PWM range {model_rng[0]:g}..{model_rng[1]:g} us but the log's output range is "
+                           f"{ld.pwm_range_source}: RCOU is mapped with the log's range (the ESCs are "
+                           "calibrated to it)")
         return out
+
+    def hover_command(self) -> float:
+        """The ESC command (fraction of the PWM range) at which this model's four rotors carry
+        its weight: the inverse of omega_cmd_array's map."""
+        v = self.vehicle
+        ratio = v.mass_kg * v.gravity_m_s2 / (4.0 * v.thrust_coeff * v.omega_max_rad_s ** 2)   # T / Tmax
+        e = v.thrust_expo
+        live = ratio if e == 0.0 else (-(1.0 - e) + math.sqrt((1.0 - e) ** 2 + 4.0 * e * ratio)) / (2.0 * e)
+        return v.cmd_min + (1.0 - v.cmd_min) * live
+
+    def wrong_vehicle(self, ld, acc_z_bias_m_s2: float | None = None) -> list[str]:
+        """One warning when the log is clearly from another vehicle than this model: its hover
+        command (the logged PWM in steady hover, else MOT_THST_HOVER through the log's thrust
+        curve) is far from the command this model needs to hover, or (after an evaluation) the
+        model's vertical acceleration is biased in hover."""
+        signs = []
+        want = self.hover_command()
+        got, how = hover_command_of_log(ld)
+        if got is not None and abs(got - want) > WRONG_HOVER_CMD:
+            signs.append(f"it hovers at {100 * got:.0f} % of the PWM range ({how}) where model {self.name} "
+                         f"needs {100 * want:.0f} %")
+        if acc_z_bias_m_s2 is not None and abs(acc_z_bias_m_s2) > WRONG_ACC_Z_BIAS:
+            signs.append(f"the model's acc_z is off by {acc_z_bias_m_s2:+.2f} m/s^2 on average in flight "
+                         f"({'too little' if acc_z_bias_m_s2 < 0 else 'too much'} thrust)")
+        if not signs:
+            return []
+        return [f"this log looks like another vehicle than model {self.name}: " + "; ".join(signs)
+                + ". Make this vehicle's model with `quad-sitl model init LOG --out MY.toml` and pass it with --model"]
 
     # --- the array pipeline -------------------------------------------------------------------
     def snapshot(self, ld) -> PlantSnapshot:
@@ -179,7 +209,7 @@ class Model:
         s.on_ground = ground_mask(ld)
         pwm = ld.pwm
         s.pwm_us = [pwm[:, i] for i in range(4)]
-        cmd = omega_cmd_array(v, pwm)
+        cmd = omega_cmd_array(v, pwm, ld.pwm_range_us)
         s.omega_cmd_rad_s = [cmd[:, i] for i in range(4)]
         s.omega_rad_s = list(s.omega_cmd_rad_s)
         s.thrust_n = [zeros] * 4
@@ -263,6 +293,60 @@ class Model:
             integ = np.concatenate([np.zeros((1, 3)), np.cumsum(0.5 * (wd[1:] + wd[:-1]), axis=0) * ld.dt_s])
             a[:, 3:] = ld.deriv(integ)
         return {ch: a[:, i] for i, ch in enumerate(CHANNELS)}
+
+
+# ArduCopter FRAME_CLASS / FRAME_TYPE (AP_Motors_Class.h); 3.1-3.4 had one FRAME param (0 +, 1 X)
+FRAME_CLASSES = {0: "UNDEFINED", 1: "QUAD", 2: "HEXA", 3: "OCTA", 4: "OCTAQUAD", 5: "Y6", 6: "HELI",
+                 7: "TRI", 8: "SINGLE", 9: "COAX", 10: "TAILSITTER", 11: "HELI_DUAL", 12: "DODECAHEXA",
+                 13: "HELI_QUAD", 14: "DECA", 15: "SCRIPTING", 16: "6DOF", 17: "DYNAMIC"}
+QUAD_LAYOUTS = {0: "quad_plus", 1: "quad_x"}     # FRAME_TYPE -> the motor layouts modelled here
+
+
+def log_frame(ld) -> tuple[str | None, str]:
+    """The log's motor layout (quad_x / quad_plus) and how the log names it; (None, ...) when the
+    log does not say. A frame no layout here models (HEXA, a V quad, ...) is refused."""
+    p = ld.params
+    cls = p.get("FRAME_CLASS")
+    ftype = p.get("FRAME_TYPE", p.get("FRAME") if cls is None else None)
+    if cls is not None and int(cls) not in (0, 1):
+        raise InputError(ld.path, "FRAME_CLASS", f"{cls:g} ({FRAME_CLASSES.get(int(cls), 'unknown')})",
+                         "a quadcopter log (FRAME_CLASS 1): the model tools have the quad X and plus motor "
+                         "layouts only, no --model can read this frame")
+    if ftype is None:
+        return None, "unknown"
+    what = f"QUAD/{'PLUS' if ftype == 0 else 'X' if ftype == 1 else int(ftype)} " + (
+        f"(FRAME_CLASS {cls:g}, FRAME_TYPE {ftype:g})" if cls is not None else f"(FRAME {ftype:g})")
+    if int(ftype) not in QUAD_LAYOUTS:
+        raise InputError(ld.path, "FRAME_TYPE", what, "a quad X (1) or plus (0) frame: the model tools have "
+                         "those two motor layouts only, no --model can read this one")
+    return QUAD_LAYOUTS[int(ftype)], what
+
+
+WRONG_HOVER_CMD = 0.10     # hover command differences beyond this share of the PWM range
+WRONG_ACC_Z_BIAS = 1.0     # m/s^2 (10 % of g) of mean acc_z residual in flight
+
+
+def hover_command_of_log(ld) -> tuple[float | None, str]:
+    """The log's hover command as a fraction of its PWM range: the median mean PWM of steady,
+    level, airborne samples (>= 2 s of them), else MOT_THST_HOVER through the log's own thrust
+    linearisation and MOT_SPIN_MIN/MAX (the emulator's motors with the log's parameters, full
+    battery); (None, why) without either."""
+    rng = ld.pwm_range_us or (1000.0, 2000.0)
+    if ld.pwm is not None and ld.roll is not None:
+        steady = ~ground_mask(ld) & (np.abs(ld.roll) < 0.1) & (np.abs(ld.pitch) < 0.1)
+        if ld.vel_ned is not None:
+            steady &= np.abs(ld.vel_ned[:, 2]) < 0.3
+        if steady.sum() * ld.dt_s >= 2.0:
+            pwm = float(np.median(ld.pwm[steady].mean(axis=1)))
+            return (pwm - rng[0]) / (rng[1] - rng[0]), f"median PWM {pwm:.0f} us in {steady.sum() * ld.dt_s:.0f} s of hover"
+    p = ld.params
+    if "MOT_THST_HOVER" in p:
+        from quad_sitl.analysis.motor_rebuild import log_param_store
+        from quad_sitl.fc.motors import MotorsMatrix
+
+        motors = MotorsMatrix(log_param_store(p)[0])
+        return motors.thrust_to_actuator(p["MOT_THST_HOVER"]), f"MOT_THST_HOVER {p['MOT_THST_HOVER']:.3f}"
+    return None, "no hover and no MOT_THST_HOVER"
 
 
 def ins_filter_hz(ld, name: str) -> float:

@@ -22,14 +22,16 @@ from __future__ import annotations
 
 import math
 
+from mavlink_defs.params import group
 from quad_sitl.fc import attitude_kernel as ak
 from quad_sitl.fc import pid_kernel as pk
-from quad_sitl.fc.control_math import Q_IDENTITY, ang_vel_to_euler_rate, inv_sqrt_controller, q_to_euler
-from quad_sitl.fc.motors import THST_HOVER_MAX, THST_HOVER_MIN
-from quad_sitl.fc.pid import ArrayPid
+from quad_sitl.fc.control_math import (Q_IDENTITY, RAD2DEG, ang_vel_to_euler_rate, inv_sqrt_controller,
+                                     lowpass_alpha, q_from_rotation_vector, q_mul, q_normalize, q_to_euler)
+from quad_sitl.fc.pid import Pid
 
 _rad = math.radians
 _sin, _cos, _sqrt, _acos, _asin, _atan2 = math.sin, math.cos, math.sqrt, math.acos, math.asin, math.atan2
+_hypot = math.hypot
 PI = math.pi
 ACCEL_RP_CONTROLLER_MIN = _rad(40.0)    # AC_ATTITUDE_ACCEL_RP_CONTROLLER_MIN_RADSS
 ACCEL_RP_CONTROLLER_MAX = _rad(720.0)
@@ -41,22 +43,7 @@ ANGLE_LIMIT_THROTTLE_MAX = 0.8
 THR_MIX_CEIL = 5.0                      # AC_ATTITUDE_CONTROL_MAX
 RATE_RELAX_TC = 0.16                    # AC_ATTITUDE_RATE_RELAX_TC
 
-DEFAULTS = {
-    "ATC_ANG_RLL_P": 4.5, "ATC_ANG_PIT_P": 4.5, "ATC_ANG_YAW_P": 4.5,
-    "ATC_ACCEL_R_MAX": 110000.0, "ATC_ACCEL_P_MAX": 110000.0, "ATC_ACCEL_Y_MAX": 27000.0,
-    "ATC_RATE_FF_ENAB": 1, "ATC_INPUT_TC": 0.15, "ATC_SLEW_YAW": 6000.0, "ATC_ANG_LIM_TC": 1.0,
-    "ATC_RATE_R_MAX": 0.0, "ATC_RATE_P_MAX": 0.0, "ATC_RATE_Y_MAX": 0.0,
-    "ATC_THR_MIX_MIN": 0.1, "ATC_THR_MIX_MAX": 0.5, "ATC_THR_MIX_MAN": 0.1, "ATC_ANGLE_BOOST": 1,
-    "ATC_LAND_R_MULT": 1.0, "ATC_LAND_P_MULT": 1.0, "ATC_LAND_Y_MULT": 1.0, "ANGLE_MAX": 3000.0,
-}
-RATE_PID_DEFAULTS = {
-    "ATC_RAT_RLL_": dict(P=0.135, I=0.135, D=0.0036, FF=0.0, IMAX=0.5, FLTT=20.0, FLTE=0.0, FLTD=20.0,
-                         SMAX=0.0, D_FF=0.0, PDMX=0.0),
-    "ATC_RAT_PIT_": dict(P=0.135, I=0.135, D=0.0036, FF=0.0, IMAX=0.5, FLTT=20.0, FLTE=0.0, FLTD=20.0,
-                         SMAX=0.0, D_FF=0.0, PDMX=0.0),
-    "ATC_RAT_YAW_": dict(P=0.18, I=0.018, D=0.0, FF=0.0, IMAX=0.5, FLTT=20.0, FLTE=2.5, FLTD=20.0,
-                         SMAX=0.0, D_FF=0.0, PDMX=0.0),
-}
+PARAM_GROUP = group("ATC_", "ANGLE_MAX")     # what _refresh reads
 
 
 class _Vec:
@@ -93,7 +80,7 @@ class AttitudeControl:
                  "_rate_infos", "_rate_info_values", "_euler_target", "_ang_vel_body", "_att_body", "_gyro",
                  "_thrust_angle", "_thrust_error_angle", "_feedforward_scalar", "_throttle_in", "angle_boost",
                  "_throttle_rpy_mix", "_throttle_rpy_mix_desired", "_althold_lean_angle_max",
-                 "_landed_gain_ratio", "_landed_scale_key", "_pver", "ang_p",
+                 "_landed_gain_ratio", "_landed_scale_key", "ang_p",
                  "accel_max", "rate_max", "rate_ff_enabled", "input_tc", "slew_yaw_rads", "angle_limit_tc",
                  "thr_mix", "angle_boost_enabled", "land_mult", "angle_max_rad", "_sqrt_lim",
                  "_heading_error_max", "__dict__")
@@ -115,7 +102,7 @@ class AttitudeControl:
         self._rate_s = rs = pk.new_state(pk.RATE_STATE_SIZE)
         self.dt = dt
         self.pid_roll, self.pid_pitch, self.pid_yaw = (
-            ArrayPid(rs, b, pk.RATE_INFO + i * pk.INFO_SIZE) for i, b in enumerate(pk.RATE_PID_BASES))
+            Pid(rs, b, pk.RATE_INFO + i * pk.INFO_SIZE) for i, b in enumerate(pk.RATE_PID_BASES))
         self._rate_infos = (self.pid_roll.info, self.pid_pitch.info, self.pid_yaw.info)
         self._rate_info_values = pk.slice_reader(rs, pk.RATE_INFO, pk.RATE_INFO + 3 * pk.INFO_SIZE)
         self.use_sqrt_controller = True
@@ -135,8 +122,8 @@ class AttitudeControl:
         self._landed_scale_key = None            # (ratio, land_mult) the scales were made from
         self._pd_scale = self._angle_p_scale = (1.0, 1.0, 1.0)
         self.rate_rp_tc = self.rate_y_tc = 0.0
-        self._pver = object()
         self._refresh()
+        params.subscribe_group(PARAM_GROUP, self._refresh)
 
     @property
     def dt(self) -> float:
@@ -160,7 +147,6 @@ class AttitudeControl:
         return float(self.params.get(name))
 
     def _refresh(self):
-        self._pver = getattr(self.params, "version", None)
         p = self._p
         self.ang_p = (p("ATC_ANG_RLL_P"), p("ATC_ANG_PIT_P"), p("ATC_ANG_YAW_P"))
         self.accel_max = (_rad(p("ATC_ACCEL_R_MAX") * 0.01), _rad(p("ATC_ACCEL_P_MAX") * 0.01),
@@ -179,7 +165,11 @@ class AttitudeControl:
         self._landed_scale_key = None
         for pid, prefix in ((self.pid_roll, "ATC_RAT_RLL_"), (self.pid_pitch, "ATC_RAT_PIT_"),
                             (self.pid_yaw, "ATC_RAT_YAW_")):
-            pid.load(self.params, prefix, RATE_PID_DEFAULTS[prefix])
+            pid.load(self.params, prefix)
+        self._apply_gains()
+
+    def _apply_gains(self) -> None:
+        """The kernel's copy of the angle gains and what follows from them and the yaw rate P."""
         ar, ap, ay = self.accel_max
         self._sqrt_lim = (min(max(ar * 0.5, ACCEL_RP_CONTROLLER_MIN), ACCEL_RP_CONTROLLER_MAX),
                           min(max(ap * 0.5, ACCEL_RP_CONTROLLER_MIN), ACCEL_RP_CONTROLLER_MAX),
@@ -201,15 +191,72 @@ class AttitudeControl:
         s[ak.HAS_HEADING_ERROR_MAX] = 0.0 if hmax is None else 1.0
         s[ak.HEADING_ERROR_MAX] = 0.0 if hmax is None else float(hmax)
 
-    def _check_params(self):
-        if getattr(self.params, "version", None) != self._pver:
-            self._refresh()
+    # --- AUTOTUNE's handles (AC_AttitudeControl's setters that AC_AutoTune uses) -----------------
+    def rate_pid(self, axis: int) -> Pid:
+        """The rate PID of axis 0 roll, 1 pitch, 2 yaw; its gains may be set in flight."""
+        return (self.pid_roll, self.pid_pitch, self.pid_yaw)[axis]
+
+    def set_angle_p(self, axis: int, kp: float) -> None:
+        """ATC_ANG_*_P of one axis, in flight, without touching the parameter."""
+        if self.ang_p[axis] == kp:
+            return
+        gains = list(self.ang_p)
+        gains[axis] = float(kp)
+        self.ang_p = tuple(gains)
+        self._apply_gains()
+
+    def set_accel_max_cdss(self, axis: int, accel_cdss: float) -> None:
+        """ATC_ACCEL_*_MAX of one axis (cdeg/s^2), in flight, without touching the parameter."""
+        value = _rad(float(accel_cdss) * 0.01)
+        if self.accel_max[axis] == value:
+            return
+        accel = list(self.accel_max)
+        accel[axis] = value
+        self.accel_max = tuple(accel)
+        self._apply_gains()
+
+    def set_rate_ff_enabled(self, enabled: bool) -> None:
+        self.rate_ff_enabled = bool(enabled)
+        self._s[ak.RATE_FF] = 1.0 if enabled else 0.0
+
+    def max_rate_step_bf(self, axis: int) -> float:
+        """rad/s: the largest body-rate step the rate loop answers without saturating
+        (AC_AttitudeControl::max_rate_step_bf_*: hover throttle x 2 over the P+D gain)."""
+        pid, dt = self.rate_pid(axis), self._dt
+        alpha = min(lowpass_alpha(dt, pid.filt_e_hz), lowpass_alpha(dt, pid.filt_d_hz))
+        rem = 1.0 - alpha
+        thr_hover = min(max(self.motors.get_throttle_hover(), 0.1), 0.5)
+        return 2.0 * thr_hover / ((rem * rem * rem * alpha * pid.kd) / dt + pid.kp)
+
+    def max_angle_step_bf(self, axis: int) -> float:
+        """rad: ``max_rate_step_bf`` over the angle P."""
+        return self.max_rate_step_bf(axis) / self.ang_p[axis]
+
+    def set_rate_bf_target(self, axis: int, rate_rad_s: float) -> None:
+        """Override one axis of the body-rate target after the mode's input (rate_bf_*_target)."""
+        target = list(self._ang_vel_body)
+        target[axis] = float(rate_rad_s)
+        self._ang_vel_body = tuple(target)
+
+    def input_angle_step_bf_roll_pitch_yaw(self, roll_rad: float, pitch_rad: float, yaw_rad: float) -> None:
+        """Rotate the attitude target by a body-frame step, no feed-forward, then run the
+        attitude controller (input_angle_step_bf_roll_pitch_yaw)."""
+        q = q_normalize(q_mul(self._att_target, q_from_rotation_vector(roll_rad, pitch_rad, yaw_rad)))
+        self._att_target = q
+        self._euler_target = q_to_euler(q)
+        self._euler_rate_target = self._ang_vel_target = (0.0, 0.0, 0.0)
+        self.attitude_controller_run_quat()
 
     # --- estimator input ----------------------------------------------------------------------------
     def update_ahrs(self, att_q, gyro) -> None:
         """Latest body->NED attitude quaternion and bias-corrected gyro (rad/s)."""
         self._att_body = tuple(att_q)
         self._gyro = tuple(gyro)
+
+    def update_ahrs_from(self, est) -> None:
+        """``update_ahrs`` from the estimator's quaternion and bias-corrected gyro."""
+        self._att_body = (est.q0, est.q1, est.q2, est.q3)
+        self._gyro = (est.gyro_x, est.gyro_y, est.gyro_z)
 
     # --- input shaping (the mode's requests) ---------------------------------------------------------
     def _take(self, r) -> None:
@@ -221,8 +268,6 @@ class AttitudeControl:
     def input_euler_angle_roll_pitch_euler_rate_yaw(self, roll_rad: float, pitch_rad: float,
                                                     yaw_rate_rad_s: float) -> None:
         """STABILIZE / ALT_HOLD: lean angles (rad) and an earth-frame yaw rate (rad/s)."""
-        if getattr(self.params, "version", None) != self._pver:     # _check_params()
-            self._refresh()
         b0, b1, b2, b3 = self._att_body
         r = ak.euler_angle_euler_rate_yaw(self._s, roll_rad, pitch_rad, yaw_rate_rad_s, b0, b1, b2, b3,
                                           self._gyro[2])
@@ -233,14 +278,12 @@ class AttitudeControl:
     def input_euler_angle_roll_pitch_yaw(self, roll_rad: float, pitch_rad: float, yaw_rad: float,
                                          slew_yaw: bool = False) -> None:
         """Absolute attitude request (rad); ``slew_yaw`` limits the yaw rate to ATC_SLEW_YAW."""
-        self._check_params()
         b0, b1, b2, b3 = self._att_body
         self._take(ak.euler_angle_yaw(self._s, roll_rad, pitch_rad, yaw_rad, bool(slew_yaw), b0, b1, b2, b3,
                                       self._gyro[2]))
 
     def input_rate_bf_roll_pitch_yaw(self, p_rad_s: float, q_rad_s: float, r_rad_s: float) -> None:
         """ACRO: body-frame rate request (rad/s), with the attitude target integrated."""
-        self._check_params()
         b0, b1, b2, b3 = self._att_body
         self._take(ak.rate_bf(self._s, p_rad_s, q_rad_s, r_rad_s, b0, b1, b2, b3, self._gyro[2]))
 
@@ -257,17 +300,14 @@ class AttitudeControl:
     # --- the rate controller ---------------------------------------------------------------------------
     def rate_controller_run(self, gyro_x: float, gyro_y: float, gyro_z: float, motors=None) -> None:
         """Body-rate PIDs -> ``motors.set_roll/set_pitch/set_yaw``; I held when the mixer saturates."""
-        if getattr(self.params, "version", None) != self._pver:     # _check_params()
-            self._refresh()
         m = motors if motors is not None else self.motors
         mix = self._throttle_rpy_mix
         if mix != self._throttle_rpy_mix_desired or not 0.1 <= mix <= THR_MIX_CEIL:  # else a no-op
             self.update_throttle_rpy_mix(m)
         tx, ty, tz = self._ang_vel_body
-        # motors.set_roll/set_pitch/set_yaw are plain stores: written directly (400 Hz)
-        m._roll_in, m._pitch_in, m._yaw_in = pk.rate_controller(
+        m.set_rpy(*pk.rate_controller(
             self._rate_s, tx, ty, tz, gyro_x, gyro_y, gyro_z, m.limit_roll_pitch, m.limit_yaw,
-            self._feedforward_scalar)
+            self._feedforward_scalar))
         # the PID infos (fill_infos written out: 400 Hz)
         r, p, y = self._rate_infos
         (r.target, r.actual, r.error, r.P, r.I, r.D, r.FF, r.DFF, r.Dmod, r.slew_rate, r.flag_bits,
@@ -322,13 +362,13 @@ class AttitudeControl:
     def set_throttle_out(self, throttle: float, apply_angle_boost: bool, filt_cutoff_hz: float,
                          motors=None) -> None:
         """Throttle (0..1) to the motors, with angle boost; updates the alt-hold lean limit and
-        the motors' throttle_avg_max. Runs every tick: the alt-hold lean limit, the angle boost
-        and the motors' trivial setters/getters are written out here (same arithmetic as
-        ArduPilot's update_althold_lean_angle_max, get_throttle_boosted, set_throttle_avg_max)."""
+        the motors' throttle_avg_max. Runs every tick: the alt-hold lean limit and the angle boost
+        are written out here (same arithmetic as ArduPilot's update_althold_lean_angle_max,
+        get_throttle_boosted, set_throttle_avg_max)."""
         m = motors if motors is not None else self.motors
         self._throttle_in = thr_in = throttle
         # alt-hold lean angle limit: the lean that still leaves the throttle to hold altitude
-        thr_max = m._throttle_thrust_max
+        thr_max = m.get_throttle_thrust_max()
         if thr_max == 0.0:
             self._althold_lean_angle_max = 0.0
         else:
@@ -337,7 +377,6 @@ class AttitudeControl:
             a = _acos(a if a > 0.0 else 0.0)
             dt = self._dt
             self._althold_lean_angle_max += (dt / (dt + self.angle_limit_tc)) * (a - self._althold_lean_angle_max)
-        m._throttle_filter_hz = filt_cutoff_hz
         if not apply_angle_boost or not self.angle_boost_enabled:
             self.angle_boost = 0.0
         else:
@@ -354,16 +393,12 @@ class AttitudeControl:
             x = x if x < 1.0 else 1.0
             self.angle_boost = x if x > -1.0 else -1.0
             throttle = out
-        m._throttle_in = throttle
         t = thr_in if thr_in > throttle else throttle
         t = 0.0 if t < 0.0 else 1.0 if t > 1.0 else t
         mix = self._throttle_rpy_mix
         k = 1.0 - mix
-        h = m._throttle_hover                                # m.get_throttle_hover()
-        h = THST_HOVER_MIN if h < THST_HOVER_MIN else THST_HOVER_MAX if h > THST_HOVER_MAX else h
-        v = t * (k if k > 0.0 else 0.0) + h * mix
-        v = v if v > t else t
-        m._throttle_avg_max = 0.0 if v < 0.0 else 1.0 if v > 1.0 else v
+        v = t * (k if k > 0.0 else 0.0) + m.get_throttle_hover() * mix
+        m.set_throttle_inputs(throttle, v if v > t else t, filt_cutoff_hz)
 
     def get_althold_lean_angle_max_rad(self) -> float:
         return max(self._althold_lean_angle_max, ANGLE_LIMIT_MIN)
@@ -450,4 +485,19 @@ class AttitudeControl:
     @property
     def euler_rate_target(self):
         return self._euler_rate_target
+
+    def target_lean_and_error_deg(self):
+        """(lean of the attitude target, attitude error) deg: the land detector's, the throttle
+        mix's and the crash check's inputs, the same for the rest of the tick."""
+        r, p, _ = self._euler_target
+        return _hypot(r, p) * RAD2DEG, self._thrust_error_angle * RAD2DEG
+
+    def fill_telemetry(self, t) -> None:
+        """ATT desired angles (deg), RATE targets (rad/s), CTUN throttle in and angle boost."""
+        r, p, y = self._euler_target
+        t.des_roll_deg, t.des_pitch_deg = r * RAD2DEG, p * RAD2DEG
+        t.des_yaw_deg = y * RAD2DEG % 360.0
+        t.rate_tar_x, t.rate_tar_y, t.rate_tar_z = self._ang_vel_body
+        t.thr_in = self._throttle_in
+        t.angle_boost = self.angle_boost
 

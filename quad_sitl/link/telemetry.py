@@ -100,6 +100,7 @@ class Telemetry:
     def builders(self) -> dict:
         return {n: getattr(self, n.lower()) for n in (
             "SYS_STATUS", "POWER_STATUS", "MEMINFO", "MISSION_CURRENT", "GPS_RAW_INT", "NAV_CONTROLLER_OUTPUT",
+            "FENCE_STATUS",
             "RAW_IMU", "SCALED_IMU2", "SCALED_PRESSURE", "SERVO_OUTPUT_RAW", "RC_CHANNELS", "RC_CHANNELS_RAW",
             "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "ATTITUDE", "SIMSTATE", "AHRS2", "VFR_HUD", "AHRS",
             "SYSTEM_TIME", "BATTERY_STATUS", "EKF_STATUS_REPORT", "VIBRATION", "HOME_POSITION",
@@ -137,12 +138,11 @@ class Telemetry:
         present = SENSORS
         if self.server.sim.logger is not None:
             present |= S.MAV_SYS_STATUS_LOGGING
-        try:
-            if float(self.server.params.get("FENCE_ENABLE")) > 0:
-                present |= S.MAV_SYS_STATUS_GEOFENCE
-        except Exception:
-            pass
-        enabled = present
+        fence = getattr(fc, "fence", None)
+        geo_present, geo_enabled, geo_healthy = fence.sys_status() if fence is not None else (False, False, True)
+        if geo_present:
+            present |= S.MAV_SYS_STATUS_GEOFENCE
+        enabled = present if geo_enabled else present & ~S.MAV_SYS_STATUS_GEOFENCE
         if mode in MANUAL_THROTTLE_MODES:
             enabled &= ~S.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
         if not fc_position_control(fc):
@@ -151,7 +151,7 @@ class Telemetry:
             enabled &= ~S.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
         # health as GCS_MAVLINK::update_sensor_status_flags: GEOFENCE healthy unless breached
         health = present | S.MAV_SYS_STATUS_GEOFENCE
-        if getattr(fc, "fence_breached", False):
+        if not geo_healthy:
             health &= ~S.MAV_SYS_STATUS_GEOFENCE
         if f.gps_fix < 3:
             health &= ~S.MAV_SYS_STATUS_SENSOR_GPS
@@ -171,6 +171,16 @@ class Telemetry:
             present, enabled, health, load, u16(f.batt_voltage_v * 1000.0), i16(f.batt_current_a * 100.0),
             self._remaining_pct(f), drop, u16(st.rx_errors), 0, 0, 0, u16(self.server.internal_errors))
 
+    def fence_status(self, link):
+        """GCS_MAVLINK::send_fence_status: only while the fence is enabled. No AC_Avoid here, so
+        no velocity limiting is ever active (breach_mitigation NONE)."""
+        fence = getattr(self.server.fc, "fence", None)
+        if fence is None or not fence.enabled:
+            return None
+        return link.mav.fence_status_encode(int(fence.breaches != 0), u16(fence.breach_count),
+                                            fence.mavlink_breach_type(), fence.breach_time_ms & 0xFFFFFFFF,
+                                            S.FENCE_MITIGATE_NONE)
+
     def power_status(self, link):
         return link.mav.power_status_encode(5000, 0, S.MAV_POWER_STATUS_BRICK_VALID)
 
@@ -178,15 +188,19 @@ class Telemetry:
         return link.mav.meminfo_encode(0, 65535, 131072)
 
     def mission_current(self, link):
+        """As GCS_MAVLINK::send_mission_current (4.5.7 SITL): total = items without home (0 with
+        no mission); state NO_MISSION, NOT_STARTED (stopped), ACTIVE (running) or COMPLETE."""
         fc = self.server.fc
-        mission = self.server.protocol("mission")
-        seq = int(getattr(mission, "current_seq", 0) or 0)
-        count = int(getattr(mission, "count", 0) or 0)
-        state = S.MISSION_STATE_NO_MISSION if count <= 1 else (
-            S.MISSION_STATE_ACTIVE if int(getattr(fc, "mode_num", 0)) == M.AUTO else S.MISSION_STATE_NOT_STARTED)
+        ms = getattr(fc, "mission", None)
         auto = 1 if int(getattr(fc, "mode_num", 0)) == M.AUTO else 0
-        total = u16(count - 1) if count > 1 else UINT16_MAX          # home (item 0) excluded
-        return link.mav.mission_current_encode(u16(seq), total, state, auto)
+        if ms is None:
+            return link.mav.mission_current_encode(0, 0, S.MISSION_STATE_NO_MISSION, auto)
+        if not ms.present:
+            state = S.MISSION_STATE_NO_MISSION
+        else:
+            state = {"running": S.MISSION_STATE_ACTIVE, "complete": S.MISSION_STATE_COMPLETE}.get(
+                ms.state, S.MISSION_STATE_NOT_STARTED)
+        return link.mav.mission_current_encode(u16(ms.current_seq), u16(ms.num_commands - 1), state, auto)
 
     def gps_raw_int(self, link):
         f = self.server.sim.frame
@@ -208,7 +222,10 @@ class Telemetry:
         yaw = getattr(tel, "des_yaw_deg", fc.est.yaw * RAD2DEG)
         des_alt = getattr(tel, "des_alt_m", None)
         alt_err = (des_alt - fc.est.alt_m) if des_alt is not None else 0.0
-        return link.mav.nav_controller_output_encode(roll, pitch, i16(wrap_180(yaw)), 0, 0, alt_err, 0.0, 0.0)
+        nav = getattr(fc.mode, "nav_controller_info", None)      # (bearing deg, distance m, xtrack m)
+        bearing, dist, xtrack = nav(fc) if nav is not None else (0.0, 0.0, 0.0)
+        return link.mav.nav_controller_output_encode(roll, pitch, i16(wrap_180(yaw)), i16(round(bearing) % 360),
+                                                     u16(dist), alt_err, 0.0, xtrack)
 
     # --- RAW_SENSORS ------------------------------------------------------------------------
     def raw_imu(self, link):

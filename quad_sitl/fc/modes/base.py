@@ -1,11 +1,13 @@
 """The uniform flight-mode interface (ArduCopter/mode.h ``class Mode``) and shared helpers.
 
 A mode is a small class. Identity is class data:
-  number, name          ArduCopter custom_mode number and name (mavlink_defs.modes)
+  number, name          ArduCopter custom_mode number and name (mavlink_defs.modes);
+                        display_name the firmware's own spelling when it differs (SMARTRTL)
   requires_gps          needs a position estimate (refused without GPS when armed)
   has_manual_throttle   the pilot's stick sets the throttle directly
   allows_arming         the vehicle may be armed in this mode
   is_landing            the mode is landing (land detector / throttle mix logic)
+  needs_flight          entered only when armed and flying, from ALT_HOLD (AUTOTUNE, FLIP)
 Behaviour is three hooks, all taking the FlightController ``fc``:
   init(fc, ignore_checks) -> bool   on entry; False refuses the mode change
   run(fc)                           every 400 Hz tick, after the estimator and RC read;
@@ -82,10 +84,12 @@ class TakeOff:
 class Mode:
     number: int = -1
     name: str = ""
+    display_name: str = ""      # mode.h name() where it differs from ``name`` (mode-change texts)
     requires_gps: bool = False
     has_manual_throttle: bool = False
     allows_arming: bool = True
     is_landing: bool = False
+    needs_flight: bool = False         # init refuses unless armed and flying (AUTOTUNE, FLIP)
     _run_params_version = None
 
     def __init__(self):
@@ -112,6 +116,9 @@ class Mode:
 
     def exit(self, fc) -> None:
         self.takeoff.stop()
+
+    def on_disarm(self, fc, active: bool) -> None:
+        """Called on every mode when the vehicle disarms; ``active``: it is the current one."""
 
     def is_taking_off(self, fc) -> bool:
         return self.takeoff.running
@@ -160,11 +167,11 @@ class Mode:
     def get_alt_hold_state(self, fc, target_climb_rate: float) -> int:
         """Mode::get_alt_hold_state: where an altitude-holding mode is in its ground/air cycle."""
         m = fc.motors
-        if m._armed and fc.auto_armed and not self.takeoff.running and not fc.land.land_complete:
+        if m.armed and fc.auto_armed and not self.takeoff.running and not fc.land.land_complete:
             # flying, the usual case (takeoff.triggered needs land_complete)
             m.set_desired_spool_state(DesiredSpoolState.THROTTLE_UNLIMITED)
             return AltHoldState.FLYING
-        if not m._armed:                        # (m.armed, fc.land_complete: property reads
+        if not m.armed:
             m.set_desired_spool_state(DesiredSpoolState.SHUT_DOWN)
             st = m.spool_state
             if st == SpoolState.SHUT_DOWN:
