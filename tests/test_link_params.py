@@ -279,9 +279,9 @@ def test_floods_and_garbage_leave_the_store_intact(make):
             c.port.sendto(bytes(rnd.randrange(256) for _ in range(300)), c.destination_addr)   # garbage bytes
     st.wait_sim(1.0)
     assert st.sim.time_us > t0 and st.error is None
-    # the flood (4500 packets, a few eaten by the garbage) is parsed within the link's CPU budget: wait for it
-    link = st.server.links[0]
-    done = st.wait_until(lambda sim: link.stats.rx_packets >= 4400 and not link.rx_backlog, sim_timeout=300,
+    # the flood is parsed within the link's CPU budget: wait until every byte sent was read and parsed
+    link, sent = st.server.links[0], c.mav.total_bytes_sent + 15 * 300
+    done = st.wait_until(lambda sim: link.stats.rx_bytes >= sent and not link.rx_backlog, sim_timeout=300,
                          wall_timeout=60)
     assert done, (link.stats.as_dict(), len(link.rx_backlog), link.parse_budget.tokens_s)
     assert dict(st.params.items()) == before and st.params.version == version
