@@ -116,12 +116,12 @@ def test_refused_writes_name_param_value_and_range(name, value, text):
 def test_unknown_names_are_key_errors_too():
     s = ParamStore()
     with pytest.raises(KeyError):  # consumers fall back on `except KeyError`
-        s.get("INS_HNTCH_ENABLE")
-    with pytest.raises(ParamError, match="INS_HNTCH_ENABLE"):
-        s.get("INS_HNTCH_ENABLE")
-    assert s.get("INS_HNTCH_ENABLE", None) is None and s.get("ANGLE_MAX", None) == 3000
+        s.get("INS_HNTCH_FREQ")
+    with pytest.raises(ParamError, match="INS_HNTCH_FREQ"):
+        s.get("INS_HNTCH_FREQ")
+    assert s.get("INS_HNTCH_FREQ", None) is None and s.get("ANGLE_MAX", None) == 3000
     with pytest.raises(KeyError):
-        s["INS_HNTCH_ENABLE"]
+        s["INS_HNTCH_FREQ"]
 
 
 def test_integers_round_like_ardupilot():
@@ -305,10 +305,10 @@ def test_a_bad_file_applies_nothing(tmp_path):
 
 def test_unknown_names_can_be_skipped_on_request(tmp_path):
     f = tmp_path / "dump.parm"
-    f.write_text("INS_HNTCH_ENABLE 1\nANGLE_MAX 4000\n")
+    f.write_text("INS_HNTCH_FREQ 80\nANGLE_MAX 4000\n")
     s = ParamStore()
     r = load_param_file(s, f, ignore_unknown=True)
-    assert s["ANGLE_MAX"] == 4000 and "INS_HNTCH_ENABLE" in r.warnings[0]
+    assert s["ANGLE_MAX"] == 4000 and "INS_HNTCH_FREQ" in r.warnings[0]
 
 
 def test_save_param_file_round_trips_every_value(tmp_path):

@@ -29,6 +29,9 @@ PARAMS = (
     P("INS_ACC_BODYFIX", "INT8", 2, 1, 2, "", "accel calibration body-fixed (1) or vehicle-fixed (2)", screen=True),
     P("INS_GYRO_RATE", "INT8", 0, 0, 3, "", "gyro backend rate multiplier (the simulated IMU runs at the loop rate)",
       screen=True),
+    # 4.5.7 publishes INS_HNTCH_ENABLE 0 and shows the other INS_HNTCH_* only once it is 1
+    P("INS_HNTCH_ENABLE", "INT8", 0, 0, 0, "",
+      "harmonic notch filter on the gyros: not emulated, so only 0 (off) is accepted", screen=True),
 ) + tuple(P(f"INS_LOG_BAT_{suffix}", "INT16" if typ else "INT8", default, lo, hi, units,
             f"IMU batch sampler {what} (no ISBH/ISBD batch logging: screen-only)", screen=True)
           for suffix, typ, default, lo, hi, units, what in (
