@@ -33,7 +33,7 @@ from quad_sitl.errors import InputError
 # What we read (never SIM/SIM2/SIMX): message -> instance column to keep at 0, or None.
 STANDARD = {"IMU": "I", "ATT": None, "RATE": None, "RCOU": None, "RCIN": None, "BARO": "I",
             "GPS": "I", "BAT": "Inst", "XKF1": "C", "NKF1": None, "POS": None, "CTUN": None,
-            "RFND": "Instance", "ESC": "Instance", "MOTB": None, "VIBE": "IMU", "PIDR": None,
+            "RFND": "Instance", "ESC": None, "MOTB": None, "VIBE": "IMU", "PIDR": None,
             "PIDP": None, "PIDY": None, "PIDA": None, "MODE": None, "EV": None, "ARM": None,
             "CURR": None}
 # ArduCopter 3.1-3.3 names of the same fields
@@ -632,6 +632,33 @@ class LogData:
                 "motor_commands": self.pwm_info, "esc_rpm": self.esc_rpm_note,
                 "pwm_range_us": list(self.pwm_range_us) if self.pwm_range_us else None,
                 "pwm_range_source": self.pwm_range_source}
+
+
+def esc_rpm(ld) -> np.ndarray | None:
+    """(N, 4) ESC telemetry RPM per motor on the grid (ESC records, all four instances), or
+    None when the log has no ESC telemetry with turning motors in flight."""
+    if not ld.has("ESC") or "RPM" not in ld.raw["ESC"] or "Instance" not in ld.raw["ESC"]:
+        return None
+    esc = ld.raw["ESC"]
+    cols = []
+    for i in range(4):
+        sel = esc["Instance"] == i
+        if sel.sum() < 2:
+            return None
+        cols.append(np.interp(ld.t_s, esc["t_s"][sel], esc["RPM"][sel]))
+    rpm = np.column_stack(cols)
+    return rpm if np.mean(rpm.min(axis=1) > 100.0) > 0.2 else None
+
+
+def imu_gaps(ld) -> np.ndarray:
+    """(N,) True where the grid sample lies in a gap of the logged IMU (no IMU record within
+    1.5 grid steps: the logger dropped records, DSF.Dp): spectra must not span these."""
+    if not ld.has("IMU"):
+        return np.ones(len(ld), bool)
+    t = ld.raw["IMU"]["t_s"]
+    i = np.clip(np.searchsorted(t, ld.t_s), 1, len(t) - 1)
+    near = np.minimum(np.abs(t[i] - ld.t_s), np.abs(ld.t_s - t[i - 1]))
+    return near > 1.5 * ld.dt_s
 
 
 def rotation_matrices(roll, pitch, yaw) -> np.ndarray:
