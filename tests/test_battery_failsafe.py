@@ -52,3 +52,12 @@ def test_arming_refused_below_a_capacity_failsafe_and_on_inverted_thresholds():
     sim.tick()
     assert sim.arm()[1] == "PreArm: Battery 1 capacity failsafe critical >= low"
     sim.close()
+
+
+def test_low_voltage_failsafe_scenario_flies_rtl_home():
+    path = SCENARIO.with_name("battery_volt_failsafe.toml")
+    r = Scenario.from_file(path).run()
+    assert r.passed, r.summary()
+    at = {text: t for t, text in r.events}
+    # below BATT_LOW_VOLT for BATT_LOW_TIMER (10 s) after the sag has built up in hover
+    assert 25.0 < at["FC: now RTL, armed"] < 80.0, at
