@@ -5,7 +5,7 @@ and their ratio, and the CPU time
 The mission (made here): take off to 30 m, DO_CHANGE_SPEED 5 m/s, DO_SET_CAM_TRIGG_DIST 10 m,
 a lawnmower of LANES lanes LANE_M long and SPACING_M apart, trigger distance 0 at the end, RTL
 (lands at home). About 10 minutes of flight. The kernels are compiled/loaded before the clock
-starts (jit.warm_up). ``--log DIR`` also writes the DataFlash log.
+starts (quad_sitl.warm_up). ``--log DIR`` also writes the DataFlash log.
 
   python tools/bench_mission.py [--log DIR] [--seed N]
 """
@@ -57,12 +57,12 @@ def main() -> int:
     ap.add_argument("--log", metavar="DIR", default=None, help="also write a DataFlash log there")
     ap.add_argument("--seed", type=int, default=1)
     a = ap.parse_args()
-    from quad_sitl import jit
+    from quad_sitl.warm_up import warm_up
     from quad_sitl.loop import Simulation
     from quad_sitl.params.store import ParamStore
     from quad_sitl.vehicle import load_vehicle
 
-    jit.warm_up()
+    warm_up()
     params = ParamStore()
     params.set("CAM1_TYPE", 1)
     vehicle = load_vehicle(None)
