@@ -292,6 +292,7 @@ REAL_LOGS = sorted(p.name for p in REAL.glob("*") if p.suffix.lower() == ".bin")
 def test_every_real_log_gives_a_result_or_a_one_line_reason(name, tmp_path, capsys):
     """compare (with its report), diagnose and fit: exit 0, or 2 with one `error:` line; never a
     traceback or a numpy / Runtime warning."""
+    import gc
     import warnings
 
     from quad_sitl.cli import main as cli_main
@@ -301,9 +302,11 @@ def test_every_real_log_gives_a_result_or_a_one_line_reason(name, tmp_path, caps
             ["model", "diagnose", path, "--json"],
             ["model", "fit", path, "--effect", "thrust_scale", "--out", tmp_path / "fit.toml"])
     for argv in runs:
+        gc.collect()        # earlier tests' garbage (a SITL run's socket) must not warn in here
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             rc = cli_main.main([str(a) for a in argv])
+            gc.collect()    # what this command left open warns now, inside the check
         out, err = capsys.readouterr()
         what = f"{' '.join(map(str, argv[:2]))} {name}"
         assert not caught, (what, [str(w.message) for w in caught])
