@@ -81,8 +81,6 @@ class Simulation:
     def tick(self) -> None:
         plant = self.plant
         faults = self.sim_faults
-        if faults.version != self.params.version:
-            faults.refresh()
         self.frame = frame = self.sensors.sample(self.time_us, plant)
         rc = self.rc_channels if not faults.rc_fail else faults.rc_seen_by_fc(self.rc_channels)
         pwm = self.fc.update(self.time_us, frame, rc)

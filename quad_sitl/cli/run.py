@@ -16,6 +16,7 @@ import signal
 import sys
 from pathlib import Path
 
+from mavlink_defs.params import group
 from quad_sitl.errors import EXIT_BAD_INPUT, EXIT_OK, InputError
 
 DEFAULT_OUT = "udpout:127.0.0.1:14550"
@@ -23,6 +24,7 @@ DEFAULT_MASTER = "tcpin:127.0.0.1:5760"
 DEFAULT_STATE_DIR = "quad_sitl_state"
 KNOWN_PREFIXES = ("udpout:", "udpin:", "udp:", "tcpin:", "tcp:", "serial:", "/")
 PANEL_EVERY_TICKS = 100
+SPEEDUP_PARAMS = group("SIM_SPEEDUP")      # what _follow_speedup reads
 
 
 def parse_speedup(text: str):
@@ -124,7 +126,7 @@ class Runner:
         if mission is not None:
             self.server.protocol("mission").store(mission)
         self.stop_reason = None
-        self._params_seen = self.params.version
+        self.params.subscribe_group(SPEEDUP_PARAMS, self._follow_speedup)
         self._speedup_param = float(self.params.get("SIM_SPEEDUP"))
         self.reboots = 0
         self.pacer = None
@@ -167,7 +169,7 @@ class Runner:
         self.sim.close()
         self.params.close()                     # pending debounced sets reach the disk first
         self.params = self._make_params(wipe=False)
-        self._params_seen = self.params.version
+        self.params.subscribe_group(SPEEDUP_PARAMS, self._follow_speedup)
         self.sim = self._make_sim()
         self.server.attach(self.sim)
         self.reboots += 1
@@ -177,7 +179,6 @@ class Runner:
     def _follow_speedup(self) -> None:
         """SIM_SPEEDUP set (PARAM_SET, a defaults file at a reboot): pace to it from now on.
         At start --speedup wins, as ArduPilot's command-line --speedup does."""
-        self._params_seen = self.params.version
         value = float(self.params.get("SIM_SPEEDUP"))
         if value != self._speedup_param:
             self._speedup_param = value
@@ -211,8 +212,6 @@ class Runner:
             while self.stop_reason is None:
                 sim = self.sim
                 sim.tick()
-                if self.params.version != self._params_seen:
-                    self._follow_speedup()
                 self.pacer.pace(sim.time_us)
                 if self.server.reboot_requested:
                     self.reboot()

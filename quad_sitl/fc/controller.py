@@ -109,6 +109,8 @@ class FlightController(Supervisors):
         self._load_cfg()
         params.subscribe_group(PARAM_GROUP, self._load_cfg)
         self.modes = {n: cls() for n, cls in REGISTRY.items()}
+        for mode in self.modes.values():
+            mode.bind_params(params)
         self.mode = self.modes[M.STABILIZE]
         self.mode.init(self, True)
         self.mode_reason = M.MODE_REASONS["initialised"]    # ModeReason of the current mode

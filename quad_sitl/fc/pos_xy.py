@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 
+from mavlink_defs.params import group
 from quad_sitl.fc import pos_xy_kernel as K
 from quad_sitl.fc.control_math import inv_sqrt_controller
 from quad_sitl.fc.pos_xy_kernel import limit_length
@@ -39,6 +40,7 @@ ACTIVE_TIMEOUT_S = 0.2          # POSCONTROL_ACTIVE_TIMEOUT_MS
 RELAX_TC = 0.16                 # POSCONTROL_RELAX_TC
 YAW_VEL_FRACTION = 0.05         # yaw follows the velocity above 5 % of the speed limit
 _hypot = math.hypot
+PARAM_GROUP = group("PSC_POSXY_P", "PSC_VELXY_", "PSC_JERK_XY", "PSC_ANGLE_MAX")    # what _refresh reads
 
 
 def _pair(s, i: int) -> list:
@@ -92,7 +94,6 @@ class PosControlXY:
         self._s[K.DT] = dt
         self.vel_pid = Pid2D(self._s)
         self.est = self.attitude = None
-        self._version = None
         self.now_s = 0.0
         self._last_update_s = -1e9
         # kinematic path (cm, cm/s, cm/s^2; x north, y east)
@@ -108,6 +109,7 @@ class PosControlXY:
         self.corr_accel = 250.0
         self.error_max = 0.0
         self._refresh()
+        params.subscribe_group(PARAM_GROUP, self._refresh)
 
     accel_max = _state_value(K.ACCEL_MAX)
     jerk_max = _state_value(K.JERK_MAX)
@@ -122,7 +124,6 @@ class PosControlXY:
 
     def _refresh(self) -> None:
         p, s = self.params, self._s
-        self._version = p.version
         self.kp_pos = s[K.KP_POS] = float(p.get("PSC_POSXY_P"))
         self.vel_pid.load(p, "PSC_VELXY_")
         self.jerk_param = float(p.get("PSC_JERK_XY")) * 100.0
@@ -132,14 +133,9 @@ class PosControlXY:
     def bind(self, est, attitude) -> None:
         self.est, self.attitude = est, attitude
 
-    def _check_params(self) -> None:
-        if self.params.version != self._version:
-            self._refresh()
-
     # --- limits ---------------------------------------------------------------------------------
     def set_max_speed_accel_xy(self, speed_cms: float, accel_cmss: float) -> None:
         """Path limits (cm/s, cm/s^2); the jerk is PSC_JERK_XY."""
-        self._check_params()
         self.speed_max = abs(speed_cms)
         self.accel_max = abs(accel_cmss)
         self.jerk_max = self.jerk_param
@@ -177,7 +173,6 @@ class PosControlXY:
     def init_xy_controller(self) -> None:
         """Targets to the current position and velocity; the accel target and the I term from
         the current lean-angle targets, so the attitude does not jump."""
-        self._check_params()
         s = self._s
         px, py = self.curr_pos()
         vx, vy = self.curr_vel()
@@ -255,8 +250,6 @@ class PosControlXY:
         """Position -> velocity -> acceleration -> lean angles (``roll``, ``pitch``)."""
         if now_s is not None:
             self.now_s = now_s
-        if self.params.version != self._version:         # _check_params()
-            self._refresh()
         if not self.now_s - self._last_update_s <= ACTIVE_TIMEOUT_S:      # is_active_xy()
             self.init_xy_controller()
         self._last_update_s = self.now_s

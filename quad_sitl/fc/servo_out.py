@@ -15,12 +15,14 @@ as they are.
 
 from __future__ import annotations
 
+from mavlink_defs.params import group
 from mavlink_defs.params.servo import MOTOR_FUNCTION_1, NUM_OUTPUTS
 from quad_sitl.fc.rc_input import ROLL_PITCH_YAW_INPUT_MAX, RcChannel
 
 F_DISABLED, F_RC_PASSTHRU = 0, 1
 F_RCIN1, F_RCIN1_SCALED = 51, 140
 NUM_MOTORS = 4
+PARAM_GROUP = group("SERVO", "RC")      # what _load reads: SERVOn_*, RCn_* of the scaled pass-throughs
 
 
 class _Output:
@@ -67,14 +69,13 @@ class _Output:
 class ServoOutputs:
     def __init__(self, params):
         self.params = params
-        self._pver = object()
         self._motor_pwm = [0.0] * NUM_MOTORS
         self._rc_in = [0] * 16
         self._set_by_command: dict[int, int] = {}
         self._load()
+        params.subscribe_group(PARAM_GROUP, self._load)
 
     def _load(self) -> None:
-        self._pver = getattr(self.params, "version", None)
         self._outs = [_Output(self.params, n) for n in range(1, NUM_OUTPUTS + 1)]
         for n, pwm in self._set_by_command.items():        # DO_SET_SERVO values stay
             if self._outs[n - 1].kind == "fixed":
@@ -84,9 +85,6 @@ class ServoOutputs:
 
     def output(self, motor_pwm, rc_in) -> list:
         """PWM of outputs 1..4 (the motors' wires) for this tick's motor PWMs and RC input."""
-        v = getattr(self.params, "version", None)
-        if v is None or v != self._pver:
-            self._load()
         self._motor_pwm, self._rc_in = motor_pwm, rc_in
         if self._identity:
             return motor_pwm

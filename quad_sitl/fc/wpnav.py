@@ -25,8 +25,10 @@ from __future__ import annotations
 
 import math
 
+from mavlink_defs.params import group
 from quad_sitl.fc.control_math import inv_sqrt_controller
 
+PARAM_GROUP = group("WPNAV_SPEED", "WPNAV_ACCEL", "WPNAV_JERK", "PSC_JERK_Z", "WPNAV_RADIUS")   # what _refresh reads
 SPEED_MIN = 20.0          # cm/s: WPNAV_WP_SPEED_MIN
 RADIUS_MIN = 5.0          # cm: WPNAV_WP_RADIUS_MIN
 
@@ -107,7 +109,6 @@ class WPNav:
         self.params = params
         self.dt = dt
         self.pos_xy, self.pos_z = pos_xy, pos_z
-        self._version = None
         self.speed_override = None        # cm/s: set_speed_xy (None = WPNAV_SPEED)
         self.speed_up_set = self.speed_dn_set = None   # cm/s: set_speed_up/down (None = the params)
         self.origin = (0.0, 0.0, 0.0)
@@ -120,10 +121,10 @@ class WPNav:
         self.fast_waypoint = False
         self.active = False
         self._refresh()
+        params.subscribe_group(PARAM_GROUP, self._refresh)
 
     def _refresh(self) -> None:
         g = self.params.get
-        self._version = getattr(self.params, "version", None)
         self.speed_xy = max(float(g("WPNAV_SPEED")), SPEED_MIN)
         self.speed_up = self.speed_up_set or abs(float(g("WPNAV_SPEED_UP")))
         self.speed_dn = self.speed_dn_set or abs(float(g("WPNAV_SPEED_DN")))
@@ -132,10 +133,6 @@ class WPNav:
         self.jerk_xy = float(g("WPNAV_JERK")) * 100.0
         self.jerk_z = float(g("PSC_JERK_Z")) * 100.0
         self.radius = max(float(g("WPNAV_RADIUS")), RADIUS_MIN)
-
-    def _check_params(self) -> None:
-        if getattr(self.params, "version", None) != self._version:
-            self._refresh()
 
     # --- limits ------------------------------------------------------------------------------
     @property
@@ -183,7 +180,6 @@ class WPNav:
 
     def wp_and_spline_init(self, speed_cms: float | None = None) -> None:
         """Start navigating: limits set, controllers initialised, target at the stopping point."""
-        self._check_params()
         self.speed_override = speed_cms
         self.track_scaler = 1.0
         self._apply_limits()
@@ -202,7 +198,6 @@ class WPNav:
     def set_wp_destination_neu_cm(self, n: float, e: float, u: float, fast: bool = False) -> None:
         """New leg to (n, e, u) cm. Origin: the last destination if it was reached and the
         controllers are running, else the stopping point (as AC_WPNav)."""
-        self._check_params()
         if not self.active or not self.reached or not self.pos_xy.is_active_xy():
             self.wp_and_spline_init(self.speed_override)
         self._apply_limits()
@@ -236,7 +231,6 @@ class WPNav:
     def update_wpnav(self) -> None:
         """Advance the target along the leg, hand it to the position controllers, check arrival.
         The caller runs pos_xy.update_xy_controller() and pos_z.update_z_controller() after."""
-        self._check_params()
         prof, dt = self.profile, self.dt
         # track time slows down when the vehicle falls behind the target (AC_WPNav)
         s, v, _ = prof.at(self.t)

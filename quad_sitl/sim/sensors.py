@@ -24,6 +24,7 @@ import random
 from collections import deque
 from datetime import datetime, timezone
 
+from mavlink_defs.params import group
 from quad_sitl.sim import imu_jit
 
 # Earth magnetic field at the home area (Madrid/Leganes, ~40.3 N 3.8 W, 2026), gauss, NED.
@@ -46,8 +47,11 @@ _WEEK_MS = 604800000
 # INS_GYRO_FILTER / INS_ACCEL_FILTER Hz; the calibration the firmware applies to the raw
 # readings: INS_GYROFFS_*, INS_ACCOFFS_*, INS_ACCSCAL_*, COMPASS_ENABLE, COMPASS_OFS_* (mGauss),
 # COMPASS_SCALE, COMPASS_DIA_*/ODI_*, COMPASS_ORIENT with COMPASS_EXTERNAL, and the analog battery
-# monitor's BATT_VOLT_MULT, BATT_VLT_OFFSET, BATT_AMP_PERVLT, BATT_AMP_OFFSET. ``params`` is a ParamStore (or anything with
-# ``get(name)`` and ``version``).
+# monitor's BATT_VOLT_MULT, BATT_VLT_OFFSET, BATT_AMP_PERVLT, BATT_AMP_OFFSET. ``params`` is a ParamStore:
+# they are read again when one of PARAM_GROUP changes (ParamStore.subscribe_group), not per tick.
+PARAM_GROUP = group("SIM_GYR1_", "SIM_ACC1_", "SIM_BARO_RND", "SIM_BARO_DRIFT", "SIM_GPS_", "SIM_MAG_RND",
+                    "SIM_VIB_", "INS_GYRO_FILTER", "INS_ACCEL_FILTER", "INS_GYROFFS_", "INS_ACCOFFS_",
+                    "INS_ACCSCAL_", "COMPASS_", "BATT_VOLT_MULT", "BATT_VLT_OFFSET", "BATT_AMP_")
 
 GPS_NOISE_TAU_S = 20.0  # correlation time of the GPS position error (Gauss-Markov)
 GPS_VEL_NOISE_PER_M = 0.1  # GPS velocity noise sigma (m/s) per metre of SIM_GPS_NOISE
@@ -170,7 +174,6 @@ class SensorSuite:
         self.frame = SensorFrame()
         self.frame.imu_temp_c = IMU_TEMP_C  # constant: written once
         self._next_slow_us = 0  # the earliest time any slower sensor is due
-        self._pver = object()
         self._baro_next = self._mag_next = self._batt_next = 0
         self._baro_ref = None
         self._gps_next = 0
@@ -184,11 +187,11 @@ class SensorSuite:
         self._vib_t = None
         self._vib_phase = [streams[1].uniform(0.0, 2.0 * math.pi) for _ in range(4)]
         self._load_params()
+        params.subscribe_group(PARAM_GROUP, self._load_params)
 
     # --- parameters ------------------------------------------------------------
     def _load_params(self):
         p = self.params
-        self._pver = p.version
         g = lambda n: float(p.get(n))  # noqa: E731
         self._sg = math.radians(g("SIM_GYR1_RND"))
         self._sa = g("SIM_ACC1_RND")
@@ -223,15 +226,14 @@ class SensorSuite:
             k[at:at + 3] = [g(f"{prefix}_{ax}") for ax in "XYZ"]
         for on, coef, c in ((imu_jit.GYRO_ON, imu_jit.GYRO_COEF, self._gflt),
                             (imu_jit.ACC_ON, imu_jit.ACC_COEF, self._aflt)):
+            if c is not None and k[on] == 0.0:
+                self._filt_init = False     # a filter switched on starts at steady state
             k[on] = 0.0 if c is None else 1.0
             if c is not None:
-                k[coef:coef + 5] = c
-        self._filt_init = False
+                k[coef:coef + 5] = c        # a new cutoff keeps the state (AP's set_cutoff_frequency)
 
     # --- one tick ----------------------------------------------------------------
     def sample(self, time_us: int, plant) -> SensorFrame:
-        if self.params.version != self._pver:
-            self._load_params()
         f = self.frame
         s = plant.snap
         tab = _GAUSS

@@ -1,7 +1,8 @@
 """The SIM_ parameters that act on a running simulation at once, as in ArduPilot SITL.
 
-Read again whenever the parameter store changes (its ``version``), so a PARAM_SET from a
-ground station, a scenario ``set_param`` step and a scenario fault all take the same path:
+Read again whenever one of them changes (``PARAM_GROUP``, ParamStore.subscribe_group), so a
+PARAM_SET from a ground station, a scenario ``set_param`` step and a scenario fault all take the
+same path:
 
 - SIM_RC_FAIL (SITL.cpp): 1 = the flight controller gets no RC pulses (every channel 0, the
   radio failsafe's "no signal"), 2 = every channel at 1500 us. The radio itself (the
@@ -31,12 +32,14 @@ from __future__ import annotations
 import math
 import random
 
+from mavlink_defs.params import group
 from quad_sitl.sim.effects import REGISTRY
 from quad_sitl.sim.effects.base import Effect
 
 RC_NO_PULSES = [0] * 16
 RC_NEUTRAL = [1500] * 16
 DRAG_EFFECTS = ("rotor_drag", "parasitic_drag")
+PARAM_GROUP = group("SIM_RC_FAIL", "SIM_ENGINE_", "SIM_WIND_", "SIM_BATT_", "SIM_SHOVE_", "SIM_TWIST_")
 WIND_PROFILE_SQRT, WIND_PROFILE_NONE, WIND_PROFILE_LINEAR = 0, 1, 2
 
 
@@ -80,12 +83,11 @@ class SimFaults:
         self._pack = self._pack_file
         self.push = None                # the SIM_SHOVE / SIM_TWIST wrench, once one was set
         self._push_end_us = {"SIM_SHOVE": None, "SIM_TWIST": None}
-        self.version = None
         self.refresh()
+        params.subscribe_group(PARAM_GROUP, self.refresh)
 
     def refresh(self) -> None:
         p = self.params
-        self.version = p.version
         self.rc_fail = int(p.get("SIM_RC_FAIL"))
         mul, index = float(p.get("SIM_ENGINE_MUL")), int(p.get("SIM_ENGINE_FAIL"))
         self.engine = (index, mul) if mul != 1.0 and 0 <= index < 4 else None

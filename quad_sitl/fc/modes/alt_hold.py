@@ -9,18 +9,21 @@ Landed_Pre_Takeoff -> Takeoff (throttle ramp until lift-off) -> Flying.
 from __future__ import annotations
 
 from mavlink_defs import modes as M
+from mavlink_defs.params import group
 from quad_sitl.fc.modes.base import AltHoldState, Mode
 
 
 class AltHold(Mode):
     number = M.ALT_HOLD
     name = M.MODES[M.ALT_HOLD]
+    RUN_PARAMS = group("PILOT_SPEED_UP", "PILOT_ACCEL_Z", "PILOT_TKOFF_ALT")
 
     def __init__(self):
         super().__init__()
         self.state = AltHoldState.MOTOR_STOPPED
 
-    def load_run_params(self, p) -> None:
+    def load_run_params(self) -> None:
+        p = self.params
         self.p_speed_up = float(p.get("PILOT_SPEED_UP"))
         self.p_accel_z = float(p.get("PILOT_ACCEL_Z"))
         self.p_tkoff_alt = min(max(float(p.get("PILOT_TKOFF_ALT")), 0.0), 1000.0)
@@ -28,11 +31,7 @@ class AltHold(Mode):
 
     def _limits(self, fc) -> None:
         """PosControlZ speed and accel limits; set again only when they change (the limits
-        are the pilot speeds: parameters, cached per params.version)."""
-        v = getattr(fc.params, "version", None)           # check_run_params(fc)
-        if v is None or v != self._run_params_version:
-            self._run_params_version = v
-            self.load_run_params(fc.params)
+        are the pilot speeds: parameters, reloaded when one changes)."""
         dn = fc.rc.speed_dn                                 # pilot_speed_dn(fc)
         if dn != self._limits_dn:
             fc.pos_z.set_max_speed_accel_z(-dn, self.p_speed_up, self.p_accel_z)
@@ -46,7 +45,7 @@ class AltHold(Mode):
     def init(self, fc, ignore_checks: bool) -> bool:
         if not fc.pos_z.is_active_z():
             fc.pos_z.init_z_controller()
-        self._run_params_version = None   # other modes set other limits: load and set them
+        self._limits_dn = None            # other modes set other limits: set ours again
         self._limits(fc)
         fc.attitude.rate_y_tc = float(fc.params.get("PILOT_Y_RATE_TC"))
         return True

@@ -90,22 +90,25 @@ class Mode:
     allows_arming: bool = True
     is_landing: bool = False
     needs_flight: bool = False         # init refuses unless armed and flying (AUTOTUNE, FLIP)
-    _run_params_version = None
+    # the parameters ``load_run_params`` caches (mavlink_defs.params.group); empty: none
+    RUN_PARAMS: frozenset[str] = frozenset()
 
     def __init__(self):
         self.takeoff = TakeOff()
+        self.params = None
 
     # --- parameters read every tick -------------------------------------------------------------
-    def load_run_params(self, params) -> None:
-        """Cache, as attributes, the parameters ``run`` reads every tick (override)."""
+    def bind_params(self, params) -> None:
+        """Called once by the FlightController: the run parameters are cached now and again
+        whenever one of ``RUN_PARAMS`` changes (ParamStore.subscribe_group), never per tick."""
+        self.params = params
+        if self.RUN_PARAMS:
+            self.load_run_params()
+            params.subscribe_group(self.RUN_PARAMS, self.load_run_params)
 
-    def check_run_params(self, fc) -> None:
-        """Call at the top of ``run``: reloads the cache when ``params.version`` moved
-        (every tick for a params object without ``version``)."""
-        v = getattr(fc.params, "version", None)
-        if v is None or v != self._run_params_version:
-            self._run_params_version = v
-            self.load_run_params(fc.params)
+    def load_run_params(self) -> None:
+        """Cache, as attributes, the parameters of ``RUN_PARAMS`` that ``run`` reads every tick
+        from ``self.params`` (override with ``RUN_PARAMS``)."""
 
     # --- the interface --------------------------------------------------------------------------
     def init(self, fc, ignore_checks: bool) -> bool:

@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 
 from mavlink_defs import modes as M
+from mavlink_defs.params import group
 from quad_sitl.fc.control_math import sqrt_controller
 from quad_sitl.fc.modes.base import Mode
 from quad_sitl.fc.motors import DesiredSpoolState, SpoolState
@@ -34,6 +35,7 @@ class Land(Mode):
     name = M.MODES[M.LAND]
     allows_arming = False
     is_landing = True
+    RUN_PARAMS = group("PILOT_THR_BHV", "LAND_REPOSITION", "LAND_ALT_LOW", "LAND_SPEED", "WPNAV_ACCEL")
 
     def __init__(self):
         super().__init__()
@@ -65,7 +67,8 @@ class Land(Mode):
                 px.init_xy_controller()
         return True
 
-    def load_run_params(self, p) -> None:
+    def load_run_params(self) -> None:
+        p = self.params
         self.p_thr_bhv = int(p.get("PILOT_THR_BHV"))
         self.p_reposition = int(p.get("LAND_REPOSITION"))
         self.p_alt_low = float(p.get("LAND_ALT_LOW"))
@@ -75,7 +78,6 @@ class Land(Mode):
 
     def run(self, fc) -> None:
         att, rc, m = fc.attitude, fc.rc, fc.motors
-        self.check_run_params(fc)
         if self.control_position and not fc.est.gps_ok:
             self.control_position = False        # position lost: level, as without GPS
         roll = pitch = vn = ve = 0.0
@@ -126,7 +128,6 @@ class Land(Mode):
 
     def land_run_vertical_control(self, fc, pause: bool) -> None:
         pz = fc.pos_z
-        self.check_run_params(fc)
         rate, ignore_limit = 0.0, False
         if not pause:
             alt_low = max(self.p_alt_low, 100.0)
