@@ -1,27 +1,36 @@
 """Latitude/longitude <-> local north/east metres, as ArduPilot's Location (flat earth).
 
-One scaling for the whole package: ArduPilot's LOCATION_SCALING_FACTOR is the metres per
-degree of latitude on the WGS-84 equatorial radius, with longitude scaled by cos(latitude).
-Good to centimetres over a few kilometres, which is all a field survey or a mission spans.
+The one scaling of the whole package (the sensors' GPS, the estimator, telemetry, the logger,
+the offboard protocol, the log reader, the survey planner): ArduPilot's
+LOCATION_SCALING_FACTOR_INV is the degrees of latitude per metre on the WGS-84 equatorial
+radius, with longitude scaled by 1/cos(latitude of the origin). Good to centimetres over a few
+kilometres, which is all a field survey or a mission spans. The functions take floats or numpy
+arrays, and the compiled estimator calls them too (``jit.helper``).
 """
 
 from __future__ import annotations
 
 import math
 
-EARTH_RADIUS_M = 6378137.0                            # WGS-84 equatorial radius (AP_Common/Location.h)
-M_PER_DEG_LAT = EARTH_RADIUS_M * math.pi / 180.0      # 111319.49 m per degree
+from quad_sitl import jit
+
+EARTH_RADIUS_M = 6378137.0                               # WGS-84 equatorial radius (AP_Common/Location.h)
+DEG_PER_M_LAT = 180.0 / (math.pi * EARTH_RADIUS_M)      # 1 / 111319.49 m per degree
 
 
-def m_per_deg_lon(lat_deg: float) -> float:
-    return M_PER_DEG_LAT * math.cos(math.radians(lat_deg))
+@jit.helper
+def deg_per_m_lon(lat0_deg):
+    """Degrees of longitude per metre east at latitude lat0_deg."""
+    return DEG_PER_M_LAT / math.cos(math.radians(lat0_deg))
 
 
-def ne_from_latlon(lat0_deg: float, lon0_deg: float, lat_deg: float, lon_deg: float) -> tuple[float, float]:
+@jit.helper
+def ne_from_latlon(lat0_deg, lon0_deg, lat_deg, lon_deg):
     """(north_m, east_m) of a point from the origin (lat0, lon0)."""
-    return (lat_deg - lat0_deg) * M_PER_DEG_LAT, (lon_deg - lon0_deg) * m_per_deg_lon(lat0_deg)
+    return (lat_deg - lat0_deg) / DEG_PER_M_LAT, (lon_deg - lon0_deg) / deg_per_m_lon(lat0_deg)
 
 
-def latlon_from_ne(lat0_deg: float, lon0_deg: float, north_m: float, east_m: float) -> tuple[float, float]:
+@jit.helper
+def latlon_from_ne(lat0_deg, lon0_deg, north_m, east_m):
     """The inverse of ``ne_from_latlon``."""
-    return lat0_deg + north_m / M_PER_DEG_LAT, lon0_deg + east_m / m_per_deg_lon(lat0_deg)
+    return lat0_deg + north_m * DEG_PER_M_LAT, lon0_deg + east_m * deg_per_m_lon(lat0_deg)

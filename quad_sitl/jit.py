@@ -96,10 +96,7 @@ def _check_stamps() -> dict:
 _stamps = _check_stamps() if numba is not None else {}
 
 
-def kernel(fn):
-    """``fn`` compiled with numba (nopython, cached), or ``fn`` itself without numba."""
-    if numba is None:
-        return fn
+def _stamp_source(fn) -> None:
     path = fn.__code__.co_filename
     stamp = _stamp(path)
     if _stamps.get(path) != stamp:
@@ -108,6 +105,24 @@ def kernel(fn):
         fresh[path] = stamp
         _stamps.update(fresh)
         _write_stamps(_stamps)
+
+
+def helper(fn):
+    """``fn`` itself, which kernels may call as well (numba's register_jitable): a plain
+    function for Python callers (floats or arrays), compiled into each kernel that calls it.
+    Its file is stamped as a kernel's is, so an edit to it rebuilds those kernels."""
+    if numba is None:
+        return fn
+    _stamp_source(fn)
+    from numba.extending import register_jitable
+    return register_jitable(fn)
+
+
+def kernel(fn):
+    """``fn`` compiled with numba (nopython, cached), or ``fn`` itself without numba."""
+    if numba is None:
+        return fn
+    _stamp_source(fn)
     dispatcher = numba.njit(cache=True)(fn)
     KERNELS.append(dispatcher)
     return dispatcher

@@ -15,6 +15,7 @@ from scipy import signal
 
 from quad_sitl.fc import estimator as est_mod
 from quad_sitl.fc.estimator import Estimator
+from quad_sitl.geo import DEG_PER_M_LAT
 from quad_sitl.params.store import ParamStore
 from quad_sitl.sim import sensors as sens_mod
 from quad_sitl.sim.effects.base import Effect
@@ -275,7 +276,7 @@ def test_gps_rate_and_lag_measured_on_a_moving_plant(hz, lag_ms):
         plant.set_state(pn=speed * t * 1e-6, vn=speed, pd=-20.0)
         f = suite.sample(t, plant)
         if f.gps_new:
-            pn = (f.gps_lat_deg - HOME[0]) / sens_mod.DEG_PER_M_LAT
+            pn = (f.gps_lat_deg - HOME[0]) / DEG_PER_M_LAT
             fixes.append((t, (speed * t * 1e-6 - pn) / speed, f.gps_week, f.gps_week_ms, f.gps_fix, f.gps_alt_m))
     assert len(fixes) == pytest.approx(10 * hz - lag_ms * hz / 1000.0, abs=1)
     gaps = {b[0] - a[0] for a, b in zip(fixes, fixes[1:])}
@@ -297,7 +298,7 @@ def test_gps_noise_is_a_slow_wander_of_the_configured_size():
         for i in range(300):  # 60 s, one call per fix is enough for the GPS
             f = suite.sample(i * 200_000, plant)
             assert f.gps_new
-            e = (f.gps_lat_deg - HOME[0]) / sens_mod.DEG_PER_M_LAT
+            e = (f.gps_lat_deg - HOME[0]) / DEG_PER_M_LAT
             errs.append(e)
             if last is not None:
                 steps.append(e - last)
@@ -385,7 +386,7 @@ def test_estimator_at_rest_converges_and_learns_gyro_bias():
     assert e.gps_ok
     assert abs(e.pn) < 0.1 and abs(e.vn) < 0.05 and abs(e.alt_m) < 0.3
     assert e.alt_m == -e.pd and e.climb_m_s == -e.vd
-    assert e.lat_deg == pytest.approx(HOME[0] + e.pn * sens_mod.DEG_PER_M_LAT, abs=1e-12)
+    assert e.lat_deg == pytest.approx(HOME[0] + e.pn * DEG_PER_M_LAT, abs=1e-12)
 
 
 ROLL_YAW = 0.4

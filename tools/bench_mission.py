@@ -13,7 +13,6 @@ starts (quad_sitl.warm_up). ``--log DIR`` also writes the DataFlash log.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import time
 from pathlib import Path
@@ -23,6 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from pymavlink.dialects.v20 import ardupilotmega as C  # noqa: E402
 
 from mavlink_defs import modes as M  # noqa: E402
+from quad_sitl.geo import latlon_from_ne  # noqa: E402
 
 LANES, LANE_M, SPACING_M = 10, 200.0, 20.0
 ALT_M, SPEED_M_S, TRIGGER_M = 30.0, 5.0, 10.0
@@ -35,10 +35,9 @@ def item(cmd, lat_lon=(0, 0), alt=0.0, p1=0.0, p2=0.0, p3=0.0):
 
 
 def survey(home_lat: float, home_lon: float) -> list[dict]:
-    m_per_deg = 111319.5
     def at(n, e):
-        return (int(round((home_lat + n / m_per_deg) * 1e7)),
-                int(round((home_lon + e / (m_per_deg * math.cos(math.radians(home_lat)))) * 1e7)))
+        lat, lon = latlon_from_ne(home_lat, home_lon, n, e)
+        return int(round(lat * 1e7)), int(round(lon * 1e7))
     items = [item(C.MAV_CMD_NAV_TAKEOFF, alt=ALT_M), item(C.MAV_CMD_DO_CHANGE_SPEED, p1=1, p2=SPEED_M_S),
              item(C.MAV_CMD_NAV_WAYPOINT, at(10.0, 0.0), ALT_M),
              item(C.MAV_CMD_DO_SET_CAM_TRIGG_DIST, p1=TRIGGER_M, p3=1)]

@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from quad_sitl.errors import InputError
+from quad_sitl.geo import ne_from_latlon
 
 # What we read (never SIM/SIM2/SIMX): message -> instance column to keep at 0, or None.
 STANDARD = {"IMU": "I", "ATT": None, "RATE": None, "RCOU": None, "RCIN": None, "BARO": "I",
@@ -455,9 +456,7 @@ class LogData:
         for msg, alt in (("POS", "Alt"), ("GPS", "Alt")):
             if self.has(msg):
                 lat, lon, h = self.grid(msg, "Lat"), self.grid(msg, "Lng"), self.grid(msg, alt)
-                k = 6378137.0 * math.pi / 180.0
-                pos = np.column_stack([(lat - lat[0]) * k, (lon - lon[0]) * k * math.cos(math.radians(lat[0])),
-                                       -(h - h[0])])
+                pos = np.column_stack([*ne_from_latlon(lat[0], lon[0], lat, lon), -(h - h[0])])
                 src = msg if src is None else src + "+" + msg
                 break
         return vel, pos, src

@@ -35,6 +35,7 @@ from quad_sitl.fc.rc_input import RcInput
 from quad_sitl.fc.servo_out import ServoOutputs
 from quad_sitl.fc.smart_rtl_path import SmartRTLPath
 from quad_sitl.fc.supervisors import Supervisors
+from quad_sitl.geo import ne_from_latlon
 
 MOTOR_TEST_TIMEOUT_S = 600.0
 PARAM_GROUP = group("ARMING_RUDDER", "FS_CRASH_CHECK", "BATT_")    # what _load_cfg reads
@@ -376,10 +377,8 @@ class FlightController(Supervisors):
 
     def location_to_ned(self, lat_deg: float, lon_deg: float, alt_m: float):
         """(n, e, d) m of a location from the estimator origin (the frame of est.pn/pe/pd)."""
-        from quad_sitl.fc.estimator import DEG_PER_M_LAT
         est = self.est
-        n = (lat_deg - est.home_lat_deg) / DEG_PER_M_LAT
-        e = (lon_deg - est.home_lon_deg) / DEG_PER_M_LAT * math.cos(math.radians(est.home_lat_deg))
+        n, e = ne_from_latlon(est.home_lat_deg, est.home_lon_deg, lat_deg, lon_deg)
         return n, e, -(alt_m - est.home_alt_m)
 
     def home_ned(self):

@@ -32,9 +32,10 @@ from __future__ import annotations
 
 from mavlink_defs.params import group
 from quad_sitl.fc import estimator_kernel as k
-from quad_sitl.fc.estimator_kernel import DECLINATION_RAD, DEG_PER_M_LAT
+from quad_sitl.fc.estimator_kernel import DECLINATION_RAD
+from quad_sitl.geo import latlon_from_ne
 
-__all__ = ["DECLINATION_RAD", "DEG_PER_M_LAT", "Estimator"]
+__all__ = ["DECLINATION_RAD", "Estimator"]
 
 # Parameters read: AHRS_RP_P, AHRS_YAW_P (1/s), INAV_TC_XY, INAV_TC_Z (s), GPS_DELAY_MS
 # (0 = the receiver default, RECEIVER_LAG_MS), INS_GYR_CAL, COMPASS_USE, COMPASS_ENABLE.
@@ -99,11 +100,11 @@ class Estimator:
 
     @property
     def lat_deg(self):
-        return self.home_lat_deg + self.pn * DEG_PER_M_LAT
+        return latlon_from_ne(self.home_lat_deg, self.home_lon_deg, self.pn, self.pe)[0]
 
     @property
     def lon_deg(self):
-        return self.home_lon_deg + self.pe * float(self._st[k.DEG_PER_M_LON])
+        return latlon_from_ne(self.home_lat_deg, self.home_lon_deg, self.pn, self.pe)[1]
 
     def update(self, frame, dt_s):
         f = frame

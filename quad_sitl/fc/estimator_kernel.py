@@ -17,10 +17,9 @@ import math
 import numpy as np
 
 from quad_sitl import jit
+from quad_sitl.geo import ne_from_latlon
 
 GRAVITY = 9.80665
-EARTH_RADIUS_M = 6378137.0
-DEG_PER_M_LAT = 180.0 / (math.pi * EARTH_RADIUS_M)
 # Magnetic declination of the home area (Madrid/Leganes 2026, estimate ~+0.4 deg), as
 # ArduPilot's AP_Declination table would give; the same field as the simulated compass.
 DECLINATION_RAD = math.atan2(0.0018, 0.258)
@@ -50,7 +49,7 @@ CAL_SUM, CAL_COUNT, CAL_HAVE_FIRST, CAL_FIRST = 51, 54, 55, 56  # boot gyro cali
 KP, KYAW = 62, 63  # gains, written by Estimator._load_params
 K1, K2, K3, KV1, KV2 = 64, 67, 70, 73, 76  # per axis n, e, d
 LAG_US, GYR_CAL, USE_MAG = 79, 80, 81
-HOME_LAT, HOME_LON, DEG_PER_M_LON = 82, 83, 84
+HOME_LAT, HOME_LON = 82, 83  # the origin of pn, pe (84 unused)
 FIX_HEAD, FIX_COUNT = 85, 86  # ring of recent fixes: oldest index, number held
 # a new fix, written by the Python side on the (5 Hz) ticks that have one: pending flag, fix
 # type, satellites, lat, lon (deg), vn, ve, vd (m/s); passing them every tick costs more
@@ -71,7 +70,6 @@ def new_state(home_lat_deg, home_lon_deg):
     st[Q0] = st[R11] = st[R11 + 4] = st[R11 + 8] = 1.0
     st[DT_US] = 2500.0
     st[HOME_LAT], st[HOME_LON] = home_lat_deg, home_lon_deg
-    st[DEG_PER_M_LON] = DEG_PER_M_LAT / math.cos(math.radians(home_lat_deg))
     return np.array(st) if jit.available() else st
 
 
@@ -154,8 +152,7 @@ def _gps_fix(st, time_us):
     if st[g + 1] < 3.0 or st[g + 2] < 6.0:
         return
     gps_lat_deg, gps_lon_deg, gvn, gve, gvd = st[g + 3], st[g + 4], st[g + 5], st[g + 6], st[g + 7]
-    mpn = (gps_lat_deg - st[HOME_LAT]) / DEG_PER_M_LAT
-    mpe = (gps_lon_deg - st[HOME_LON]) / st[DEG_PER_M_LON]
+    mpn, mpe = ne_from_latlon(st[HOME_LAT], st[HOME_LON], gps_lat_deg, gps_lon_deg)
     st[GPS_LAST_US] = time_us
     st[GPS_OK] = 1.0
     # history entry of GPS_DELAY_MS ago: entry j holds the state at frame j's time + dt,

@@ -13,6 +13,7 @@ import math
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from mavlink_defs import modes as M
+from quad_sitl.geo import latlon_from_ne
 from quad_sitl.link.vehicle_state import (MANUAL_THROTTLE_MODES, fc_position_control, fc_prearm_ok, home, home_ned,
                                           origin)
 
@@ -300,8 +301,7 @@ class Telemetry:
         p, q, r = plant.gyro
         s = plant.snap
         lat0, lon0, _ = origin(self.server)
-        lat = lat0 + s.pn * 180.0 / (math.pi * 6378137.0)
-        lon = lon0 + s.pe * 180.0 / (math.pi * 6378137.0 * math.cos(math.radians(lat0)))
+        lat, lon = latlon_from_ne(lat0, lon0, s.pn, s.pe)
         return link.mav.simstate_encode(roll, pitch, yaw, ax, ay, az, p, q, r, e7(lat), e7(lon))
 
     def ahrs2(self, link):

@@ -12,6 +12,7 @@ import math
 from pathlib import Path
 
 from quad_sitl import FIRMWARE_STRING
+from quad_sitl.geo import latlon_from_ne
 from quad_sitl.logs.dataflash import DataFlashWriter, LogDirectory
 
 # LOG_BITMASK bits (ArduCopter defines.h)
@@ -58,7 +59,6 @@ class FlightLogger:
         # Vehicle attributes go through a Python __getattr__: read the hot ones once
         self._home_alt_m = vehicle.home_alt_m
         self._home_lat_deg, self._home_lon_deg = vehicle.home_lat_deg, vehicle.home_lon_deg
-        self._m_per_deg_lon = 111319.49 * math.cos(math.radians(vehicle.home_lat_deg))
         self._refresh_mask()
         self._unsubscribe = params.subscribe(self._on_param)
         self._unsubscribe_mask = params.subscribe_group(("LOG_BITMASK",), self._refresh_mask)
@@ -181,8 +181,7 @@ class FlightLogger:
         s = plant.snap
         roll, pitch, yaw = plant.euler()
         q0, q1, q2, q3 = plant.quaternion
-        lat = self._home_lat_deg + s.pn / 111319.49
-        lon = self._home_lon_deg + s.pe / self._m_per_deg_lon
+        lat, lon = latlon_from_ne(self._home_lat_deg, self._home_lon_deg, s.pn, s.pe)
         self._sim(t, roll * RAD2DEG, pitch * RAD2DEG, (yaw * RAD2DEG) % 360.0, self._home_alt_m - s.pd,
                   lat, lon, q0, q1, q2, q3)
         airspeed = math.sqrt(s.ua * s.ua + s.va * s.va + s.wa * s.wa)

@@ -25,13 +25,12 @@ from collections import deque
 from datetime import datetime, timezone
 
 from mavlink_defs.params import group
+from quad_sitl.geo import latlon_from_ne, ne_from_latlon
 from quad_sitl.sim import imu_jit
 
 # Earth magnetic field at the home area (Madrid/Leganes, ~40.3 N 3.8 W, 2026), gauss, NED.
 # Estimate from WMM-2025-like values: total ~0.450 G, inclination ~55 deg, declination ~+0.4 deg.
 EARTH_FIELD_G = (0.258, 0.0018, 0.368)
-EARTH_RADIUS_M = 6378137.0  # as ArduPilot's LOCATION_SCALING_FACTOR
-DEG_PER_M_LAT = 180.0 / (math.pi * EARTH_RADIUS_M)
 
 # GPS time of the sim's t = 0: 2026-01-01 00:00:00 UTC (GPS = UTC + 18 leap seconds).
 _GPS_EPOCH = datetime(1980, 1, 6, tzinfo=timezone.utc)
@@ -166,7 +165,6 @@ class SensorSuite:
         self.home_lat_deg = vehicle.home_lat_deg
         self.home_lon_deg = vehicle.home_lon_deg
         self.home_alt_m = vehicle.home_alt_m
-        self._deg_per_m_lon = DEG_PER_M_LAT / math.cos(math.radians(self.home_lat_deg))
         streams = [random.Random(self.seed * 1000003 + k) for k in range(7)]
         self.rngs = dict(zip(("gyro", "accel", "baro", "gps", "mag", "batt", "gps_walk"), streams))
         self._gbits = streams[0].getrandbits
@@ -210,7 +208,9 @@ class SensorSuite:
         self._batt_cal = None if mon == (POWER_MODULE_VOLT_DIV, 0.0, POWER_MODULE_AMP_PER_V, 0.0) else mon
         self._mag_on = g("COMPASS_ENABLE") >= 0.5
         self._mag_cal = compass_correction(p)
-        self._glitch = (g("SIM_GPS_GLITCH_X"), g("SIM_GPS_GLITCH_Y"), g("SIM_GPS_GLITCH_Z"))
+        lat0, lon0 = self.home_lat_deg, self.home_lon_deg      # the glitch (deg, deg, m) in m north, east, up
+        self._glitch = (*ne_from_latlon(lat0, lon0, lat0 + g("SIM_GPS_GLITCH_X"), lon0 + g("SIM_GPS_GLITCH_Y")),
+                        g("SIM_GPS_GLITCH_Z"))
         self._vib_freq = (g("SIM_VIB_FREQ_X"), g("SIM_VIB_FREQ_Y"), g("SIM_VIB_FREQ_Z"))
         self._vib_mot = g("SIM_VIB_MOT_MAX")
         self._vib_mult = g("SIM_VIB_MOT_MULT")
@@ -403,10 +403,10 @@ class SensorSuite:
             err[0] = err[1] = err[2] = 0.0
         sv = GPS_VEL_NOISE_PER_M * n
         bits = self.rngs["gps"].getrandbits
-        gx, gy, gz = self._glitch  # deg lat, deg lon, m up
+        gn, ge, gz = self._glitch
         self._gps_pending.append((
             time_us + self._gps_lag_us, time_us,
-            s.pn + err[0] + gx / DEG_PER_M_LAT, s.pe + err[1] + gy / self._deg_per_m_lon, s.pd + err[2] - gz,
+            s.pn + err[0] + gn, s.pe + err[1] + ge, s.pd + err[2] - gz,
             s.vn + sv * _GAUSS[bits(16)], s.ve + sv * _GAUSS[bits(16)], s.vd + sv * _GAUSS[bits(16)],
         ))
 
@@ -415,8 +415,7 @@ class SensorSuite:
         f = self.frame
         f.gps_new = True
         f.gps_fix = 3
-        f.gps_lat_deg = self.home_lat_deg + pn * DEG_PER_M_LAT
-        f.gps_lon_deg = self.home_lon_deg + pe * self._deg_per_m_lon
+        f.gps_lat_deg, f.gps_lon_deg = latlon_from_ne(self.home_lat_deg, self.home_lon_deg, pn, pe)
         f.gps_alt_m = self.home_alt_m - pd
         f.gps_vn, f.gps_ve, f.gps_vd = vn, ve, vd
         f.gps_num_sats = self._gps_sats

@@ -40,6 +40,7 @@ import math
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from mavlink_defs import modes as M
+from quad_sitl.geo import latlon_from_ne
 from quad_sitl.link.protocols.base import Protocol
 
 C = mavlink2
@@ -243,11 +244,9 @@ class Offboard(Protocol):
         if getattr(g, "sub", None) != "wp":
             return None
         fc = self.fc
-        from quad_sitl.fc.estimator import DEG_PER_M_LAT
         n, e, u = fc.wpnav.destination
         est = fc.est
-        lat = est.home_lat_deg + n * 0.01 * DEG_PER_M_LAT
-        lon = est.home_lon_deg + e * 0.01 * DEG_PER_M_LAT / math.cos(math.radians(est.home_lat_deg))
+        lat, lon = latlon_from_ne(est.home_lat_deg, est.home_lon_deg, n * 0.01, e * 0.01)
         return link.mav.position_target_global_int_encode(     # as ArduCopter: always AMSL
             self.server.boot_time_ms(), C.MAV_FRAME_GLOBAL_INT, 0xFF8, int(round(lat * 1e7)),
             int(round(lon * 1e7)), est.home_alt_m + u * 0.01, 0, 0, 0, 0, 0, 0, 0, 0)
