@@ -90,8 +90,7 @@ class Plant:
                                               esc.expo, esc.omega_max)
         k[plant_jit.GEAR_TC] = self.gear_settle_s
         # the body integrates in place in k[0:13], also when step() runs the Python hooks
-        b._arr = k[plant_jit.BODY:plant_jit.BODY + 13]
-        b.state = b.state
+        b.integrate_in(k[plant_jit.BODY:plant_jit.BODY + 13])
 
     # --- set-up -------------------------------------------------------------------
     def set_state(self, pn=0.0, pe=0.0, pd=0.0, vn=0.0, ve=0.0, vd=0.0,
@@ -256,7 +255,7 @@ class Plant:
         plant_jit.advance(k, self._out, dt_s, steps, p0, p1, p2, p3, 1.0 if s.on_ground else 0.0,
                           self.touchdown_speed_m_s, s.t_s, self._shaft_energy_j, self._battery_dt_s)
         o = self._out.tolist()
-        self.body._state = o[0:13]
+        self.body.integrated(o[0:13])
         (s.pn, s.pe, s.pd, s.vn, s.ve, s.vd, _, _, _, _, s.p, s.q, s.r,
          s.r11, s.r12, s.r13, s.r21, s.r22, s.r23, s.r31, s.r32, s.r33,
          s.u, s.v, s.w, s.ua, s.va, s.wa) = o[0:28]

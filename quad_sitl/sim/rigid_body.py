@@ -150,6 +150,16 @@ class RigidBody:
         self._state = list(values)
         self._arr[:] = self._state
 
+    def integrate_in(self, arr) -> None:
+        """Integrate in place in ``arr`` from now on (13 floats: the plant kernel's view of its
+        state), starting from the present state."""
+        self._arr = arr
+        arr[:] = self._state
+
+    def integrated(self, values: list) -> None:
+        """The plant kernel advanced the array given to ``integrate_in``; ``values`` is its list copy."""
+        self._state = values
+
     def step(self, dt, fx, fy, fz, mx, my, mz):
         """Advance by dt with the body force (N) and moment (N.m) held constant."""
         arr = self._arr
