@@ -82,12 +82,10 @@ def _probe_vibration(model: Model, omega_ref: float) -> np.ndarray:
     (acc x y z, gyro x y z) at unit amplitudes, rotor i alone at omega_ref: (4, 6)."""
     import random
 
-    from quad_sitl.sim.motors import rotor_geometry
     from quad_sitl.sim.snapshot import PlantSnapshot
 
     s = PlantSnapshot()
-    v = model.vehicle
-    s.rotor_x_m, s.rotor_y_m, s.spin_dir = rotor_geometry(v.frame, v.arm_length_m)
+    s.set_vehicle(model.vehicle)
     out, dt = np.zeros((4, 6)), 2.0 * math.pi / omega_ref / 64.0     # 64 samples per revolution
     for i in range(4):
         eff = REGISTRY["vibration"](rng=random.Random(i), accel_amp_m_s2=1.0, gyro_amp_rad_s=1.0,

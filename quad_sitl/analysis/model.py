@@ -30,7 +30,6 @@ import numpy as np
 from quad_sitl.errors import InputError
 from quad_sitl.sim.effects import REGISTRY
 from quad_sitl.sim.effects.base import ARRAY_MATH, CHANNELS
-from quad_sitl.sim.motors import rotor_geometry
 from quad_sitl.sim.snapshot import PlantSnapshot
 from quad_sitl.vehicle.loader import Vehicle, load_vehicle
 from quad_sitl.vehicle.schema import FIELDS
@@ -184,11 +183,7 @@ class Model:
         s = PlantSnapshot()
         s.xp = ARRAY_MATH
         s.t_s, s.dt_s = ld.t_s, ld.dt_s
-        s.mass_kg, s.ixx, s.iyy, s.izz = v.mass_kg, v.ixx_kgm2, v.iyy_kgm2, v.izz_kgm2
-        s.arm_length_m, s.radius_m = v.arm_length_m, v.radius_m
-        s.thrust_coeff, s.torque_coeff, s.rotor_inertia = v.thrust_coeff, v.torque_coeff, v.inertia_kgm2
-        s.gravity, s.air_density = v.gravity_m_s2, v.air_density_kg_m3
-        s.rotor_x_m, s.rotor_y_m, s.spin_dir = rotor_geometry(v.frame, v.arm_length_m)
+        s.set_vehicle(v)
         zeros = np.zeros(n)
         pos = ld.pos_ned if ld.pos_ned is not None else np.zeros((n, 3))
         vel = ld.vel_ned if ld.vel_ned is not None else np.zeros((n, 3))

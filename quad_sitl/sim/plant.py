@@ -19,7 +19,7 @@ from __future__ import annotations
 from quad_sitl import jit
 from quad_sitl.sim import gear, plant_jit
 from quad_sitl.sim.battery import Battery
-from quad_sitl.sim.motors import Esc, rotor_geometry, rotor_thrust_torque, rotor_wrench
+from quad_sitl.sim.motors import Esc, rotor_thrust_torque, rotor_wrench
 from quad_sitl.sim.rigid_body import RigidBody, body_rotation_uvw, euler_from_quat, quat_from_euler
 from quad_sitl.sim.snapshot import PlantSnapshot
 
@@ -36,11 +36,7 @@ class Plant:
                                v.internal_resistance_ohm, v.initial_soc)
         self.efficiency = v.efficiency
         s = self.snap = PlantSnapshot()
-        s.mass_kg, s.ixx, s.iyy, s.izz = v.mass_kg, v.ixx_kgm2, v.iyy_kgm2, v.izz_kgm2
-        s.arm_length_m, s.radius_m = v.arm_length_m, v.radius_m
-        s.thrust_coeff, s.torque_coeff, s.rotor_inertia = v.thrust_coeff, v.torque_coeff, v.inertia_kgm2
-        s.gravity, s.air_density = v.gravity_m_s2, v.air_density_kg_m3
-        s.rotor_x_m, s.rotor_y_m, s.spin_dir = rotor_geometry(v.frame, v.arm_length_m)
+        s.set_vehicle(v)
         self._geo = s.rotor_x_m + s.rotor_y_m + s.spin_dir      # rotor_wrench's layout
         s.voltage_v = self.battery.voltage_v
         self.effects = list(effects)

@@ -7,6 +7,7 @@ analysis tools fill the same attributes with numpy arrays (one row per log sampl
 from __future__ import annotations
 
 from quad_sitl.sim.effects.base import FLOAT_MATH
+from quad_sitl.sim.motors import rotor_geometry
 
 
 class PlantSnapshot:
@@ -41,3 +42,11 @@ class PlantSnapshot:
         self.r11 = self.r22 = self.r33 = 1.0
         for name in ("pwm_us", "omega_cmd_rad_s", "omega_rad_s", "thrust_n", "torque_nm"):
             setattr(self, name, [0.0, 0.0, 0.0, 0.0])
+
+    def set_vehicle(self, v) -> None:
+        """The constants of the vehicle ``v`` (quad_sitl.vehicle.Vehicle) and its rotor geometry."""
+        self.mass_kg, self.ixx, self.iyy, self.izz = v.mass_kg, v.ixx_kgm2, v.iyy_kgm2, v.izz_kgm2
+        self.arm_length_m, self.radius_m = v.arm_length_m, v.radius_m
+        self.thrust_coeff, self.torque_coeff, self.rotor_inertia = v.thrust_coeff, v.torque_coeff, v.inertia_kgm2
+        self.gravity, self.air_density = v.gravity_m_s2, v.air_density_kg_m3
+        self.rotor_x_m, self.rotor_y_m, self.spin_dir = rotor_geometry(v.frame, v.arm_length_m)

@@ -126,12 +126,16 @@ class Land(Mode):
         k = vel_max * max(abs(vn), abs(ve)) / math.hypot(vn, ve)
         return vn * k, ve * k
 
-    def land_run_vertical_control(self, fc, pause: bool) -> None:
+    def land_run_vertical_control(self, fc, pause: bool, alt_cm: float | None = None) -> float:
+        """Mode::land_run_vertical_control (LAND, RTL's and AUTO's final descent): the descent
+        rate (cm/s, returned) from the height ``alt_cm`` above the ground (no rangefinder or
+        terrain: the height above home; default the estimator's height above its origin)."""
         pz = fc.pos_z
         rate, ignore_limit = 0.0, False
         if not pause:
             alt_low = max(self.p_alt_low, 100.0)
-            alt_cm = fc.est.alt_m * 100.0     # no rangefinder/terrain: height above home
+            if alt_cm is None:
+                alt_cm = fc.est.alt_m * 100.0
             ignore_limit = alt_low > alt_cm or fc.land_complete_maybe
             high = self.p_speed_high
             v_max = -high if high > 0.0 else pz.speed_down
@@ -142,3 +146,4 @@ class Land(Mode):
         self.descent_cms = rate
         pz.land_at_climb_rate_cm(rate, ignore_limit)
         pz.update_z_controller()
+        return rate

@@ -21,7 +21,6 @@ from __future__ import annotations
 import math
 
 from mavlink_defs import modes as M
-from quad_sitl.fc.control_math import sqrt_controller
 from quad_sitl.fc.modes.nav_base import NavMode
 from quad_sitl.fc.motors import DesiredSpoolState, SpoolState
 
@@ -150,7 +149,7 @@ class RTL(NavMode):
         return True
 
     def _land_run(self, fc) -> None:
-        m, pz = fc.motors, fc.pos_z
+        m = fc.motors
         self.state_complete = fc.land_complete
         if fc.land_complete and m.spool_state == SpoolState.GROUND_IDLE:
             fc.disarm(force=True, reason="landed")
@@ -159,16 +158,4 @@ class RTL(NavMode):
             return
         self.land_hold_position(fc, self.yaw_hold)
         # vertical: Mode::land_run_vertical_control on the height above home
-        p = fc.params
-        alt_low = max(float(p.get("LAND_ALT_LOW")), 100.0)
-        alt_cm = self.alt_above_home_cm(fc)
-        ignore_limit = alt_low > alt_cm or fc.land_complete_maybe
-        high = float(p.get("LAND_SPEED_HIGH"))
-        v_max = -high if high > 0.0 else pz.speed_down
-        land_speed = abs(float(p.get("LAND_SPEED")))
-        v_max = min(v_max, -land_speed)
-        rate = sqrt_controller(alt_low - alt_cm, pz.kp_pos, pz.max_accel_z_cmss, fc.dt)
-        rate = min(max(rate, v_max), -land_speed)
-        self.descent_cms = rate
-        pz.land_at_climb_rate_cm(rate, ignore_limit)
-        pz.update_z_controller()
+        self.descent_cms = fc.modes[M.LAND].land_run_vertical_control(fc, False, self.alt_above_home_cm(fc))
