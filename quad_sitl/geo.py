@@ -1,9 +1,10 @@
 """Latitude/longitude <-> local north/east metres, as ArduPilot's Location (flat earth).
 
 The one scaling of the whole package (the sensors' GPS, the estimator, telemetry, the logger,
-the offboard protocol, the log reader, the survey planner): ArduPilot's
-LOCATION_SCALING_FACTOR_INV is the degrees of latitude per metre on the WGS-84 equatorial
-radius, with longitude scaled by 1/cos(latitude of the origin). Good to centimetres over a few
+the offboard protocol, the log reader, the survey planner): degrees of latitude per metre on the
+WGS-84 equatorial radius, longitude scaled by 1/cos(latitude of the origin). ArduPilot 4.x's
+Location uses LATLON_TO_M = 0.01113195 m per 1e-7 degree (AP_Math/definitions.h), the same
+radius to its float precision (tests/test_geo.py). Good to centimetres over a few
 kilometres, which is all a field survey or a mission spans. The functions take floats or numpy
 arrays, and the compiled estimator calls them too (``jit.helper``).
 """
@@ -14,7 +15,7 @@ import math
 
 from quad_sitl import jit
 
-EARTH_RADIUS_M = 6378137.0                               # WGS-84 equatorial radius (AP_Common/Location.h)
+EARTH_RADIUS_M = 6378137.0                               # WGS-84 equatorial radius (WGS84_A)
 DEG_PER_M_LAT = 180.0 / (math.pi * EARTH_RADIUS_M)      # 1 / 111319.49 m per degree
 
 
