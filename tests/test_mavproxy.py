@@ -63,8 +63,14 @@ def test_session_fetch_set_guided_takeoff_land_and_log_download(emu, tmp_path):
         mp.expect(rf"Received {st.params.count} parameters", 40)
         mp.send("param set ATC_RAT_RLL_P 0.16")
         assert st.wait_until(lambda s: abs(s.params.get("ATC_RAT_RLL_P") - 0.16) < 1e-6, 20)
-        mp.send("param show ATC_RAT_RLL_P")
-        mp.expect(r"ATC_RAT_RLL_P\s+0\.1(6|59999)", 10)                # float32 as shown
+        for attempt in range(5):          # MAVProxy's cache changes only when the PARAM_VALUE echo arrives
+            mp.send("param show ATC_RAT_RLL_P")
+            try:
+                mp.expect(r"ATC_RAT_RLL_P\s+0\.1(6|59999)", 4)           # float32 as shown
+                break
+            except AssertionError:
+                if attempt == 4:
+                    raise
         assert st.wait_until(lambda s: s.fc.est.healthy and s.fc.est.gps_ok, 30)
         mp.send("mode GUIDED")
         assert st.wait_until(lambda s: s.fc.mode_num == M.GUIDED, 20)
