@@ -30,6 +30,8 @@ import numpy as np
 from quad_sitl.errors import InputError
 from quad_sitl.sim.effects import REGISTRY
 from quad_sitl.sim.effects.base import ARRAY_MATH, CHANNELS
+from quad_sitl.sim.motors import Esc
+from quad_sitl.sim.plant_jit import esc_omega_cmd_all
 from quad_sitl.sim.snapshot import PlantSnapshot
 from quad_sitl.vehicle.loader import Vehicle, load_vehicle
 from quad_sitl.vehicle.schema import FIELDS
@@ -53,15 +55,18 @@ RECONSTRUCTORS = {"motor_lag": _motor_lag_series}
 
 
 def omega_cmd_array(vehicle, pwm_us: np.ndarray, pwm_range_us=None) -> np.ndarray:
-    """quad_sitl.sim.motors.Esc.omega_cmd for an (N, 4) PWM array, same constants. The ESCs
-    are calibrated to the flight controller's output range: ``pwm_range_us`` (the log's, see
-    LogData.pwm_range_us) replaces the vehicle's pwm_min_us..pwm_max_us when given."""
+    """quad_sitl.sim.motors.Esc.omega_cmd of each element of a PWM array (the plant's formula,
+    compiled: plant_jit.esc_omega_cmd_all). The ESCs are calibrated to the flight controller's
+    output range: ``pwm_range_us`` (the log's, see LogData.pwm_range_us) replaces the vehicle's
+    pwm_min_us..pwm_max_us when given."""
     v = vehicle
     lo, hi = pwm_range_us or (v.pwm_min_us, v.pwm_max_us)
-    c = (np.asarray(pwm_us, dtype=float) - lo) / (hi - lo)
-    c = np.clip((c - v.cmd_min) / (1.0 - v.cmd_min), 0.0, 1.0)
-    e = v.thrust_expo
-    return v.omega_max_rad_s * np.sqrt((1.0 - e) * c + e * c * c)
+    esc = Esc(float(lo), float(hi), float(v.cmd_min), float(v.thrust_expo), float(v.omega_max_rad_s))
+    pwm = np.array(pwm_us, dtype=np.float64)
+    out = np.empty(pwm.size)
+    esc_omega_cmd_all(pwm.reshape(-1), out, esc.pwm_min_us, esc.inv_range, esc.cmd_min, esc.inv_live, esc.expo,
+                      esc.omega_max)
+    return out.reshape(pwm.shape)
 
 
 def lpf2p(x: np.ndarray, rate_hz: float, cutoff_hz: float) -> np.ndarray:

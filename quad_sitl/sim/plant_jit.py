@@ -175,3 +175,13 @@ def _advance(k, out, dt, steps, pwm0, pwm1, pwm2, pwm3, on_ground, touchdown, t_
 
 
 advance = jit.kernel(_advance)
+
+
+def _esc_omega_cmd_all(pwm_us, out, pwm_min_us, inv_range, cmd_min, inv_live, expo, omega_max):
+    """The ESC map (sim.motors.esc_omega_cmd) of each PWM of a flat array, into ``out``: the
+    model tools run a log's motor outputs through the plant's own formula."""
+    for i in range(pwm_us.shape[0]):
+        out[i] = _esc_omega_cmd(pwm_us[i], pwm_min_us, inv_range, cmd_min, inv_live, expo, omega_max)
+
+
+esc_omega_cmd_all = jit.kernel(_esc_omega_cmd_all)
