@@ -10,12 +10,20 @@ numba's cache notices edits to a kernel's own file only, not to kernels it calls
 files (an effect's formula compiled into the plant kernel, a helper shared by two kernels).
 So the source files of all kernels are stamped in ``__pycache__/kernel_sources.json``; when
 any of them changed since, every cached kernel of the package is dropped and recompiled.
+
+``mark_cache_complete`` (called after a warm-up flight compiled every per-tick kernel) records
+those stamps, the cache's index files, the numba build and each kernel's signatures in
+``__pycache__/kernel_cache_complete.pkl`` (dropped with the caches, and when a kernel file new
+to the cache is imported). ``cache_complete()`` is then true until any of them changes, and
+``load_cached()`` loads those signatures from the cache without flying anything.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import pickle
+import sys
 from pathlib import Path
 
 try:
@@ -49,6 +57,27 @@ def _stamp(path: str) -> list:
     return [st.st_mtime_ns, st.st_size]
 
 
+def _write_atomic(path: Path, data: bytes) -> None:
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+    try:
+        path.parent.mkdir(exist_ok=True)
+        tmp.write_bytes(data)
+        os.replace(tmp, path)
+    except OSError:       # a read-only install: numba caches elsewhere and nobody edits it
+        tmp.unlink(missing_ok=True)
+
+
+def _complete_file() -> Path:
+    return STAMP_FILE.with_name("kernel_cache_complete.pkl")
+
+
+def _forget_complete() -> None:
+    try:
+        _complete_file().unlink(missing_ok=True)
+    except OSError:
+        pass
+
+
 def _read_stamps() -> dict | None:
     try:
         stamps = json.loads(STAMP_FILE.read_text())
@@ -58,13 +87,74 @@ def _read_stamps() -> dict | None:
 
 
 def _write_stamps(stamps: dict) -> None:
-    tmp = STAMP_FILE.with_name(f"{STAMP_FILE.name}.{os.getpid()}.tmp")
+    _write_atomic(STAMP_FILE, json.dumps(stamps, sort_keys=True).encode())
+
+
+def _cache_index_files() -> list[str]:
+    return sorted(str(f) for f in PACKAGE_DIR.rglob("__pycache__/*.nbi"))
+
+
+def _build() -> dict:
+    """What a cached kernel was compiled for: another numba, Python or cache dir recompiles."""
+    return {"numba": numba.__version__ if numba is not None else None, "python": sys.version,
+            "numba_cache_dir": os.environ.get("NUMBA_CACHE_DIR", "")}
+
+
+def _name(dispatcher) -> str:
+    return f"{dispatcher.py_func.__module__}:{dispatcher.py_func.__qualname__}"
+
+
+def mark_cache_complete() -> None:
+    """Record that every kernel compiled so far is in the cache, with its signatures (after
+    a warm-up flight): the numba types pickle as numba's own cache index does."""
+    signatures = {_name(k): list(k.signatures) for k in KERNELS if k.signatures}
+    record = {"build": _build(), "stamps": _read_stamps() or {}, "index_files": _cache_index_files(),
+              "signatures": signatures}
+    _write_atomic(_complete_file(), pickle.dumps(record))
+
+
+def _complete_record() -> dict | None:
+    """The record of the last complete warm-up if every kernel it compiled is still cached:
+    same numba build, every kernel source unchanged, every cache index file present."""
     try:
-        STAMP_FILE.parent.mkdir(exist_ok=True)
-        tmp.write_text(json.dumps(stamps, sort_keys=True))
-        os.replace(tmp, STAMP_FILE)
-    except OSError:       # a read-only install: numba caches elsewhere and nobody edits it
-        tmp.unlink(missing_ok=True)
+        record = pickle.loads(_complete_file().read_bytes())
+    except Exception:     # missing, torn or from another numba: not complete
+        return None
+    if not isinstance(record, dict) or record.get("build") != _build() or not record.get("stamps"):
+        return None
+    try:
+        if any(_stamp(path) != stamp for path, stamp in record["stamps"].items()):
+            return None
+    except (OSError, TypeError, AttributeError):
+        return None
+    if not all(os.path.exists(f) for f in record.get("index_files", ())):
+        return None
+    return record
+
+
+def cache_complete() -> bool:
+    return numba is None or _complete_record() is not None
+
+
+def cached_kernel_modules() -> list[str]:
+    """The modules whose kernels the complete cache holds (import them before load_cached)."""
+    record = _complete_record() or {}
+    return sorted({name.split(":")[0] for name in record.get("signatures", {})})
+
+
+def load_cached() -> int:
+    """Load every signature the complete cache records for the kernels defined so far: a
+    cache hit each (no compile) instead of a load at the kernel's first call. How many."""
+    record = _complete_record()
+    if numba is None or record is None:
+        return 0
+    n = 0
+    for k in KERNELS:
+        for sig in record["signatures"].get(_name(k), ()):
+            if sig not in k.signatures:
+                k.compile(sig)
+                n += 1
+    return n
 
 
 def drop_cached_kernels() -> int:
@@ -89,6 +179,7 @@ def _check_stamps() -> dict:
         except OSError:
             pass
     drop_cached_kernels()
+    _forget_complete()
     _write_stamps({})
     return {}
 
@@ -102,7 +193,8 @@ def kernel(fn):
         return fn
     path = fn.__code__.co_filename
     stamp = _stamp(path)
-    if _stamps.get(path) != stamp:
+    if _stamps.get(path) != stamp:          # a kernel file new to the cache: not complete any more
+        _forget_complete()
         fresh = _read_stamps() or {}         # other processes may have added files meanwhile
         fresh.update(_stamps)
         fresh[path] = stamp

@@ -1,16 +1,19 @@
-"""Compile (cold cache) or load every per-tick kernel before a paced run starts its clock.
+"""Compile (cold cache) or load every per-tick kernel before a run starts its clock.
 
 ``quad-sitl run`` and ``fly`` call ``warm_up`` first, so a first run's compile is paid up
-front instead of as a stall at the first arm. It flies the simulation, so it lives beside
-loop.py, not in ``quad_sitl.jit`` (which imports nothing of the simulation).
+front instead of as a stall at the first arm, and the speed ``fly`` reports is the sim's. On a
+cold cache it flies a short throwaway flight through the modes, which compiles every kernel
+the tick calls, and records the signatures (``jit.mark_cache_complete``); with that record it
+only loads them from the cache (``jit.load_cached``), flying nothing. It flies the simulation,
+so it lives beside loop.py, not in ``quad_sitl.jit`` (which imports nothing of the simulation).
 """
 
 from __future__ import annotations
 
+import importlib
 import time
 
 from quad_sitl import jit
-from quad_sitl.loop import Simulation
 
 # (mode, throttle us, seconds): on the ground, then airborne (the navigation modes only run
 # their controllers in the air)
@@ -19,15 +22,22 @@ WARM_UP_FLIGHT = (("STABILIZE", 1000, 0.3), ("ACRO", 1000, 0.3), ("ALT_HOLD", 18
                   ("RTL", 1500, 0.5), ("LAND", 1500, 0.5))
 
 
-def warm_up() -> float:
-    """Fly a short throwaway flight through the modes so that every per-tick kernel is
-    compiled (cold cache) or loaded (warm cache) now. A paced run with ground stations then
-    pays a first-run compile (about 17 s here) up front instead of as a stall at the first
-    arm. Returns the wall seconds it took: under a second with a warm cache, mostly loading
-    the cached kernels, which the run would load anyway."""
+def warm_up(fly: bool = False) -> float:
+    """Make every per-tick kernel ready in this process: load them from a complete cache, or
+    else fly a short throwaway flight through the modes that compiles them (about 17 s here on
+    a first run), so a paced run pays that up front instead of as a stall at the first arm.
+    ``fly`` flies even with a complete cache (the test of what the flight compiles). Returns
+    the wall seconds it took."""
     if not jit.available():
         return 0.0
     t0 = time.perf_counter()
+    if not fly and jit.cache_complete():
+        for module in jit.cached_kernel_modules():
+            importlib.import_module(module)
+        jit.load_cached()
+        return time.perf_counter() - t0
+    from quad_sitl.loop import Simulation
+
     sim = Simulation(seed=0)
     try:
         sim.run_for(3.0)                      # boot: gyro calibration, GPS fix
@@ -40,4 +50,5 @@ def warm_up() -> float:
         sim.plant.step(sim.physics_dt_s)      # the per-substep path of plants with Python-only effects
     finally:
         sim.close()
+    jit.mark_cache_complete()
     return time.perf_counter() - t0
