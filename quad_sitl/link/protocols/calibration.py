@@ -42,7 +42,6 @@ import math
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
-from scipy.optimize import least_squares
 
 from quad_sitl.fc.arming import CHECK_COMPASS, CHECK_INS, CHECK_RC
 from quad_sitl.link.protocols.base import Protocol
@@ -71,6 +70,8 @@ ACCEL_SCALE = tuple(f"INS_ACCSCAL_{ax}" for ax in "XYZ")
 
 def fit_accel(samples) -> tuple[list[float], list[float], float]:
     """Offsets and scales with |(s - offset) x scale| = g for every sample; and the RMS residual."""
+    from scipy.optimize import least_squares     # at the first calibration: not on `run`'s start-up
+
     s = np.asarray(samples, dtype=float)
 
     def residual(x):
@@ -83,6 +84,8 @@ def fit_accel(samples) -> tuple[list[float], list[float], float]:
 
 def fit_sphere(samples) -> tuple[list[float], float, float]:
     """Centre and radius of the raw field samples (mGauss); and the RMS residual (mGauss)."""
+    from scipy.optimize import least_squares
+
     s = np.asarray(samples, dtype=float)
 
     def residual(x):
