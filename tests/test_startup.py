@@ -1,0 +1,62 @@
+"""Start-up stays light: `quad-sitl fly` and `quad-sitl run` import none of the heavy modules
+they do not need before their first tick (the model tools, plotting, scipy's optimisers, the
+link for a headless flight, rich). Checked on the real commands with ``python -X importtime``,
+which lists every module a process imports, in order; tools/bench_startup.py times it."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from quad_sitl import jit
+
+REPO = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.usefixtures("compiled_kernels")     # the child loads the cache, compiles nothing
+
+HEAVY = ("scipy.optimize", "scipy.signal", "scipy.interpolate", "matplotlib", "rich",
+         "quad_sitl.analysis.compare", "quad_sitl.analysis.diagnose", "quad_sitl.analysis.fit",
+         "quad_sitl.analysis.model", "quad_sitl.analysis.logdata", "quad_sitl.survey.plan")
+
+
+def imported(stderr: str) -> list[str]:
+    """Module names from ``-X importtime`` lines, in import order."""
+    return [line.split("|")[2].strip() for line in stderr.splitlines()
+            if line.startswith("import time:") and "self [us]" not in line]
+
+
+def heavy(modules: list[str]) -> list[str]:
+    return sorted({m for m in modules if any(m == h or m.startswith(h + ".") for h in HEAVY)})
+
+
+def quad_sitl(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-X", "importtime", "-m", "quad_sitl", *args], cwd=cwd,
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_fly_imports_nothing_heavy_before_its_first_tick(tmp_path):
+    scenario = tmp_path / "boot.toml"
+    scenario.write_text('name = "boot"\nduration_s = 0.1\n')
+    done = quad_sitl("fly", str(scenario), "--progress", cwd=REPO)
+    assert done.returncode == 0, done.stderr[-2000:]
+    before, tick, after = done.stderr.partition("  t=")            # the progress line after tick 1
+    assert tick, "no progress line: the first tick was not reached"
+    early = imported(before)
+    assert "quad_sitl.fc.controller" in early and "quad_sitl.loop" in early
+    if jit.available():
+        assert "numba" in early
+    assert heavy(early) == []
+    assert not any(m.startswith("quad_sitl.link") for m in early), "a headless flight opens no link"
+    assert "rich" in imported(after)                                # the result table, after the flight
+
+
+def test_run_imports_nothing_heavy(tmp_path):
+    done = quad_sitl("run", "--duration-s", "0.05", "--speedup", "max", "--master", "none", "--out", "none",
+                     "--no-log", "--quiet", "--state-dir", str(tmp_path / "state"), cwd=REPO)
+    assert done.returncode == 0, done.stderr[-2000:]
+    modules = imported(done.stderr)
+    assert "quad_sitl.link.server" in modules and "quad_sitl.link.protocols.calibration" in modules
+    assert heavy(modules) == []
+    assert "quad_sitl.scenario.runner" not in modules
