@@ -40,13 +40,13 @@ SCENARIO = ROOT / "examples" / "scenarios" / "hover.toml"
 TIMEOUT_S = 600.0          # the untimed first run may compile the kernels
 
 
-def child_env() -> dict:
+def child_env(root: Path = ROOT) -> dict:
     """The caller's environment with this tree first on the path, and .pyc files allowed: a
     warm start-up loads the byte code Python wrote on the first run (some shells and CI images
     set PYTHONDONTWRITEBYTECODE, which recompiles every module at every start)."""
     env = dict(os.environ)
     env.pop("PYTHONDONTWRITEBYTECODE", None)
-    env["PYTHONPATH"] = str(ROOT) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    env["PYTHONPATH"] = str(root) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     return env
 
 
@@ -61,18 +61,24 @@ def cpu_so_far(pid: int) -> float | None:
 
 def wait_rusage(proc: subprocess.Popen) -> tuple[int, float]:
     """Reap the child; its exit code and CPU seconds (user + system; None if already reaped)."""
+    code, usage = wait_usage(proc)
+    return code, None if usage is None else usage.ru_utime + usage.ru_stime
+
+
+def wait_usage(proc: subprocess.Popen):
+    """Reap the child; its exit code and resource usage (None if already reaped)."""
     if proc.returncode is not None:
         return proc.returncode, None
     _, status, usage = os.wait4(proc.pid, 0)
     proc.returncode = os.waitstatus_to_exitcode(status)
-    return proc.returncode, usage.ru_utime + usage.ru_stime
+    return proc.returncode, usage
 
 
-def time_fly() -> dict:
-    """One `quad-sitl fly` of the hover scenario."""
-    cmd = [sys.executable, "-m", "quad_sitl", "fly", str(SCENARIO), "--progress", "--json"]
+def time_fly(root: Path = ROOT) -> dict:
+    """One `quad-sitl fly` of the hover scenario, from the tree at root."""
+    cmd = [sys.executable, "-m", "quad_sitl", "fly", str(root / SCENARIO.relative_to(ROOT)), "--progress", "--json"]
     t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, cwd=ROOT, env=child_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(cmd, cwd=root, env=child_env(root), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     first_tick_s = first_tick_cpu_s = None
     out = err = b""
     sel = selectors.DefaultSelector()
@@ -94,12 +100,13 @@ def time_fly() -> dict:
     sel.close()
     if timed_out:
         proc.kill()
-    code, cpu_s = wait_rusage(proc)
+    code, usage = wait_usage(proc)
     wall_s = time.perf_counter() - t0
     if first_tick_s is None or code != 0:
         raise SystemExit(f"fly failed (exit {code}): {err.decode(errors='replace')[-2000:]}")
     result = json.loads(out)
-    return {"first_tick_s": first_tick_s, "first_tick_cpu_s": first_tick_cpu_s, "process_wall_s": wall_s, "cpu_s": cpu_s,
+    return {"first_tick_s": first_tick_s, "first_tick_cpu_s": first_tick_cpu_s, "process_wall_s": wall_s,
+            "cpu_s": usage.ru_utime + usage.ru_stime, "peak_rss_mb": usage.ru_maxrss / 1024.0,
             "reported_speed_x": result["speedup"], "flight_wall_s": result["wall_time_s"],
             "sim_s": result["sim_time_s"]}
 
@@ -147,6 +154,10 @@ def time_run() -> dict:
     return {"first_tick_s": first_hb_s, "first_tick_cpu_s": first_hb_cpu_s, "cpu_s": cpu_s}
 
 
+def machine() -> str:
+    return f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
+
+
 def spread(values: list[float]) -> dict:
     return {"median": statistics.median(values), "min": min(values), "max": max(values)}
 
@@ -162,8 +173,7 @@ def main(argv=None) -> int:
         commands = {args.only: commands[args.only]}
     for fn in commands.values():          # one untimed run: kernels and .pyc files cached
         fn()
-    report = {"machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-                         f"Python {platform.python_version()}", "runs": args.runs,
+    report = {"machine": machine(), "runs": args.runs,
               "load_average": os.getloadavg()}
     for name, fn in commands.items():
         samples = [fn() for _ in range(args.runs)]

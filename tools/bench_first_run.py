@@ -1,0 +1,74 @@
+#!/usr/bin/env python3
+"""The first run on a machine: `quad-sitl fly examples/scenarios/hover.toml` from a fresh copy
+of this tree (no __pycache__: no byte code, no numba cache), so it compiles every kernel.
+
+    python tools/bench_first_run.py [--runs 2] [--json]
+
+Per run: a new temporary copy of the files git tracks (and untracked ones it does not ignore),
+then the command, timed from outside as tools/bench_startup.py does: wall and CPU seconds to
+the first tick (the compile is all but the ~1 s warm start-up), the whole process's wall and
+CPU seconds and its peak RSS (ru_maxrss of the child). NUMBA_CACHE_DIR is unset for the child,
+so numba caches inside the copy. Then the same command once more in that copy: the warm figures
+beside the cold ones.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from bench_startup import ROOT, machine, spread, time_fly  # noqa: E402
+
+KEYS = ("first_tick_s", "first_tick_cpu_s", "process_wall_s", "cpu_s", "peak_rss_mb")
+
+
+def fresh_copy(dest: Path) -> Path:
+    """The tree as a clean clone would have it, plus the uncommitted edits: no caches."""
+    listed = subprocess.run(["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"], cwd=ROOT,
+                            capture_output=True, check=True).stdout.decode().split("\0")
+    for rel in filter(None, listed):
+        src = ROOT / rel
+        if src.is_file():
+            target = dest / rel
+            target.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, target)
+    return dest
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--runs", type=int, default=2, help="cold runs, each in a new copy (default 2)")
+    ap.add_argument("--json", action="store_true", help="print the figures as JSON")
+    args = ap.parse_args(argv)
+    os.environ.pop("NUMBA_CACHE_DIR", None)
+    cold, warm = [], []
+    for _ in range(args.runs):
+        with tempfile.TemporaryDirectory(prefix="bench_first_run_") as tmp:
+            copy = fresh_copy(Path(tmp) / "quad_sitl")
+            cold.append(time_fly(copy))
+            warm.append(time_fly(copy))
+    report = {"machine": machine(), "runs": args.runs, "load_average": os.getloadavg(),
+              "cold": {k: spread([r[k] for r in cold]) for k in KEYS},
+              "warm": {k: spread([r[k] for r in warm]) for k in KEYS}}
+    if args.json:
+        print(json.dumps(report, indent=2))
+        return 0
+    print(f"{report['machine']}; {args.runs} runs, each in a fresh copy; load average after "
+          + ", ".join(f"{v:.2f}" for v in report["load_average"]))
+    for name in ("cold", "warm"):
+        print(f"quad-sitl fly hover.toml, {name} cache:")
+        for key, s in report[name].items():
+            print(f"  {key:18s} median {s['median']:8.3f}  range {s['min']:.3f} - {s['max']:.3f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
