@@ -15,7 +15,6 @@ beside the cold ones.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import shutil
 import subprocess
@@ -25,7 +24,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from bench_startup import ROOT, machine, spread, time_fly  # noqa: E402
+from bench_startup import ROOT, machine, print_report, spread, time_fly  # noqa: E402
 
 KEYS = ("first_tick_s", "first_tick_cpu_s", "process_wall_s", "cpu_s", "peak_rss_mb")
 
@@ -58,15 +57,8 @@ def main(argv=None) -> int:
     report = {"machine": machine(), "runs": args.runs, "load_average": os.getloadavg(),
               "cold": {k: spread([r[k] for r in cold]) for k in KEYS},
               "warm": {k: spread([r[k] for r in warm]) for k in KEYS}}
-    if args.json:
-        print(json.dumps(report, indent=2))
-        return 0
-    print(f"{report['machine']}; {args.runs} runs, each in a fresh copy; load average after "
-          + ", ".join(f"{v:.2f}" for v in report["load_average"]))
-    for name in ("cold", "warm"):
-        print(f"quad-sitl fly hover.toml, {name} cache:")
-        for key, s in report[name].items():
-            print(f"  {key:18s} median {s['median']:8.3f}  range {s['min']:.3f} - {s['max']:.3f}")
+    print_report(report, {f"quad-sitl fly hover.toml, {name} cache": name for name in ("cold", "warm")},
+                 f"{args.runs} runs, each in a fresh copy", args.json)
     return 0
 
 

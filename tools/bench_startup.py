@@ -178,16 +178,20 @@ def main(argv=None) -> int:
     for name, fn in commands.items():
         samples = [fn() for _ in range(args.runs)]
         report[name] = {key: spread([s[key] for s in samples]) for key in samples[0] if samples[0][key] is not None}
-    if args.json:
-        print(json.dumps(report, indent=2))
-        return 0
-    print(f"{report['machine']}; {args.runs} runs each; load average before "
-          + ", ".join(f"{v:.2f}" for v in report["load_average"]))
-    for name in commands:
-        print(f"quad-sitl {name}:")
-        for key, s in report[name].items():
-            print(f"  {key:18s} median {s['median']:7.3f}  range {s['min']:.3f} - {s['max']:.3f}")
+    print_report(report, {f"quad-sitl {name}": name for name in commands}, f"{args.runs} runs each", args.json)
     return 0
+
+
+def print_report(report: dict, sections: dict, what: str, as_json: bool) -> None:
+    """The report as JSON, or a block per section (title: key in report) of median and range."""
+    if as_json:
+        print(json.dumps(report, indent=2))
+        return
+    print(f"{report['machine']}; {what}; load average " + ", ".join(f"{v:.2f}" for v in report["load_average"]))
+    for title, key in sections.items():
+        print(f"{title}:")
+        for name, s in report[key].items():
+            print(f"  {name:18s} median {s['median']:8.3f}  range {s['min']:.3f} - {s['max']:.3f}")
 
 
 if __name__ == "__main__":
