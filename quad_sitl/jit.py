@@ -136,6 +136,30 @@ def cache_complete() -> bool:
     return numba is None or _complete_record() is not None
 
 
+# numba sets up its compiler context at the first load or compile of any kernel, importing all
+# its implementation registries; the one of np.correlate / np.convolve imports scipy.linalg
+# (0.15-0.2 CPU s here, a sixth of a warm start-up) only to see whether those may call BLAS.
+# No kernel calls them, so the context is set up with that module hidden (np.dot, should a
+# kernel ever use it, still imports scipy when it is compiled).
+BLAS_PROBE = "scipy.linalg.cython_blas"
+
+
+def set_up_compiler() -> None:
+    """numba's compiler context, without scipy.linalg unless something imported it already."""
+    if numba is None:
+        return
+    from numba.core.registry import cpu_target
+
+    hide = BLAS_PROBE not in sys.modules
+    if hide:
+        sys.modules[BLAS_PROBE] = None       # import raises ImportError: numba's probe says no BLAS
+    try:
+        cpu_target.target_context.refresh()
+    finally:
+        if hide and sys.modules.get(BLAS_PROBE, False) is None:
+            del sys.modules[BLAS_PROBE]
+
+
 def cached_kernel_modules() -> list[str]:
     """The modules whose kernels the complete cache holds (import them before load_cached)."""
     record = _complete_record() or {}
@@ -148,6 +172,7 @@ def load_cached() -> int:
     record = _complete_record()
     if numba is None or record is None:
         return 0
+    set_up_compiler()
     n = 0
     for k in KERNELS:
         for sig in record["signatures"].get(_name(k), ()):

@@ -38,6 +38,7 @@ def warm_up(fly: bool = False) -> float:
         return time.perf_counter() - t0
     from quad_sitl.loop import Simulation
 
+    jit.set_up_compiler()
     sim = Simulation(seed=0)
     try:
         sim.run_for(3.0)                      # boot: gyro calibration, GPS fix

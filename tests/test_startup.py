@@ -1,6 +1,6 @@
 """Start-up stays light: `quad-sitl fly` and `quad-sitl run` import none of the heavy modules
-they do not need before their first tick (the model tools, plotting, scipy's optimisers, the
-link for a headless flight, rich). Checked on the real commands with ``python -X importtime``,
+they do not need before their first tick (the model tools, plotting, scipy's optimisers and
+linear algebra, the link for a headless flight, rich). Checked on the real commands with ``python -X importtime``,
 which lists every module a process imports, in order; tools/bench_startup.py times it."""
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from quad_sitl import jit
 REPO = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.usefixtures("compiled_kernels")     # the child loads the cache, compiles nothing
 
-HEAVY = ("scipy.optimize", "scipy.signal", "scipy.interpolate", "matplotlib", "rich",
+HEAVY = ("scipy.linalg", "scipy.optimize", "scipy.signal", "scipy.interpolate", "matplotlib", "rich",
          "quad_sitl.analysis.compare", "quad_sitl.analysis.diagnose", "quad_sitl.analysis.fit",
          "quad_sitl.analysis.model", "quad_sitl.analysis.logdata", "quad_sitl.survey.plan")
 
@@ -28,7 +28,9 @@ def imported(stderr: str) -> list[str]:
 
 
 def heavy(modules: list[str]) -> list[str]:
-    return sorted({m for m in modules if any(m == h or m.startswith(h + ".") for h in HEAVY)})
+    """The HEAVY ones imported (a package comes before its submodules; a failed import of a
+    submodule, like numba's BLAS probe, is listed too, with nothing under it)."""
+    return sorted(set(modules) & set(HEAVY))
 
 
 def quad_sitl(*args: str, cwd: Path) -> subprocess.CompletedProcess:
