@@ -24,8 +24,8 @@ WARM_UP_FLIGHT = (("STABILIZE", 1000, 0.3), ("ACRO", 1000, 0.3), ("ALT_HOLD", 18
 
 def warm_up(fly: bool = False) -> float:
     """Make every per-tick kernel ready in this process: load them from a complete cache, or
-    else fly a short throwaway flight through the modes that compiles them (about 17 s here on
-    a first run), so a paced run pays that up front instead of as a stall at the first arm.
+    else fly a short throwaway flight through the modes that compiles them (about 26 CPU s here
+    on a first run), so a paced run pays that up front instead of as a stall at the first arm.
     ``fly`` flies even with a complete cache (the test of what the flight compiles). Returns
     the wall seconds it took."""
     if not jit.available():
