@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from operator import attrgetter
 from typing import NamedTuple
 
 from quad_sitl.scenario.schema import MAX_DURATION_S, REQUIRED, Key
@@ -30,7 +31,7 @@ class Outcome(NamedTuple):
     text: str
 
 
-@dataclass
+@dataclass(slots=True)
 class Sample:
     """What the expectations see of one tick (truth from the plant, targets from the FC)."""
 
@@ -132,7 +133,7 @@ class AltitudeBand(Expectation):
 
     def observe(self, s):
         s = as_sample(s)
-        if self.in_window(s):
+        if self.from_s <= s.t_s <= self.to_s:      # in_window, every tick
             self.samples += 1
             self.lo = min(self.lo, s.alt_m)
             self.hi = max(self.hi, s.alt_m)
@@ -157,14 +158,17 @@ class AttitudeRms(Expectation):
     def __init__(self, spec):
         super().__init__(spec)
         self.axes = AXES if spec["axis"] == "all" else (spec["axis"],)
+        # (desired, truth) of each axis in one read, every tick
+        self._angles = attrgetter(*(name for a in self.axes for name in ("des_" + a + "_deg", a + "_deg")))
         self.sum_sq = 0.0
 
     def observe(self, s):
         s = as_sample(s)
-        if self.in_window(s):
+        if self.from_s <= s.t_s <= self.to_s:
             self.samples += 1
-            for axis in self.axes:
-                err = wrap_deg(getattr(s, "des_" + axis + "_deg") - getattr(s, axis + "_deg"))
+            v = self._angles(s)                 # des, truth, des, truth, ...
+            for i in range(0, len(v), 2):
+                err = wrap_deg(v[i] - v[i + 1])
                 self.sum_sq += err * err
 
     def result(self):
@@ -218,14 +222,21 @@ class MaxTilt(Expectation):
 
     def __init__(self, spec):
         super().__init__(spec)
-        self.worst = 0.0
+        self.min_cos = 1.0      # cos(roll) cos(pitch) at the largest tilt so far
+
+    @property
+    def worst(self) -> float:
+        """The largest tilt (deg): acos falls as its argument rises, so the tilt of the
+        smallest cosine (acos per tick gave the same float)."""
+        return math.acos(max(-1.0, self.min_cos)) * DEG
 
     def observe(self, s):
         s = as_sample(s)
-        if self.in_window(s):
+        if self.from_s <= s.t_s <= self.to_s:      # in_window, every tick
             self.samples += 1
             c = math.cos(s.roll_deg / DEG) * math.cos(s.pitch_deg / DEG)
-            self.worst = max(self.worst, math.acos(max(-1.0, min(1.0, c))) * DEG)
+            if c < self.min_cos:
+                self.min_cos = c
 
     def result(self):
         limit = self.spec["max_deg"]
@@ -250,7 +261,7 @@ class MaxRate(Expectation):
 
     def observe(self, s):
         s = as_sample(s)
-        if self.in_window(s):
+        if self.from_s <= s.t_s <= self.to_s:      # in_window, every tick
             self.samples += 1
             for f in self.fields:
                 self.worst = max(self.worst, abs(getattr(s, f)))
@@ -398,7 +409,7 @@ class MaxDistance(Expectation):
 
     def observe(self, s):
         s = as_sample(s)
-        if self.in_window(s):
+        if self.from_s <= s.t_s <= self.to_s:      # in_window, every tick
             self.samples += 1
             self.peak = max(self.peak, math.hypot(s.pn, s.pe))
 

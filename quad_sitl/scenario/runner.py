@@ -83,18 +83,19 @@ class Timeline:
 
     def __call__(self, sim) -> None:
         t = sim.time_us * 1e-6
-        self._watch(sim, t)
-        while not self.done and self._advance(sim, t):
-            pass
-        self._drive_rc(sim, t)
-        self._seen = (sim.fc.mode_num, bool(sim.fc.armed))   # the timeline's own changes are logged
-
-    def _watch(self, sim, t: float) -> None:
-        """Note mode and arming changes the FC made itself (failsafes, auto-disarm)."""
         fc = sim.fc
-        now = (fc.mode_num, bool(fc.armed))
-        if self._seen is not None and self._seen != now:
-            self.log_event(t, f"FC: now {fc.mode_name}, {'armed' if now[1] else 'disarmed'}")
+        self._watch(fc, t)
+        while self.index < len(self.steps) and self._advance(sim, t):
+            pass
+        if self.signals or self.replays:
+            self._drive_rc(sim, t)
+        self._seen = (fc.mode_num, fc.armed)   # the timeline's own changes are logged
+
+    def _watch(self, fc, t: float) -> None:
+        """Note mode and arming changes the FC made itself (failsafes, auto-disarm)."""
+        seen = self._seen
+        if seen is not None and (seen[0] != fc.mode_num or seen[1] != fc.armed):
+            self.log_event(t, f"FC: now {fc.mode_name}, {'armed' if fc.armed else 'disarmed'}")
 
     def log_event(self, t: float, text: str, problem: bool = False) -> None:
         self.events.append((round(t, 6), text))
@@ -104,9 +105,9 @@ class Timeline:
     def _advance(self, sim, t: float) -> bool:
         """Run the current step if it is due; True when it finished (go on to the next)."""
         step = self.steps[self.index]
-        where = f"timeline[{self.index}]"
         if step["at_s"] is not None and t + 1e-9 < step["at_s"]:
             return False
+        where = f"timeline[{self.index}]"
         if self.blocked_until_s is not None:
             if t + 1e-9 < self.blocked_until_s:
                 return False
@@ -239,7 +240,7 @@ class Faults:
             self.timeline.log_event(t, f"fault {fault['kind']}" + (f" motor {fault['motor']}" if fault["motor"] else ""))
             if fault["duration_s"] is not None:
                 self.clears.append((fault["at_s"] + fault["duration_s"], fault, saved))
-        for item in [c for c in self.clears if t + 1e-9 >= c[0]]:
+        for item in [c for c in self.clears if t + 1e-9 >= c[0]] if self.clears else ():
             self.clears.remove(item)
             self._clear(sim, item[1], item[2])
             self.timeline.log_event(t, f"fault {item[1]['kind']} cleared")
