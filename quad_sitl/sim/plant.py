@@ -114,7 +114,8 @@ class Plant:
         """Latch the motor PWM (whole microseconds, as ArduPilot's outputs); the ESC map is
         evaluated here, once per control tick."""
         s = self.snap
-        s.pwm_us = [float(round(p)) for p in pwm_us]
+        p0, p1, p2, p3 = pwm_us              # (no list comprehension: 400 Hz)
+        s.pwm_us = [float(round(p0)), float(round(p1)), float(round(p2)), float(round(p3))]
         if self._compiled:
             self._cmd_stale = True       # advance's kernel evaluates the ESC map
             return
