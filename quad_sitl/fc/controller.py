@@ -272,6 +272,9 @@ class FlightController(Supervisors):
     def _read_sensors(self, time_us: int, frame) -> None:
         self.time_us = time_us
         self.time_s = self.pos_z.now_s = time_us * 1e-6
+        px = self.__dict__.get("_pos_xy")
+        if px is not None:
+            px.now_s = self.time_s          # the clock pos_xy's readers would set (once a tick)
         est = self.est
         est.update(frame, self.dt)
         self.batt_voltage_v = frame.batt_voltage_v
@@ -395,7 +398,7 @@ class FlightController(Supervisors):
             from quad_sitl.fc.pos_xy import PosControlXY
             c = self._pos_xy = PosControlXY(self.params, self.dt)
             c.bind(self.est, self.attitude)
-        c.now_s = self.time_s
+            c.now_s = self.time_s           # then kept by _read_sensors
         return c
 
     @property

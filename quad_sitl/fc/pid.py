@@ -119,8 +119,10 @@ class Pid(_PidGains):
 
     def refresh_info(self) -> None:
         """Copy the kernel's log values into ``info`` (after an update by a kernel of another
-        component that runs this PID's block)."""
-        fill_infos(self._info_values(), (self.info,))
+        component that runs this PID's block); fill_infos of one block, written out (400 Hz)."""
+        i = self.info
+        (i.target, i.actual, i.error, i.P, i.I, i.D, i.FF, i.DFF, i.Dmod, i.slew_rate,
+         i.flag_bits) = self._info_values()
 
     @property
     def imax(self) -> float:
