@@ -143,7 +143,10 @@ def _gyro_std(sim, ticks=400):
     ("WPNAV_RADIUS", 150.0, ["WPNav._refresh"]),
     ("PILOT_THR_FILT", 2.5, ["Stabilize.load_run_params"]),
     ("LAND_ALT_LOW", 500.0, ["Land.load_run_params"]),
-    ("PILOT_TKOFF_ALT", 250.0, ["AltHold.load_run_params", "AltHold.load_run_params"]),   # ALT_HOLD, AUTOTUNE
+    ("PILOT_TKOFF_ALT", 250.0, ["AltHold.load_run_params", "Loiter.load_run_params",    # ALT_HOLD, LOITER,
+                                "AltHold.load_run_params", "PosHold.load_run_params"]),  # AUTOTUNE, POSHOLD
+    ("LOIT_SPEED", 800.0, ["Loiter.load_run_params", "PosHold.load_run_params"]),
+    ("PHLD_BRAKE_RATE", 10.0, ["PosHold.load_run_params"]),
     ("SIM_RC_FAIL", 2, ["SimFaults.refresh"]),
     ("SERVO5_FUNCTION", 51, ["ServoOutputs._load"]),
     ("SIM_BARO_RND", 0.3, ["SensorSuite._load_params"]),
@@ -172,6 +175,12 @@ def test_the_refreshed_values_change_what_the_components_do(sim_store):
     assert fc.modes[M.STABILIZE].p_thr_filt == 2.5
     assert fc.modes[M.LAND].p_speed == 80.0
     assert fc.modes[M.ALT_HOLD].p_tkoff_alt == fc.modes[M.AUTOTUNE].p_tkoff_alt == 250.0
+    p.set("LOIT_SPEED", 800.0)
+    p.set("PHLD_BRAKE_RATE", 10.0)
+    p.set("WP_YAW_BEHAVIOR", 0)
+    assert fc.modes[M.LOITER].loit_params[0] == fc.modes[M.POSHOLD].loit_params[0] == 800.0
+    assert fc.modes[M.POSHOLD].brake_rate_dps == 10.0
+    assert {fc.modes[n].wp_yaw_behavior for n in (M.GUIDED, M.AUTO, M.RTL, M.LOITER)} == {0}
     # the sensors: 4x the gyro noise gives 4x its spread (the INS filter is linear)
     quiet = _gyro_std(sim)
     p.set("SIM_GYR1_RND", 4 * p["SIM_GYR1_RND"])

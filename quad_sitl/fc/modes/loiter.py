@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 
 from mavlink_defs import modes as M
+from mavlink_defs.params import group
 from quad_sitl.fc.control_math import input_shaping_angle, sqrt_controller, wrap_pi
 from quad_sitl.fc.modes.base import AltHoldState
 from quad_sitl.fc.modes.nav_base import NavMode
@@ -32,11 +33,23 @@ GRAVITY_CMSS = 980.665
 class Loiter(NavMode):
     number = M.LOITER
     name = M.MODES[M.LOITER]
+    RUN_PARAMS = NavMode.RUN_PARAMS | group("LOIT_", "PILOT_SPEED_UP", "PILOT_ACCEL_Z", "PILOT_TKOFF_ALT")
 
     def __init__(self):
         super().__init__()
         self.state = AltHoldState.MOTOR_STOPPED
         self._reset_nav()
+
+    def load_run_params(self) -> None:
+        super().load_run_params()
+        p = self.params
+        # (LOIT_SPEED (at least SPEED_MIN), ACC_MAX, BRK_ACCEL, BRK_JERK, BRK_DELAY, ANG_MAX)
+        self.loit_params = (max(float(p.get("LOIT_SPEED")), SPEED_MIN), float(p.get("LOIT_ACC_MAX")),
+                            float(p.get("LOIT_BRK_ACCEL")), float(p.get("LOIT_BRK_JERK")),
+                            float(p.get("LOIT_BRK_DELAY")), float(p.get("LOIT_ANG_MAX")))
+        self.p_speed_up = float(p.get("PILOT_SPEED_UP"))
+        self.p_accel_z = float(p.get("PILOT_ACCEL_Z"))
+        self.p_tkoff_alt = min(max(float(p.get("PILOT_TKOFF_ALT")), 0.0), 1000.0)
 
     def _reset_nav(self) -> None:
         self.desired_accel = [0.0, 0.0]      # cm/s^2 NE, from the sticks
@@ -47,16 +60,10 @@ class Loiter(NavMode):
         self.brake_t = 0.0
 
     # --- AC_Loiter --------------------------------------------------------------------------------
-    def _params(self, fc):
-        p = fc.params
-        return (max(float(p.get("LOIT_SPEED")), SPEED_MIN), float(p.get("LOIT_ACC_MAX")),
-                float(p.get("LOIT_BRK_ACCEL")), float(p.get("LOIT_BRK_JERK")),
-                float(p.get("LOIT_BRK_DELAY")), float(p.get("LOIT_ANG_MAX")))
-
     def angle_max_rad(self, fc) -> float:
         """AC_Loiter::get_angle_max_cd."""
         psc = fc.pos_xy.lean_angle_max_rad()
-        ang = float(fc.params.get("LOIT_ANG_MAX"))
+        ang = self.loit_params[5]
         if ang <= 0.0:
             return min(fc.attitude.lean_angle_max_rad(), psc) * (2.0 / 3.0)
         return min(math.radians(ang), psc)
@@ -65,7 +72,7 @@ class Loiter(NavMode):
         """AC_Loiter::init_target: targets from the current position and velocity (a running
         controller's acceleration decays), predicted accel and attitude from its targets."""
         px = fc.pos_xy
-        acc = float(fc.params.get("LOIT_ACC_MAX"))
+        acc = self.loit_params[1]
         px.set_max_speed_accel_xy(VEL_CORRECTION_MAX, acc)
         px.set_correction_speed_accel_xy(VEL_CORRECTION_MAX, acc, POS_CORRECTION_MAX)
         px.relax_velocity_controller_xy()
@@ -96,7 +103,7 @@ class Loiter(NavMode):
     def loiter_update(self, fc) -> None:
         """AC_Loiter::calc_desired_velocity then the position controller."""
         px, dt = fc.pos_xy, fc.dt
-        speed_max, _, brk_accel, brk_jerk, brk_delay, _ = self._params(fc)
+        speed_max, _, brk_accel, brk_jerk, brk_delay, _ = self.loit_params
         pilot_amax = GRAVITY_CMSS * math.tan(self.angle_max_rad(fc))
         vx = px.vel_desired[0] + self.predicted_accel[0] * dt
         vy = px.vel_desired[1] + self.predicted_accel[1] * dt
@@ -129,9 +136,7 @@ class Loiter(NavMode):
 
     # --- the mode ---------------------------------------------------------------------------------
     def _limits_z(self, fc) -> None:
-        p = fc.params
-        fc.pos_z.set_max_speed_accel_z(-self.pilot_speed_dn(fc), float(p.get("PILOT_SPEED_UP")),
-                                       float(p.get("PILOT_ACCEL_Z")))
+        fc.pos_z.set_max_speed_accel_z(-self.pilot_speed_dn(fc), self.p_speed_up, self.p_accel_z)
 
     def start_takeoff(self, fc, alt_m: float, must_navigate: bool = True) -> bool:
         """NAV_TAKEOFF: the pilot takeoff to alt_m (POSHOLD inherits it)."""
@@ -148,7 +153,7 @@ class Loiter(NavMode):
     def run(self, fc) -> None:
         if self.ekf_failsafe(fc):
             return
-        att, rc, pz, px, p = fc.attitude, fc.rc, fc.pos_z, fc.pos_xy, fc.params
+        att, rc, pz, px = fc.attitude, fc.rc, fc.pos_z, fc.pos_xy
         self._limits_z(fc)
         yaw_rate = climb = 0.0
         if not rc.failsafe:
@@ -157,7 +162,7 @@ class Loiter(NavMode):
             self.pilot_xy(fc, roll, pitch)
             yaw_rate = rc.get_pilot_desired_yaw_rate()
             climb = rc.get_pilot_desired_climb_rate()
-            climb = min(max(climb, -self.pilot_speed_dn(fc)), float(p.get("PILOT_SPEED_UP")))
+            climb = min(max(climb, -self.pilot_speed_dn(fc)), self.p_speed_up)
         else:
             self.pilot_xy(fc, None, None)
         if fc.land_complete_maybe:
@@ -176,7 +181,7 @@ class Loiter(NavMode):
             pz.relax_z_controller(0.0)
         elif st == AltHoldState.TAKEOFF:
             if not self.takeoff.running:
-                self.takeoff.start(fc, min(max(float(p.get("PILOT_TKOFF_ALT")), 0.0), 1000.0))
+                self.takeoff.start(fc, self.p_tkoff_alt)
             self.takeoff.do_pilot_takeoff(fc, climb)
             self.xy_update(fc)
         else:

@@ -18,6 +18,7 @@ RTL, BRAKE, POSHOLD). Not a mode itself (no number, so the registry skips it).
 from __future__ import annotations
 
 from mavlink_defs import modes as M
+from mavlink_defs.params import group
 from quad_sitl.fc.modes.base import Mode
 from quad_sitl.fc.motors import DesiredSpoolState
 
@@ -26,12 +27,16 @@ SEV_CRITICAL = 2
 
 class NavMode(Mode):
     requires_gps = True
+    RUN_PARAMS = group("WP_YAW_BEHAVIOR")
 
     def __init__(self):
         super().__init__()
         self.yaw_hold = 0.0          # rad: the heading kept while auto yaw has no direction
         self.takeoff_alt_cm = 0.0    # NEU z target of the takeoff
         self._tk_air = False
+
+    def load_run_params(self) -> None:
+        self.wp_yaw_behavior = int(self.params.get("WP_YAW_BEHAVIOR"))
 
     # --- helpers ----------------------------------------------------------------------------
     @staticmethod
@@ -61,7 +66,7 @@ class NavMode(Mode):
 
     def auto_yaw(self, fc, rtl: bool = False) -> float:
         """Heading for the attitude controller under WP_YAW_BEHAVIOR."""
-        b = int(fc.params.get("WP_YAW_BEHAVIOR"))
+        b = self.wp_yaw_behavior
         if b != 0 and not (b == 2 and rtl):
             y = fc.pos_xy.yaw_target()
             if y is not None:

@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 
 from mavlink_defs import modes as M
+from mavlink_defs.params import group
 from quad_sitl.fc.modes.loiter import Loiter
 
 PILOT_OVERRIDE, BRAKE, BRAKE_READY_TO_LOITER, BRAKE_TO_LOITER, LOITER, CONTROLLER_TO_PILOT = range(6)
@@ -59,12 +60,19 @@ class Axis:
 class PosHold(Loiter):
     number = M.POSHOLD
     name = M.MODES[M.POSHOLD]
+    RUN_PARAMS = Loiter.RUN_PARAMS | group("PHLD_BRAKE_RATE", "PHLD_BRAKE_ANGLE")
 
     def __init__(self):
         super().__init__()
         self.roll_axis, self.pitch_axis = Axis(), Axis()
         self.stick = (0.0, 0.0)              # the pilot's lean this tick (cd)
         self.to_loiter_s = 0.0
+
+    def load_run_params(self) -> None:
+        super().load_run_params()
+        p = self.params
+        self.brake_rate_dps = max(float(p.get("PHLD_BRAKE_RATE")), 1.0)
+        self.brake_angle_max_cd = float(p.get("PHLD_BRAKE_ANGLE"))
 
     def init(self, fc, ignore_checks: bool) -> bool:
         ok = super().init(fc, ignore_checks)
@@ -89,11 +97,11 @@ class PosHold(Loiter):
 
     # --- the axes ---------------------------------------------------------------------------
     def xy_update(self, fc) -> None:
-        p, dt, est = fc.params, fc.dt, fc.est
-        brake_rate = max(float(p.get("PHLD_BRAKE_RATE")), 1.0)          # deg/s
+        dt, est = fc.dt, fc.est
+        brake_rate = self.brake_rate_dps
         gain = (15.0 * brake_rate + 95.0) * 0.01
         step = brake_rate * 100.0 * dt                                   # cd per tick
-        angle_max_cd = float(p.get("PHLD_BRAKE_ANGLE"))
+        angle_max_cd = self.brake_angle_max_cd
         cy, sy = math.cos(est.yaw), math.sin(est.yaw)
         vel_fw = (est.vn * cy + est.ve * sy) * 100.0
         vel_right = (-est.vn * sy + est.ve * cy) * 100.0
