@@ -146,10 +146,30 @@ def _from_bench(book: _Book, bench_path):
     book.set("torque_coeff", kq, "bench", f"{bench_path} torque slope", q.slope_stderr)
 
 
+JACKKNIFE_BLOCK_S = 5.0     # a block holds a doublet and its settling: blocks differ by manoeuvre
+
+
+def _jackknife_se(x: np.ndarray, y: np.ndarray, rate_hz: float) -> float:
+    """Delete-one-block jackknife stderr of the slope sum(x y) / sum(x x) over JACKKNIFE_BLOCK_S
+    blocks. The residual's own noise says little about the real error of an inertia (~3 % on
+    ArduPilot's frame): the model's mismatch (another motor map, the frame's yaw damping) differs
+    from manoeuvre to manoeuvre, and the spread of the block-deleted slopes sees that."""
+    n_blocks = int(len(x) / (JACKKNIFE_BLOCK_S * rate_hz))
+    if n_blocks < 4:
+        return 0.0
+    xy = np.array([[float(a @ b), float(a @ a)] for a, b in zip(np.array_split(x, n_blocks), np.array_split(y, n_blocks))])
+    tot = xy.sum(0)
+    rest = tot - xy
+    ok = rest[:, 1] > 0
+    slopes = rest[ok, 0] / rest[ok, 1]
+    k = len(slopes)
+    return math.sqrt((k - 1) / k * float(np.sum((slopes - slopes.mean()) ** 2))) if k >= 4 else 0.0
+
+
 def _fit_inertia(data: FitData, model: Model, book: _Book, bench: bool = False):
     """gyr_dot = M/I - (gyroscopic coupling)/I: the measured angular acceleration regressed on
     the model's, per axis (the model's is linear in 1/I); stderr from the residual, with the
-    samples' correlation time. Yaw sees k_Q/Izz: without bench data the ratio goes into k_Q
+    samples' correlation time, or the block jackknife's when larger. Yaw sees k_Q/Izz: without bench data the ratio goes into k_Q
     (Izz assumed), with bench k_Q into Izz."""
     g = data.low
     pred = g.pred(model)
@@ -163,7 +183,7 @@ def _fit_inertia(data: FitData, model: Model, book: _Book, bench: bool = False):
         ratio = float(x @ y) / sxx                    # I_model / I_true (or k_Q,true / k_Q,model)
         r = y - ratio * x
         tau = float(tau_samples(r[:, None])[0])
-        se_ratio = math.sqrt(float(r @ r) / max(len(r) - 1, 1) * tau / sxx)
+        se_ratio = max(math.sqrt(float(r @ r) / max(len(r) - 1, 1) * tau / sxx), _jackknife_se(x, y, g.rate_hz))
         if not ratio > 0.05:
             continue
         old = model.vehicle.values[key]
