@@ -746,6 +746,41 @@ def test_vibration_is_one_per_rev_with_squared_amplitude():
     assert peak(165.0) == pytest.approx(0.75, rel=1e-9)
 
 
+def test_vibration_as_arduPilot_sitl_injects_it_one_shake_fixed_amplitude_jittered_phase():
+    """AP_InertialSensor_SITL (SIM_VIB_MOT_MAX): the same sin(phase) per motor on x, y and z,
+    amplitude independent of the rotor speed, each sample's phase step times 1 + 0.12 u."""
+    fs = 2000.0
+
+    def run(omega, seed=3, **kw):
+        """2 s of accel from rotor 1 alone (others at the same speed would beat with it)."""
+        kw = dict(dict(accel_amp_m_s2=2.0, gyro_amp_rad_s=0.0, z_ratio=1.0, rotating=0.0, amp_exponent=0.0), **kw)
+        e = REGISTRY["vibration"](rng=random.Random(seed), **kw)
+        s = level_snapshot(omega=0.0)
+        s.omega_rad_s = [omega, 0.0, 0.0, 0.0]
+        out = []
+        for k in range(4000):
+            s.t_s = k / fs
+            acc = [0.0, 0.0, 0.0]
+            e.imu(s, acc, [0.0, 0.0, 0.0])
+            out.append(acc)
+        return np.array(out)
+
+    a = run(330.0)
+    assert np.array_equal(a[:, 0], a[:, 1]) and np.array_equal(a[:, 0], a[:, 2])   # one shake direction
+    assert np.abs(a[:, 0]).max() == pytest.approx(2.0, rel=1e-3)
+    assert np.abs(run(165.0)[:, 0]).max() == pytest.approx(2.0, rel=1e-3)         # exponent 0: fixed amplitude
+    assert not run(0.0).any()                                                       # a stopped rotor: nothing
+    # the jitter walks the phase away from the clean line, reproducibly per seed
+    clean, jit = run(330.0, freq_jitter=0.0), run(330.0, freq_jitter=0.12)
+    assert np.array_equal(jit, run(330.0, freq_jitter=0.12)) and not np.array_equal(jit, run(330.0, 4, freq_jitter=0.12))
+    assert np.corrcoef(clean[:200, 0], jit[:200, 0])[0, 1] > 0.99
+    assert abs(np.corrcoef(clean[-1000:, 0], jit[-1000:, 0])[0, 1]) < 0.99
+    # in between, x and y are rotating * pi/2 apart: their correlation is cos(rotating pi/2)
+    for rot in (0.25, 0.5, 1.0):
+        xy = run(330.0, 1, rotating=rot, z_ratio=0.3, amp_exponent=2.0)
+        assert np.corrcoef(xy[:, :2].T)[0, 1] == pytest.approx(math.cos(rot * math.pi / 2), abs=0.02), rot
+
+
 # --- generated docs -------------------------------------------------------------------------
 
 def test_effect_docs_are_up_to_date():

@@ -69,6 +69,9 @@ def test_init_takes_params_fits_with_stderr_and_marks_the_rest_assumed(init, tmp
     # ArduPilot's frame has these inertias: the doublets find them within 6 %
     assert rows["ixx_kgm2"]["value"] == pytest.approx(FRAME_IXX, rel=0.06)
     assert rows["iyy_kgm2"]["value"] == pytest.approx(FRAME_IYY, rel=0.06)
+    # the block jackknife's stderr: the residual's noise alone said 0.08 % (ixx) where the error is ~3 %
+    assert rows["ixx_kgm2"]["stderr"] > 0.0015 * rows["ixx_kgm2"]["value"]
+    assert rows["iyy_kgm2"]["stderr"] > 0.0015 * rows["iyy_kgm2"]["value"]
     path = save_init(init, tmp_path / "mine.toml")
     m = load_model(path)
     assert m.vehicle.values["thrust_coeff"] == pytest.approx(rows["thrust_coeff"]["value"])
@@ -125,7 +128,10 @@ def test_cli_writes_the_model_and_bad_input_is_one_line_and_exit_2(logs, tmp_pat
 
 def test_rotor_rate_vibration_is_found_at_the_esc_rpm_with_arduPilots_equal_axis_split(init, logs):
     """ArduPilot's SITL adds the same sin(phase) to x, y and z per motor (AP_InertialSensor_SITL
-    generate_accel), at ESC RPM / 60 (~83 Hz here) while the init model's map says ~57 Hz."""
+    generate_accel), at ESC RPM / 60 (~83 Hz here) while the init model's map says ~57 Hz, with
+    a phase that jitters 12 % per sample. Tracked from the ESC RPM in 1 s segments, the line
+    takes at least half of the held-out 1P-band error off each accel channel (the window band
+    power alone: 26-28 %), and the axes come out as one shake direction (rotating 0)."""
     from quad_sitl.analysis.diagnose import diagnose
     from quad_sitl.analysis.logdata import load_log
 
@@ -135,4 +141,30 @@ def test_rotor_rate_vibration_is_found_at_the_esc_rpm_with_arduPilots_equal_axis
     assert r["rotor_hz_source"] == "ESC telemetry RPM"
     assert 75.0 < r["rotor_hz"][0] < r["rotor_hz"][1] < 92.0
     assert r["params"]["z_ratio"] == pytest.approx(1.0, abs=0.25)
-    assert min(r["error_drop_per_channel"][c] for c in ("acc_x", "acc_y", "acc_z")) > 0.15
+    assert min(r["error_drop_per_channel"][c] for c in ("acc_x", "acc_y", "acc_z")) >= 0.5, r["error_drop_per_channel"]
+    assert r["params"]["rotating"] < 0.1
+    assert r["tracked"]["rate_hz"] == pytest.approx(400.0, rel=0.01)     # the log's own rate: 83 Hz < Nyquist
+    before, after = r["tracked"]["rms_before"], r["tracked"]["rms_after"]
+    assert all(after[c] <= 0.5 * before[c] for c in ("acc_x", "acc_y", "acc_z")), (before, after)
+
+
+def test_with_imu_records_at_25_hz_the_vibration_is_fitted_on_the_imu_batch_sampler(init):
+    """LOG_BITMASK without IMU_FAST logs IMU at 25 Hz: an 83 Hz line is gone from it. The batch
+    sampler (INS_LOG_BAT_MASK 1: ISBH/ISBD, raw 1 kHz accel and gyro in ~1 s bursts) holds it,
+    and the rate decision says which effects it serves."""
+    from quad_sitl.analysis.diagnose import diagnose, fit_vibration
+    from quad_sitl.analysis.logdata import load_log
+
+    ld = load_log(logset.logset(["vibration_batch"])["vibration_batch"])
+    assert ld.rates["IMU"] < 30.0 and ld.batch_summary()["acc"]["rate_hz"] == pytest.approx(1000.0, rel=0.01)
+    d = diagnose(ld, init["model"], candidates=["vibration", "motor_lag", "gyroscopic"])
+    assert d["accepted"] == ["vibration"], d["summary"]
+    r = d["ranking"][0]
+    assert r["rate_hz"] == pytest.approx(1000.0, rel=0.01) and "batch sampler" in r["imu_source"]
+    assert min(r["error_drop_per_channel"][c] for c in ("acc_x", "acc_y", "acc_z")) >= 0.5, r["error_drop_per_channel"]
+    assert r["params"]["rotating"] < 0.1 and r["params"]["z_ratio"] == pytest.approx(1.0, abs=0.25)
+    for name in ("motor_lag", "gyroscopic"):
+        assert "IMU at 25" in d["skipped"][name] and "batch sampler" in d["skipped"][name], d["skipped"][name]
+    ld.imu_batch = {"acc": [], "gyr": []}      # the same log without its batches: the reason, not a fit
+    why = fit_vibration(ld, init["model"])["not_testable"]
+    assert "IMU is logged at 25" in why and "no IMU batch sampler" in why, why

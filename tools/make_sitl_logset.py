@@ -3,7 +3,8 @@
     python tools/make_sitl_logset.py            # makes (or reuses) every flight, prints the paths
     python tools/make_sitl_logset.py null_a wind
 
-Each flight runs ../shared/ardupilot-sitl/arducopter (instance 8, TCP 5840) with
+Each flight runs ../shared/ardupilot-sitl/arducopter (instance 8, TCP 5840; $QUAD_SITL_SITL_INSTANCE
+changes it) with
 thesis_f450.json in a private temp dir and flies, through pymavlink in GUIDED: take-off
 to 8 m, hover, doublets on roll, pitch, yaw and climb rate (SET_ATTITUDE_TARGET), forward
 flight out and back, hover, LAND. ArduPilot's own physics, so the vehicle is "another
@@ -15,6 +16,8 @@ vehicle" to quad_sitl's models. The flights differ only in SIM_ parameters:
     long            null_a's manoeuvres eight times (~10 minutes), made only when asked (benchmark)
     vibration       rotor-rate vibration (SIM_VIB_MOT_MAX 130 Hz: ~83 Hz at hover, where quad_sitl
                     models expect ~57 Hz; SIM_ACC1_RND 3 m/s^2 amplitude; ESC telemetry RPM follows it)
+    vibration_batch the same with IMU records at 25 Hz (LOG_BITMASK without IMU_FAST) and the IMU
+                    batch sampler on (INS_LOG_BAT_MASK 1: ISBH/ISBD, raw 1 kHz accel and gyro bursts)
 
 Logs are cached under $QUAD_SITL_SITL_LOGS (default $TMPDIR/quad_sitl_sitl_logs), each
 named by a key of what makes it (params, its spec, the flight plan's code), so a changed
@@ -27,49 +30,36 @@ from __future__ import annotations
 import hashlib
 import math
 import os
-import shutil
-import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-SITL_DIR = REPO.parent / "shared" / "ardupilot-sitl"
-BINARY = SITL_DIR / "arducopter"
-INSTANCE = 8
-PORT = 5760 + 10 * INSTANCE
-SPEEDUP = 4
-HOME = "-35.363261,149.165230,584,353"
+sys.path.insert(0, str(REPO / "tools"))
+from sitl_process import AP_COMMON, AP_HOME, ap_available, ap_flight, ap_instance, ap_log_cache  # noqa: E402
 
-COMMON = {
-    "FRAME_CLASS": 1, "FRAME_TYPE": 1,
-    "LOG_BITMASK": 395263,          # ATTITUDE_FAST|MED, GPS, PM, CTUN, NTUN, RCIN, IMU, CMD, CURRENT, RCOUT, MOTBATT, IMU_FAST
-    "SCHED_LOOP_RATE": 400,
-    "SIM_ESC_TELEM": 1,
-}
+INSTANCE = ap_instance(8)
+SPEEDUP = 4
+HOME = AP_HOME
+COMMON = AP_COMMON
 FLIGHTS = {
     "null_a": {"seed": 1, "params": {}},
     "null_b": {"seed": 2, "params": {}},
     "wind": {"seed": 3, "params": {"SIM_WIND_SPD": 3.0, "SIM_WIND_DIR": 45.0, "SIM_WIND_T": 1}},
     "weak_motor": {"seed": 4, "params": {"SIM_ENGINE_FAIL": 0, "SIM_ENGINE_MUL": 0.8}},
     "vibration": {"seed": 5, "params": {"SIM_VIB_MOT_MAX": 130.0, "SIM_ACC1_RND": 3.0}},
+    # the same vibration with the IMU records at 25 Hz (no IMU_FAST bit): only the batch sampler holds the line
+    # (its logger drops 7-12 % of the 25 Hz IMU records on this loaded machine; the flight is for the
+    # batch sampler, whose short batches the vibration fit leaves out)
+    "vibration_batch": {"seed": 7, "params": {"SIM_VIB_MOT_MAX": 130.0, "SIM_ACC1_RND": 3.0, "LOG_BITMASK": 133119,
+                                              "INS_LOG_BAT_MASK": 1, "INS_LOG_BAT_OPT": 0}, "max_drop": 0.15},
     # the benchmark's 10-minute log (tools/bench_model_init.py): the manoeuvres eight times over
     "long": {"seed": 6, "params": {}, "repeat": 8, "only_on_request": True},
 }
 
 
-def available() -> str | None:
-    """None when the SITL binary can run here, else why not (for pytest.skip)."""
-    if not BINARY.exists():
-        return f"ArduPilot SITL binary not found at {BINARY}"
-    if not os.access(BINARY, os.X_OK):
-        return f"{BINARY} is not executable"
-    return None
-
-
-def cache_dir() -> Path:
-    return Path(os.environ.get("QUAD_SITL_SITL_LOGS") or Path(tempfile.gettempdir()) / "quad_sitl_sitl_logs")
+available = ap_available
+cache_dir = ap_log_cache
 
 
 def flight_key(name: str) -> str:
@@ -219,47 +209,9 @@ def fly(fl: Flight, seed: int, repeat: int = 1):
 
 
 def make(name: str, out: Path) -> Path:
-    from pymavlink import mavutil
-
     spec = FLIGHTS[name]
-    with tempfile.TemporaryDirectory(prefix=f"sitl_{name}_") as tmp:
-        tmp = Path(tmp)
-        shutil.copy(SITL_DIR / "thesis_f450.json", tmp / "frame.json")
-        params = dict(COMMON, **spec["params"])
-        (tmp / "extra.parm").write_text("".join(f"{k} {v}\n" for k, v in params.items()))
-        cmd = [str(BINARY), "--model", "x:frame.json", "--speedup", str(SPEEDUP), f"-I{INSTANCE}",
-               "--home", HOME, "--defaults", f"{SITL_DIR / 'copter.parm'},extra.parm", "-w"]
-        proc = subprocess.Popen(cmd, cwd=tmp, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        try:
-            conn = None
-            for _ in range(100):
-                try:
-                    conn = mavutil.mavlink_connection(f"tcp:127.0.0.1:{PORT}", source_system=255, autoreconnect=False)
-                    break
-                except OSError:
-                    time.sleep(0.2)
-            if conn is None:
-                raise RuntimeError(f"SITL: no MAVLink on tcp:127.0.0.1:{PORT}")
-            conn.wait_heartbeat(timeout=30)
-            conn.mav.request_data_stream_send(conn.target_system, conn.target_component,
-                                              mavutil.mavlink.MAV_DATA_STREAM_ALL, 20, 1)
-            fly(Flight(conn), spec["seed"], spec.get("repeat", 1))
-            conn.close()
-        finally:
-            proc.terminate()
-            try:
-                proc.wait(10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-        logs = sorted((tmp / "logs").glob("*.BIN"), key=lambda p: p.stat().st_mtime)
-        if not logs:
-            raise RuntimeError(f"SITL flight {name}: no log written")
-        out.parent.mkdir(parents=True, exist_ok=True)
-        part = out.with_suffix(".part")
-        shutil.copy(logs[-1], part)
-        os.replace(part, out)       # atomic: a half-made log is never taken for a cached one
-    return out
+    return ap_flight(out, dict(COMMON, **spec["params"]), lambda conn: fly(Flight(conn), spec["seed"], spec.get("repeat", 1)),
+                     instance=INSTANCE, speedup=SPEEDUP, stream_hz=20, name=name)
 
 
 def logset(names=None) -> dict[str, Path]:
@@ -271,7 +223,7 @@ def logset(names=None) -> dict[str, Path]:
         for _ in range(TRIES if not p.exists() else 0):
             tmp = make(name, p.with_suffix(".try.bin"))
             share = drop_share(tmp)
-            if share <= MAX_DROP_SHARE:
+            if share <= FLIGHTS[name].get("max_drop", MAX_DROP_SHARE):
                 os.replace(tmp, p)
                 break
             print(f"{name}: the SITL logger dropped {100 * share:.1f} % of the IMU records; flying again",

@@ -3,8 +3,9 @@ RCOU at 10 Hz, ESC telemetry at 100 Hz (LOG_BITMASK 395263, SIM_ESC_TELEM 1).
 
     python tools/sitl_rate_log.py [OUT.bin] [NAME=VALUE ...]    # extra params, e.g. MOT_PWM_MIN=0
 
-Runs ../shared/ardupilot-sitl/arducopter (instance 6, TCP 5820) with thesis_f450.json in a private
-temp dir at --speedup 6 and flies it with RC overrides through pymavlink: ALT_HOLD, arm, climb for
+Runs ../shared/ardupilot-sitl/arducopter (instance 6, TCP 5820; $QUAD_SITL_SITL_INSTANCE changes
+it) with thesis_f450.json in a private temp dir at --speedup 6 (tools/sitl_process.ap_flight) and
+flies it with RC overrides through pymavlink: ALT_HOLD, arm, climb for
 3 s, hover, roll, pitch and yaw stick doublets, hover, LAND. About 30 s of flight (~15 s wall
 here). The log is cached under $QUAD_SITL_SITL_LOGS (default $TMPDIR/quad_sitl_sitl_logs) keyed
 by this file's content and the extra params; nothing is written into the repository.
@@ -13,38 +14,23 @@ by this file's content and the extra params; nothing is written into the reposit
 from __future__ import annotations
 
 import hashlib
-import os
-import shutil
-import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-SITL_DIR = REPO.parent / "shared" / "ardupilot-sitl"
-BINARY = SITL_DIR / "arducopter"
-INSTANCE = 6
-PORT = 5760 + 10 * INSTANCE
+sys.path.insert(0, str(REPO / "tools"))
+from sitl_process import AP_COMMON, ap_available, ap_flight, ap_instance, ap_log_cache  # noqa: E402
+
+INSTANCE = ap_instance(6)
 SPEEDUP = 6
-HOME = "-35.363261,149.165230,584,353"
-COMMON = {"FRAME_CLASS": 1, "FRAME_TYPE": 1, "LOG_BITMASK": 395263, "SCHED_LOOP_RATE": 400,
-          "SIM_ESC_TELEM": 1, "FLTMODE1": 2, "FLTMODE6": 9}     # mode switch ch5: ALT_HOLD / LAND
-
-
-def available() -> str | None:
-    """None when the SITL binary can run here, else why not (for pytest.skip)."""
-    if not BINARY.exists():
-        return f"ArduPilot SITL binary not found at {BINARY}"
-    if not os.access(BINARY, os.X_OK):
-        return f"{BINARY} is not executable"
-    return None
+COMMON = dict(AP_COMMON, FLTMODE1=2, FLTMODE6=9)     # mode switch ch5: ALT_HOLD / LAND
+available = ap_available
 
 
 def cache_path(extra: dict) -> Path:
     key = hashlib.sha256(Path(__file__).read_bytes() + repr(sorted(extra.items())).encode()).hexdigest()[:12]
-    root = Path(os.environ.get("QUAD_SITL_SITL_LOGS") or Path(tempfile.gettempdir()) / "quad_sitl_sitl_logs")
-    return root / f"rate_{key}.bin"
+    return ap_log_cache() / f"rate_{key}.bin"
 
 
 class _Pilot:
@@ -115,47 +101,8 @@ def _fly(p: _Pilot) -> None:
 
 
 def make(out: Path, extra: dict | None = None) -> Path:
-    from pymavlink import mavutil
-
-    with tempfile.TemporaryDirectory(prefix="sitl_rate_") as tmp:
-        tmp = Path(tmp)
-        shutil.copy(SITL_DIR / "thesis_f450.json", tmp / "frame.json")
-        params = dict(COMMON, **(extra or {}))
-        (tmp / "extra.parm").write_text("".join(f"{k} {v}\n" for k, v in params.items()))
-        cmd = [str(BINARY), "--model", "x:frame.json", "--speedup", str(SPEEDUP), f"-I{INSTANCE}",
-               "--home", HOME, "--defaults", f"{SITL_DIR / 'copter.parm'},extra.parm", "-w"]
-        proc = subprocess.Popen(cmd, cwd=tmp, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        try:
-            conn = None
-            for _ in range(100):
-                try:
-                    conn = mavutil.mavlink_connection(f"tcp:127.0.0.1:{PORT}", source_system=255,
-                                                      autoreconnect=False)
-                    break
-                except OSError:
-                    time.sleep(0.2)
-            if conn is None:
-                raise RuntimeError(f"SITL: no MAVLink on tcp:127.0.0.1:{PORT}")
-            conn.wait_heartbeat(timeout=30)
-            conn.mav.request_data_stream_send(conn.target_system, conn.target_component,
-                                              mavutil.mavlink.MAV_DATA_STREAM_ALL, 10, 1)
-            _fly(_Pilot(conn))
-            conn.close()
-        finally:
-            proc.terminate()
-            try:
-                proc.wait(10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-        logs = sorted((tmp / "logs").glob("*.BIN"), key=lambda q: q.stat().st_mtime)
-        if not logs:
-            raise RuntimeError("SITL flight: no log written")
-        out.parent.mkdir(parents=True, exist_ok=True)
-        part = out.with_suffix(".part")
-        shutil.copy(logs[-1], part)
-        os.replace(part, out)       # atomic: a half-made log is never taken for a cached one
-    return out
+    return ap_flight(out, dict(COMMON, **(extra or {})), lambda conn: _fly(_Pilot(conn)),
+                     instance=INSTANCE, speedup=SPEEDUP, stream_hz=10, name="rate")
 
 
 def rate_log(extra: dict | None = None) -> Path:

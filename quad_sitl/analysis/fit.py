@@ -23,7 +23,9 @@ of the current model's residual. Statistics:
 
 Speed: the fit runs on a 50 Hz copy of the log, motor lag on a 100 Hz copy (see
 quad_sitl.analysis.fit_data). Vibration is a sensor effect with no low-pass signature: it
-is fitted in the spectrum (diagnose.fit_vibration), on the log's own rate.
+is fitted in the spectrum and as a phase-tracked waveform (diagnose.fit_vibration), on the
+log's own rate (a 50 Hz copy would fold an 83 Hz line to 17 Hz), or on the IMU batch sampler's
+bursts where the IMU records are slower than the line needs.
 """
 
 from __future__ import annotations
@@ -65,7 +67,7 @@ SPEC: dict[str, dict] = {
              "fixed": {"turb_m_s": 0.0, "gust_m_s": 0.0},
              "starts": [{"direction_deg": d} for d in (0.0, 90.0, 180.0, 270.0)],
              "needs_any": ("rotor_drag", "parasitic_drag")},
-    "vibration": {"free": ("accel_amp_m_s2", "gyro_amp_rad_s", "z_ratio")},
+    "vibration": {"free": ("accel_amp_m_s2", "gyro_amp_rad_s", "z_ratio", "rotating")},
     "thrust_scale": {"free": ("scale",)},
     "torque_scale": {"free": ("scale",)},
 }

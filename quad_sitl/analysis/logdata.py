@@ -579,8 +579,12 @@ class LogData:
         if name in ("motor_lag", "gyroscopic"):
             cmd, imu = self.rates.get("RCOU", 0.0), self.rates.get("IMU", 0.0)
             if min(cmd, imu) < 2 * FAST_HZ:
+                batch = self.batch_summary().get("acc")
+                also = (f"; its IMU batch sampler (ISBH/ISBD, {batch['seconds']:g} s at {batch['rate_hz']:g} Hz in "
+                        f"{batch['batches']} bursts) serves the vibration fit only: {name} is fitted on the "
+                        "continuous IMU") if batch else ""
                 return (f"{name} needs motor commands and IMU well above {FAST_HZ:g} Hz; this log has "
-                        f"{self._commands()} and IMU at {imu:g} Hz")
+                        f"{self._commands()} and IMU at {imu:g} Hz{also}")
         if name == "battery_sag" and self.voltage_v is None:
             return "needs the battery voltage (BAT, or CURR in 3.x); this log has none"
         if "height" in EFFECT_NEEDS.get(name, ()) and self.height_source in (None, "BARO"):
