@@ -197,7 +197,7 @@ def _band_scale(sig, starts, n_win, fs, f_rot, gain, freqs, t_lin, win) -> float
     return float(VIB_SCALES[best])
 
 
-VIB_TRACK_S = 1.0     # phase-tracked segments: ArduPilot's frequency jitter walks the phase ~1 rad in 3 s
+VIB_TRACK_S = 1.0     # phase-tracked segments: ArduPilot's 12 % frequency jitter makes the phase wander
 VIB_TRACK_FOLDS = 4   # held-out quarters of each segment
 VIB_TRACK_RIDGE = 1e-3
 VIB_REFINE = (np.linspace(0.96, 1.04, 33), np.linspace(-0.003, 0.003, 25))   # scale search, coarse then fine
@@ -252,8 +252,8 @@ class _Track:
 
     def axis_phase(self) -> tuple[float, float]:
         """The vibration effect's ``rotating`` from the tracked x and y lines: their correlation
-        is cos(rotating pi/2) (1: the same sine on both, 0: a quarter turn apart). Pooled over
-        the segments; the stderr from the segments' spread."""
+        is cos(rotating pi/2) (correlation 1: rotating 0, the same sine on both; correlation 0:
+        rotating 1, a quarter turn apart). Pooled over the segments; the stderr from their spread."""
         sxy = sxx = syy = 0.0
         each = []
         for j in self.segs:
@@ -269,13 +269,13 @@ class _Track:
         rot = min(math.acos(rho) / (0.5 * math.pi), 1.0)
         return rot, float(np.std(each) / math.sqrt(len(each)))
 
-    def heldout(self, scale: float = 1.0):
+    def heldout(self):
         """Per channel, the held-out energy before and after: c fitted on three quarters of each
         segment, scored on the fourth."""
         h0, h1 = np.zeros(self.y.shape[1]), np.zeros(self.y.shape[1])
         quarters = np.array_split(np.arange(self.n), VIB_TRACK_FOLDS)
         for j in self.segs:
-            x, y = self._regressors(j, scale), self.y[j:j + self.n]
+            x, y = self._regressors(j, 1.0), self.y[j:j + self.n]
             for q in quarters:
                 tr = np.ones(self.n, bool)
                 tr[q] = False
@@ -331,7 +331,8 @@ def fit_vibration(ld, model: Model, start: dict | None = None) -> dict:
     cg = float(ld.params.get("INS_GYRO_FILTER", 20.0))
     pred = model.predict(ld)     # acc: the residual (the thrust jitter the model explains is out)
     acc_pred = np.column_stack([pred[c] for c in CHANNELS[:3]])
-    if fs < 2.6 * fmax or n_win < 32:     # the logged IMU cannot hold the line: the batch sampler may
+    from_batch = fs < 2.6 * fmax or n_win < 32     # the logged IMU cannot hold the line: the batch sampler may
+    if from_batch:
         batch = _batch_source(ld, acc_pred, f_rot, omega, ok, fmax)
         if isinstance(batch, str):
             base["not_testable"] = (f"the IMU is logged at {fs:g} Hz: the rotor frequency (~{fmax:.0f} Hz) needs "
@@ -371,7 +372,7 @@ def fit_vibration(ld, model: Model, start: dict | None = None) -> dict:
             base["rotor_hz_source"] = f"the model's ESC map x {k:.2f} (the 1P line found by a band search)"
         base["rotor_hz_scale"] = k
     # the line as a waveform, phase tracked from the rotor speed (see _Track)
-    tracker = _Track(sig, f_rot, fs, starts, n_win, pieces="batch" in base["imu_source"])
+    tracker = _Track(sig, f_rot, fs, starts, n_win, pieces=from_batch)
     if esc is None:   # ESC RPM is the line's own frequency; a band search's scale is refined
         fine = tracker.refine(1.0)
         f_rot, tracker.phi = f_rot * fine, tracker.phi * fine
