@@ -92,9 +92,7 @@ SCRIPT = (
     ("takeoff disarmed in GUIDED", C.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, 0, 0, 0, 10), 0),
 )
 # label -> (4.5.7 result, quad_sitl result) where they differ (why: docs/ardupilot_differences.md)
-COMMAND_DIFFERENCES: dict[str, tuple[int, int]] = {
-    "motor test armed": (ACCEPTED, FAILED),
-}
+COMMAND_DIFFERENCES: dict[str, tuple[int, int]] = {}
 
 
 class Vehicle(threading.Thread):

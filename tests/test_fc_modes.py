@@ -564,5 +564,18 @@ def test_motor_test_hook():
     assert s.plant.snap.pwm_us == pytest.approx([1000.0, 1000.0, 1000.0, 1200.0])
     s.run(0.5)
     assert not s.fc.motor_test_active and max(s.plant.snap.pwm_us) == 1000.0
+    # armed and landed, as 4.5.7 (binary): the test runs, then leaves the vehicle disarmed, silently
     s.boot_and_arm()
-    assert s.fc.motor_test(1, 20.0, 1.0)[0] is False
+    assert s.fc.land_complete
+    s.fc.messages.clear()
+    assert s.fc.motor_test(1, 20.0, 0.5, count=2) == (True, "")     # seq 1 (MOT_1), then seq 2 (MOT_4)
+    s.run(0.25)
+    assert s.fc.armed and s.plant.snap.pwm_us == pytest.approx([1200.0, 1000.0, 1000.0, 1000.0])
+    s.run(0.5)
+    assert s.fc.armed and s.plant.snap.pwm_us == pytest.approx([1000.0, 1000.0, 1000.0, 1200.0])
+    texts = []
+    for _ in range(4):
+        texts += [t for _, t in s.fc.messages]
+        s.run(0.1)
+    assert not s.fc.armed and not s.fc.motor_test_active and s.fc.arming.last_method == "motortest"
+    assert "finished motor test" in texts and "Disarming motors" not in texts

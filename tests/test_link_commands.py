@@ -118,8 +118,14 @@ def test_motor_test_spins_the_chosen_motor(st, c):
         return len(seen) == 4
     assert st.wait_until(spinning, 5.0), seen
     assert command(c, M2.MAV_CMD_DO_MOTOR_TEST, 9, 0, 10, 1).result == M2.MAV_RESULT_DENIED
+    # armed and landed: accepted as 4.5.7 (binary); the end of the test disarms
+    assert st.wait_until(lambda s: not s.fc.motor_test_active, 5.0)
     assert arm_when_ready(c, force=True).result == M2.MAV_RESULT_ACCEPTED
-    assert command(c, M2.MAV_CMD_DO_MOTOR_TEST, 1, 0, 10, 1).result == M2.MAV_RESULT_FAILED
+    drain(c)
+    assert command(c, M2.MAV_CMD_DO_MOTOR_TEST, 1, 0, 10, 0.5).result == M2.MAV_RESULT_ACCEPTED
+    assert wait_text(c, "^starting motor test$", 5) is not None
+    assert wait_text(c, "^finished motor test$", 5) is not None
+    assert st.wait_until(lambda s: not s.fc.armed, 2.0)
 
 
 def test_rc_override_drives_the_throttle_and_times_out(st, c):

@@ -267,7 +267,8 @@ class Arming:
                 return False, "Disarm refused: vehicle is flying"
         self.armed = False
         self.last_method = method
-        self.messages.append((SEV_INFO, "Disarming motors"))
+        if method != "motortest":       # motor_test_stop turns the motors off without the text
+            self.messages.append((SEV_INFO, "Disarming motors"))
         self.events.append(int(LogEvent.DISARMED))
         self.records.append((0, int(self.params.get("ARMING_CHECK")), int(bool(force)),
                              METHODS.get(method, 100)))

@@ -21,7 +21,7 @@ import math
 
 from mavlink_defs import modes as M
 from mavlink_defs.params import group
-from quad_sitl.fc.arming import SEV_WARNING, Arming
+from quad_sitl.fc.arming import SEV_INFO, SEV_WARNING, Arming
 from quad_sitl.fc.attitude import AttitudeControl
 from quad_sitl.fc.camera import Camera
 from quad_sitl.fc.estimator import Estimator
@@ -29,6 +29,7 @@ from quad_sitl.fc.fence import Fence
 from quad_sitl.fc.land_detector import LandDetector
 from quad_sitl.fc.mission import Mission
 from quad_sitl.fc.modes import REGISTRY
+from quad_sitl.fc.motor_test import MotorTest
 from quad_sitl.fc.motors import MotorsMatrix
 from quad_sitl.fc.pos_z import PosControlZ
 from quad_sitl.fc.rc_input import RcInput
@@ -36,7 +37,6 @@ from quad_sitl.fc.servo_out import ServoOutputs
 from quad_sitl.fc.smart_rtl_path import SmartRTLPath
 from quad_sitl.fc.supervisors import Supervisors
 
-MOTOR_TEST_TIMEOUT_S = 600.0
 PARAM_GROUP = group("ARMING_RUDDER", "FS_CRASH_CHECK", "BATT_")    # what _load_cfg reads
 
 
@@ -105,7 +105,7 @@ class FlightController(Supervisors):
         self._batt_low_t = self._batt_crt_t = 0.0
         self._crash_t = 0.0
         self._stick_arm_t = 0.0
-        self._motor_test = None            # (seq, pct, end_s)
+        self._motor_test = MotorTest(self.motors.num_motors)
         self._load_cfg()
         params.subscribe_group(PARAM_GROUP, self._load_cfg)
         self.modes = {n: cls() for n, cls in REGISTRY.items()}
@@ -159,7 +159,7 @@ class FlightController(Supervisors):
 
     # --- commands ------------------------------------------------------------------------------------
     def arm(self, force: bool = False, method: str = "rc"):
-        if self._motor_test is not None:
+        if self._motor_test.active and not self.armed:
             return False, "PreArm: Motor test running"
         ok, reason = self.arming.arm(self, force, method)
         if ok and not self.motors.armed:
@@ -219,22 +219,20 @@ class FlightController(Supervisors):
         self.fence.manual_recovery_start(self.time_s)   # any mode change while breached
         return True, ""
 
-    def motor_test(self, seq: int, throttle_pct: float, duration_s: float):
-        """MAV_CMD_DO_MOTOR_TEST (test order seq 1..4, percent throttle); disarmed and landed only."""
-        if self.armed:
-            return False, "Motor Test: vehicle armed"
+    def motor_test(self, seq: int, throttle_pct: float, duration_s: float, count: int = 1):
+        """MAV_CMD_DO_MOTOR_TEST (test order seq 1..4, percent throttle, ``count`` motors in turn);
+        the caller checks the vehicle is landed. Armed or not, as 4.5.7 (fc/motor_test.py)."""
         if not 1 <= int(seq) <= self.motors.num_motors:
             return False, "Motor Test: invalid motor"
         if duration_s <= 0.0:
-            self._motor_test = None
+            self._motor_test.stop()
             return True, ""
-        end = self.time_s + min(float(duration_s), MOTOR_TEST_TIMEOUT_S)
-        self._motor_test = (int(seq), float(throttle_pct), end)
+        self._motor_test.start(seq, throttle_pct, duration_s, count, self.armed, self.time_s)
         return True, ""
 
     @property
     def motor_test_active(self) -> bool:
-        return self._motor_test is not None
+        return self._motor_test.active
 
     # --- the tick --------------------------------------------------------------------------------------
     def update(self, time_us: int, frame, rc_channels) -> list:
@@ -292,13 +290,19 @@ class FlightController(Supervisors):
         est, motors = self.est, self.motors
         self.attitude.rate_controller_run(est.gyro_x, est.gyro_y, est.gyro_z, motors)
         pwm = motors.output(self.batt_voltage_v, self.dt)
-        if self._motor_test is not None:
-            seq, pct, end = self._motor_test
-            if self.time_s >= end or self.arming.armed:
-                self._motor_test = None
-            else:
-                pwm = motors.motor_test(seq, pct)
+        if self._motor_test.active:
+            out, ended = self._motor_test.step(self.time_s, self.arming.armed)
+            if out is not None:
+                pwm = motors.motor_test(*out)
+            elif ended:
+                self._motor_test_stop()
         return pwm
+
+    def _motor_test_stop(self) -> None:
+        """motor_test_stop: the motors off, an armed vehicle disarmed (silently, as 4.5.7)."""
+        self.messages.append((SEV_INFO, "finished motor test"))
+        if self.armed:
+            self.disarm(force=True, reason="motortest")
 
     def _update_land_detector(self, lean_deg: float, err_deg: float, acc_len: float) -> None:
         land = self.land

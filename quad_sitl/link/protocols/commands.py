@@ -117,7 +117,6 @@ class Commands(PreflightCommands, FlightCommands, Protocol):
             c.MAV_CMD_DO_PAUSE_CONTINUE: self.pause_continue,
             c.MAV_CMD_DO_FENCE_ENABLE: self.fence_enable,
         }
-        self._motor_queue: list = []       # remaining (seq, pct, seconds) of a multi-motor test
         self.stats = {"commands": 0, "unsupported": 0, "refused": 0, "errors": 0}
         self._texts = 0
 

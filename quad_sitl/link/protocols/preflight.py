@@ -11,7 +11,7 @@ also holds ``Refused`` (a refusal: MAV_RESULT + STATUSTEXT) and ``as_int`` that 
 * MAV_CMD_DO_MOTOR_TEST (Mission Planner's Motor Test screen): param1 motor in test order
   (1..4, A..D clockwise from front right), param2 throttle type (percent, PWM, pilot stick),
   param3 value, param4 seconds, param5 motor count (a sequence: each next motor after the
-  previous one's time, as ArduPilot), landed and disarmed only.
+  previous one's time, as ArduPilot), landed only, armed or not (fc/motor_test.py).
 """
 
 from __future__ import annotations
@@ -20,11 +20,12 @@ import math
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from quad_sitl.fc.motor_test import MOTOR_TEST_TIMEOUT_S
+
 C = mavlink2
 ACCEPTED, DENIED, UNSUPPORTED, FAILED = (C.MAV_RESULT_ACCEPTED, C.MAV_RESULT_DENIED, C.MAV_RESULT_UNSUPPORTED,
                                          C.MAV_RESULT_FAILED)
 REBOOT_WHILE_ARMED = 20190226.0                     # param4 that allows a reboot while armed
-MOTOR_TEST_MAX_S = 600.0
 SEV_INFO = C.MAV_SEVERITY_INFO
 
 
@@ -48,7 +49,6 @@ class Refused(Exception):
 
 
 class PreflightCommands:
-    _motor_queue: list
     _texts: int
 
     def reboot(self, link, k) -> int:
@@ -93,19 +93,14 @@ class PreflightCommands:
         if not fc.land_complete:
             raise Refused(FAILED, "Motor Test: vehicle not landed")
         pct = min(max(pct, 0.0), 100.0)
-        seconds = min(max(seconds, 0.0), MOTOR_TEST_MAX_S)
-        ok, why = fc.motor_test(seq, pct, seconds)
+        seconds = min(max(seconds, 0.0), MOTOR_TEST_TIMEOUT_S)
+        running = fc.motor_test_active
+        ok, why = fc.motor_test(seq, pct, seconds, count)
         if not ok:
             raise Refused(FAILED, why or "Motor Test: refused")
-        self._motor_queue = [((seq - 1 + i) % n + 1, pct, seconds) for i in range(1, min(count, n))]
-        if seconds > 0.0:
-            self.say(f"Motor test: motor {seq} at {pct:.0f}% for {seconds:g} s"
-                     + (f" (+{len(self._motor_queue)} more)" if self._motor_queue else ""), SEV_INFO)
+        if seconds > 0.0 and not running:
+            self.say("starting motor test", SEV_INFO)
         return ACCEPTED
 
     def update(self, now_us: int) -> None:
         self._texts = 0
-        if self._motor_queue and not self.fc.motor_test_active:
-            seq, pct, seconds = self._motor_queue.pop(0)
-            if self.fc.armed or not self.fc.motor_test(seq, pct, seconds)[0]:
-                self._motor_queue = []
