@@ -86,6 +86,8 @@ class Simulation:
         self.frame = frame = self.sensors.sample(self.time_us, plant)
         rc = self.rc_channels if not faults.rc_fail else faults.rc_seen_by_fc(self.rc_channels)
         pwm = self.fc.update(self.time_us, frame, rc)
+        if self.sensors.notch.enabled:      # the vehicle moves the gyro notch (update_dynamic_notch)
+            self.sensors.notch.track(self.time_us, self.fc.motors.throttle_out, plant.snap.omega_rad_s)
         self._publish_fc_queues()
         if faults.engine is None:
             self._fc_pwm_us = None

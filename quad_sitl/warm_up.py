@@ -11,6 +11,7 @@ import time
 
 from quad_sitl import jit
 from quad_sitl.loop import Simulation
+from quad_sitl.sim import imu_jit
 
 # (mode, throttle us, seconds): on the ground, then airborne (the navigation modes only run
 # their controllers in the air)
@@ -38,6 +39,7 @@ def warm_up() -> float:
             sim.rc_channels[2] = throttle_us
             sim.run_for(seconds)
         sim.plant.step(sim.physics_dt_s)      # the per-substep path of plants with Python-only effects
+        imu_jit.notch_update(imu_jit.new_state(), 0.0, 0.0, 0.0, 0.0, 0)   # the gyro notch (INS_HNTCH_ENABLE)
     finally:
         sim.close()
     return time.perf_counter() - t0

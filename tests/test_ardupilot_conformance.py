@@ -249,13 +249,15 @@ def side_by_side():
 
 def test_params_of_our_groups_match(side_by_side):
     ap, qs = side_by_side["ardupilot"].params, side_by_side["quad_sitl"].params
-    assert len(qs) == len(PARAMS)
+    published = [p for p in PARAMS if not p.enabled_by]      # every ENABLE group is off at boot
+    assert len(qs) == len(published)
     assert len(ap) > 1300
-    ours_in_ap = [p for p in PARAMS if p.name in ap]
+    assert not [p.name for p in PARAMS if p.enabled_by and p.name in ap]    # hidden in both
+    ours_in_ap = [p for p in published if p.name in ap]
     bad = [(p.name, qs[p.name], ap[p.name]) for p in ours_in_ap
            if float32(qs[p.name]) != float32(ap[p.name]) and difference_for(p.name, "default", "live") is None]
     assert bad == []
-    absent = [p.name for p in PARAMS if p.name not in ap and difference_for(p.name, "absent") is None]
+    absent = [p.name for p in published if p.name not in ap and difference_for(p.name, "absent") is None]
     assert absent == []
     print(f"\nparams: ArduPilot {len(ap)}, quad_sitl {len(qs)}, shared {len(ours_in_ap)}")
 

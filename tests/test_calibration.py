@@ -14,8 +14,11 @@ import pytest
 
 from gcs_harness import M2, SimThread, client, command, drain, wait_msg, wait_text
 from quad_sitl.params.store import ParamStore
+from quad_sitl.sim.sensors import ACC_RAW_OFS_M_S2, ACC_RAW_SCALE
 
 BIAS = (0.3, -0.2, 0.4)                 # m/s^2, the simulated accelerometer's
+# raw = (truth + bias) / raw scale + raw offset: what a 6-position calibration must find
+FIT_OFS = tuple(b / s + o for b, s, o in zip(BIAS, ACC_RAW_SCALE, ACC_RAW_OFS_M_S2))
 POSITIONS = {1: (0.0, 0.0), 2: (-math.pi / 2, 0.0), 3: (math.pi / 2, 0.0), 4: (0.0, -math.pi / 2),
              5: (0.0, math.pi / 2), 6: (math.pi, 0.0)}       # level, left, right, nose down, nose up, back
 ACCELCAL = M2.MAV_CMD_ACCELCAL_VEHICLE_POS
@@ -85,8 +88,8 @@ def test_six_position_accel_calibration_finds_the_bias(st, gcs):
     p = st.sim.params
     ofs = [p.get(f"INS_ACCOFFS_{ax}") for ax in "XYZ"]
     scale = [p.get(f"INS_ACCSCAL_{ax}") for ax in "XYZ"]
-    assert ofs == pytest.approx(BIAS, abs=0.01)
-    assert scale == pytest.approx([1.0, 1.0, 1.0], abs=0.002)
+    assert ofs == pytest.approx(FIT_OFS, abs=0.003)
+    assert scale == pytest.approx(ACC_RAW_SCALE, abs=0.0005)
     hold(st, 0.0, 0.0)
     st.wait_sim(0.5)
     with st.lock:
@@ -97,7 +100,7 @@ def test_six_position_accel_calibration_finds_the_bias(st, gcs):
 
 
 def test_failed_accel_calibration_blocks_arming(st, gcs):
-    assert arm_refusal(gcs) is None                       # calibrated (the ideal IMU's 0 offsets) and ready
+    assert arm_refusal(gcs) is None                       # calibrated (SITL's 0.001 / 1.001) and ready
     assert command(gcs, M2.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 0, 0, 1).result == M2.MAV_RESULT_ACCEPTED
     hold(st, 0.0, 0.0)
     assert command(gcs, ACCELCAL, 2).result == M2.MAV_RESULT_FAILED          # not the position asked for
@@ -125,12 +128,16 @@ def test_press_any_key_ack_and_simple_and_level_calibration(st, gcs):
     gcs.mav.command_ack_send(0, 1)
     assert wait_text(gcs, r"^Place vehicle on its LEFT side and press any key\.$", 5)
     assert position_request(gcs, 2) is not None
-    # the simple calibration: the level vehicle's offsets, scale 1
+    # the simple calibration: the level vehicle's offsets, scale 1 (so the z offset takes up the
+    # raw scale error on gravity too)
     hold(st, 0.0, 0.0)
     st.wait_sim(0.5)
     assert command(gcs, M2.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 0, 0, 4).result == M2.MAV_RESULT_ACCEPTED
     p = st.sim.params
-    assert [p.get(f"INS_ACCOFFS_{ax}") for ax in "XYZ"] == pytest.approx(BIAS, abs=0.01)
+    level = (BIAS[0], BIAS[1], BIAS[2] - 9.80665)
+    want = [(a / s + o) for a, s, o in zip(level, ACC_RAW_SCALE, ACC_RAW_OFS_M_S2)]
+    want[2] += 9.80665
+    assert [p.get(f"INS_ACCOFFS_{ax}") for ax in "XYZ"] == pytest.approx(want, abs=0.002)
     assert [p.get(f"INS_ACCSCAL_{ax}") for ax in "XYZ"] == [1.0, 1.0, 1.0]
     # level: AHRS trim from a vehicle pitched up 3 degrees
     hold(st, 0.0, math.radians(3.0))

@@ -12,7 +12,7 @@ import pytest
 
 from quad_sitl.loop import Simulation
 from quad_sitl.params.store import ParamStore
-from quad_sitl.sim.sensors import rotation_rows
+from quad_sitl.sim.sensors import ACC_RAW_OFS_M_S2, ACC_RAW_SCALE, rotation_rows
 
 
 def _sim(**values) -> Simulation:
@@ -71,10 +71,35 @@ def test_ins_offsets_and_scales_apply_to_the_imu_reading():
     for s in (ref, cal):
         s.run_for(0.2)
     a, b = ref.frame, cal.frame
-    assert b.acc_z == pytest.approx((a.acc_z - 0.5) * 1.1, abs=1e-9)
-    assert b.acc_x == pytest.approx(a.acc_x + 0.2, abs=1e-9)
+    # the default calibration (SITL's 0.001 / 1.001) is the inverse of the raw error: the truth
+    assert (a.acc_x, a.acc_y, a.acc_z) == pytest.approx(ref.plant.specific_force, abs=1e-12)
+    raw = [v / s + o for v, s, o in zip((a.acc_x, a.acc_y, a.acc_z), ACC_RAW_SCALE, ACC_RAW_OFS_M_S2)]
+    assert b.acc_z == pytest.approx((raw[2] - 0.5) * 1.1, abs=1e-9)
+    assert b.acc_x == pytest.approx((raw[0] + 0.2) * ACC_RAW_SCALE[0], abs=1e-9)
     assert b.gyro_y == pytest.approx(a.gyro_y - 0.01, abs=1e-9)
     assert b.gyro_x == a.gyro_x and b.acc_y == a.acc_y
+
+
+def test_cleared_accel_calibration_reads_the_raw_error_and_refuses_to_arm():
+    """4.5.7 (binary, instance 3): all three INS_ACCOFFS exactly 0 -> 'PreArm: 3D Accel calibration
+    needed' under the INS bit of ARMING_CHECK; two of them 0 arms; scales of exactly 1 arm."""
+    clear = {f"INS_ACCOFFS_{ax}": 0.0 for ax in "XYZ"} | {f"INS_ACCSCAL_{ax}": 1.0 for ax in "XYZ"}
+    sims = {"cal": _sim(), "clear": _sim(**clear), "two": _sim(INS_ACCOFFS_X=0.0, INS_ACCOFFS_Y=0.0),
+            "ones": _sim(**{f"INS_ACCSCAL_{ax}": 1.0 for ax in "XYZ"})}
+    for s in sims.values():
+        while not s.fc.est.healthy and s.fc.time_s < 30.0:
+            s.run_for(0.5)
+    truth_z = sims["clear"].plant.specific_force[2]
+    # uncalibrated, the reading keeps the sensor's error: -9.81 / 1.001 + 0.001 = 9.8 mm/s^2 off
+    assert sims["clear"].frame.acc_z - truth_z == pytest.approx(
+        truth_z / ACC_RAW_SCALE[2] + ACC_RAW_OFS_M_S2[2] - truth_z, abs=2e-3)
+    assert abs(sims["clear"].frame.acc_z - truth_z) > 8e-3
+    assert sims["cal"].frame.acc_z == pytest.approx(sims["cal"].plant.specific_force[2], abs=2e-3)
+    assert sims["clear"].fc.arm(method="mavlink") == (False, "PreArm: 3D Accel calibration needed")
+    for name in ("cal", "two", "ones"):
+        assert sims[name].fc.arm(method="mavlink") == (True, ""), name
+    sims["clear"].params.set("ARMING_CHECK", 64)         # RC only: the INS check is not asked for
+    assert sims["clear"].fc.arm(method="mavlink") == (True, "")
 
 
 def test_compass_calibration_applies_to_the_reading_and_the_heading():

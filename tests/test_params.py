@@ -81,7 +81,8 @@ def test_import_check_rejects_bad_entries(bad, why):
 
 def test_get_set_and_wire_helpers():
     s = ParamStore()
-    assert s.count == len(PARAMS) == len(s) and list(s) == [p.name for p in PARAMS]
+    shown = [p.name for p in PARAMS if not p.enabled_by]    # no ENABLE is 1 by default
+    assert s.count == len(shown) == len(s) and list(s) == shown
     assert s.get("ATC_RAT_RLL_P") == 0.135 and s["ANGLE_MAX"] == 3000
     assert s.set("ATC_RAT_RLL_P", 0.2) == 0.2 and s["ATC_RAT_RLL_P"] == 0.2
     assert s.index_of("SYSID_THISMAV") == 0 and s.name_at(0) == "SYSID_THISMAV"
@@ -116,12 +117,12 @@ def test_refused_writes_name_param_value_and_range(name, value, text):
 def test_unknown_names_are_key_errors_too():
     s = ParamStore()
     with pytest.raises(KeyError):  # consumers fall back on `except KeyError`
-        s.get("INS_HNTCH_FREQ")
-    with pytest.raises(ParamError, match="INS_HNTCH_FREQ"):
-        s.get("INS_HNTCH_FREQ")
-    assert s.get("INS_HNTCH_FREQ", None) is None and s.get("ANGLE_MAX", None) == 3000
+        s.get("INS_HNTC2_FREQ")
+    with pytest.raises(ParamError, match="INS_HNTC2_FREQ"):
+        s.get("INS_HNTC2_FREQ")
+    assert s.get("INS_HNTC2_FREQ", None) is None and s.get("ANGLE_MAX", None) == 3000
     with pytest.raises(KeyError):
-        s["INS_HNTCH_FREQ"]
+        s["INS_HNTC2_FREQ"]
 
 
 def test_integers_round_like_ardupilot():

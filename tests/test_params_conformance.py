@@ -13,10 +13,15 @@ from pathlib import Path
 
 import pytest
 
-from mavlink_defs.params import GROUPS, PARAMS
+from mavlink_defs.params import BY_NAME, GROUPS, PARAMS
 from mavlink_defs.params.ardupilot_457 import ARDUPILOT_457_PARAM_COUNT, DIFFERENCES, difference_for
 
 REF = Path(__file__).resolve().parent.parent.parent / "shared" / "ardupilot-sitl" / "params-ArduCopter-4.5.7-sx1.parm"
+
+
+# what a booted vehicle publishes: the groups behind an ENABLE that is 0 are hidden, in 4.5.7's
+# list too (tests/test_harmonic_notch.py meets INS_HNTCH_* against the binary once enabled)
+PUBLISHED = tuple(p for p in PARAMS if not p.enabled_by or BY_NAME[p.enabled_by].default != 0)
 
 
 def _f32(x: float) -> float:
@@ -40,12 +45,12 @@ def test_reference_count(ref):
 
 
 def test_every_name_in_457_or_listed(ref):
-    unexplained = [p.name for p in PARAMS if p.name not in ref and difference_for(p.name, "absent") is None]
+    unexplained = [p.name for p in PUBLISHED if p.name not in ref and difference_for(p.name, "absent") is None]
     assert unexplained == []
 
 
 def test_every_default_as_457_or_listed(ref):
-    bad = [(p.name, p.default, ref[p.name]) for p in PARAMS
+    bad = [(p.name, p.default, ref[p.name]) for p in PUBLISHED
            if p.name in ref and _f32(p.default) != _f32(ref[p.name]) and difference_for(p.name, "default") is None]
     assert bad == []
 
@@ -56,21 +61,21 @@ def test_no_stale_exception(ref):
         if d.kind == "live":        # met only by a running 4.5.7 (test_ardupilot_conformance.py)
             continue
         if d.kind == "absent":
-            hits = [p.name for p in PARAMS if fnmatchcase(p.name, d.pattern) and p.name not in ref]
+            hits = [p.name for p in PUBLISHED if fnmatchcase(p.name, d.pattern) and p.name not in ref]
         else:
-            hits = [p.name for p in PARAMS if fnmatchcase(p.name, d.pattern) and p.name in ref
+            hits = [p.name for p in PUBLISHED if fnmatchcase(p.name, d.pattern) and p.name in ref
                     and _f32(p.default) != _f32(ref[p.name])]
         assert hits, f"{d.pattern} ({d.kind}) matches no real difference"
 
 
 def test_counts(ref, capsys):
     """The figure: how many of ArduPilot's parameters we publish, per group prefix."""
-    ours = {p.name for p in PARAMS}
+    ours = {p.name for p in PUBLISHED}
     shared = ours & set(ref)
     assert len(shared) >= 640                        # grows as groups are added, never shrinks silently
-    assert len(ours) == len(PARAMS)
+    assert len(ours) == len(PUBLISHED)
     with capsys.disabled():
-        print(f"\nparams: quad_sitl publishes {len(PARAMS)}, ArduCopter 4.5.7 SITL {len(ref)}, "
+        print(f"\nparams: quad_sitl publishes {len(PUBLISHED)}, ArduCopter 4.5.7 SITL {len(ref)}, "
               f"{len(shared)} names shared, {len(ours - set(ref))} ours only")
 
 

@@ -63,10 +63,14 @@ k[imu_jit.GYRO_SIGMA], k[imu_jit.ACC_SIGMA] = 0.0017, 0.3
 k[imu_jit.GYRO_ON], k[imu_jit.ACC_ON] = 1.0, 1.0
 k[imu_jit.GYRO_COEF:imu_jit.GYRO_COEF + 5] = (0.02, 0.04, 0.02, -1.56, 0.64)
 k[imu_jit.ACC_COEF:imu_jit.ACC_COEF + 5] = (0.05, 0.1, 0.05, -1.14, 0.41)
+k[imu_jit.NOTCH_FS], k[imu_jit.NOTCH_A], k[imu_jit.NOTCH_Q] = 400.0, 0.1, 1.2
+k[imu_jit.NOTCH_SPREAD], k[imu_jit.NOTCH_COMPOSITE], k[imu_jit.NOTCH_HARMONICS] = 0.02, 3.0, 5.0
 rows = []
 for n in range(500):
     t = n * 0.0025
     dev = [math.sin(7.1 * t + i) for i in range(6)]
+    if n % 2 == 0 and n >= 100:        # the harmonic notch moving with a rotor speed
+        rows.append(imu_jit.notch_update(k, 30.0 + 0.1 * n, 45.0 - 0.05 * n, 70.0, 0.0, 1 + n % 4))
     out = imu_jit.sample(k, math.sin(3 * t), 0.2 * math.cos(t), 0.1, 0.5 * t, -0.3, -9.8, *dev)
     if n % 3 == 0:
         out = imu_jit.filters(k, *imu_jit.noise(k, 0.3, 0.2, 0.1, 0.0, 0.0, -9.8, *dev))
@@ -83,6 +87,6 @@ def _kernel_rows(no_jit: bool):
 @pytest.mark.skipif(not jit.available(), reason="numba not importable")
 def test_kernels_compiled_match_plain_python():
     compiled, plain = _kernel_rows(False), _kernel_rows(True)
-    assert len(compiled) == 500 and len(set(compiled)) > 400
+    assert len(compiled) == 700 and len(set(compiled)) > 400
     first = next((i for i, (x, y) in enumerate(zip(compiled, plain)) if x != y), None)
     assert first is None, f"row {first}: {compiled[first]} != {plain[first]}"

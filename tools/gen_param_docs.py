@@ -34,7 +34,8 @@ def render() -> str:
         f"column gives the MAV_PARAM_TYPE ({', '.join(f'{t} = {c}' for t, c in MAV_TYPE.items())}).",
         "Unlike ArduPilot, the emulator enforces the range: an out-of-range, NaN or unknown write is refused",
         "and the value stays. Integer values are rounded like ArduPilot (add 0.01 away from zero, truncate).",
-        "Parameters marked *reboot* take effect at the next start. Parameters marked *GCS screen only*",
+        "Parameters marked *reboot* take effect at the next start; those *shown while X is not 0* are",
+        "published only then, as ArduPilot hides a group behind its ENABLE. Parameters marked *GCS screen only*",
         "are published so a ground station's setup screen works: the value is kept, saved and sent, and",
         f"nothing in the emulator acts on it ({sum(p.screen for p in PARAMS)} of {len(PARAMS)}).",
         "",
@@ -65,7 +66,8 @@ def render() -> str:
         lines += ["", f"## {title}", "", "| Name | Type | Default | Range | Units | Description |",
                   "|---|---|---|---|---|---|"]
         for p in params:
-            doc = p.doc + (" *(reboot)*" if p.reboot else "") + (" *(GCS screen only)*" if p.screen else "")
+            doc = p.doc + (" *(reboot)*" if p.reboot else "") + (" *(GCS screen only)*" if p.screen else "") \
+                + (f" *(shown while {p.enabled_by} is not 0)*" if p.enabled_by else "")
             lines.append(f"| `{p.name}` | {p.type} | {fmt_number(p.default)} | "
                          f"{fmt_number(p.lo)} .. {fmt_number(p.hi)} | {p.units} | {_cell(doc)} |")
     return "\n".join(lines) + "\n"

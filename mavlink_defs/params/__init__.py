@@ -50,6 +50,8 @@ def _check(table: tuple[Param, ...]) -> None:
                 raise ValueError(f"{where}: range exceeds the {p.type} storage range")
         if not p.doc:
             raise ValueError(f"{where}: missing doc")
+        if p.enabled_by and p.enabled_by not in seen:
+            raise ValueError(f"{where}: enabled_by {p.enabled_by!r} is not declared before it")
 
 
 _check(PARAMS)

@@ -44,13 +44,6 @@ DIFFERENCES: tuple[Difference, ...] = (
     Difference("FENCE_RADIUS", "default", _COPTER_PARM + " 300 m; copter.parm sets 150 m"),
     Difference("FRAME_TYPE", "default",
                "1 = X: the thesis F450 is an X frame; copter.parm sets 0 (plus) for SITL's built-in plus model"),
-    Difference("INS_ACCOFFS_[XYZ]", "default",
-               _COPTER_PARM + " 0; copter.parm sets 0.001 because ArduPilot reads exactly-zero offsets as "
-               "never calibrated. quad_sitl's simulated IMU has no error unless SIM_ACC1_BIAS says so, so 0 "
-               "is its calibration; only a failed calibration asks for a new one (pre-arm '3D Accel "
-               "calibration needed'). 0.001 would bias every reading (model identification feels it)"),
-    Difference("INS_ACCSCAL_[XYZ]", "default",
-               _COPTER_PARM + " 1; copter.parm sets 1.001 (see INS_ACCOFFS)"),
     Difference("INS_GYROFFS_[XYZ]", "default",
                "the 4.5.7 list holds what SITL's boot gyro calibration measured (~3e-5 rad/s); the default is 0"),
     Difference("COMPASS_OFS_[XYZ]", "default",

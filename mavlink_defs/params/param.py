@@ -21,6 +21,8 @@ class Param(NamedTuple):
     # published so a ground station's setup screen works; the emulator keeps the value and acts
     # on nothing else (docs/params.md marks these rows)
     screen: bool = False
+    # shown only while this parameter (an ENABLE) is not 0: ArduPilot's AP_PARAM_FLAG_ENABLE group
+    enabled_by: str = ""
 
 
 # MAV_PARAM_TYPE codes (common.xml) used by ArduPilot's mav_param_type().

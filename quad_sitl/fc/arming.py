@@ -13,10 +13,10 @@ as docs/ARCHITECTURE.md asks.)
 
 Calibration state enters the pre-arm checks through ``set_blocker(key, check_bit, text)`` /
 ``clear_blocker(key)``: a calibration in progress or failed (link/protocols/calibration.py)
-refuses arming under its ARMING_CHECK bit ("3D Accel calibration needed" after a failed accel
-calibration, "RC calibrating", "Compass calibration running", ...). (ArduPilot also reads
-exactly-zero INS_ACCOFFS as never calibrated; the simulated IMU is ideal, so zero is its
-calibration here: docs/ardupilot_differences.md.)
+refuses arming under its ARMING_CHECK bit ("RC calibrating", "Compass calibration running", ...).
+An accelerometer whose INS_ACCOFFS are all exactly zero (or INS_ACCSCAL all zero) was never
+calibrated, as AP_InertialSensor::accel_calibrated_ok_all reads them: "3D Accel calibration
+needed" under the INS bit (4.5.7 binary: one zero axis passes, scales of exactly 1 pass).
 
 ``disarm(fc, force, method)``: from a ground station only when landed unless forced.
 ``auto_disarm_check(fc, dt)``: DISARM_DELAY seconds after landing with the throttle low.
@@ -102,6 +102,8 @@ class Arming:
         if not fc.est.healthy:
             return "AHRS not healthy"
         if self._check(CHECK_INS):
+            if not self._accel_calibrated():
+                return "3D Accel calibration needed"
             r = fc.est
             if not (math.isfinite(r.roll) and math.isfinite(r.pitch)):
                 return "EKF attitude is bad"
@@ -134,6 +136,12 @@ class Arming:
             if fc.rc.throttle_pwm < float(p.get("FS_THR_VALUE")):
                 return "Throttle below failsafe"
         return None
+
+    def _accel_calibrated(self) -> bool:
+        """Exactly-zero offsets (or scales) on all three axes: the calibration was never saved."""
+        p = self.params
+        return not (all(p.get(f"INS_ACCOFFS_{ax}") == 0.0 for ax in "XYZ")
+                    or all(p.get(f"INS_ACCSCAL_{ax}") == 0.0 for ax in "XYZ"))
 
     @staticmethod
     def _gps_checks(fc):

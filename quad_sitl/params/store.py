@@ -75,11 +75,13 @@ class ParamStore:
     """All parameters of one vehicle, in table order."""
 
     def __init__(self, table: Iterable[Param] = PARAMS, state_dir: str | os.PathLike | None = None):
-        self.table: tuple[Param, ...] = tuple(table)
-        self._spec = {p.name: p for p in self.table}
-        self._index = {p.name: i for i, p in enumerate(self.table)}
-        self._defaults = {p.name: self._coerce(p, p.default) for p in self.table}
+        self._all: tuple[Param, ...] = tuple(table)
+        self._spec = {p.name: p for p in self._all}
+        self._enablers = frozenset(p.enabled_by for p in self._all if p.enabled_by)
+        self._defaults = {p.name: self._coerce(p, p.default) for p in self._all}
         self.values: dict[str, float] = dict(self._defaults)
+        self.layout_version = 0
+        self._refresh_visible()
         self._saved: set[str] = set()  # explicitly set names: what persistence keeps
         self.version = 0
         self.warnings: list[str] = []
@@ -98,6 +100,18 @@ class ParamStore:
             self.state_dir.mkdir(parents=True, exist_ok=True)
             self._load_state()
 
+    def _refresh_visible(self) -> None:
+        """The published table: a group behind an ENABLE shows only while it is not 0 (AP_Param's
+        AP_PARAM_FLAG_ENABLE); hidden values are kept, and files may still set them."""
+        self.table: tuple[Param, ...] = tuple(p for p in self._all
+                                              if not p.enabled_by or self.values[p.enabled_by] != 0)
+        self._index = {p.name: i for i, p in enumerate(self.table)}
+        self.layout_version += 1
+
+    def _layout_check(self, changed) -> None:
+        if self._enablers and any(name in self._enablers for name, _ in changed):
+            self._refresh_visible()
+
     # --- lookup ---------------------------------------------------------------------
     @property
     def count(self) -> int:
@@ -110,7 +124,8 @@ class ParamStore:
         return iter(self._index)
 
     def __contains__(self, name: object) -> bool:
-        return name in self._spec
+        """A published name (a hidden group's are not, until their ENABLE is set)."""
+        return name in self._index
 
     def __getitem__(self, name: str) -> float:
         return self.values[name]
@@ -207,6 +222,7 @@ class ParamStore:
                     changed.append((name, v))
                 self._saved.add(name)
             self.version += len(changed)
+            self._layout_check(changed)
             if self.state_dir is not None and (changed or newly_saved):
                 self._mark_dirty()
         if self._closed:
@@ -222,6 +238,7 @@ class ParamStore:
             if changed:
                 self.values[name] = v
                 self.version += 1
+                self._layout_check([(name, v)])
         if changed:
             self._notify([(name, v)])
         return v
@@ -238,6 +255,7 @@ class ParamStore:
                     self.values[name] = v
                     changed.append((name, v))
             self.version += len(changed)
+            self._layout_check(changed)
         self._notify(changed)
         return checked
 
@@ -249,6 +267,7 @@ class ParamStore:
             self._saved.clear()
             self._dirty = False
             self.version += len(changed)
+            self._layout_check(changed)
             if self.state_dir is not None:
                 try:
                     (self.state_dir / STATE_FILE).unlink()
@@ -351,7 +370,7 @@ class ParamStore:
     def _state_text(self) -> str:
         from quad_sitl.params.files import format_lines
 
-        lines = format_lines(self, [p.name for p in self.table if p.name in self._saved])
+        lines = format_lines(self, [p.name for p in self._all if p.name in self._saved])
         return "# quad_sitl saved parameters (values set on this vehicle; defaults are not listed)\n" + lines
 
     def _write(self, text: str) -> None:
@@ -382,6 +401,7 @@ class ParamStore:
             self._saved.add(name)
         if self._saved:
             self.version += 1
+            self._refresh_visible()
 
 
 _OPEN_STORES: "weakref.WeakSet[ParamStore]" = weakref.WeakSet()

@@ -1,8 +1,9 @@
 """The 400 Hz IMU chain of SensorSuite.sample as kernels: white noise and bias on the truth,
-then the INS calibration (INS_GYROFFS subtracted; INS_ACCOFFS subtracted, then x INS_ACCSCAL, as
+the accelerometer's raw error (its factory offset and scale, ACC_RAW_OFS / ACC_RAW_SCALE), then
+the INS calibration (INS_GYROFFS subtracted; INS_ACCOFFS subtracted, then x INS_ACCSCAL, as
 AP_InertialSensor_Backend corrects a raw sample) and the INS low-pass filters (ArduPilot
-LowPassFilter2p, 2-pole Butterworth, direct form II). With the default calibration (0 and 1)
-the correction changes no bit.
+LowPassFilter2p, 2-pole Butterworth, direct form II). With the default calibration, which is
+exactly the inverse of the raw error, the reading is the truth to the last bit or two.
 
 ``k`` holds the constants and the filter state (layout below). With numba it is a float64
 array; with QUAD_SITL_NO_JIT=1 the same functions run as plain Python on a list, so every
@@ -11,6 +12,8 @@ kernels get the N(0, 1) deviates as arguments.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -22,12 +25,19 @@ GYRO_ON, ACC_ON = 8, 9             # filter on (1.0) or off (0.0)
 GYRO_COEF, ACC_COEF = 10, 15       # (b0, b1, b2, a1, a2)
 GYRO_STATE, ACC_STATE = 20, 26     # (d1, d2) per axis
 GYRO_OFS, ACC_OFS, ACC_SCALE = 32, 35, 38   # INS_GYROFFS rad/s, INS_ACCOFFS m/s^2, INS_ACCSCAL (x, y, z)
-SIZE = 41
+ACC_RAW_OFS, ACC_RAW_SCALE = 41, 44        # raw = truth / ACC_RAW_SCALE + ACC_RAW_OFS (m/s^2, -; x, y, z)
+# the gyro harmonic notch (HarmonicNotchFilter): NOTCH_N filters in use (0 = off), each NOTCH_STRIDE
+# floats from NOTCH_BASE: (b0, b1, b2, a1, a2, 1/a0), then (x1, x2, y1, y2) per gyro axis
+NOTCH_N, NOTCH_FS, NOTCH_A, NOTCH_Q, NOTCH_SPREAD, NOTCH_COMPOSITE, NOTCH_HARMONICS = 47, 48, 49, 50, 51, 52, 53
+NOTCH_BASE, NOTCH_STRIDE, NOTCH_MAX = 54, 18, 24   # NOTCH_MAX: HAL_HNF_MAX_FILTERS of a large board
+NOTCH_MAX_HARMONICS = 16
+SIZE = NOTCH_BASE + NOTCH_STRIDE * NOTCH_MAX
 
 
 def new_state():
     k = np.zeros(SIZE) if jit.available() else [0.0] * SIZE
-    k[ACC_SCALE] = k[ACC_SCALE + 1] = k[ACC_SCALE + 2] = 1.0
+    for at in (ACC_SCALE, ACC_RAW_SCALE):
+        k[at] = k[at + 1] = k[at + 2] = 1.0
     return k
 
 
@@ -55,7 +65,10 @@ _lpf_k = jit.kernel(_lpf)
 
 
 def _correct(k, gx, gy, gz, ax, ay, az):
-    """The INS calibration of one raw sample (rad/s, m/s^2)."""
+    """The accelerometer's raw error, then the INS calibration, of one sample (rad/s, m/s^2)."""
+    ax = ax / k[ACC_RAW_SCALE] + k[ACC_RAW_OFS]
+    ay = ay / k[ACC_RAW_SCALE + 1] + k[ACC_RAW_OFS + 1]
+    az = az / k[ACC_RAW_SCALE + 2] + k[ACC_RAW_OFS + 2]
     return (gx - k[GYRO_OFS], gy - k[GYRO_OFS + 1], gz - k[GYRO_OFS + 2],
             (ax - k[ACC_OFS]) * k[ACC_SCALE], (ay - k[ACC_OFS + 1]) * k[ACC_SCALE + 1],
             (az - k[ACC_OFS + 2]) * k[ACC_SCALE + 2])
@@ -64,9 +77,79 @@ def _correct(k, gx, gy, gz, ax, ay, az):
 correct = jit.kernel(_correct)
 
 
+def _notch_filter_set(k, i, centre_hz):
+    """Filter i's coefficients for a centre frequency, with the notch's A and Q (NotchFilter
+    init_with_A_and_Q: gain A^2 at the centre, so the attenuation there is exactly INS_HNTCH_ATT)."""
+    c = NOTCH_BASE + NOTCH_STRIDE * i
+    omega = 2.0 * math.pi * centre_hz / k[NOTCH_FS]
+    alpha = math.sin(omega) / (2.0 * k[NOTCH_Q])
+    a2_gain = k[NOTCH_A] * k[NOTCH_A]
+    k[c] = 1.0 + alpha * a2_gain
+    k[c + 1] = -2.0 * math.cos(omega)
+    k[c + 2] = 1.0 - alpha * a2_gain
+    k[c + 3] = k[c + 1]
+    k[c + 4] = 1.0 - alpha
+    k[c + 5] = 1.0 / (1.0 + alpha)
+
+
+_notch_filter_set_k = jit.kernel(_notch_filter_set)
+
+
+def _notch_update(k, f0, f1, f2, f3, n_centres):
+    """HarmonicNotchFilter::update: for each harmonic in the mask and each centre (1, or one per
+    motor), one notch (or two / three spread around it); those at or above 0.48 x the sample rate
+    are left out. Sets NOTCH_N; returns it."""
+    nyquist = k[NOTCH_FS] * 0.48
+    composite = int(k[NOTCH_COMPOSITE])
+    harmonics = int(k[NOTCH_HARMONICS])
+    spread = k[NOTCH_SPREAD]
+    n = 0
+    for h in range(NOTCH_MAX_HARMONICS):
+        if not (harmonics >> h) & 1:
+            continue
+        for j in range(n_centres):
+            f = f0 if j == 0 else f1 if j == 1 else f2 if j == 2 else f3
+            centre = min(max(f * (h + 1), 0.0), nyquist)
+            if composite != 2 and centre < nyquist and n < NOTCH_MAX:
+                _notch_filter_set_k(k, n, centre)
+                n += 1
+            if composite > 1:
+                for side in (centre * (1.0 - spread), centre * (1.0 + spread)):
+                    if side < nyquist and n < NOTCH_MAX:
+                        _notch_filter_set_k(k, n, side)
+                        n += 1
+    k[NOTCH_N] = float(n)
+    return n
+
+
+notch_update = jit.kernel(_notch_update)
+
+
+def _notch_apply(k, axis, x):
+    """The gyro sample of one axis through every notch in use (direct form I, NotchFilter::apply)."""
+    for i in range(int(k[NOTCH_N])):
+        c = NOTCH_BASE + NOTCH_STRIDE * i
+        s = c + 6 + 4 * axis
+        y = (x * k[c] + k[s] * k[c + 1] + k[s + 1] * k[c + 2] - k[s + 2] * k[c + 3] - k[s + 3] * k[c + 4]) * k[c + 5]
+        k[s + 1] = k[s]
+        k[s] = x
+        k[s + 3] = k[s + 2]
+        k[s + 2] = y
+        x = y
+    return x
+
+
+_notch_apply_k = jit.kernel(_notch_apply)
+
+
 def _filters(k, gx, gy, gz, ax, ay, az):
-    """The INS calibration, then the filters that are on (in place on their state); the six outputs."""
+    """The INS calibration, then the filters that are on (in place on their state): the gyro's
+    harmonic notch, then the low-pass filters, as AP_InertialSensor_Backend; the six outputs."""
     gx, gy, gz, ax, ay, az = correct(k, gx, gy, gz, ax, ay, az)
+    if k[NOTCH_N] != 0.0:
+        gx = _notch_apply_k(k, 0, gx)
+        gy = _notch_apply_k(k, 1, gy)
+        gz = _notch_apply_k(k, 2, gz)
     if k[GYRO_ON] != 0.0:
         gx = _lpf_k(k, GYRO_COEF, GYRO_STATE, gx)
         gy = _lpf_k(k, GYRO_COEF, GYRO_STATE + 2, gy)

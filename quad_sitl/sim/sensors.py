@@ -24,7 +24,9 @@ import random
 from collections import deque
 from datetime import datetime, timezone
 
+from mavlink_defs.params import BY_NAME
 from quad_sitl.sim import imu_jit
+from quad_sitl.sim.harmonic_notch import HarmonicNotch
 
 # Earth magnetic field at the home area (Madrid/Leganes, ~40.3 N 3.8 W, 2026), gauss, NED.
 # Estimate from WMM-2025-like values: total ~0.450 G, inclination ~55 deg, declination ~+0.4 deg.
@@ -60,6 +62,12 @@ BATT_V_NOISE, BATT_I_NOISE = 0.01, 0.05  # V, A (1-sigma)
 # ArduCopter's BATT_VOLT_MULT / BATT_AMP_PERVLT defaults read true values (AP_BattMonitor_Analog)
 POWER_MODULE_VOLT_DIV, POWER_MODULE_AMP_PER_V = 10.1, 17.0
 BARO_PERIOD_US, MAG_PERIOD_US, BATT_PERIOD_US = 20000, 10000, 100000
+# The simulated accelerometer's raw error is exactly what SITL's published calibration removes
+# (the INS_ACCOFFS / INS_ACCSCAL defaults, copter.parm's 0.001 m/s^2 and 1.001): the default
+# vehicle reads the truth, and one whose calibration is cleared (offsets 0, scales 1, which
+# ArduCopter refuses to arm) reads 0.1 % + 1 mm/s^2 off, as an uncalibrated sensor would.
+ACC_RAW_OFS_M_S2 = tuple(BY_NAME[f"INS_ACCOFFS_{ax}"].default for ax in "XYZ")
+ACC_RAW_SCALE = tuple(BY_NAME[f"INS_ACCSCAL_{ax}"].default for ax in "XYZ")
 
 
 def _make_gauss_table(n_bits=16):
@@ -180,6 +188,7 @@ class SensorSuite:
         self.mag_raw_g = (0.0, 0.0, 0.0)
         self._batt_last_us = None
         self._imu = imu_jit.new_state()  # IMU noise constants, INS filter coefficients and state
+        self.notch = HarmonicNotch(params, self._imu, IMU_RATE_HZ)   # configured at boot (reboot to change)
         self._filt_init = False
         self._vib_t = None
         self._vib_phase = [streams[1].uniform(0.0, 2.0 * math.pi) for _ in range(4)]
@@ -215,6 +224,8 @@ class SensorSuite:
         self._gflt = _lpf2p_coeffs(IMU_RATE_HZ, g("INS_GYRO_FILTER"))
         self._aflt = _lpf2p_coeffs(IMU_RATE_HZ, g("INS_ACCEL_FILTER"))
         k = self._imu
+        k[imu_jit.ACC_RAW_OFS:imu_jit.ACC_RAW_OFS + 3] = ACC_RAW_OFS_M_S2
+        k[imu_jit.ACC_RAW_SCALE:imu_jit.ACC_RAW_SCALE + 3] = ACC_RAW_SCALE
         k[imu_jit.GYRO_BIAS:imu_jit.GYRO_BIAS + 3] = self._gb
         k[imu_jit.ACC_BIAS:imu_jit.ACC_BIAS + 3] = self._ab
         k[imu_jit.GYRO_SIGMA], k[imu_jit.ACC_SIGMA] = self._sg, self._sa
@@ -226,6 +237,8 @@ class SensorSuite:
             k[on] = 0.0 if c is None else 1.0
             if c is not None:
                 k[coef:coef + 5] = c
+        if self.notch.enabled:
+            self.notch.load()
         self._filt_init = False
 
     # --- one tick ----------------------------------------------------------------

@@ -18,8 +18,8 @@ armed; otherwise, in ArduPilot's order (GCS_MAVLINK::_handle_command_preflight_c
               (offset and scale per axis, |(raw - offset) x scale| = g); the fit is saved to
               INS_ACCOFFS / INS_ACCSCAL ("Calibration successful") or the calibration fails
               ("Calibration FAILED": offsets 0, scales 1, and pre-arm refuses with "3D Accel
-              calibration needed" under ARMING_CHECK's INS bit until an accel calibration succeeds;
-              4.5.7 reads the zero offsets so, this emulator keeps a flag). Then
+              calibration needed" under ARMING_CHECK's INS bit, as it reads the zero offsets
+              (fc/arming.py), until an accel calibration succeeds). Then
               ACCELCAL_VEHICLE_POS SUCCESS / FAILED is repeated every second, as 4.5.7 does
   param5 = 2  level: AHRS_TRIM_X/Y from the accelerometer, "Trim OK: roll=.. pitch=.. yaw=.."
   param5 = 4  simple accel: offsets from the level vehicle (scale 1), AHRS trim cleared
@@ -44,7 +44,7 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from scipy.optimize import least_squares
 
-from quad_sitl.fc.arming import CHECK_COMPASS, CHECK_INS, CHECK_RC
+from quad_sitl.fc.arming import CHECK_COMPASS, CHECK_RC
 from quad_sitl.link.protocols.base import Protocol
 from quad_sitl.link.protocols.preflight import Refused
 from quad_sitl.sim.sensors import rotation_rows
@@ -174,7 +174,6 @@ class Calibration(Protocol):
         values.update({s: 1.0 for s in ACCEL_SCALE})
         values.update({"AHRS_TRIM_X": 0.0, "AHRS_TRIM_Y": 0.0, "AHRS_TRIM_Z": 0.0})
         self._set_all(values)
-        self.fc.arming.clear_blocker("accel_cal")
         return ACCEPTED
 
     # --- the 6-position accel calibration ------------------------------------------------------
@@ -236,10 +235,6 @@ class Calibration(Protocol):
         """Save the fit, or fail: offsets 0 and scales 1 (4.5.7 leaves them so)."""
         ofs, scale = fit if fit is not None else ([0.0] * 3, [1.0] * 3)
         self._set_all({**dict(zip(ACCEL_OFS, ofs)), **dict(zip(ACCEL_SCALE, scale))})
-        if fit is None:
-            self.fc.arming.set_blocker("accel_cal", CHECK_INS, "3D Accel calibration needed")
-        else:
-            self.fc.arming.clear_blocker("accel_cal")
         self._say("Calibration successful" if fit is not None else "Calibration FAILED")
         a["result"] = C.ACCELCAL_VEHICLE_POS_SUCCESS if fit is not None else C.ACCELCAL_VEHICLE_POS_FAILED
         a["collect"] = None

@@ -70,17 +70,26 @@ class Params(Protocol):
 
     def __init__(self, server):
         super().__init__(server)
-        store = server.params
-        self.names = list(store)
-        self._wire = [n.encode("ascii") for n in self.names]
-        self._types = [store.mav_type(n) for n in self.names]
+        self._layout = None
+        self._sync_layout()
         self._lists: dict = {}          # link -> next index of a running PARAM_REQUEST_LIST
         self._echo: dict = {}           # names to broadcast (insertion-ordered set)
         self._banner_us: dict = {}      # link -> sim time of the last banner sent for a list request
         self._texts = 0                 # refusal STATUSTEXTs this tick
         self.stats = {"lists": 0, "list_sent": 0, "reads": 0, "sets": 0, "rejected": 0, "echoed": 0}
-        sub = getattr(store, "subscribe", None)
+        sub = getattr(server.params, "subscribe", None)
         self._unsubscribe = sub(self._on_change) if callable(sub) else None
+
+    def _sync_layout(self) -> None:
+        """The published names, again after an ENABLE showed or hid a group (param_count moves)."""
+        store = self.server.params
+        layout = getattr(store, "layout_version", 0)
+        if layout == self._layout:
+            return
+        self._layout = layout
+        self.names = list(store)
+        self._wire = [n.encode("ascii") for n in self.names]
+        self._types = [store.mav_type(n) for n in self.names]
 
     def close(self) -> None:
         if self._unsubscribe:
@@ -115,6 +124,7 @@ class Params(Protocol):
 
     # --- messages ----------------------------------------------------------------------------
     def handle(self, link, msg) -> None:
+        self._sync_layout()
         t = msg.get_type()
         if t == "PARAM_REQUEST_LIST":
             self.stats["lists"] += 1
@@ -215,6 +225,7 @@ class Params(Protocol):
     # --- per tick ------------------------------------------------------------------------------
     def update(self, now_us: int) -> None:
         self._texts = 0
+        self._sync_layout()
         if self._echo:
             n = 0
             for name in list(self._echo):
