@@ -37,6 +37,7 @@ def warm_up(fly: bool = False) -> float:
         jit.load_cached()
         return time.perf_counter() - t0
     from quad_sitl.loop import Simulation
+    from quad_sitl.sim import imu_jit
 
     jit.set_up_compiler()
     sim = Simulation(seed=0)
@@ -49,6 +50,7 @@ def warm_up(fly: bool = False) -> float:
             sim.rc_channels[2] = throttle_us
             sim.run_for(seconds)
         sim.plant.step(sim.physics_dt_s)      # the per-substep path of plants with Python-only effects
+        imu_jit.notch_update(imu_jit.new_state(), 0.0, 0.0, 0.0, 0.0, 0)   # the gyro notch (INS_HNTCH_ENABLE)
     finally:
         sim.close()
     jit.mark_cache_complete()
