@@ -13,6 +13,8 @@ processes, fixed seeds, a temp dir) and the table is printed (pytest -s shows it
 | Affected channels after `fit` | Error falls by >= 50 % |
 | Null logs (no hidden effect) | No effect accepted |
 | Pairs of hidden effects | Both in the top three |
+| Ground effect, 2 and 5 cm of height noise | Gain within 8 % of the truth and 2 % of the noise-free fit, error within 2 stderr |
+| Two effects on one channel (battery sag + ground effect) | Both accepted, ground effect k within 15 %, v_ref within 0.1 % |
 | Pure hover with a CG offset | (cg_offset, motor_mismatch) not separable |
 | An effect outside the library | No library effect accepted (or low confidence); the correlated variable named |
 """
@@ -38,6 +40,7 @@ _spec.loader.exec_module(H)
 SINGLE = [c for c, s in H.CASES.items() if s.get("kind", "single") == "single"]
 PAIRS = [c for c, s in H.CASES.items() if s.get("kind") == "pair"]
 NULLS = [c for c, s in H.CASES.items() if s.get("kind") == "null"]
+JOINT = [c for c, s in H.CASES.items() if s.get("kind") == "joint"]
 
 
 @pytest.fixture(scope="module")
@@ -88,6 +91,36 @@ def test_pair_both_in_top_three(results, case):
     row = results[case]
     for name in row["hidden"]:
         assert name in row["top3"], _why(row)
+
+
+@pytest.mark.parametrize("case", JOINT)
+def test_two_effects_on_one_channel_are_both_accepted_and_sized(results, case):
+    """Battery sag and ground effect both act on acc_z. Fitted against battery sag's frozen
+    values (which had taken the ground effect's mean: v_ref 12.574 V), ground effect came out
+    at k = 0.34 for a true 2.0 and was rejected; fitted jointly, both are found and sized."""
+    row = results[case]
+    assert set(row["hidden"]) <= set(row["accepted"]), _why(row)
+    for name, tol in H.CASES[case]["tol"].items():
+        assert row["param_errors"][name] <= tol, (name, row["fitted"], row["truth"])
+
+
+def test_ground_effect_gain_unbiased_under_height_noise_with_honest_stderr(results):
+    """2 and 5 cm of white noise on the logged height (4 seeds each): fitted on the raw height
+    the gain came out +6.7 % and +22 % high with a stderr 5x smaller than its error; on the
+    height fused with the vertical acceleration the noise moves it by < 2 % and the error
+    stays within 2 stderr. The stderr (block jackknife) stays informative: <= 15 % of k (over
+    five flight seeds the noise-free k spread by 0.14, 7 %)."""
+    rows = results["ground_effect"]["height_noise"]
+    truth = H.CASES["ground_effect"]["hidden"]["ground_effect"]["k"]
+    clean = rows[0]["k"]
+    for sigma in H.HEIGHT_NOISE_M:
+        sel = [r for r in rows if r["sigma_m"] == sigma]
+        mean = sum(r["k"] for r in sel) / len(sel)
+        assert abs(mean / truth - 1.0) <= 0.08, (sigma, sel)
+        assert abs(mean / clean - 1.0) <= 0.02, (sigma, clean, sel)        # what the noise adds
+        assert all(abs(r["k"] - truth) <= 2.0 * r["k_se"] for r in sel), (sigma, sel)
+        assert all(r["k_se"] <= 0.15 * truth for r in sel), (sigma, sel)
+        assert all(abs(r["sigma_found_m"] / sigma - 1.0) <= 0.15 for r in sel), (sigma, sel)
 
 
 def test_pure_hover_cg_offset_and_motor_mismatch_not_separable(results):

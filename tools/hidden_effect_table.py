@@ -100,6 +100,14 @@ CASES = {
                                      hidden={"tether": {"k_xy_n_m": 1.0, "c_xy_n_s_m": 0.5, "line_length_m": 50.0,
                                                         "k_z_n_m": 0.0, "c_z_n_s_m": 0.0},
                                              "thrust_scale": {"scale": -0.08}}),
+    # joint: two effects on the same channel, both must be accepted and sized (a candidate
+    # fitted against the frozen values of the first could only explain what that one left)
+    "joint:battery_sag+ground_effect": dict(
+        scenario="ground_low", kind="joint", overrides={"battery.capacity_mah": 600.0,
+                                                        "battery.internal_resistance_ohm": 0.08},
+        hidden={"ground_effect": {"k": 2.0}, "battery_sag": {"v_ref_v": 12.6}},
+        score={"ground_effect": ["k"], "battery_sag": ["v_ref_v"]},
+        tol={"ground_effect": PARAM_TOL, "battery_sag": 0.001}),   # v_ref: 0.1 % is 0.2 % of thrust
     # no hidden effect: nothing may be accepted
     "null:fast_doublets": dict(scenario="fast_doublets", kind="null", hidden={}),
     "null:forward_flight": dict(scenario="forward_flight", kind="null", hidden={}),
@@ -127,6 +135,7 @@ def fly(case: str, out_dir: str, seed: int | None = None) -> str:
     for name, params in spec["hidden"].items():
         effects[name] = dict(params, enabled=True)
     doc["effects"] = effects
+    doc.setdefault("vehicle_overrides", {}).update(spec.get("overrides", {}))
     if seed is not None:
         doc["seed"] = int(seed)
     test_only = "roll_yaw_coupling" in spec["hidden"]
@@ -206,9 +215,69 @@ def evaluate(case: str, out_dir: str | None = None, seed: int | None = None) -> 
         drops = fit["error_drop_per_channel"]
         row["error_drop"] = {c: round(drops[c], 4) for c in spec["affected"]}
         row["error_drop_min"] = min(drops[c] for c in spec["affected"])
+        if name == "ground_effect":     # the same fit with a noisy logged height
+            row["height_noise"] = height_noise_rows(path)
+    if kind == "joint":         # every hidden effect accepted, sized by the diagnosis itself
+        final = {r["effect"]: r["params"] for r in diag["ranking"] if r["accepted"]}
+        row["fitted"] = {n: {k: final[n][k] for k in ks} for n, ks in spec["score"].items() if n in final}
+        row["truth"] = {n: {k: spec["hidden"][n][k] for k in ks} for n, ks in spec["score"].items()}
+        row["param_errors"] = {n: _param_error(n, row["fitted"][n], row["truth"][n], ks)[0]
+                               for n, ks in spec["score"].items() if n in row["fitted"]}
     if tmp is not None:
         tmp.cleanup()
     return row
+
+
+HEIGHT_NOISE_M = (0.02, 0.05)     # white noise on the logged height (XKF1.PD samples, 25 Hz)
+HEIGHT_NOISE_SEEDS = (0, 1, 2, 3)
+
+
+def with_height_noise(ld, sigma_m: float, seed: int):
+    """The log again with white noise of sigma_m on its logged height samples (as a noisy
+    rangefinder or baro would give), every derived height rebuilt from them."""
+    import numpy as np
+
+    from quad_sitl.analysis.logdata import LogData
+
+    raw = {k: dict(v) for k, v in ld.raw.items()}
+    pd = np.asarray(raw["XKF1"]["PD"], float)
+    raw["XKF1"]["PD"] = pd + sigma_m * np.random.default_rng(seed).standard_normal(len(pd))
+    return LogData(ld.path, raw, ld.params, ld.truncated_at, ld.file_bytes, rate_hz=ld.rate_hz,
+                   param_history=ld.param_history, imu_batch=ld.imu_batch, pwm_info=ld.pwm_info)
+
+
+def height_noise_rows(log_path: str) -> list[dict]:
+    """Ground effect fitted on the ground_effect case's log with the height noises of
+    HEIGHT_NOISE_M, one row per noise and seed (k, its stderr, the noise the fusion found)."""
+    from quad_sitl.analysis.fit import fit_effect
+    from quad_sitl.analysis.logdata import load_log
+
+    ld = load_log(log_path)
+    model = model_for("ground_effect")
+    rows = []
+    for sigma, seed in [(0.0, None)] + [(s, sd) for s in HEIGHT_NOISE_M for sd in HEIGHT_NOISE_SEEDS]:
+        noisy = ld if seed is None else with_height_noise(ld, sigma, seed)
+        fit = fit_effect(noisy, model, "ground_effect")
+        rows.append({"sigma_m": sigma, "seed": seed, "k": fit["params"]["k"], "k_se": fit["stderr"]["k"],
+                     "sigma_found_m": (noisy.height_fusion or {}).get("sigma_m")})
+    return rows
+
+
+def height_noise_table(rows: list[dict]) -> str:
+    truth = CASES["ground_effect"]["hidden"]["ground_effect"]["k"]
+    lines = ["| height noise | noise found (mean) | k, mean over seeds (truth 2) | bias | stderr (mean) | "
+             "RMS error | runs within 2 stderr |", "|---|---|---|---|---|---|---|"]
+    for sigma in sorted({r["sigma_m"] for r in rows}):
+        sel = [r for r in rows if r["sigma_m"] == sigma]
+        k = [r["k"] for r in sel]
+        mean = sum(k) / len(k)
+        rms = math.sqrt(sum((x - truth) ** 2 for x in k) / len(k))
+        se = sum(r["k_se"] for r in sel) / len(sel)
+        inside = sum(abs(r["k"] - truth) <= 2 * r["k_se"] for r in sel)
+        found = [r["sigma_found_m"] for r in sel if r["sigma_found_m"] is not None]
+        lines.append(f"| {100 * sigma:g} cm | {100 * sum(found) / max(len(found), 1):.1f} cm | {mean:.3f} | "
+                     f"{100 * (mean / truth - 1):+.1f} % | {se:.3f} | {rms:.3f} | {inside}/{len(sel)} |")
+    return "\n".join(lines)
 
 
 def run_all(cases=None, jobs: int = 2, out_dir: str | None = None, seed: int | None = None) -> dict[str, dict]:
@@ -228,6 +297,11 @@ def verdict(row: dict) -> tuple[bool, str]:
         return ok, "first+accepted, params <= 15 %, affected error drop >= 50 %"
     if k == "pair":
         return all(h in row["top3"] for h in row["hidden"]), "both in the top three"
+    if k == "joint":
+        tol = CASES[row["case"]]["tol"]
+        ok = all(h in row["accepted"] for h in row["hidden"]) and all(
+            row["param_errors"].get(n, math.inf) <= t for n, t in tol.items())
+        return ok, "both accepted, " + ", ".join(f"{n} within {100 * t:g} %" for n, t in tol.items())
     if k == "null":
         return not row["accepted"], "nothing accepted"
     if k == "confounded":
@@ -243,23 +317,28 @@ def table(results: dict[str, dict]) -> str:
     singles = [r for r in results.values() if r["kind"] == "single"]
     rec = sum(r["first_and_accepted"] for r in singles)
     lines = ["| case | scenario | result | rank of truth | accepted | parameter error | fitted (truth) | "
-             "held-out error drop, affected channels | diagnose s | pass |", "|" + "---|" * 10]
+             "error / stderr | held-out error drop, affected channels | diagnose s | pass |", "|" + "---|" * 11]
     for r in results.values():
         ok, rule = verdict(r)
         acc = ", ".join(r["accepted"]) or "none"
         if r["kind"] == "single":
             fitted = "; ".join(f"{k} {r['fitted'][k]:.4g} ({r['truth'][k]:.4g})" for k in r["truth"])
             drops = ", ".join(f"{c} {100 * v:.0f} %" for c, v in r["error_drop"].items())
+            z = max((abs(r["fitted"][k] - r["truth"][k]) / r["stderr"][k] if r["stderr"][k] > 0 else math.inf)
+                    for k in r["truth"] if k != "direction_deg") if any(k != "direction_deg" for k in r["truth"]) \
+                else math.nan
             lines.append(f"| {r['case']} | {r['scenario']} | {rule} | {r['rank']} | {acc} | "
-                         f"{100 * r['param_error']:.1f} % | {fitted} | {drops} | {r['diagnose_s']} | "
+                         f"{100 * r['param_error']:.1f} % | {fitted} | {z:.1f} | {drops} | {r['diagnose_s']} | "
                          f"{'yes' if ok else '**NO**'} |")
         else:
             extra = {"pair": "top 3: " + ", ".join(r["top3"]),
+                     "joint": "; ".join(f"{n}: " + ", ".join(f"{k} {v:.4g} ({r['truth'][n][k]:.4g})" for k, v in f.items())
+                                        for n, f in r.get("fitted", {}).items()),
                      "null": r["summary"],
                      "confounded": "not separable: " + "; ".join("/".join(p) for p in r["not_separable"]),
                      "outside": "unexplained: " + "; ".join(f"{u['channel']}~{u['correlates_with']} "
                                                             f"(r={u['r']:+.2f})" for u in r["unexplained"])}[r["kind"]]
-            lines.append(f"| {r['case']} | {r['scenario']} | {rule} | - | {acc} | - | {extra} | - | "
+            lines.append(f"| {r['case']} | {r['scenario']} | {rule} | - | {acc} | - | {extra} | - | - | "
                          f"{r['diagnose_s']} | {'yes' if ok else '**NO**'} |")
     n_ok = sum(verdict(r)[0] for r in results.values())
     head = [f"Recovery (right effect first and accepted): {rec}/{len(singles)} single effects; "
@@ -295,6 +374,11 @@ fitted with `quad-sitl model fit`.
 
 * parameter error: max over the scored parameters of |fitted - truth| / |truth| (the
   wind direction counts 15 deg as 15 %); the `fit` result, 50 Hz (motor lag 100 Hz) grid.
+* error / stderr: max over the scored parameters (not the wind direction) of |fitted -
+  truth| / stderr, the stderr `fit` reports (at least the delete-a-block jackknife over the
+  5 folds); an honest stderr keeps most of these below 2. A systematic error common to
+  every time block (motor lag's -1.8 % from the 100 Hz grid, parasitic drag's cd_z) is not
+  in any stderr one log can give: there the ratio stays large.
 * error drop: 1 - RMS_after / RMS_before of the held-out time blocks (5 folds), per
   affected channel, after `fit` (vibration: of the 1P band-power excess of the IMU).
 * manoeuvres: `examples/scenarios/hidden/*.toml`; hidden magnitudes in the tool's CASES; "diagnose s" is
@@ -302,7 +386,15 @@ fitted with `quad-sitl model fit`.
   `tools/bench_model.py`).
 
 {table(results)}
-""" + ("" if not robust else "\nThe same suite with every scenario's seed replaced (sensor noise, turbulence, "
+""" + ("" if "height_noise" not in results.get("ground_effect", {}) else f"""
+Ground effect with a noisy height: the ground_effect case's log again with white noise on
+its logged height samples (XKF1.PD, 25 Hz; {len(HEIGHT_NOISE_SEEDS)} noise seeds), fitted by `model fit`.
+The fits use the logged height fused with the vertical acceleration
+(`quad_sitl/analysis/height.py`); before that, on the raw height, the gain came out +6.7 %
+(2 cm) and +22 % (5 cm) high, with a stderr of 0.09 for an error of 0.44.
+
+{height_noise_table(results["ground_effect"]["height_noise"])}
+""") + ("" if not robust else "\nThe same suite with every scenario's seed replaced (sensor noise, turbulence, "
        "vibration phases; `--robustness`):\n\n" + "\n".join(robust) + "\n")
     tmp = path.with_suffix(".md.tmp")
     tmp.write_text(text)

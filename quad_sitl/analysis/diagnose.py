@@ -4,17 +4,21 @@
 
 1. The equation-error residual of the current model on the airborne samples of a 50 Hz
    copy of the log (fit_data.FitData; 100 Hz for motor lag and once the model has one).
-2. Every effect of the library that the model lacks is fitted on its own through the
-   model (fit.fit_on_grid: Model.with_effect -> predict, bounded soft_l1 least squares):
-   parameters +- stderr, explained share, delta BIC with an effective sample size, and the
-   error drop on held-out time blocks. Vibration, a sensor effect with no low-pass
-   signature, is fitted in the IMU spectrum instead (fit_vibration).
+2. Every effect of the library that the model lacks is fitted through the model, jointly
+   with the effects accepted so far, all their parameters free (fit.fit_on_grid:
+   Model.with_effect -> predict, bounded soft_l1 least squares): parameters +- stderr,
+   explained share, delta BIC with an effective sample size (the candidate's parameters
+   only), and the error drop on held-out time blocks. Against the accepted effects' frozen
+   values a candidate could only explain what they left: battery sag accepted first takes
+   the mean of a ground effect, which then looks too small to pass. Vibration, a sensor
+   effect with no low-pass signature, is fitted in the IMU spectrum instead (fit_vibration).
 3. Greedy forward selection. A candidate passes if delta BIC > ACCEPT_DBIC, its held-out
    error drop > ACCEPT_DROP and no fitted parameter sits on a bound that is not "off".
    Of those that pass, the one removing the largest share of the HELD-OUT residual energy
-   is accepted, joins the model, all accepted effects are refitted on top of each other
-   (backfitting), and the others are refitted (those whose channels the accepted effect
-   does not touch keep their fit), up to MAX_ACCEPT effects.
+   is accepted with the values its joint fit gave every accepted effect; each earlier pick
+   is then tested again, fitted jointly with the others (backward elimination), and the
+   other candidates are refitted (those whose channels the joint fit does not touch keep
+   their fit), up to MAX_ACCEPT effects.
 4. Confounding: candidates that explain the same residual (signature correlation >=
    CONFUSED_CORR) nearly as well (log-likelihood gain >= CONFUSED_SHARE of the best's)
    cannot be told apart with this log: the simplest (fewest parameters) is accepted and
@@ -33,7 +37,7 @@ import math
 
 import numpy as np
 
-from quad_sitl.analysis.fit import F_SCALE, SPEC, fit_in, public
+from quad_sitl.analysis.fit import F_SCALE, SPEC, fit_in, public, with_fit
 from quad_sitl.analysis.fit_data import FAST, K_FOLDS, FitData, airborne, biases as _biases
 from quad_sitl.analysis.fit_data import unexplained as _unexplained
 from quad_sitl.analysis.logdata import esc_rpm, imu_gaps
@@ -337,6 +341,23 @@ def _verdict(r: dict) -> list[str]:
     return why
 
 
+def _pick(ok: list[dict], confirm) -> dict | None:
+    """The candidate to accept: the one of ``ok`` that scores best, or the simplest of its
+    twins (parsimony: they explain the same thing as well); ``confirm(r)`` gives the fit to
+    accept or None when it no longer passes, and the next best is tried."""
+    ok = list(ok)
+    while ok:
+        best = max(ok, key=_score)
+        twins = [r for r in ok if r is best or (_sig_corr(best, r) >= CONFUSED_CORR
+                                                and r["log_lr"] >= CONFUSED_SHARE * best["log_lr"])]
+        best = min(twins, key=lambda r: (len(r["params"]), -_score(r)))
+        sure = confirm(best)
+        if sure is not None:
+            return sure
+        ok.remove(best)
+    return None
+
+
 def _separating(a: str, b: str) -> str:
     return SEPARATE.get(frozenset((a, b))) or f"{REGISTRY[a].excited_by}; and {REGISTRY[b].excited_by}"
 
@@ -396,12 +417,15 @@ def diagnose(log, model=None, progress: bool = False, candidates=None, max_accep
                 break
             task = bar.add_task(f"diagnose round {round_no}", total=len(todo)) if bar else None
             last = accepted[-1] if accepted else None
+            joint = tuple(a["effect"] for a in accepted)
+            lin: dict = {}      # the accepted effects' Jacobians at the current model, per grid
             for n in todo:
                 prev = latest.get(n)
                 keep = prev is not None and last is not None and (prev.get("spectral") or (
                     not (_touched(prev) & _touched(last)) and prev["rate_hz"] == data.grid(n).rate_hz))
-                if not keep:   # warm start from the previous round's fit
-                    latest[n] = fit_in(data, current, n, prev["_all_params"] if prev else None, prev)
+                if not keep:   # warm start from the previous round's fit; the accepted ones free too
+                    latest[n] = fit_in(data, current, n, prev["_all_params"] if prev else None, prev,
+                                       joint=joint, linearised=lin)
                     latest[n]["round"] = round_no
                 if bar:
                     bar.advance(task)
@@ -413,11 +437,18 @@ def diagnose(log, model=None, progress: bool = False, candidates=None, max_accep
             ok = [latest[n] for n in todo if not _verdict(latest[n])]
             if not ok or len(accepted) >= max_accept:
                 break
-            best = max(ok, key=_score)
-            # parsimony: of the candidates that explain the same thing as well, the simplest
-            twins = [r for r in ok if r is best or (_sig_corr(best, r) >= CONFUSED_CORR
-                                                    and r["log_lr"] >= CONFUSED_SHARE * best["log_lr"])]
-            best = min(twins, key=lambda r: (len(r["params"]), -_score(r)))
+
+            def confirm(r):     # the decision is made on the exact joint fit, not the screening one
+                if not r.get("_linearised"):
+                    return r
+                exact = fit_in(data, current, r["effect"], r["_all_params"], r, joint=joint)
+                exact["round"] = round_no
+                latest[r["effect"]] = exact
+                return None if _verdict(exact) else exact
+
+            best = _pick(ok, confirm)
+            if best is None:
+                break
             for n in todo:
                 other = latest[n]
                 if other is best or other["delta_bic"] <= ACCEPT_DBIC or frozenset((best["effect"], n)) in NESTED:
@@ -430,14 +461,15 @@ def diagnose(log, model=None, progress: bool = False, candidates=None, max_accep
                                   "log_lr_difference": round(best["log_lr"] - other["log_lr"], 2)}
             best["accepted"] = True
             accepted.append(best)
-            current = current.with_effect(best["effect"], best["_all_params"])
+            current = with_fit(current, best)       # the accepted ones as the joint fit left them
             data.rebase(current)
-            if len(accepted) > 1:       # backfit: each pick was fitted with the later ones missing
+            if len(accepted) > 1:       # backward elimination: is each still needed, the others free?
                 for old in list(accepted):
                     name = old["effect"]
                     others = current.without_effect(name)
                     data.rebase(others)
-                    new = fit_in(data, others, name, old["_all_params"], old)
+                    new = fit_in(data, others, name, old["_all_params"], old,
+                                 joint=tuple(a["effect"] for a in accepted if a is not old))
                     new.update(round=old["round"], backfitted=True)
                     latest[name] = new
                     if _verdict(new):   # the later effects explain it: drop it again
@@ -446,9 +478,12 @@ def diagnose(log, model=None, progress: bool = False, candidates=None, max_accep
                         current = others
                     else:
                         accepted[accepted.index(old)] = new
-                        current = others.with_effect(name, new["_all_params"])
+                        current = with_fit(others, new)
                 data.rebase(current)
     done = {a["effect"] for a in accepted}
+    for a in accepted:      # a later joint fit moved the earlier picks: report the final values
+        if not a.get("spectral"):
+            a["params"] = {k: float(current.effects[a["effect"]][k]) for k in a["params"]}
     pairs = {k: v for k, v in pairs.items() if not k <= done}
     # what is left, on the grid that represents the final model best (a motor lag: 100 Hz)
     final_grid = data.grid(FAST[0]) if any(n in FAST for n in current.effects) else data.low

@@ -10,7 +10,9 @@ equation-error residual of the airborne samples, each channel scaled by the robu
 of the current model's residual. Statistics:
 
 * stderr: Gauss-Newton covariance (J^T W J)^-1 s^2 at the solution (W: soft_l1 weights),
-  inflated by the residual correlation time (the samples are not independent);
+  inflated by the residual correlation time (the samples are not independent), and never
+  below the delete-a-block jackknife over the K held-out folds (``stderr_blocks``): what
+  the model lacks makes the time blocks disagree, which the residual's noise cannot show;
 * delta_bic: sum over channels of n_eff,c log(RSS0_c / RSS1_c) - p log(sum n_eff,c), with
   n_eff,c = n / tau_c and tau_c the integrated autocorrelation time of the fitted residual;
 * explained: share of the residual energy removed (per channel, and in total with each
@@ -34,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from quad_sitl.analysis.fit_data import FAST, K_FOLDS, FitData, Grid, airborne, tau_samples  # noqa: F401
+from quad_sitl.analysis.fit_data import FAST, K_FOLDS, FitData, Grid, airborne, jackknife_se, tau_samples  # noqa: F401
 from quad_sitl.analysis.model import Model, load_model, model_toml
 from quad_sitl.errors import InputError
 from quad_sitl.params.files import atomic_write_text
@@ -155,18 +157,52 @@ class _Solver:
         return ok
 
 
-def fit_on_grid(grid: Grid, model: Model, name: str, start: dict | None = None, prior: dict | None = None) -> dict:
+def _joint_table(model: Model, joint: tuple):
+    """The values of the effects ``joint`` of ``model``, and their free parameters in order."""
+    tables, owner, free = {}, [], []
+    for j in joint:
+        _, tables[j], fj = _param_table(j, model.effects[j])
+        free += fj
+        owner += [j] * len(fj)
+    return tables, owner, free
+
+
+def joint_jacobian(grid: Grid, model: Model, joint: tuple) -> np.ndarray:
+    """d prediction / d (free parameters of the effects ``joint`` of ``model``) at its values:
+    (rows, 6, p), forward differences as _fd_jac. One per model and grid, shared by every
+    candidate that fit_on_grid screens with those effects linearised."""
+    from dataclasses import replace
+
+    tables, owner, free = _joint_table(model, joint)
+    x0 = np.array([tables[e][p.name] for e, p in zip(owner, free)])
+
+    def pred(x):
+        v = {e: dict(t) for e, t in tables.items()}
+        for e, p, xi in zip(owner, free, x):
+            v[e][p.name] = float(xi)
+        return grid.pred(Model(replace(model.vehicle, effects={**model.vehicle.effects, **v}), model.name)).ravel()
+
+    return _fd_jac(pred, x0, pred(x0), free).reshape(len(grid.rows), 6, -1)
+
+
+def fit_on_grid(grid: Grid, model: Model, name: str, start: dict | None = None, prior: dict | None = None,
+                joint: tuple = (), joint_jac: np.ndarray | None = None) -> dict:
     """Fit effect ``name`` on top of ``model`` (which must not have it); all statistics.
 
     ``prior``: this effect's fit from an earlier round (warm start: its Jacobian seeds the
-    solver and its channels are the ones the effect can change)."""
+    solver and its channels are the ones the effect can change). ``joint``: effects of
+    ``model`` refitted together with it, all their free parameters free (the accepted
+    effects of a diagnosis: a candidate fitted against their frozen values could only
+    explain what they left, and one of them may have absorbed part of it). Their values
+    and standard errors are in ``joint``; delta BIC counts only the candidate's parameters.
+    ``joint_jac`` (joint_jacobian of the same model and grid): screen with the joint effects
+    linearised about their values (one Gauss-Newton step in them: exact when they enter
+    linearly and do not interact with the candidate), no model prediction spent on them."""
     from dataclasses import replace
 
     from scipy.optimize import least_squares
 
     spec, values, free = _param_table(name, start)
-    lb = np.array([p.lo for p in free])
-    ub = np.array([p.hi for p in free])
     periodic = set(spec.get("periodic", ()))
     if start is not None and any(min(values[p.name] - p.lo, p.hi - values[p.name]) < 1e-4 * (p.hi - p.lo)
                                  for p in free if p.name not in periodic):
@@ -174,32 +210,64 @@ def fit_on_grid(grid: Grid, model: Model, name: str, start: dict | None = None, 
         # (ground effect at k = 0 has no gradient in rotor height): start afresh
         spec, values, free = _param_table(name, None)
         prior = None
+    joint = tuple(j for j in joint if j != name)
+    before = tuple(prior.get("_joint_names", ())) if prior is not None else ()
+    if prior is not None and before != joint and not (joint_jac is not None and joint[:len(before)] == before):
+        prior = None        # its Jacobian has other columns (screening appends the new ones)
+    tables, owner, jfree = _joint_table(model, joint)
+    tables = {name: values, **tables}
+    n_own = len(free)
+    free, owner = free + jfree, [name] * n_own + owner
+    periodic = {(e, q) for e in tables for q in SPEC.get(e, {}).get("periodic", ())}
+    lb = np.array([p.lo for p in free])
+    ub = np.array([p.hi for p in free])
+    xj0 = np.array([tables[e][p.name] for e, p in zip(owner[n_own:], jfree)])
     proto = model.with_effect(name, values)         # validated once; variants share its constants
     cache: dict[bytes, np.ndarray] = {}
 
-    def params(x):
-        v = dict(values)
-        v.update({p.name: float(xi) for p, xi in zip(free, x)})
+    def params(x) -> dict[str, dict]:
+        v = {e: dict(t) for e, t in tables.items()}
+        for e, p, xi in zip(owner, free, x):
+            v[e][p.name] = float(xi)
         return v
 
     def pred(x):
-        key = np.asarray(x, float).tobytes()
+        x = np.asarray(x, float)
+        if joint_jac is not None:       # the joint effects linearised about the model's values
+            x = np.concatenate([x[:n_own], xj0])
+        key = x.tobytes()
         if key not in cache:
             if len(cache) > 6:
                 cache.pop(next(iter(cache)))
-            veh = replace(proto.vehicle, effects={**proto.vehicle.effects, name: params(x)})
+            veh = replace(proto.vehicle, effects={**proto.vehicle.effects, **params(x)})
             cache[key] = grid.pred(Model(veh, proto.name))
         return cache[key]
+    if joint_jac is not None:
+        real = pred
+
+        def pred(x):
+            return real(x) + joint_jac @ (np.asarray(x, float)[n_own:] - xj0)
 
     inside = lambda x: np.clip(x, lb + 1e-9 * (ub - lb), ub - 1e-9 * (ub - lb))  # noqa: E731
-    starts = [inside(np.array([values[p.name] for p in free]))]
+    starts = [inside(np.array([tables[e][p.name] for e, p in zip(owner, free)]))]
     for st in spec.get("starts", ()) if start is None else ():
-        starts.append(inside(np.array([st.get(p.name, values[p.name]) for p in free])))
+        starts.append(inside(np.array([st.get(p.name, values[p.name]) if e == name else tables[e][p.name]
+                                       for e, p in zip(owner, free)])))
     base = grid.meas - grid.r0
     if prior is not None and "_channels" in prior:
         ch = prior["_channels"]
         seed = None if prior.get("_linear") else prior["_jac"]
         seed_exact = False
+        extra = len(free) - prior["_jac"].shape[1]
+        if extra:       # effects accepted since: their channels and (linearised) columns join
+            jj = joint_jac[:, :, joint_jac.shape[2] - extra:] / grid.scale[None, :, None]
+            size = np.abs(jj).max(axis=(0, 2))
+            wide = np.union1d(ch, np.flatnonzero(size > 1e-4 * max(size.max(), 1e-300)))
+            if seed is not None:
+                old = np.zeros((len(grid.rows), len(wide), seed.shape[1]))
+                old[:, np.searchsorted(wide, ch)] = seed.reshape(len(grid.rows), len(ch), -1)
+                seed = np.concatenate([old, -jj[:, wide]], axis=2).reshape(-1, len(free))
+            ch = wide
     else:   # which channels can the effect change: the start and one step per parameter
         x0 = starts[0]
         full = lambda x: ((grid.meas - pred(x)) / grid.scale).ravel()  # noqa: E731
@@ -274,7 +342,7 @@ def fit_on_grid(grid: Grid, model: Model, name: str, start: dict | None = None, 
     rss0, rss1 = np.sum(r0 ** 2, 0), np.sum(r1 ** 2, 0)
     n_eff = n / tau
     lr = float(np.sum(n_eff * np.log(np.maximum(rss0, 1e-300) / np.maximum(rss1, 1e-300))))
-    dbic = lr - len(free) * math.log(float(np.sum(n_eff)))
+    dbic = lr - n_own * math.log(float(np.sum(n_eff)))    # the joint ones were free before too
     wn = 1.0 / grid.noise ** 2
     explained_c = np.clip(1.0 - rss1 / np.maximum(rss0, 1e-300), 0.0, 1.0)
     explained = float(np.clip(np.sum(wn * (rss0 - rss1)) / np.sum(wn * rss0), 0.0, 1.0))
@@ -283,28 +351,45 @@ def fit_on_grid(grid: Grid, model: Model, name: str, start: dict | None = None, 
     h0, h1 = np.sum(r0 ** 2, 0), np.sum(r1 ** 2, 0)      # channels the effect cannot change
     h1[ch] = 0.0
     jr, fr, swr = J.reshape(n, nch, -1), f1.reshape(n, nch), sw.reshape(n, nch)
+    x_out = []         # the leave-one-block-out estimates: a block jackknife of the stderr
     for fold in grid.folds:
         train = np.ones(n, bool)
         train[fold] = False
         a = (jr[train] * swr[train][..., None]).reshape(-1, len(free))
         b = -(fr[train] * swr[train]).ravel()
         step = np.clip(x + np.linalg.lstsq(a, b, rcond=None)[0], lb, ub) - x
+        x_out.append(x + step)
         h1[ch] += np.sum(((fr[fold] + jr[fold] @ step) * scale) ** 2, 0)
+    # the Gauss-Newton stderr holds for noise alone; structure the model lacks (a noisy
+    # regressor, another vehicle's dynamics) makes the blocks disagree: report the larger
+    std_blocks = jackknife_se(np.array(x_out))
+    std = np.maximum(std, std_blocks)
     own = np.array([c in REGISTRY[name].channels for c in CHANNELS]) & grid.resolved
     drop_c = 1.0 - np.sqrt(h1 / np.maximum(h0, 1e-300))
     drop = 1.0 - math.sqrt(np.sum((wn * h1)[own]) / max(np.sum((wn * h0)[own]), 1e-300))
     tol = 1e-3 * (ub - lb)
-    pinned = [p.name for k, p in enumerate(free) if p.name not in periodic and (
+    at_bound = [k for k, p in enumerate(free) if (owner[k], p.name) not in periodic and (
         (x[k] - lb[k] < tol[k] and lb[k] != 0.0) or (ub[k] - x[k] < tol[k] and ub[k] != 0.0))]
+    pinned = [free[k].name for k in at_bound if k < n_own]
     fitted = params(x)
+    own_free = free[:n_own]
     units = {p.name: p.units for p in REGISTRY[name].params}
+    joint_out = {j: {"params": {p.name: float(x[k]) for k, p in enumerate(free) if owner[k] == j},
+                     "stderr": {p.name: float(std[k]) for k, p in enumerate(free) if owner[k] == j},
+                     "pinned": [free[k].name for k in at_bound if owner[k] == j],
+                     # the candidate's correlation with each of them (confounded if near +-1)
+                     "correlation": {p.name: {q.name: float(corr[k, i]) for i, q in enumerate(own_free)}
+                                     for k, p in enumerate(free) if owner[k] == j}} for j in joint}
     return {
         "effect": name,
-        "params": {p.name: float(xi) for p, xi in zip(free, x)},
-        "stderr": {p.name: float(sd) for p, sd in zip(free, std)},
-        "units": {p.name: units[p.name] for p in free},
-        "fixed": {k: v for k, v in fitted.items() if k not in {p.name for p in free}},
-        "correlation": {a.name: {b.name: float(corr[i, j]) for j, b in enumerate(free)} for i, a in enumerate(free)},
+        "params": {p.name: float(xi) for p, xi in zip(own_free, x)},
+        "stderr": {p.name: float(sd) for p, sd in zip(own_free, std)},
+        "stderr_blocks": {p.name: float(sd) for p, sd in zip(own_free, std_blocks)},
+        "units": {p.name: units[p.name] for p in own_free},
+        "fixed": {k: v for k, v in fitted[name].items() if k not in {p.name for p in own_free}},
+        "correlation": {a.name: {b.name: float(corr[i, j]) for j, b in enumerate(own_free)}
+                        for i, a in enumerate(own_free)},
+        "joint": joint_out,
         "delta_bic": float(dbic), "log_lr": lr,
         "explained": explained, "explained_per_channel": dict(zip(CHANNELS, map(float, explained_c))),
         "error_drop": float(np.clip(drop, 0.0, 1.0)), "error_drop_raw": float(drop),
@@ -315,18 +400,38 @@ def fit_on_grid(grid: Grid, model: Model, name: str, start: dict | None = None, 
         "channels_changed": [CHANNELS[c] for c in ch],
         "pinned": pinned, "n_samples": int(n), "n_eff": float(np.mean(n_eff)), "rate_hz": grid.rate_hz,
         "nfev": int(res.nfev), "status": res.message,
-        "_all_params": fitted, "_channels": ch, "_jac": J, "_linear": solver.linear, "_gain": wn * (h0 - h1),
+        "_all_params": fitted[name], "_joint_params": {j: fitted[j] for j in joint}, "_joint_names": joint,
+        "_linearised": joint_jac is not None and bool(joint),
+        "_channels": ch, "_jac": J, "_linear": solver.linear, "_gain": wn * (h0 - h1),
         "_signature": ((p1 - base) / grid.noise).astype(np.float32),
     }
 
 
-def fit_in(data: FitData, model: Model, name: str, start: dict | None = None, prior: dict | None = None) -> dict:
-    """Fit ``name`` against ``model``: in the spectrum for vibration, else on the right grid."""
+def fit_in(data: FitData, model: Model, name: str, start: dict | None = None, prior: dict | None = None,
+           joint: tuple = (), linearised: dict | None = None) -> dict:
+    """Fit ``name`` against ``model``: in the spectrum for vibration, else on the right grid,
+    jointly with the effects ``joint`` of the model (spectral ones have no say in the grid fit).
+    ``linearised``: a dict kept for one model and joint set, where their joint_jacobian per
+    grid is cached: the fit is then a screening one, with the joint effects linearised."""
     if name in SPECTRAL:
         from quad_sitl.analysis.diagnose import fit_vibration
         return fit_vibration(data.ld, model, start=start)
     grid = data.grid(name)
-    return fit_on_grid(grid, model, name, start, prior if prior and prior.get("rate_hz") == grid.rate_hz else None)
+    joint = tuple(j for j in joint if j not in SPECTRAL and j in model.effects and j != name)
+    jac = None
+    if linearised is not None and joint:
+        if grid.rate_hz not in linearised:
+            linearised[grid.rate_hz] = joint_jacobian(grid, model, joint)
+        jac = linearised[grid.rate_hz]
+    return fit_on_grid(grid, model, name, start, prior if prior and prior.get("rate_hz") == grid.rate_hz else None,
+                       joint, jac)
+
+
+def with_fit(model: Model, res: dict) -> Model:
+    """``model`` with a fit's effect and the values its joint fit gave the others."""
+    for j, values in res.get("_joint_params", {}).items():
+        model = model.with_effect(j, values)
+    return model.with_effect(res["effect"], res["_all_params"])
 
 
 def fit_effect(log, model, effect_name: str, data: FitData | None = None) -> dict:

@@ -124,6 +124,16 @@ def tau_samples(r: np.ndarray, max_lag: int = 200) -> np.ndarray:
     return out
 
 
+def jackknife_se(estimates: np.ndarray) -> np.ndarray:
+    """Delete-a-block jackknife stderr from the K leave-one-block-out estimates (K, p):
+    sqrt((K-1)/K sum (theta_i - mean)^2). Contiguous time blocks keep the residual's
+    correlation inside each, so it holds where the samples are not independent."""
+    k = len(estimates)
+    if k < 2:
+        return np.full(estimates.shape[1:], np.inf)
+    return np.sqrt((k - 1) / k * np.sum((estimates - estimates.mean(0)) ** 2, axis=0))
+
+
 class Grid:
     """The airborne rows of one time grid, measured channels, folds and channel scales.
 

@@ -471,8 +471,26 @@ class LogData:
         return float(self.t_s[0])
 
     def _height(self):
-        """Height above the take-off point (m, up): RFND (its raw range minus the resting reading or
-        RNGFND1_GNDCLEAR) when present, else XKF1 PD, else baro."""
+        """Height above the take-off point (m, up), from _height_samples, fused with the
+        vertical acceleration (analysis.height: a noisy height biases the fits of effects
+        nonlinear in it); ``height_logged_m`` is the logged one on the grid, ``height_fusion``
+        the noise and crossover found."""
+        from quad_sitl.analysis.height import fuse_height
+
+        self.height_logged_m, self.height_fusion = None, None
+        got = self._height_samples()
+        if got is None:
+            return None, None
+        t, h, src = got
+        self.height_logged_m = np.interp(self.t_s, t, h)
+        if self.acc is None or self.rot is None:
+            return self.height_logged_m, src
+        fused, self.height_fusion = fuse_height(self.t_s, self.acc, self.rot, t, h)
+        return fused, src
+
+    def _height_samples(self):
+        """The logged height at its own times (t_s, m up, source): RFND (its raw range minus the
+        resting reading or RNGFND1_GNDCLEAR) when present, else XKF1 PD, else baro."""
         t_arm = self.arm_time_s()
         self.rfnd_offset_m = self.rfnd_offset_source = None
         if self.has("RFND") and "Dist" in self.raw["RFND"] and self.rot is not None:
@@ -485,19 +503,23 @@ class LogData:
                 d = np.where(good | (stat == RFND_LOW if stat is not None else False), r["Dist"], np.nan)
                 d = np.where(~good & np.isfinite(d), rest, d)
                 keep = np.isfinite(d)
-                dist = np.interp(self.t_s, r["t_s"][keep], d[keep])
+                t = r["t_s"][keep]
                 self.rfnd_offset_m = rest
-                return dist * np.clip(self.rot[:, 2, 2], 0.3, 1.0) - rest, "RFND"
+                tilt = np.clip(np.interp(t, self.t_s, self.rot[:, 2, 2]), 0.3, 1.0)
+                return t, d[keep] * tilt - rest, "RFND"
         before = self.t_s <= t_arm
-        if self.pos_ned is not None:
-            pd = self.pos_ned[:, 2]
-            ref = float(np.median(pd[before][-400:])) if before.any() else float(pd[0])
-            return -(pd - ref), self.state_source
-        alt = self.grid("BARO", "Alt")
-        if alt is not None:
-            ref = float(np.median(alt[before][-400:])) if before.any() else float(alt[0])
-            return alt - ref, "BARO"
-        return None, None
+        if self.state_source in ("XKF1", "NKF1"):
+            t, h, src = self.raw[self.state_source]["t_s"], -np.asarray(self.raw[self.state_source]["PD"], float), \
+                self.state_source
+        elif self.pos_ned is not None:      # GPS/POS: only on the grid
+            t, h, src = self.t_s, -self.pos_ned[:, 2], self.state_source
+        elif self.has("BARO") and "Alt" in self.raw["BARO"]:
+            t, h, src = self.raw["BARO"]["t_s"], np.asarray(self.raw["BARO"]["Alt"], float), "BARO"
+        else:
+            return None
+        on_grid = np.interp(self.t_s, t, h)     # the reference: the last 400 grid samples before arming
+        ref = float(np.median(on_grid[before][-400:])) if before.any() else float(on_grid[0])
+        return t, h - ref, src
 
     def _rfnd_rest(self, t, dist, t_arm):
         """What RFND.Dist reads at rest (the sensor's height above the ground when landed): the

@@ -31,7 +31,7 @@ import math
 
 import numpy as np
 
-from quad_sitl.analysis.fit_data import FitData, airborne, tau_samples
+from quad_sitl.analysis.fit_data import FitData, airborne, jackknife_se, tau_samples
 from quad_sitl.analysis.model import Model, model_toml
 from quad_sitl.errors import InputError
 from quad_sitl.sim.effects import REGISTRY
@@ -149,7 +149,7 @@ def _from_bench(book: _Book, bench_path):
 def _fit_inertia(data: FitData, model: Model, book: _Book, bench: bool = False):
     """gyr_dot = M/I - (gyroscopic coupling)/I: the measured angular acceleration regressed on
     the model's, per axis (the model's is linear in 1/I); stderr from the residual, with the
-    samples' correlation time. Yaw sees k_Q/Izz: without bench data the ratio goes into k_Q
+    samples' correlation time, or the block jackknife if larger. Yaw sees k_Q/Izz: without bench data the ratio goes into k_Q
     (Izz assumed), with bench k_Q into Izz."""
     g = data.low
     pred = g.pred(model)
@@ -164,6 +164,14 @@ def _fit_inertia(data: FitData, model: Model, book: _Book, bench: bool = False):
         r = y - ratio * x
         tau = float(tau_samples(r[:, None])[0])
         se_ratio = math.sqrt(float(r @ r) / max(len(r) - 1, 1) * tau / sxx)
+        # the doublets disagree with each other more than the noise says (the other vehicle's
+        # dynamics): the delete-a-block jackknife over the time folds, if larger
+        out = []
+        for fold in g.folds:
+            keep = np.ones(len(x), bool)
+            keep[fold] = False
+            out.append(float(x[keep] @ y[keep]) / max(float(x[keep] @ x[keep]), 1e-300))
+        se_ratio = max(se_ratio, float(jackknife_se(np.array(out)[:, None])[0]))
         if not ratio > 0.05:
             continue
         old = model.vehicle.values[key]
