@@ -332,7 +332,8 @@ def table(results: dict[str, dict]) -> str:
                          f"{'yes' if ok else '**NO**'} |")
         else:
             extra = {"pair": "top 3: " + ", ".join(r["top3"]),
-                     "joint": "; ".join(f"{n}: " + ", ".join(f"{k} {v:.4g} ({r['truth'][n][k]:.4g})" for k, v in f.items())
+                     "joint": "; ".join(f"{n}: " + ", ".join(f"{k} {v:.4g} ({r['truth'][n][k]:.4g})"
+                                                             for k, v in f.items())
                                         for n, f in r.get("fitted", {}).items()),
                      "null": r["summary"],
                      "confounded": "not separable: " + "; ".join("/".join(p) for p in r["not_separable"]),

@@ -121,6 +121,10 @@ def markdown(res: dict) -> str:
             "- Wind and the weak motor: the error on the effect's channels falls by 98-100 %. The weak motor's "
             "yaw channel keeps a constant bias (named in the summary): motor_mismatch's eps scales a motor's thrust "
             "only (its drag torque keeps k_Q w^2), so a weaker motor's lost yaw torque stays in the residual.",
+            "- The weak motor also gets cg_offset, second: fitted jointly with motor_mismatch (since the joint "
+            "refit of candidates) it takes the roll/pitch residual that correlated with pwm1 (r = -0.58/+0.57 "
+            "before). Nothing of the kind was injected: it stands for how ArduPilot's weak motor differs from "
+            "the library's eps (80 % held-out drop of what motor_mismatch left on those channels).",
             "- Vibration is found at the ESC telemetry RPM (~83 Hz; the init model's ESC map says ~57 Hz) with "
             "ArduPilot's equal axis split (z_ratio 1.0: AP_InertialSensor_SITL adds the same sin(phase) to x, y "
             "and z). Its held-out drop (the windows' 1P band power) stays below 50 %: ArduPilot jitters each "

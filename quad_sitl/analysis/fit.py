@@ -256,9 +256,9 @@ def fit_on_grid(grid: Grid, model: Model, name: str, start: dict | None = None, 
     base = grid.meas - grid.r0
     if prior is not None and "_channels" in prior:
         ch = prior["_channels"]
-        seed = None if prior.get("_linear") else prior["_jac"]
+        seed = None if prior["_jac"] is None else prior["_jac"].astype(float)
         seed_exact = False
-        extra = len(free) - prior["_jac"].shape[1]
+        extra = len(free) - prior["_n_cols"]
         if extra:       # effects accepted since: their channels and (linearised) columns join
             jj = joint_jac[:, :, joint_jac.shape[2] - extra:] / grid.scale[None, :, None]
             size = np.abs(jj).max(axis=(0, 2))
@@ -402,7 +402,9 @@ def fit_on_grid(grid: Grid, model: Model, name: str, start: dict | None = None, 
         "nfev": int(res.nfev), "status": res.message,
         "_all_params": fitted[name], "_joint_params": {j: fitted[j] for j in joint}, "_joint_names": joint,
         "_linearised": joint_jac is not None and bool(joint),
-        "_channels": ch, "_jac": J, "_linear": solver.linear, "_gain": wn * (h0 - h1),
+        # a linear fit's Jacobian is recomputed exactly when needed; a seed needs no float64
+        "_channels": ch, "_jac": None if solver.linear else J.astype(np.float32), "_n_cols": J.shape[1],
+        "_linear": solver.linear, "_gain": wn * (h0 - h1),
         "_signature": ((p1 - base) / grid.noise).astype(np.float32),
     }
 
@@ -411,18 +413,22 @@ def fit_in(data: FitData, model: Model, name: str, start: dict | None = None, pr
            joint: tuple = (), linearised: dict | None = None) -> dict:
     """Fit ``name`` against ``model``: in the spectrum for vibration, else on the right grid,
     jointly with the effects ``joint`` of the model (spectral ones have no say in the grid fit).
-    ``linearised``: a dict kept for one model and joint set, where their joint_jacobian per
-    grid is cached: the fit is then a screening one, with the joint effects linearised."""
+    ``linearised``: a dict kept for one model, where the joint_jacobian per grid and joint
+    set is cached: the fit is then a screening one, with the joint effects linearised."""
     if name in SPECTRAL:
         from quad_sitl.analysis.diagnose import fit_vibration
         return fit_vibration(data.ld, model, start=start)
     grid = data.grid(name)
-    joint = tuple(j for j in joint if j not in SPECTRAL and j in model.effects and j != name)
+    # only the ones acting on a channel it acts on: with none in common the joint fit
+    # falls apart into separate ones (its Jacobian is block diagonal)
+    own = set(REGISTRY[name].channels)
+    joint = tuple(j for j in joint if j not in SPECTRAL and j in model.effects and j != name
+                  and own & set(REGISTRY[j].channels))
     jac = None
     if linearised is not None and joint:
-        if grid.rate_hz not in linearised:
-            linearised[grid.rate_hz] = joint_jacobian(grid, model, joint)
-        jac = linearised[grid.rate_hz]
+        if (grid.rate_hz, joint) not in linearised:
+            linearised[grid.rate_hz, joint] = joint_jacobian(grid, model, joint)
+        jac = linearised[grid.rate_hz, joint]
     return fit_on_grid(grid, model, name, start, prior if prior and prior.get("rate_hz") == grid.rate_hz else None,
                        joint, jac)
 

@@ -149,8 +149,8 @@ def _from_bench(book: _Book, bench_path):
 def _fit_inertia(data: FitData, model: Model, book: _Book, bench: bool = False):
     """gyr_dot = M/I - (gyroscopic coupling)/I: the measured angular acceleration regressed on
     the model's, per axis (the model's is linear in 1/I); stderr from the residual, with the
-    samples' correlation time, or the block jackknife if larger. Yaw sees k_Q/Izz: without bench data the ratio goes into k_Q
-    (Izz assumed), with bench k_Q into Izz."""
+    samples' correlation time, or the block jackknife if larger. Yaw sees k_Q/Izz: without
+    bench data the ratio goes into k_Q (Izz assumed), with bench k_Q into Izz."""
     g = data.low
     pred = g.pred(model)
     vals = {}
