@@ -127,6 +127,10 @@ def markdown(res: dict) -> str:
             "- Wind and the weak motor: the error on the effect's channels falls by 98-100 %. The weak motor's "
             "yaw channel keeps a constant bias (named in the summary): motor_mismatch's eps scales a motor's thrust "
             "only (its drag torque keeps k_Q w^2), so a weaker motor's lost yaw torque stays in the residual.",
+            "- The weak motor also gets cg_offset, second: fitted jointly with motor_mismatch (since the joint "
+            "refit of candidates) it takes the roll/pitch residual that correlated with pwm1 (r = -0.58/+0.57 "
+            "before). Nothing of the kind was injected: it stands for how ArduPilot's weak motor differs from "
+            "the library's eps (80 % held-out drop of what motor_mismatch left on those channels).",
             "- Vibration is found at the ESC telemetry RPM (~83 Hz; the init model's ESC map says ~57 Hz) as "
             "ArduPilot injects it (AP_InertialSensor_SITL::generate_accel): the same sin(phase) per motor on x, y "
             "and z (z_ratio 1, rotating 0: one shake direction). Its error is the IMU signal in the 1P band "
@@ -140,7 +144,7 @@ def markdown(res: dict) -> str:
             "(1 kHz raw bursts of ~1 s). accel_amp_m_s2 is per rotor at omega_ref through the omega^2 template: "
             "1.6 from the 400 Hz IMU (through the INS filter at the sensor's 1 kHz), 2.6 from the raw batches; "
             "SIM_ACC1_RND is 3. The gap between the two is not explained yet.",
-            "- Inertia: the stderr is the 5 s block jackknife's where larger than the residual's (ixx 0.3 %, "
+            "- Inertia: the stderr is the delete-one-block jackknife over the 5 time folds where larger than the residual's (ixx ~0.3 %, "
             "iyy 0.2 %); the fitted values sit ~3 % below the frame's on both null flights alike: a bias of the "
             "model's structure (motor map, yaw damping) that no resampling of one log reveals.",
             "- Not modelled by the library: the yaw-rate damping of ArduPilot's frame (gyr_dot_z ~ gyro_z in "
