@@ -7,6 +7,7 @@ in sim time and fails with numbers, not by hanging.
 from __future__ import annotations
 
 import json
+import os
 import math
 import socket
 import time
@@ -294,8 +295,8 @@ def test_hostile_mix_on_udp_and_tcp_leaves_speed_and_heartbeats_to_a_gcs_within_
     mav.robust_parsing = True
     proc = None
 
-    def input_cpu_s() -> float:       # reading datagrams + parsing, all links
-        return server.parse_budget.spent_s + sum(ep.read_budget.spent_s for ep in server.endpoints)
+    def input_cpu_s() -> float:       # the whole input phase (reads, parsing, handlers), all links
+        return server.input_cpu_s
 
     try:
         st.wait_sim(1.0)
@@ -318,9 +319,11 @@ def test_hostile_mix_on_udp_and_tcp_leaves_speed_and_heartbeats_to_a_gcs_within_
             cpu, idle, spent = clock.cpu_s - cpu0, clock.idle_s - idle0, input_cpu_s() - in0
         assert sim_s / wall >= 0.9 * speedup, f"{sim_s / wall:.2f}x under attack, target {speedup}x"
         assert heartbeats >= 0.9 * sim_s - 1, f"{heartbeats} heartbeats in {sim_s:.1f} s of sim time"
-        # the bound itself, free of the machine's load: input costs at most 9 % of the sim's own
-        # CPU time (5 % parsing, 2 % reading per UDP socket) and 3 % of the time the loop slept
-        bound = 0.09 * cpu + 0.03 * idle + 0.02 + 0.005 * 2     # + the initial bursts
+        # the bound itself, free of the machine's load: all input, on every link together, costs at
+        # most INPUT_SHARE of the sim's own CPU time and IDLE_SHARE of the time the loop slept,
+        # plus a burst, a ground station's debt and one parse chunk (~1 ms) past the last check
+        budget = server.input_budget
+        bound = budget.share * cpu + budget.idle_share * idle + budget.burst_s * (1 + budget.DEBT_BURSTS) + 0.002
         assert spent <= bound, f"input took {spent * 1e3:.1f} ms, bound {bound * 1e3:.1f} ms"
         out, _ = proc.communicate(timeout=30)
         sent = json.loads(out)
@@ -331,4 +334,112 @@ def test_hostile_mix_on_udp_and_tcp_leaves_speed_and_heartbeats_to_a_gcs_within_
         if proc is not None and proc.poll() is None:
             proc.kill()
         st.close()
+        gcs.close()
+
+
+class _HookClock:
+    """The sim thread's CPU time spent in the link's tick hook (``thread_time`` around it): the
+    link's share of the simulation, measured the same way whatever the machine's load."""
+
+    def __init__(self, hook):
+        self.hook, self.cpu_s = hook, 0.0
+
+    def __call__(self, sim):
+        t0 = time.thread_time()
+        self.hook(sim)
+        self.cpu_s += time.thread_time() - t0
+
+
+def _pin(cpu: int) -> None:
+    try:
+        os.sched_setaffinity(0, {cpu})
+    except (AttributeError, OSError):
+        pass
+
+
+def test_hostile_mix_at_full_speed_costs_the_sim_at_most_5_percent_more_cpu_per_sim_second():
+    """Flat out (ticked back to back, as --speedup max), the attacker paused (SIGSTOP) and
+    resumed in turns on another core: the sim thread's CPU per sim second under attack stays
+    within 5 % of quiet (the issue asks 10 %; measured as the link hook's CPU over the rest of the
+    tick, phase by phase, so the machine's load cancels; before the single input budget: 9-14 %),
+    and the ground station on its own link keeps 1 heartbeat per sim second."""
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from kernels import ready
+
+    ready()
+    cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+    gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    gcs.bind(("127.0.0.1", 0))
+    gcs.setblocking(False)
+    sim = Simulation(seed=3)
+    server = MavlinkServer(sim, ["udpin:127.0.0.1:0", "tcpin:127.0.0.1:0", f"udpout:127.0.0.1:{gcs.getsockname()[1]}"])
+    hook = _HookClock(server.tick)
+    sim.tick_hooks[sim.tick_hooks.index(server.tick)] = hook
+    mav = mavlink2.MAVLink(None, 255, 190)
+    mav.robust_parsing = True
+    fuzz = Path(__file__).resolve().parents[1] / "tools" / "fuzz_mix.py"
+    udp_port, tcp_port = server.endpoints[0].port, server.endpoints[1].port
+    heartbeats = [0]
+
+    def run(wall_s: float, measure: bool = True):
+        end, n = time.monotonic() + wall_s, 0
+        cpu0, link0, sim0, hb0 = time.thread_time(), hook.cpu_s, sim.time_us, heartbeats[0]
+        while time.monotonic() < end:
+            sim.tick()
+            n += 1
+            if n % 200 == 0:
+                while True:
+                    try:
+                        data = gcs.recv(65535)
+                    except OSError:
+                        break
+                    heartbeats[0] += sum(m.get_type() == "HEARTBEAT" for m in mav.parse_buffer(data) or ())
+        cpu, link = time.thread_time() - cpu0, hook.cpu_s - link0
+        return {"link_over_rest": link / (cpu - link), "sim_s": (sim.time_us - sim0) * 1e-6,
+                "heartbeats": heartbeats[0] - hb0, "cpu_ms_per_sim_s": 1e3 * cpu / ((sim.time_us - sim0) * 1e-6)}
+
+    proc = None
+    old_affinity = set(cpus)
+    try:
+        if len(cpus) >= 2:
+            _pin(cpus[0])
+        cmd = [sys.executable, str(fuzz), "--udp", f"127.0.0.1:{udp_port}", "--tcp", f"127.0.0.1:{tcp_port}",
+               "--seconds", "30", "--seed", "5", "--json"]
+        if len(cpus) >= 2:
+            cmd = ["taskset", "-c", str(cpus[1])] + cmd
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
+        run(1.0)                                          # the attacker starts (imports) and reaches full rate
+        pairs = []
+        for _ in range(3):
+            proc.send_signal(signal.SIGSTOP)
+            run(0.2)                                      # what was sent before the pause is handled
+            quiet = run(0.5)
+            proc.send_signal(signal.SIGCONT)
+            run(0.2)
+            attack = run(0.7)
+            pairs.append((quiet, attack))
+        ratios = sorted((1 + a["link_over_rest"]) / (1 + q["link_over_rest"]) for q, a in pairs)
+        detail = [(round(q["cpu_ms_per_sim_s"], 1), round(a["cpu_ms_per_sim_s"], 1),
+                   round(q["link_over_rest"], 3), round(a["link_over_rest"], 3)) for q, a in pairs]
+        assert ratios[1] <= 1.05, f"CPU per sim s under attack / quiet: {ratios} (quiet, attack ms/sim-s, link/rest): {detail}"
+        for _, a in pairs:
+            assert a["heartbeats"] >= 0.9 * a["sim_s"] - 1, (a, detail)
+        errors = sum(link.stats.rx_errors for link in server.links)
+        assert errors > 100                               # the mix did arrive and was parsed in part
+    finally:
+        if proc is not None:
+            proc.send_signal(signal.SIGCONT)
+            proc.kill()
+            proc.wait()
+        if old_affinity:
+            try:
+                os.sched_setaffinity(0, old_affinity)
+            except OSError:
+                pass
+        server.close()
+        sim.close()
         gcs.close()

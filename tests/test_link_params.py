@@ -283,7 +283,7 @@ def test_floods_and_garbage_leave_the_store_intact(make):
     link, sent = st.server.links[0], c.mav.total_bytes_sent + 15 * 300
     done = st.wait_until(lambda sim: link.stats.rx_bytes >= sent and not link.rx_backlog, sim_timeout=300,
                          wall_timeout=60)
-    assert done, (link.stats.as_dict(), len(link.rx_backlog), link.parse_budget.tokens_s)
+    assert done, (link.stats.as_dict(), len(link.rx_backlog), st.server.input_budget.tokens_s)
     assert dict(st.params.items()) == before and st.params.version == version
     assert not st.server.handler_errors and st.server.internal_errors == 0
     drain(c)

@@ -2,17 +2,20 @@
 """Hostile traffic against `quad-sitl run`: does a well-behaved ground station keep its speed
 and heartbeats, and does the emulator's memory stay put?
 
-    python tools/bench_fuzz.py [--seconds 60] [--speedups max,1] [--seed 1] [--json]
+    python tools/bench_fuzz.py [--seconds 60] [--cycles 3] [--speedups max,1] [--seed 1] [--no-pin] [--json]
 
 Per speedup: `quad-sitl run --speedup S` with a TCP and a UDP listener (the attacker's targets)
 and a udpout to a pymavlink ground station, which heartbeats, asks for EXTRA1 at 4 Hz and
 measures, in windows of 5 s wall time, the sim speed (ATTITUDE.time_boot_ms against wall time)
 and the HEARTBEAT rate it receives; the emulator's CPU time per sim second comes from
-/proc/PID/stat. Phases: quiet (baseline), ``--seconds`` of tools/fuzz_mix.py
-at full rate on UDP and TCP, then 15 s after it stopped (silent peers expire after 10 s). RSS
-(VmRSS, and the peak VmHWM) is read from /proc at the start and end of the attack.
-The attacker is a separate process on the same (2-core, shared) machine, so it takes CPU the
-emulator would otherwise have; the figures say what the emulator keeps despite that.
+/proc/PID/stat (user + system, all threads: what psutil reports). One run alternates
+``--cycles`` quiet and attacked phases of ``--seconds / --cycles`` each (tools/fuzz_mix.py at
+full rate on UDP and TCP, paused with SIGSTOP between attacks; 2 s settle before each phase),
+so a drift in the machine's load hits both; then 15 s after it stopped (silent peers expire
+after 10 s). RSS (VmRSS, and the peak VmHWM) is read from /proc before the first attack and at
+the end. With 2 or more CPUs the emulator is pinned to the first and the attacker and the ground
+station to the second (``--no-pin``: anywhere), so the attacker does not take the emulator's core
+and CPU per sim second compares like with like.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -31,8 +35,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from sitl_process import SitlRun, free_port, gcs, rss_kb, wait_heartbeat  # noqa: E402
 
 WINDOW_S = 5.0
-QUIET_S = 15.0
 AFTER_S = 15.0
+SETTLE_S = 2.0
 
 
 class Gcs:
@@ -92,39 +96,76 @@ def summary(windows: list[dict]) -> dict:
             "hb_hz_median": median([w["hb_hz"] for w in windows]), "hb_hz_min": min(w["hb_hz"] for w in windows)}
 
 
-def run_one(speedup: str, seconds: float, seed: int, quiet_s: float = QUIET_S) -> dict:
+def merged(phases: list[dict]) -> dict:
+    """The phases of one kind (quiet or attack) together: medians over their windows and CPU."""
+    windows = [w for p in phases for w in p["windows"]]
+    out = summary(windows)
+    out["cpu_ms_per_sim_s"] = median([p["cpu_ms_per_sim_s"] for p in phases if p["cpu_ms_per_sim_s"] is not None])
+    out["phases"] = phases
+    return out
+
+
+def pin(pid: int, cpu: int | None) -> None:
+    if cpu is not None:
+        os.sched_setaffinity(pid, {cpu})
+
+
+def run_one(speedup: str, seconds: float, seed: int, cycles: int = 3, pinned: bool = True) -> dict:
+    cpus = sorted(os.sched_getaffinity(0))
+    emu_cpu, other_cpu = (cpus[0], cpus[1]) if pinned and len(cpus) >= 2 else (None, None)
+    phase_s = max(WINDOW_S, seconds / cycles)
     tcp, udp, out = free_port(socket.SOCK_STREAM), free_port(), free_port()
     with tempfile.TemporaryDirectory() as d:
         run = SitlRun(Path(d), "--master", f"tcpin:127.0.0.1:{tcp}", "--master", f"udpin:127.0.0.1:{udp}",
                       "--out", f"udpout:127.0.0.1:{out}", "--no-log", speedup=speedup)
+        attacker = None
         try:
+            pin(run.pid, emu_cpu)
+            pin(0, other_cpu)
             client = Gcs(out)
             client.start()
-            quiet = client.phase(quiet_s, run.pid)
+            client.phase(SETTLE_S, run.pid)
             rss0 = rss_kb(run.pid)
+            total_s = cycles * 2 * (phase_s + SETTLE_S) + 5
             attacker = subprocess.Popen([sys.executable, str(Path(__file__).with_name("fuzz_mix.py")),
                                          "--udp", f"127.0.0.1:{udp}", "--tcp", f"127.0.0.1:{tcp}",
-                                         "--seconds", str(seconds), "--seed", str(seed), "--json"],
+                                         "--seconds", str(total_s), "--seed", str(seed), "--json"],
                                         stdout=subprocess.PIPE, text=True)
-            attack = client.phase(seconds, run.pid)
-            sent = json.loads(attacker.communicate(timeout=60)[0])
+            pin(attacker.pid, other_cpu)
+            quiet, attack = [], []
+            for _ in range(cycles):
+                attacker.send_signal(signal.SIGSTOP)
+                client.window(SETTLE_S)
+                quiet.append(client.phase(phase_s, run.pid))
+                attacker.send_signal(signal.SIGCONT)
+                client.window(SETTLE_S)
+                attack.append(client.phase(phase_s, run.pid))
+            sent = json.loads(attacker.communicate(timeout=total_s + 60)[0])
             rss1, peak = rss_kb(run.pid), rss_kb(run.pid, "VmHWM")
             after = client.phase(AFTER_S, run.pid)
         finally:
+            if attacker is not None and attacker.poll() is None:
+                attacker.send_signal(signal.SIGCONT)
+                attacker.kill()
             run.stop()
-    return {"speedup": speedup, "quiet": quiet, "attack": attack, "after": after, "rss_kb_start": rss0, "rss_kb_end": rss1, "rss_growth_kb": rss1 - rss0,
-            "rss_peak_kb": peak, "sent": {k: {kk: vv for kk, vv in v.items() if kk != "kinds"} for k, v in sent.items()}}
+    pairs = [round(a["cpu_ms_per_sim_s"] / q["cpu_ms_per_sim_s"], 3) for q, a in zip(quiet, attack)
+             if q["cpu_ms_per_sim_s"] and a["cpu_ms_per_sim_s"]]
+    return {"speedup": speedup, "pinned": emu_cpu is not None, "phase_s": phase_s, "quiet": merged(quiet),
+            "attack": merged(attack), "cpu_ratio_per_cycle": pairs, "after": after, "rss_kb_start": rss0,
+            "rss_kb_end": rss1, "rss_growth_kb": rss1 - rss0, "rss_peak_kb": peak,
+            "sent": {k: {kk: vv for kk, vv in v.items() if kk != "kinds"} for k, v in sent.items()}}
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--seconds", type=float, default=60.0, help="length of the attack (default 60)")
+    ap.add_argument("--seconds", type=float, default=60.0, help="attacked time in all (default 60)")
+    ap.add_argument("--cycles", type=int, default=3, help="quiet/attack alternations (default 3)")
+    ap.add_argument("--no-pin", action="store_true", help="do not pin the emulator and the attacker to different CPUs")
     ap.add_argument("--speedups", default="max,1", help="comma-separated --speedup values (default max,1)")
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--quiet-s", type=float, default=QUIET_S, help="baseline before the attack (default 15)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
-    results = [run_one(s.strip(), a.seconds, a.seed, a.quiet_s) for s in a.speedups.split(",")]
+    results = [run_one(s.strip(), a.seconds, a.seed, a.cycles, not a.no_pin) for s in a.speedups.split(",")]
     if a.json:
         print(json.dumps(results))
         return 0
@@ -132,9 +173,10 @@ def main(argv=None) -> int:
         q, t, f = r["quiet"], r["attack"], r["after"]
         print(f"--speedup {r['speedup']}: speed quiet {q['speed_median']}x, under attack {t['speed_median']}x "
               f"(min {t['speed_min']}x, {100 * t['speed_median'] / q['speed_median']:.0f} % of quiet), "
+              f"{'pinned' if r['pinned'] else 'not pinned'}, {len(r['cpu_ratio_per_cycle'])} cycles of {r['phase_s']:g} s; "
               f"after {f['speed_median']}x; heartbeats quiet {q['hb_hz_median']} Hz, attack {t['hb_hz_median']} Hz "
               f"(min {t['hb_hz_min']}); CPU per sim s quiet {q['cpu_ms_per_sim_s']} ms, attack {t['cpu_ms_per_sim_s']} ms, "
-              f"after {f['cpu_ms_per_sim_s']} ms; RSS {r['rss_kb_start'] / 1024:.1f} -> {r['rss_kb_end'] / 1024:.1f} MB "
+              f"after {f['cpu_ms_per_sim_s']} ms; attack/quiet per cycle {r['cpu_ratio_per_cycle']}; RSS {r['rss_kb_start'] / 1024:.1f} -> {r['rss_kb_end'] / 1024:.1f} MB "
               f"(+{r['rss_growth_kb'] / 1024:.1f} MB, peak {r['rss_peak_kb'] / 1024:.1f} MB); sent {r['sent']}")
     return 0
 

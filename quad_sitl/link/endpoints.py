@@ -29,6 +29,8 @@ DATAGRAM_MAX = 1400          # UDP: packets are coalesced up to this size per da
 MAX_UDP_PEERS = 16           # per udpin endpoint at once
 UDP_RCVBUF_BYTES = 4 << 20  # a GCS writing hundreds of params at once must not overflow the kernel queue
 PEER_TIMEOUT_S = 10.0        # a udpin peer silent this long (wall time: the peer's clock) is dropped
+LIGHT_DATAGRAMS = 64         # a socket that read at most this many in the last housekeeping window (0.1 s
+                             # of sim time) is light: read first, even when the input budget is spent
 DEFAULT_BAUD = 115200
 DEFAULT_LISTEN_HOST = "127.0.0.1"
 SPEC_HELP = "udpout:HOST:PORT, udpin:HOST:PORT, udp:HOST:PORT, tcpin:HOST:PORT, tcp:HOST:PORT or /dev/ttyX[:BAUD]"
@@ -61,20 +63,22 @@ def _udp_socket() -> socket.socket:
     return sock
 
 
-def _recv_datagrams(sock, budget: ParseBudget | None):
-    """(data, addr) read until the socket is empty, the per-tick bytes or the CPU ``budget``
-    are spent (a flood of tiny datagrams costs ~1 us each to read; the kernel drops the rest)."""
-    out, got = [], 0
-    if budget is not None:
-        budget.refill()
-    clock = time.perf_counter      # cheap; counts any preemption against the budget (the safe side)
+def _recv_datagrams(sock, budget: ParseBudget | None, light: bool = False):
+    """((data, addr), ..., drained) read until the socket is empty (``drained``), the per-tick
+    bytes or the CPU ``budget`` are spent (a flood of tiny datagrams costs ~1 us each to read;
+    the kernel drops the rest). ``light``: the socket has been quiet, it may read within the
+    budget's debt."""
+    out, got, drained = [], 0, False
+    clock = time.thread_time       # CPU time: a busy machine's preemption is not charged
     start = clock()
-    while got < RX_BUDGET_BYTES and (budget is None or budget.available):
+    while got < RX_BUDGET_BYTES and (budget is None or budget.allows(light)):
         try:
             data, addr = sock.recvfrom(65535)
         except (BlockingIOError, InterruptedError):
+            drained = True
             break
         except OSError:          # e.g. ICMP port unreachable surfaced on Linux
+            drained = True
             break
         got += len(data)
         out.append((data, addr))
@@ -84,10 +88,29 @@ def _recv_datagrams(sock, budget: ParseBudget | None):
             start = now
     if budget is not None:
         budget.spend(clock() - start)
-    return out
+    return out, drained
 
 
-class UdpOut(Endpoint):
+class _UdpEndpoint(Endpoint):
+    """Counts the datagrams read per housekeeping window: a socket that had few, and was read
+    empty every time, is ``light``."""
+
+    _window_datagrams = 0
+    _window_backlogged = False
+    light = True
+
+    def _read(self) -> list:
+        got, drained = _recv_datagrams(self.sock, self.read_budget, self.light)
+        self._window_datagrams += len(got)
+        self._window_backlogged |= not drained
+        return got
+
+    def housekeeping(self) -> None:
+        self.light = self._window_datagrams <= LIGHT_DATAGRAMS and not self._window_backlogged
+        self._window_datagrams, self._window_backlogged = 0, False
+
+
+class UdpOut(_UdpEndpoint):
     kind = "udpout"
 
     def open(self) -> None:
@@ -112,10 +135,10 @@ class UdpOut(Endpoint):
     def poll(self, ready=None) -> list:
         if ready is not None and self.sock.fileno() not in ready:
             return []
-        return [(self.link, data) for data, _ in _recv_datagrams(self.sock, self.read_budget)]
+        return [(self.link, data) for data, _ in self._read()]
 
     def flush(self) -> None:
-        if self.link._q:
+        if self.link.has_queued:
             _send_datagrams(self.sock, self.link, self.addr)
 
     def close(self) -> None:
@@ -123,7 +146,7 @@ class UdpOut(Endpoint):
         self.sock.close()
 
 
-class UdpIn(Endpoint):
+class UdpIn(_UdpEndpoint):
     kind = "udpin"
     listener = True
 
@@ -151,7 +174,7 @@ class UdpIn(Endpoint):
             return []
         out = []
         now = time.monotonic()
-        for data, addr in _recv_datagrams(self.sock, self.read_budget):
+        for data, addr in self._read():
             link = self.peers.get(addr)
             if link is None:
                 if len(self.peers) >= MAX_UDP_PEERS:
@@ -164,6 +187,7 @@ class UdpIn(Endpoint):
 
     def housekeeping(self) -> None:
         """Forget peers that sent nothing for ``peer_timeout_s``: no more streams to them, room for new ones."""
+        super().housekeeping()
         now = time.monotonic()
         if now < self._next_expiry:
             return
@@ -175,7 +199,7 @@ class UdpIn(Endpoint):
 
     def flush(self) -> None:
         for addr, link in self.peers.items():
-            if link._q:
+            if link.has_queued:
                 _send_datagrams(self.sock, link, addr)
 
     def close(self) -> None:

@@ -8,9 +8,11 @@ in ``stats.tx_drops``, so a slow peer never grows memory or stalls the simulatio
 
 Input waits in the link's ``rx_backlog`` (at most RX_BACKLOG_MAX_BYTES; stream transports stop
 reading when it is full, UDP drops and counts the excess) until the server parses it. Parsing
-costs about 0.5-1.3 us per byte in pymavlink whatever the bytes are, so each link spends from
-its own ``ParseBudget`` (a share of the simulation's time): a hostile peer pours in as much as it likes and
-is parsed at a bounded cost, while a ground station never comes near its share.
+costs about 0.5-1.3 us per byte in pymavlink whatever the bytes are, so all input handling
+(reading, parsing, a hostile link's handlers) is paid from ONE ``ParseBudget`` for all links
+together, a small share of the simulation's own time: hostile peers pour in as much as they like
+and are handled at a bounded total cost, while a ground station (a light link, served first and
+allowed a bounded debt) never comes near it.
 """
 
 from __future__ import annotations
@@ -31,15 +33,15 @@ NOISY_ERROR_RATIO = 0.25     # ... and more than this many per good packet (loop
 LIGHT_BACKLOG_BYTES = 16384  # a clean link with no more input waiting (a 349-param upload is 13 KB) is
                              # parsed even when the server's budget is spent
 IDLE_SHARE = 0.01            # of the sim thread's off-CPU time input handling may use on top of its CPU share
-LINK_PARSE_SHARE = 0.04      # of the sim's CPU time one link may spend being parsed
-LINK_PARSE_BURST_S = 0.02    # ... with bursts of this much (a 349-param upload is ~6 ms of parsing)
+                             # (--speedup 1: ~9 ms per sim second; flat out on a busy machine: a little)
 
 
 class InputClock:
     """What input handling may be paid from: the CPU time the simulation thread used and the
     wall time it spent off the CPU (sleeping to keep --speedup, or waiting for a busy machine:
-    that is why only a small share of it is ever used). Advanced once per tick, from the
-    simulation thread."""
+    that is why only a small share of it is ever used). Both are totals, so the clock is read
+    (one ``thread_time`` syscall) only when there is input to pay for, never on a quiet tick;
+    always from the simulation thread."""
 
     __slots__ = ("cpu_s", "idle_s", "_last")
 
@@ -47,13 +49,15 @@ class InputClock:
         self.cpu_s = self.idle_s = 0.0
         self._last = None
 
-    def tick(self) -> None:
+    def refresh(self) -> float:
+        """Bring the totals up to now; returns the thread's CPU time (``time.thread_time``)."""
         wall, cpu = time.perf_counter(), time.thread_time()
         if self._last is not None:
             d_cpu = max(0.0, cpu - self._last[1])
             self.cpu_s += d_cpu
             self.idle_s += max(0.0, (wall - self._last[0]) - d_cpu)
         self._last = (wall, cpu)
+        return cpu
 
 
 class ParseBudget:
@@ -63,6 +67,10 @@ class ParseBudget:
     load; paced, it may also use a little of the time the loop would sleep anyway."""
 
     __slots__ = ("clock", "share", "idle_share", "burst_s", "tokens_s", "spent_s", "_mark")
+
+    # a light consumer (a ground station) may still spend while the tokens are above this many
+    # bursts below zero: it is served first and never starved, and the total stays bounded
+    DEBT_BURSTS = 1.0
 
     def __init__(self, clock: InputClock, share: float, idle_share: float, burst_s: float):
         self.clock, self.share, self.idle_share, self.burst_s = clock, share, idle_share, burst_s
@@ -81,6 +89,10 @@ class ParseBudget:
     def available(self) -> bool:
         return self.tokens_s > 0.0
 
+    def allows(self, light: bool) -> bool:
+        """May a consumer spend now: anyone while tokens last, a light one within the debt."""
+        return self.tokens_s > (-self.DEBT_BURSTS * self.burst_s if light else 0.0)
+
     def spend(self, seconds: float) -> None:
         self.tokens_s -= seconds
         self.spent_s += seconds
@@ -91,18 +103,26 @@ class LinkStats:
 
     __slots__ = ("rx_packets", "rx_bytes", "rx_errors", "errors", "rx_other_target", "rx_dropped_bytes",
                  "rx_parse_s", "tx_packets", "tx_bytes", "tx_drops", "tx_errors", "rx_rate", "tx_rate", "noisy",
-                 "_mark", "_noise_mark")
+                 "clean", "_mark", "_noise_mark")
 
     def __init__(self):
         self.rx_packets = self.rx_bytes = self.rx_errors = self.rx_other_target = 0
         self.rx_dropped_bytes = 0          # input dropped unparsed (backlog full)
-        self.rx_parse_s = 0.0              # wall time spent parsing this link
+        self.rx_parse_s = 0.0              # time spent reading and parsing this link's input (and, unless
+                                           # it is light, handling it): the order links are served in
         self.tx_packets = self.tx_bytes = self.tx_drops = self.tx_errors = 0
         self.errors: dict[str, int] = {}   # rx error kind -> count (bad_crc, bad_data, unknown_msg, ...)
         self.rx_rate = self.tx_rate = 0.0
         self.noisy = False                 # mostly bad input in the last window: no streams
+        self.clean = False                 # its last window with input had good packets and no error
         self._mark = None                  # (time_us, rx_packets, tx_packets) of the last rate update
         self._noise_mark = (0, 0)          # (rx_packets, rx_errors) at the last noise check
+
+    @property
+    def muted(self) -> bool:
+        """HEARTBEAT only: its input was mostly errors lately, or it sent bytes but not one valid
+        packet yet (a udpin peer that only sends garbage, input still waiting to be parsed)."""
+        return self.noisy or (self.rx_packets == 0 and self.rx_bytes > 0)
 
     def error(self, kind: str) -> None:
         self.rx_errors += 1
@@ -126,6 +146,8 @@ class LinkStats:
             self.noisy = True
         elif bad == 0 and good > 0:
             self.noisy = False
+        if bad or good:
+            self.clean = bad == 0
         self._noise_mark = (self.rx_packets, self.rx_errors)
 
     def as_dict(self) -> dict:
@@ -176,7 +198,6 @@ class Link:
         self._queued = 0
         self._partial = b""             # stream transports: bytes of a half-sent write
         self.rx_backlog = bytearray()   # input not parsed yet (server.tick parses it within budget)
-        self.parse_budget: ParseBudget | None = None   # set by the server (None: unlimited)
 
     def __repr__(self) -> str:
         return f"<Link {self.name}>"
@@ -196,16 +217,36 @@ class Link:
     def queued_bytes(self) -> int:
         return self._queued + len(self._partial)
 
+    @property
+    def has_queued(self) -> bool:
+        """Packets wait to be sent (a half-sent write does not count: see ``take_unsent``)."""
+        return bool(self._q)
+
     def take_queue(self) -> list[bytes]:
         out = list(self._q)
         self._q.clear()
         self._queued = 0
         return out
 
+    def take_unsent(self) -> bytes:
+        """Stream transports: the bytes of a half-sent write (to be written first), cleared."""
+        data, self._partial = self._partial, b""
+        return data
+
+    def keep_unsent(self, data: bytes) -> None:
+        """Stream transports: what a write left unsent; new packets wait in the queue meanwhile."""
+        self._partial = bytes(data)
+
     def drop_queue(self) -> None:
         self.stats.tx_drops += len(self._q)
         self.take_queue()
         self._partial = b""
+
+    @property
+    def light(self) -> bool:
+        """A link whose last input was clean, with little waiting (a ground station): served
+        first, never starved. A new link has to show a clean window first (0.1 s of sim time)."""
+        return self.stats.clean and len(self.rx_backlog) <= LIGHT_BACKLOG_BYTES
 
     @property
     def rx_room(self) -> int:
@@ -237,8 +278,9 @@ class Endpoint:
     """One connection string. Subclasses implement open/poll/flush/close."""
 
     kind = "?"
-    read_budget = None    # ParseBudget for reading datagrams (set by the server; None: unlimited)
+    read_budget = None    # the server's input ParseBudget, for reading datagrams (None: unlimited)
     listener = False      # binds a local port (udpin, tcpin): ``port`` is the port actually bound
+    light = True          # quiet lately: read first and even from the input budget's debt (UDP counts)
 
     def __init__(self, spec: str, host: str, port: int, channel: int, on_link=None, on_close=None):
         self.spec, self.host, self.port, self.channel = spec, host, port, channel

@@ -22,7 +22,8 @@ _HEARTBEAT = 0
 # Periodic messages per second of sim time, all links together (HEARTBEAT not counted). Beyond
 # it the links asking most are slowed to a fair share, so peers that ask 400 Hz of everything
 # cannot slow the simulation (MAVProxy's default, every stream at 4 Hz, asks 92). A link whose
-# input was mostly errors in the last second (``stats.noisy``) gets HEARTBEAT only.
+# input was mostly errors lately, or that sent bytes but no valid packet yet (``stats.muted``),
+# gets HEARTBEAT only.
 STREAM_BUDGET_MSGS_S = 1200
 
 
@@ -62,7 +63,7 @@ class Scheduler:
 
     def _share_budget(self) -> None:
         self._streams_dirty = False
-        links = [link for ep in self.endpoints for link in ep.links if not link.stats.noisy]
+        links = [link for ep in self.endpoints for link in ep.links if not link.stats.muted]
         asked = [sum(1e6 / iv for mid, iv in link.intervals.items() if mid != _HEARTBEAT) for link in links]
         cap = fair_share(asked, self.stream_budget_msgs_s)
         for link, rate in zip(links, asked):
@@ -125,7 +126,7 @@ class Scheduler:
             for link in ep.links:
                 if now < link.next_wake:
                     continue
-                if link.stats.noisy:                # a link sending mostly garbage gets heartbeats only
+                if link.stats.muted:                # a link sending garbage gets heartbeats only
                     link.next_wake = self._heartbeat_only(link, now)
                     continue
                 nxt = _NEVER

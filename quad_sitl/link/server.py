@@ -1,10 +1,11 @@
 """MavlinkServer: endpoints + parsing + routing + protocol units + a per-link message scheduler.
 
 Installed as a tick hook (``sim.tick_hooks.append(server.tick)``); each 400 Hz tick it
-1. polls every endpoint (bounded bytes per link) into the links' backlogs, parses them with
-   each link's own pymavlink instance (robust parsing) within CPU-time budgets (per link and
-   all together, a share of the sim's own time: hostile bytes cannot slow the sim), counts bad data / CRC / unknown ids /
-   signature rejects;
+1. polls every endpoint (bounded bytes per link; at most every POLL_MAX_TICKS ticks, and every
+   tick when the ticks are POLL_PERIOD_S of wall time apart, as paced runs are) into the links'
+   backlogs, parses them with each link's own pymavlink instance (robust parsing) within one
+   CPU-time budget for all input (a share of the sim's own time: hostile bytes cannot slow the
+   sim), counts bad data / CRC / unknown ids / signature rejects;
 2. routes messages addressed to us (target_system 0 or SYSID_THISMAV; target_component 0 or
    ours) to the protocol units listing their type; others are only counted;
 3. sends the flight controller's new STATUSTEXTs, runs every unit's ``update(now_us)`` and the
@@ -24,8 +25,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from quad_sitl.link.endpoints import open_endpoint
 from quad_sitl.link.fc_messages import FcMessages
-from quad_sitl.link.links import (IDLE_SHARE, LIGHT_BACKLOG_BYTES, LINK_PARSE_BURST_S, LINK_PARSE_SHARE,
-                                  InputClock, ParseBudget)
+from quad_sitl.link.links import IDLE_SHARE, InputClock, ParseBudget
 from quad_sitl.link.scheduler import TICK_US, Scheduler, msg_id, msg_name
 
 __all__ = ["MavlinkServer", "TICK_US", "msg_id", "msg_name"]
@@ -36,10 +36,11 @@ MAX_CHANNEL = 6             # SR0_..SR6_
 STATUSTEXT_LEN = 50
 STATUSTEXT_MAX = 200        # longer texts are cut (4 chunks)
 PARSE_CHUNK_BYTES = 1024    # input parsed per step (~0.5-1.3 ms at most) between budget checks
-PARSE_SHARE = 0.05          # of the sim's CPU time all links together may spend being parsed ...
-PARSE_BURST_S = 0.02        # ... with bursts of this much
-UDP_READ_SHARE = 0.02       # of the sim's CPU time one UDP socket may spend in recvfrom
-UDP_READ_BURST_S = 0.005
+INPUT_SHARE = 0.05          # of the sim's CPU time all input handling together may use (reading datagrams,
+                            # parsing, the handlers of links that are not light) ...
+INPUT_BURST_S = 0.01        # ... with bursts of this much (a 349-param upload is ~6 ms of parsing)
+POLL_MAX_TICKS = 4          # the sockets are polled at least every 4 ticks (10 ms of sim time, lockstep) ...
+POLL_PERIOD_S = 0.0005      # ... and on any tick this much wall time after the last poll (--speedup 1-5: every tick)
 
 
 def _classify(reason: str) -> str:
@@ -82,13 +83,18 @@ class MavlinkServer(Scheduler, FcMessages):
         self._updaters = []
         self.signing = Signing(self, signing_key, require_signing)
         self.input_clock = InputClock()
-        self.parse_budget = ParseBudget(self.input_clock, PARSE_SHARE, IDLE_SHARE, PARSE_BURST_S)
+        self.input_budget = ParseBudget(self.input_clock, INPUT_SHARE, IDLE_SHARE, INPUT_BURST_S)
+        self.polls = 0                  # input phases run (ticks with something to read or parse)
+        self.input_cpu_s = 0.0          # sim-thread CPU time they took, all of it (the budget's share is checked on this)
+        self._light_handlers_s = 0.0    # of the current phase: light links' handlers (not charged)
+        self._since_poll = POLL_MAX_TICKS
+        self._polled_at = 0.0
         self.attach(sim)
         try:
             for i, spec in enumerate(endpoints):
                 ep = open_endpoint(spec, min(i, MAX_CHANNEL), self._on_link, self._on_link_closed,
                                    bind_host=bind_host)
-                ep.read_budget = ParseBudget(self.input_clock, UDP_READ_SHARE, IDLE_SHARE, UDP_READ_BURST_S)
+                ep.read_budget = self.input_budget
                 self.endpoints.append(ep)
                 self._links = None
         except Exception:
@@ -234,22 +240,21 @@ class MavlinkServer(Scheduler, FcMessages):
             self._fd_versions = None
             return set()
 
+    def _input_due(self) -> bool:
+        """Poll now? Every POLL_MAX_TICKS ticks, or sooner when POLL_PERIOD_S of wall time has
+        passed: a paced run answers within the tick, a flat-out one within 4 ticks (well under
+        a millisecond of the ground station's time), and a quiet tick costs no syscall."""
+        self._since_poll += 1
+        wall = time.perf_counter()
+        if self._since_poll < POLL_MAX_TICKS and wall - self._polled_at < POLL_PERIOD_S:
+            return False
+        self._since_poll, self._polled_at = 0, wall
+        return True
+
     def tick(self, sim=None) -> None:
         now = self.sim.time_us
-        self.input_clock.tick()
-        ready = self._ready_fds()
-        for ep in self.endpoints:
-            if not ready and not ep.always_poll:
-                continue
-            try:
-                items = ep.poll(ready)
-            except Exception:
-                self.internal_errors += 1
-                log.exception("polling %s", ep.spec)
-                continue
-            for link, data in items:
-                self._receive(link, data, now)
-        self._parse_input(now)
+        if self._input_due():
+            self._take_input(now)
         if not self._fc_sink:
             self._drain_fc_messages()
         for name, update in self._updaters:
@@ -266,10 +271,10 @@ class MavlinkServer(Scheduler, FcMessages):
             if refresh:
                 ep.housekeeping()
                 for link in ep.links:
-                    noisy = link.stats.noisy
+                    muted = link.stats.muted
                     link.stats.update_rates(now)
                     link.stats.update_noise()
-                    if link.stats.noisy != noisy:
+                    if link.stats.muted != muted:
                         self.streams_changed()
                     self.signing.refresh(link)
             try:
@@ -278,38 +283,79 @@ class MavlinkServer(Scheduler, FcMessages):
                 self.internal_errors += 1
                 log.exception("flushing %s", ep.spec)
 
-    def _receive(self, link, data: bytes, now: int) -> None:
-        link.stats.rx_bytes += len(data)
-        link.feed(data)
+    def _take_input(self, now: int) -> None:
+        """Read the quiet endpoints, parse what waits, then read the busy ones (parsed at the
+        next poll): hostile datagrams are read no faster than they can be parsed, the kernel
+        drops the rest. The clock is read and the budget refilled only when there is input."""
+        ready = self._ready_fds()
+        eps = [ep for ep in self.endpoints if ep.always_poll or ready]
+        pending = any(link.rx_backlog for link in self.links)
+        if not eps and not pending:
+            return
+        self.polls += 1
+        cpu0 = self.input_clock.refresh()
+        budget = self.input_budget
+        budget.refill()
+        charged0, self._light_handlers_s = budget.spent_s, 0.0
+        light = [ep for ep in eps if ep.light]
+        got = self._read(light, ready) + self._parse_input(now)
+        if len(light) < len(eps):             # busy sockets: only with what parsing left of the budget
+            got += self._read([ep for ep in eps if not ep.light], ready)
+        took = time.thread_time() - cpu0
+        self.input_cpu_s += took
+        if got:
+            # what the reads and parses did not charge (stream reads, bookkeeping) is charged too,
+            # so the budget bounds the whole phase (a ground station's replies excepted); a phase
+            # that found only input it may not touch yet costs a few us and is not charged, or
+            # its cost would keep the budget from ever refilling
+            budget.spend(max(0.0, took - self._light_handlers_s - (budget.spent_s - charged0)))
 
-    def _parse_input(self, now: int) -> None:
-        """Parse the links' backlogs, the least busy link first, each within its own CPU-time
-        budget and all within the server's (a clean link with only a little input waiting, as a
-        ground station has, is served even when the server's budget is gone), so hostile input
-        has a bounded cost per tick."""
+    def _read(self, endpoints, ready: set) -> int:
+        """Poll ``endpoints`` into their links' backlogs; the bytes read."""
+        got = 0
+        for ep in endpoints:
+            try:
+                items = ep.poll(ready)
+            except Exception:
+                self.internal_errors += 1
+                log.exception("polling %s", ep.spec)
+                continue
+            for link, data in items:
+                got += len(data)
+                link.stats.rx_bytes += len(data)
+                link.feed(data)
+        return got
+
+    def _parse_input(self, now: int) -> int:
+        """Parse the links' backlogs from the one input budget: light links first (a ground
+        station: clean, little waiting; they may run the budget into a bounded debt and their
+        handlers are not charged, a MAVFTP burst read's reply is the GCS's due), then the rest,
+        the one that has spent least first, each chunk parsed and handled while tokens last. So
+        hostile input, on however many links, costs at most the budget's share of the sim."""
         pending = [link for link in self.links if link.rx_backlog]
         if not pending:
-            return
-        clock = time.perf_counter         # cheap; counts any preemption against the budget (the safe side)
-        server_budget = self.parse_budget
-        server_budget.refill()
+            return 0
+        got = 0
+        clock = time.thread_time          # CPU time: a busy machine's preemption is not charged
+        budget = self.input_budget
+        pending.sort(key=lambda link: (not link.light, link.stats.rx_parse_s))
         for link in pending:
-            link.parse_budget.refill()
-        pending.sort(key=lambda link: -link.parse_budget.tokens_s)
-        for link in pending:
-            budget = link.parse_budget
-            light = len(link.rx_backlog) <= LIGHT_BACKLOG_BYTES and not link.stats.noisy
-            while (link.rx_backlog and not link.closed and budget.available
-                   and (server_budget.available or light)):
+            light = link.light
+            while link.rx_backlog and not link.closed and budget.allows(light):
                 chunk = link.take_input(PARSE_CHUNK_BYTES)
+                got += len(chunk)
                 t0 = clock()
                 msgs = self._parse(link, chunk)
-                spent = clock() - t0      # the handlers are not charged: a burst read's reply is the GCS's due
-                budget.spend(spent)
-                server_budget.spend(spent)
-                link.stats.rx_parse_s += spent
+                parsed = clock()
                 for msg in msgs:
                     self._on_message(link, msg, now)
+                done = clock()
+                if light:
+                    self._light_handlers_s += done - parsed
+                spent = (parsed if light else done) - t0
+                budget.spend(spent)
+                link.stats.rx_parse_s += spent
+        return got
 
     @staticmethod
     def _parse(link, data: bytes) -> list:
@@ -333,6 +379,9 @@ class MavlinkServer(Scheduler, FcMessages):
             stats.error("unknown_msg")
             return
         stats.rx_packets += 1
+        if stats.rx_packets == 1:
+            link.next_wake = 0                  # no longer muted: its streams start now
+            self.streams_changed()
         src, comp = msg.get_srcSystem(), msg.get_srcComponent()
         if src == self.sysid and comp == self.compid:
             stats.rx_other_target += 1          # our own packets looped back by a router
@@ -371,8 +420,6 @@ class MavlinkServer(Scheduler, FcMessages):
     # --- links ----------------------------------------------------------------------------
     def _setup_link(self, link) -> None:
         link.mav.srcSystem, link.mav.srcComponent = self.sysid, self.compid
-        if link.parse_budget is None:
-            link.parse_budget = ParseBudget(self.input_clock, LINK_PARSE_SHARE, IDLE_SHARE, LINK_PARSE_BURST_S)
         self.signing.setup_link(link)
         for mid, iv in self._defaults.items():
             self.set_interval(link, mid, iv)

@@ -34,20 +34,22 @@ def _stream_flush(link: Link, write) -> bool:
     A half-written buffer is finished first; until it is, new packets wait in the (capped)
     queue, so a peer that stops reading costs dropped packets, never memory or time.
     """
-    if link._partial:
-        n = _write_some(write, link._partial)
+    data = link.take_unsent()
+    if data:
+        n = _write_some(write, data)
         if n is None:
             return False
-        link._partial = link._partial[n:]
-        if link._partial:
+        if n < len(data):
+            link.keep_unsent(data[n:])
             return True
-    if not link._q:
+    if not link.has_queued:
         return True
     data = b"".join(link.take_queue())
     n = _write_some(write, data)
     if n is None:
         return False
-    link._partial = data[n:]
+    if n < len(data):
+        link.keep_unsent(data[n:])
     return True
 
 

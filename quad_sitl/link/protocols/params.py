@@ -31,6 +31,7 @@ The flight controller sees a change at once: each component subscribes to its pa
 from __future__ import annotations
 
 import math
+import re
 import struct
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
@@ -48,6 +49,7 @@ TEXTS_PER_TICK = 8               # refusal STATUSTEXTs per tick (the PARAM_VALUE
 FLOAT_TYPES = (C.MAV_PARAM_TYPE_REAL32, C.MAV_PARAM_TYPE_REAL64)
 INT_TYPES = tuple(range(C.MAV_PARAM_TYPE_UINT8, C.MAV_PARAM_TYPE_INT64 + 1))
 SEV_WARNING, SEV_INFO = C.MAV_SEVERITY_WARNING, C.MAV_SEVERITY_INFO
+_PLAUSIBLE_NAME = re.compile(r"[A-Z][A-Z0-9_]{1,15}")
 
 
 def _f32(x: float) -> float:
@@ -149,7 +151,7 @@ class Params(Protocol):
         if name not in store:
             if not self._set_legacy(link, name, value):
                 text = f"{name or '?'}={_num(value)}: unknown param"
-                hint = _hint(store, name)
+                hint = _hint(store, name) if self._texts < TEXTS_PER_TICK else ""   # untold: no search
                 self._refuse(link, (text + hint) if len(text + hint) <= 50 else text.replace(" param", "") + hint)
             return
         spec = store.spec(name)
@@ -255,6 +257,10 @@ def _name(raw) -> str:
 
 
 def _hint(store, name: str) -> str:
+    """"; NAME?" for a near miss of a param name (difflib, ~1 ms: only for names a user could
+    have typed, not for a flood of random bytes)."""
     import difflib
+    if not _PLAUSIBLE_NAME.fullmatch(name):
+        return ""
     close = difflib.get_close_matches(name, list(store), n=1, cutoff=0.75)
     return f"; {close[0]}?" if close else ""

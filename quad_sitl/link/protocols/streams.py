@@ -181,10 +181,11 @@ class Streams(Protocol):
             self._watch_home()
 
     def _vibe_wanted(self) -> bool:
-        """The vibration filters run only while some link streams VIBRATION (or the RTC is unset)."""
+        """The vibration filters run only while some link streams VIBRATION (or the RTC is unset);
+        a muted link gets no streams, so its request does not count."""
         if self.telemetry._rtc_offset_us is None:
             return True
-        return any(_VIBRATION in link.intervals for link in self.server.links)
+        return any(_VIBRATION in link.intervals and not link.stats.muted for link in self.server.links)
 
     def _watch_home(self) -> None:
         """HOME_POSITION + GPS_GLOBAL_ORIGIN to every link when home is (re)set, as send_home_all."""
