@@ -100,6 +100,11 @@ class _UdpEndpoint(Endpoint):
     light = True
 
     def _read(self) -> list:
+        if any(link.rx_room < RX_BUDGET_BYTES for link in self.links):
+            # a peer's backlog is (nearly) full: leave the datagrams in the kernel's queue (it drops
+            # past SO_RCVBUF) rather than read them only to drop them, as TCP pushes back
+            self._window_backlogged = True
+            return []
         got, drained = _recv_datagrams(self.sock, self.read_budget, self.light)
         self._window_datagrams += len(got)
         self._window_backlogged |= not drained

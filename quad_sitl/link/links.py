@@ -32,8 +32,8 @@ NOISY_MIN_ERRORS = 3         # rx errors in a 0.1 s (sim) window before a link c
 NOISY_ERROR_RATIO = 0.25     # ... and more than this many per good packet (loopback GCS: 0; a bad serial line: a few %)
 LIGHT_BACKLOG_BYTES = 16384  # a clean link with no more input waiting (a 349-param upload is 13 KB) is
                              # parsed even when the server's budget is spent
-IDLE_SHARE = 0.01            # of the sim thread's off-CPU time input handling may use on top of its CPU share
-                             # (--speedup 1: ~9 ms per sim second; flat out on a busy machine: a little)
+IDLE_SHARE = 0.002           # of the sim thread's off-CPU time input handling may use on top of its CPU share
+                             # (--speedup 1: ~2 ms per sim second; flat out on a busy machine: a little)
 
 
 class InputClock:

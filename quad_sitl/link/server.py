@@ -87,6 +87,7 @@ class MavlinkServer(Scheduler, FcMessages):
         self.polls = 0                  # input phases run (ticks with something to read or parse)
         self.input_cpu_s = 0.0          # sim-thread CPU time they took, all of it (the budget's share is checked on this)
         self._light_handlers_s = 0.0    # of the current phase: light links' handlers (not charged)
+        self._starved_until = 0.0       # wall time before which the budget cannot allow busy input
         self._since_poll = POLL_MAX_TICKS
         self._polled_at = 0.0
         self.attach(sim)
@@ -286,11 +287,15 @@ class MavlinkServer(Scheduler, FcMessages):
     def _take_input(self, now: int) -> None:
         """Read the quiet endpoints, parse what waits, then read the busy ones (parsed at the
         next poll): hostile datagrams are read no faster than they can be parsed, the kernel
-        drops the rest. The clock is read and the budget refilled only when there is input."""
+        drops the rest. The clock is read and the budget refilled only when there is input, and
+        while the budget is spent only a quiet endpoint's input or a light link's backlog opens
+        a phase (the budget cannot refill faster than the wall clock runs)."""
         ready = self._ready_fds()
         eps = [ep for ep in self.endpoints if ep.always_poll or ready]
         pending = any(link.rx_backlog for link in self.links)
         if not eps and not pending:
+            return
+        if time.perf_counter() < self._starved_until and not self._light_input(ready):
             return
         self.polls += 1
         cpu0 = self.input_clock.refresh()
@@ -298,21 +303,26 @@ class MavlinkServer(Scheduler, FcMessages):
         budget.refill()
         charged0, self._light_handlers_s = budget.spent_s, 0.0
         light = [ep for ep in eps if ep.light]
-        got = self._read(light, ready) + self._parse_input(now)
+        self._read(light, ready)
+        self._parse_input(now)
         if len(light) < len(eps):             # busy sockets: only with what parsing left of the budget
-            got += self._read([ep for ep in eps if not ep.light], ready)
+            self._read([ep for ep in eps if not ep.light], ready)
         took = time.thread_time() - cpu0
         self.input_cpu_s += took
-        if got:
-            # what the reads and parses did not charge (stream reads, bookkeeping) is charged too,
-            # so the budget bounds the whole phase (a ground station's replies excepted); a phase
-            # that found only input it may not touch yet costs a few us and is not charged, or
-            # its cost would keep the budget from ever refilling
-            budget.spend(max(0.0, took - self._light_handlers_s - (budget.spent_s - charged0)))
+        # what the reads and parses did not charge (stream reads, bookkeeping) is charged too, so
+        # the budget bounds the whole phase (a ground station's replies excepted)
+        budget.spend(max(0.0, took - self._light_handlers_s - (budget.spent_s - charged0)))
+        deficit = -budget.tokens_s
+        self._starved_until = time.perf_counter() + deficit / budget.share if deficit > 0 else 0.0
 
-    def _read(self, endpoints, ready: set) -> int:
-        """Poll ``endpoints`` into their links' backlogs; the bytes read."""
-        got = 0
+    def _light_input(self, ready: set) -> bool:
+        """Input a light endpoint or link may take now (the budget's debt is theirs)."""
+        if any(ep.always_poll or (ep.light and any(fd in ready for fd in ep.fds())) for ep in self.endpoints):
+            return True
+        return any(link.rx_backlog and link.light for link in self.links)
+
+    def _read(self, endpoints, ready: set) -> None:
+        """Poll ``endpoints`` into their links' backlogs."""
         for ep in endpoints:
             try:
                 items = ep.poll(ready)
@@ -321,12 +331,10 @@ class MavlinkServer(Scheduler, FcMessages):
                 log.exception("polling %s", ep.spec)
                 continue
             for link, data in items:
-                got += len(data)
                 link.stats.rx_bytes += len(data)
                 link.feed(data)
-        return got
 
-    def _parse_input(self, now: int) -> int:
+    def _parse_input(self, now: int) -> None:
         """Parse the links' backlogs from the one input budget: light links first (a ground
         station: clean, little waiting; they may run the budget into a bounded debt and their
         handlers are not charged, a MAVFTP burst read's reply is the GCS's due), then the rest,
@@ -334,8 +342,7 @@ class MavlinkServer(Scheduler, FcMessages):
         hostile input, on however many links, costs at most the budget's share of the sim."""
         pending = [link for link in self.links if link.rx_backlog]
         if not pending:
-            return 0
-        got = 0
+            return
         clock = time.thread_time          # CPU time: a busy machine's preemption is not charged
         budget = self.input_budget
         pending.sort(key=lambda link: (not link.light, link.stats.rx_parse_s))
@@ -343,7 +350,6 @@ class MavlinkServer(Scheduler, FcMessages):
             light = link.light
             while link.rx_backlog and not link.closed and budget.allows(light):
                 chunk = link.take_input(PARSE_CHUNK_BYTES)
-                got += len(chunk)
                 t0 = clock()
                 msgs = self._parse(link, chunk)
                 parsed = clock()
@@ -355,7 +361,6 @@ class MavlinkServer(Scheduler, FcMessages):
                 spent = (parsed if light else done) - t0
                 budget.spend(spent)
                 link.stats.rx_parse_s += spent
-        return got
 
     @staticmethod
     def _parse(link, data: bytes) -> list:

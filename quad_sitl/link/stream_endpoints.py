@@ -89,6 +89,11 @@ class TcpIn(Endpoint):
         self.port = self.sock.getsockname()[1]
         self.clients: dict = {}   # link -> socket
 
+    @property
+    def light(self) -> bool:
+        """No client with input waiting that is not light (a hostile client's full backlog)."""
+        return not any(link.rx_backlog and not link.light for link in self.clients)
+
     def _accept(self) -> None:
         for _ in range(8):
             try:

@@ -84,6 +84,11 @@ class Telemetry:
         self._prearm = (None, True)      # (time_us checked, result)
         self._esc_count = 0              # ESC telemetry packets sent (ESC_TELEMETRY_1_TO_4.count)
 
+    @property
+    def rtc_known(self) -> bool:
+        """The GPS has given the date: SYSTEM_TIME carries the Unix time."""
+        return self._rtc_offset_us is not None
+
     # per tick: vibration metric (AP_InertialSensor::calc_vibration_and_clipping) and the RTC
     def update(self, now_us: int) -> None:
         f = self.server.sim.frame

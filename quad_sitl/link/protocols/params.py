@@ -210,7 +210,7 @@ class Params(Protocol):
         return True
 
     def _on_change(self, name, value) -> None:
-        if getattr(self.server.protocol("streams"), "_mirroring", False):
+        if getattr(self.server.protocol("streams"), "mirroring", False):
             return      # REQUEST_DATA_STREAM's unsaved SRn_ mirror: ArduPilot sends no PARAM_VALUE
         self._echo[name] = None
 

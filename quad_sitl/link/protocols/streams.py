@@ -67,6 +67,11 @@ class Streams(Protocol):
             st["rates"][s.name] = hz
             self._apply(link, s)
 
+    @property
+    def mirroring(self) -> bool:
+        """A REQUEST_DATA_STREAM is being mirrored into SRn_ (unsaved; no PARAM_VALUE for it)."""
+        return self._mirroring
+
     def stream_rate(self, link, stream_name: str) -> float:
         return self._state(link)["rates"].get(stream_name, 0.0)
 
@@ -183,7 +188,7 @@ class Streams(Protocol):
     def _vibe_wanted(self) -> bool:
         """The vibration filters run only while some link streams VIBRATION (or the RTC is unset);
         a muted link gets no streams, so its request does not count."""
-        if self.telemetry._rtc_offset_us is None:
+        if not self.telemetry.rtc_known:
             return True
         return any(_VIBRATION in link.intervals and not link.stats.muted for link in self.server.links)
 
