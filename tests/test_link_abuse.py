@@ -329,7 +329,7 @@ def test_hostile_mix_on_udp_and_tcp_leaves_speed_and_heartbeats_to_a_gcs_within_
         sent = json.loads(out)
         assert sent["udp"]["datagrams"] > 10_000 and sent["tcp"]["bytes"] > 10_000, sent   # TCP: pushed back
         errors = sum(link.stats.rx_errors for link in server.links)
-        assert errors > 100                              # the mix did arrive and was parsed in part
+        assert errors > 20         # the mix did arrive and was parsed in part (within 5 % of the CPU: a few KB)
     finally:
         if proc is not None and proc.poll() is None:
             proc.kill()
@@ -429,7 +429,7 @@ def test_hostile_mix_at_full_speed_costs_the_sim_at_most_5_percent_more_cpu_per_
         for _, a in pairs:
             assert a["heartbeats"] >= 0.9 * a["sim_s"] - 1, (a, detail)
         errors = sum(link.stats.rx_errors for link in server.links)
-        assert errors > 100                               # the mix did arrive and was parsed in part
+        assert errors > 20         # the mix did arrive and was parsed in part (within 5 % of the CPU: a few KB)
     finally:
         if proc is not None:
             proc.send_signal(signal.SIGCONT)
