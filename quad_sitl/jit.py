@@ -10,12 +10,20 @@ numba's cache notices edits to a kernel's own file only, not to kernels it calls
 files (an effect's formula compiled into the plant kernel, a helper shared by two kernels).
 So the source files of all kernels are stamped in ``__pycache__/kernel_sources.json``; when
 any of them changed since, every cached kernel of the package is dropped and recompiled.
+
+``mark_cache_complete`` (called after a warm-up flight compiled every per-tick kernel) records
+those stamps, the cache's index files, the numba build and each kernel's signatures in
+``__pycache__/kernel_cache_complete.pkl`` (dropped with the caches, and when a kernel file new
+to the cache is imported). ``cache_complete()`` is then true until any of them changes, and
+``load_cached()`` loads those signatures from the cache without flying anything.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import pickle
+import sys
 from pathlib import Path
 
 try:
@@ -49,6 +57,27 @@ def _stamp(path: str) -> list:
     return [st.st_mtime_ns, st.st_size]
 
 
+def _write_atomic(path: Path, data: bytes) -> None:
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+    try:
+        path.parent.mkdir(exist_ok=True)
+        tmp.write_bytes(data)
+        os.replace(tmp, path)
+    except OSError:       # a read-only install: numba caches elsewhere and nobody edits it
+        tmp.unlink(missing_ok=True)
+
+
+def _complete_file() -> Path:
+    return STAMP_FILE.with_name("kernel_cache_complete.pkl")
+
+
+def _forget_complete() -> None:
+    try:
+        _complete_file().unlink(missing_ok=True)
+    except OSError:
+        pass
+
+
 def _read_stamps() -> dict | None:
     try:
         stamps = json.loads(STAMP_FILE.read_text())
@@ -58,13 +87,99 @@ def _read_stamps() -> dict | None:
 
 
 def _write_stamps(stamps: dict) -> None:
-    tmp = STAMP_FILE.with_name(f"{STAMP_FILE.name}.{os.getpid()}.tmp")
+    _write_atomic(STAMP_FILE, json.dumps(stamps, sort_keys=True).encode())
+
+
+def _cache_index_files() -> list[str]:
+    return sorted(str(f) for f in PACKAGE_DIR.rglob("__pycache__/*.nbi"))
+
+
+def _build() -> dict:
+    """What a cached kernel was compiled for: another numba, Python or cache dir recompiles."""
+    return {"numba": numba.__version__ if numba is not None else None, "python": sys.version,
+            "numba_cache_dir": os.environ.get("NUMBA_CACHE_DIR", "")}
+
+
+def _name(dispatcher) -> str:
+    return f"{dispatcher.py_func.__module__}:{dispatcher.py_func.__qualname__}"
+
+
+def mark_cache_complete() -> None:
+    """Record that every kernel compiled so far is in the cache, with its signatures (after
+    a warm-up flight): the numba types pickle as numba's own cache index does."""
+    signatures = {_name(k): list(k.signatures) for k in KERNELS if k.signatures}
+    record = {"build": _build(), "stamps": _read_stamps() or {}, "index_files": _cache_index_files(),
+              "signatures": signatures}
+    _write_atomic(_complete_file(), pickle.dumps(record))
+
+
+def _complete_record() -> dict | None:
+    """The record of the last complete warm-up if every kernel it compiled is still cached:
+    same numba build, every kernel source unchanged, every cache index file present."""
     try:
-        STAMP_FILE.parent.mkdir(exist_ok=True)
-        tmp.write_text(json.dumps(stamps, sort_keys=True))
-        os.replace(tmp, STAMP_FILE)
-    except OSError:       # a read-only install: numba caches elsewhere and nobody edits it
-        tmp.unlink(missing_ok=True)
+        record = pickle.loads(_complete_file().read_bytes())
+    except Exception:     # missing, torn or from another numba: not complete
+        return None
+    if not isinstance(record, dict) or record.get("build") != _build() or not record.get("stamps"):
+        return None
+    try:
+        if any(_stamp(path) != stamp for path, stamp in record["stamps"].items()):
+            return None
+    except (OSError, TypeError, AttributeError):
+        return None
+    if not all(os.path.exists(f) for f in record.get("index_files", ())):
+        return None
+    return record
+
+
+def cache_complete() -> bool:
+    return numba is None or _complete_record() is not None
+
+
+# numba sets up its compiler context at the first load or compile of any kernel, importing all
+# its implementation registries; the one of np.correlate / np.convolve imports scipy.linalg
+# (0.15-0.2 CPU s here, a sixth of a warm start-up) only to see whether those may call BLAS.
+# No kernel calls them, so the context is set up with that module hidden (np.dot, should a
+# kernel ever use it, still imports scipy when it is compiled).
+BLAS_PROBE = "scipy.linalg.cython_blas"
+
+
+def set_up_compiler() -> None:
+    """numba's compiler context, without scipy.linalg unless something imported it already."""
+    if numba is None:
+        return
+    from numba.core.registry import cpu_target
+
+    hide = BLAS_PROBE not in sys.modules
+    if hide:
+        sys.modules[BLAS_PROBE] = None       # import raises ImportError: numba's probe says no BLAS
+    try:
+        cpu_target.target_context.refresh()
+    finally:
+        if hide and sys.modules.get(BLAS_PROBE, False) is None:
+            del sys.modules[BLAS_PROBE]
+
+
+def cached_kernel_modules() -> list[str]:
+    """The modules whose kernels the complete cache holds (import them before load_cached)."""
+    record = _complete_record() or {}
+    return sorted({name.split(":")[0] for name in record.get("signatures", {})})
+
+
+def load_cached() -> int:
+    """Load every signature the complete cache records for the kernels defined so far: a
+    cache hit each (no compile) instead of a load at the kernel's first call. How many."""
+    record = _complete_record()
+    if numba is None or record is None:
+        return 0
+    set_up_compiler()
+    n = 0
+    for k in KERNELS:
+        for sig in record["signatures"].get(_name(k), ()):
+            if sig not in k.signatures:
+                k.compile(sig)
+                n += 1
+    return n
 
 
 def drop_cached_kernels() -> int:
@@ -89,6 +204,7 @@ def _check_stamps() -> dict:
         except OSError:
             pass
     drop_cached_kernels()
+    _forget_complete()
     _write_stamps({})
     return {}
 
@@ -96,18 +212,34 @@ def _check_stamps() -> dict:
 _stamps = _check_stamps() if numba is not None else {}
 
 
-def kernel(fn):
-    """``fn`` compiled with numba (nopython, cached), or ``fn`` itself without numba."""
-    if numba is None:
-        return fn
+def _stamp_source(fn) -> None:
     path = fn.__code__.co_filename
     stamp = _stamp(path)
-    if _stamps.get(path) != stamp:
+    if _stamps.get(path) != stamp:          # a kernel file new to the cache: not complete any more
+        _forget_complete()
         fresh = _read_stamps() or {}         # other processes may have added files meanwhile
         fresh.update(_stamps)
         fresh[path] = stamp
         _stamps.update(fresh)
         _write_stamps(_stamps)
+
+
+def helper(fn):
+    """``fn`` itself, which kernels may call as well (numba's register_jitable): a plain
+    function for Python callers (floats or arrays), compiled into each kernel that calls it.
+    Its file is stamped as a kernel's is, so an edit to it rebuilds those kernels."""
+    if numba is None:
+        return fn
+    _stamp_source(fn)
+    from numba.extending import register_jitable
+    return register_jitable(fn)
+
+
+def kernel(fn):
+    """``fn`` compiled with numba (nopython, cached), or ``fn`` itself without numba."""
+    if numba is None:
+        return fn
+    _stamp_source(fn)
     dispatcher = numba.njit(cache=True)(fn)
     KERNELS.append(dispatcher)
     return dispatcher

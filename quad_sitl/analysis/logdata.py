@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from quad_sitl.errors import InputError
+from quad_sitl.geo import ne_from_latlon
 
 # What we read (never SIM/SIM2/SIMX): message -> instance column to keep at 0, or None.
 STANDARD = {"IMU": "I", "ATT": None, "RATE": None, "RCOU": None, "RCIN": None, "BARO": "I",
@@ -455,9 +456,7 @@ class LogData:
         for msg, alt in (("POS", "Alt"), ("GPS", "Alt")):
             if self.has(msg):
                 lat, lon, h = self.grid(msg, "Lat"), self.grid(msg, "Lng"), self.grid(msg, alt)
-                k = 6378137.0 * math.pi / 180.0
-                pos = np.column_stack([(lat - lat[0]) * k, (lon - lon[0]) * k * math.cos(math.radians(lat[0])),
-                                       -(h - h[0])])
+                pos = np.column_stack([*ne_from_latlon(lat[0], lon[0], lat, lon), -(h - h[0])])
                 src = msg if src is None else src + "+" + msg
                 break
         return vel, pos, src
@@ -579,8 +578,12 @@ class LogData:
         if name in ("motor_lag", "gyroscopic"):
             cmd, imu = self.rates.get("RCOU", 0.0), self.rates.get("IMU", 0.0)
             if min(cmd, imu) < 2 * FAST_HZ:
+                batch = self.batch_summary().get("acc")
+                also = (f"; its IMU batch sampler (ISBH/ISBD, {batch['seconds']:g} s at {batch['rate_hz']:g} Hz in "
+                        f"{batch['batches']} bursts) serves the vibration fit only: {name} is fitted on the "
+                        "continuous IMU") if batch else ""
                 return (f"{name} needs motor commands and IMU well above {FAST_HZ:g} Hz; this log has "
-                        f"{self._commands()} and IMU at {imu:g} Hz")
+                        f"{self._commands()} and IMU at {imu:g} Hz{also}")
         if name == "battery_sag" and self.voltage_v is None:
             return "needs the battery voltage (BAT, or CURR in 3.x); this log has none"
         if "height" in EFFECT_NEEDS.get(name, ()) and self.height_source in (None, "BARO"):

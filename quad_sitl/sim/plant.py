@@ -19,7 +19,7 @@ from __future__ import annotations
 from quad_sitl import jit
 from quad_sitl.sim import gear, plant_jit
 from quad_sitl.sim.battery import Battery
-from quad_sitl.sim.motors import Esc, rotor_geometry, rotor_thrust_torque, rotor_wrench
+from quad_sitl.sim.motors import Esc, rotor_thrust_torque, rotor_wrench
 from quad_sitl.sim.rigid_body import RigidBody, body_rotation_uvw, euler_from_quat, quat_from_euler
 from quad_sitl.sim.snapshot import PlantSnapshot
 
@@ -36,11 +36,7 @@ class Plant:
                                v.internal_resistance_ohm, v.initial_soc)
         self.efficiency = v.efficiency
         s = self.snap = PlantSnapshot()
-        s.mass_kg, s.ixx, s.iyy, s.izz = v.mass_kg, v.ixx_kgm2, v.iyy_kgm2, v.izz_kgm2
-        s.arm_length_m, s.radius_m = v.arm_length_m, v.radius_m
-        s.thrust_coeff, s.torque_coeff, s.rotor_inertia = v.thrust_coeff, v.torque_coeff, v.inertia_kgm2
-        s.gravity, s.air_density = v.gravity_m_s2, v.air_density_kg_m3
-        s.rotor_x_m, s.rotor_y_m, s.spin_dir = rotor_geometry(v.frame, v.arm_length_m)
+        s.set_vehicle(v)
         self._geo = s.rotor_x_m + s.rotor_y_m + s.spin_dir      # rotor_wrench's layout
         s.voltage_v = self.battery.voltage_v
         self.effects = list(effects)
@@ -90,8 +86,7 @@ class Plant:
                                               esc.expo, esc.omega_max)
         k[plant_jit.GEAR_TC] = self.gear_settle_s
         # the body integrates in place in k[0:13], also when step() runs the Python hooks
-        b._arr = k[plant_jit.BODY:plant_jit.BODY + 13]
-        b.state = b.state
+        b.integrate_in(k[plant_jit.BODY:plant_jit.BODY + 13])
 
     # --- set-up -------------------------------------------------------------------
     def set_state(self, pn=0.0, pe=0.0, pd=0.0, vn=0.0, ve=0.0, vd=0.0,
@@ -114,7 +109,8 @@ class Plant:
         """Latch the motor PWM (whole microseconds, as ArduPilot's outputs); the ESC map is
         evaluated here, once per control tick."""
         s = self.snap
-        s.pwm_us = [float(round(p)) for p in pwm_us]
+        p0, p1, p2, p3 = pwm_us              # (no list comprehension: 400 Hz)
+        s.pwm_us = [float(round(p0)), float(round(p1)), float(round(p2)), float(round(p3))]
         if self._compiled:
             self._cmd_stale = True       # advance's kernel evaluates the ESC map
             return
@@ -256,7 +252,7 @@ class Plant:
         plant_jit.advance(k, self._out, dt_s, steps, p0, p1, p2, p3, 1.0 if s.on_ground else 0.0,
                           self.touchdown_speed_m_s, s.t_s, self._shaft_energy_j, self._battery_dt_s)
         o = self._out.tolist()
-        self.body._state = o[0:13]
+        self.body.integrated(o[0:13])
         (s.pn, s.pe, s.pd, s.vn, s.ve, s.vd, _, _, _, _, s.p, s.q, s.r,
          s.r11, s.r12, s.r13, s.r21, s.r22, s.r23, s.r31, s.r32, s.r33,
          s.u, s.v, s.w, s.ua, s.va, s.wa) = o[0:28]

@@ -24,13 +24,14 @@ import random
 from collections import deque
 from datetime import datetime, timezone
 
+from mavlink_defs.params import BY_NAME, group
+from quad_sitl.geo import latlon_from_ne, ne_from_latlon
 from quad_sitl.sim import imu_jit
+from quad_sitl.sim.harmonic_notch import HarmonicNotch
 
 # Earth magnetic field at the home area (Madrid/Leganes, ~40.3 N 3.8 W, 2026), gauss, NED.
 # Estimate from WMM-2025-like values: total ~0.450 G, inclination ~55 deg, declination ~+0.4 deg.
 EARTH_FIELD_G = (0.258, 0.0018, 0.368)
-EARTH_RADIUS_M = 6378137.0  # as ArduPilot's LOCATION_SCALING_FACTOR
-DEG_PER_M_LAT = 180.0 / (math.pi * EARTH_RADIUS_M)
 
 # GPS time of the sim's t = 0: 2026-01-01 00:00:00 UTC (GPS = UTC + 18 leap seconds).
 _GPS_EPOCH = datetime(1980, 1, 6, tzinfo=timezone.utc)
@@ -46,8 +47,11 @@ _WEEK_MS = 604800000
 # INS_GYRO_FILTER / INS_ACCEL_FILTER Hz; the calibration the firmware applies to the raw
 # readings: INS_GYROFFS_*, INS_ACCOFFS_*, INS_ACCSCAL_*, COMPASS_ENABLE, COMPASS_OFS_* (mGauss),
 # COMPASS_SCALE, COMPASS_DIA_*/ODI_*, COMPASS_ORIENT with COMPASS_EXTERNAL, and the analog battery
-# monitor's BATT_VOLT_MULT, BATT_VLT_OFFSET, BATT_AMP_PERVLT, BATT_AMP_OFFSET. ``params`` is a ParamStore (or anything with
-# ``get(name)`` and ``version``).
+# monitor's BATT_VOLT_MULT, BATT_VLT_OFFSET, BATT_AMP_PERVLT, BATT_AMP_OFFSET. ``params`` is a ParamStore:
+# they are read again when one of PARAM_GROUP changes (ParamStore.subscribe_group), not per tick.
+PARAM_GROUP = group("SIM_GYR1_", "SIM_ACC1_", "SIM_BARO_RND", "SIM_BARO_DRIFT", "SIM_GPS_", "SIM_MAG_RND",
+                    "SIM_VIB_", "INS_GYRO_FILTER", "INS_ACCEL_FILTER", "INS_GYROFFS_", "INS_ACCOFFS_",
+                    "INS_ACCSCAL_", "INS_HNTCH_", "COMPASS_", "BATT_VOLT_MULT", "BATT_VLT_OFFSET", "BATT_AMP_")
 
 GPS_NOISE_TAU_S = 20.0  # correlation time of the GPS position error (Gauss-Markov)
 GPS_VEL_NOISE_PER_M = 0.1  # GPS velocity noise sigma (m/s) per metre of SIM_GPS_NOISE
@@ -60,6 +64,12 @@ BATT_V_NOISE, BATT_I_NOISE = 0.01, 0.05  # V, A (1-sigma)
 # ArduCopter's BATT_VOLT_MULT / BATT_AMP_PERVLT defaults read true values (AP_BattMonitor_Analog)
 POWER_MODULE_VOLT_DIV, POWER_MODULE_AMP_PER_V = 10.1, 17.0
 BARO_PERIOD_US, MAG_PERIOD_US, BATT_PERIOD_US = 20000, 10000, 100000
+# The simulated accelerometer's raw error is exactly what SITL's published calibration removes
+# (the INS_ACCOFFS / INS_ACCSCAL defaults, copter.parm's 0.001 m/s^2 and 1.001): the default
+# vehicle reads the truth, and one whose calibration is cleared (offsets 0, scales 1, which
+# ArduCopter refuses to arm) reads 0.1 % + 1 mm/s^2 off, as an uncalibrated sensor would.
+ACC_RAW_OFS_M_S2 = tuple(BY_NAME[f"INS_ACCOFFS_{ax}"].default for ax in "XYZ")
+ACC_RAW_SCALE = tuple(BY_NAME[f"INS_ACCSCAL_{ax}"].default for ax in "XYZ")
 
 
 def _make_gauss_table(n_bits=16):
@@ -162,7 +172,6 @@ class SensorSuite:
         self.home_lat_deg = vehicle.home_lat_deg
         self.home_lon_deg = vehicle.home_lon_deg
         self.home_alt_m = vehicle.home_alt_m
-        self._deg_per_m_lon = DEG_PER_M_LAT / math.cos(math.radians(self.home_lat_deg))
         streams = [random.Random(self.seed * 1000003 + k) for k in range(7)]
         self.rngs = dict(zip(("gyro", "accel", "baro", "gps", "mag", "batt", "gps_walk"), streams))
         self._gbits = streams[0].getrandbits
@@ -170,7 +179,6 @@ class SensorSuite:
         self.frame = SensorFrame()
         self.frame.imu_temp_c = IMU_TEMP_C  # constant: written once
         self._next_slow_us = 0  # the earliest time any slower sensor is due
-        self._pver = object()
         self._baro_next = self._mag_next = self._batt_next = 0
         self._baro_ref = None
         self._gps_next = 0
@@ -180,15 +188,16 @@ class SensorSuite:
         self.mag_raw_g = (0.0, 0.0, 0.0)
         self._batt_last_us = None
         self._imu = imu_jit.new_state()  # IMU noise constants, INS filter coefficients and state
+        self.notch = HarmonicNotch(params, self._imu, IMU_RATE_HZ)   # configured at boot (reboot to change)
         self._filt_init = False
         self._vib_t = None
         self._vib_phase = [streams[1].uniform(0.0, 2.0 * math.pi) for _ in range(4)]
         self._load_params()
+        params.subscribe_group(PARAM_GROUP, self._load_params)
 
     # --- parameters ------------------------------------------------------------
     def _load_params(self):
         p = self.params
-        self._pver = p.version
         g = lambda n: float(p.get(n))  # noqa: E731
         self._sg = math.radians(g("SIM_GYR1_RND"))
         self._sa = g("SIM_ACC1_RND")
@@ -207,7 +216,9 @@ class SensorSuite:
         self._batt_cal = None if mon == (POWER_MODULE_VOLT_DIV, 0.0, POWER_MODULE_AMP_PER_V, 0.0) else mon
         self._mag_on = g("COMPASS_ENABLE") >= 0.5
         self._mag_cal = compass_correction(p)
-        self._glitch = (g("SIM_GPS_GLITCH_X"), g("SIM_GPS_GLITCH_Y"), g("SIM_GPS_GLITCH_Z"))
+        lat0, lon0 = self.home_lat_deg, self.home_lon_deg      # the glitch (deg, deg, m) in m north, east, up
+        self._glitch = (*ne_from_latlon(lat0, lon0, lat0 + g("SIM_GPS_GLITCH_X"), lon0 + g("SIM_GPS_GLITCH_Y")),
+                        g("SIM_GPS_GLITCH_Z"))
         self._vib_freq = (g("SIM_VIB_FREQ_X"), g("SIM_VIB_FREQ_Y"), g("SIM_VIB_FREQ_Z"))
         self._vib_mot = g("SIM_VIB_MOT_MAX")
         self._vib_mult = g("SIM_VIB_MOT_MULT")
@@ -215,6 +226,8 @@ class SensorSuite:
         self._gflt = _lpf2p_coeffs(IMU_RATE_HZ, g("INS_GYRO_FILTER"))
         self._aflt = _lpf2p_coeffs(IMU_RATE_HZ, g("INS_ACCEL_FILTER"))
         k = self._imu
+        k[imu_jit.ACC_RAW_OFS:imu_jit.ACC_RAW_OFS + 3] = ACC_RAW_OFS_M_S2
+        k[imu_jit.ACC_RAW_SCALE:imu_jit.ACC_RAW_SCALE + 3] = ACC_RAW_SCALE
         k[imu_jit.GYRO_BIAS:imu_jit.GYRO_BIAS + 3] = self._gb
         k[imu_jit.ACC_BIAS:imu_jit.ACC_BIAS + 3] = self._ab
         k[imu_jit.GYRO_SIGMA], k[imu_jit.ACC_SIGMA] = self._sg, self._sa
@@ -223,15 +236,16 @@ class SensorSuite:
             k[at:at + 3] = [g(f"{prefix}_{ax}") for ax in "XYZ"]
         for on, coef, c in ((imu_jit.GYRO_ON, imu_jit.GYRO_COEF, self._gflt),
                             (imu_jit.ACC_ON, imu_jit.ACC_COEF, self._aflt)):
+            if c is not None and k[on] == 0.0:
+                self._filt_init = False     # a filter switched on starts at steady state
             k[on] = 0.0 if c is None else 1.0
             if c is not None:
-                k[coef:coef + 5] = c
-        self._filt_init = False
+                k[coef:coef + 5] = c        # a new cutoff keeps the state (AP's set_cutoff_frequency)
+        if self.notch.enabled:
+            self.notch.load()
 
     # --- one tick ----------------------------------------------------------------
     def sample(self, time_us: int, plant) -> SensorFrame:
-        if self.params.version != self._pver:
-            self._load_params()
         f = self.frame
         s = plant.snap
         tab = _GAUSS
@@ -401,10 +415,10 @@ class SensorSuite:
             err[0] = err[1] = err[2] = 0.0
         sv = GPS_VEL_NOISE_PER_M * n
         bits = self.rngs["gps"].getrandbits
-        gx, gy, gz = self._glitch  # deg lat, deg lon, m up
+        gn, ge, gz = self._glitch
         self._gps_pending.append((
             time_us + self._gps_lag_us, time_us,
-            s.pn + err[0] + gx / DEG_PER_M_LAT, s.pe + err[1] + gy / self._deg_per_m_lon, s.pd + err[2] - gz,
+            s.pn + err[0] + gn, s.pe + err[1] + ge, s.pd + err[2] - gz,
             s.vn + sv * _GAUSS[bits(16)], s.ve + sv * _GAUSS[bits(16)], s.vd + sv * _GAUSS[bits(16)],
         ))
 
@@ -413,8 +427,7 @@ class SensorSuite:
         f = self.frame
         f.gps_new = True
         f.gps_fix = 3
-        f.gps_lat_deg = self.home_lat_deg + pn * DEG_PER_M_LAT
-        f.gps_lon_deg = self.home_lon_deg + pe * self._deg_per_m_lon
+        f.gps_lat_deg, f.gps_lon_deg = latlon_from_ne(self.home_lat_deg, self.home_lon_deg, pn, pe)
         f.gps_alt_m = self.home_alt_m - pd
         f.gps_vn, f.gps_ve, f.gps_vd = vn, ve, vd
         f.gps_num_sats = self._gps_sats

@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 
 from mavlink_defs import modes as M
+from mavlink_defs.params import group
 from quad_sitl.fc.control_math import sqrt_controller
 from quad_sitl.fc.modes.base import Mode
 from quad_sitl.fc.motors import DesiredSpoolState, SpoolState
@@ -34,6 +35,7 @@ class Land(Mode):
     name = M.MODES[M.LAND]
     allows_arming = False
     is_landing = True
+    RUN_PARAMS = group("PILOT_THR_BHV", "LAND_REPOSITION", "LAND_ALT_LOW", "LAND_SPEED", "WPNAV_ACCEL")
 
     def __init__(self):
         super().__init__()
@@ -65,7 +67,8 @@ class Land(Mode):
                 px.init_xy_controller()
         return True
 
-    def load_run_params(self, p) -> None:
+    def load_run_params(self) -> None:
+        p = self.params
         self.p_thr_bhv = int(p.get("PILOT_THR_BHV"))
         self.p_reposition = int(p.get("LAND_REPOSITION"))
         self.p_alt_low = float(p.get("LAND_ALT_LOW"))
@@ -75,7 +78,6 @@ class Land(Mode):
 
     def run(self, fc) -> None:
         att, rc, m = fc.attitude, fc.rc, fc.motors
-        self.check_run_params(fc)
         if self.control_position and not fc.est.gps_ok:
             self.control_position = False        # position lost: level, as without GPS
         roll = pitch = vn = ve = 0.0
@@ -124,13 +126,16 @@ class Land(Mode):
         k = vel_max * max(abs(vn), abs(ve)) / math.hypot(vn, ve)
         return vn * k, ve * k
 
-    def land_run_vertical_control(self, fc, pause: bool) -> None:
+    def land_run_vertical_control(self, fc, pause: bool, alt_cm: float | None = None) -> float:
+        """Mode::land_run_vertical_control (LAND, RTL's and AUTO's final descent): the descent
+        rate (cm/s, returned) from the height ``alt_cm`` above the ground (no rangefinder or
+        terrain: the height above home; default the estimator's height above its origin)."""
         pz = fc.pos_z
-        self.check_run_params(fc)
         rate, ignore_limit = 0.0, False
         if not pause:
             alt_low = max(self.p_alt_low, 100.0)
-            alt_cm = fc.est.alt_m * 100.0     # no rangefinder/terrain: height above home
+            if alt_cm is None:
+                alt_cm = fc.est.alt_m * 100.0
             ignore_limit = alt_low > alt_cm or fc.land_complete_maybe
             high = self.p_speed_high
             v_max = -high if high > 0.0 else pz.speed_down
@@ -141,3 +146,4 @@ class Land(Mode):
         self.descent_cms = rate
         pz.land_at_climb_rate_cm(rate, ignore_limit)
         pz.update_z_controller()
+        return rate
