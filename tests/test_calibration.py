@@ -205,5 +205,10 @@ def test_compass_calibration_finds_the_offsets(st, gcs):
         [p.get(f"COMPASS_OFS_{ax}") for ax in "XYZ"], abs=1e-3)
     hold(st, 0.0, 0.0)                                    # put down level; the estimator settles
     assert st.wait_until(lambda s: s.fc.est.healthy, 30)
-    assert arm_refusal(gcs) == "PreArm: Compass calibrated requires reboot"
+    for _ in range(10):             # the attitude error settles through the health threshold: it may flicker
+        why = arm_refusal(gcs)
+        if why != "PreArm: AHRS not healthy":
+            break
+        st.wait_sim(0.5)
+    assert why == "PreArm: Compass calibrated requires reboot"
     assert command(gcs, M2.MAV_CMD_DO_CANCEL_MAG_CAL).result == M2.MAV_RESULT_ACCEPTED

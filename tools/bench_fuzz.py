@@ -2,7 +2,8 @@
 """Hostile traffic against `quad-sitl run`: does a well-behaved ground station keep its speed
 and heartbeats, and does the emulator's memory stay put?
 
-    python tools/bench_fuzz.py [--seconds 60] [--cycles 3] [--speedups max,1] [--seed 1] [--no-pin] [--json]
+    python tools/bench_fuzz.py [--seconds 60] [--cycles 3] [--speedups max,1] [--seed 1] [--no-pin]
+                                [--attacker fuzz|busy] [--json]
 
 Per speedup: `quad-sitl run --speedup S` with a TCP and a UDP listener (the attacker's targets)
 and a udpout to a pymavlink ground station, which heartbeats, asks for EXTRA1 at 4 Hz and
@@ -110,7 +111,11 @@ def pin(pid: int, cpu: int | None) -> None:
         os.sched_setaffinity(pid, {cpu})
 
 
-def run_one(speedup: str, seconds: float, seed: int, cycles: int = 3, pinned: bool = True) -> dict:
+BUSY_LOOP = "import time\nend = time.time() + float(__import__('sys').argv[1])\nwhile time.time() < end: pass\nprint('{}')"
+
+
+def run_one(speedup: str, seconds: float, seed: int, cycles: int = 3, pinned: bool = True,
+            attacker_kind: str = "fuzz") -> dict:
     cpus = sorted(os.sched_getaffinity(0))
     emu_cpu, other_cpu = (cpus[0], cpus[1]) if pinned and len(cpus) >= 2 else (None, None)
     phase_s = max(WINDOW_S, seconds / cycles)
@@ -127,10 +132,12 @@ def run_one(speedup: str, seconds: float, seed: int, cycles: int = 3, pinned: bo
             client.phase(SETTLE_S, run.pid)
             rss0 = rss_kb(run.pid)
             total_s = cycles * 2 * (phase_s + SETTLE_S) + 5
-            attacker = subprocess.Popen([sys.executable, str(Path(__file__).with_name("fuzz_mix.py")),
-                                         "--udp", f"127.0.0.1:{udp}", "--tcp", f"127.0.0.1:{tcp}",
-                                         "--seconds", str(total_s), "--seed", str(seed), "--json"],
-                                        stdout=subprocess.PIPE, text=True)
+            if attacker_kind == "busy":      # the control: the other core busy, no traffic at all
+                argv = [sys.executable, "-c", BUSY_LOOP, str(total_s)]
+            else:
+                argv = [sys.executable, str(Path(__file__).with_name("fuzz_mix.py")), "--udp", f"127.0.0.1:{udp}",
+                        "--tcp", f"127.0.0.1:{tcp}", "--seconds", str(total_s), "--seed", str(seed), "--json"]
+            attacker = subprocess.Popen(argv, stdout=subprocess.PIPE, text=True)
             pin(attacker.pid, other_cpu)
             quiet, attack = [], []
             for _ in range(cycles):
@@ -150,7 +157,7 @@ def run_one(speedup: str, seconds: float, seed: int, cycles: int = 3, pinned: bo
             run.stop()
     pairs = [round(a["cpu_ms_per_sim_s"] / q["cpu_ms_per_sim_s"], 3) for q, a in zip(quiet, attack)
              if q["cpu_ms_per_sim_s"] and a["cpu_ms_per_sim_s"]]
-    return {"speedup": speedup, "pinned": emu_cpu is not None, "phase_s": phase_s, "quiet": merged(quiet),
+    return {"speedup": speedup, "attacker": attacker_kind, "pinned": emu_cpu is not None, "phase_s": phase_s, "quiet": merged(quiet),
             "attack": merged(attack), "cpu_ratio_per_cycle": pairs, "after": after, "rss_kb_start": rss0,
             "rss_kb_end": rss1, "rss_growth_kb": rss1 - rss0, "rss_peak_kb": peak,
             "sent": {k: {kk: vv for kk, vv in v.items() if kk != "kinds"} for k, v in sent.items()}}
@@ -163,15 +170,18 @@ def main(argv=None) -> int:
     ap.add_argument("--no-pin", action="store_true", help="do not pin the emulator and the attacker to different CPUs")
     ap.add_argument("--speedups", default="max,1", help="comma-separated --speedup values (default max,1)")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--attacker", choices=("fuzz", "busy"), default="fuzz",
+                    help="fuzz: tools/fuzz_mix.py; busy: a CPU loop on the attacker's core and no traffic, the "
+                         "control that shows what the other core's load alone costs the emulator")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
-    results = [run_one(s.strip(), a.seconds, a.seed, a.cycles, not a.no_pin) for s in a.speedups.split(",")]
+    results = [run_one(s.strip(), a.seconds, a.seed, a.cycles, not a.no_pin, a.attacker) for s in a.speedups.split(",")]
     if a.json:
         print(json.dumps(results))
         return 0
     for r in results:
         q, t, f = r["quiet"], r["attack"], r["after"]
-        print(f"--speedup {r['speedup']}: speed quiet {q['speed_median']}x, under attack {t['speed_median']}x "
+        print(f"--speedup {r['speedup']}, attacker {r['attacker']}: speed quiet {q['speed_median']}x, under attack {t['speed_median']}x "
               f"(min {t['speed_min']}x, {100 * t['speed_median'] / q['speed_median']:.0f} % of quiet), "
               f"{'pinned' if r['pinned'] else 'not pinned'}, {len(r['cpu_ratio_per_cycle'])} cycles of {r['phase_s']:g} s; "
               f"after {f['speed_median']}x; heartbeats quiet {q['hb_hz_median']} Hz, attack {t['hb_hz_median']} Hz "

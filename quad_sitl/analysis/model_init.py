@@ -146,6 +146,17 @@ def _from_bench(book: _Book, bench_path):
     book.set("torque_coeff", kq, "bench", f"{bench_path} torque slope", q.slope_stderr)
 
 
+JACKKNIFE_BLOCK_S = 5.0     # a block holds a doublet and its settling: blocks differ by manoeuvre
+
+
+def _doublet_blocks(n: int, rate_hz: float, folds) -> list:
+    """Contiguous JACKKNIFE_BLOCK_S blocks of the n rows (at least 4), else the grid's folds. The
+    five folds are too few to see how the doublets differ (ixx 0.1 % on ArduPilot's frame, where
+    5 s blocks say 0.3 %)."""
+    k = int(n / (JACKKNIFE_BLOCK_S * rate_hz))
+    return np.array_split(np.arange(n), k) if k >= 4 else list(folds)
+
+
 def _fit_inertia(data: FitData, model: Model, book: _Book, bench: bool = False):
     """gyr_dot = M/I - (gyroscopic coupling)/I: the measured angular acceleration regressed on
     the model's, per axis (the model's is linear in 1/I); stderr from the residual, with the
@@ -165,11 +176,11 @@ def _fit_inertia(data: FitData, model: Model, book: _Book, bench: bool = False):
         tau = float(tau_samples(r[:, None])[0])
         se_ratio = math.sqrt(float(r @ r) / max(len(r) - 1, 1) * tau / sxx)
         # the doublets disagree with each other more than the noise says (the other vehicle's
-        # dynamics): the delete-a-block jackknife over the time folds, if larger
+        # dynamics): the delete-a-block jackknife over blocks of a doublet each, if larger
         out = []
-        for fold in g.folds:
+        for block in _doublet_blocks(len(x), g.rate_hz, g.folds):
             keep = np.ones(len(x), bool)
-            keep[fold] = False
+            keep[block] = False
             out.append(float(x[keep] @ y[keep]) / max(float(x[keep] @ x[keep]), 1e-300))
         se_ratio = max(se_ratio, float(jackknife_se(np.array(out)[:, None])[0]))
         if not ratio > 0.05:
