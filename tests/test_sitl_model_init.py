@@ -152,7 +152,8 @@ def test_with_imu_records_at_25_hz_the_vibration_is_fitted_on_the_imu_batch_samp
     """LOG_BITMASK without IMU_FAST logs IMU at 25 Hz: an 83 Hz line is gone from it. The batch
     sampler (INS_LOG_BAT_MASK 1: ISBH/ISBD, raw 1 kHz accel and gyro in ~1 s bursts) holds it,
     and the rate decision says which effects it serves."""
-    from quad_sitl.analysis.diagnose import diagnose, fit_vibration
+    from quad_sitl.analysis.diagnose import diagnose
+    from quad_sitl.analysis.vibration_fit import fit_vibration
     from quad_sitl.analysis.logdata import load_log
 
     ld = load_log(logset.logset(["vibration_batch"])["vibration_batch"])

@@ -25,7 +25,7 @@ of the current model's residual. Statistics:
 
 Speed: the fit runs on a 50 Hz copy of the log, motor lag on a 100 Hz copy (see
 quad_sitl.analysis.fit_data). Vibration is a sensor effect with no low-pass signature: it
-is fitted in the spectrum and as a phase-tracked waveform (diagnose.fit_vibration), on the
+is fitted in the spectrum and as a phase-tracked waveform (vibration_fit.fit_vibration), on the
 log's own rate (a 50 Hz copy would fold an 83 Hz line to 17 Hz), or on the IMU batch sampler's
 bursts where the IMU records are slower than the line needs.
 """
@@ -40,6 +40,7 @@ import numpy as np
 
 from quad_sitl.analysis.fit_data import FAST, K_FOLDS, FitData, Grid, airborne, jackknife_se, tau_samples  # noqa: F401
 from quad_sitl.analysis.model import Model, load_model, model_toml
+from quad_sitl.analysis.vibration_fit import fit_vibration
 from quad_sitl.errors import InputError
 from quad_sitl.params.files import atomic_write_text
 from quad_sitl.sim.effects import REGISTRY
@@ -418,7 +419,6 @@ def fit_in(data: FitData, model: Model, name: str, start: dict | None = None, pr
     ``linearised``: a dict kept for one model, where the joint_jacobian per grid and joint
     set is cached: the fit is then a screening one, with the joint effects linearised."""
     if name in SPECTRAL:
-        from quad_sitl.analysis.diagnose import fit_vibration
         return fit_vibration(data.ld, model, start=start)
     grid = data.grid(name)
     # only the ones acting on a channel it acts on: with none in common the joint fit
@@ -465,7 +465,6 @@ def fit_effect(log, model, effect_name: str, data: FitData | None = None) -> dic
         raise InputError(ld.path, "--effect", effect_name, f"an effect this log can identify ({effect_name} {why})")
     warnings = base.check_log(ld) + ld.rate_warnings("accel", [effect_name])
     if effect_name in SPECTRAL:
-        from quad_sitl.analysis.diagnose import fit_vibration
         res = fit_vibration(ld, base, start=start)
     else:
         res = fit_on_grid((data or FitData(ld, base)).grid(effect_name), base, effect_name, start)

@@ -28,7 +28,7 @@ gives the same signal.
 It shows in the IMU spectrum (a line at 1P that moves with the rotor speed), not in the
 low-pass acceleration residual. In analysis (array) mode the hook does nothing: the phases
 are not in the snapshot, and the low-pass signal has no vibration content
-(diagnose.fit_vibration tracks them from the rotor speed instead). 2P (blade passing) and
+(analysis.vibration_fit.fit_vibration tracks them from the rotor speed instead). 2P (blade passing) and
 structural modes are not modelled.
 """
 
