@@ -72,19 +72,23 @@ class Gcs:
                 "sim_s": (last[1] - first[1]) * 1e-3 if ok else 0.0}
 
     def phase(self, seconds: float, pid: int) -> dict:
-        cpu0 = cpu_s(pid)
+        user0, sys0 = cpu_split_s(pid)
         windows = [self.window(WINDOW_S) for _ in range(max(1, int(seconds // WINDOW_S)))]
         sim_s = sum(w["sim_s"] for w in windows)
         out = summary(windows)
-        out["cpu_ms_per_sim_s"] = round(1e3 * (cpu_s(pid) - cpu0) / sim_s, 1) if sim_s else None
+        user1, sys1 = cpu_split_s(pid)
+        per_sim = (lambda d: round(1e3 * d / sim_s, 1) if sim_s else None)  # noqa: E731
+        out["cpu_ms_per_sim_s"] = per_sim(user1 - user0 + sys1 - sys0)
+        out["sys_ms_per_sim_s"] = per_sim(sys1 - sys0)     # the kernel's share: socket reads, wake-ups
         out["windows"] = [{k: w[k] for k in ("speed", "hb_hz")} for w in windows]
         return out
 
 
-def cpu_s(pid: int) -> float:
-    """User + system CPU time of a process (all its threads), from /proc/PID/stat."""
+def cpu_split_s(pid: int) -> tuple[float, float]:
+    """User and system CPU time of a process (all its threads), from /proc/PID/stat."""
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    tick = os.sysconf("SC_CLK_TCK")
+    return int(fields[11]) / tick, int(fields[12]) / tick
 
 
 def median(xs):
@@ -101,7 +105,8 @@ def merged(phases: list[dict]) -> dict:
     """The phases of one kind (quiet or attack) together: medians over their windows and CPU."""
     windows = [w for p in phases for w in p["windows"]]
     out = summary(windows)
-    out["cpu_ms_per_sim_s"] = median([p["cpu_ms_per_sim_s"] for p in phases if p["cpu_ms_per_sim_s"] is not None])
+    for key in ("cpu_ms_per_sim_s", "sys_ms_per_sim_s"):
+        out[key] = median([p[key] for p in phases if p[key] is not None])
     out["phases"] = phases
     return out
 
@@ -186,7 +191,7 @@ def main(argv=None) -> int:
               f"{'pinned' if r['pinned'] else 'not pinned'}, {len(r['cpu_ratio_per_cycle'])} cycles of {r['phase_s']:g} s; "
               f"after {f['speed_median']}x; heartbeats quiet {q['hb_hz_median']} Hz, attack {t['hb_hz_median']} Hz "
               f"(min {t['hb_hz_min']}); CPU per sim s quiet {q['cpu_ms_per_sim_s']} ms, attack {t['cpu_ms_per_sim_s']} ms, "
-              f"after {f['cpu_ms_per_sim_s']} ms; attack/quiet per cycle {r['cpu_ratio_per_cycle']}; RSS {r['rss_kb_start'] / 1024:.1f} -> {r['rss_kb_end'] / 1024:.1f} MB "
+              f"after {f['cpu_ms_per_sim_s']} ms (of it system: quiet {q['sys_ms_per_sim_s']}, attack {t['sys_ms_per_sim_s']} ms); attack/quiet per cycle {r['cpu_ratio_per_cycle']}; RSS {r['rss_kb_start'] / 1024:.1f} -> {r['rss_kb_end'] / 1024:.1f} MB "
               f"(+{r['rss_growth_kb'] / 1024:.1f} MB, peak {r['rss_peak_kb'] / 1024:.1f} MB); sent {r['sent']}")
     return 0
 
