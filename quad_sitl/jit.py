@@ -24,6 +24,7 @@ import json
 import os
 import pickle
 import sys
+import time
 from pathlib import Path
 
 try:
@@ -144,10 +145,16 @@ def cache_complete() -> bool:
 BLAS_PROBE = "scipy.linalg.cython_blas"
 
 
+_compiler_ready = False
+
+
 def set_up_compiler() -> None:
-    """numba's compiler context, without scipy.linalg unless something imported it already."""
-    if numba is None:
+    """numba's compiler context, without scipy.linalg unless something imported it already.
+    Once per process: every kernel's first call from Python runs it."""
+    global _compiler_ready
+    if numba is None or _compiler_ready:
         return
+    _compiler_ready = True
     from numba.core.registry import cpu_target
 
     hide = BLAS_PROBE not in sys.modules
@@ -235,11 +242,56 @@ def helper(fn):
     return register_jitable(fn)
 
 
+_dispatcher_class = None
+_first_calls_s = [0.0]       # wall seconds kernels' first calls spent loading or compiling
+
+
+def compiled_so_far() -> tuple[int, float]:
+    """How many kernel signatures this process compiled (cache misses; loads from the cache
+    are not counted), and the wall seconds that first calls spent loading or compiling."""
+    n = sum(sum(k.stats.cache_misses.values()) for k in KERNELS)
+    return n, _first_calls_s[0]
+
+
+
+def _kernel_dispatcher_class():
+    """numba's CPU dispatcher, except that a call from another kernel is typed without literal
+    arguments: numba types a constant (a state offset, a filter index) as ``Literal[int](45)``
+    and compiles the callee once per constant value, each compile as long as the int64 one
+    that serves them all."""
+    global _dispatcher_class
+    if _dispatcher_class is None:
+        from numba.core import types
+        from numba.core.registry import CPUDispatcher
+
+        class KernelDispatcher(CPUDispatcher):
+            def _compile_for_args(self, *args, **kws):
+                """A call from Python with new argument types: load or compile that signature."""
+                set_up_compiler()
+                t0 = time.perf_counter()
+                try:
+                    return super()._compile_for_args(*args, **kws)
+                finally:
+                    _first_calls_s[0] += time.perf_counter() - t0
+
+            def get_call_template(self, args, kws):
+                return super().get_call_template(tuple(types.unliteral(a) for a in args),
+                                                 {k: types.unliteral(v) for k, v in kws.items()})
+
+        _dispatcher_class = KernelDispatcher
+    return _dispatcher_class
+
+
 def kernel(fn):
-    """``fn`` compiled with numba (nopython, cached), or ``fn`` itself without numba."""
+    """``fn`` compiled with numba (nopython, cached), or ``fn`` itself without numba. A function
+    made a kernel twice (two modules calling one helper) is one dispatcher, compiled once."""
     if numba is None:
         return fn
+    for known in KERNELS:
+        if known.py_func is fn:
+            return known
     _stamp_source(fn)
-    dispatcher = numba.njit(cache=True)(fn)
+    dispatcher = _kernel_dispatcher_class()(py_func=fn, locals={}, targetoptions={"nopython": True})
+    dispatcher.enable_caching()
     KERNELS.append(dispatcher)
     return dispatcher
