@@ -179,7 +179,6 @@ def load_cached() -> int:
     record = _complete_record()
     if numba is None or record is None:
         return 0
-    set_up_compiler()
     n = 0
     for k in KERNELS:
         for sig in record["signatures"].get(_name(k), ()):
@@ -262,12 +261,32 @@ def _kernel_dispatcher_class():
     global _dispatcher_class
     if _dispatcher_class is None:
         from numba.core import types
+        from numba.core.caching import FunctionCache
         from numba.core.registry import CPUDispatcher
+        from numba.core.runtime import rtsys
+
+        class KernelCache(FunctionCache):
+            def load_overload(self, sig, target_context):
+                """A cached kernel needs numba's runtime, not its compiler: numba's own load first
+                sets up the whole compiler context (imports and installs every implementation
+                registry, a fifth of a warm start-up), which only a compile needs."""
+                if not _compiler_ready:
+                    rtsys.initialize(target_context)
+                    try:
+                        cres = self._load_overload(sig, target_context)
+                    except Exception:         # a symbol only the full context provides: load as numba does
+                        cres = None
+                    if cres is not None:
+                        return cres
+                    set_up_compiler()         # a compile follows, or numba's own load
+                return super().load_overload(sig, target_context)
 
         class KernelDispatcher(CPUDispatcher):
+            def enable_caching(self):
+                self._cache = KernelCache(self.py_func)
+
             def _compile_for_args(self, *args, **kws):
                 """A call from Python with new argument types: load or compile that signature."""
-                set_up_compiler()
                 t0 = time.perf_counter()
                 try:
                     return super()._compile_for_args(*args, **kws)

@@ -1,7 +1,9 @@
 """Compile (cold cache) or load every per-tick kernel before a run starts its clock.
 
-``quad-sitl run`` and ``fly`` call ``warm_up`` first, so a first run's compile is paid up
-front instead of as a stall at the first arm, and the speed ``fly`` reports is the sim's. On a
+``quad-sitl run`` calls ``warm_up`` first, so a first run's compile is paid up front instead of
+as a stall at the first arm that a ground station would see. (``fly`` does not: in lockstep a
+kernel compiled at its first call costs only wall time, and a flight compiles only what it
+calls.) On a
 cold cache it flies a short throwaway flight through the modes, which compiles every kernel
 the tick calls, and records the signatures (``jit.mark_cache_complete``); with that record it
 only loads them from the cache (``jit.load_cached``), flying nothing. It flies the simulation,

@@ -5,6 +5,7 @@ which lists every module a process imports, in order; tools/bench_startup.py tim
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -62,3 +63,26 @@ def test_run_imports_nothing_heavy(tmp_path):
     assert "quad_sitl.link.server" in modules and "quad_sitl.link.protocols.calibration" in modules
     assert heavy(modules) == []
     assert "quad_sitl.scenario.runner" not in modules
+
+
+LAZY_FLY = """
+import json, sys
+from quad_sitl import jit
+from quad_sitl.cli.main import main
+code = main(["fly", sys.argv[1], "--json"])
+print(json.dumps({"code": code, "warm_up": "quad_sitl.warm_up" in sys.modules,
+                  "loaded": sum(len(k.signatures) for k in jit.KERNELS), "compiled": jit.compiled_so_far()[0]}))
+"""
+
+
+@pytest.mark.skipif(not jit.available(), reason="numba not available")
+def test_fly_loads_only_the_kernels_its_flight_calls(tmp_path):
+    recorded = sum(len(sigs) for sigs in jit._complete_record()["signatures"].values())   # the warm-up's
+    scenario = tmp_path / "boot.toml"
+    scenario.write_text('name = "boot"\nduration_s = 0.5\n')                              # on the ground
+    done = subprocess.run([sys.executable, "-c", LAZY_FLY, str(scenario)], cwd=REPO, capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    seen = json.loads(done.stdout.splitlines()[-1])
+    assert seen["code"] == 0 and not seen["warm_up"] and seen["compiled"] == 0
+    assert 0 < seen["loaded"] < recorded, (seen, recorded)      # no flight controllers for a disarmed boot

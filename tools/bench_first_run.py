@@ -6,8 +6,11 @@ of this tree (no __pycache__: no byte code, no numba cache), so it compiles ever
 
 Per run: a new temporary copy of the files git tracks (and untracked ones it does not ignore),
 then the command, timed from outside as tools/bench_startup.py does: wall and CPU seconds to
-the first tick (the compile is all but the ~1 s warm start-up), the whole process's wall and
-CPU seconds and its peak RSS (ru_maxrss of the child). NUMBA_CACHE_DIR is unset for the child,
+the first tick, the whole process's wall and CPU seconds and its peak RSS (ru_maxrss of the
+child), and the signatures it compiled with the wall seconds fly printed for them (fly compiles
+each kernel at its first call, so most of the compile falls after the first tick).
+``compile_cpu_s`` is the cold process's CPU seconds minus those of the warm run in the same copy
+(byte code and kernels cached): what the first run costs beyond every later one. NUMBA_CACHE_DIR is unset for the child,
 so numba caches inside the copy. Then the same command once more in that copy: the warm figures
 beside the cold ones.
 """
@@ -26,7 +29,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_startup import ROOT, machine, print_report, spread, time_fly  # noqa: E402
 
-KEYS = ("first_tick_s", "first_tick_cpu_s", "process_wall_s", "cpu_s", "peak_rss_mb")
+KEYS = ("first_tick_s", "first_tick_cpu_s", "process_wall_s", "cpu_s", "peak_rss_mb", "compiled_signatures",
+        "compile_wall_s", "compile_cpu_s")
 
 
 def fresh_copy(dest: Path) -> Path:
@@ -54,6 +58,9 @@ def main(argv=None) -> int:
             copy = fresh_copy(Path(tmp) / "quad_sitl")
             cold.append(time_fly(copy))
             warm.append(time_fly(copy))
+            # what the compile cost: the cold process's CPU beyond the same flight's, warm
+            cold[-1]["compile_cpu_s"] = cold[-1]["cpu_s"] - warm[-1]["cpu_s"]
+            warm[-1]["compile_cpu_s"] = 0.0
     report = {"machine": machine(), "runs": args.runs, "load_average": os.getloadavg(),
               "cold": {k: spread([r[k] for r in cold]) for k in KEYS},
               "warm": {k: spread([r[k] for r in warm]) for k in KEYS}}

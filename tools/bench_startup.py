@@ -13,7 +13,9 @@ The moment of the first tick, seen from outside the process (nothing is timed in
   sends it from the first tick's link hook); the child is then stopped with SIGTERM.
 
 The clock starts just before the process is spawned, so Python's own start, the imports and
-the kernel loading all count. ``first_tick_cpu_s`` is the child's CPU time at that moment
+the kernel loading all count (``fly`` loads, or on a first run compiles, each kernel at its first
+call, so a cold fly's compile falls after the first tick: ``compiled_signatures`` and
+``compile_wall_s`` are what it printed). ``first_tick_cpu_s`` is the child's CPU time at that moment
 (/proc/PID/stat): on a shared machine it says what the start-up costs when the wall time says
 mostly how busy the other cores were. Kernels should be cached (run each command once before);
 the first run on a machine is ``tools/bench_first_run.py``. Reports median and range.
@@ -25,6 +27,7 @@ import argparse
 import json
 import os
 import platform
+import re
 import selectors
 import signal
 import socket
@@ -38,6 +41,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "examples" / "scenarios" / "hover.toml"
 TIMEOUT_S = 600.0          # the untimed first run may compile the kernels
+COMPILED_NOTE = re.compile(r"compiled (\d+) kernel signatures in ([0-9.]+) s")
 
 
 def child_env(root: Path = ROOT) -> dict:
@@ -105,10 +109,12 @@ def time_fly(root: Path = ROOT) -> dict:
     if first_tick_s is None or code != 0:
         raise SystemExit(f"fly failed (exit {code}): {err.decode(errors='replace')[-2000:]}")
     result = json.loads(out)
+    compiled = COMPILED_NOTE.search(err.decode(errors="replace"))     # kernels fly compiled at first call
     return {"first_tick_s": first_tick_s, "first_tick_cpu_s": first_tick_cpu_s, "process_wall_s": wall_s,
             "cpu_s": usage.ru_utime + usage.ru_stime, "peak_rss_mb": usage.ru_maxrss / 1024.0,
             "reported_speed_x": result["speedup"], "flight_wall_s": result["wall_time_s"],
-            "sim_s": result["sim_time_s"]}
+            "sim_s": result["sim_time_s"], "compiled_signatures": int(compiled[1]) if compiled else 0,
+            "compile_wall_s": float(compiled[2]) if compiled else 0.0}
 
 
 def _is_heartbeat(data: bytes) -> bool:

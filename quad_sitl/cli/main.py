@@ -54,13 +54,15 @@ def run_fly(args: argparse.Namespace) -> int:
 
     speedup = parse_speedup(args.speedup)
     scenario = Scenario.from_file(args.scenario)      # all validation happens here
-    from quad_sitl.warm_up import warm_up
-
-    took = warm_up()         # kernels compiled/loaded before the clock starts: the speed is the sim's
-    if took > 3.0:
-        print(f"compiled the flight kernels in {took:.0f} s (first run on this machine; cached from now on)",
-              file=sys.stderr, flush=True)
+    # Each kernel is loaded from the cache, or compiled, at its first call: a first run on this
+    # machine compiles only what this flight calls (its wall time counts in the speed it reports).
     result = scenario.run(log_dir=args.log_dir, speedup=speedup, seed=args.seed, progress=args.progress)
+    from quad_sitl import jit
+
+    compiled, first_calls_s = jit.compiled_so_far()
+    if compiled:
+        print(f"compiled {compiled} kernel signatures in {first_calls_s:.1f} s of this flight (first run on "
+              "this machine or an edited kernel; cached from now on)", file=sys.stderr, flush=True)
     if args.json:
         print(json.dumps(result.to_dict(), indent=2))
     else:
