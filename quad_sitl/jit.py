@@ -148,6 +148,11 @@ BLAS_PROBE = "scipy.linalg.cython_blas"
 _compiler_ready = False
 
 
+def compiler_set_up() -> bool:
+    """Whether this process set up numba's compiler (a compile, or a cache load that failed)."""
+    return _compiler_ready
+
+
 def set_up_compiler() -> None:
     """numba's compiler context, without scipy.linalg unless something imported it already.
     Once per process: every kernel's first call from Python runs it."""
