@@ -127,8 +127,7 @@ def attitude_trace() -> list[str]:
         body = q_from_euler(lean * math.sin(2.1 * t), 0.2 * math.cos(1.7 * t), 0.6 * math.sin(0.4 * t) + 3.0 * (k > 2400))
         gyro = (0.8 * math.cos(2.1 * t), -0.3 * math.sin(1.7 * t), 0.24 * math.cos(0.4 * t))
         att.landed_gain_reduction(phase == 1 and j < 300)
-        att.rate_controller_run(*gyro)
-        m.output(11.8, DT)
+        att.rate_controller_and_output(*gyro, m, 11.8, DT)
         att.update_ahrs(body, gyro)
         if phase in (0, 1, 2, 3, 6):
             att.input_euler_angle_roll_pitch_euler_rate_yaw(0.5 * math.sin(3.0 * t), 0.4 * math.cos(2.0 * t),

@@ -304,14 +304,12 @@ def test_rate_controller_holds_i_when_motors_are_limited():
     m.output(12.6, DT)
     att.input_rate_bf_roll_pitch_yaw(1.0, 0.0, 0.0)
     for _ in range(200):
-        att.rate_controller_run(0.0, 0.0, 0.0)
-        m.output(12.6, DT)
+        att.rate_controller_and_output(0.0, 0.0, 0.0, m, 12.6, DT)
     assert att.pid_roll.get_i() == 0.0 and att.rate_target_rad_s[0] > 0.0
     m = spooled(p, 0.5)
     att.motors = m
     for _ in range(200):
-        att.rate_controller_run(0.0, 0.0, 0.0)
-        m.output(12.6, DT)
+        att.rate_controller_and_output(0.0, 0.0, 0.0, m, 12.6, DT)
     assert att.pid_roll.get_i() > 0.0
     att.relax_attitude_controllers()
     assert att.pid_roll.get_i() == 0.0 and att.rate_target_rad_s == (0.0, 0.0, 0.0)
@@ -360,8 +358,7 @@ def fly(steps, params, cmd, spool_ticks=400):
     hist = []
     for k in range(-spool_ticks, steps):
         q, g = plant.quaternion, plant.gyro
-        att.rate_controller_run(*g)
-        pwm = m.output(plant.battery.voltage_v, DT)
+        pwm = att.rate_controller_and_output(*g, m, plant.battery.voltage_v, DT)
         att.update_ahrs(q, g)
         cmd(att, k)
         att.set_throttle_out(params.get("MOT_THST_HOVER"), True, 2.0)

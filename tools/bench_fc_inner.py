@@ -50,29 +50,25 @@ def main(argv=None) -> int:
     motors.set_desired_spool_state(DesiredSpoolState.THROTTLE_UNLIMITED)
     seq = inputs(args.ticks, dt)
     for q, g, cmd in seq[:2000]:                      # warm up and spool up
-        att.rate_controller_run(*g)
-        motors.output(11.8, dt)
+        att.rate_controller_and_output(*g, motors, 11.8, dt)
         att.update_ahrs(q, g)
         att.input_euler_angle_roll_pitch_euler_rate_yaw(*cmd)
         att.set_throttle_out(0.4, True, 2.0)
-    stages = {"rate_controller_run": 0.0, "motors.output": 0.0, "attitude input+run_quat": 0.0,
+    stages = {"rate PIDs + motors.output": 0.0, "attitude input+run_quat": 0.0,
               "set_throttle_out": 0.0}
     pc = time.perf_counter
     t_all = pc()
     for q, g, cmd in seq:
         t0 = pc()
-        att.rate_controller_run(g[0], g[1], g[2])
+        att.rate_controller_and_output(g[0], g[1], g[2], motors, 11.8, dt)
         t1 = pc()
-        motors.output(11.8, dt)
-        t2 = pc()
         att.update_ahrs(q, g)
         att.input_euler_angle_roll_pitch_euler_rate_yaw(cmd[0], cmd[1], cmd[2])
         t3 = pc()
         att.set_throttle_out(0.4, True, 2.0)
         t4 = pc()
-        stages["rate_controller_run"] += t1 - t0
-        stages["motors.output"] += t2 - t1
-        stages["attitude input+run_quat"] += t3 - t2
+        stages["rate PIDs + motors.output"] += t1 - t0
+        stages["attitude input+run_quat"] += t3 - t1
         stages["set_throttle_out"] += t4 - t3
     total = pc() - t_all
     n = len(seq)
@@ -82,8 +78,7 @@ def main(argv=None) -> int:
     for _ in range(5):
         t_plain = pc()
         for q, g, cmd in seq:
-            att.rate_controller_run(g[0], g[1], g[2])
-            motors.output(11.8, dt)
+            att.rate_controller_and_output(g[0], g[1], g[2], motors, 11.8, dt)
             att.update_ahrs(q, g)
             att.input_euler_angle_roll_pitch_euler_rate_yaw(cmd[0], cmd[1], cmd[2])
             att.set_throttle_out(0.4, True, 2.0)

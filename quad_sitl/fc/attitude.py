@@ -1,9 +1,9 @@
 """Attitude and rate control with the behaviour of ArduPilot AC_AttitudeControl(_Multi).
 
 Order per 400 Hz tick, as ArduCopter's fast loop:
-  1. ``rate_controller_run(gyro_x, gyro_y, gyro_z)``: three AC_PID rate loops on the body-rate
-     target of the previous attitude step -> ``motors.set_roll/pitch/yaw``
-  2. ``motors.output(...)``
+  1.+2. ``rate_controller_and_output(gyro_x, gyro_y, gyro_z, motors, volts, dt)``: three AC_PID
+     rate loops on the body-rate target of the previous attitude step, then the motors' output
+     stage on their results (AP_MotorsMulticopter::output), in one compiled call
   3. ``update_ahrs(att_q, gyro)`` then the flight mode calls an ``input_*`` function
      (which runs ``attitude_controller_run_quat``) and ``set_throttle_out``.
 
@@ -298,16 +298,16 @@ class AttitudeControl:
         self._thrust_angle, self._thrust_error_angle, self._feedforward_scalar = r[3:]
 
     # --- the rate controller ---------------------------------------------------------------------------
-    def rate_controller_run(self, gyro_x: float, gyro_y: float, gyro_z: float, motors=None) -> None:
-        """Body-rate PIDs -> ``motors.set_roll/set_pitch/set_yaw``; I held when the mixer saturates."""
-        m = motors if motors is not None else self.motors
+    def rate_controller_and_output(self, gyro_x: float, gyro_y: float, gyro_z: float, motors, batt_voltage_v: float,
+                                   dt: float) -> list:
+        """Body-rate PIDs -> mixer -> PWM (``motors.output_from_rate_pids``, one compiled call); I
+        held when the mixer saturates. Returns the 4 motor PWM values."""
         mix = self._throttle_rpy_mix
         if mix != self._throttle_rpy_mix_desired or not 0.1 <= mix <= THR_MIX_CEIL:  # else a no-op
-            self.update_throttle_rpy_mix(m)
+            self.update_throttle_rpy_mix(motors)
         tx, ty, tz = self._ang_vel_body
-        m.set_rpy(*pk.rate_controller(
-            self._rate_s, tx, ty, tz, gyro_x, gyro_y, gyro_z, m.limit_roll_pitch, m.limit_yaw,
-            self._feedforward_scalar))
+        pwm = motors.output_from_rate_pids(self._rate_s, tx, ty, tz, gyro_x, gyro_y, gyro_z,
+                                           self._feedforward_scalar, batt_voltage_v, dt)
         # the PID infos (fill_infos written out: 400 Hz)
         r, p, y = self._rate_infos
         (r.target, r.actual, r.error, r.P, r.I, r.D, r.FF, r.DFF, r.Dmod, r.slew_rate, r.flag_bits,
@@ -315,6 +315,7 @@ class AttitudeControl:
          y.target, y.actual, y.error, y.P, y.I, y.D, y.FF, y.DFF, y.Dmod, y.slew_rate, y.flag_bits
          ) = self._rate_info_values()
         self._gyro = (gyro_x, gyro_y, gyro_z)
+        return pwm
 
     def update_throttle_rpy_mix(self, motors=None) -> None:
         m = motors if motors is not None else self.motors

@@ -294,8 +294,8 @@ class FlightController(Supervisors):
     def _run_rate_and_motors(self) -> list:
         """Rate controller, then motors.output (or the motor test's outputs)."""
         est, motors = self.est, self.motors
-        self.attitude.rate_controller_run(est.gyro_x, est.gyro_y, est.gyro_z, motors)
-        pwm = motors.output(self.batt_voltage_v, self.dt)
+        pwm = self.attitude.rate_controller_and_output(est.gyro_x, est.gyro_y, est.gyro_z, motors,
+                                                       self.batt_voltage_v, self.dt)
         if self._motor_test.active:
             out, ended = self._motor_test.step(self.time_s, self.arming.armed)
             if out is not None:

@@ -284,12 +284,28 @@ class MotorsMatrix:
     # --- the output pipeline ------------------------------------------------------------------------
     def output(self, batt_voltage_v: float, dt: float | None = None) -> list:
         """One tick: returns the 4 motor PWM values (us), motor order 1..4."""
-        (p0, p1, p2, p3, self._throttle_filter, self._throttle_out, self._throttle_thrust_max, self.spool_state,
-         self._spool_desired, self.limit_roll_pitch, self.limit_yaw, self.limit_throttle_lower,
-         self.limit_throttle_upper, self.lift_max, self.bat_volt_filt, self.thrust_balanced) = K.output_step(
+        return self._take(K.output_step(
             self._s, self.armed, self.interlock, self._spool_desired, self._roll_in, self._pitch_in,
             self._yaw_in, self._throttle_in, self._throttle_avg_max, self._throttle_filter_hz, batt_voltage_v,
-            self.dt if dt is None else dt)
+            self.dt if dt is None else dt))
+
+    def output_from_rate_pids(self, rate_s, target_x: float, target_y: float, target_z: float, gyro_x: float,
+                              gyro_y: float, gyro_z: float, ff_scalar: float, batt_voltage_v: float,
+                              dt: float) -> list:
+        """The rate PIDs of the attitude controller's state ``rate_s`` (body-rate targets and
+        gyro, rad/s; held by this tick's limit flags) set roll/pitch/yaw, then ``output``: one
+        compiled call. Returns the 4 motor PWM values."""
+        (self._roll_in, self._pitch_in, self._yaw_in), out = K.rate_and_output(
+            rate_s, self._s, target_x, target_y, target_z, gyro_x, gyro_y, gyro_z, self.limit_roll_pitch,
+            self.limit_yaw, ff_scalar, self.armed, self.interlock, self._spool_desired, self._throttle_in,
+            self._throttle_avg_max, self._throttle_filter_hz, batt_voltage_v, dt)
+        return self._take(out)
+
+    def _take(self, out) -> list:
+        """Store what output_step returned; the PWM list."""
+        (p0, p1, p2, p3, self._throttle_filter, self._throttle_out, self._throttle_thrust_max, self.spool_state,
+         self._spool_desired, self.limit_roll_pitch, self.limit_yaw, self.limit_throttle_lower,
+         self.limit_throttle_upper, self.lift_max, self.bat_volt_filt, self.thrust_balanced) = out
         self.pwm = pwm = [p0, p1, p2, p3]
         return pwm
 

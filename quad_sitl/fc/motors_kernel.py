@@ -21,6 +21,7 @@ import math
 
 from quad_sitl import jit
 from quad_sitl.fc import control_math
+from quad_sitl.fc import pid_kernel as pk
 
 NUM_MOTORS = 4                 # every frame in motors.FRAMES is a quad
 BATT_VOLT_FILT_HZ = 0.5        # the battery-voltage filter of the compensation
@@ -318,6 +319,18 @@ def _output_step(s, armed, interlock, want, roll_in, pitch_in, yaw_in, throttle_
             llo, lhi, s[LIFT_MAX], s[BATT_FILT], s[BALANCED] != 0.0)
 
 
+def _rate_and_output(rate_s, s, target_x, target_y, target_z, gyro_x, gyro_y, gyro_z, limit_rp, limit_yaw,
+                     ff_scalar, armed, interlock, want, throttle_in, throttle_avg_max, throttle_filter_hz,
+                     voltage_v, dt):
+    """The fast loop's inner chain in one call: the rate PIDs (``pid_kernel.rate_controller`` on
+    the attitude controller's ``rate_s``, held by last tick's limit flags), then ``output_step``
+    on their outputs. Returns ((roll, pitch, yaw), output_step's tuple)."""
+    rpy = pk.rate_controller(rate_s, target_x, target_y, target_z, gyro_x, gyro_y, gyro_z, limit_rp, limit_yaw,
+                             ff_scalar)
+    return rpy, output_step(s, armed, interlock, want, rpy[0], rpy[1], rpy[2], throttle_in, throttle_avg_max,
+                            throttle_filter_hz, voltage_v, dt)
+
+
 def _mix_series(s, roll, pitch, yaw, throttle, avg_max, thr_max, lift, batt_filt, out):
     """The mixer and the thrust linearisation over a logged series, in THROTTLE_UNLIMITED (the
     state's parameters and mixer factors, one row per sample): PWM per motor into ``out``
@@ -346,4 +359,5 @@ actuator_to_thrust = jit.kernel(_actuator_to_thrust)
 _slew = jit.kernel(_slew)
 _output_to_motors = jit.kernel(_output_to_motors)
 output_step = jit.kernel(_output_step)
+rate_and_output = jit.kernel(_rate_and_output)
 mix_series = jit.kernel(_mix_series)
