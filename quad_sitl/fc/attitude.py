@@ -30,16 +30,13 @@ from quad_sitl.fc.control_math import (Q_IDENTITY, RAD2DEG, ang_vel_to_euler_rat
 from quad_sitl.fc.pid import Pid
 
 _rad = math.radians
-_sin, _cos, _sqrt, _acos, _asin, _atan2 = math.sin, math.cos, math.sqrt, math.acos, math.asin, math.atan2
 _hypot = math.hypot
-PI = math.pi
 ACCEL_RP_CONTROLLER_MIN = _rad(40.0)    # AC_ATTITUDE_ACCEL_RP_CONTROLLER_MIN_RADSS
 ACCEL_RP_CONTROLLER_MAX = _rad(720.0)
 ACCEL_Y_CONTROLLER_MIN = _rad(10.0)
 ACCEL_Y_CONTROLLER_MAX = _rad(120.0)
 YAW_MAX_ERROR_ANGLE = _rad(45.0)        # AC_ATTITUDE_YAW_MAX_ERROR_ANGLE_RAD
 ANGLE_LIMIT_MIN = _rad(10.0)            # AC_ATTITUDE_CONTROL_ANGLE_LIMIT_MIN (copter)
-ANGLE_LIMIT_THROTTLE_MAX = 0.8
 THR_MIX_CEIL = 5.0                      # AC_ATTITUDE_CONTROL_MAX
 RATE_RELAX_TC = 0.16                    # AC_ATTITUDE_RATE_RELAX_TC
 
@@ -187,6 +184,8 @@ class AttitudeControl:
         s[ak.RATE_FF] = 1.0 if self.rate_ff_enabled else 0.0
         s[ak.INPUT_TC] = self.input_tc
         s[ak.SLEW_YAW] = self.slew_yaw_rads
+        s[ak.ANGLE_LIMIT_TC] = self.angle_limit_tc
+        s[ak.ANGLE_BOOST] = 1.0 if self.angle_boost_enabled else 0.0
         hmax = self._heading_error_max
         s[ak.HAS_HEADING_ERROR_MAX] = 0.0 if hmax is None else 1.0
         s[ak.HEADING_ERROR_MAX] = 0.0 if hmax is None else float(hmax)
@@ -363,43 +362,14 @@ class AttitudeControl:
     def set_throttle_out(self, throttle: float, apply_angle_boost: bool, filt_cutoff_hz: float,
                          motors=None) -> None:
         """Throttle (0..1) to the motors, with angle boost; updates the alt-hold lean limit and
-        the motors' throttle_avg_max. Runs every tick: the alt-hold lean limit and the angle boost
-        are written out here (same arithmetic as ArduPilot's update_althold_lean_angle_max,
-        get_throttle_boosted, set_throttle_avg_max)."""
+        the motors' throttle_avg_max (attitude_kernel.throttle_out)."""
         m = motors if motors is not None else self.motors
-        self._throttle_in = thr_in = throttle
-        # alt-hold lean angle limit: the lean that still leaves the throttle to hold altitude
-        thr_max = m.get_throttle_thrust_max()
-        if thr_max == 0.0:
-            self._althold_lean_angle_max = 0.0
-        else:
-            a = throttle / (ANGLE_LIMIT_THROTTLE_MAX * thr_max)
-            a = a if a < 1.0 else 1.0
-            a = _acos(a if a > 0.0 else 0.0)
-            dt = self._dt
-            self._althold_lean_angle_max += (dt / (dt + self.angle_limit_tc)) * (a - self._althold_lean_angle_max)
-        if not apply_angle_boost or not self.angle_boost_enabled:
-            self.angle_boost = 0.0
-        else:
-            # throttle / cos(tilt) (tilt >= 84 deg: no boost; fades out towards 90 deg);
-            # max(lo, min(hi, x)) written as comparisons
-            q0, q1, q2, q3 = self._att_body
-            x = 10.0 * (1.0 - 2.0 * (q1 * q1 + q2 * q2))      # 10 cos(roll) cos(pitch)
-            x = x if x < 1.0 else 1.0
-            inverted = x if x > 0.0 else 0.0
-            x = _cos(self._thrust_angle)
-            x = x if x < 1.0 else 1.0
-            out = throttle * inverted * (1.0 / (x if x > 0.1 else 0.1))
-            x = out - throttle
-            x = x if x < 1.0 else 1.0
-            self.angle_boost = x if x > -1.0 else -1.0
-            throttle = out
-        t = thr_in if thr_in > throttle else throttle
-        t = 0.0 if t < 0.0 else 1.0 if t > 1.0 else t
-        mix = self._throttle_rpy_mix
-        k = 1.0 - mix
-        v = t * (k if k > 0.0 else 0.0) + m.get_throttle_hover() * mix
-        m.set_throttle_inputs(throttle, v if v > t else t, filt_cutoff_hz)
+        self._throttle_in = throttle
+        _, b1, b2, _ = self._att_body
+        self._althold_lean_angle_max, self.angle_boost, thr, avg_max = ak.throttle_out(
+            self._s, float(throttle), bool(apply_angle_boost), m.get_throttle_thrust_max(), m.get_throttle_hover(),
+            self._throttle_rpy_mix, self._althold_lean_angle_max, b1, b2, self._thrust_angle)
+        m.set_throttle_inputs(thr, avg_max, filt_cutoff_hz)
 
     def get_althold_lean_angle_max_rad(self) -> float:
         return max(self._althold_lean_angle_max, ANGLE_LIMIT_MIN)

@@ -56,7 +56,10 @@ RATE_Y_TC = 32
 ANGLE_P_SCALE = 33        # 3: landed gain reduction of the angle P gains
 RATE_RP_TC = 36           # ACRO roll/pitch rate shaping time constant
 SLEW_YAW = 37             # ATC_SLEW_YAW, rad/s
-STATE_SIZE = 38
+ANGLE_LIMIT_TC = 38       # ATC_ANG_LIM_TC, s
+ANGLE_BOOST = 39          # ATC_ANGLE_BOOST (0/1)
+STATE_SIZE = 40
+ANGLE_LIMIT_THROTTLE_MAX = 0.8      # AC_ATTITUDE_CONTROL_ANGLE_LIMIT_THROTTLE_MAX
 
 
 # --- helpers (plain Python; re-exported by control_math) -------------------------------------
@@ -537,3 +540,42 @@ def _reset_yaw(s, b0, b1, b2, b3, roll, pitch, yaw, reset_rate):
 
 
 reset_yaw = jit.kernel(_reset_yaw)
+
+
+def _throttle_out(s, throttle, apply_angle_boost, thr_max, hover, mix, lean_max, b1, b2, thrust_angle):
+    """set_throttle_out: the alt-hold lean limit filtered toward the lean that still leaves the
+    throttle to hold altitude (update_althold_lean_angle_max), the angle boost (throttle /
+    cos(tilt); none beyond 84 deg of tilt, get_throttle_boosted), the motors' throttle_avg_max
+    (set_throttle_avg_max). ``thr_max`` the motors' throttle_thrust_max, ``hover`` their hover
+    throttle, ``mix`` the throttle-RPY mix, (b1, b2) the body quaternion's x, y. Returns
+    (althold lean max rad, angle boost, throttle to the motors, throttle_avg_max)."""
+    thr_in = throttle
+    if thr_max == 0.0:
+        lean_max = 0.0
+    else:
+        a = throttle / (ANGLE_LIMIT_THROTTLE_MAX * thr_max)
+        a = a if a < 1.0 else 1.0
+        a = _acos(a if a > 0.0 else 0.0)
+        dt = s[DT]
+        lean_max += (dt / (dt + s[ANGLE_LIMIT_TC])) * (a - lean_max)
+    if not apply_angle_boost or s[ANGLE_BOOST] == 0.0:
+        boost = 0.0
+    else:
+        x = 10.0 * (1.0 - 2.0 * (b1 * b1 + b2 * b2))      # 10 cos(roll) cos(pitch)
+        x = x if x < 1.0 else 1.0
+        inverted = x if x > 0.0 else 0.0
+        x = _cos(thrust_angle)
+        x = x if x < 1.0 else 1.0
+        out = throttle * inverted * (1.0 / (x if x > 0.1 else 0.1))
+        x = out - throttle
+        x = x if x < 1.0 else 1.0
+        boost = x if x > -1.0 else -1.0
+        throttle = out
+    t = thr_in if thr_in > throttle else throttle
+    t = 0.0 if t < 0.0 else 1.0 if t > 1.0 else t
+    k = 1.0 - mix
+    v = t * (k if k > 0.0 else 0.0) + hover * mix
+    return lean_max, boost, throttle, v if v > t else t
+
+
+throttle_out = jit.kernel(_throttle_out)

@@ -13,7 +13,8 @@ Units are ArduPilot's: cm, cm/s, cm/s^2, up positive, so the default PSC_* gains
 The accel PID output is in 1/1000 of throttle per cm/s^2 error (PSC_ACCZ_IMAX 800 = 0.8
 throttle). The integrators stop growing when the motors report a throttle limit.
 
-The per-tick arithmetic runs compiled (quad_sitl.fc.pos_z_kernel) on the float64 state ``_s``;
+The per-tick arithmetic runs compiled (quad_sitl.fc.pos_z_kernel: ``input_vel_accel`` for the
+path, ``update_z`` for the controller) on the float64 state ``_s``;
 ``vel_pid``/``accel_pid`` are Pid objects on its two PID blocks (gains, resets, integrator), and
 ``accel_pid.info`` is refreshed every tick for PIDA.
 
@@ -25,36 +26,12 @@ from __future__ import annotations
 
 from mavlink_defs.params import group
 from quad_sitl.fc import pos_z_kernel as K
-from quad_sitl.fc.control_math import sqrt_controller
 from quad_sitl.fc.pid import Pid
 
 THROTTLE_CUTOFF_HZ = 2.0      # POSCONTROL_THROTTLE_CUTOFF_FREQ_HZ
 RELAX_TC = 0.16               # POSCONTROL_RELAX_TC: throttle decay when relaxed (s)
 ACTIVE_TIMEOUT_S = 0.2        # POSCONTROL_ACTIVE_TIMEOUT_MS
 PARAM_GROUP = group("PSC_POSZ_", "PSC_VELZ_", "PSC_ACCZ_", "PSC_JERK_Z")   # what _refresh reads
-ACCEL_DOWN_MAX = 750.0        # cm/s^2: the downward acceleration limit never exceeds this
-
-
-def shape_vel_accel(vel_input: float, accel_input: float, vel: float, accel: float,
-                    accel_min: float, accel_max: float, jerk_max: float, dt: float,
-                    limit_total: bool) -> float:
-    """New desired acceleration moving ``vel`` toward ``vel_input`` within the accel and
-    jerk limits (AP_Math shape_vel_accel)."""
-    if not (accel_min < 0.0 < accel_max) or jerk_max <= 0.0:
-        return accel
-    err = vel_input - vel
-    kpa = jerk_max / accel_max if err > 0.0 else jerk_max / -accel_min
-    a = sqrt_controller(err, kpa, jerk_max, dt)
-    a = accel_min if a < accel_min else accel_max if a > accel_max else a
-    a += accel_input
-    if limit_total:
-        a = accel_min if a < accel_min else accel_max if a > accel_max else a
-    da = a - accel
-    step = jerk_max * dt
-    da = -step if da < -step else step if da > step else da
-    return accel + da
-
-
 class PosControlZ:
     def __init__(self, params, dt: float):
         self.params = params
@@ -98,9 +75,9 @@ class PosControlZ:
     # --- limits -------------------------------------------------------------------------------
     def set_max_speed_accel_z(self, speed_down: float, speed_up: float, accel: float) -> None:
         """cm/s (down negative), cm/s^2: limits of the kinematic path."""
-        self.speed_down = -abs(speed_down) if speed_down != 0.0 else -abs(speed_up)
-        self.speed_up = abs(speed_up)
-        self.accel_max = a = abs(accel) if accel != 0.0 else 250.0
+        self.speed_down = -abs(float(speed_down)) if speed_down != 0.0 else -abs(float(speed_up))
+        self.speed_up = abs(float(speed_up))
+        self.accel_max = a = abs(float(accel)) if accel != 0.0 else 250.0
         ap = self.accel_pid
         if (self.jerk_z, a, ap.filt_t_hz, ap.filt_e_hz) != self._jerk_key:    # modes call this every tick
             self._update_jerk()
@@ -119,22 +96,12 @@ class PosControlZ:
         self.jerk_max = j
 
     # --- inputs from the modes -------------------------------------------------------------------
-    def _advance_path(self) -> None:
-        """update_pos_vel_accel: move the targets forward, not into a throttle limit."""
-        dt, st = self.dt, self._s
-        lim = st[K.LIMIT_Z]
-        dv = self.accel_desired * dt
-        if not (dv * lim > 0.0 and self.vel_pid.error * lim > 0.0):
-            self.vel_desired += dv
-        dp = self.vel_desired * dt + 0.5 * self.accel_desired * dt * dt
-        if not (dp * lim > 0.0 and st[K.POS_ERROR] * lim > 0.0):
-            self.pos_target += dp
-
     def input_vel_accel_z(self, vel: float, accel: float = 0.0, limit_output: bool = True) -> None:
-        self._advance_path()
-        amin = -min(self.accel_max, ACCEL_DOWN_MAX)
-        self.accel_desired = shape_vel_accel(vel, accel, self.vel_desired, self.accel_desired,
-                                             amin, self.accel_max, self.jerk_max, self.dt, limit_output)
+        """Move the path forward, then shape its acceleration toward ``vel`` cm/s
+        (pos_z_kernel.input_vel_accel: AC_PosControl input_vel_accel_U_cm)."""
+        self.pos_target, self.vel_desired, self.accel_desired = K.input_vel_accel(
+            self._s, float(vel), float(accel), bool(limit_output), self.pos_target, self.vel_desired,
+            self.accel_desired, self.accel_max, self.jerk_max)
 
     def set_pos_target_z_from_climb_rate_cm(self, climb_cms: float) -> None:
         """Follow a climb rate (cm/s) smoothly (AC_PosControl set_pos_target_U_from_climb_rate_cm)."""

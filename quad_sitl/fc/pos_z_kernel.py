@@ -1,7 +1,9 @@
-"""The per-tick numeric core of PosControlZ.update_z_controller in one compiled kernel.
+"""The per-tick numeric core of PosControlZ in two compiled kernels.
 
-Position error (bounded by the speed limits) -> sqrt controller -> velocity PID -> accel PID
--> throttle, the vertical-controller health ratio. The two PIDs are AC_PID blocks in
+``input_vel_accel``: the kinematic path moved forward and its acceleration shaped toward the
+requested climb rate (accel and jerk limits). ``update_z``: position error (bounded by the speed
+limits) -> sqrt controller -> velocity PID -> accel PID -> throttle, the vertical-controller
+health ratio. The two PIDs are AC_PID blocks in
 ``pid_kernel``'s layout (slew limiter included) in the float64 array ``s``, run by
 ``pid_kernel.pid_update``; ``quad_sitl.fc.pid.Pid`` objects on the same blocks give them their
 gains and resets. Tests: tests/test_fc_golden.py, tests/test_pos_z_kernel.py.
@@ -22,6 +24,42 @@ A = V + pk.PID_SIZE        # acceleration PID block
 V_INFO = A + pk.PID_SIZE
 A_INFO = V_INFO + pk.INFO_SIZE
 SIZE = A_INFO + pk.INFO_SIZE
+ACCEL_DOWN_MAX = 750.0     # cm/s^2: the downward acceleration limit never exceeds this
+
+
+def _shape_vel_accel(vel_input, accel_input, vel, accel, accel_min, accel_max, jerk_max, dt, limit_total):
+    """New desired acceleration moving ``vel`` toward ``vel_input`` within the accel and
+    jerk limits (AP_Math shape_vel_accel)."""
+    if not (accel_min < 0.0 < accel_max) or jerk_max <= 0.0:
+        return accel
+    err = vel_input - vel
+    kpa = jerk_max / accel_max if err > 0.0 else jerk_max / -accel_min
+    a = _sqrt_controller(err, kpa, jerk_max, dt)
+    a = accel_min if a < accel_min else accel_max if a > accel_max else a
+    a += accel_input
+    if limit_total:
+        a = accel_min if a < accel_min else accel_max if a > accel_max else a
+    da = a - accel
+    step = jerk_max * dt
+    da = -step if da < -step else step if da > step else da
+    return accel + da
+
+
+def _input_vel_accel(s, vel_input, accel_input, limit_output, pos_target, vel_desired, accel_desired, accel_max,
+                     jerk_max):
+    """update_pos_vel_accel (the path moves forward, not into a throttle limit), then
+    shape_vel_accel toward ``vel_input``. Returns (pos_target, vel_desired, accel_desired)."""
+    dt = s[DT]
+    lim = s[LIMIT_Z]
+    dv = accel_desired * dt
+    if not (dv * lim > 0.0 and s[V + pk.ERROR] * lim > 0.0):
+        vel_desired += dv
+    dp = vel_desired * dt + 0.5 * accel_desired * dt * dt
+    if not (dp * lim > 0.0 and s[POS_ERROR] * lim > 0.0):
+        pos_target += dp
+    amin = -min(accel_max, ACCEL_DOWN_MAX)
+    return pos_target, vel_desired, _shape_vel_accel(vel_input, accel_input, vel_desired, accel_desired, amin,
+                                                     accel_max, jerk_max, dt, limit_output)
 
 
 def _bound_pos_error(s, curr_alt, pos_target, speed_up, speed_down, accel_max):
@@ -68,3 +106,5 @@ _sqrt_controller = jit.kernel(control_math.sqrt_controller)
 _inv_sqrt_controller = jit.kernel(control_math.inv_sqrt_controller)
 _bound_pos_error = jit.kernel(_bound_pos_error)
 update_z = jit.kernel(_update_z)
+_shape_vel_accel = jit.kernel(_shape_vel_accel)
+input_vel_accel = jit.kernel(_input_vel_accel)
