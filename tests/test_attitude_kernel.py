@@ -148,7 +148,8 @@ def attitude_trace() -> list[str]:
         err_max = max(err_max, att.get_att_error_angle_rad())
         out.append(repr((rpy, att.get_att_target_euler_rad(), att.rate_target_rad_s, att.attitude_target,
                          att.euler_rate_target, att.get_att_error_angle_rad(), att.get_thrust_angle_rad(),
-                         att.angle_boost, att.get_throttle_mix(), pids,
+                         att.angle_boost, att.get_althold_lean_angle_max_rad(), m.throttle_avg_max,
+                         m.get_throttle_in(), att.get_throttle_mix(), pids,
                          [pid.get_i() for pid in (att.pid_roll, att.pid_pitch, att.pid_yaw)])))
     return out, err_max, rpy
 
