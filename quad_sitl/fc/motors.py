@@ -1,8 +1,9 @@
 """Motor mixer and output stage: ArduPilot AP_MotorsMatrix + AP_MotorsMulticopter behaviour.
 
-Per 400 Hz tick the flight controller calls ``set_roll/set_pitch/set_yaw`` (-1..1, from the
-rate controllers), ``set_throttle`` and ``set_throttle_avg_max`` (0..1, from the attitude
-controller), then ``output(batt_voltage_v, dt)`` which runs, as AP_MotorsMulticopter::output:
+Per 400 Hz tick the attitude controller sets the throttle and throttle_avg_max (0..1,
+``set_throttle_inputs``), then its rate controller calls ``output_from_rate_pids``: the rate PIDs'
+roll/pitch/yaw (-1..1) and ``output`` in one compiled call (``output(batt_voltage_v, dt)`` alone
+runs on roll/pitch/yaw given by ``set_rpy``). ``output`` runs, as AP_MotorsMulticopter::output:
 throttle filter -> battery compensation (lift_max) -> spool logic -> mixer
 (``output_armed_stabilizing``, sets the ``limit_*`` flags for the I-term anti-windup) ->
 thrust linearisation -> PWM list (motor order 1..4).
