@@ -97,9 +97,10 @@ def test_compiled_forms_are_declared():
 
 KERNEL_SCRIPT = """
 import json
+import numpy as np
 from quad_sitl.sim import plant_jit
 from quad_sitl.sim.motors import rotor_geometry
-k, out = plant_jit.new_arrays()
+k, out = plant_jit.new_k(), np.zeros(plant_jit.OUT_SIZE)
 xs, ys, dirs = rotor_geometry("quad_x", 0.225)
 k[plant_jit.KT], k[plant_jit.KQ] = 1.2e-5, 2.1e-7
 k[plant_jit.GEO:plant_jit.GEO + 12] = xs + ys + dirs
@@ -109,13 +110,13 @@ k[plant_jit.LAG_ON], k[plant_jit.ALPHA], k[plant_jit.N_GAINS] = 1.0, 0.02, 2.0
 k[plant_jit.GAINS:plant_jit.GAINS + 4] = (0.97, 0.97, 1.05, 1.0)
 k[plant_jit.ESC:plant_jit.ESC + 6] = (1000.0, 1.0 / 1000.0, 0.1, 1.0 / 0.9, 0.6, 900.0)
 k[plant_jit.GEAR_TC] = 0.02
-rows, ground, touch, t, e, bdt = [], 1.0, 0.0, 0.0, 0.0, 0.0
+rows = []
+out[plant_jit.O_ON_GROUND] = 1.0
 for n in range(900):
     w = (1000.0,) * 4 if n < 50 else (1720.0, 1705.0, 1733.0, 1712.0) if n < 500 else (1250.0,) * 4
-    plant_jit.advance(k, out, 1.0 / 1200.0, 3, *w, ground, touch, t, e, bdt)
-    o = out.tolist()
-    ground, touch, t, e, bdt = o[plant_jit.O_ON_GROUND], o[plant_jit.O_TOUCHDOWN], o[plant_jit.O_T], 0.0, 0.0
-    rows.append(repr(o))
+    plant_jit.advance(k, out, 1.0 / 1200.0, 3, *w)
+    rows.append(repr(out.tolist()))
+    out[plant_jit.O_ENERGY] = out[plant_jit.O_BATT_DT] = 0.0     # the battery settled them
 print(json.dumps(rows))
 """
 
@@ -135,11 +136,11 @@ def test_kernel_compiled_matches_plain_python():
 
 
 def test_kernel_layout_fits():
-    k, out = plant_jit.new_arrays()
+    k, out = plant_jit.new_k(), plant_jit.new_out()
     assert plant_jit.GAINS + 2 * plant_jit.MAX_GAINS == plant_jit.ESC and plant_jit.ESC + 6 == plant_jit.GEAR
     assert plant_jit.GEAR + 3 == plant_jit.GEAR_TC and plant_jit.GEAR_TC + 1 == plant_jit.N_DRAG
     assert plant_jit.N_DRAG + 1 == plant_jit.DRAG and plant_jit.DRAG + 3 * plant_jit.MAX_DRAG == k.size
-    assert plant_jit.O_T + 1 == plant_jit.O_CMD and plant_jit.O_CMD + 4 == out.size
+    assert plant_jit.O_T + 1 == plant_jit.O_CMD and plant_jit.O_CMD + 4 == len(out)
 
 
 @needs_jit

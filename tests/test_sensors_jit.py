@@ -55,8 +55,11 @@ def test_one_call_path_matches_step_by_step(filters):
 
 KERNEL_SCRIPT = """
 import json, math
-from quad_sitl.sim import imu_jit
+from quad_sitl import jit
+from quad_sitl.sim import imu_jit, plant_jit
 k = imu_jit.new_state()
+truth, dev = jit.new_state(plant_jit.OUT_SIZE), jit.new_state(12)
+R, SF = imu_jit.O_RATE, plant_jit.O_SF
 k[imu_jit.GYRO_BIAS:imu_jit.GYRO_BIAS + 3] = (0.01, -0.02, 0.003)
 k[imu_jit.ACC_BIAS:imu_jit.ACC_BIAS + 3] = (0.1, 0.05, -0.2)
 k[imu_jit.GYRO_SIGMA], k[imu_jit.ACC_SIGMA] = 0.0017, 0.3
@@ -68,12 +71,16 @@ k[imu_jit.NOTCH_SPREAD], k[imu_jit.NOTCH_COMPOSITE], k[imu_jit.NOTCH_HARMONICS] 
 rows = []
 for n in range(500):
     t = n * 0.0025
-    dev = [math.sin(7.1 * t + i) for i in range(6)]
+    dev[:] = [math.sin(7.1 * t + i) for i in range(6)] * 2
+    k[imu_jit.DEV_AT] = 0.0
     if n % 2 == 0 and n >= 100:        # the harmonic notch moving with a rotor speed
         rows.append(imu_jit.notch_update(k, 30.0 + 0.1 * n, 45.0 - 0.05 * n, 70.0, 0.0, 1 + n % 4))
-    out = imu_jit.sample(k, math.sin(3 * t), 0.2 * math.cos(t), 0.1, 0.5 * t, -0.3, -9.8, *dev)
+    truth[R:R + 3], truth[SF:SF + 3] = (math.sin(3 * t), 0.2 * math.cos(t), 0.1), (0.5 * t, -0.3, -9.8)
+    out = imu_jit.sample(k, dev, truth)
     if n % 3 == 0:
-        out = imu_jit.filters(k, *imu_jit.noise(k, 0.3, 0.2, 0.1, 0.0, 0.0, -9.8, *dev))
+        truth[R:R + 3], truth[SF:SF + 3] = (0.3, 0.2, 0.1), (0.0, 0.0, -9.8)
+        out = imu_jit.filters(k, *imu_jit.noise(k, dev, truth))
+    assert k[imu_jit.DEV_AT] == 6.0 * (1 + (n % 3 == 0))
     assert all(type(x) is float for x in out)
     rows.append(repr(out))
 print(json.dumps(rows))

@@ -8,7 +8,9 @@ exactly the inverse of the raw error, the reading is the truth to the last bit o
 ``k`` holds the constants and the filter state (layout below). With numba it is a float64
 array; with QUAD_SITL_NO_JIT=1 the same functions run as plain Python on a list, so every
 value stays a Python float. The random draws stay in Python (random.Random streams): the
-kernels get the N(0, 1) deviates as arguments.
+sensors draw a block of N(0, 1) deviates at a time (``dev``, six per tick: gyro x, y, z, then
+accel x, y, z) and the kernel takes the next six at ``k[DEV_AT]``. The truth comes from the
+plant's published array (plant_jit's out layout: body rates and specific force).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import math
 import numpy as np
 
 from quad_sitl import jit
+from quad_sitl.sim.plant_jit import O_BODY, O_SF
 
 GYRO_BIAS, ACC_BIAS = 0, 3         # rad/s, m/s^2 (x, y, z)
 GYRO_SIGMA, ACC_SIGMA = 6, 7       # 1-sigma white noise, rad/s and m/s^2
@@ -31,7 +34,9 @@ ACC_RAW_OFS, ACC_RAW_SCALE = 41, 44        # raw = truth / ACC_RAW_SCALE + ACC_R
 NOTCH_N, NOTCH_FS, NOTCH_A, NOTCH_Q, NOTCH_SPREAD, NOTCH_COMPOSITE, NOTCH_HARMONICS = 47, 48, 49, 50, 51, 52, 53
 NOTCH_BASE, NOTCH_STRIDE, NOTCH_MAX = 54, 18, 24   # NOTCH_MAX: HAL_HNF_MAX_FILTERS of a large board
 NOTCH_MAX_HARMONICS = 16
-SIZE = NOTCH_BASE + NOTCH_STRIDE * NOTCH_MAX
+DEV_AT = NOTCH_BASE + NOTCH_STRIDE * NOTCH_MAX  # the next deviate of the block (index into dev)
+SIZE = DEV_AT + 1
+O_RATE = O_BODY + 10                       # p, q, r in the plant's truth
 
 
 def new_state():
@@ -41,15 +46,17 @@ def new_state():
     return k
 
 
-def _noise(k, p, q, r, ax, ay, az, n0, n1, n2, n3, n4, n5):
-    """Truth rate (rad/s) and specific force (m/s^2) plus bias and sigma * deviate."""
+def _noise(k, dev, truth):
+    """Truth rate (rad/s) and specific force (m/s^2) plus bias and sigma * the next deviates."""
+    i = int(k[DEV_AT])
+    k[DEV_AT] = i + 6
     gs, acs = k[GYRO_SIGMA], k[ACC_SIGMA]
-    return (p + k[GYRO_BIAS] + gs * n0,
-            q + k[GYRO_BIAS + 1] + gs * n1,
-            r + k[GYRO_BIAS + 2] + gs * n2,
-            ax + (k[ACC_BIAS] + acs * n3),
-            ay + (k[ACC_BIAS + 1] + acs * n4),
-            az + (k[ACC_BIAS + 2] + acs * n5))
+    return (truth[O_RATE] + k[GYRO_BIAS] + gs * dev[i],
+            truth[O_RATE + 1] + k[GYRO_BIAS + 1] + gs * dev[i + 1],
+            truth[O_RATE + 2] + k[GYRO_BIAS + 2] + gs * dev[i + 2],
+            truth[O_SF] + (k[ACC_BIAS] + acs * dev[i + 3]),
+            truth[O_SF + 1] + (k[ACC_BIAS + 1] + acs * dev[i + 4]),
+            truth[O_SF + 2] + (k[ACC_BIAS + 2] + acs * dev[i + 5]))
 
 
 def _lpf(k, c, i, x):
@@ -165,9 +172,9 @@ noise = jit.kernel(_noise)
 filters = jit.kernel(_filters)
 
 
-def _sample(k, p, q, r, ax, ay, az, n0, n1, n2, n3, n4, n5):
+def _sample(k, dev, truth):
     """noise then filters in one call (no IMU effects and no vibration in between)."""
-    gx, gy, gz, ax, ay, az = noise(k, p, q, r, ax, ay, az, n0, n1, n2, n3, n4, n5)
+    gx, gy, gz, ax, ay, az = noise(k, dev, truth)
     return filters(k, gx, gy, gz, ax, ay, az)
 
 

@@ -21,7 +21,7 @@ from quad_sitl.sim import gear, plant_jit
 from quad_sitl.sim.battery import Battery
 from quad_sitl.sim.motors import Esc, rotor_thrust_torque, rotor_wrench
 from quad_sitl.sim.rigid_body import RigidBody, body_rotation_uvw, euler_from_quat, quat_from_euler
-from quad_sitl.sim.snapshot import PlantSnapshot
+from quad_sitl.sim.snapshot import LiveSnapshot
 
 
 class Plant:
@@ -35,21 +35,19 @@ class Plant:
         self.battery = Battery(v.cells, v.capacity_mah, v.cell_full_v, v.cell_empty_v,
                                v.internal_resistance_ohm, v.initial_soc)
         self.efficiency = v.efficiency
-        s = self.snap = PlantSnapshot()
+        # the truth the plant publishes (plant_jit's out layout): its snapshot and the IMU
+        # kernel read it there, not from per-tick copies
+        self.truth = out = plant_jit.new_out()
+        s = self.snap = LiveSnapshot(out)
         s.set_vehicle(v)
         self._geo = s.rotor_x_m + s.rotor_y_m + s.spin_dir      # rotor_wrench's layout
         s.voltage_v = self.battery.voltage_v
         self.effects = list(effects)
         self._index_hooks()
         self.time_us = 0
-        # Specific force (m/s^2, body FRD) as an ideal accelerometer at the CG would read.
         self.specific_force = (0.0, 0.0, -v.gravity_m_s2)
-        self.wrench = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-        self.touchdown_speed_m_s = 0.0
         self.gear_settle_s = v.gear_settle_s
         self._gear_dv = [0.0, 0.0, 0.0]   # velocity the gear still has to take out (gear.py)
-        self._shaft_energy_j = 0.0
-        self._battery_dt_s = 0.0
         self._in_advance = False
         self._compiled = False
         if compiled is not False:
@@ -69,8 +67,7 @@ class Plant:
         self._alpha = None
         self._gain_effects = tuple(enumerate(gains))
         self._cmd_stale = False
-        k, self._out = plant_jit.new_arrays()
-        self._k = k
+        self._k = k = plant_jit.new_k()
         s = self.snap
         k[plant_jit.KT], k[plant_jit.KQ] = s.thrust_coeff, s.torque_coeff
         k[plant_jit.GEO:plant_jit.GEO + 12] = self._geo
@@ -199,7 +196,8 @@ class Plant:
 
         st = self.body.step(dt_s, fx, fy, fz, mx, my, mz)
         m = s.mass_kg
-        self.specific_force = (fx / m, fy / m, fz / m)
+        o = self.truth
+        o[plant_jit.O_SF], o[plant_jit.O_SF + 1], o[plant_jit.O_SF + 2] = fx / m, fy / m, fz / m
         if st[2] >= 0.0:
             self._ground_contact(st)
         else:
@@ -249,20 +247,9 @@ class Plant:
             d = plant_jit.DRAG + 3 * j
             k[d], k[d + 1], k[d + 2] = e.drag_coeffs()
         p0, p1, p2, p3 = s.pwm_us
-        plant_jit.advance(k, self._out, dt_s, steps, p0, p1, p2, p3, 1.0 if s.on_ground else 0.0,
-                          self.touchdown_speed_m_s, s.t_s, self._shaft_energy_j, self._battery_dt_s)
-        o = self._out.tolist()
-        self.body.integrated(o[0:13])
-        (s.pn, s.pe, s.pd, s.vn, s.ve, s.vd, _, _, _, _, s.p, s.q, s.r,
-         s.r11, s.r12, s.r13, s.r21, s.r22, s.r23, s.r31, s.r32, s.r33,
-         s.u, s.v, s.w, s.ua, s.va, s.wa) = o[0:28]
-        s.omega_rad_s, s.thrust_n, s.torque_nm = o[28:32], o[32:36], o[36:40]
-        self.specific_force, self.wrench = tuple(o[40:43]), tuple(o[43:49])
-        s.on_ground = o[49] != 0.0
-        self.touchdown_speed_m_s, self._shaft_energy_j, self._battery_dt_s, s.t_s = o[50:54]
-        s.omega_cmd_rad_s = o[54:58]
+        plant_jit.advance(k, self.truth, dt_s, steps, p0, p1, p2, p3)
+        self.body.integrated()
         self._cmd_stale = False
-        s.height_agl_m = -s.pd
         s.dt_s = dt_s
 
     def _lag_to_kernel(self) -> None:
@@ -335,7 +322,37 @@ class Plant:
         s.p, s.q, s.r = p, q, r
         (s.r11, s.r12, s.r13, s.r21, s.r22, s.r23, s.r31, s.r32, s.r33,
          s.u, s.v, s.w) = body_rotation_uvw(q0, q1, q2, q3, vn, ve, vd)
-        s.height_agl_m = -pd
+
+    # --- what the kernel carries in ``out`` (read and written through these names) --------
+    @property
+    def specific_force(self) -> tuple:
+        """Specific force (m/s^2, body FRD) as an ideal accelerometer at the CG would read."""
+        o, i = self.truth, plant_jit.O_SF
+        return (float(o[i]), float(o[i + 1]), float(o[i + 2]))
+
+    @specific_force.setter
+    def specific_force(self, sf) -> None:
+        i = plant_jit.O_SF
+        self.truth[i:i + 3] = sf
+
+    @property
+    def wrench(self) -> tuple:
+        """The body-frame force (N) and moment (N.m) of the last substep."""
+        o, i = self.truth, plant_jit.O_WRENCH
+        return tuple(float(o[j]) for j in range(i, i + 6))
+
+    @wrench.setter
+    def wrench(self, w) -> None:
+        i = plant_jit.O_WRENCH
+        self.truth[i:i + 6] = w
+
+    touchdown_speed_m_s = property(lambda self: float(self.truth[plant_jit.O_TOUCHDOWN]),
+                                   lambda self, v: self.truth.__setitem__(plant_jit.O_TOUCHDOWN, v),
+                                   doc="the sink rate (m/s) of the last touchdown")
+    _shaft_energy_j = property(lambda self: float(self.truth[plant_jit.O_ENERGY]),
+                               lambda self, v: self.truth.__setitem__(plant_jit.O_ENERGY, v))
+    _battery_dt_s = property(lambda self: float(self.truth[plant_jit.O_BATT_DT]),
+                             lambda self, v: self.truth.__setitem__(plant_jit.O_BATT_DT, v))
 
     # --- truth accessors for sensors, logger and link -----------------------------------
     def euler(self):

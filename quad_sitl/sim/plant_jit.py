@@ -9,8 +9,9 @@ rigid_body's (RK4, rotation, attitude conversions) and gear's, so nothing is wri
 Plant.step (Python hooks) is the general path; tests/test_plant_jit.py checks the two agree
 bit for bit.
 
-``k`` is the plant's persistent float64 array (layout below); ``out`` receives what the
-Python side reads after the tick, in one ``tolist()``.
+``k`` is the plant kernel's constants and inner state (layout below); ``out`` is the truth the
+plant publishes (its LiveSnapshot reads it on demand) and the state the kernel carries from tick
+to tick (ground contact, touchdown speed, shaft energy and battery time not yet settled, t_s).
 """
 
 from __future__ import annotations
@@ -59,10 +60,16 @@ _drain = jit.kernel(_gear.drain)
 _ground_holds = jit.kernel(_gear.ground_holds)
 
 
-def new_arrays():
+def new_k():
     k = np.zeros(K_SIZE)
     k[BODY + 6] = 1.0
-    return k, np.zeros(OUT_SIZE)
+    return k
+
+
+def new_out():
+    """The plant's published truth: a float64 array for the kernel, a list of Python floats
+    without numba (the Python substeps write it; no numpy scalar reaches the FC)."""
+    return jit.new_state(OUT_SIZE)
 
 
 def _rotation_to(k, out):
@@ -76,8 +83,10 @@ def _rotation_to(k, out):
 _rotation_to = jit.kernel(_rotation_to)
 
 
-def _advance(k, out, dt, steps, pwm0, pwm1, pwm2, pwm3, on_ground, touchdown, t_s, energy, batt_dt):
+def _advance(k, out, dt, steps, pwm0, pwm1, pwm2, pwm3):
     """``steps`` substeps of dt with the PWM (us) held; see Plant.set_pwm and Plant.step."""
+    on_ground, touchdown, t_s = out[O_ON_GROUND], out[O_TOUCHDOWN], out[O_T]
+    energy, batt_dt = out[O_ENERGY], out[O_BATT_DT]
     kt, kq = k[KT], k[KQ]
     m, g = k[MASS], k[GRAV]
     e = ESC

@@ -143,6 +143,8 @@ class RigidBody:
 
     @property
     def state(self) -> list:
+        if self._state is None:          # the plant kernel advanced the array: read it once
+            self._state = self._arr.tolist()
         return self._state
 
     @state.setter
@@ -153,12 +155,12 @@ class RigidBody:
     def integrate_in(self, arr) -> None:
         """Integrate in place in ``arr`` from now on (13 floats: the plant kernel's view of its
         state), starting from the present state."""
+        arr[:] = self.state
         self._arr = arr
-        arr[:] = self._state
 
-    def integrated(self, values: list) -> None:
-        """The plant kernel advanced the array given to ``integrate_in``; ``values`` is its list copy."""
-        self._state = values
+    def integrated(self) -> None:
+        """The plant kernel advanced the array given to ``integrate_in``: ``state`` reads it."""
+        self._state = None
 
     def step(self, dt, fx, fy, fz, mx, my, mz):
         """Advance by dt with the body force (N) and moment (N.m) held constant."""

@@ -10,7 +10,9 @@ Randomness: one seed. Each sensor draws from its own ``random.Random`` stream de
 (``Random(seed * 1000003 + k)``); the global RNG and numpy are never used per tick. A white
 N(0, 1) draw is ``_GAUSS[rng.getrandbits(16)]``: one of 65536 fixed normal deviates (rescaled to
 mean 0, std 1 exactly), picked uniformly at random. It is ~5x faster than ``rng.gauss``; the
-price is a discrete distribution with tails cut at 4.4 sigma, harmless for sensor noise.
+price is a discrete distribution with tails cut at 4.4 sigma, harmless for sensor noise. The IMU
+draws them a second of ticks at a time (``getrandbits(32 n)`` is the n words that n calls of
+``getrandbits(16)`` take the top halves of: the same deviates in the same order).
 
 The INS low-pass filters (INS_GYRO_FILTER, INS_ACCEL_FILTER, 2-pole Butterworth as
 ArduPilot's LowPassFilter2p, 0 = off) are applied here, so the frame's IMU values are what
@@ -24,7 +26,10 @@ import random
 from collections import deque
 from datetime import datetime, timezone
 
+import numpy as np
+
 from mavlink_defs.params import BY_NAME, group
+from quad_sitl import jit
 from quad_sitl.geo import latlon_from_ne, ne_from_latlon
 from quad_sitl.sim import imu_jit
 from quad_sitl.sim.harmonic_notch import HarmonicNotch
@@ -82,6 +87,8 @@ def _make_gauss_table(n_bits=16):
 
 
 _GAUSS = _make_gauss_table()
+_GAUSS_ARRAY = np.array(_GAUSS)
+DEV_BLOCK_TICKS = 400      # IMU deviates drawn a second of ticks at a time
 
 FIELDS = (
     "time_us",
@@ -176,6 +183,8 @@ class SensorSuite:
         self.rngs = dict(zip(("gyro", "accel", "baro", "gps", "mag", "batt", "gps_walk"), streams))
         self._gbits = streams[0].getrandbits
         self._abits = streams[1].getrandbits
+        self._dev = jit.new_state(6 * DEV_BLOCK_TICKS)   # the IMU's N(0, 1) deviates, 6 a tick
+        self._dev_left = 0                               # ticks of them not yet used
         self.frame = SensorFrame()
         self.frame.imu_temp_c = IMU_TEMP_C  # constant: written once
         self._next_slow_us = 0  # the earliest time any slower sensor is due
@@ -247,20 +256,16 @@ class SensorSuite:
     # --- one tick ----------------------------------------------------------------
     def sample(self, time_us: int, plant) -> SensorFrame:
         f = self.frame
-        s = plant.snap
-        tab = _GAUSS
-        gb, ab = self._gbits, self._abits
-        ax, ay, az = plant.specific_force
+        if not self._dev_left:
+            self._draw_deviates()
+        self._dev_left -= 1
         fx = plant.imu_effects()
         if not fx and not self._vib and self._filt_init:
             # the common case: truth -> noise -> INS filters in one kernel call
-            gx, gy, gz, ax, ay, az = imu_jit.sample(
-                self._imu, s.p, s.q, s.r, ax, ay, az, tab[gb(16)], tab[gb(16)], tab[gb(16)],
-                tab[ab(16)], tab[ab(16)], tab[ab(16)])
+            gx, gy, gz, ax, ay, az = imu_jit.sample(self._imu, self._dev, plant.truth)
         else:
-            gx, gy, gz, ax, ay, az = imu_jit.noise(
-                self._imu, s.p, s.q, s.r, ax, ay, az, tab[gb(16)], tab[gb(16)], tab[gb(16)],
-                tab[ab(16)], tab[ab(16)], tab[ab(16)])
+            s = plant.snap
+            gx, gy, gz, ax, ay, az = imu_jit.noise(self._imu, self._dev, plant.truth)
             if fx:
                 acc = [ax, ay, az]
                 gyr = [gx, gy, gz]
@@ -284,8 +289,20 @@ class SensorSuite:
         if f.gps_new:
             f.gps_new = False
         if time_us >= self._next_slow_us:
-            self._slow_sensors(time_us, s, plant)
+            self._slow_sensors(time_us, plant.snap, plant)
         return f
+
+    def _draw_deviates(self) -> None:
+        """The next DEV_BLOCK_TICKS ticks of IMU deviates: 3 from the gyro stream and 3 from the
+        accel stream a tick, each ``_GAUSS[getrandbits(16)]`` as one draw at a time would take."""
+        n = 3 * DEV_BLOCK_TICKS
+        dev = np.empty((DEV_BLOCK_TICKS, 6))
+        for col, bits in ((0, self._gbits), (3, self._abits)):
+            words = np.frombuffer(bits(32 * n).to_bytes(4 * n, "little"), dtype="<u4")
+            dev[:, col:col + 3] = _GAUSS_ARRAY[words >> 16].reshape(DEV_BLOCK_TICKS, 3)
+        self._dev[:] = dev.ravel() if jit.available() else dev.ravel().tolist()
+        self._imu[imu_jit.DEV_AT] = 0.0
+        self._dev_left = DEV_BLOCK_TICKS
 
     def _slow_sensors(self, time_us, s, plant):
         """Baro, compass, battery monitor and GPS, each when due; then when the next one is."""
