@@ -100,7 +100,10 @@ import json
 import numpy as np
 from quad_sitl.sim import plant_jit
 from quad_sitl.sim.motors import rotor_geometry
+from quad_sitl.sim.battery import Battery
 k, out = plant_jit.new_k(), np.zeros(plant_jit.OUT_SIZE)
+pack = np.array(Battery(3, 2600.0, 4.2, 3.3, 0.05, 0.8).state)
+k[plant_jit.EFFICIENCY] = 0.7
 xs, ys, dirs = rotor_geometry("quad_x", 0.225)
 k[plant_jit.KT], k[plant_jit.KQ] = 1.2e-5, 2.1e-7
 k[plant_jit.GEO:plant_jit.GEO + 12] = xs + ys + dirs
@@ -114,9 +117,8 @@ rows = []
 out[plant_jit.O_ON_GROUND] = 1.0
 for n in range(900):
     w = (1000.0,) * 4 if n < 50 else (1720.0, 1705.0, 1733.0, 1712.0) if n < 500 else (1250.0,) * 4
-    plant_jit.advance(k, out, 1.0 / 1200.0, 3, *w)
-    rows.append(repr(out.tolist()))
-    out[plant_jit.O_ENERGY] = out[plant_jit.O_BATT_DT] = 0.0     # the battery settled them
+    plant_jit.advance(k, out, pack, 1.0 / 1200.0, 3, *w)
+    rows.append(repr(out.tolist() + pack.tolist()))
 print(json.dumps(rows))
 """
 
@@ -139,7 +141,8 @@ def test_kernel_layout_fits():
     k, out = plant_jit.new_k(), plant_jit.new_out()
     assert plant_jit.GAINS + 2 * plant_jit.MAX_GAINS == plant_jit.ESC and plant_jit.ESC + 6 == plant_jit.GEAR
     assert plant_jit.GEAR + 3 == plant_jit.GEAR_TC and plant_jit.GEAR_TC + 1 == plant_jit.N_DRAG
-    assert plant_jit.N_DRAG + 1 == plant_jit.DRAG and plant_jit.DRAG + 3 * plant_jit.MAX_DRAG == k.size
+    assert plant_jit.N_DRAG + 1 == plant_jit.DRAG and plant_jit.DRAG + 3 * plant_jit.MAX_DRAG == plant_jit.EFFICIENCY
+    assert plant_jit.EFFICIENCY + 1 == k.size
     assert plant_jit.O_T + 1 == plant_jit.O_CMD and plant_jit.O_CMD + 4 == len(out)
 
 

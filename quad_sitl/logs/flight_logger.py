@@ -53,8 +53,6 @@ class FlightLogger:
         self._mag, self._sim, self._sim2, self._simx = w("MAG"), w("SIM"), w("SIM2"), w("SIMX")
         self._group, self._group_headers = self.writer.group_writer(EVERY_TICK)
         self._ticks = 0
-        self._vibe_mean = (0.0, 0.0, -9.80665)
-        self._vibe_sq = (0.0, 0.0, 0.0)
         self.vehicle = vehicle
         # Vehicle attributes go through a Python __getattr__: read the hot ones once
         self._home_alt_m = vehicle.home_alt_m
@@ -106,7 +104,6 @@ class FlightLogger:
                 h_rcou, t, round(pwm[0]), round(pwm[1]), round(pwm[2]), round(pwm[3]), 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
         else:
             self._fast_records(n, t, tel, est, frame, sim)
-        self._vibe_update(frame)
         if n % 8 == 0:
             if self.mask & RCIN_BIT:
                 self._rcin(t, *sim.rc_channels[:14])
@@ -170,8 +167,7 @@ class FlightLogger:
                       frame.batt_current_a, used, used * frame.batt_voltage_v * 1e-3, 25.0, r,
                       int(rem), 1, 0)
         if m & IMU_BIT:
-            self._vibe(t, 0, math.sqrt(self._vibe_sq[0]), math.sqrt(self._vibe_sq[1]),
-                       math.sqrt(self._vibe_sq[2]), 0)
+            self._vibe(t, 0, *sim.sensors.vibration_levels(), 0)
         if m & COMPASS_BIT:
             self._mag(t, 0, int(frame.mag_x * 1000), int(frame.mag_y * 1000), int(frame.mag_z * 1000),
                       0, 0, 0, 0, 0, 0, 1, t)
@@ -188,25 +184,6 @@ class FlightLogger:
         self._sim2(t, s.pn, s.pe, s.pd, s.vn, s.ve, s.vd, airspeed)
         w = s.omega_rad_s
         self._simx(t, w[0], w[1], w[2], w[3])
-
-    def _vibe_update(self, frame):
-        # ArduPilot-style vibration level: RMS of accel about a 5 Hz mean, filtered at 2 Hz.
-        mx, my, mz = self._vibe_mean
-        sx, sy, sz = self._vibe_sq
-        a = frame.acc_x
-        mx = mx + 0.0755 * (a - mx)
-        d = a - mx
-        sx = sx + 0.0309 * (d * d - sx)
-        a = frame.acc_y
-        my = my + 0.0755 * (a - my)
-        d = a - my
-        sy = sy + 0.0309 * (d * d - sy)
-        a = frame.acc_z
-        mz = mz + 0.0755 * (a - mz)
-        d = a - mz
-        sz = sz + 0.0309 * (d * d - sz)
-        self._vibe_mean = (mx, my, mz)
-        self._vibe_sq = (sx, sy, sz)
 
     _n_cmd = _n_cam = 0      # mission commands / camera shots already written
     _mission_version = None  # the stored mission last written whole

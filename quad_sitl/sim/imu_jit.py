@@ -35,7 +35,11 @@ NOTCH_N, NOTCH_FS, NOTCH_A, NOTCH_Q, NOTCH_SPREAD, NOTCH_COMPOSITE, NOTCH_HARMON
 NOTCH_BASE, NOTCH_STRIDE, NOTCH_MAX = 54, 18, 24   # NOTCH_MAX: HAL_HNF_MAX_FILTERS of a large board
 NOTCH_MAX_HARMONICS = 16
 DEV_AT = NOTCH_BASE + NOTCH_STRIDE * NOTCH_MAX  # the next deviate of the block (index into dev)
-SIZE = DEV_AT + 1
+# the vibration level of the filtered accel (the VIBE record's): a 5 Hz mean, then a 2 Hz mean of
+# the squared deviation from it, per axis (m/s^2, (m/s^2)^2)
+VIBE_MEAN, VIBE_SQ = DEV_AT + 1, DEV_AT + 4
+VIBE_MEAN_ALPHA, VIBE_SQ_ALPHA = 0.0755, 0.0309     # per 400 Hz sample
+SIZE = VIBE_SQ + 3
 O_RATE = O_BODY + 10                       # p, q, r in the plant's truth
 
 
@@ -43,7 +47,19 @@ def new_state():
     k = np.zeros(SIZE) if jit.available() else [0.0] * SIZE
     for at in (ACC_SCALE, ACC_RAW_SCALE):
         k[at] = k[at + 1] = k[at + 2] = 1.0
+    k[VIBE_MEAN + 2] = -9.80665            # the mean starts at rest
     return k
+
+
+@jit.helper
+def vibe(k, i, a):
+    """One sample of axis i into the vibration level."""
+    m = k[VIBE_MEAN + i]
+    m = m + VIBE_MEAN_ALPHA * (a - m)
+    d = a - m
+    k[VIBE_MEAN + i] = m
+    k[VIBE_SQ + i] = k[VIBE_SQ + i] + VIBE_SQ_ALPHA * (d * d - k[VIBE_SQ + i])
+
 
 
 def _noise(k, dev, truth):
@@ -151,7 +167,8 @@ _notch_apply_k = jit.kernel(_notch_apply)
 
 def _filters(k, gx, gy, gz, ax, ay, az):
     """The INS calibration, then the filters that are on (in place on their state): the gyro's
-    harmonic notch, then the low-pass filters, as AP_InertialSensor_Backend; the six outputs."""
+    harmonic notch, then the low-pass filters, as AP_InertialSensor_Backend; the vibration level
+    of the result; the six outputs."""
     gx, gy, gz, ax, ay, az = correct(k, gx, gy, gz, ax, ay, az)
     if k[NOTCH_N] != 0.0:
         gx = _notch_apply_k(k, 0, gx)
@@ -165,6 +182,9 @@ def _filters(k, gx, gy, gz, ax, ay, az):
         ax = _lpf_k(k, ACC_COEF, ACC_STATE, ax)
         ay = _lpf_k(k, ACC_COEF, ACC_STATE + 2, ay)
         az = _lpf_k(k, ACC_COEF, ACC_STATE + 4, az)
+    vibe(k, 0, ax)
+    vibe(k, 1, ay)
+    vibe(k, 2, az)
     return gx, gy, gz, ax, ay, az
 
 

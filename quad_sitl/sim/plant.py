@@ -38,10 +38,9 @@ class Plant:
         # the truth the plant publishes (plant_jit's out layout): its snapshot and the IMU
         # kernel read it there, not from per-tick copies
         self.truth = out = plant_jit.new_out()
-        s = self.snap = LiveSnapshot(out)
+        s = self.snap = LiveSnapshot(out, self.battery.state)
         s.set_vehicle(v)
         self._geo = s.rotor_x_m + s.rotor_y_m + s.spin_dir      # rotor_wrench's layout
-        s.voltage_v = self.battery.voltage_v
         self.effects = list(effects)
         self._index_hooks()
         self.time_us = 0
@@ -82,6 +81,7 @@ class Plant:
         k[plant_jit.ESC:plant_jit.ESC + 6] = (esc.pwm_min_us, esc.inv_range, esc.cmd_min, esc.inv_live,
                                               esc.expo, esc.omega_max)
         k[plant_jit.GEAR_TC] = self.gear_settle_s
+        k[plant_jit.EFFICIENCY] = self.efficiency
         # the body integrates in place in k[0:13], also when step() runs the Python hooks
         b.integrate_in(k[plant_jit.BODY:plant_jit.BODY + 13])
 
@@ -219,20 +219,18 @@ class Plant:
         The draw is settled once per control tick: the PWM (and so the current) only
         changes at the control rate, and the pack's state moves ~1e-6 per step.
         """
-        if self._compiled:
-            self._advance_compiled(dt_s, steps)
-        else:
-            self._in_advance = True
-            try:
-                for _ in range(steps):
-                    self.step(dt_s)
-            finally:
-                self._in_advance = False
+        if self._compiled and steps > 0:
+            self._advance_compiled(dt_s, steps)      # the kernel settles the battery too
+            return
+        self._in_advance = True
+        try:
+            for _ in range(steps):
+                self.step(dt_s)
+        finally:
+            self._in_advance = False
         self.update_battery()
 
     def _advance_compiled(self, dt_s: float, steps: int) -> None:
-        if steps <= 0:
-            return
         k, s = self._k, self.snap
         lag = self._lag_effect
         if lag is not None:
@@ -247,7 +245,7 @@ class Plant:
             d = plant_jit.DRAG + 3 * j
             k[d], k[d + 1], k[d + 2] = e.drag_coeffs()
         p0, p1, p2, p3 = s.pwm_us
-        plant_jit.advance(k, self.truth, dt_s, steps, p0, p1, p2, p3)
+        plant_jit.advance(k, self.truth, self.battery.state, dt_s, steps, p0, p1, p2, p3)
         self.body.integrated()
         self._cmd_stale = False
         s.dt_s = dt_s
@@ -269,9 +267,7 @@ class Plant:
         dt = self._battery_dt_s
         if dt <= 0.0:
             return
-        s = self.snap
-        s.voltage_v = self.battery.update(self._shaft_energy_j / dt, self.efficiency, dt)
-        s.current_a = self.battery.current_a
+        self.battery.update(self._shaft_energy_j / dt, self.efficiency, dt)
         self._shaft_energy_j = 0.0
         self._battery_dt_s = 0.0
 

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from quad_sitl import jit
-from quad_sitl.sim import gear as _gear, motors as _motors, rigid_body as _rb
+from quad_sitl.sim import battery as _battery, gear as _gear, motors as _motors, rigid_body as _rb
 from quad_sitl.sim.effects.base import drag_force as _drag_force_py
 from quad_sitl.sim.effects.motor_lag import lag_step as _lag_step_py
 
@@ -36,7 +36,8 @@ N_GAINS, GAINS = 39, 40      # GAINS: (k_thrust, k_torque) per rotor-gain effect
 ESC = GAINS + 2 * MAX_GAINS  # pwm_min_us, inv_range, cmd_min, inv_live, expo, omega_max
 GEAR, GEAR_TC = ESC + 6, ESC + 9  # gear reservoir (3, m/s, body) and gear_settle_s (gear.py)
 N_DRAG, DRAG = GEAR_TC + 1, GEAR_TC + 2  # DRAG: (c_lin, c_xy, c_z) per drag effect, in order
-K_SIZE = DRAG + 3 * MAX_DRAG
+EFFICIENCY = DRAG + 3 * MAX_DRAG  # shaft to electrical power (the battery draw)
+K_SIZE = EFFICIENCY + 1
 
 # --- layout of out -----------------------------------------------------------------------
 O_BODY, O_ROT, O_UVW, O_AIR = 0, 13, 22, 25        # state, r11..r33, u v w, ua va wa
@@ -83,8 +84,9 @@ def _rotation_to(k, out):
 _rotation_to = jit.kernel(_rotation_to)
 
 
-def _advance(k, out, dt, steps, pwm0, pwm1, pwm2, pwm3):
-    """``steps`` substeps of dt with the PWM (us) held; see Plant.set_pwm and Plant.step."""
+def _advance(k, out, pack, dt, steps, pwm0, pwm1, pwm2, pwm3):
+    """``steps`` (> 0) substeps of dt with the PWM (us) held, then the battery ``pack`` draws their
+    mean shaft power (battery.pack_update); see Plant.set_pwm, Plant.step and Plant.update_battery."""
     on_ground, touchdown, t_s = out[O_ON_GROUND], out[O_TOUCHDOWN], out[O_T]
     energy, batt_dt = out[O_ENERGY], out[O_BATT_DT]
     kt, kq = k[KT], k[KQ]
@@ -179,8 +181,9 @@ def _advance(k, out, dt, steps, pwm0, pwm1, pwm2, pwm3):
     out[O_SF], out[O_SF + 1], out[O_SF + 2] = sfx, sfy, sfz
     out[O_WRENCH], out[O_WRENCH + 1], out[O_WRENCH + 2] = fx, fy, fz
     out[O_WRENCH + 3], out[O_WRENCH + 4], out[O_WRENCH + 5] = mx, my, mz
-    out[O_ON_GROUND], out[O_TOUCHDOWN] = on_ground, touchdown
-    out[O_ENERGY], out[O_BATT_DT], out[O_T] = energy, batt_dt, t_s
+    out[O_ON_GROUND], out[O_TOUCHDOWN], out[O_T] = on_ground, touchdown, t_s
+    _battery.pack_update(pack, energy / batt_dt, k[EFFICIENCY], batt_dt)
+    out[O_ENERGY] = out[O_BATT_DT] = 0.0
 
 
 advance = jit.kernel(_advance)

@@ -292,6 +292,12 @@ class SensorSuite:
             self._slow_sensors(time_us, plant.snap, plant)
         return f
 
+    def vibration_levels(self) -> tuple:
+        """The accelerometer's vibration level per axis (m/s^2 RMS about its 5 Hz mean, 2 Hz
+        filtered; the VIBE record's VibeX/Y/Z), over every sample since the start."""
+        k, at = self._imu, imu_jit.VIBE_SQ
+        return (math.sqrt(k[at]), math.sqrt(k[at + 1]), math.sqrt(k[at + 2]))
+
     def _draw_deviates(self) -> None:
         """The next DEV_BLOCK_TICKS ticks of IMU deviates: 3 from the gyro stream and 3 from the
         accel stream a tick, each ``_GAUSS[getrandbits(16)]`` as one draw at a time would take."""

@@ -7,7 +7,7 @@ analysis tools fill the same attributes with numpy arrays (one row per log sampl
 from __future__ import annotations
 
 from quad_sitl import jit
-from quad_sitl.sim import plant_jit
+from quad_sitl.sim import battery, plant_jit
 from quad_sitl.sim.effects.base import FLOAT_MATH
 from quad_sitl.sim.motors import rotor_geometry
 
@@ -73,6 +73,11 @@ def _scalar(i):
     return property(get, put)
 
 
+def _pack_scalar(i):
+    """A value of the battery's state array (read-only: the battery owns it)."""
+    return property(lambda self: float(self._b[i]))
+
+
 def _rotor_list(i):
     if jit.available():
         def get(self):
@@ -87,23 +92,26 @@ def _rotor_list(i):
 
 
 class LiveSnapshot(PlantSnapshot):
-    """The plant's snapshot: the truth the plant kernel writes (plant_jit's ``out`` layout) is
-    read from that array when someone asks (the sensors, the logger at its rate, telemetry), not
-    copied into attributes every tick. The Python substeps write the same array through the
-    same names, so both paths keep one state."""
+    """The plant's snapshot: the truth the plant kernel writes (plant_jit's ``out`` layout) and
+    the battery's state are read from their arrays when someone asks (the sensors, the logger at
+    its rate, telemetry), not copied into attributes every tick. The Python substeps write the
+    same array through the same names, so both paths keep one state."""
 
-    __slots__ = ("_o",)
-    _DERIVED = ("height_agl_m",)
+    __slots__ = ("_o", "_b")
+    _DERIVED = ("height_agl_m", "voltage_v", "current_a")
 
-    def __init__(self, out):
-        self._o = out
+    def __init__(self, out, pack):
+        self._o, self._b = out, pack
         super().__init__()
+
+    voltage_v = _pack_scalar(battery.VOLTAGE_V)
+    current_a = _pack_scalar(battery.CURRENT_A)
 
     @property
     def height_agl_m(self):
         return -self.pd
 
-    on_ground = property(lambda self: self._o[plant_jit.O_ON_GROUND] != 0.0,
+    on_ground = property(lambda self: bool(self._o[plant_jit.O_ON_GROUND] != 0.0),
                          lambda self, v: self._o.__setitem__(plant_jit.O_ON_GROUND, 1.0 if v else 0.0))
     t_s = _scalar(plant_jit.O_T)
     omega_cmd_rad_s = _rotor_list(plant_jit.O_CMD)
