@@ -64,6 +64,8 @@ class Simulation:
             self.plant.set_state(**initial_state)
         self.sim_faults = SimFaults(self.params, self.plant, derive_seed(self.seed, "sim_faults") & 0x7FFFFFFF)
         self.sensors = SensorSuite(vehicle, self.params, derive_seed(self.seed, "sensors") & 0x7FFFFFFF)
+        notch = self.sensors.notch           # configured at boot (INS_HNTCH_ENABLE needs a reboot)
+        self._notch = notch if notch.enabled else None
         home = (vehicle.home_lat_deg, vehicle.home_lon_deg, vehicle.home_alt_m)
         self.fc = FlightController(self.params, home=home)
         # RC in (us): sticks centred, throttle low, mode switch at position 1.
@@ -79,14 +81,32 @@ class Simulation:
 
     # --- the tick ----------------------------------------------------------------------
     def tick(self) -> None:
-        plant = self.plant
-        faults = self.sim_faults
-        self.frame = frame = self.sensors.sample(self.time_us, plant)
-        rc = self.rc_channels if not faults.rc_fail else faults.rc_seen_by_fc(self.rc_channels)
-        pwm = self.fc.update(self.time_us, frame, rc)
-        if self.sensors.notch.enabled:      # the vehicle moves the gyro notch (update_dynamic_notch)
-            self.sensors.notch.track(self.time_us, self.fc.motors.throttle_out, plant.snap.omega_rad_s)
+        plant, faults, t = self.plant, self.sim_faults, self.time_us
+        self.frame = frame = self.sensors.sample(t, plant)
+        rc = self.rc_channels if faults.quiet or not faults.rc_fail else faults.rc_seen_by_fc(self.rc_channels)
+        pwm = self.fc.update(t, frame, rc)
+        if self._notch is not None:         # the vehicle moves the gyro notch (update_dynamic_notch)
+            self._notch.track(t, self.fc.motors.throttle_out, plant.snap.omega_rad_s)
         self._publish_fc_queues()
+        if faults.quiet:
+            self._fc_pwm_us = None
+            plant.set_pwm(pwm)
+        else:
+            self._faults_before_physics(pwm)
+        plant.advance(self.physics_dt_s, self.substeps or self._steps_due())
+        self.time_us = t = t + CONTROL_PERIOD_US
+        plant.time_us = t
+        plant.snap.t_s = t * 1e-6  # re-anchor: no float drift over long runs
+        if self.logger is not None:
+            self.logger.tick(self)
+        for hook in self.tick_hooks:
+            hook(self)
+            self._publish_fc_queues()  # a hook may arm, change mode, ...
+
+    def _faults_before_physics(self, pwm) -> None:
+        """What a SIM_ fault does between the FC's output and the physics: the ESC input, the
+        wind at the vehicle's height, the shove and twist."""
+        plant, faults = self.plant, self.sim_faults
         if faults.engine is None:
             self._fc_pwm_us = None
             plant.set_pwm(pwm)
@@ -97,15 +117,6 @@ class Simulation:
             faults.update_wind()
         if faults.push is not None:
             faults.update_push(self.time_us)
-        plant.advance(self.physics_dt_s, self.substeps or self._steps_due())
-        self.time_us += CONTROL_PERIOD_US
-        plant.time_us = self.time_us
-        plant.snap.t_s = self.time_us * 1e-6  # re-anchor: no float drift over long runs
-        if self.logger is not None:
-            self.logger.tick(self)
-        for hook in self.tick_hooks:
-            hook(self)
-            self._publish_fc_queues()  # a hook may arm, change mode, ...
 
     def _steps_due(self) -> int:
         """Physics steps whose time falls in this tick (SIM_RATE_HZ not a multiple of 400)."""

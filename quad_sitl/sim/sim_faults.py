@@ -101,6 +101,8 @@ class SimFaults:
         if self.push is None and any(self._push_time_ms.values()):
             self.push = Push()
             self.plant.add_effect(self.push)
+        # nothing to do between the FC and the physics (the tick's usual case)
+        self.quiet = not self.rc_fail and self.engine is None and self.wind_effect is None and self.push is None
 
     def _set_pack(self, full_v: float, capacity_ah: float) -> None:
         spec = self.params.spec("SIM_BATT_VOLTAGE")
