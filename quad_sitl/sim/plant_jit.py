@@ -9,8 +9,9 @@ rigid_body's (RK4, rotation, attitude conversions) and gear's, so nothing is wri
 Plant.step (Python hooks) is the general path; tests/test_plant_jit.py checks the two agree
 bit for bit.
 
-``k`` is the plant's persistent float64 array (layout below); ``out`` receives what the
-Python side reads after the tick, in one ``tolist()``.
+``k`` is the plant kernel's constants and inner state (layout below); ``out`` is the truth the
+plant publishes (its LiveSnapshot reads it on demand) and the state the kernel carries from tick
+to tick (ground contact, touchdown speed, shaft energy and battery time not yet settled, t_s).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from quad_sitl import jit
-from quad_sitl.sim import gear as _gear, motors as _motors, rigid_body as _rb
+from quad_sitl.sim import battery as _battery, gear as _gear, motors as _motors, rigid_body as _rb
 from quad_sitl.sim.effects.base import drag_force as _drag_force_py
 from quad_sitl.sim.effects.motor_lag import lag_step as _lag_step_py
 
@@ -35,7 +36,8 @@ N_GAINS, GAINS = 39, 40      # GAINS: (k_thrust, k_torque) per rotor-gain effect
 ESC = GAINS + 2 * MAX_GAINS  # pwm_min_us, inv_range, cmd_min, inv_live, expo, omega_max
 GEAR, GEAR_TC = ESC + 6, ESC + 9  # gear reservoir (3, m/s, body) and gear_settle_s (gear.py)
 N_DRAG, DRAG = GEAR_TC + 1, GEAR_TC + 2  # DRAG: (c_lin, c_xy, c_z) per drag effect, in order
-K_SIZE = DRAG + 3 * MAX_DRAG
+EFFICIENCY = DRAG + 3 * MAX_DRAG  # shaft to electrical power (the battery draw)
+K_SIZE = EFFICIENCY + 1
 
 # --- layout of out -----------------------------------------------------------------------
 O_BODY, O_ROT, O_UVW, O_AIR = 0, 13, 22, 25        # state, r11..r33, u v w, ua va wa
@@ -59,10 +61,16 @@ _drain = jit.kernel(_gear.drain)
 _ground_holds = jit.kernel(_gear.ground_holds)
 
 
-def new_arrays():
+def new_k():
     k = np.zeros(K_SIZE)
     k[BODY + 6] = 1.0
-    return k, np.zeros(OUT_SIZE)
+    return k
+
+
+def new_out():
+    """The plant's published truth: a float64 array for the kernel, a list of Python floats
+    without numba (the Python substeps write it; no numpy scalar reaches the FC)."""
+    return jit.new_state(OUT_SIZE)
 
 
 def _rotation_to(k, out):
@@ -76,8 +84,11 @@ def _rotation_to(k, out):
 _rotation_to = jit.kernel(_rotation_to)
 
 
-def _advance(k, out, dt, steps, pwm0, pwm1, pwm2, pwm3, on_ground, touchdown, t_s, energy, batt_dt):
-    """``steps`` substeps of dt with the PWM (us) held; see Plant.set_pwm and Plant.step."""
+def _advance(k, out, pack, dt, steps, pwm0, pwm1, pwm2, pwm3):
+    """``steps`` (> 0) substeps of dt with the PWM (us) held, then the battery ``pack`` draws their
+    mean shaft power (battery.pack_update); see Plant.set_pwm, Plant.step and Plant.update_battery."""
+    on_ground, touchdown, t_s = out[O_ON_GROUND], out[O_TOUCHDOWN], out[O_T]
+    energy, batt_dt = out[O_ENERGY], out[O_BATT_DT]
     kt, kq = k[KT], k[KQ]
     m, g = k[MASS], k[GRAV]
     e = ESC
@@ -170,8 +181,9 @@ def _advance(k, out, dt, steps, pwm0, pwm1, pwm2, pwm3, on_ground, touchdown, t_
     out[O_SF], out[O_SF + 1], out[O_SF + 2] = sfx, sfy, sfz
     out[O_WRENCH], out[O_WRENCH + 1], out[O_WRENCH + 2] = fx, fy, fz
     out[O_WRENCH + 3], out[O_WRENCH + 4], out[O_WRENCH + 5] = mx, my, mz
-    out[O_ON_GROUND], out[O_TOUCHDOWN] = on_ground, touchdown
-    out[O_ENERGY], out[O_BATT_DT], out[O_T] = energy, batt_dt, t_s
+    out[O_ON_GROUND], out[O_TOUCHDOWN], out[O_T] = on_ground, touchdown, t_s
+    _battery.pack_update(pack, energy / batt_dt, k[EFFICIENCY], batt_dt)
+    out[O_ENERGY] = out[O_BATT_DT] = 0.0
 
 
 advance = jit.kernel(_advance)
