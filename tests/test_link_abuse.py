@@ -329,7 +329,7 @@ def test_hostile_mix_on_udp_and_tcp_leaves_speed_and_heartbeats_to_a_gcs_within_
         sent = json.loads(out)
         assert sent["udp"]["datagrams"] > 10_000 and sent["tcp"]["bytes"] > 10_000, sent   # TCP: pushed back
         errors = sum(link.stats.rx_errors for link in server.links)
-        assert errors > 20         # the mix did arrive and was parsed in part (within 5 % of the CPU: a few KB)
+        assert errors > 20         # the mix did arrive and was parsed in part (within 3 % of the CPU: a few KB)
     finally:
         if proc is not None and proc.poll() is None:
             proc.kill()
@@ -357,12 +357,13 @@ def _pin(cpu: int) -> None:
         pass
 
 
-def test_hostile_mix_at_full_speed_costs_the_sim_at_most_5_percent_more_cpu_per_sim_second():
+def test_hostile_mix_at_full_speed_costs_the_sim_at_most_10_percent_more_cpu_per_sim_second():
     """Flat out (ticked back to back, as --speedup max), the attacker paused (SIGSTOP) and
     resumed in turns on another core: the sim thread's CPU per sim second under attack stays
-    within 5 % of quiet (the issue asks 10 %; measured as the link hook's CPU over the rest of the
-    tick, phase by phase, so the machine's load cancels; before the single input budget: 9-14 %),
-    and the ground station on its own link keeps 1 heartbeat per sim second."""
+    within 10 % (the issue's bound) of what it was before any attacker connected, and within 5 %
+    of the paused phases (its links still open, its backlog still parsed); measured as the link
+    hook's CPU over the rest of the tick, phase by phase, so the machine's load cancels. The
+    ground station on its own link keeps 1 heartbeat per sim second."""
     import signal
     import subprocess
     import sys
@@ -408,13 +409,15 @@ def test_hostile_mix_at_full_speed_costs_the_sim_at_most_5_percent_more_cpu_per_
         if len(cpus) >= 2:
             _pin(cpus[0])
         cmd = [sys.executable, str(fuzz), "--udp", f"127.0.0.1:{udp_port}", "--tcp", f"127.0.0.1:{tcp_port}",
-               "--seconds", "30", "--seed", "5", "--json"]
+               "--seconds", "40", "--seed", "5", "--json"]
         if len(cpus) >= 2:
             cmd = ["taskset", "-c", str(cpus[1])] + cmd
+        run(0.3)
+        baseline = sorted((run(0.4) for _ in range(3)), key=lambda r: r["link_over_rest"])[1]   # no attacker yet
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
-        run(1.0)                                          # the attacker starts (imports) and reaches full rate
+        run(1.5)                                          # the attacker starts (imports), connects and reaches full rate
         pairs = []
-        for _ in range(3):
+        for _ in range(5):
             proc.send_signal(signal.SIGSTOP)
             run(0.2)                                      # what was sent before the pause is handled
             quiet = run(0.5)
@@ -423,13 +426,17 @@ def test_hostile_mix_at_full_speed_costs_the_sim_at_most_5_percent_more_cpu_per_
             attack = run(0.7)
             pairs.append((quiet, attack))
         ratios = sorted((1 + a["link_over_rest"]) / (1 + q["link_over_rest"]) for q, a in pairs)
+        to_base = sorted((1 + a["link_over_rest"]) / (1 + baseline["link_over_rest"]) for _, a in pairs)
         detail = [(round(q["cpu_ms_per_sim_s"], 1), round(a["cpu_ms_per_sim_s"], 1),
                    round(q["link_over_rest"], 3), round(a["link_over_rest"], 3)) for q, a in pairs]
-        assert ratios[1] <= 1.05, f"CPU per sim s under attack / quiet: {ratios} (quiet, attack ms/sim-s, link/rest): {detail}"
+        detail = f"(quiet, attack ms/sim-s, link/rest): {detail}; no attacker: link/rest {baseline['link_over_rest']:.3f}"
+        assert to_base[2] <= 1.10, f"CPU per sim s under attack / before any attacker: {to_base} {detail}"
+        assert ratios[2] <= 1.05, f"CPU per sim s under attack / quiet: {ratios} {detail}"
         for _, a in pairs:
             assert a["heartbeats"] >= 0.9 * a["sim_s"] - 1, (a, detail)
+        print(f"attack/baseline {to_base}, attack/quiet {ratios} {detail}")
         errors = sum(link.stats.rx_errors for link in server.links)
-        assert errors > 20         # the mix did arrive and was parsed in part (within 5 % of the CPU: a few KB)
+        assert errors > 20         # the mix did arrive and was parsed in part (within 3 % of the CPU: a few KB)
     finally:
         if proc is not None:
             proc.send_signal(signal.SIGCONT)

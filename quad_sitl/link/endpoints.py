@@ -93,13 +93,16 @@ def _recv_datagrams(sock, budget: ParseBudget | None, light: bool = False):
 
 class _UdpEndpoint(Endpoint):
     """Counts the datagrams read per housekeeping window: a socket that had few, and was read
-    empty every time, is ``light``."""
+    empty every time, is ``light``; a window in which it was not read at all (a busy socket
+    while the input budget is short) changes nothing."""
 
     _window_datagrams = 0
     _window_backlogged = False
+    _window_read = False
     light = True
 
     def _read(self) -> list:
+        self._window_read = True
         if any(link.rx_room < RX_BUDGET_BYTES for link in self.links):
             # a peer's backlog is (nearly) full: leave the datagrams in the kernel's queue (it drops
             # past SO_RCVBUF) rather than read them only to drop them, as TCP pushes back
@@ -111,8 +114,9 @@ class _UdpEndpoint(Endpoint):
         return got
 
     def housekeeping(self) -> None:
-        self.light = self._window_datagrams <= LIGHT_DATAGRAMS and not self._window_backlogged
-        self._window_datagrams, self._window_backlogged = 0, False
+        if self._window_read:
+            self.light = self._window_datagrams <= LIGHT_DATAGRAMS and not self._window_backlogged
+        self._window_datagrams, self._window_backlogged, self._window_read = 0, False, False
 
 
 class UdpOut(_UdpEndpoint):
@@ -143,8 +147,8 @@ class UdpOut(_UdpEndpoint):
         return [(self.link, data) for data, _ in self._read()]
 
     def flush(self) -> None:
-        if self.link.has_queued:
-            _send_datagrams(self.sock, self.link, self.addr)
+        for link in self.take_tx_links():
+            _send_datagrams(self.sock, link, self.addr)
 
     def close(self) -> None:
         super().close()
@@ -203,9 +207,8 @@ class UdpIn(_UdpEndpoint):
             self.expired_peers += 1
 
     def flush(self) -> None:
-        for addr, link in self.peers.items():
-            if link.has_queued:
-                _send_datagrams(self.sock, link, addr)
+        for link in self.take_tx_links():
+            _send_datagrams(self.sock, link, link.peer)
 
     def close(self) -> None:
         super().close()

@@ -128,6 +128,16 @@ class LinkStats:
         self.rx_errors += 1
         self.errors[kind] = self.errors.get(kind, 0) + 1
 
+    def refresh(self, now_us: int) -> bool:
+        """The server's 0.1 s update: rates (once a second) and noise, each only when due or
+        when there was input; True when ``muted`` changed."""
+        muted = self.muted
+        if self._mark is None or not 0 <= now_us - self._mark[0] < 1_000_000:
+            self.update_rates(now_us)
+        if (self.rx_packets, self.rx_errors) != self._noise_mark:
+            self.update_noise()
+        return self.muted != muted
+
     def update_rates(self, now_us: int, window_us: int = 1_000_000) -> None:
         if self._mark is None or now_us < self._mark[0]:
             self._mark = (now_us, self.rx_packets, self.tx_packets)
@@ -191,7 +201,7 @@ class Link:
         self.closed = False
         self.intervals: dict[int, int] = {}   # msg id -> interval us (scheduler, owned by the server)
         self.next_due: dict[int, int] = {}
-        self.next_wake = 0
+        self.next_wake = 1 << 62        # sim us of its entry in the server's wake heap (1 << 62: none)
         self.stream_stretch = 1.0       # >1: intervals stretched to keep within the server's stream budget
         self.data: dict = {}            # per-protocol state, keyed by protocol name
         self._q: deque = deque()
@@ -205,6 +215,8 @@ class Link:
     def queue(self, buf: bytes) -> None:
         if self.closed:
             return
+        if not self._q:
+            self.endpoint.tx_ready(self)
         self._q.append(buf)
         self._queued += len(buf)
         self.stats.tx_packets += 1
@@ -285,6 +297,7 @@ class Endpoint:
     def __init__(self, spec: str, host: str, port: int, channel: int, on_link=None, on_close=None):
         self.spec, self.host, self.port, self.channel = spec, host, port, channel
         self.links: list[Link] = []
+        self.tx_links: dict[Link, None] = {}   # links with packets queued (an ordered set): what flush() sends
         self._on_link = on_link or (lambda link: None)
         self._on_close = on_close or (lambda link: None)
         self.refused_peers = 0
@@ -298,6 +311,7 @@ class Endpoint:
     def _close_link(self, link: Link) -> None:
         if link in self.links:
             self.links.remove(link)
+        self.tx_links.pop(link, None)
         link.closed = True
         self._on_close(link)
 
@@ -316,7 +330,18 @@ class Endpoint:
         """[(link, bytes)] read this tick (``ready``: readable fds, None = try all), bounded per link."""
         raise NotImplementedError
 
+    def tx_ready(self, link: Link) -> None:
+        """``link`` has packets queued: the next flush sends them (a quiet link costs no flush)."""
+        self.tx_links[link] = None
+
+    def take_tx_links(self) -> list:
+        """The links with packets queued, cleared (a link whose write was cut short is put back)."""
+        links = list(self.tx_links)
+        self.tx_links.clear()
+        return links
+
     def flush(self) -> None:
+        """Send what the links in ``tx_links`` have queued."""
         raise NotImplementedError
 
     def housekeeping(self) -> None:

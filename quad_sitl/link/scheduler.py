@@ -2,14 +2,18 @@
 
 Protocol units register a builder per message id (``builder(link) -> msg | None``) with an
 optional default interval (HEARTBEAT: 1 s). Each link then holds ``intervals`` (msg id -> us)
-and ``next_due``; ``_run_schedule(now)`` sends what is due every tick (a link whose earliest
-due time is in the future costs one comparison). The same builders serve REQUEST_MESSAGE
+and ``next_due``; ``_run_schedule(now)`` sends what is due. The links wait in one heap keyed by
+their earliest due time (``link.next_wake``), so a tick costs one comparison plus the work of
+the links that have something due, however many peers are connected; a link with nothing
+scheduled is not in it at all. The same builders serve REQUEST_MESSAGE
 (``send_now``) and SET_MESSAGE_INTERVAL (``set_interval``); the stream logic is in
 protocols/streams.py.
 """
 
 from __future__ import annotations
 
+import heapq
+import itertools
 import logging
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
@@ -17,7 +21,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 log = logging.getLogger("quad_sitl.link")
 
 TICK_US = 2500              # the 400 Hz loop: no message can be scheduled faster
-_NEVER = 1 << 62
+NEVER_US = 1 << 62          # ``link.next_wake`` of a link with nothing scheduled
 _HEARTBEAT = 0
 # Periodic messages per second of sim time, all links together (HEARTBEAT not counted). Beyond
 # it the links asking most are slowed to a fair share, so peers that ask 400 Hz of everything
@@ -51,14 +55,16 @@ def msg_name(mid: int) -> str:
 
 
 class Scheduler:
-    """Needs ``self.sim`` (time_us), ``self.endpoints``, ``self.send(link, msg)``,
-    ``self.internal_errors`` and ``self._builders`` / ``self._defaults`` dicts."""
+    """Needs ``self.sim`` (time_us), ``self.endpoints``, ``self.links``, ``self.send(link, msg)``,
+    ``self.internal_errors`` and ``self._builders`` / ``self._defaults`` dicts; ``_reset_wakes()``
+    is called before the first link is set up."""
 
     stream_budget_msgs_s = STREAM_BUDGET_MSGS_S
     _streams_dirty = True
+    _streamed_ids: frozenset = frozenset()
 
     def streams_changed(self) -> None:
-        """A link came, went or changed an interval: share the stream budget again."""
+        """A link came, went, was muted or changed an interval: share the stream budget again."""
         self._streams_dirty = True
 
     def _share_budget(self) -> None:
@@ -68,6 +74,32 @@ class Scheduler:
         cap = fair_share(asked, self.stream_budget_msgs_s)
         for link, rate in zip(links, asked):
             link.stream_stretch = rate / cap if rate > cap else 1.0
+        self._streamed_ids = frozenset(mid for link in links for mid in link.intervals)
+
+    def streamed(self, mid: int) -> bool:
+        """Does some link that is not muted send ``mid`` periodically (cached between changes)?"""
+        if self._streams_dirty:
+            self._share_budget()
+        return mid in self._streamed_ids
+
+    # --- the wake heap: (time us, tie-break, link), one valid entry per link ------------------
+    def _reset_wakes(self) -> None:
+        self._wakes: list = []
+        self._wake_seq = itertools.count()
+
+    def wake(self, link, at_us: int | None = None) -> None:
+        """Run ``link``'s schedule at ``at_us`` (default: now) unless it is due sooner. The entry
+        it replaces stays in the heap and is skipped when popped (its time is no longer the link's)."""
+        at = self.sim.time_us if at_us is None else at_us
+        if at >= link.next_wake:
+            return
+        link.next_wake = at
+        heap = self._wakes
+        if len(heap) > 4 * len(self.links) + 64:     # mostly superseded entries (rates changed often): rebuild
+            heap[:] = [(l.next_wake, next(self._wake_seq), l) for l in self.links if l.next_wake < NEVER_US]
+            heapq.heapify(heap)
+        else:
+            heapq.heappush(heap, (at, next(self._wake_seq), link))
 
     def register_message(self, name_or_id, builder, default_interval_us: int = 0) -> int:
         """``builder(link) -> msg | None`` serves REQUEST_MESSAGE and periodic sending of that id."""
@@ -100,7 +132,7 @@ class Scheduler:
         if link.intervals.get(mid) != interval_us:
             link.intervals[mid] = interval_us
             link.next_due[mid] = self.sim.time_us
-            link.next_wake = 0
+            self.wake(link)
             self._streams_dirty = True
 
     def build(self, link, mid: int):
@@ -122,28 +154,34 @@ class Scheduler:
     def _run_schedule(self, now: int) -> None:
         if self._streams_dirty:
             self._share_budget()
-        for ep in self.endpoints:
-            for link in ep.links:
-                if now < link.next_wake:
-                    continue
-                if link.stats.muted:                # a link sending garbage gets heartbeats only
-                    link.next_wake = self._heartbeat_only(link, now)
-                    continue
-                nxt = _NEVER
-                due_map, intervals, stretch = link.next_due, link.intervals, link.stream_stretch
-                for mid, due in due_map.items():
-                    if due <= now:
-                        self.send_now(link, mid)
-                        iv = intervals[mid]
-                        if stretch != 1.0 and mid != _HEARTBEAT:
-                            iv = int(iv * stretch)
-                        due += iv
-                        if due <= now:       # fell behind (slow sim start, reboot): no burst
-                            due = now + iv
-                        due_map[mid] = due
-                    if due < nxt:
-                        nxt = due
-                link.next_wake = nxt
+        heap = self._wakes
+        while heap and heap[0][0] <= now:
+            at, _, link = heapq.heappop(heap)
+            if at != link.next_wake or link.closed:
+                continue                            # superseded by an earlier wake, or gone
+            # a link sending garbage gets heartbeats only
+            nxt = self._heartbeat_only(link, now) if link.stats.muted else self._send_due(link, now)
+            link.next_wake = nxt
+            if nxt < NEVER_US:
+                heapq.heappush(heap, (nxt, next(self._wake_seq), link))
+
+    def _send_due(self, link, now: int) -> int:
+        """Send the link's due messages; its next due time (NEVER_US: nothing scheduled)."""
+        nxt = NEVER_US
+        due_map, intervals, stretch = link.next_due, link.intervals, link.stream_stretch
+        for mid, due in due_map.items():
+            if due <= now:
+                self.send_now(link, mid)
+                iv = intervals[mid]
+                if stretch != 1.0 and mid != _HEARTBEAT:
+                    iv = int(iv * stretch)
+                due += iv
+                if due <= now:       # fell behind (slow sim start, reboot): no burst
+                    due = now + iv
+                due_map[mid] = due
+            if due < nxt:
+                nxt = due
+        return nxt
 
     def _heartbeat_only(self, link, now: int) -> int:
         """Send HEARTBEAT when due (the other messages wait and restart without a burst); next wake."""

@@ -26,7 +26,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from quad_sitl.link.endpoints import open_endpoint
 from quad_sitl.link.fc_messages import FcMessages
 from quad_sitl.link.links import IDLE_SHARE, InputClock, ParseBudget
-from quad_sitl.link.scheduler import TICK_US, Scheduler, msg_id, msg_name
+from quad_sitl.link.scheduler import NEVER_US, TICK_US, Scheduler, msg_id, msg_name
 
 __all__ = ["MavlinkServer", "TICK_US", "msg_id", "msg_name"]
 
@@ -36,10 +36,13 @@ MAX_CHANNEL = 6             # SR0_..SR6_
 STATUSTEXT_LEN = 50
 STATUSTEXT_MAX = 200        # longer texts are cut (4 chunks)
 PARSE_CHUNK_BYTES = 1024    # input parsed per step (~0.5-1.3 ms at most) between budget checks
-INPUT_SHARE = 0.05          # of the sim's CPU time all input handling together may use (reading datagrams,
+INPUT_SHARE = 0.03          # of the sim's CPU time all input handling together may use (reading datagrams,
                             # parsing, the handlers of links that are not light) ...
 INPUT_BURST_S = 0.01        # ... with bursts of this much (a 349-param upload is ~6 ms of parsing)
-POLL_MAX_TICKS = 4          # the sockets are polled at least every 4 ticks (10 ms of sim time, lockstep) ...
+INPUT_PHASE_S = 0.001       # busy input waits until the budget holds this much (about one parse chunk), so
+                            # a phase's fixed cost (poll, clocks, bookkeeping) is paid rarely, not every poll
+POLL_MAX_TICKS = 4          # the sockets are polled at least every 4 ticks (10 ms of sim time, lockstep; 8 while
+                            # the input budget is short: only the light endpoints are polled then) ...
 POLL_PERIOD_S = 0.0005      # ... and on any tick this much wall time after the last poll (--speedup 1-5: every tick)
 
 
@@ -78,7 +81,7 @@ class MavlinkServer(Scheduler, FcMessages):
         self._ticks = 0
         self._unsubscribe = None
         self._fd_versions = None
-        self._poller = None
+        self._poller = self._light_poller = None
         self._links = None
         self._updaters = []
         self.signing = Signing(self, signing_key, require_signing)
@@ -87,9 +90,11 @@ class MavlinkServer(Scheduler, FcMessages):
         self.polls = 0                  # input phases run (ticks with something to read or parse)
         self.input_cpu_s = 0.0          # sim-thread CPU time they took, all of it (the budget's share is checked on this)
         self._light_handlers_s = 0.0    # of the current phase: light links' handlers (not charged)
-        self._starved_until = 0.0       # wall time before which the budget cannot allow busy input
+        self._starved_until = 0.0       # while set, the budget is short of a phase: wall time it may have refilled
         self._since_poll = POLL_MAX_TICKS
         self._polled_at = 0.0
+        self._backlogged: dict = {}     # links with input read but not parsed yet (an ordered set)
+        self._reset_wakes()
         self.attach(sim)
         try:
             for i, spec in enumerate(endpoints):
@@ -140,10 +145,11 @@ class MavlinkServer(Scheduler, FcMessages):
         from quad_sitl.link.protocols.base import Protocol   # here: the registry imports this module
         self._updaters = [(u.name, u.update) for u in self.protocols if type(u).update is not Protocol.update]
         sim.tick_hooks.append(self.tick)
+        self._reset_wakes()
         for link in self.links:
             link.intervals.clear()
             link.next_due.clear()
-            link.next_wake = 0
+            link.next_wake = NEVER_US
             link.last_heartbeat_us = link.last_rx_us = link.heartbeat_sent_us = None
             link.data.clear()
             self._setup_link(link)
@@ -226,20 +232,34 @@ class MavlinkServer(Scheduler, FcMessages):
                 self.send(target, msg)
 
     # --- the tick -------------------------------------------------------------------------
-    def _ready_fds(self) -> set:
-        """One poll(2) over every endpoint fd; re-registered when an endpoint's fds change."""
-        versions = [ep.fds_version for ep in self.endpoints]
-        if versions != self._fd_versions:
-            self._poller = select.poll()
-            for ep in self.endpoints:
-                for fd in ep.fds():
-                    self._poller.register(fd, select.POLLIN | select.POLLPRI)
-            self._fd_versions = versions
+    def _ready_fds(self, light_only: bool = False) -> set:
+        """One poll(2) over every endpoint fd, re-registered when an endpoint's fds change;
+        ``light_only``: over the light endpoints' fds, re-registered with them and ten times a
+        sim second (when ``light`` is re-evaluated), so a starved tick costs one syscall."""
+        if light_only:
+            if self._light_poller is None:
+                self._light_poller = self._make_poller(ep for ep in self.endpoints if ep.light)
+            poller = self._light_poller
+        else:
+            versions = [ep.fds_version for ep in self.endpoints]
+            if versions != self._fd_versions:
+                self._poller = self._make_poller(self.endpoints)
+                self._light_poller = None
+                self._fd_versions = versions
+            poller = self._poller
         try:
-            return {fd for fd, _ in self._poller.poll(0)}
+            return {fd for fd, _ in poller.poll(0)}
         except (OSError, ValueError):
-            self._fd_versions = None
+            self._fd_versions = self._light_poller = None
             return set()
+
+    @staticmethod
+    def _make_poller(endpoints):
+        poller = select.poll()
+        for ep in endpoints:
+            for fd in ep.fds():
+                poller.register(fd, select.POLLIN | select.POLLPRI)
+        return poller
 
     def _input_due(self) -> bool:
         """Poll now? Every POLL_MAX_TICKS ticks, or sooner when POLL_PERIOD_S of wall time has
@@ -247,7 +267,8 @@ class MavlinkServer(Scheduler, FcMessages):
         a millisecond of the ground station's time), and a quiet tick costs no syscall."""
         self._since_poll += 1
         wall = time.perf_counter()
-        if self._since_poll < POLL_MAX_TICKS and wall - self._polled_at < POLL_PERIOD_S:
+        every = POLL_MAX_TICKS * 2 if self._starved_until else POLL_MAX_TICKS
+        if self._since_poll < every and wall - self._polled_at < POLL_PERIOD_S:
             return False
         self._since_poll, self._polled_at = 0, wall
         return True
@@ -258,6 +279,14 @@ class MavlinkServer(Scheduler, FcMessages):
             self._take_input(now)
         if not self._fc_sink:
             self._drain_fc_messages()
+        self._run_updaters(now)
+        self._run_schedule(now)
+        self._ticks += 1
+        if self._ticks % 40 == 0:
+            self._refresh_links(now)
+        self._flush()
+
+    def _run_updaters(self, now: int) -> None:
         for name, update in self._updaters:
             try:
                 update(now)
@@ -265,19 +294,25 @@ class MavlinkServer(Scheduler, FcMessages):
                 self.internal_errors += 1
                 self.handler_errors.append(("-", name + ".update", traceback.format_exc()))
                 log.exception("%s.update", name)
-        self._run_schedule(now)
-        self._ticks += 1
-        refresh = self._ticks % 40 == 0
+
+    def _refresh_links(self, now: int) -> None:
+        """Ten times a sim second: endpoint housekeeping (expiry), rates, noise and signing state."""
+        self._light_poller = None               # which endpoints are light may have changed
+        signing = self.signing.key is not None
         for ep in self.endpoints:
-            if refresh:
-                ep.housekeeping()
-                for link in ep.links:
-                    muted = link.stats.muted
-                    link.stats.update_rates(now)
-                    link.stats.update_noise()
-                    if link.stats.muted != muted:
-                        self.streams_changed()
+            ep.housekeeping()
+            for link in ep.links:
+                if link.stats.refresh(now):
+                    self.streams_changed()      # muted or no longer: its streams stop or restart now
+                    self.wake(link)
+                if signing:
                     self.signing.refresh(link)
+
+    def _flush(self) -> None:
+        """Send what was queued, endpoint by endpoint; a quiet endpoint costs one test."""
+        for ep in self.endpoints:
+            if not ep.tx_links:
+                continue
             try:
                 ep.flush()
             except Exception:
@@ -290,13 +325,22 @@ class MavlinkServer(Scheduler, FcMessages):
         drops the rest. The clock is read and the budget refilled only when there is input, and
         while the budget is spent only a quiet endpoint's input or a light link's backlog opens
         a phase (the budget cannot refill faster than the wall clock runs)."""
-        ready = self._ready_fds()
-        eps = [ep for ep in self.endpoints if ep.always_poll or ready]
-        pending = any(link.rx_backlog for link in self.links)
-        if not eps and not pending:
-            return
-        if time.perf_counter() < self._starved_until and not self._light_input(ready):
-            return
+        if self._starved_until and time.perf_counter() >= self._starved_until:
+            self.input_clock.refresh()         # the earliest time it could have refilled: has it?
+            self.input_budget.refill()
+            self._starved_until = self._budget_wait()
+        if self._starved_until:
+            # the budget is short: only a light endpoint's input (one poll over its fds) or a light
+            # link's backlog opens a phase, so an attacker's readable sockets cost nothing meanwhile
+            ready = self._ready_fds(light_only=True)
+            eps = [ep for ep in self.endpoints if ep.always_poll or (ready and ep.light)]
+            if not eps and not any(link.light for link in self._backlogged):
+                return
+        else:
+            ready = self._ready_fds()
+            eps = [ep for ep in self.endpoints if ep.always_poll or ready]
+            if not eps and not self._backlogged:
+                return
         self.polls += 1
         cpu0 = self.input_clock.refresh()
         budget = self.input_budget
@@ -312,14 +356,14 @@ class MavlinkServer(Scheduler, FcMessages):
         # what the reads and parses did not charge (stream reads, bookkeeping) is charged too, so
         # the budget bounds the whole phase (a ground station's replies excepted)
         budget.spend(max(0.0, took - self._light_handlers_s - (budget.spent_s - charged0)))
-        deficit = -budget.tokens_s
-        self._starved_until = time.perf_counter() + deficit / budget.share if deficit > 0 else 0.0
+        self._starved_until = self._budget_wait()
 
-    def _light_input(self, ready: set) -> bool:
-        """Input a light endpoint or link may take now (the budget's debt is theirs)."""
-        if any(ep.always_poll or (ep.light and any(fd in ready for fd in ep.fds())) for ep in self.endpoints):
-            return True
-        return any(link.rx_backlog and link.light for link in self.links)
+    def _budget_wait(self) -> float:
+        """0.0 when the input budget holds a phase's worth (INPUT_PHASE_S), else the earliest wall
+        time it can (it fills no faster than its share of the wall clock)."""
+        budget = self.input_budget
+        short = INPUT_PHASE_S - budget.tokens_s
+        return time.perf_counter() + short / budget.share if short > 0 else 0.0
 
     def _read(self, endpoints, ready: set) -> None:
         """Poll ``endpoints`` into their links' backlogs."""
@@ -333,6 +377,8 @@ class MavlinkServer(Scheduler, FcMessages):
             for link, data in items:
                 link.stats.rx_bytes += len(data)
                 link.feed(data)
+                if link.rx_backlog:
+                    self._backlogged[link] = None
 
     def _parse_input(self, now: int) -> None:
         """Parse the links' backlogs from the one input budget: light links first (a ground
@@ -340,9 +386,9 @@ class MavlinkServer(Scheduler, FcMessages):
         handlers are not charged, a MAVFTP burst read's reply is the GCS's due), then the rest,
         the one that has spent least first, each chunk parsed and handled while tokens last. So
         hostile input, on however many links, costs at most the budget's share of the sim."""
-        pending = [link for link in self.links if link.rx_backlog]
-        if not pending:
+        if not self._backlogged:
             return
+        pending = list(self._backlogged)
         clock = time.thread_time          # CPU time: a busy machine's preemption is not charged
         budget = self.input_budget
         pending.sort(key=lambda link: (not link.light, link.stats.rx_parse_s))
@@ -361,6 +407,8 @@ class MavlinkServer(Scheduler, FcMessages):
                 spent = (parsed if light else done) - t0
                 budget.spend(spent)
                 link.stats.rx_parse_s += spent
+            if not link.rx_backlog or link.closed:
+                self._backlogged.pop(link, None)
 
     @staticmethod
     def _parse(link, data: bytes) -> list:
@@ -385,7 +433,7 @@ class MavlinkServer(Scheduler, FcMessages):
             return
         stats.rx_packets += 1
         if stats.rx_packets == 1:
-            link.next_wake = 0                  # no longer muted: its streams start now
+            self.wake(link)                     # no longer muted: its streams start now
             self.streams_changed()
         src, comp = msg.get_srcSystem(), msg.get_srcComponent()
         if src == self.sysid and comp == self.compid:
@@ -444,6 +492,7 @@ class MavlinkServer(Scheduler, FcMessages):
     def _on_link_closed(self, link) -> None:
         log.info("link closed %s", link.name)
         self._links = None
+        self._backlogged.pop(link, None)
         self.streams_changed()
         for unit in self.protocols:
             try:

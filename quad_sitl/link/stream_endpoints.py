@@ -133,9 +133,14 @@ class TcpIn(Endpoint):
         self._close_link(link)
 
     def flush(self) -> None:
-        for link, conn in list(self.clients.items()):
+        for link in self.take_tx_links():
+            conn = self.clients.get(link)
+            if conn is None:
+                continue
             if not _stream_flush(link, conn.send):
                 self._drop(link)
+            elif link.queued_bytes:
+                self.tx_ready(link)             # the socket took only part: the rest next tick
 
     def close(self) -> None:
         for link in list(self.clients):
@@ -208,11 +213,14 @@ class TcpOut(Endpoint):
         return [(self.link, data)] if data else []
 
     def flush(self) -> None:
+        self.take_tx_links()
         if not self.connected:
             self.link.drop_queue()
             return
         if not _stream_flush(self.link, self.sock.send):
             self._disconnect()
+        elif self.link.queued_bytes:
+            self.tx_ready(self.link)
 
     def close(self) -> None:
         self._disconnect()
@@ -252,9 +260,12 @@ class SerialPort(Endpoint):
         return [(self.link, data)] if data else []
 
     def flush(self) -> None:
+        self.take_tx_links()
         if not _stream_flush(self.link, lambda b: os.write(self.fd, b)):
             self.link.drop_queue()
             self.link.stats.tx_errors += 1
+        elif self.link.queued_bytes:
+            self.tx_ready(self.link)
 
     def close(self) -> None:
         super().close()

@@ -190,7 +190,7 @@ class Streams(Protocol):
         a muted link gets no streams, so its request does not count."""
         if not self.telemetry.rtc_known:
             return True
-        return any(_VIBRATION in link.intervals and not link.stats.muted for link in self.server.links)
+        return self.server.streamed(_VIBRATION)
 
     def _watch_home(self) -> None:
         """HOME_POSITION + GPS_GLOBAL_ORIGIN to every link when home is (re)set, as send_home_all."""
