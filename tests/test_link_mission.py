@@ -89,8 +89,10 @@ def test_empty_lists_then_upload_download_clear(st):
     # set current -> MISSION_CURRENT
     c.mav.mission_set_current_send(1, 1, 2)
     assert wait_msg(c, "MISSION_CURRENT", 5, lambda m: m.seq == 2) is not None
-    # persisted in the state dir: a fresh unit (a reboot) loads it
+    # persisted in the state dir, off the tick: a fresh unit (a reboot, which closes the old one
+    # and so flushes it) loads it
     from quad_sitl.link.protocols.mission import Mission
+    st.server.protocol("mission").flush()
     assert Mission(st.server).count == 4 and len(Mission(st.server).items(MT_FENCE)) == 4
     c.mav.mission_clear_all_send(1, 1, M2.MAV_MISSION_TYPE_ALL)
     assert wait_msg(c, "MISSION_ACK", 5).type == M2.MAV_MISSION_ACCEPTED

@@ -6,8 +6,8 @@ derived gains and refresh when it moves. With a ``state_dir`` every explicitly s
 saved to ``state_dir/params.parm`` (like ArduPilot's eeprom.bin: only what was set, so a
 later defaults file still applies to the rest).
 
-Saving never runs inside ``set``: a set marks the store dirty and a background writer saves
-``SAVE_DELAY_S`` later (every set in that window lands in one write: write a temp file, fsync,
+Saving never runs inside ``set``: a set marks the store dirty and a background writer
+(quad_sitl.params.saver.DebouncedSaver) saves ``SAVE_DELAY_S`` later (every set in that window lands in one write: write a temp file, fsync,
 rename, fsync the directory), so a flood of PARAM_SETs costs the 400 Hz tick nothing. ``flush()``
 saves now (the run loop calls it before a reboot re-reads the file, and ``close()`` at exit;
 an atexit hook flushes any store left open). A kill -9 loses at most the sets of the last
@@ -16,20 +16,19 @@ window and never leaves a torn file.
 
 from __future__ import annotations
 
-import atexit
+import contextlib
 import difflib
 import math
 import numbers
 import os
 import struct
 import threading
-import time
-import weakref
 from pathlib import Path
 from typing import Callable, Iterable, Iterator
 
 from mavlink_defs.params import INT_RANGE, MAV_TYPE, PARAMS, Param
 from quad_sitl.errors import InputError
+from quad_sitl.params.saver import DebouncedSaver
 
 STATE_FILE = "params.parm"
 SAVE_DELAY_S = 0.5      # wall time from the first unsaved set to its write (the kill -9 loss window)
@@ -88,15 +87,11 @@ class ParamStore:
         self._subscribers: list[Subscriber] = []
         self._group_subscribers: list[tuple[frozenset, Callable[[], None]]] = []
         self._lock = threading.RLock()
-        self.save_delay_s = SAVE_DELAY_S
-        self.saves = 0                    # files written (a flood of sets is one or two)
-        self._dirty = False
-        self._wake = threading.Condition(self._lock)
-        self._write_lock = threading.Lock()   # one write at a time (writer thread, flush, wipe)
-        self._writer: threading.Thread | None = None
-        self._closed = False
         self.state_dir = Path(state_dir) if state_dir is not None else None
+        self._saver = None                # the debounced writer of state_dir/params.parm
         if self.state_dir is not None:
+            self._saver = DebouncedSaver(self.state_dir / STATE_FILE, self._locked_state_text, SAVE_DELAY_S,
+                                         "param-writer")
             self.state_dir.mkdir(parents=True, exist_ok=True)
             self._load_state()
 
@@ -223,10 +218,8 @@ class ParamStore:
                 self._saved.add(name)
             self.version += len(changed)
             self._layout_check(changed)
-            if self.state_dir is not None and (changed or newly_saved):
-                self._mark_dirty()
-        if self._closed:
-            self.flush()
+        if self._saver is not None and (changed or newly_saved):
+            self._saver.mark()            # outside the lock: a closed store writes at once
         self._notify(changed)
         return checked
 
@@ -261,14 +254,14 @@ class ParamStore:
 
     def wipe(self) -> None:
         """Back to the defaults; forget and delete the saved values (ArduPilot -w)."""
-        with self._write_lock, self._lock:
+        with (self._saver.exclusive if self._saver is not None else contextlib.nullcontext()), self._lock:
             changed = [(n, d) for n, d in self._defaults.items() if self.values[n] != d]
             self.values = dict(self._defaults)
             self._saved.clear()
-            self._dirty = False
             self.version += len(changed)
             self._layout_check(changed)
-            if self.state_dir is not None:
+            if self._saver is not None:
+                self._saver.forget()
                 try:
                     (self.state_dir / STATE_FILE).unlink()
                 except FileNotFoundError:
@@ -299,67 +292,41 @@ class ParamStore:
                     cb()
 
     # --- persistence ----------------------------------------------------------------
-    def _mark_dirty(self) -> None:
-        """Called with the lock held: a writer thread saves within ``save_delay_s``."""
-        self._dirty = True
-        if self._writer is None and not self._closed:
-            self._writer = threading.Thread(target=self._write_later, name="param-writer", daemon=True)
-            self._writer.start()
-            _OPEN_STORES.add(self)
+    @property
+    def save_delay_s(self) -> float:
+        """Seconds from a set to its write (the debounce window)."""
+        return self._saver.delay_s if self._saver is not None else SAVE_DELAY_S
 
-    def _write_later(self) -> None:
-        """One debounce window: wait (close() cuts it short), save everything set so far, end."""
-        deadline = time.monotonic() + self.save_delay_s
-        with self._lock:
-            while not self._closed and (left := deadline - time.monotonic()) > 0:
-                self._wake.wait(left)
-        try:
-            self.flush()
-        except OSError:
-            pass                            # still dirty: the next set, flush or close tries again
-        with self._lock:
-            self._writer = None
-            if self._dirty and not self._closed:
-                self._mark_dirty()          # set while we were writing
+    @save_delay_s.setter
+    def save_delay_s(self, seconds: float) -> None:
+        if self._saver is not None:
+            self._saver.delay_s = seconds
+
+    @property
+    def saves(self) -> int:
+        """Files written (a flood of sets is one or two)."""
+        return self._saver.saves if self._saver is not None else 0
 
     @property
     def dirty(self) -> bool:
         """Sets not yet on disk."""
-        return self._dirty
+        return self._saver is not None and self._saver.dirty
 
     def flush(self) -> None:
         """Save now if anything is unsaved (a no-op otherwise)."""
-        if self.state_dir is None:
-            return
-        with self._write_lock:
-            with self._lock:
-                if not self._dirty:
-                    return
-                self._dirty = False
-                text = self._state_text()
-            try:
-                self._write(text)
-            except OSError:
-                with self._lock:
-                    self._dirty = True      # kept for the next try; the old file is intact
-                raise
+        if self._saver is not None:
+            self._saver.flush()
 
     def save(self) -> None:
         """Write the explicitly set values to state_dir/params.parm now, atomically."""
-        with self._lock:
-            self._dirty = True
-        self.flush()
+        if self._saver is not None:
+            self._saver.mark()
+            self._saver.flush()
 
     def close(self) -> None:
         """Flush and stop the writer; later sets (the store stays usable) are saved at once."""
-        with self._lock:
-            self._closed = True
-            self._wake.notify_all()
-            writer = self._writer
-        if writer is not None and writer is not threading.current_thread():
-            writer.join()
-        self.flush()
-        _OPEN_STORES.discard(self)
+        if self._saver is not None:
+            self._saver.close()
 
     def __enter__(self) -> "ParamStore":
         return self
@@ -373,11 +340,9 @@ class ParamStore:
         lines = format_lines(self, [p.name for p in self._all if p.name in self._saved])
         return "# quad_sitl saved parameters (values set on this vehicle; defaults are not listed)\n" + lines
 
-    def _write(self, text: str) -> None:
-        from quad_sitl.params.files import atomic_write_text
-
-        atomic_write_text(self.state_dir / STATE_FILE, text)
-        self.saves += 1
+    def _locked_state_text(self) -> str:
+        with self._lock:
+            return self._state_text()
 
     def _load_state(self) -> None:
         from quad_sitl.params.files import parse_param_file, remove_stale_temp_files
@@ -404,14 +369,3 @@ class ParamStore:
             self._refresh_visible()
 
 
-_OPEN_STORES: "weakref.WeakSet[ParamStore]" = weakref.WeakSet()
-
-
-@atexit.register
-def _flush_open_stores() -> None:
-    """A script that never closed its store still gets its last sets saved at exit."""
-    for store in list(_OPEN_STORES):
-        try:
-            store.flush()
-        except OSError:
-            pass

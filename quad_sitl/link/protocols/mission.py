@@ -26,8 +26,9 @@
 The mission list lives in the flight controller (``fc.mission``, quad_sitl/fc/mission.py), which
 AUTO executes; fences and rallies here. Items are MISSION_ITEM_INT fields (x, y degE7 for a
 location in a global frame, m x 1e4 in a local one, unscaled param5/6 for commands without a
-location) and are saved to ``<state_dir>/missions.json`` (atomic write) when the server has a
-state dir; MIS_OPTIONS bit 0 clears the saved mission at start.
+location) and are saved to ``<state_dir>/missions.json`` when the server has a state dir, off
+the tick (quad_sitl.params.saver: debounced like the params, atomic, flushed when the unit
+closes and at exit); MIS_OPTIONS bit 0 clears the saved mission at start.
 """
 
 from __future__ import annotations
@@ -41,6 +42,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from mavlink_defs import modes as M
 from quad_sitl.fc.mission import MAX_COMMANDS, check_item, xy_scale
 from quad_sitl.link.protocols.base import Protocol
+from quad_sitl.params.saver import DebouncedSaver
+from quad_sitl.params.store import SAVE_DELAY_S
 
 C = mavlink2
 MAX_ITEMS = 1000
@@ -64,6 +67,9 @@ class Mission(Protocol):
         self.upload: dict | None = None
         self._sent_seq = None                 # MISSION_CURRENT seq last announced
         self.stats = {"downloads": 0, "uploads": 0, "items_sent": 0, "items_received": 0, "errors": 0}
+        path = self._path()
+        self._saved_lists: dict = {}          # what the saver writes: the lists when last changed
+        self._saver = None if path is None else DebouncedSaver(path, self._state_text, SAVE_DELAY_S, "mission-writer")
         self._load()
         self._publish_fence()
 
@@ -323,21 +329,33 @@ class Mission(Protocol):
         return Path(d) / STATE_FILE
 
     def _publish_fence(self) -> None:
-        fence = getattr(getattr(self.server, "fc", None), "fence", None)
-        if fence is not None:
-            fence.set_items(self.lists[C.MAV_MISSION_TYPE_FENCE])
+        self.server.fc.fence.set_items(self.lists[C.MAV_MISSION_TYPE_FENCE])
 
     def _save(self) -> None:
+        """The lists changed: hand the fence to the FC, and have them written off the tick."""
         self._publish_fence()
-        path = self._path()
-        if path is None:
+        if self._saver is None:
             return
-        try:
-            from quad_sitl.params.files import atomic_write_text
-            path.parent.mkdir(parents=True, exist_ok=True)
-            atomic_write_text(path, json.dumps({str(t): self._list(t) for t in TYPES}, indent=0))
-        except OSError:
-            self.stats["errors"] += 1
+        self._saved_lists = {str(t): list(self._list(t)) for t in TYPES}   # items are not changed in place
+        self._saver.mark()
+
+    def _state_text(self) -> str:
+        return json.dumps(self._saved_lists, indent=0)
+
+    def flush(self) -> None:
+        """Write the lists now if they changed since the last write."""
+        if self._saver is not None:
+            try:
+                self._saver.flush()
+            except OSError:
+                self.stats["errors"] += 1
+
+    def close(self) -> None:
+        if self._saver is not None:
+            try:
+                self._saver.close()
+            except OSError:
+                self.stats["errors"] += 1
 
     def _load(self) -> None:
         path = self._path()
