@@ -3,7 +3,7 @@
 and heartbeats, and does the emulator's memory stay put?
 
     python tools/bench_fuzz.py [--seconds 60] [--cycles 3] [--speedups max,1] [--seed 1] [--no-pin]
-                                [--attacker fuzz|busy] [--json]
+                                [--attacker fuzz|busy|sink] [--json]
 
 Per speedup: `quad-sitl run --speedup S` with a TCP and a UDP listener (the attacker's targets)
 and a udpout to a pymavlink ground station, which heartbeats, asks for EXTRA1 at 4 Hz and
@@ -128,7 +128,7 @@ def run_one(speedup: str, seconds: float, seed: int, cycles: int = 3, pinned: bo
     with tempfile.TemporaryDirectory() as d:
         run = SitlRun(Path(d), "--master", f"tcpin:127.0.0.1:{tcp}", "--master", f"udpin:127.0.0.1:{udp}",
                       "--out", f"udpout:127.0.0.1:{out}", "--no-log", speedup=speedup)
-        attacker = None
+        attacker = sink = None
         try:
             pin(run.pid, emu_cpu)
             pin(0, other_cpu)
@@ -139,6 +139,11 @@ def run_one(speedup: str, seconds: float, seed: int, cycles: int = 3, pinned: bo
             total_s = cycles * 2 * (phase_s + SETTLE_S) + 5
             if attacker_kind == "busy":      # the control: the other core busy, no traffic at all
                 argv = [sys.executable, "-c", BUSY_LOOP, str(total_s)]
+            elif attacker_kind == "sink":    # the control: the same UDP flood to a socket nobody reads
+                sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                sink.bind(("127.0.0.1", 0))
+                argv = [sys.executable, str(Path(__file__).with_name("fuzz_mix.py")), "--udp",
+                        f"127.0.0.1:{sink.getsockname()[1]}", "--seconds", str(total_s), "--seed", str(seed), "--json"]
             else:
                 argv = [sys.executable, str(Path(__file__).with_name("fuzz_mix.py")), "--udp", f"127.0.0.1:{udp}",
                         "--tcp", f"127.0.0.1:{tcp}", "--seconds", str(total_s), "--seed", str(seed), "--json"]
@@ -159,6 +164,8 @@ def run_one(speedup: str, seconds: float, seed: int, cycles: int = 3, pinned: bo
             if attacker is not None and attacker.poll() is None:
                 attacker.send_signal(signal.SIGCONT)
                 attacker.kill()
+            if sink is not None:
+                sink.close()
             run.stop()
     pairs = [round(a["cpu_ms_per_sim_s"] / q["cpu_ms_per_sim_s"], 3) for q, a in zip(quiet, attack)
              if q["cpu_ms_per_sim_s"] and a["cpu_ms_per_sim_s"]]
@@ -175,9 +182,11 @@ def main(argv=None) -> int:
     ap.add_argument("--no-pin", action="store_true", help="do not pin the emulator and the attacker to different CPUs")
     ap.add_argument("--speedups", default="max,1", help="comma-separated --speedup values (default max,1)")
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--attacker", choices=("fuzz", "busy"), default="fuzz",
+    ap.add_argument("--attacker", choices=("fuzz", "busy", "sink"), default="fuzz",
                     help="fuzz: tools/fuzz_mix.py; busy: a CPU loop on the attacker's core and no traffic, the "
-                         "control that shows what the other core's load alone costs the emulator")
+                         "control that shows what the other core's load alone costs the emulator; sink: the same "
+                         "UDP flood to a loopback socket nobody reads (the emulator sees none of it): what the "
+                         "machine's network work alone costs it")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     results = [run_one(s.strip(), a.seconds, a.seed, a.cycles, not a.no_pin, a.attacker) for s in a.speedups.split(",")]

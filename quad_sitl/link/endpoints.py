@@ -93,12 +93,14 @@ def _recv_datagrams(sock, budget: ParseBudget | None, light: bool = False):
 
 class _UdpEndpoint(Endpoint):
     """Counts the datagrams read per housekeeping window: a socket that had few, and was read
-    empty every time, is ``light``; a window in which it was not read at all (a busy socket
-    while the input budget is short) changes nothing."""
+    empty every time, is ``light``. A window in which it was not read at all (the input budget
+    was short) keeps a flooding socket busy (many datagrams, or a peer's backlog full, when it
+    was last read); one that was busy only because the budget ran out is light again."""
 
     _window_datagrams = 0
     _window_backlogged = False
     _window_read = False
+    _flooding = False
     light = True
 
     def _read(self) -> list:
@@ -106,7 +108,7 @@ class _UdpEndpoint(Endpoint):
         if any(link.rx_room < RX_BUDGET_BYTES for link in self.links):
             # a peer's backlog is (nearly) full: leave the datagrams in the kernel's queue (it drops
             # past SO_RCVBUF) rather than read them only to drop them, as TCP pushes back
-            self._window_backlogged = True
+            self._window_backlogged = self._flooding = True
             return []
         got, drained = _recv_datagrams(self.sock, self.read_budget, self.light)
         self._window_datagrams += len(got)
@@ -115,7 +117,13 @@ class _UdpEndpoint(Endpoint):
 
     def housekeeping(self) -> None:
         if self._window_read:
+            if self._window_datagrams > LIGHT_DATAGRAMS:
+                self._flooding = True
+            elif not self._window_backlogged:
+                self._flooding = False
             self.light = self._window_datagrams <= LIGHT_DATAGRAMS and not self._window_backlogged
+        else:
+            self.light = not self._flooding
         self._window_datagrams, self._window_backlogged, self._window_read = 0, False, False
 
 
