@@ -1,12 +1,14 @@
 """Benchmark: `model init` + `diagnose` of a 10-minute ArduCopter log, on one core.
 
-    python tools/bench_model_init.py [--log LOG.bin] [--runs 1]
+    python tools/bench_model_init.py [--log LOG.bin] [--runs 1] [--tree OLD_TREE --tree .]
 
 Without --log it uses the 10-minute ArduPilot 4.5.7 SITL flight "long" of
 tools/make_sitl_logset.py (400 Hz IMU/ATT/RATE, RCOU 10 Hz: the motor commands are rebuilt
 from RATE). Each run is a fresh process pinned to one CPU (taskset when available) that
 reads the log, builds the model (init_model) and diagnoses the same log with it; the tool
-prints each stage's wall time and the process's peak RSS. The target: within 20 s and 1 GB.
+prints each stage's wall time, the process's CPU time and peak RSS. The target: within 20 s
+and 1 GB. With --tree (repeated) each run round alternates between those source trees (an
+old checkout against this one: on a shared machine only runs side by side compare).
 """
 
 from __future__ import annotations
@@ -46,15 +48,15 @@ print(json.dumps({"import_s": t_import - t0, "read_s": t_read - t_import, "init_
 """
 
 
-def run_once(log: Path) -> dict:
+def run_once(log: Path, tree: Path = ROOT) -> dict:
     cmd = [sys.executable, "-c", CHILD, str(log)]
     if shutil.which("taskset"):
         cmd = ["taskset", "-c", "0"] + cmd
-    env = dict(os.environ, PYTHONPATH=str(ROOT), OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1",
+    env = dict(os.environ, PYTHONPATH=str(tree), OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1",
                MKL_NUM_THREADS="1", NUMBA_NUM_THREADS="1")
     t0 = time.perf_counter()
     cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    p = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    p = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=str(tree))   # -c puts the cwd first on sys.path
     cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     if p.returncode != 0:
         raise RuntimeError(p.stderr.strip().splitlines()[-1] if p.stderr.strip() else f"exit {p.returncode}")
@@ -68,6 +70,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--log", default=None, help="a log (default: the SITL 'long' flight)")
     ap.add_argument("--runs", type=int, default=1)
+    ap.add_argument("--tree", action="append", default=None,
+                    help="a source tree to run (repeat: the runs alternate between them; default this one)")
     args = ap.parse_args(argv)
     if args.log:
         log = Path(args.log)
@@ -85,12 +89,19 @@ def main(argv=None) -> int:
     if not log.is_file():
         print(f"error: {log}: not a file", file=sys.stderr)
         return 2
+    trees = [Path(t).resolve() for t in args.tree] if args.tree else [ROOT]
+    for t in trees:
+        if not (t / "quad_sitl" / "analysis" / "model_init.py").is_file():
+            print(f"error: --tree {t}: not a quad_sitl source tree (no quad_sitl/analysis/model_init.py)",
+                  file=sys.stderr)
+            return 2
     for i in range(args.runs):
-        r = run_once(log)
-        print(f"run {i + 1}: {r['log_s']:.0f} s log ({r['samples']} samples): read {r['read_s']:.1f} s, "
-              f"init {r['init_s']:.1f} s, diagnose {r['diagnose_s']:.1f} s, total {r['total_s']:.1f} s "
-              f"(process wall {r['wall_s']:.1f} s, CPU {r['cpu_s']:.1f} s), peak RSS {r['peak_rss_mb']:.0f} MB; "
-              f"accepted {r['accepted'] or 'nothing'}")
+        for tree in trees:
+            r = run_once(log, tree)
+            print((f"{tree}: " if len(trees) > 1 else "") + f"run {i + 1}: {r['log_s']:.0f} s log ({r['samples']} "
+                  f"samples): read {r['read_s']:.1f} s, init {r['init_s']:.1f} s, diagnose {r['diagnose_s']:.1f} s, "
+                  f"total {r['total_s']:.1f} s (process wall {r['wall_s']:.1f} s, CPU {r['cpu_s']:.1f} s), "
+                  f"peak RSS {r['peak_rss_mb']:.0f} MB; accepted {r['accepted'] or 'nothing'}", flush=True)
     return 0
 
 

@@ -46,6 +46,11 @@ def _box(x: np.ndarray, n: int, causal: bool) -> np.ndarray:
 
 
 def resample(ld, rate_hz: float = FIT_HZ, lagged: bool = False):
+    """_resample, once per log and arguments (model init and diagnose ask for the same copies)."""
+    return ld.derived(("resample", float(rate_hz), bool(lagged)), lambda: _resample(ld, rate_hz, lagged))
+
+
+def _resample(ld, rate_hz: float, lagged: bool):
     """A copy of the log on a coarser grid: IMU anti-aliased (zero phase) at its own rate,
     INS filter cutoffs replaced by the ones whose bilinear filter at the new rate is the
     same analog filter (same low-frequency phase as the one that filtered the log), and

@@ -349,6 +349,7 @@ class LogData:
         self.pwm_source = self.pwm_info        # (the same, by the name model init reads)
         self.truncated_at = truncated
         self.file_bytes = file_bytes
+        self._derived: dict = {}
         self.messages_present = tuple(sorted(raw) + (["PARM"] if params else []))
         self.pwm_range_us, self.pwm_range_source = _pwm_range(params)
         self.rates = {k: round(_rate(v["t_s"]), 2) for k, v in raw.items()}
@@ -377,6 +378,17 @@ class LogData:
                              + (f", no {' or '.join(lack)} records" if lack else ""),
                              f"a log with more than {self.sg_window} samples of IMU, ATT and RCOU at {hz:g} Hz")
         self._fill()
+
+    def derived(self, key: tuple, make):
+        """``make()`` once per ``key`` for this log: what the model tools derive from it again
+        and again (a resampled copy, the ground mask). A LogData is not changed once loaded,
+        so the value is shared; arrays come back read-only."""
+        if key not in self._derived:
+            value = make()
+            if isinstance(value, np.ndarray):
+                value.setflags(write=False)
+            self._derived[key] = value
+        return self._derived[key]
 
     # --- resampling ---------------------------------------------------------------------
     def has(self, name: str) -> bool:

@@ -69,6 +69,47 @@ def omega_cmd_array(vehicle, pwm_us: np.ndarray, pwm_range_us=None) -> np.ndarra
     return out.reshape(pwm.shape)
 
 
+def log_state(ld) -> dict[str, np.ndarray | list]:
+    """The snapshot attributes that depend on the log alone, once per log (every prediction
+    needs them), each a contiguous read-only array: the columns of the log's (N, k) arrays
+    are strided, which slows every operation on them."""
+    def make():
+        n = len(ld)
+        col = lambda a, i: np.ascontiguousarray(a[:, i])      # noqa: E731
+        pos = ld.pos_ned if ld.pos_ned is not None else np.zeros((n, 3))
+        vel = ld.vel_ned if ld.vel_ned is not None else np.zeros((n, 3))
+        st = dict(pn=col(pos, 0), pe=col(pos, 1), pd=col(pos, 2), vn=col(vel, 0), ve=col(vel, 1), vd=col(vel, 2))
+        r = ld.rot
+        for i in range(3):
+            for j in range(3):
+                st[f"r{i + 1}{j + 1}"] = np.ascontiguousarray(r[:, i, j])
+        st["u"] = st["r11"] * st["vn"] + st["r21"] * st["ve"] + st["r31"] * st["vd"]
+        st["v"] = st["r12"] * st["vn"] + st["r22"] * st["ve"] + st["r32"] * st["vd"]
+        st["w"] = st["r13"] * st["vn"] + st["r23"] * st["ve"] + st["r33"] * st["vd"]
+        st["p"], st["q"], st["r"] = col(ld.gyro, 0), col(ld.gyro, 1), col(ld.gyro, 2)
+        h = ld.height_agl_m if ld.height_agl_m is not None else np.full(n, 100.0)
+        st["height_agl_m"] = np.maximum(h, 0.0)
+        st["on_ground"] = ground_mask(ld)
+        st["pwm_us"] = [col(ld.pwm, i) for i in range(4)]
+        for a in list(st.values()) + st["pwm_us"]:
+            if isinstance(a, np.ndarray):
+                a.setflags(write=False)
+        return st
+    return ld.derived(("log_state",), make)
+
+
+def _omega_cmd_rows(ld, v) -> list[np.ndarray]:
+    """omega_cmd_array of the log's PWM per rotor, once per log and ESC constants."""
+    lo, hi = ld.pwm_range_us or (v.pwm_min_us, v.pwm_max_us)
+    key = ("omega_cmd", float(lo), float(hi), float(v.cmd_min), float(v.thrust_expo), float(v.omega_max_rad_s))
+
+    def make():
+        rows = omega_cmd_array(v, ld.pwm.T, ld.pwm_range_us)
+        rows.setflags(write=False)
+        return list(rows)
+    return ld.derived(key, make)
+
+
 def lpf2p(x: np.ndarray, rate_hz: float, cutoff_hz: float) -> np.ndarray:
     """ArduPilot LowPassFilter2p (as quad_sitl.sim.sensors) along axis 0, started at rest on x[0]."""
     from scipy.signal import lfilter, lfilter_zi
@@ -189,35 +230,18 @@ class Model:
         s.xp = ARRAY_MATH
         s.t_s, s.dt_s = ld.t_s, ld.dt_s
         s.set_vehicle(v)
-        zeros = np.zeros(n)
-        pos = ld.pos_ned if ld.pos_ned is not None else np.zeros((n, 3))
-        vel = ld.vel_ned if ld.vel_ned is not None else np.zeros((n, 3))
-        s.pn, s.pe, s.pd = pos[:, 0], pos[:, 1], pos[:, 2]
-        s.vn, s.ve, s.vd = vel[:, 0], vel[:, 1], vel[:, 2]
-        r = ld.rot
-        (s.r11, s.r12, s.r13, s.r21, s.r22, s.r23, s.r31, s.r32, s.r33) = (
-            r[:, 0, 0], r[:, 0, 1], r[:, 0, 2], r[:, 1, 0], r[:, 1, 1], r[:, 1, 2],
-            r[:, 2, 0], r[:, 2, 1], r[:, 2, 2])
-        s.u = s.r11 * s.vn + s.r21 * s.ve + s.r31 * s.vd
-        s.v = s.r12 * s.vn + s.r22 * s.ve + s.r32 * s.vd
-        s.w = s.r13 * s.vn + s.r23 * s.ve + s.r33 * s.vd
+        for name, value in log_state(ld).items():
+            setattr(s, name, value)
         s.ua, s.va, s.wa = s.u, s.v, s.w
-        s.wn = s.we = s.wd = zeros
-        s.p, s.q, s.r = ld.gyro[:, 0], ld.gyro[:, 1], ld.gyro[:, 2]
-        h = ld.height_agl_m if ld.height_agl_m is not None else np.full(n, 100.0)
-        s.height_agl_m = np.maximum(h, 0.0)
-        s.on_ground = ground_mask(ld)
-        pwm = ld.pwm
-        s.pwm_us = [pwm[:, i] for i in range(4)]
-        cmd = omega_cmd_array(v, pwm, ld.pwm_range_us)
-        s.omega_cmd_rad_s = [cmd[:, i] for i in range(4)]
+        s.wn = s.we = s.wd = np.zeros(n)
+        s.omega_cmd_rad_s = _omega_cmd_rows(ld, v)
         s.omega_rad_s = list(s.omega_cmd_rad_s)
-        s.thrust_n = [zeros] * 4
-        s.torque_nm = [zeros] * 4
+        s.thrust_n = [s.wn] * 4
+        s.torque_nm = [s.wn] * 4
         volt = ld.voltage_v
         s.voltage_v = volt if volt is not None else np.full(n, v.cells * v.cell_full_v)
         cur = ld.current_a
-        s.current_a = cur if cur is not None else zeros
+        s.current_a = cur if cur is not None else s.wn
         return s
 
     def wrench(self, ld, s: PlantSnapshot | None = None, effects=None):
@@ -365,17 +389,46 @@ def ground_mask(ld, up_accel: np.ndarray | None = None, gravity: float = 9.80665
     detector fires: low (< 0.3 m), still, the IMU reads rest (|acc + g| < 0.3) while the
     model makes less than 90 % of the weight -- only the ground can hold it up then. Each
     landing's last TOUCHDOWN_GUARD_S before that counts as ground too (the impact).
+    What depends on the log alone is computed once per log (LogData.derived): every model
+    prediction asks for it.
     """
-    n = len(ld)
+    if up_accel is None:
+        return ld.derived(("ground_mask",), lambda: _touchdown_guard(ld, _ground_of_log(ld)))
+    ground = _ground_of_log(ld)
+    if ld.acc is not None:
+        ground = ground | (_resting_low(ld, float(gravity)) & (up_accel < 0.9 * gravity))
+    return _touchdown_guard(ld, ground)
+
+
+def _still(ld) -> np.ndarray:
+    if ld.gyro is None:
+        return np.ones(len(ld), bool)
+    return ld.derived(("still",), lambda: np.linalg.norm(ld.gyro, axis=1) < 0.05)
+
+
+def _height_or_high(ld) -> np.ndarray:
+    return ld.height_agl_m if ld.height_agl_m is not None else np.full(len(ld), 100.0)
+
+
+def _resting_low(ld, gravity: float) -> np.ndarray:
+    """Low (< 0.3 m), still, and the IMU reads rest: where only the ground may hold the vehicle."""
+    def make():
+        rest = np.abs(np.linalg.norm(ld.acc, axis=1) - gravity) < 0.3
+        return (_height_or_high(ld) < 0.3) & _still(ld) & rest
+    return ld.derived(("resting_low", gravity), make)
+
+
+def _ground_of_log(ld) -> np.ndarray:
+    """Low (< 5 cm) and still, disarmed, or landed: before the touchdown guard."""
+    return ld.derived(("ground_of_log",), lambda: _ground_from_records(ld))
+
+
+def _ground_from_records(ld) -> np.ndarray:
     t = ld.t_s
-    h = ld.height_agl_m if ld.height_agl_m is not None else np.full(n, 100.0)
-    still = np.linalg.norm(ld.gyro, axis=1) < 0.05 if ld.gyro is not None else np.ones(n, bool)
-    ground = (h < 0.05) & still
+    still = _still(ld)
+    ground = (_height_or_high(ld) < 0.05) & still
     if ld.vel_ned is not None:
         ground &= np.abs(ld.vel_ned[:, 2]) < 0.2
-    if up_accel is not None and ld.acc is not None:
-        rest = np.abs(np.linalg.norm(ld.acc, axis=1) - gravity) < 0.3
-        ground |= (h < 0.3) & still & rest & (up_accel < 0.9 * gravity)
     # event state machines (ArduCopter EV ids; ARM.ArmState)
     events = []
     if ld.has("EV"):
@@ -393,8 +446,14 @@ def ground_mask(ld, up_accel: np.ndarray | None = None, gravity: float = 9.80665
         vals = np.array([1 - evs[0][1]] + [e[1] for e in evs])
         state = vals[np.searchsorted(times, t, side="right")]
         ground |= (state == 0) if key == "armed" else (state == 1) & still
-    # the touchdown impact (the gear stopping the descent, sim/gear.py) comes just before the
-    # rest criteria hold, and no airborne model predicts it: exclude a guard before each landing
+    return ground
+
+
+def _touchdown_guard(ld, ground: np.ndarray) -> np.ndarray:
+    """The touchdown impact (the gear stopping the descent, sim/gear.py) comes just before the
+    rest criteria hold, and no airborne model predicts it: a guard before each landing."""
+    ground = ground.copy()
+    t = ld.t_s
     for i in np.flatnonzero(ground[1:] & ~ground[:-1]) + 1:
         ground[np.searchsorted(t, t[i] - TOUCHDOWN_GUARD_S):i] = True
     return ground

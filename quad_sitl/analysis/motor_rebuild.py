@@ -35,9 +35,12 @@ def log_param_store(params: dict):
     store = ParamStore()
     skipped = []
     for name, value in sorted(params.items()):
+        if name not in store.values:    # unknown here: asking the store would look for a spelling hint
+            skipped.append(name)
+            continue
         try:
             store.set(name, value, source="log")
-        except Exception:     # unknown to this emulator, or out of its range
+        except Exception:     # out of its range
             skipped.append(name)
     return store, skipped
 
