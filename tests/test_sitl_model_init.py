@@ -169,3 +169,23 @@ def test_with_imu_records_at_25_hz_the_vibration_is_fitted_on_the_imu_batch_samp
     ld.imu_batch = {"acc": [], "gyr": []}      # the same log without its batches: the reason, not a fit
     why = fit_vibration(ld, init["model"])["not_testable"]
     assert "IMU is logged at 25" in why and "no IMU batch sampler" in why, why
+
+
+def test_the_weak_motors_cg_offset_goes_with_its_command_scaled_as_sitl_scales_it(init, logs):
+    """SIM_ENGINE_MUL scales motor 1's PWM, not its thrust: through the thrust curve no one eps
+    fits every command, and cg_offset took what was left. With the logged command scaled as
+    SITL scales it the init model explains the roll and pitch moments, and neither motor_mismatch
+    nor cg_offset is accepted (docs/ardupilot_sitl_diagnosis.md)."""
+    from quad_sitl.analysis.diagnose import diagnose
+    from quad_sitl.analysis.logdata import load_log
+
+    ld = load_log(logs["weak_motor"])
+    scaled = table.with_sitl_engine_mul(ld)
+    gyr = ("gyr_dot_x", "gyr_dot_y")
+    before, after = table.channel_rms(ld, init["model"], gyr), table.channel_rms(scaled, init["model"], gyr)
+    for c in gyr:
+        assert after[c] < 0.01 * before[c], (before, after)
+    d = diagnose(scaled, init["model"], candidates=["motor_mismatch", "cg_offset", "thrust_scale"])
+    assert d["accepted"] == [], d["summary"]
+    low, high = table.thrust_share_of_scaled_command(init["model"])
+    assert high - low > 0.03, (low, high)

@@ -41,6 +41,34 @@ EXPECT = {
 }
 
 
+def with_sitl_engine_mul(ld, flight: str = "weak_motor"):
+    """The log with the failed motor's logged command turned into what ArduPilot's ESC got:
+    SIM_ENGINE_MUL scales the servo output of SIM_ENGINE_FAIL above 1000 us
+    (SITL_State_common.cpp, _simulator_servos: (PWM - 1000) x MUL + 1000; sim/sim_faults.py
+    does the same). The fault in SITL's own form: what do the library's effects leave of it?"""
+    from quad_sitl.analysis.logdata import LogData
+
+    p = logset.FLIGHTS[flight]["params"]
+    key, mul = f"C{int(p['SIM_ENGINE_FAIL']) + 1}", float(p["SIM_ENGINE_MUL"])
+    raw = dict(ld.raw)
+    raw["RCOU"] = dict(raw["RCOU"], **{key: (np.asarray(raw["RCOU"][key], float) - 1000.0) * mul + 1000.0})
+    return LogData(ld.path, raw, ld.params, ld.truncated_at, ld.file_bytes, param_history=ld.param_history,
+                   imu_batch=ld.imu_batch, pwm_info=ld.pwm_info)
+
+
+def thrust_share_of_scaled_command(model, flight: str = "weak_motor", pwms=(1350.0, 1600.0)) -> list[float]:
+    """The thrust the failed motor makes at PWM x over the thrust at x, through the model's ESC
+    map, with SIM_ENGINE_MUL applied as SITL does: one eps cannot be all of them."""
+    from quad_sitl.analysis.model import omega_cmd_array
+
+    mul = float(logset.FLIGHTS[flight]["params"]["SIM_ENGINE_MUL"])
+    out = []
+    for pwm in pwms:
+        w = omega_cmd_array(model.vehicle, np.array([pwm, (pwm - 1000.0) * mul + 1000.0]), (1000.0, 2000.0))
+        out.append(float((w[1] / w[0]) ** 2))
+    return out
+
+
 def channel_rms(ld, model, channels) -> dict[str, float]:
     """RMS of the residual per channel on the airborne rows of the 50 Hz fit grid."""
     from quad_sitl.analysis.fit_data import FitData
@@ -89,6 +117,16 @@ def run(names=None, init_flight="null_a") -> dict:
                 before, after = channel_rms(ld, model, channels), channel_rms(ld, m2, channels)
                 row["before"], row["after"] = before, after
                 row["drop"] = {c: 1.0 - after[c] / before[c] for c in channels}
+        if n == "weak_motor":      # the fault as SITL applies it: is cg_offset ArduPilot's or ours?
+            scaled = with_sitl_engine_mul(ld)
+            ds = diagnose(scaled, model)
+            gyr = ("gyr_dot_x", "gyr_dot_y", "gyr_dot_z")
+            row["cg_offset"] = next((r for r in d["ranking"] if r["effect"] == "cg_offset" and r["accepted"]), None)
+            row["command_scaled"] = {
+                "accepted": ds["accepted"], "rms_logged": channel_rms(ld, model, gyr),
+                "rms_scaled": channel_rms(scaled, model, gyr), "biases": ds["biases"],
+                "fits": {r["effect"]: r for r in ds["ranking"] if r["effect"] in ("cg_offset", "motor_mismatch")},
+                "thrust_share": thrust_share_of_scaled_command(model)}
         rows.append(row)
     return {"rows": rows, "init": init, "init_seconds": t_init, "init_flight": init_flight}
 
@@ -127,10 +165,7 @@ def markdown(res: dict) -> str:
             "- Wind and the weak motor: the error on the effect's channels falls by 98-100 %. The weak motor's "
             "yaw channel keeps a constant bias (named in the summary): motor_mismatch's eps scales a motor's thrust "
             "only (its drag torque keeps k_Q w^2), so a weaker motor's lost yaw torque stays in the residual.",
-            "- The weak motor also gets cg_offset, second: fitted jointly with motor_mismatch (since the joint "
-            "refit of candidates) it takes the roll/pitch residual that correlated with pwm1 (r = -0.58/+0.57 "
-            "before). Nothing of the kind was injected: it stands for how ArduPilot's weak motor differs from "
-            "the library's eps (80 % held-out drop of what motor_mismatch left on those channels).",
+            weak_motor_note(res),
             "- Vibration is found at the ESC telemetry RPM (~83 Hz; the init model's ESC map says ~57 Hz) as "
             "ArduPilot injects it (AP_InertialSensor_SITL::generate_accel): the same sin(phase) per motor on x, y "
             "and z (z_ratio 1, rotating 0: one shake direction). Its error is the IMU signal in the 1P band "
@@ -144,13 +179,40 @@ def markdown(res: dict) -> str:
             "(1 kHz raw bursts of ~1 s). accel_amp_m_s2 is per rotor at omega_ref through the omega^2 template: "
             "1.6 from the 400 Hz IMU (through the INS filter at the sensor's 1 kHz), 2.6 from the raw batches; "
             "SIM_ACC1_RND is 3. The gap between the two is not explained yet.",
-            "- Inertia: the stderr is the delete-one-block jackknife over the 5 time folds where larger than the residual's (ixx ~0.3 %, "
+            "- Inertia: the stderr is the delete-one-block jackknife over 5 s blocks (a doublet each) where larger than the residual's (ixx ~0.3 %, "
             "iyy 0.2 %); the fitted values sit ~3 % below the frame's on both null flights alike: a bias of the "
             "model's structure (motor map, yaw damping) that no resampling of one log reveals.",
             "- Not modelled by the library: the yaw-rate damping of ArduPilot's frame (gyr_dot_z ~ gyro_z in "
             "every summary)."]
     out += ["", "Summaries:", ""] + [f"- {r['flight']}: {r['summary']}" for r in res["rows"]]
     return "\n".join(out) + "\n"
+
+
+def weak_motor_note(res: dict) -> str:
+    """Why the weak motor gets cg_offset too, with the numbers of the command-scaled check."""
+    row = next((r for r in res["rows"] if r["flight"] == "weak_motor" and "command_scaled" in r), None)
+    if row is None:
+        return "- (weak_motor not run: no check of its second effect)"
+    cs = row["command_scaled"]
+    cg = row.get("cg_offset")
+    lo, hi = cs["thrust_share"]
+    fits = "; ".join(f"{e} {', '.join(f'{k} {v:+.2g}' for k, v in r['params'].items())} (delta BIC "
+                     f"{r['delta_bic']:.0f}, held-out drop {100 * r['error_drop']:.0f} %)" for e, r in cs["fits"].items())
+    rms = ", ".join(f"{c} {cs['rms_logged'][c]:.3g} -> {cs['rms_scaled'][c]:.3g}" for c in cs["rms_logged"])
+    return ("- The weak motor also gets cg_offset, second" + (
+        f" (dx {cg['params']['dx_m'] * 1e3:+.1f} mm, dy {cg['params']['dy_m'] * 1e3:+.1f} mm)" if cg else "")
+        + ". It is the library's error, not ArduPilot's: SIM_ENGINE_MUL scales motor 1's PWM above 1000 us "
+        "(SITL_State_common.cpp `_simulator_servos`; quad_sitl's sim/sim_faults.py does the same), and through "
+        f"the ESC's thrust curve (MOT_THST_EXPO 0.65, MOT_SPIN_MIN 0.15) that is {100 * lo:.0f} % of the thrust at "
+        f"1350 us but {100 * hi:.0f} % at 1600 us, where motor_mismatch's eps is one thrust share: the part of "
+        "the loss that follows the command stays in roll and pitch (their residual after motor_mismatch alone "
+        "correlates with pwm1, r = -0.58/+0.57), and cg_offset, a moment proportional to the total thrust, takes "
+        "it. The check: with motor 1's logged command scaled as SITL scales it "
+        "(`with_sitl_engine_mul`), the same init model's residual RMS falls " + rms + " rad/s^2 (the yaw bias "
+        "goes as well: the slower rotor's drag torque, which eps cannot scale), and diagnose accepts "
+        + (", ".join(cs["accepted"]) or "nothing") + f" ({fits}). ArduPilot's motor positions are symmetric "
+        "(nothing is accepted on the null flights). The library has no command-scale (ESC) form of a weak "
+        "motor; until it has, a weak motor is reported as motor_mismatch plus a sub-millimetre cg_offset.")
 
 
 def main(argv=None) -> int:
