@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import os
 import sys
 import time
 from pathlib import Path
@@ -44,7 +45,7 @@ EXPECT = {
 def with_sitl_engine_mul(ld, flight: str = "weak_motor"):
     """The log with the failed motor's logged command turned into what ArduPilot's ESC got:
     SIM_ENGINE_MUL scales the servo output of SIM_ENGINE_FAIL above 1000 us
-    (SITL_State_common.cpp, _simulator_servos: (PWM - 1000) x MUL + 1000; sim/sim_faults.py
+    (AP_HAL_SITL/SITL_State.cpp, SITL_State::_simulator_servos: (PWM - 1000) x MUL + 1000; sim/sim_faults.py
     does the same). The fault in SITL's own form: what do the library's effects leave of it?"""
     from quad_sitl.analysis.logdata import LogData
 
@@ -128,7 +129,8 @@ def run(names=None, init_flight="null_a") -> dict:
                 "fits": {r["effect"]: r for r in ds["ranking"] if r["effect"] in ("cg_offset", "motor_mismatch")},
                 "thrust_share": thrust_share_of_scaled_command(model)}
         rows.append(row)
-    return {"rows": rows, "init": init, "init_seconds": t_init, "init_flight": init_flight}
+    return {"rows": rows, "init": init, "init_seconds": t_init, "init_flight": init_flight,
+            "load_average": os.getloadavg()[0] if hasattr(os, "getloadavg") else None}
 
 
 def markdown(res: dict) -> str:
@@ -144,7 +146,9 @@ def markdown(res: dict) -> str:
     for r in init["values"]:
         se = "" if r["stderr"] is None else f" ± {r['stderr']:.2g}"
         out.append(f"| {r['key']} | {r['value']:.4g}{se} {r['units']} | {r['how']} |")
-    out += ["", "Diagnose with that model on the other flights (nothing else changed):", "",
+    load = res.get("load_average")
+    out += ["", "Diagnose with that model on the other flights (nothing else changed; s: wall seconds"
+            + (f", load average {load:.1f} when this was generated" if load is not None else "") + "):", "",
             "| flight | injected | accepted (first first) | fitted | channels: RMS before -> after (drop) | s |",
             "|---|---|---|---|---|---|"]
     for r in res["rows"]:
@@ -202,7 +206,7 @@ def weak_motor_note(res: dict) -> str:
     return ("- The weak motor also gets cg_offset, second" + (
         f" (dx {cg['params']['dx_m'] * 1e3:+.1f} mm, dy {cg['params']['dy_m'] * 1e3:+.1f} mm)" if cg else "")
         + ". It is the library's error, not ArduPilot's: SIM_ENGINE_MUL scales motor 1's PWM above 1000 us "
-        "(SITL_State_common.cpp `_simulator_servos`; quad_sitl's sim/sim_faults.py does the same), and through "
+        "(AP_HAL_SITL/SITL_State.cpp, `SITL_State::_simulator_servos`; quad_sitl's sim/sim_faults.py does the same), and through "
         f"the ESC's thrust curve (MOT_THST_EXPO 0.65, MOT_SPIN_MIN 0.15) that is {100 * lo:.0f} % of the thrust at "
         f"1350 us but {100 * hi:.0f} % at 1600 us, where motor_mismatch's eps is one thrust share: the part of "
         "the loss that follows the command stays in roll and pitch (their residual after motor_mismatch alone "
