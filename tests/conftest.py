@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
+from pathlib import Path
+
 import pytest
 
 
@@ -13,3 +17,19 @@ def compiled_kernels():
     from kernels import ready
 
     return ready()
+
+
+@pytest.fixture(scope="session")
+def solar_survey_flight(tmp_path_factory):
+    """examples/scenarios/solar_survey.toml flown once, as the README flies it (`quad-sitl fly
+    --log-dir`): 320 s of AUTO that test_scenario's example check and test_survey's coverage
+    checks both read, instead of flying it twice. (exit code, stdout, log dir)."""
+    from quad_sitl.cli.main import main
+
+    log_dir = tmp_path_factory.mktemp("solar_survey")
+    scenario = Path(__file__).resolve().parents[1] / "examples" / "scenarios" / "solar_survey.toml"
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        code = main(["fly", str(scenario), "--speedup", "max", "--log-dir", str(log_dir)])
+    return code, out.getvalue(), log_dir
+

@@ -438,7 +438,10 @@ def test_replay_of_a_flown_log_reproduces_its_rc_input(tmp_path):
 
 
 @pytest.mark.parametrize("example", sorted(p.name for p in EXAMPLES.glob("*.toml")))
-def test_example_scenario_passes(example, capsys):
-    code = main(["fly", str(EXAMPLES / example), "--speedup", "max"])
-    out = capsys.readouterr().out
+def test_example_scenario_passes(example, capsys, request):
+    if example == "solar_survey.toml":      # flown once for this and tests/test_survey.py (conftest)
+        code, out, _ = request.getfixturevalue("solar_survey_flight")
+    else:
+        code = main(["fly", str(EXAMPLES / example), "--speedup", "max"])
+        out = capsys.readouterr().out
     assert code == 0, out

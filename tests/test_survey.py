@@ -159,14 +159,13 @@ def test_plan_cli_bad_option_is_one_line_exit_2(tmp_path):
     assert not (tmp_path / "x.waypoints").exists()
 
 
-def test_the_solar_survey_flown_in_auto_in_wind_covers_every_row(tmp_path):
-    from quad_sitl.scenario.runner import Scenario
+def test_the_solar_survey_flown_in_auto_in_wind_covers_every_row(solar_survey_flight, tmp_path):
     from quad_sitl.survey.coverage import read_shots
     from quad_sitl.survey.plan import load_spec
 
-    result = Scenario.from_file(REPO / "examples" / "scenarios" / "solar_survey.toml").run(log_dir=tmp_path)
-    assert result.passed, result.summary()
-    log = next(tmp_path.glob("*.BIN"))
+    code, out, log_dir = solar_survey_flight          # `quad-sitl fly --log-dir` (conftest)
+    assert code == 0, out
+    [log] = log_dir.glob("*.BIN")
     plan = plan_survey(load_spec(FARM))
     shots = read_shots(log)
     # one CAM record per trigger distance along 5 lines (ArduCopter's distance trigger)
