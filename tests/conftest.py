@@ -8,6 +8,8 @@ from pathlib import Path
 
 import pytest
 
+import sitl_logs
+
 
 @pytest.fixture(scope="session")
 def compiled_kernels():
@@ -33,3 +35,13 @@ def solar_survey_flight(tmp_path_factory):
         code = main(["fly", str(scenario), "--speedup", "max", "--log-dir", str(log_dir)])
     return code, out.getvalue(), log_dir
 
+
+def pytest_collection_modifyitems(session, config, items):
+    """The ArduPilot SITL logs some late modules read are flown in the background from here on
+    (tests/sitl_logs.py): paced by the wall clock, they would otherwise add ~4 min cold."""
+    if any(item.path.name in sitl_logs.USERS for item in items):
+        sitl_logs.start()
+
+
+def pytest_sessionfinish(session, exitstatus):
+    sitl_logs.stop()

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import sitl_logs
 
 from quad_sitl.analysis.logdata import load_log
 from quad_sitl.analysis.model import load_model, omega_cmd_array
@@ -67,25 +68,18 @@ def test_pwm_min_max_zero_maps_rcou_with_the_throttle_channel_range():
 
 # --- ArduPilot 4.5.7 SITL logs, made at test time (tools/sitl_rate_log.py, cached) -------------------
 def _sitl_tool():
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("sitl_rate_log", ROOT / "tools" / "sitl_rate_log.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = sitl_logs.tool("sitl_rate_log")
     why = mod.available()
     if why:
         pytest.skip(why)
+    sitl_logs.wait()                  # the suite flies them in the background (tests/sitl_logs.py)
     return mod
-
-
-# rangefinder 15 cm above the ground at rest (SITL sonar, RNGFND1_GNDCLEAR 15), IMU batch sampler on
-SENSORS = {"RNGFND1_TYPE": 100, "RNGFND1_GNDCLEAR": 15, "RNGFND1_MIN_CM": 5, "SIM_SONAR_POS_Z": -0.15,
-           "INS_LOG_BAT_MASK": 1}
 
 
 @pytest.fixture(scope="module")
 def sensors_log() -> Path:
-    return _sitl_tool().rate_log(SENSORS)
+    """Rangefinder 15 cm above the ground at rest (SITL sonar, RNGFND1_GNDCLEAR 15), IMU batch sampler on."""
+    return _sitl_tool().rate_log(sitl_logs.SENSORS)
 
 
 @pytest.fixture(scope="module")

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import sitl_logs
 
 ROOT = Path(__file__).resolve().parents[1]
 _spec = importlib.util.spec_from_file_location("sitl_diagnosis_table", ROOT / "tools" / "sitl_diagnosis_table.py")
@@ -26,6 +27,7 @@ FRAME_IXX, FRAME_IYY = 0.0142014, 0.0137221       # thesis_f450.json moment_iner
 
 @pytest.fixture(scope="module")
 def logs():
+    sitl_logs.wait()                  # the suite flies them in the background (tests/sitl_logs.py)
     return logset.logset(["null_a", "null_b", "wind", "weak_motor", "vibration"])
 
 
