@@ -200,9 +200,10 @@ def test_motor_commands_rebuilt_from_rate_match_rcou_and_improve_the_fit(rate_lo
     raw["RCOU"] = raw.pop("RCOU_LOGGED")
     held = LogData(ld.path, raw, ld.params, None, ld.file_bytes)
     new, old = compare(ld), compare(held)
-    # the thesis model on this vehicle: angular-acceleration RMS with 400 Hz commands over 10 Hz
-    # (two flights: x 0.54 / 0.51, y 0.53 / 0.45, z 0.76 / 0.54; fit % x -10 -> 40, y -12 -> 41)
-    for ch, most in (("gyr_dot_x", 0.65), ("gyr_dot_y", 0.65), ("gyr_dot_z", 0.85)):
+    # the thesis model on this vehicle: angular-acceleration RMS with 400 Hz commands over 10 Hz.
+    # ArduPilot's SITL flight is paced by the wall clock, so each cold run flies it a little
+    # differently: five flights gave x 0.41-0.66, y 0.45-0.60, z 0.47-0.76 (fit % x -10 -> 40)
+    for ch, most in (("gyr_dot_x", 0.8), ("gyr_dot_y", 0.8), ("gyr_dot_z", 0.85)):
         assert new["channels"][ch]["rms"] < most * old["channels"][ch]["rms"], ch
     assert not any("RCOU at 10 Hz" in w for w in new["warnings"])
     assert any("RCOU at 10 Hz" in w for w in old["warnings"])
