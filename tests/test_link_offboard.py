@@ -83,7 +83,8 @@ def test_local_ned_position_velocity_and_stop(st, c):
     assert truth(st)["vn"] > 1.6, truth(st)
     assert st.wait_until(lambda s: s.plant.snap.vn < 1.0, 5.0)
     print(f"FIG vn < 1 m/s {st.sim.time_s - t_stop:.2f} s after the last velocity message")
-    assert 3.0 <= st.sim.time_s - t_stop <= 4.5, st.sim.time_s - t_stop
+    # the last message of the 10 Hz stream may have landed up to one period before t_stop
+    assert 2.9 <= st.sim.time_s - t_stop <= 4.5, st.sim.time_s - t_stop
     assert st.wait_until(lambda s: math.hypot(s.plant.snap.vn, s.plant.snap.ve) < 0.2, 6.0), truth(st)
     assert st.server.protocol("offboard").stats["rejected"] == 0
     assert not st.server.handler_errors
