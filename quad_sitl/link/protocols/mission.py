@@ -344,16 +344,16 @@ class Mission(Protocol):
 
     def flush(self) -> None:
         """Write the lists now if they changed since the last write."""
-        if self._saver is not None:
-            try:
-                self._saver.flush()
-            except OSError:
-                self.stats["errors"] += 1
+        self._write_now(lambda saver: saver.flush())
 
     def close(self) -> None:
+        self._write_now(lambda saver: saver.close())
+
+    def _write_now(self, call) -> None:
+        """A write the caller waits for; a failed one is counted, never raised into the link."""
         if self._saver is not None:
             try:
-                self._saver.close()
+                call(self._saver)
             except OSError:
                 self.stats["errors"] += 1
 
