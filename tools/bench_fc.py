@@ -116,20 +116,42 @@ def _drain(fc):
             q.clear()
 
 
-def replay(fc_cls, rec: Recording, trace=None):
-    """Fresh FC over the recording; returns the seconds spent in each ``update`` call."""
+def _time_inner(fc, inner):
+    """Wrap the FC's mode runs and its rate/motors step so that ``inner[0]`` sums their seconds
+    (the rest of update is the part around the mode: sensors-in, radio, supervisors)."""
+    clock = time.perf_counter
+
+    def timed(f):
+        def w(*a):
+            t0 = clock()
+            r = f(*a)
+            inner[0] += clock() - t0
+            return r
+        return w
+    for mode in fc.modes.values():
+        mode.run = timed(mode.run)
+    fc._run_rate_and_motors = timed(fc._run_rate_and_motors)
+
+
+def replay(fc_cls, rec: Recording, trace=None, split=False):
+    """Fresh FC over the recording; returns the seconds spent in each ``update`` call (with
+    ``split``: outside mode.run and the rate/motors step, wrapper calls included)."""
     fc = fc_cls(ParamStore(), home=rec.home)
     cmds = rec.cmds
     clock = time.perf_counter
     times = []
+    inner = [0.0]
+    if split:
+        _time_inner(fc, inner)
     gc.collect()
     for i, (t_us, frame, rc) in enumerate(rec.ticks):
         for kind, arg in cmds.get(i, ()):
             ok, why = fc.set_mode(arg, reason="scenario") if kind == "mode" else fc.arm(method="scenario")
             assert ok, why
+        inner[0] = 0.0
         t0 = clock()
         pwm = fc.update(t_us, frame, rc)
-        times.append(clock() - t0)
+        times.append(clock() - t0 - inner[0])
         if trace is not None:
             trace.append(_outputs(fc, pwm))
         _drain(fc)
@@ -249,6 +271,8 @@ def main() -> int:
     ap.add_argument("--ref", help="git revision of quad_sitl/fc to compare with (same run)")
     ap.add_argument("--profile", action="store_true")
     ap.add_argument("--no-sim", action="store_true", help="skip the full-tick breakdown")
+    ap.add_argument("--split", action="store_true",
+                    help="also time update without mode.run and the rate/motors step")
     a = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         rec = Recording(a.seconds)
@@ -277,6 +301,15 @@ def main() -> int:
         if a.ref:
             r = [n / o for n, o in zip(res["new"], res["ref"])]
             print(f"  ratio  {r[0]:9.3f} {r[1]:9.3f} {r[2]:9.3f} {r[3]:9.3f}")
+        if a.split:
+            runs = {k: [] for k in impls}
+            for _ in range(a.repeat):
+                for k, cls in impls.items():
+                    runs[k].append(replay(cls, rec, split=True))
+            res = {k: summarise(r) + summarise(r, rec.fly_tick) for k, r in runs.items()}
+            print("  around the mode (update - mode.run - rate/motors step, with two wrapper calls):")
+            for k, (b0, f0, b1, f1) in res.items():
+                print(f"  {k:6s} {b0:9.2f} {f0:9.2f} {b1:9.2f} {f1:9.2f}")
         if not a.no_sim:
             reps = max(2, (a.repeat + 1) // 2)
             runs = {k: [] for k in impls}

@@ -39,7 +39,6 @@ class Camera:
         self.image_count = 0
         self.trigger_dist_m = 0.0
         self._last_ne = None
-        self._frame = None
         self.shots: list[Shot] = []
         self.feedback: deque[Shot] = deque(maxlen=64)
 
@@ -57,7 +56,7 @@ class Camera:
     def take_picture(self, fc) -> bool:
         if not self.enabled:
             return False
-        f, est = self._frame, fc.est
+        f, est = fc.frame, fc.est
         self.image_count += 1
         home = fc.home or fc.current_location()
         alt = est.home_alt_m + est.alt_m
@@ -68,10 +67,10 @@ class Camera:
         self.feedback.append(shot)
         return True
 
-    def update(self, fc, frame) -> None:
-        """Per tick: distance triggering (returns at once when no distance is set)."""
-        self._frame = frame
-        if self.trigger_dist_m <= 0.0 or not fc.est.gps_ok:
+    def update(self, fc) -> None:
+        """Distance triggering, per tick while a trigger distance is set (the controller tests
+        ``trigger_dist_m > 0`` first)."""
+        if not fc.est.gps_ok:
             return
         here = (fc.est.pn, fc.est.pe)
         last = self._last_ne

@@ -66,7 +66,7 @@ class FlightController(Supervisors):
                  "_batt_low_t", "_batt_crt_t", "_crash_t", "_stick_arm_t", "_motor_test",
                  "_arming_rudder", "_fs_crash_check", "_batt_monitor", "_batt_low_timer", "_batt_low_volt",
                  "_batt_crt_volt", "_batt_fs_volt", "_batt_capacity_mah", "_batt_low_mah", "_batt_crt_mah",
-                 "_batt_fs_used_mah", "modes", "mode", "mode_reason", "fence", "srtl_path", "__dict__")
+                 "_batt_fs_used_mah", "modes", "mode", "mode_reason", "fence", "srtl_path", "frame", "__dict__")
 
     def __init__(self, params, home=(0.0, 0.0, 0.0), frame: str | None = None):
         self.params = params
@@ -98,6 +98,7 @@ class FlightController(Supervisors):
         t.pid_yaw, t.pid_accz = self.attitude.pid_yaw.info, self.pos_z.accel_pid.info
         self.time_us = 0
         self.time_s = 0.0
+        self.frame = None
         self.auto_armed = False
         self.failsafe_radio = False
         self.failsafe_battery = 0          # 0 none, 1 low, 2 critical
@@ -239,13 +240,15 @@ class FlightController(Supervisors):
 
     # --- the tick --------------------------------------------------------------------------------------
     def update(self, time_us: int, frame, rc_channels) -> list:
-        """One 400 Hz tick, in ArduCopter's fast-loop order; returns the PWMs of outputs 1..4."""
+        """One 400 Hz tick, in ArduCopter's fast-loop order; returns the PWMs of outputs 1..4.
+        The steps that are rarely due test their guard here, one comparison each."""
         self._read_sensors(time_us, frame)                  # clock, estimator, battery monitor, AHRS
         self._read_radio(rc_channels)                       # RC, radio failsafe, mode switch, stick arming
         acc_len = self.land.update_accel_filter(self.est, frame)
         self.attitude.landed_gain_reduction(self.land.land_complete)
         self.mode.run(self)                                 # attitude targets, throttle (PosControlZ)
-        self.camera.update(self, frame)                     # distance-triggered camera shots
+        if self.camera.trigger_dist_m > 0.0:
+            self.camera.update(self)                        # distance-triggered camera shots
         pwm = self._run_rate_and_motors()                   # rate PIDs, mixer, linearisation, PWM
         lean_deg, err_deg = self.attitude.target_lean_and_error_deg()
         self._update_land_detector(lean_deg, err_deg, acc_len)
@@ -253,23 +256,19 @@ class FlightController(Supervisors):
         self._update_throttle_hover()
         self._crash_check(self.dt, err_deg, acc_len)
         self._battery_failsafe_check(self.dt)
-        self._fence_check(time_us)
-        self._smart_rtl_save_position(time_us)
+        if time_us >= self.fence.next_check_us:             # Copter::fence_check, 25 Hz
+            self.fence.run(self)
+        if time_us >= self.srtl_path.next_update_us:        # SmartRTL path, 3 Hz
+            self.srtl_path.update(self, self.armed and self.mode.number != M.SMART_RTL)
         self.arming.auto_disarm_check(self, self.dt)
-        self._drain()                                       # arming and land detector messages, events
+        if self.arming.messages or self.arming.events or self.land.events:
+            self._drain()                                   # arming and land detector messages, events
         self._update_telemetry(frame)
         return self.servo.output(pwm, rc_channels)          # SRV_Channels: motors onto outputs 1..4
 
-    def _fence_check(self, time_us: int) -> None:
-        if time_us >= self.fence.next_check_us:            # Copter::fence_check, 25 Hz
-            self.fence.run(self)
-
-    def _smart_rtl_save_position(self, time_us: int) -> None:
-        if time_us >= self.srtl_path.next_update_us:       # 3 Hz
-            self.srtl_path.update(self, self.armed and self.mode.number != M.SMART_RTL)
-
     def _read_sensors(self, time_us: int, frame) -> None:
         self.time_us = time_us
+        self.frame = frame                  # this tick's SensorFrame (the camera's shots read it)
         self.time_s = self.pos_z.now_s = time_us * 1e-6
         px = self.__dict__.get("_pos_xy")
         if px is not None:
