@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from quad_sitl import jit
-from quad_sitl.fc.land_detector import _accel_filter_step
+from quad_sitl.fc import estimator_kernel as ek
+from quad_sitl.fc.land_detector import accel_filter_step
 from quad_sitl.fc.rc_input import RcInput, rc_input_to_roll_pitch
 from quad_sitl.params.store import ParamStore
 
@@ -25,20 +26,28 @@ def _accel_inputs(n: int = 2000):
 
 
 @pytest.mark.skipif(not jit.available(), reason="numba not available")
-def test_accel_filter_kernel_compiled_equals_python():
+def test_estimator_step_with_the_land_accel_filter_compiled_equals_python():
+    """The estimator's step and the land detector's filter in one compiled call: every output
+    and both states bit-equal to the plain-Python run of the same source."""
+    rng = random.Random(5)
+    st_jit, st_py = ek.new_state(40.33, -3.77), ek.new_state(40.33, -3.77)
     f_jit, f_py = np.zeros(3), np.zeros(3)
-    for row in _accel_inputs():
-        a = _accel_filter_step(f_jit, 0.0062, *row)
-        b = _accel_filter_step.py_func(f_py, 0.0062, *row)
-        assert type(a) is float and repr(a) == repr(float(b))
-        assert f_jit.tolist() == f_py.tolist()
+    for i, (q0, q1, q2, q3, ax, ay, az) in enumerate(_accel_inputs(1200)):
+        args = (0.0062, 0.0025, 2500 * i, rng.gauss(0.0, 0.3), rng.gauss(0.0, 0.3), rng.gauss(0.0, 0.3),
+                ax, ay, az, 0.2 + q1 * 0.01, q2 * 0.01, 0.4, i % 8 == 0, 1.5 + q3)
+        a = ek.step_and_accel_lpf(st_jit, f_jit, *args)
+        b = ek.step_and_accel_lpf.py_func(st_py, f_py, *args)
+        assert len(a) == 22 and type(a[-1]) is float
+        assert repr(a) == repr(tuple(type(x)(y) for x, y in zip(a, b))), i
+        assert f_jit.tolist() == f_py.tolist() and np.array_equal(st_jit, st_py), i
+    assert 0.5 < a[-1] < 20.0                 # the filter followed the random accelerations
 
 
 def test_accel_filter_kernel_is_the_rotation_and_lowpass():
     f = np.zeros(3)
     ref = [0.0, 0.0, 0.0]
     for q0, q1, q2, q3, ax, ay, az in _accel_inputs(300):
-        got = _accel_filter_step(f, 0.25, q0, q1, q2, q3, ax, ay, az)
+        got = accel_filter_step(f, 0.25, q0, q1, q2, q3, ax, ay, az)
         # body -> NED with the rotation matrix of q, plus gravity, then a first-order lowpass
         r = ((1 - 2 * (q2 * q2 + q3 * q3), 2 * (q1 * q2 - q0 * q3), 2 * (q1 * q3 + q0 * q2)),
              (2 * (q1 * q2 + q0 * q3), 1 - 2 * (q1 * q1 + q3 * q3), 2 * (q2 * q3 - q0 * q1)),

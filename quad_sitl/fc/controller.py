@@ -242,9 +242,8 @@ class FlightController(Supervisors):
     def update(self, time_us: int, frame, rc_channels) -> list:
         """One 400 Hz tick, in ArduCopter's fast-loop order; returns the PWMs of outputs 1..4.
         The steps that are rarely due test their guard here, one comparison each."""
-        self._read_sensors(time_us, frame)                  # clock, estimator, battery monitor, AHRS
+        acc_len = self._read_sensors(time_us, frame)        # clock, estimator (+ land accel LPF), battery, AHRS
         self._read_radio(rc_channels)                       # RC, radio failsafe, mode switch, stick arming
-        acc_len = self.land.update_accel_filter(self.est, frame)
         self.attitude.landed_gain_reduction(self.land.land_complete)
         self.mode.run(self)                                 # attitude targets, throttle (PosControlZ)
         if self.camera.trigger_dist_m > 0.0:
@@ -266,7 +265,9 @@ class FlightController(Supervisors):
         self._update_telemetry(frame)
         return self.servo.output(pwm, rc_channels)          # SRV_Channels: motors onto outputs 1..4
 
-    def _read_sensors(self, time_us: int, frame) -> None:
+    def _read_sensors(self, time_us: int, frame) -> float:
+        """Returns the land detector's filtered earth-frame acceleration (m/s^2), which the
+        estimator's compiled step updates at the new attitude."""
         self.time_us = time_us
         self.frame = frame                  # this tick's SensorFrame (the camera's shots read it)
         self.time_s = self.pos_z.now_s = time_us * 1e-6
@@ -274,10 +275,12 @@ class FlightController(Supervisors):
         if px is not None:
             px.now_s = self.time_s          # the clock pos_xy's readers would set (once a tick)
         est = self.est
-        est.update(frame, self.dt)
+        land = self.land
+        acc_len = est.update(frame, self.dt, land.accel_filt, land.accel_alpha)
         self.batt_voltage_v = frame.batt_voltage_v
         self.batt_consumed_mah = frame.batt_consumed_mah
         self.attitude.update_ahrs_from(est)
+        return acc_len
 
     def _read_radio(self, rc_channels) -> None:
         """radio.cpp read_radio, the radio failsafe, the mode switch, stick arming, auto-armed."""

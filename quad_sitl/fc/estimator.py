@@ -30,6 +30,8 @@ float64 state array; this class loads the parameters and publishes the outputs a
 
 from __future__ import annotations
 
+import numpy as np
+
 from mavlink_defs.params import group
 from quad_sitl.fc import estimator_kernel as k
 from quad_sitl.fc.estimator_kernel import DECLINATION_RAD
@@ -49,7 +51,7 @@ class Estimator:
     # stores); the attributes set in __init__ are slots. __dict__ stays for anything else.
     __slots__ = ("params", "home_lat_deg", "home_lon_deg", "home_alt_m", "q0", "q1", "q2", "q3", "roll",
                  "pitch", "yaw", "gyro_x", "gyro_y", "gyro_z", "pn", "pe", "pd", "vn", "ve", "vd", "alt_m",
-                 "climb_m_s", "accel_ef_z", "healthy", "gps_ok", "_st", "__dict__")
+                 "climb_m_s", "accel_ef_z", "healthy", "gps_ok", "_st", "_no_lpf", "__dict__")
 
     def __init__(self, params, home_lat_deg, home_lon_deg, home_alt_m):
         self.params = params
@@ -61,6 +63,7 @@ class Estimator:
         self.pn = self.pe = self.pd = self.vn = self.ve = self.vd = 0.0
         self.alt_m = self.climb_m_s = self.accel_ef_z = 0.0
         self.healthy = self.gps_ok = False
+        self._no_lpf = np.zeros(3)     # the filter state when no consumer passes one
         self._load_params()
         params.subscribe_group(PARAM_GROUP, self._load_params)
 
@@ -106,13 +109,17 @@ class Estimator:
     def lon_deg(self):
         return latlon_from_ne(self.home_lat_deg, self.home_lon_deg, self.pn, self.pe)[1]
 
-    def update(self, frame, dt_s):
+    def update(self, frame, dt_s, lpf=None, lpf_alpha=0.0) -> float:
+        """One tick from a SensorFrame. ``lpf`` (3 floats, filter factor ``lpf_alpha``): a
+        consumer's low-pass filter of the new earth-frame acceleration (the land detector's),
+        run in the same compiled call; returns its filtered length (0 without one)."""
         f = frame
         if f.gps_new:
             self._st[k.GPS_IN:k.GPS_IN + 8] = (1.0, f.gps_fix, f.gps_num_sats, f.gps_lat_deg, f.gps_lon_deg,
                                                f.gps_vn, f.gps_ve, f.gps_vd)
         (self.q0, self.q1, self.q2, self.q3, self.roll, self.pitch, self.yaw, self.gyro_x, self.gyro_y,
          self.gyro_z, self.pn, self.pe, self.pd, self.vn, self.ve, self.vd, self.alt_m, self.climb_m_s,
-         self.accel_ef_z, self.healthy, self.gps_ok) = k.step(
-            self._st, dt_s, f.time_us, f.gyro_x, f.gyro_y, f.gyro_z, f.acc_x, f.acc_y, f.acc_z,
-            f.mag_x, f.mag_y, f.mag_z, f.baro_new, f.baro_alt_m)
+         self.accel_ef_z, self.healthy, self.gps_ok, lpf_len) = k.step_and_accel_lpf(
+            self._st, self._no_lpf if lpf is None else lpf, lpf_alpha, dt_s, f.time_us, f.gyro_x, f.gyro_y,
+            f.gyro_z, f.acc_x, f.acc_y, f.acc_z, f.mag_x, f.mag_y, f.mag_z, f.baro_new, f.baro_alt_m)
+        return lpf_len

@@ -17,6 +17,7 @@ import math
 import numpy as np
 
 from quad_sitl import jit
+from quad_sitl.fc.land_detector import accel_filter_step
 from quad_sitl.geo import ne_from_latlon
 
 GRAVITY = 9.80665
@@ -348,4 +349,17 @@ def _step(st, dt_s, time_us, gx, gy, gz, ax, ay, az, mx, my, mz, baro_new, baro_
             healthy, gps_ok)
 
 
-step = jit.kernel(_step)
+step = jit.helper(_step)
+
+
+def _step_and_accel_lpf(st, lpf, lpf_alpha, dt_s, time_us, gx, gy, gz, ax, ay, az, mx, my, mz, baro_new,
+                        baro_alt_m):
+    """``step``, then the land detector's low-pass filter ``lpf`` (its own state, filter factor
+    ``lpf_alpha``) of the earth-frame acceleration at the new attitude, as ArduCopter's land
+    detector filters ahrs.get_accel_ef(): one compiled call. Returns step's outputs and the
+    filtered length."""
+    r = step(st, dt_s, time_us, gx, gy, gz, ax, ay, az, mx, my, mz, baro_new, baro_alt_m)
+    return r + (accel_filter_step(lpf, lpf_alpha, r[0], r[1], r[2], r[3], ax, ay, az),)
+
+
+step_and_accel_lpf = jit.kernel(_step_and_accel_lpf)

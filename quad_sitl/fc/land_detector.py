@@ -27,7 +27,7 @@ import numpy as np
 from mavlink_defs.log_formats import LogEvent
 from quad_sitl.fc.control_math import lowpass_alpha
 from quad_sitl.fc.motors import SpoolState
-from quad_sitl.jit import kernel
+from quad_sitl.jit import helper
 
 TRIGGER_S = 1.0              # LAND_DETECTOR_TRIGGER_SEC
 MAYBE_TRIGGER_S = 0.2        # LAND_DETECTOR_MAYBE_TRIGGER_SEC
@@ -40,10 +40,11 @@ GRAVITY = 9.80665
 _THROTTLE_UNLIMITED, _GROUND_IDLE = SpoolState.THROTTLE_UNLIMITED, SpoolState.GROUND_IDLE
 
 
-@kernel
-def _accel_filter_step(f, a, q0, q1, q2, q3, ax, ay, az):
+@helper
+def accel_filter_step(f, a, q0, q1, q2, q3, ax, ay, az):
     """Rotate the body specific force to NED, add gravity, low-pass into ``f`` (in place);
-    returns the filtered length. Pure arithmetic: one compiled call per tick."""
+    returns the filtered length. Compiled into the estimator's step (estimator_kernel), which
+    runs it on the new attitude in the same call."""
     q11, q22, q33 = q1 * q1, q2 * q2, q3 * q3
     q01, q02, q03, q12, q13, q23 = q0 * q1, q0 * q2, q0 * q3, q1 * q2, q1 * q3, q2 * q3
     en = (1 - 2 * (q22 + q33)) * ax + 2 * (q12 - q03) * ay + 2 * (q13 + q02) * az
@@ -64,7 +65,9 @@ class LandDetector:
         self.land_complete = True
         self.land_complete_maybe = True
         self.count = 0               # ticks with all landed criteria met
-        self.accel_filt = np.zeros(3)   # earth-frame accel, gravity removed (m/s^2), kernel state
+        # 1 Hz LPF of the earth-frame accel, gravity removed (m/s^2; also the crash check's):
+        # kernel state, filtered in the estimator's step (Estimator.update(..., lpf=...))
+        self.accel_filt = np.zeros(3)
         self.events: list[int] = []
         # last evaluation, for logs and tests
         self.motor_at_lower_limit = False
@@ -83,13 +86,6 @@ class LandDetector:
         self._trigger_ticks = TRIGGER_S / dt
         self._trigger_ticks_idle = TRIGGER_S * 0.5 / dt
         self._maybe_ticks = MAYBE_TRIGGER_S / dt
-
-    def update_accel_filter(self, est, imu) -> float:
-        """1 Hz LPF of the earth-frame acceleration (also used by the crash check) from the
-        specific force ``imu.acc_x/y/z`` (a SensorFrame); returns ``accel_filt_length`` (the FC
-        reuses it for the rest of the tick)."""
-        return _accel_filter_step(self.accel_filt, self.accel_alpha, est.q0, est.q1, est.q2, est.q3,
-                                  imu.acc_x, imu.acc_y, imu.acc_z)
 
     @property
     def accel_filt_length(self) -> float:
