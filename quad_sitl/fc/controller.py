@@ -286,11 +286,15 @@ class FlightController(Supervisors):
         """radio.cpp read_radio, the radio failsafe, the mode switch, stick arming, auto-armed."""
         rc = self.rc
         rc.read(rc_channels, self.dt, self.arming.armed)
-        self._radio_failsafe_check()
+        if rc.failsafe != self.failsafe_radio:
+            self._radio_failsafe_changed()
         pos = rc.read_mode_switch()
         if pos is not None:
             self.set_mode(int(self.params.get(f"FLTMODE{pos + 1}")), reason="rc")
-        self._stick_arming(self.dt)
+        if rc.throttle_in <= 0 and not -4000 <= rc.yaw_in <= 4000:   # throttle down, yaw at one end
+            self._stick_arming(self.dt)
+        else:
+            self._stick_arm_t = 0.0
         self._update_auto_armed()
 
     def _run_rate_and_motors(self) -> list:

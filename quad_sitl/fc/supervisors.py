@@ -83,11 +83,12 @@ class Supervisors:
             motors.update_throttle_hover(self.dt)
 
     def _stick_arming(self, dt: float) -> None:
-        """arm_motors_check: throttle down + full right yaw 2 s arms, full left 2 s disarms."""
+        """arm_motors_check: throttle down + full right yaw 2 s arms, full left 2 s disarms
+        (called while the throttle is down and the yaw stick beyond 4000 of 4500)."""
         rudder = self._arming_rudder
         rc = self.rc
         yaw = rc.yaw_in
-        if rc.throttle_in > 0 or -4000 <= yaw <= 4000 or rudder == 0 or rc.no_input():
+        if rudder == 0 or rc.no_input():
             self._stick_arm_t = 0.0
             return
         if yaw < 0 and (rudder != 2 or (not self.mode.has_manual_throttle and not self.land_complete)):
@@ -138,10 +139,9 @@ class Supervisors:
         else:                                   # LAND, unknown
             self._failsafe_land(reason)
 
-    def _radio_failsafe_check(self) -> None:
+    def _radio_failsafe_changed(self) -> None:
+        """The radio failsafe (rc.failsafe) set or cleared since the last tick: act on it."""
         fs = self.rc.failsafe
-        if fs == self.failsafe_radio:
-            return
         self.failsafe_radio = fs
         sub = int(LogErrorSubsystem.FAILSAFE_RADIO)
         if not fs:
