@@ -116,33 +116,59 @@ def _drain(fc):
             q.clear()
 
 
+def _timed(f, inner):
+    """``f`` wrapped so that its seconds add to ``inner[0]``."""
+    clock = time.perf_counter
+
+    def w(*a):
+        t0 = clock()
+        r = f(*a)
+        inner[0] += clock() - t0
+        return r
+    return w
+
+
 def _time_inner(fc, inner):
     """Wrap the FC's mode runs and its rate/motors step so that ``inner[0]`` sums their seconds
     (the rest of update is the part around the mode: sensors-in, radio, supervisors)."""
-    clock = time.perf_counter
-
-    def timed(f):
-        def w(*a):
-            t0 = clock()
-            r = f(*a)
-            inner[0] += clock() - t0
-            return r
-        return w
     for mode in fc.modes.values():
-        mode.run = timed(mode.run)
-    fc._run_rate_and_motors = timed(fc._run_rate_and_motors)
+        mode.run = _timed(mode.run, inner)
+    fc._run_rate_and_motors = _timed(fc._run_rate_and_motors, inner)
+
+
+def wrapper_cost_s(n: int = 20000, rounds: int = 7) -> float:
+    """What one ``_timed`` wrapper adds outside the time it measures (its call, the clock
+    reads, the sum), best of ``rounds``: the split subtracts two a tick."""
+    inner = [0.0]
+    f = lambda x: x  # noqa: E731
+    w = _timed(f, inner)
+    clock = time.perf_counter
+    best = math.inf
+    for _ in range(rounds):
+        t0 = clock()
+        for i in range(n):
+            f(i)
+        t1 = clock()
+        inner[0] = 0.0
+        for i in range(n):
+            w(i)
+        t2 = clock()
+        best = min(best, ((t2 - t1) - inner[0] - (t1 - t0)) / n)
+    return max(best, 0.0)
 
 
 def replay(fc_cls, rec: Recording, trace=None, split=False):
     """Fresh FC over the recording; returns the seconds spent in each ``update`` call (with
-    ``split``: outside mode.run and the rate/motors step, wrapper calls included)."""
+    ``split``: outside mode.run and the rate/motors step, less the two wrappers' own cost)."""
     fc = fc_cls(ParamStore(), home=rec.home)
     cmds = rec.cmds
     clock = time.perf_counter
     times = []
     inner = [0.0]
+    wrappers_s = 0.0
     if split:
         _time_inner(fc, inner)
+        wrappers_s = 2.0 * wrapper_cost_s()
     gc.collect()
     for i, (t_us, frame, rc) in enumerate(rec.ticks):
         for kind, arg in cmds.get(i, ()):
@@ -151,7 +177,7 @@ def replay(fc_cls, rec: Recording, trace=None, split=False):
         inner[0] = 0.0
         t0 = clock()
         pwm = fc.update(t_us, frame, rc)
-        times.append(clock() - t0 - inner[0])
+        times.append(clock() - t0 - inner[0] - wrappers_s)
         if trace is not None:
             trace.append(_outputs(fc, pwm))
         _drain(fc)
@@ -307,7 +333,8 @@ def main() -> int:
                 for k, cls in impls.items():
                     runs[k].append(replay(cls, rec, split=True))
             res = {k: summarise(r) + summarise(r, rec.fly_tick) for k, r in runs.items()}
-            print("  around the mode (update - mode.run - rate/motors step, with two wrapper calls):")
+            print(f"  around the mode (update - mode.run - rate/motors step; two wrappers of "
+                  f"{wrapper_cost_s() * 1e6:.2f} us subtracted):")
             for k, (b0, f0, b1, f1) in res.items():
                 print(f"  {k:6s} {b0:9.2f} {f0:9.2f} {b1:9.2f} {f1:9.2f}")
         if not a.no_sim:
