@@ -250,7 +250,7 @@ class FlightController(Supervisors):
             self.camera.update(self)                        # distance-triggered camera shots
         pwm = self._run_rate_and_motors()                   # rate PIDs, mixer, linearisation, PWM
         lean_deg, err_deg = self.attitude.target_lean_and_error_deg()
-        self._update_land_detector(lean_deg, err_deg, acc_len)
+        self.land.update(self, lean_deg, err_deg, acc_len)
         self._update_throttle_mix(lean_deg, err_deg, acc_len)
         self._update_throttle_hover()
         self._crash_check(self.dt, err_deg, acc_len)
@@ -315,14 +315,6 @@ class FlightController(Supervisors):
         self.messages.append((SEV_INFO, "finished motor test"))
         if self.armed:
             self.disarm(force=True, reason="motortest")
-
-    def _update_land_detector(self, lean_deg: float, err_deg: float, acc_len: float) -> None:
-        land = self.land
-        if land.land_complete:      # (each flag is only read in its own branch of land.update)
-            land.update(self.motors, self.est, self.mode.is_taking_off(self), False, lean_deg, err_deg, acc_len)
-        else:
-            land.update(self.motors, self.est, False, self.attitude.is_throttle_mix_min(), lean_deg, err_deg,
-                        acc_len)
 
     def _update_telemetry(self, frame) -> None:
         t, est = self.telemetry, self.est

@@ -108,25 +108,27 @@ class LandDetector:
             self.events.append(int(LogEvent.LAND_COMPLETE_MAYBE))
         self.land_complete_maybe = b
 
-    def update(self, motors, est, taking_off: bool, throttle_mix_min: bool,
-               lean_request_deg: float, angle_error_deg: float, accel_len: float | None = None) -> bool:
-        """One tick. Returns True when land_complete changed this tick. ``accel_len``: this
-        tick's ``accel_filt_length`` if the caller has it."""
+    def update(self, fc, lean_request_deg: float, angle_error_deg: float, accel_len: float | None = None) -> bool:
+        """One tick of the flight controller ``fc`` (its motors, estimator, mode's takeoff and
+        attitude controller's throttle mix, each asked only in the branch that needs it).
+        Returns True when land_complete changed this tick. ``accel_len``: this tick's
+        ``accel_filt_length`` if the caller has it."""
+        motors = fc.motors
         changed = False
         spool = motors.spool_state
         if not motors.armed:
             changed = self.set_land_complete(True)
         elif self.land_complete:
             hover = motors.get_throttle_hover()
-            if (not taking_off and motors.get_throttle_out() > max(0.0, hover * 0.5)
-                    and spool == _THROTTLE_UNLIMITED):
+            if (motors.get_throttle_out() > max(0.0, hover * 0.5) and spool == _THROTTLE_UNLIMITED
+                    and not fc.mode.is_taking_off(fc)):
                 changed = self.set_land_complete(False)
         else:
-            self.motor_at_lower_limit = lower = ((throttle_mix_min and motors.limit_throttle_lower)
+            self.motor_at_lower_limit = lower = ((motors.limit_throttle_lower and fc.attitude.is_throttle_mix_min())
                                                  or spool == _GROUND_IDLE)
             self.accel_stationary = still = \
                 (self.accel_filt_length if accel_len is None else accel_len) <= ACCEL_MAX
-            c = est.climb_m_s
+            c = fc.est.climb_m_s
             self.descent_rate_low = slow = -VEL_Z_MAX < c < VEL_Z_MAX        # abs(c) < VEL_Z_MAX
             if (lower and lean_request_deg <= LARGE_ANGLE_REQUEST_DEG
                     and angle_error_deg <= LARGE_ANGLE_ERROR_DEG and still and slow):
