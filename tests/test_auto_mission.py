@@ -166,7 +166,10 @@ def test_mission_flies_to_the_end_and_persists(st, tmp_path):
     north = [(d, b) for q, d, b in nav if q == 2 and d > 3]      # the 15 m leg north: as 4.5.7 SITL,
     assert north and max(d for d, _ in north) <= 16 and all(min(b, 360 - b) <= 3 for _, b in north), north
     east = [(d, b) for q, d, b in nav if q == 5 and d > 3]       # horizontal distance (m), bearing 0..359
-    assert east and all(abs(b - 90) <= 3 for _, b in east), sorted(set(east))
+    # the east leg starts at the corner's turn: judged by cross-track (integer bearing x distance);
+    # lockstep flights give 0.42 m at 8 m (3 deg), a loaded wall-paced run 0.49 m (94 deg at 7 m)
+    cross_m = [abs(d * math.sin(math.radians(b - 90))) for d, b in east]
+    assert east and max(cross_m) <= 0.8, sorted(set(east))
     with st.lock:
         fc = st.sim.fc
         assert not fc.armed     # (the disarm resets the mission to item 1, as ArduCopter)
