@@ -7,13 +7,13 @@ same path:
 - SIM_RC_FAIL (SITL.cpp): 1 = the flight controller gets no RC pulses (every channel 0, the
   radio failsafe's "no signal"), 2 = every channel at 1500 us. The radio itself (the
   Simulation's ``rc_channels``) keeps its values and comes back when the fault clears.
-- SIM_ENGINE_FAIL / SIM_ENGINE_MUL (SITL_State_common.cpp): the servo output of index
-  SIM_ENGINE_FAIL (0 = SERVO1 = motor 1) reaches its ESC as (PWM - 1000) x MUL + 1000; the
-  flight controller still outputs (and reports) the unscaled PWM.
+- SIM_ENGINE_FAIL / SIM_ENGINE_MUL (AP_HAL_SITL/SITL_State.cpp, ``_simulator_servos``): the
+  servo output of index SIM_ENGINE_FAIL (0 = SERVO1 = motor 1) reaches its ESC as
+  (PWM - 1000) x MUL + 1000; the flight controller still outputs (and reports) the unscaled PWM.
 - SIM_WIND_SPD / SIM_WIND_DIR / SIM_WIND_TURB with the height profile SIM_WIND_T (0: speed x
   sqrt(h / SIM_WIND_T_ALT) below SIM_WIND_T_ALT, 1: none, 2: + (h - SIM_WIND_T_ALT) x
-  SIM_WIND_T_COEF; never negative; SITL_State_common.cpp) drive the plant's ``wind`` effect
-  (effects/wind.py; the turbulence is its Gauss-Markov process with SIM_WIND_TURB as standard
+  SIM_WIND_T_COEF; never negative; the same ``_simulator_servos``) drive the plant's ``wind``
+  effect (effects/wind.py; the turbulence is its Gauss-Markov process with SIM_WIND_TURB as standard
   deviation, no gusts), one of its own added when the wind first blows (a vehicle file's wind
   stays and adds to it). Wind pushes only through a drag effect: a vehicle without one gets
   ``rotor_drag`` at its library default (sysid.md) then.
