@@ -81,42 +81,42 @@ class Simulation:
 
     # --- the tick ----------------------------------------------------------------------
     def tick(self) -> None:
-        plant, faults, t = self.plant, self.sim_faults, self.time_us
-        self.frame = frame = self.sensors.sample(t, plant)
-        rc = self.rc_channels if faults.quiet or not faults.rc_fail else faults.rc_seen_by_fc(self.rc_channels)
-        pwm = self.fc.update(t, frame, rc)
+        t = self.time_us
+        self.frame = frame = self.sensors.sample(t, self.plant)
+        pwm = self.fc.update(t, frame, self._rc_seen_by_fc())
         if self._notch is not None:         # the vehicle moves the gyro notch (update_dynamic_notch)
-            self._notch.track(t, self.fc.motors.throttle_out, plant.snap.omega_rad_s)
+            self._notch.track(t, self.fc.motors.throttle_out, self.plant.snap.omega_rad_s)
         self._publish_fc_queues()
-        if faults.quiet:
-            self._fc_pwm_us = None
-            plant.set_pwm(pwm)
-        else:
-            self._faults_before_physics(pwm)
-        plant.advance(self.physics_dt_s, self.substeps or self._steps_due())
-        self.time_us = t = t + CONTROL_PERIOD_US
-        plant.time_us = t
-        plant.snap.t_s = t * 1e-6  # re-anchor: no float drift over long runs
+        t_end = t + CONTROL_PERIOD_US
+        self.plant.control_tick(self._esc_pwm(pwm), self.physics_dt_s, self.substeps or self._steps_due(), t_end)
+        self.time_us = t_end
         if self.logger is not None:
             self.logger.tick(self)
         for hook in self.tick_hooks:
             hook(self)
             self._publish_fc_queues()  # a hook may arm, change mode, ...
 
-    def _faults_before_physics(self, pwm) -> None:
-        """What a SIM_ fault does between the FC's output and the physics: the ESC input, the
-        wind at the vehicle's height, the shove and twist."""
-        plant, faults = self.plant, self.sim_faults
-        if faults.engine is None:
+    def _rc_seen_by_fc(self) -> list:
+        faults = self.sim_faults
+        return self.rc_channels if faults.quiet or not faults.rc_fail else faults.rc_seen_by_fc(self.rc_channels)
+
+    def _esc_pwm(self, pwm) -> list:
+        """What a SIM_ fault does between the FC's output and the physics: the ESC input (the
+        FC's PWM unless SIM_ENGINE_FAIL/MUL scales one), the wind at the vehicle's height, the
+        shove and twist."""
+        faults = self.sim_faults
+        if faults.quiet:
             self._fc_pwm_us = None
-            plant.set_pwm(pwm)
-        else:
-            self._fc_pwm_us = [float(round(p)) for p in pwm]
-            plant.set_pwm(faults.esc_pwm(pwm))
+            return pwm
         if faults.wind_effect is not None:
             faults.update_wind()
         if faults.push is not None:
             faults.update_push(self.time_us)
+        if faults.engine is None:
+            self._fc_pwm_us = None
+            return pwm
+        self._fc_pwm_us = [float(round(p)) for p in pwm]
+        return faults.esc_pwm(pwm)
 
     def _steps_due(self) -> int:
         """Physics steps whose time falls in this tick (SIM_RATE_HZ not a multiple of 400)."""

@@ -143,7 +143,8 @@ def test_kernel_layout_fits():
     assert plant_jit.GEAR + 3 == plant_jit.GEAR_TC and plant_jit.GEAR_TC + 1 == plant_jit.N_DRAG
     assert plant_jit.N_DRAG + 1 == plant_jit.DRAG and plant_jit.DRAG + 3 * plant_jit.MAX_DRAG == plant_jit.EFFICIENCY
     assert plant_jit.EFFICIENCY + 1 == k.size
-    assert plant_jit.O_T + 1 == plant_jit.O_CMD and plant_jit.O_CMD + 4 == len(out)
+    assert plant_jit.O_T + 1 == plant_jit.O_CMD and plant_jit.O_CMD + 4 == plant_jit.O_PWM
+    assert plant_jit.O_PWM + 4 == len(out)
 
 
 @needs_jit

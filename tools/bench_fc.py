@@ -187,8 +187,11 @@ def sim_breakdown(fc_cls, seconds: float, tmp: str):
 
     timed(sim.sensors, "sample", 0)
     timed(sim.fc, "update", 1)
-    timed(sim.plant, "set_pwm", 2)
-    timed(sim.plant, "advance", 2)
+    if hasattr(sim.plant, "control_tick"):      # PWM in, physics, clock: one call
+        timed(sim.plant, "control_tick", 2)
+    else:                                       # an older tree: set_pwm, then advance
+        timed(sim.plant, "set_pwm", 2)
+        timed(sim.plant, "advance", 2)
     timed(logger, "tick", 3)
     tick = sim.tick
 

@@ -77,6 +77,7 @@ class Plant:
         k[plant_jit.N_GAINS] = len(gains)
         k[plant_jit.N_DRAG] = len(drags)
         self._drag_effects = tuple(enumerate(drags))
+        self._drag_last = [None] * len(drags)     # the coefficients last written to k
         esc = self.esc
         k[plant_jit.ESC:plant_jit.ESC + 6] = (esc.pwm_min_us, esc.inv_range, esc.cmd_min, esc.inv_live,
                                               esc.expo, esc.omega_max)
@@ -107,7 +108,7 @@ class Plant:
         evaluated here, once per control tick."""
         s = self.snap
         p0, p1, p2, p3 = pwm_us              # (no list comprehension: 400 Hz)
-        s.pwm_us = [float(round(p0)), float(round(p1)), float(round(p2)), float(round(p3))]
+        s.pwm_us = (float(round(p0)), float(round(p1)), float(round(p2)), float(round(p3)))
         if self._compiled:
             self._cmd_stale = True       # advance's kernel evaluates the ESC map
             return
@@ -220,7 +221,8 @@ class Plant:
         changes at the control rate, and the pack's state moves ~1e-6 per step.
         """
         if self._compiled and steps > 0:
-            self._advance_compiled(dt_s, steps)      # the kernel settles the battery too
+            p0, p1, p2, p3 = self.snap.pwm_us
+            self._advance_compiled(dt_s, steps, p0, p1, p2, p3)      # the kernel settles the battery too
             return
         self._in_advance = True
         try:
@@ -230,8 +232,30 @@ class Plant:
             self._in_advance = False
         self.update_battery()
 
-    def _advance_compiled(self, dt_s: float, steps: int) -> None:
-        k, s = self._k, self.snap
+    def control_tick(self, pwm_us, dt_s: float, steps: int, time_us: int) -> None:
+        """One control tick of the plant: latch the PWM (set_pwm), ``steps`` physics steps
+        (advance), and the clock re-anchored at the tick's end ``time_us`` (no float drift
+        over long runs). Compiled, it is one kernel call."""
+        if self._compiled and steps > 0:
+            p0, p1, p2, p3 = pwm_us
+            self._advance_compiled(dt_s, steps, p0, p1, p2, p3)
+        else:
+            self.set_pwm(pwm_us)
+            self.advance(dt_s, steps)
+        self.time_us = time_us
+        self.truth[plant_jit.O_T] = time_us * 1e-6
+
+    def _advance_compiled(self, dt_s: float, steps: int, p0, p1, p2, p3) -> None:
+        self._effects_to_kernel(dt_s)
+        plant_jit.advance(self._k, self.truth, self.battery.state, dt_s, steps, p0, p1, p2, p3)
+        self.body.integrated()
+        self._cmd_stale = False
+        self.snap.dt_s = dt_s
+
+    def _effects_to_kernel(self, dt_s: float) -> None:
+        """The effects' compiled forms for this tick into the kernel's constants (each written
+        only when it changed)."""
+        k = self._k
         lag = self._lag_effect
         if lag is not None:
             if not self._lag_in_kernel:
@@ -239,16 +263,17 @@ class Plant:
             a = lag.lag_alpha(dt_s)
             if a != self._alpha:
                 self._alpha = k[plant_jit.ALPHA] = a
-        for j, e in self._gain_effects:
-            k[plant_jit.GAINS + 2 * j], k[plant_jit.GAINS + 2 * j + 1] = e.rotor_gain(s)
+        if self._gain_effects:
+            s = self.snap
+            for j, e in self._gain_effects:
+                k[plant_jit.GAINS + 2 * j], k[plant_jit.GAINS + 2 * j + 1] = e.rotor_gain(s)
+        last = self._drag_last
         for j, e in self._drag_effects:
-            d = plant_jit.DRAG + 3 * j
-            k[d], k[d + 1], k[d + 2] = e.drag_coeffs()
-        p0, p1, p2, p3 = s.pwm_us
-        plant_jit.advance(k, self.truth, self.battery.state, dt_s, steps, p0, p1, p2, p3)
-        self.body.integrated()
-        self._cmd_stale = False
-        s.dt_s = dt_s
+            c = e.drag_coeffs()
+            if c != last[j]:
+                last[j] = c
+                d = plant_jit.DRAG + 3 * j
+                k[d], k[d + 1], k[d + 2] = c
 
     def _lag_to_kernel(self) -> None:
         k, state = self._k, self._lag_effect.state_rad_s

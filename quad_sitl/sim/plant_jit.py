@@ -45,7 +45,8 @@ O_OMEGA, O_THRUST, O_TORQUE = 28, 32, 36
 O_SF, O_WRENCH = 40, 43                            # specific force, body wrench
 O_ON_GROUND, O_TOUCHDOWN, O_ENERGY, O_BATT_DT, O_T = 49, 50, 51, 52, 53
 O_CMD = 54                                         # ESC rotor-speed commands
-OUT_SIZE = 58
+O_PWM = 58                                         # the latched motor PWM (whole us)
+OUT_SIZE = 62
 
 _lag_step = jit.kernel(_lag_step_py)
 _drag_force = jit.kernel(_drag_force_py)
@@ -85,8 +86,12 @@ _rotation_to = jit.kernel(_rotation_to)
 
 
 def _advance(k, out, pack, dt, steps, pwm0, pwm1, pwm2, pwm3):
-    """``steps`` (> 0) substeps of dt with the PWM (us) held, then the battery ``pack`` draws their
-    mean shaft power (battery.pack_update); see Plant.set_pwm, Plant.step and Plant.update_battery."""
+    """Latch the PWM (rounded to whole us, into out[O_PWM]), ``steps`` (> 0) substeps of dt with it
+    held, then the battery ``pack`` draws their mean shaft power (battery.pack_update); see
+    Plant.set_pwm, Plant.step and Plant.update_battery. The rotor speeds, thrusts and torques
+    of each substep are worked in ``out`` itself: nothing is allocated per call."""
+    pwm0, pwm1, pwm2, pwm3 = float(round(pwm0)), float(round(pwm1)), float(round(pwm2)), float(round(pwm3))
+    out[O_PWM], out[O_PWM + 1], out[O_PWM + 2], out[O_PWM + 3] = pwm0, pwm1, pwm2, pwm3
     on_ground, touchdown, t_s = out[O_ON_GROUND], out[O_TOUCHDOWN], out[O_T]
     energy, batt_dt = out[O_ENERGY], out[O_BATT_DT]
     kt, kq = k[KT], k[KQ]
@@ -98,9 +103,7 @@ def _advance(k, out, pack, dt, steps, pwm0, pwm1, pwm2, pwm3):
            _esc_omega_cmd(pwm3, k[e], k[e + 1], k[e + 2], k[e + 3], k[e + 4], k[e + 5]))
     n_gains = int(k[N_GAINS])
     n_drag = int(k[N_DRAG])
-    w = np.empty(4)
-    thrust = np.empty(4)
-    torque = np.empty(4)
+    w, thrust, torque = O_OMEGA, O_THRUST, O_TORQUE       # where each rotor's values live in out
     fx = fy = fz = mx = my = mz = sfx = sfy = sfz = 0.0
     _rotation_to(k, out)
     for _ in range(steps):
@@ -110,28 +113,28 @@ def _advance(k, out, pack, dt, steps, pwm0, pwm1, pwm2, pwm3):
             for i in range(4):
                 wi = _lag_step(k[LAG + i], cmd[i], a)
                 k[LAG + i] = wi
-                w[i] = wi
+                out[w + i] = wi
         else:
             for i in range(4):
-                w[i] = cmd[i]
+                out[w + i] = cmd[i]
                 k[LAG + i] = cmd[i]
             if k[LAG_ON] != 0.0:
                 k[LAG_STARTED] = 1.0
         # 3-4. base rotor model, then the rotor gains in effect order
         for i in range(4):
-            thrust[i], torque[i] = _rotor_thrust_torque(kt, kq, w[i])
+            out[thrust + i], out[torque + i] = _rotor_thrust_torque(kt, kq, out[w + i])
         for j in range(n_gains):
             gt, gq = k[GAINS + 2 * j], k[GAINS + 2 * j + 1]
             for i in range(4):
-                thrust[i] = thrust[i] * gt
-                torque[i] = torque[i] * gq
+                out[thrust + i] = out[thrust + i] * gt
+                out[torque + i] = out[torque + i] * gq
         # 5. no wind: air-relative velocity is the ground velocity before the step
         out[O_AIR], out[O_AIR + 1], out[O_AIR + 2] = out[O_UVW], out[O_UVW + 1], out[O_UVW + 2]
         # 6. base wrench
-        fz, mx, my, mz = _rotor_wrench(thrust[0], thrust[1], thrust[2], thrust[3], torque[0], torque[1],
-                                       torque[2], torque[3], k, GEO)
+        fz, mx, my, mz = _rotor_wrench(out[thrust], out[thrust + 1], out[thrust + 2], out[thrust + 3],
+                                       out[torque], out[torque + 1], out[torque + 2], out[torque + 3], k, GEO)
         fx = fy = 0.0
-        w_sum = w[0] + w[1] + w[2] + w[3]
+        w_sum = out[w] + out[w + 1] + out[w + 2] + out[w + 3]
         for j in range(n_drag):          # the drag effects' wrenches, in effect order
             d = DRAG + 3 * j
             a, b, c = _drag_force(k[d], k[d + 1], k[d + 2], w_sum, out[O_AIR], out[O_AIR + 1], out[O_AIR + 2])
@@ -167,7 +170,8 @@ def _advance(k, out, pack, dt, steps, pwm0, pwm1, pwm2, pwm3):
             ax, ay, az, dx, dy, dz = _drain(k[GEAR], k[GEAR + 1], k[GEAR + 2], a, dt)
             sfx, sfy, sfz = sfx + ax, sfy + ay, sfz + az
             k[GEAR], k[GEAR + 1], k[GEAR + 2] = dx, dy, dz
-        energy += (torque[0] * w[0] + torque[1] * w[1] + torque[2] * w[2] + torque[3] * w[3]) * dt
+        energy += (out[torque] * out[w] + out[torque + 1] * out[w + 1] + out[torque + 2] * out[w + 2]
+                   + out[torque + 3] * out[w + 3]) * dt
         batt_dt += dt
         t_s += dt
         _rotation_to(k, out)
@@ -175,9 +179,6 @@ def _advance(k, out, pack, dt, steps, pwm0, pwm1, pwm2, pwm3):
         out[O_BODY + i] = k[BODY + i]
     for i in range(4):
         out[O_CMD + i] = cmd[i]
-        out[O_OMEGA + i] = w[i]
-        out[O_THRUST + i] = thrust[i]
-        out[O_TORQUE + i] = torque[i]
     out[O_SF], out[O_SF + 1], out[O_SF + 2] = sfx, sfy, sfz
     out[O_WRENCH], out[O_WRENCH + 1], out[O_WRENCH + 2] = fx, fy, fz
     out[O_WRENCH + 3], out[O_WRENCH + 4], out[O_WRENCH + 5] = mx, my, mz

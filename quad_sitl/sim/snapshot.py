@@ -114,6 +114,7 @@ class LiveSnapshot(PlantSnapshot):
     on_ground = property(lambda self: bool(self._o[plant_jit.O_ON_GROUND] != 0.0),
                          lambda self, v: self._o.__setitem__(plant_jit.O_ON_GROUND, 1.0 if v else 0.0))
     t_s = _scalar(plant_jit.O_T)
+    pwm_us = _rotor_list(plant_jit.O_PWM)
     omega_cmd_rad_s = _rotor_list(plant_jit.O_CMD)
     omega_rad_s = _rotor_list(plant_jit.O_OMEGA)
     thrust_n = _rotor_list(plant_jit.O_THRUST)
