@@ -1,14 +1,17 @@
-"""The IMU kernels (imu_jit): the one-call path equals noise -> effects -> filters step by
-step, and the compiled kernels equal the plain-Python ones (QUAD_SITL_NO_JIT=1), bit for bit."""
+"""The sensor kernels (imu_jit, sensors_jit): the one-call path equals noise -> effects ->
+filters step by step, the slow sensors keep their rates and calibrations, and the compiled
+kernels equal the plain-Python ones (QUAD_SITL_NO_JIT=1), bit for bit."""
 
 from __future__ import annotations
 
+import math
 
 import pytest
 from jit_script import run_json
 
 from quad_sitl import jit
 from quad_sitl.loop import Simulation
+from quad_sitl.sim import sensors_jit as sj
 from quad_sitl.sim.sensors import SensorSuite
 
 
@@ -95,5 +98,76 @@ def _kernel_rows(no_jit: bool):
 def test_kernels_compiled_match_plain_python():
     compiled, plain = _kernel_rows(False), _kernel_rows(True)
     assert len(compiled) == 700 and len(set(compiled)) > 400
+    first = next((i for i, (x, y) in enumerate(zip(compiled, plain)) if x != y), None)
+    assert first is None, f"row {first}: {compiled[first]} != {plain[first]}"
+
+
+SLOW_SCRIPT = """
+import json, math
+from quad_sitl import jit
+from quad_sitl.sim import battery, plant_jit, sensors_jit as sj
+s, sdev = sj.new_state(), jit.new_state(sj.SDEV_SIZE)
+truth, pack = jit.new_state(plant_jit.OUT_SIZE), jit.new_state(battery.STATE_SIZE)
+s[sj.HOME_ALT], s[sj.BARO_SIGMA], s[sj.BARO_DRIFT] = 600.0, 0.0, 0.1
+s[sj.MAG_SIGMA], s[sj.MAG_ON], s[sj.MAG_CAL_ON], s[sj.MAG_SCALE] = 0.002, 1.0, 1.0, 1.05
+s[sj.MAG_ROT:sj.MAG_ROT + 9] = (0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0)   # yaw 90 deg
+s[sj.MAG_OFS:sj.MAG_OFS + 3] = (0.01, -0.02, 0.03)
+s[sj.MAG_SOFT:sj.MAG_SOFT + 9] = (1.0, 0.01, 0.0, 0.01, 0.98, 0.0, 0.0, 0.0, 1.02)
+s[sj.BATT_CAL_ON] = 1.0
+s[sj.BATT_CAL:sj.BATT_CAL + 4] = (11.0, 0.1, 18.0, 0.05)
+refills = {sj.REFILL_BARO: (sj.BARO_I, sj.BARO_DEV, sj.BARO_DEV_N), sj.REFILL_MAG: (sj.MAG_I, sj.MAG_DEV, sj.MAG_DEV_N),
+           sj.REFILL_BATT: (sj.BATT_I, sj.BATT_DEV, sj.BATT_DEV_N)}
+def refill(n_block, bit):
+    at, start, n = refills[bit]
+    sdev[start:start + n] = [math.sin(0.37 * (j + n_block * n) + bit) for j in range(n)]
+    s[at] = 0.0
+for bit in refills:
+    refill(0, bit)
+blocks, rows = {bit: 0 for bit in refills}, []
+for n in range(1000):
+    t_us = n * 2500
+    truth[plant_jit.O_BODY + 2] = -0.004 * n
+    yaw = 0.003 * n
+    truth[plant_jit.O_ROT:plant_jit.O_ROT + 9] = (math.cos(yaw), -math.sin(yaw), 0.0, math.sin(yaw), math.cos(yaw), 0.0,
+                                                  0.0, 0.0, 1.0)
+    pack[battery.VOLTAGE_V], pack[battery.CURRENT_A] = 12.4 - 1e-4 * n, 8.0 + 0.01 * n
+    done = sj.slow(s, sdev, truth, pack, t_us)
+    for bit in refills:
+        if done & bit:
+            blocks[bit] += 1
+            refill(blocks[bit], bit)
+    if done:
+        rows.append([n, done, repr([float(x) for x in s])])
+print(json.dumps(rows))
+"""
+
+
+def test_slow_sensor_kernel_rates_refills_and_readings():
+    rows = run_json(SLOW_SCRIPT, no_jit=not jit.available())
+    done = [r[1] for r in rows]
+    count = lambda bit: sum(1 for d in done if d & bit)  # noqa: E731
+    # 2.5 s of ticks: baro at 50 Hz, compass at 100 Hz, battery at 10 Hz, all on their grids from t = 0
+    assert (count(sj.NEW_BARO), count(sj.NEW_MAG), count(sj.NEW_BATT)) == (125, 250, 25)
+    assert [r[0] for r in rows if r[1] & sj.NEW_BARO][:3] == [0, 8, 16]
+    # a block lasts a second of samples: 50 baro, 100 compass (3 each), 10 battery (2 each)
+    assert (count(sj.REFILL_BARO), count(sj.REFILL_MAG), count(sj.REFILL_BATT)) == (2, 2, 2)
+    assert [r[0] for r in rows if r[1] & sj.REFILL_BATT] == [360, 760]
+    last = eval(rows[-1][2])   # noqa: S307 - our own repr of a list of floats
+    # baro without noise: the climb (0.004 m a tick) plus the drift, from the first sample's reference
+    n_last_baro = max(r[0] for r in rows if r[1] & sj.NEW_BARO)
+    assert last[sj.BARO_ALT] == pytest.approx(0.004 * n_last_baro + 0.1 * n_last_baro * 0.0025, abs=1e-9)
+    assert last[sj.BARO_ALT_AMSL] == pytest.approx(600.0 + last[sj.BARO_ALT], abs=1e-9)
+    # the battery monitor's calibration: (pin - offset) x multiplier, within the noise of 0.01 V, 0.05 A
+    v_true = 12.4 - 1e-4 * 960
+    assert last[sj.BATT_V] == pytest.approx((v_true / 10.1 - 0.1) * 11.0, abs=0.05 * 11.0 / 10.1)
+    # the compass: the raw field's length is the earth field's, give or take the noise
+    raw = last[sj.MAG_RAW:sj.MAG_RAW + 3]
+    assert math.sqrt(sum(x * x for x in raw)) == pytest.approx(math.sqrt(sum(x * x for x in sj.EARTH_FIELD_G)), abs=0.01)
+
+
+@pytest.mark.skipif(not jit.available(), reason="numba not importable")
+def test_slow_sensor_kernel_compiled_matches_plain_python():
+    compiled, plain = run_json(SLOW_SCRIPT, False), run_json(SLOW_SCRIPT, True)
+    assert len(compiled) == len(plain) == 250          # a row per compass sample (100 Hz)
     first = next((i for i, (x, y) in enumerate(zip(compiled, plain)) if x != y), None)
     assert first is None, f"row {first}: {compiled[first]} != {plain[first]}"

@@ -4,15 +4,18 @@ One ``SensorSuite.sample(time_us, plant)`` per 400 Hz tick fills one reused ``Se
 (plain float/bool attributes, SI units, body FRD / NED; see docs/ARCHITECTURE.md).
 
 Rates: IMU every tick; compass 100 Hz; baro 50 Hz; battery monitor 10 Hz; GPS at SIM_GPS_HZ
-with SIM_GPS_LAG_MS latency. Between samples a sensor's attributes hold their last value.
+with SIM_GPS_LAG_MS latency. Between samples a sensor's attributes hold their last value. The
+IMU chain (imu_jit) and the baro, compass and battery monitor (sensors_jit) are one kernel call
+a tick; the frame's slots are written from it only when a reading is new. The GPS is Python.
 
 Randomness: one seed. Each sensor draws from its own ``random.Random`` stream derived from it
 (``Random(seed * 1000003 + k)``); the global RNG and numpy are never used per tick. A white
 N(0, 1) draw is ``_GAUSS[rng.getrandbits(16)]``: one of 65536 fixed normal deviates (rescaled to
 mean 0, std 1 exactly), picked uniformly at random. It is ~5x faster than ``rng.gauss``; the
-price is a discrete distribution with tails cut at 4.4 sigma, harmless for sensor noise. The IMU
-draws them a second of ticks at a time (``getrandbits(32 n)`` is the n words that n calls of
-``getrandbits(16)`` take the top halves of: the same deviates in the same order).
+price is a discrete distribution with tails cut at 4.4 sigma, harmless for sensor noise. The IMU,
+baro, compass and battery streams are drawn a second of samples at a time (``getrandbits(32 n)``
+is the n words that n calls of ``getrandbits(16)`` take the top halves of: the same deviates in
+the same order).
 
 The INS low-pass filters (INS_GYRO_FILTER, INS_ACCEL_FILTER, 2-pole Butterworth as
 ArduPilot's LowPassFilter2p, 0 = off) are applied here, so the frame's IMU values are what
@@ -31,12 +34,9 @@ import numpy as np
 from mavlink_defs.params import BY_NAME, group
 from quad_sitl import jit
 from quad_sitl.geo import latlon_from_ne, ne_from_latlon
-from quad_sitl.sim import imu_jit
+from quad_sitl.sim import imu_jit, sensors_jit as sj
+from quad_sitl.sim.sensors_jit import EARTH_FIELD_G, POWER_MODULE_AMP_PER_V, POWER_MODULE_VOLT_DIV  # noqa: F401
 from quad_sitl.sim.harmonic_notch import HarmonicNotch
-
-# Earth magnetic field at the home area (Madrid/Leganes, ~40.3 N 3.8 W, 2026), gauss, NED.
-# Estimate from WMM-2025-like values: total ~0.450 G, inclination ~55 deg, declination ~+0.4 deg.
-EARTH_FIELD_G = (0.258, 0.0018, 0.368)
 
 # GPS time of the sim's t = 0: 2026-01-01 00:00:00 UTC (GPS = UTC + 18 leap seconds).
 _GPS_EPOCH = datetime(1980, 1, 6, tzinfo=timezone.utc)
@@ -64,11 +64,6 @@ GPS_VERT_NOISE_FACTOR = 1.5  # vertical GPS error is larger than horizontal
 GPS_HDOP = 0.7
 IMU_TEMP_C = 35.0
 IMU_RATE_HZ = 400.0
-BATT_V_NOISE, BATT_I_NOISE = 0.01, 0.05  # V, A (1-sigma)
-# The simulated power module's sense pins, as ArduPilot SITL's: V / 10.1 and I / 17 (A/V), so
-# ArduCopter's BATT_VOLT_MULT / BATT_AMP_PERVLT defaults read true values (AP_BattMonitor_Analog)
-POWER_MODULE_VOLT_DIV, POWER_MODULE_AMP_PER_V = 10.1, 17.0
-BARO_PERIOD_US, MAG_PERIOD_US, BATT_PERIOD_US = 20000, 10000, 100000
 # The simulated accelerometer's raw error is exactly what SITL's published calibration removes
 # (the INS_ACCOFFS / INS_ACCSCAL defaults, copter.parm's 0.001 m/s^2 and 1.001): the default
 # vehicle reads the truth, and one whose calibration is cleared (offsets 0, scales 1, which
@@ -88,6 +83,13 @@ def _make_gauss_table(n_bits=16):
 
 _GAUSS = _make_gauss_table()
 _GAUSS_ARRAY = np.array(_GAUSS)
+
+
+def _deviates(getrandbits, n: int):
+    """n N(0, 1) deviates of a stream, each ``_GAUSS[getrandbits(16)]`` as one draw at a time
+    would take (a numpy array)."""
+    words = np.frombuffer(getrandbits(32 * n).to_bytes(4 * n, "little"), dtype="<u4")
+    return _GAUSS_ARRAY[words >> 16]
 DEV_BLOCK_TICKS = 400      # IMU deviates drawn a second of ticks at a time
 
 FIELDS = (
@@ -156,10 +158,6 @@ def compass_correction(p):
     return rotation_rows(orient), ofs, scale, soft
 
 
-def _mul(rows, v):
-    return tuple(r[0] * v[0] + r[1] * v[1] + r[2] * v[2] for r in rows)
-
-
 def _lpf2p_coeffs(fs, fc):
     """ArduPilot LowPassFilter2p (Butterworth, bilinear): (b0, b1, b2, a1, a2) or None = off."""
     if fc <= 0.0 or fc >= 0.5 * fs:
@@ -187,15 +185,17 @@ class SensorSuite:
         self._dev_left = 0                               # ticks of them not yet used
         self.frame = SensorFrame()
         self.frame.imu_temp_c = IMU_TEMP_C  # constant: written once
-        self._next_slow_us = 0  # the earliest time any slower sensor is due
-        self._baro_next = self._mag_next = self._batt_next = 0
-        self._baro_ref = None
+        # baro, compass and battery monitor: their kernel's state and deviate blocks (sensors_jit)
+        self._slow = sj.new_state()
+        self._slow[sj.HOME_ALT] = self.home_alt_m
+        self._sdev = jit.new_state(sj.SDEV_SIZE)
+        for bit in (sj.REFILL_BARO, sj.REFILL_MAG, sj.REFILL_BATT):
+            self._refill(bit)
+        self._gps_due_us = 0    # the earliest time the GPS captures or delivers a fix
         self._gps_next = 0
         self._gps_pending = deque()
         self._gps_err = [0.0, 0.0, 0.0]
         self._gps_err_start = True
-        self.mag_raw_g = (0.0, 0.0, 0.0)
-        self._batt_last_us = None
         self._imu = imu_jit.new_state()  # IMU noise constants, INS filter coefficients and state
         self.notch = HarmonicNotch(params, self._imu, IMU_RATE_HZ)   # configured at boot (reboot to change)
         self._filt_init = False
@@ -212,19 +212,27 @@ class SensorSuite:
         self._sa = g("SIM_ACC1_RND")
         self._gb = (g("SIM_GYR1_BIAS_X"), g("SIM_GYR1_BIAS_Y"), g("SIM_GYR1_BIAS_Z"))
         self._ab = (g("SIM_ACC1_BIAS_X"), g("SIM_ACC1_BIAS_Y"), g("SIM_ACC1_BIAS_Z"))
-        self._sb = g("SIM_BARO_RND")
-        self._baro_drift = g("SIM_BARO_DRIFT")
+        sl = self._slow
+        sl[sj.BARO_SIGMA], sl[sj.BARO_DRIFT] = g("SIM_BARO_RND"), g("SIM_BARO_DRIFT")
         self._gps_on = g("SIM_GPS_DISABLE") < 0.5
         hz = min(max(g("SIM_GPS_HZ"), 0.1), 50.0)
         self._gps_period_us = int(round(1e6 / hz))
         self._gps_lag_us = int(round(max(g("SIM_GPS_LAG_MS"), 0.0) * 1000.0))
         self._gps_noise = g("SIM_GPS_NOISE")
         self._gps_sats = int(g("SIM_GPS_NUMSATS"))
-        self._sm = g("SIM_MAG_RND") * 1e-3  # mGauss -> gauss
+        sl[sj.MAG_SIGMA] = g("SIM_MAG_RND") * 1e-3  # mGauss -> gauss
         mon = (g("BATT_VOLT_MULT"), g("BATT_VLT_OFFSET"), g("BATT_AMP_PERVLT"), g("BATT_AMP_OFFSET"))
-        self._batt_cal = None if mon == (POWER_MODULE_VOLT_DIV, 0.0, POWER_MODULE_AMP_PER_V, 0.0) else mon
-        self._mag_on = g("COMPASS_ENABLE") >= 0.5
-        self._mag_cal = compass_correction(p)
+        sl[sj.BATT_CAL_ON] = 0.0 if mon == (POWER_MODULE_VOLT_DIV, 0.0, POWER_MODULE_AMP_PER_V, 0.0) else 1.0
+        sl[sj.BATT_CAL:sj.BATT_CAL + 4] = mon
+        sl[sj.MAG_ON] = 1.0 if g("COMPASS_ENABLE") >= 0.5 else 0.0
+        cal = compass_correction(p)
+        sl[sj.MAG_CAL_ON] = 0.0 if cal is None else 1.0
+        if cal is not None:
+            rot, ofs, scale, soft = cal
+            sl[sj.MAG_ROT:sj.MAG_ROT + 9] = [float(x) for row in rot for x in row]
+            sl[sj.MAG_OFS:sj.MAG_OFS + 3] = ofs
+            sl[sj.MAG_SCALE] = scale
+            sl[sj.MAG_SOFT:sj.MAG_SOFT + 9] = [x for row in soft for x in row]
         lat0, lon0 = self.home_lat_deg, self.home_lon_deg      # the glitch (deg, deg, m) in m north, east, up
         self._glitch = (*ne_from_latlon(lat0, lon0, lat0 + g("SIM_GPS_GLITCH_X"), lon0 + g("SIM_GPS_GLITCH_Y")),
                         g("SIM_GPS_GLITCH_Z"))
@@ -261,36 +269,44 @@ class SensorSuite:
         self._dev_left -= 1
         fx = plant.imu_effects()
         if not fx and not self._vib and self._filt_init:
-            # the common case: truth -> noise -> INS filters in one kernel call
-            gx, gy, gz, ax, ay, az = imu_jit.sample(self._imu, self._dev, plant.truth)
+            # the common case: the IMU chain and the slower sensors in one kernel call
+            gx, gy, gz, ax, ay, az, done = sj.sample(self._imu, self._dev, self._slow, self._sdev, plant.truth,
+                                                     plant.battery.state, time_us)
         else:
-            s = plant.snap
-            gx, gy, gz, ax, ay, az = imu_jit.noise(self._imu, self._dev, plant.truth)
-            if fx:
-                acc = [ax, ay, az]
-                gyr = [gx, gy, gz]
-                for e in fx:
-                    e.imu(s, acc, gyr)
-                ax, ay, az = acc
-                gx, gy, gz = gyr
-            if self._vib:
-                dax, day, daz, dg = self._vibration(time_us, s)
-                ax, ay, az = ax + dax, ay + day, az + daz
-                gx, gy, gz = gx + dg, gy + dg, gz + dg
-            if not self._filt_init:
-                self._init_filters(gx, gy, gz, ax, ay, az)
-            gx, gy, gz, ax, ay, az = imu_jit.filters(self._imu, gx, gy, gz, ax, ay, az)
+            gx, gy, gz, ax, ay, az = self._imu_step_by_step(time_us, plant)
+            done = sj.slow(self._slow, self._sdev, plant.truth, plant.battery.state, time_us)
         f.time_us = time_us
         f.gyro_x, f.gyro_y, f.gyro_z = gx, gy, gz
         f.acc_x, f.acc_y, f.acc_z = ax, ay, az
-
         if f.baro_new:
             f.baro_new = False
         if f.gps_new:
             f.gps_new = False
-        if time_us >= self._next_slow_us:
-            self._slow_sensors(time_us, plant.snap, plant)
+        if done:
+            self._publish_slow(done)
+        if time_us >= self._gps_due_us:
+            self._gps(time_us, plant.snap)
         return f
+
+    def _imu_step_by_step(self, time_us, plant) -> tuple:
+        """Noise, the IMU effects, vibration, then the INS filters (started at steady state)."""
+        s = plant.snap
+        gx, gy, gz, ax, ay, az = imu_jit.noise(self._imu, self._dev, plant.truth)
+        fx = plant.imu_effects()
+        if fx:
+            acc = [ax, ay, az]
+            gyr = [gx, gy, gz]
+            for e in fx:
+                e.imu(s, acc, gyr)
+            ax, ay, az = acc
+            gx, gy, gz = gyr
+        if self._vib:
+            dax, day, daz, dg = self._vibration(time_us, s)
+            ax, ay, az = ax + dax, ay + day, az + daz
+            gx, gy, gz = gx + dg, gy + dg, gz + dg
+        if not self._filt_init:
+            self._init_filters(gx, gy, gz, ax, ay, az)
+        return imu_jit.filters(self._imu, gx, gy, gz, ax, ay, az)
 
     def vibration_levels(self) -> tuple:
         """The accelerometer's vibration level per axis (m/s^2 RMS about its 5 Hz mean, 2 Hz
@@ -300,35 +316,57 @@ class SensorSuite:
 
     def _draw_deviates(self) -> None:
         """The next DEV_BLOCK_TICKS ticks of IMU deviates: 3 from the gyro stream and 3 from the
-        accel stream a tick, each ``_GAUSS[getrandbits(16)]`` as one draw at a time would take."""
-        n = 3 * DEV_BLOCK_TICKS
+        accel stream a tick."""
         dev = np.empty((DEV_BLOCK_TICKS, 6))
         for col, bits in ((0, self._gbits), (3, self._abits)):
-            words = np.frombuffer(bits(32 * n).to_bytes(4 * n, "little"), dtype="<u4")
-            dev[:, col:col + 3] = _GAUSS_ARRAY[words >> 16].reshape(DEV_BLOCK_TICKS, 3)
+            dev[:, col:col + 3] = _deviates(bits, 3 * DEV_BLOCK_TICKS).reshape(DEV_BLOCK_TICKS, 3)
         self._dev[:] = dev.ravel() if jit.available() else dev.ravel().tolist()
         self._imu[imu_jit.DEV_AT] = 0.0
         self._dev_left = DEV_BLOCK_TICKS
 
-    def _slow_sensors(self, time_us, s, plant):
-        """Baro, compass, battery monitor and GPS, each when due; then when the next one is."""
-        if time_us >= self._baro_next:
-            self._baro_next = time_us - time_us % BARO_PERIOD_US + BARO_PERIOD_US
-            self._sample_baro(time_us, s)
-        if time_us >= self._mag_next:
-            self._mag_next = time_us - time_us % MAG_PERIOD_US + MAG_PERIOD_US
-            self._sample_mag(s)
-        if time_us >= self._batt_next:
-            self._batt_next = time_us - time_us % BATT_PERIOD_US + BATT_PERIOD_US
-            self._sample_batt(time_us, plant.battery)
+    def _refill(self, bits_used: int) -> None:
+        """New deviate blocks for the slow sensors whose REFILL_ bit is set (sensors_jit)."""
+        for bit, stream, at, start, n in ((sj.REFILL_BARO, "baro", sj.BARO_I, sj.BARO_DEV, sj.BARO_DEV_N),
+                                          (sj.REFILL_MAG, "mag", sj.MAG_I, sj.MAG_DEV, sj.MAG_DEV_N),
+                                          (sj.REFILL_BATT, "batt", sj.BATT_I, sj.BATT_DEV, sj.BATT_DEV_N)):
+            if bits_used & bit:
+                block = _deviates(self.rngs[stream].getrandbits, n)
+                self._sdev[start:start + n] = block if jit.available() else block.tolist()
+                self._slow[at] = 0.0
+
+    def _publish_slow(self, done: int) -> None:
+        """The readings the slow kernel just took into the frame; used-up deviate blocks refilled."""
+        f, sl = self.frame, self._slow
+        if done & sj.NEW_BARO:
+            alt = float(sl[sj.BARO_ALT_AMSL])
+            f.baro_alt_m = float(sl[sj.BARO_ALT])
+            f.baro_press_pa = isa_pressure_pa(alt)
+            f.baro_temp_c = 15.0 - 0.0065 * alt
+            f.baro_new = True
+        if done & sj.NEW_MAG:
+            m = sj.MAG_OUT
+            f.mag_x, f.mag_y, f.mag_z = float(sl[m]), float(sl[m + 1]), float(sl[m + 2])
+        if done & sj.NEW_BATT:
+            f.batt_voltage_v, f.batt_current_a = float(sl[sj.BATT_V]), float(sl[sj.BATT_A])
+            f.batt_consumed_mah = float(sl[sj.BATT_MAH])
+        if done >= sj.REFILL_BARO:
+            self._refill(done)
+
+    @property
+    def mag_raw_g(self) -> tuple:
+        """The last compass sample before the COMPASS_ corrections (gauss): what a calibration fits."""
+        m = sj.MAG_RAW
+        return (float(self._slow[m]), float(self._slow[m + 1]), float(self._slow[m + 2]))
+
+    def _gps(self, time_us, s) -> None:
+        """Capture a fix when due, deliver the oldest when its lag is over; then when next."""
         if time_us >= self._gps_next:
             self._gps_next = time_us - time_us % self._gps_period_us + self._gps_period_us
             self._capture_gps(time_us, s)
         pend = self._gps_pending
         if pend and time_us >= pend[0][0]:
             self._deliver_gps(pend)
-        nxt = min(self._baro_next, self._mag_next, self._batt_next, self._gps_next)
-        self._next_slow_us = min(nxt, pend[0][0]) if pend else nxt
+        self._gps_due_us = min(self._gps_next, pend[0][0]) if pend else self._gps_next
 
     def _vibration(self, time_us, s):
         """ArduPilot SITL's SIM_VIB_FREQ (fixed sine per accel axis, amplitude SIM_ACC1_RND) and
@@ -368,53 +406,9 @@ class SensorSuite:
 
     def recalibrate_baro(self) -> None:
         """MAV_CMD_PREFLIGHT_CALIBRATION baro: the next sample is the new ground reference."""
-        self._baro_ref = None
+        self._slow[sj.BARO_REF_SET] = 0.0
 
-    # --- slower sensors ---------------------------------------------------------------
-    def _sample_baro(self, time_us, s):
-        rng = self.rngs["baro"]
-        alt = self.home_alt_m - s.pd + self._sb * _GAUSS[rng.getrandbits(16)] + self._baro_drift * time_us * 1e-6
-        if self._baro_ref is None:
-            self._baro_ref = alt
-        f = self.frame
-        f.baro_alt_m = alt - self._baro_ref
-        f.baro_press_pa = isa_pressure_pa(alt)
-        f.baro_temp_c = 15.0 - 0.0065 * alt
-        f.baro_new = True
-
-    def _sample_mag(self, s):
-        mn, me, md = EARTH_FIELD_G
-        bits = self.rngs["mag"].getrandbits
-        sm = self._sm
-        f = self.frame
-        raw = (s.r11 * mn + s.r21 * me + s.r31 * md + sm * _GAUSS[bits(16)],
-               s.r12 * mn + s.r22 * me + s.r32 * md + sm * _GAUSS[bits(16)],
-               s.r13 * mn + s.r23 * me + s.r33 * md + sm * _GAUSS[bits(16)])
-        self.mag_raw_g = raw           # what a compass calibration fits (before COMPASS_ corrections)
-        cal = self._mag_cal
-        if not self._mag_on:
-            raw = (0.0, 0.0, 0.0)
-        elif cal is not None:          # rotate_field, then correct_field: + offsets, x scale, soft iron
-            rot, ofs, scale, soft = cal
-            m = _mul(rot, raw)
-            raw = _mul(soft, tuple((m[i] + ofs[i]) * scale for i in range(3)))
-        f.mag_x, f.mag_y, f.mag_z = raw
-
-    def _sample_batt(self, time_us, battery):
-        bits = self.rngs["batt"].getrandbits
-        f = self.frame
-        if self._batt_last_us is not None:
-            f.batt_consumed_mah += f.batt_current_a * (time_us - self._batt_last_us) / 3.6e6
-        self._batt_last_us = time_us
-        v = battery.voltage_v + BATT_V_NOISE * _GAUSS[bits(16)]
-        i = battery.current_a + BATT_I_NOISE * _GAUSS[bits(16)]
-        cal = self._batt_cal
-        if cal is not None:            # the analog monitor: (pin - offset) x multiplier
-            v_mult, v_ofs, a_per_v, a_ofs = cal
-            v = (v / POWER_MODULE_VOLT_DIV - v_ofs) * v_mult
-            i = (i / POWER_MODULE_AMP_PER_V - a_ofs) * a_per_v
-        f.batt_voltage_v, f.batt_current_a = v, i
-
+    # --- GPS ---------------------------------------------------------------------------
     def _capture_gps(self, time_us, s):
         """Truth (plus the receiver's error) at the measurement time; delivered lag later."""
         if not self._gps_on:
