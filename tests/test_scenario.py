@@ -12,12 +12,13 @@ import math
 from pathlib import Path
 from types import SimpleNamespace
 
+import numpy as np
 import pytest
 
 from quad_sitl.cli.main import main
 from quad_sitl.errors import InputError
 from quad_sitl.scenario import signals
-from quad_sitl.scenario.expectations import REGISTRY, Outcome, Sample, wrap_deg
+from quad_sitl.scenario.expectations import DEG, REGISTRY, Outcome, Sample, wrap_deg
 from quad_sitl.scenario.loader import parse_scenario, read_rcin_bin, read_rcin_csv
 from quad_sitl.scenario.runner import Scenario, Timeline
 from quad_sitl.scenario.schema import check, reference_markdown
@@ -445,3 +446,84 @@ def test_example_scenario_passes(example, capsys, request):
         code = main(["fly", str(EXAMPLES / example), "--speedup", "max"])
         out = capsys.readouterr().out
     assert code == 0, out
+
+
+# --- the trace: observe_block is observe row by row, to the bit ------------------------------
+def _synthetic_cols(n):
+    """A flight-like trace of n rows: climbs, wraps of yaw through +-180, arming and landing."""
+    t = np.arange(n) * 0.0025
+    cols = {
+        "t_s": t, "alt_m": 5.0 + 3.0 * np.sin(0.7 * t), "pn": 40.0 * np.sin(0.3 * t), "pe": 30.0 * np.cos(0.2 * t),
+        "roll_deg": 12.0 * np.sin(3.1 * t), "pitch_deg": 9.0 * np.cos(2.3 * t),
+        "yaw_deg": (t * 97.0 + 180.0) % 360.0 - 180.0,
+        "des_roll_deg": 11.0 * np.sin(3.1 * t + 0.05), "des_pitch_deg": 9.5 * np.cos(2.3 * t),
+        "des_yaw_deg": (t * 97.0 + 181.5) % 360.0 - 180.0,
+        "p_dps": 80.0 * np.sin(5.0 * t), "q_dps": -60.0 * np.cos(4.0 * t), "r_dps": 150.0 * np.sin(0.9 * t),
+        "armed": ((t > 1.0) & (t < 7.0) | (t > 8.0) & (t < 9.0)).astype(float),
+        "on_ground": ((t < 1.2) | (t > 7.1) & (t < 7.9) | (t > 9.3)).astype(float),
+        "mission_reached": np.floor(t / 2.0),
+    }
+    cols["tilt_cos"] = np.array([math.cos(r / DEG) * math.cos(p / DEG)
+                                 for r, p in zip(cols["roll_deg"].tolist(), cols["pitch_deg"].tolist())])
+    return cols
+
+
+EXAMPLE_SPECS = [
+    ("altitude_band", {"min_m": 2.5, "max_m": 8.5, "from_s": 2.0, "to_s": 6.0}),
+    ("attitude_rms", {"axis": "all", "max_deg": 2.0, "from_s": 0.5}),
+    ("attitude_rms", {"axis": "yaw", "max_deg": 2.0}),
+    ("max_tilt", {"max_deg": 30.0, "from_s": 1.0, "to_s": 5.0}),
+    ("max_rate", {"axis": "all", "max_dps": 500.0}),
+    ("landed_disarmed", {"by_s": 9.5}),
+    ("final_position", {"max_dist_m": 50.0}),
+    ("mission_reached", {"item": 3}),
+    ("max_distance", {"max_m": 60.0, "from_s": 3.0}),
+    ("reaches", {"axis": "roll", "target_deg": 11.0, "within_s": 2.0, "after_s": 1.0, "tol_deg": 0.5}),
+]
+
+
+@pytest.mark.parametrize("kind,spec", EXAMPLE_SPECS)
+def test_observe_block_equals_observe_per_row(kind, spec):
+    n = 4000                                   # 10 s, fed in blocks of uneven sizes
+    cols = _synthetic_cols(n)
+    by_row, by_block = make(kind, **spec), make(kind, **spec)
+    names = [f for f in Sample.__dataclass_fields__]
+    for row in zip(*(cols[c].tolist() for c in names)):
+        by_row.observe(Sample.from_row(row))
+    start = 0
+    for size in (1, 999, 1500, 0, 1500):
+        part = {c: v[start:start + size] for c, v in cols.items()}
+        by_block.observe_block(part, size)
+        start += size
+    assert start == n
+    a, b = by_row.result(), by_block.result()
+    assert a == b and by_row.samples == by_block.samples > 0
+    assert a.measured is None or isinstance(a.measured, (float, list)) and not isinstance(a.measured, np.floating)
+
+
+def test_trace_records_what_sample_from_sim_reads():
+    from quad_sitl.loop import Simulation
+    from quad_sitl.scenario.trace import Trace
+
+    sim = Simulation(seed=3)
+    trace = Trace([])
+    sim.run_for(2.0)                           # boot: the AHRS settles
+    sim.set_mode("STABILIZE")
+    sim.arm(force=True)
+    sim.set_rc(3, 1700)
+    sim.set_rc(1, 1600)
+    rows = []
+    for i in range(1200):
+        sim.tick()
+        trace.record(sim)
+        if i % 7 == 0:
+            rows.append((Sample.from_sim(sim), trace.last()))
+    moved = {round(a.roll_deg, 3) for a, _ in rows}
+    assert len(moved) > 50 and max(a.alt_m for a, _ in rows) > 0.05     # it flew and rolled
+    for a, b in rows:
+        assert a == b
+    # a state set between ticks (set_state, as a calibration's place) is published at once
+    sim.plant.set_state(pd=-3.0, roll=0.3, pitch=-0.2, yaw=2.5)
+    trace.record(sim)
+    assert trace.last() == Sample.from_sim(sim)
+    assert trace.last().roll_deg == pytest.approx(0.3 * DEG, abs=1e-9)

@@ -2,7 +2,13 @@
 
     exp = REGISTRY[kind](spec)      # spec: the validated [[expect]] table
     exp.observe(sample)             # every tick: a Sample (or a Simulation, converted)
+    exp.observe_block(cols, n)      # or n ticks at once: column name -> array (scenario/trace.py)
     exp.result() -> Outcome         # (passed, measured, limit, text)
+
+``observe_block`` gives the same state, to the bit, as ``observe`` of each row in turn: the
+kinds the examples use do it with array operations in the same order (min and max are exact,
+a sum is a sequential cumsum, a cosine or a hypot is taken per row as observe takes it); the
+others fall back to observe per row.
 
 ``measured`` and ``limit`` are numbers (or [lo, hi] pairs) in ``units``, or None when there
 is nothing to measure; ``text`` says it in words. All judge the truth state of the plant
@@ -18,6 +24,8 @@ import math
 from dataclasses import dataclass
 from operator import attrgetter
 from typing import NamedTuple
+
+import numpy as np
 
 from quad_sitl.scenario.schema import MAX_DURATION_S, REQUIRED, Key
 
@@ -62,6 +70,16 @@ class Sample:
                    tel.des_roll_deg, tel.des_pitch_deg, tel.des_yaw_deg,
                    snap.p * DEG, snap.q * DEG, snap.r * DEG,
                    bool(sim.fc.armed), bool(snap.on_ground), sim.fc.mission.last_reached)
+
+    @classmethod
+    def from_row(cls, values) -> "Sample":
+        """A Sample from a trace row (Python floats, in field order; extra columns ignored)."""
+        s = cls(*values[:N_FIELDS])
+        s.armed, s.on_ground, s.mission_reached = bool(s.armed), bool(s.on_ground), int(s.mission_reached)
+        return s
+
+
+N_FIELDS = len(Sample.__dataclass_fields__)
 
 
 def wrap_deg(angle: float) -> float:
@@ -108,6 +126,17 @@ class Expectation:
     def observe(self, s) -> None:
         raise NotImplementedError
 
+    def observe_block(self, cols: dict, n: int) -> None:
+        """n ticks at once (columns of scenario/trace.py); by default observe per row."""
+        names = list(Sample.__dataclass_fields__)
+        for row in zip(*(cols[c].tolist() for c in names)):
+            self.observe(Sample.from_row(row))
+
+    def window(self, cols: dict):
+        """The rows of a block in the window (from_s <= t_s <= to_s, as in_window)."""
+        t = cols["t_s"]
+        return (self.from_s <= t) & (t <= self.to_s)
+
     def result(self) -> Outcome:
         raise NotImplementedError
 
@@ -137,6 +166,12 @@ class AltitudeBand(Expectation):
             self.samples += 1
             self.lo = min(self.lo, s.alt_m)
             self.hi = max(self.hi, s.alt_m)
+
+    def observe_block(self, cols, n):
+        alt = cols["alt_m"][self.window(cols)]
+        if alt.size:
+            self.samples += alt.size
+            self.lo, self.hi = min(self.lo, float(alt.min())), max(self.hi, float(alt.max()))
 
     def result(self):
         limit = [self.spec["min_m"], self.spec["max_m"]]
@@ -171,6 +206,15 @@ class AttitudeRms(Expectation):
                 err = wrap_deg(v[i] - v[i + 1])
                 self.sum_sq += err * err
 
+    def observe_block(self, cols, n):
+        m = self.window(cols)
+        k = int(m.sum())
+        if k:
+            self.samples += k
+            err = np.stack([wrap_deg(cols["des_" + a + "_deg"][m] - cols[a + "_deg"][m]) for a in self.axes], axis=1)
+            # the running sum in observe's order (tick by tick, axis by axis): a sequential cumsum
+            self.sum_sq = float(np.cumsum(np.concatenate(([self.sum_sq], (err * err).ravel())))[-1])
+
     def result(self):
         limit = self.spec["max_deg"]
         if not self.samples:
@@ -201,6 +245,18 @@ class LandedDisarmed(Expectation):
             self.down_at = None
         elif s.on_ground and self.was_armed and self.down_at is None:
             self.down_at = s.t_s
+
+    def observe_block(self, cols, n):
+        self.samples += n
+        armed, ground, t = cols["armed"] != 0.0, cols["on_ground"] != 0.0, cols["t_s"]
+        after = 0
+        if armed.any():
+            self.was_armed, self.down_at = True, None
+            after = int(np.flatnonzero(armed)[-1]) + 1       # every row from here is disarmed
+        if self.was_armed and self.down_at is None:
+            down = np.flatnonzero(ground[after:])
+            if down.size:
+                self.down_at = float(t[after + down[0]])
 
     def result(self):
         by_s = self.spec["by_s"]
@@ -238,6 +294,12 @@ class MaxTilt(Expectation):
             if c < self.min_cos:
                 self.min_cos = c
 
+    def observe_block(self, cols, n):
+        c = cols["tilt_cos"][self.window(cols)]      # the trace takes observe's cosines per row
+        if c.size:
+            self.samples += c.size
+            self.min_cos = min(self.min_cos, float(c.min()))
+
     def result(self):
         limit = self.spec["max_deg"]
         if not self.samples:
@@ -265,6 +327,13 @@ class MaxRate(Expectation):
             self.samples += 1
             for f in self.fields:
                 self.worst = max(self.worst, abs(getattr(s, f)))
+
+    def observe_block(self, cols, n):
+        m = self.window(cols)
+        k = int(m.sum())
+        if k:
+            self.samples += k
+            self.worst = max(self.worst, *(float(np.abs(cols[f][m]).max()) for f in self.fields))
 
     def result(self):
         limit = self.spec["max_dps"]
@@ -356,6 +425,11 @@ class FinalPosition(Expectation):
         self.samples += 1
         self.last = (s.pn, s.pe)
 
+    def observe_block(self, cols, n):
+        if n:
+            self.samples += n
+            self.last = (float(cols["pn"][n - 1]), float(cols["pe"][n - 1]))
+
     def result(self):
         limit = self.spec["max_dist_m"]
         if self.last is None:
@@ -386,6 +460,13 @@ class MissionReached(Expectation):
         if self.at is None and s.mission_reached == self.spec["item"]:
             self.at = s.t_s
 
+    def observe_block(self, cols, n):
+        self.samples += n
+        if self.at is None:
+            hit = np.flatnonzero(cols["mission_reached"] == self.spec["item"])
+            if hit.size:
+                self.at = float(cols["t_s"][hit[0]])
+
     def result(self):
         by_s = self.spec["by_s"]
         if self.at is None:
@@ -412,6 +493,16 @@ class MaxDistance(Expectation):
         if self.from_s <= s.t_s <= self.to_s:      # in_window, every tick
             self.samples += 1
             self.peak = max(self.peak, math.hypot(s.pn, s.pe))
+
+    def observe_block(self, cols, n):
+        m = self.window(cols)
+        pn, pe = cols["pn"][m], cols["pe"][m]
+        if pn.size:
+            self.samples += pn.size
+            # math.hypot (observe's) on the rows that can be the farthest, not numpy's hypot
+            d2 = pn * pn + pe * pe
+            near = np.flatnonzero(d2 >= d2.max() * (1.0 - 1e-9))
+            self.peak = max(self.peak, *(math.hypot(float(pn[i]), float(pe[i])) for i in near))
 
     def result(self):
         limit = self.spec["max_m"]

@@ -21,7 +21,7 @@ from mavlink_defs import modes as M
 from mavlink_defs.modes import MODES
 from quad_sitl.errors import InputError
 from quad_sitl.scenario.expectations import REGISTRY as EXPECTATIONS
-from quad_sitl.scenario.expectations import Sample
+from quad_sitl.scenario.trace import Trace
 from quad_sitl.scenario.loader import ScenarioSpec, load_scenario, parse_scenario
 from quad_sitl.scenario.schema import STICK_CHANNELS
 from quad_sitl.scenario.signals import Signal, clamp_pwm, from_table
@@ -316,6 +316,7 @@ class Scenario:
         faults = Faults(spec, timeline)
         sim.tick_hooks += [faults, timeline]
         expectations = [EXPECTATIONS[e["kind"]](e) for e in spec.expect]
+        trace = Trace(expectations)
         end_us = int(round(spec.duration_s * 1e6))
         wall0 = time.perf_counter()
         diverged = None
@@ -326,20 +327,18 @@ class Scenario:
             pacer.pace(sim.time_us)
             while sim.time_us < end_us:
                 sim.tick()
-                sample = Sample.from_sim(sim)
-                for e in expectations:
-                    e.observe(sample)
+                if trace.record(sim):             # far out: check for a divergence
+                    diverged = _diverged(trace.last())
+                    if diverged:
+                        break
                 pacer.pace(sim.time_us)
-                if not (abs(sample.alt_m) < DIVERGED_M and math.hypot(sample.pn, sample.pe) < DIVERGED_M):
-                    diverged = f"plant state diverged at {sample.t_s:.2f} s (alt {sample.alt_m:.3g} m)"
-                    break
-                if progress and sample.t_s >= next_progress:
+                if progress and sim.time_us * 1e-6 >= next_progress:
                     next_progress += 5.0
-                    print(f"  t={sample.t_s:6.1f} s  alt={sample.alt_m + 0.0:6.2f} m  {sim.fc.mode_name:<9} "
-                          f"{'armed' if sim.fc.armed else 'disarmed'}", file=sys.stderr)
+                    _print_progress(sim, trace.last())
                 if timeline.done and not sim.fc.armed:
                     break
         finally:
+            trace.flush()
             sim.close()
         wall = time.perf_counter() - wall0
         rows = [_row(e) for e in expectations]
@@ -357,6 +356,17 @@ class Scenario:
             sim_time_s=sim.time_s, wall_time_s=wall, speedup=pacer.achieved(sim.time_us),
             log_path=str(logger.path) if logger is not None else None, seed=seed,
             events=timeline.events)
+
+
+def _diverged(sample) -> str | None:
+    if abs(sample.alt_m) < DIVERGED_M and math.hypot(sample.pn, sample.pe) < DIVERGED_M:
+        return None
+    return f"plant state diverged at {sample.t_s:.2f} s (alt {sample.alt_m:.3g} m)"
+
+
+def _print_progress(sim, sample) -> None:
+    print(f"  t={sample.t_s:6.1f} s  alt={sample.alt_m + 0.0:6.2f} m  {sim.fc.mode_name:<9} "
+          f"{'armed' if sim.fc.armed else 'disarmed'}", file=sys.stderr)
 
 
 def _row(e) -> Row:

@@ -340,6 +340,8 @@ class Plant:
         s = self.snap
         pn, pe, pd, vn, ve, vd, q0, q1, q2, q3, p, q, r = self.body.state
         s.pn, s.pe, s.pd, s.vn, s.ve, s.vd = pn, pe, pd, vn, ve, vd
+        at = plant_jit.O_BODY + 6      # the attitude quaternion in the published truth, as the kernel's
+        self.truth[at:at + 4] = (q0, q1, q2, q3)
         s.p, s.q, s.r = p, q, r
         (s.r11, s.r12, s.r13, s.r21, s.r22, s.r23, s.r31, s.r32, s.r33,
          s.u, s.v, s.w) = body_rotation_uvw(q0, q1, q2, q3, vn, ve, vd)
