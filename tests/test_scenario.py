@@ -334,6 +334,25 @@ def test_rc_signals_and_sticks_on_the_timeline():
     assert sim.rc_channels[:2] == [1500, 1700] and tl.done
 
 
+def test_finished_signals_and_replays_are_written_once_more_then_dropped(tmp_path):
+    csv_file(tmp_path)
+    spec = parse_scenario({"duration_s": 5.0, "timeline": [
+        {"action": "rc", "sticks": {"throttle": 1400}},
+        {"action": "rc", "channel": 1, "signal": {"kind": "ramp", "to": 1800, "duration_s": 0.5}},
+        {"action": "replay", "file": "rc.csv", "channels": [2], "time_offset_s": 11.9}]},
+        str(tmp_path / "r.toml"), tmp_path)
+    sim, tl = FakeSim(), Timeline(spec)
+    tl(sim)
+    assert sim.rc_channels[:3] == [1500, 1481, 1400] and set(tl.signals) == {1} and len(tl.replays) == 1
+    sim.step(tl, 0.2)                                     # t = 0.2 s: the replay's 0.1 s are over
+    assert sim.rc_channels[:3] == [1620, 1480, 1400] and len(tl.replays) == 0
+    sim.step(tl, 0.3)                                     # t = 0.5 s: the ramp at its end, dropped
+    assert sim.rc_channels[0] == 1800 and tl.signals == {}
+    sim.rc_channels[0] = 1234                             # nothing drives the channel any more
+    sim.step(tl, 1.0)
+    assert sim.rc_channels[:3] == [1234, 1480, 1400]
+
+
 def test_readme_key_reference_is_up_to_date():
     assert reference_markdown() in (EXAMPLES / "README.md").read_text()
 

@@ -215,13 +215,23 @@ class Timeline:
         return length
 
     def _drive_rc(self, sim, t: float) -> None:
+        """Write each signal's and replay's value; one that has reached its final value (a
+        signal past its length_s, a replay past its end) is written this once more and dropped:
+        the channel holds it, and the ticks after do nothing."""
         rc = sim.rc_channels
+        done = []
         for ch, (signal, start) in self.signals.items():
             rc[ch - 1] = int(round(signal.value(t - start)))
+            if t - start >= signal.length_s():
+                done.append(ch)
+        for ch in done:
+            del self.signals[ch]
         for rec, chans, start, log_start, end in self.replays:
             log_t = log_start + min(t, end) - start
             for ch in chans:
                 rc[ch - 1] = int(round(clamp_pwm(rec.value(ch, log_t))))
+        if self.replays:
+            self.replays = [r for r in self.replays if t < r[4]]
 
 
 class Faults:
