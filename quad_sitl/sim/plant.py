@@ -66,7 +66,8 @@ class Plant:
         self._alpha = None
         self._gain_effects = tuple(enumerate(gains))
         self._cmd_stale = False
-        self._k = k = plant_jit.new_k()
+        self._k = k = plant_jit.k_after(self.truth)
+        self._buffer = self.truth.base       # truth then k: the kernel's one array
         s = self.snap
         k[plant_jit.KT], k[plant_jit.KQ] = s.thrust_coeff, s.torque_coeff
         k[plant_jit.GEO:plant_jit.GEO + 12] = self._geo
@@ -247,7 +248,7 @@ class Plant:
 
     def _advance_compiled(self, dt_s: float, steps: int, p0, p1, p2, p3) -> None:
         self._effects_to_kernel(dt_s)
-        plant_jit.advance(self._k, self.truth, self.battery.state, dt_s, steps, p0, p1, p2, p3)
+        plant_jit.advance_buffer(self._buffer, self.battery.state, dt_s, steps, p0, p1, p2, p3)
         self.body.integrated()
         self._cmd_stale = False
         self.snap.dt_s = dt_s

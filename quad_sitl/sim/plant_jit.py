@@ -70,8 +70,20 @@ def new_k():
 
 def new_out():
     """The plant's published truth: a float64 array for the kernel, a list of Python floats
-    without numba (the Python substeps write it; no numpy scalar reaches the FC)."""
-    return jit.new_state(OUT_SIZE)
+    without numba (the Python substeps write it; no numpy scalar reaches the FC). The array is
+    the head of one buffer whose tail is room for the kernel's k (``k_after``): the compiled
+    plant passes the kernel that one buffer (``advance_buffer``), one array to unbox a call."""
+    if not jit.available():
+        return jit.new_state(OUT_SIZE)
+    buf = np.zeros(OUT_SIZE + K_SIZE)
+    return buf[:OUT_SIZE]
+
+
+def k_after(out):
+    """The k that follows ``out`` (from new_out) in its buffer, initialised as new_k's."""
+    k = out.base[OUT_SIZE:]
+    k[:] = new_k()
+    return k
 
 
 def _rotation_to(k, out):
@@ -188,6 +200,14 @@ def _advance(k, out, pack, dt, steps, pwm0, pwm1, pwm2, pwm3):
 
 
 advance = jit.kernel(_advance)
+
+
+def _advance_buffer(buf, pack, dt, steps, pwm0, pwm1, pwm2, pwm3):
+    """advance on one buffer: out (OUT_SIZE floats), then k (new_out, k_after)."""
+    advance(buf[OUT_SIZE:], buf[:OUT_SIZE], pack, dt, steps, pwm0, pwm1, pwm2, pwm3)
+
+
+advance_buffer = jit.kernel(_advance_buffer)
 
 
 def _esc_omega_cmd_all(pwm_us, out, pwm_min_us, inv_range, cmd_min, inv_live, expo, omega_max):

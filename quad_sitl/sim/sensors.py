@@ -90,7 +90,7 @@ def _deviates(getrandbits, n: int):
     would take (a numpy array)."""
     words = np.frombuffer(getrandbits(32 * n).to_bytes(4 * n, "little"), dtype="<u4")
     return _GAUSS_ARRAY[words >> 16]
-DEV_BLOCK_TICKS = 400      # IMU deviates drawn a second of ticks at a time
+DEV_BLOCK_TICKS = sj.IMU_DEV_TICKS      # IMU deviates drawn a second of ticks at a time
 
 FIELDS = (
     "time_us",
@@ -181,14 +181,13 @@ class SensorSuite:
         self.rngs = dict(zip(("gyro", "accel", "baro", "gps", "mag", "batt", "gps_walk"), streams))
         self._gbits = streams[0].getrandbits
         self._abits = streams[1].getrandbits
-        self._dev = jit.new_state(6 * DEV_BLOCK_TICKS)   # the IMU's N(0, 1) deviates, 6 a tick
+        # the IMU chain's state and N(0, 1) deviates (6 a tick), the baro, compass and battery
+        # monitor's state and deviate blocks (sensors_jit): with numba, views of one buffer
+        self._buffer, self._imu, self._dev, self._slow, self._sdev = sj.new_arrays()
         self._dev_left = 0                               # ticks of them not yet used
         self.frame = SensorFrame()
         self.frame.imu_temp_c = IMU_TEMP_C  # constant: written once
-        # baro, compass and battery monitor: their kernel's state and deviate blocks (sensors_jit)
-        self._slow = sj.new_state()
         self._slow[sj.HOME_ALT] = self.home_alt_m
-        self._sdev = jit.new_state(sj.SDEV_SIZE)
         for bit in (sj.REFILL_BARO, sj.REFILL_MAG, sj.REFILL_BATT):
             self._refill(bit)
         self._gps_due_us = 0    # the earliest time the GPS captures or delivers a fix
@@ -196,7 +195,6 @@ class SensorSuite:
         self._gps_pending = deque()
         self._gps_err = [0.0, 0.0, 0.0]
         self._gps_err_start = True
-        self._imu = imu_jit.new_state()  # IMU noise constants, INS filter coefficients and state
         self.notch = HarmonicNotch(params, self._imu, IMU_RATE_HZ)   # configured at boot (reboot to change)
         self._filt_init = False
         self._vib_t = None
@@ -270,8 +268,11 @@ class SensorSuite:
         fx = plant.imu_effects()
         if not fx and not self._vib and self._filt_init:
             # the common case: the IMU chain and the slower sensors in one kernel call
-            gx, gy, gz, ax, ay, az, done = sj.sample(self._imu, self._dev, self._slow, self._sdev, plant.truth,
-                                                     plant.battery.state, time_us)
+            if self._buffer is not None:
+                gx, gy, gz, ax, ay, az, done = sj.sample_buffer(self._buffer, plant.truth, plant.battery.state, time_us)
+            else:
+                gx, gy, gz, ax, ay, az, done = sj.sample(self._imu, self._dev, self._slow, self._sdev, plant.truth,
+                                                         plant.battery.state, time_us)
         else:
             gx, gy, gz, ax, ay, az = self._imu_step_by_step(time_us, plant)
             done = sj.slow(self._slow, self._sdev, plant.truth, plant.battery.state, time_us)

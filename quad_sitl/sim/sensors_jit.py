@@ -11,6 +11,8 @@ the next call. With QUAD_SITL_NO_JIT=1 the same functions run plain on lists.
 
 from __future__ import annotations
 
+import numpy as np
+
 from quad_sitl import jit
 from quad_sitl.sim import imu_jit
 from quad_sitl.sim.plant_jit import O_BODY, O_ROT
@@ -50,8 +52,28 @@ NEW_BARO, NEW_MAG, NEW_BATT = 1, 2, 4
 REFILL_BARO, REFILL_MAG, REFILL_BATT = 8, 16, 32
 
 
+# with numba, the suite's four arrays are views of one buffer, passed to sample_buffer: each
+# array argument costs a kernel call ~0.25 us to unbox
+IMU_DEV_TICKS = 400                               # the IMU's deviates: a second of ticks, 6 a tick
+IMU_DEV_AT = imu_jit.SIZE
+SLOW_AT = IMU_DEV_AT + 6 * IMU_DEV_TICKS
+SDEV_AT = SLOW_AT + SIZE
+BUFFER_SIZE = SDEV_AT + SDEV_SIZE
+
+
 def new_state():
     return jit.new_state(SIZE)
+
+
+def new_arrays():
+    """(buffer, IMU state, IMU deviates, slow state, slow deviates): with numba the last four
+    are views of the buffer; without, four lists and no buffer (None)."""
+    k = imu_jit.new_state()
+    if not jit.available():
+        return None, k, jit.new_state(6 * IMU_DEV_TICKS), new_state(), jit.new_state(SDEV_SIZE)
+    buf = np.zeros(BUFFER_SIZE)
+    buf[:IMU_DEV_AT] = k
+    return (buf, buf[:IMU_DEV_AT], buf[IMU_DEV_AT:SLOW_AT], buf[SLOW_AT:SDEV_AT], buf[SDEV_AT:])
 
 
 @jit.helper
@@ -152,3 +174,12 @@ def _sample(k, dev, s, sdev, truth, pack, time_us):
 
 
 sample = jit.kernel(_sample)
+
+
+def _sample_buffer(buf, truth, pack, time_us):
+    """sample on the one buffer of new_arrays."""
+    return sample(buf[:IMU_DEV_AT], buf[IMU_DEV_AT:SLOW_AT], buf[SLOW_AT:SDEV_AT], buf[SDEV_AT:], truth, pack,
+                  time_us)
+
+
+sample_buffer = jit.kernel(_sample_buffer)
