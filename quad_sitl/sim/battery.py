@@ -84,8 +84,11 @@ def _field(i, doc):
 class Battery:
     AVIONICS_A = AVIONICS_A
 
-    def __init__(self, cells, capacity_mah, cell_full_v, cell_empty_v, internal_resistance_ohm, initial_soc):
-        self.state = b = jit.new_state(STATE_SIZE)
+    def __init__(self, cells, capacity_mah, cell_full_v, cell_empty_v, internal_resistance_ohm, initial_soc,
+                 state=None):
+        """``state``: the STATE_SIZE floats to keep the state in (a view of the plant's buffer),
+        or None for an array of its own."""
+        self.state = b = jit.new_state(STATE_SIZE) if state is None else state
         self.cells = int(cells)
         b[CELLS] = float(self.cells)
         b[CAPACITY_AS] = capacity_mah * 3.6  # ampere-seconds

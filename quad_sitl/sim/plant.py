@@ -32,12 +32,14 @@ class Plant:
         self.vehicle = v
         self.esc = Esc(v.pwm_min_us, v.pwm_max_us, v.cmd_min, v.thrust_expo, v.omega_max_rad_s)
         self.body = RigidBody(v.mass_kg, v.ixx_kgm2, v.iyy_kgm2, v.izz_kgm2, v.gravity_m_s2)
-        self.battery = Battery(v.cells, v.capacity_mah, v.cell_full_v, v.cell_empty_v,
-                               v.internal_resistance_ohm, v.initial_soc)
-        self.efficiency = v.efficiency
         # the truth the plant publishes (plant_jit's out layout): its snapshot and the IMU
-        # kernel read it there, not from per-tick copies
+        # kernel read it there, not from per-tick copies. With numba it heads one buffer with
+        # the kernel's k and the battery's state (``buffer``, what the per-tick kernels take).
         self.truth = out = plant_jit.new_out()
+        self.buffer = out.base if jit.available() else None
+        self.battery = Battery(v.cells, v.capacity_mah, v.cell_full_v, v.cell_empty_v,
+                               v.internal_resistance_ohm, v.initial_soc, state=plant_jit.pack_after(out))
+        self.efficiency = v.efficiency
         s = self.snap = LiveSnapshot(out, self.battery.state)
         s.set_vehicle(v)
         self._geo = s.rotor_x_m + s.rotor_y_m + s.spin_dir      # rotor_wrench's layout
@@ -67,7 +69,6 @@ class Plant:
         self._gain_effects = tuple(enumerate(gains))
         self._cmd_stale = False
         self._k = k = plant_jit.k_after(self.truth)
-        self._buffer = self.truth.base       # truth then k: the kernel's one array
         s = self.snap
         k[plant_jit.KT], k[plant_jit.KQ] = s.thrust_coeff, s.torque_coeff
         k[plant_jit.GEO:plant_jit.GEO + 12] = self._geo
@@ -248,7 +249,7 @@ class Plant:
 
     def _advance_compiled(self, dt_s: float, steps: int, p0, p1, p2, p3) -> None:
         self._effects_to_kernel(dt_s)
-        plant_jit.advance_buffer(self._buffer, self.battery.state, dt_s, steps, p0, p1, p2, p3)
+        plant_jit.advance_buffer(self.buffer, dt_s, steps, p0, p1, p2, p3)
         self.body.integrated()
         self._cmd_stale = False
         self.snap.dt_s = dt_s

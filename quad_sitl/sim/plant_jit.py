@@ -48,6 +48,9 @@ O_CMD = 54                                         # ESC rotor-speed commands
 O_PWM = 58                                         # the latched motor PWM (whole us)
 OUT_SIZE = 62
 
+PACK_AT = OUT_SIZE + K_SIZE                        # the plant's buffer: out, k, the battery's state
+BUFFER_SIZE = PACK_AT + _battery.STATE_SIZE
+
 _lag_step = jit.kernel(_lag_step_py)
 _drag_force = jit.kernel(_drag_force_py)
 _esc_omega_cmd = jit.kernel(_motors.esc_omega_cmd)
@@ -71,19 +74,26 @@ def new_k():
 def new_out():
     """The plant's published truth: a float64 array for the kernel, a list of Python floats
     without numba (the Python substeps write it; no numpy scalar reaches the FC). The array is
-    the head of one buffer whose tail is room for the kernel's k (``k_after``): the compiled
-    plant passes the kernel that one buffer (``advance_buffer``), one array to unbox a call."""
+    the head of one buffer (``out.base``) that goes on with room for the kernel's k (``k_after``)
+    and the battery's state (``pack_after``): the compiled plant passes the kernel that one
+    buffer (``advance_buffer``), and the sensors read it, one array to unbox a call."""
     if not jit.available():
         return jit.new_state(OUT_SIZE)
-    buf = np.zeros(OUT_SIZE + K_SIZE)
+    buf = np.zeros(BUFFER_SIZE)
     return buf[:OUT_SIZE]
 
 
 def k_after(out):
     """The k that follows ``out`` (from new_out) in its buffer, initialised as new_k's."""
-    k = out.base[OUT_SIZE:]
+    k = out.base[OUT_SIZE:PACK_AT]
     k[:] = new_k()
     return k
+
+
+def pack_after(out):
+    """The battery state's place in ``out``'s buffer (battery.Battery's ``state``), or None
+    without numba (the battery keeps its own list)."""
+    return out.base[PACK_AT:] if jit.available() else None
 
 
 def _rotation_to(k, out):
@@ -202,9 +212,9 @@ def _advance(k, out, pack, dt, steps, pwm0, pwm1, pwm2, pwm3):
 advance = jit.kernel(_advance)
 
 
-def _advance_buffer(buf, pack, dt, steps, pwm0, pwm1, pwm2, pwm3):
-    """advance on one buffer: out (OUT_SIZE floats), then k (new_out, k_after)."""
-    advance(buf[OUT_SIZE:], buf[:OUT_SIZE], pack, dt, steps, pwm0, pwm1, pwm2, pwm3)
+def _advance_buffer(buf, dt, steps, pwm0, pwm1, pwm2, pwm3):
+    """advance on one buffer: out, k, then the battery's pack (new_out, k_after, pack_after)."""
+    advance(buf[OUT_SIZE:PACK_AT], buf[:OUT_SIZE], buf[PACK_AT:], dt, steps, pwm0, pwm1, pwm2, pwm3)
 
 
 advance_buffer = jit.kernel(_advance_buffer)

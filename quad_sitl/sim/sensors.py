@@ -269,7 +269,7 @@ class SensorSuite:
         if not fx and not self._vib and self._filt_init:
             # the common case: the IMU chain and the slower sensors in one kernel call
             if self._buffer is not None:
-                gx, gy, gz, ax, ay, az, done = sj.sample_buffer(self._buffer, plant.truth, plant.battery.state, time_us)
+                gx, gy, gz, ax, ay, az, done = sj.sample_buffer(self._buffer, plant.buffer, time_us)
             else:
                 gx, gy, gz, ax, ay, az, done = sj.sample(self._imu, self._dev, self._slow, self._sdev, plant.truth,
                                                          plant.battery.state, time_us)

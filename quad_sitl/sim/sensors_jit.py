@@ -15,7 +15,7 @@ import numpy as np
 
 from quad_sitl import jit
 from quad_sitl.sim import imu_jit
-from quad_sitl.sim.plant_jit import O_BODY, O_ROT
+from quad_sitl.sim.plant_jit import O_BODY, O_ROT, OUT_SIZE, PACK_AT
 from quad_sitl.sim.battery import CURRENT_A, VOLTAGE_V
 
 # Earth magnetic field at the home area (Madrid/Leganes, ~40.3 N 3.8 W, 2026), gauss, NED.
@@ -176,10 +176,10 @@ def _sample(k, dev, s, sdev, truth, pack, time_us):
 sample = jit.kernel(_sample)
 
 
-def _sample_buffer(buf, truth, pack, time_us):
-    """sample on the one buffer of new_arrays."""
-    return sample(buf[:IMU_DEV_AT], buf[IMU_DEV_AT:SLOW_AT], buf[SLOW_AT:SDEV_AT], buf[SDEV_AT:], truth, pack,
-                  time_us)
+def _sample_buffer(buf, plant_buf, time_us):
+    """sample on the one buffer of new_arrays and the plant's (plant_jit.new_out: truth, k, pack)."""
+    return sample(buf[:IMU_DEV_AT], buf[IMU_DEV_AT:SLOW_AT], buf[SLOW_AT:SDEV_AT], buf[SDEV_AT:],
+                  plant_buf[:OUT_SIZE], plant_buf[PACK_AT:], time_us)
 
 
 sample_buffer = jit.kernel(_sample_buffer)
