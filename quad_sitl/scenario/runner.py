@@ -324,7 +324,7 @@ class Scenario:
             sim.fc.mission.replace(spec.mission)
         timeline = Timeline(spec)
         faults = Faults(spec, timeline)
-        sim.tick_hooks += [faults, timeline]
+        sim.tick_hooks += [faults, timeline] if spec.faults else [timeline]   # no faults: no per-tick hook
         expectations = [EXPECTATIONS[e["kind"]](e) for e in spec.expect]
         trace = Trace(expectations)
         end_us = int(round(spec.duration_s * 1e6))
