@@ -32,12 +32,14 @@ class Plant:
         self.vehicle = v
         self.esc = Esc(v.pwm_min_us, v.pwm_max_us, v.cmd_min, v.thrust_expo, v.omega_max_rad_s)
         self.body = RigidBody(v.mass_kg, v.ixx_kgm2, v.iyy_kgm2, v.izz_kgm2, v.gravity_m_s2)
-        self.battery = Battery(v.cells, v.capacity_mah, v.cell_full_v, v.cell_empty_v,
-                               v.internal_resistance_ohm, v.initial_soc)
-        self.efficiency = v.efficiency
         # the truth the plant publishes (plant_jit's out layout): its snapshot and the IMU
-        # kernel read it there, not from per-tick copies
+        # kernel read it there, not from per-tick copies. With numba it heads one buffer with
+        # the kernel's k and the battery's state (``buffer``, what the per-tick kernels take).
         self.truth = out = plant_jit.new_out()
+        self.buffer = out.base if jit.available() else None
+        self.battery = Battery(v.cells, v.capacity_mah, v.cell_full_v, v.cell_empty_v,
+                               v.internal_resistance_ohm, v.initial_soc, state=plant_jit.pack_after(out))
+        self.efficiency = v.efficiency
         s = self.snap = LiveSnapshot(out, self.battery.state)
         s.set_vehicle(v)
         self._geo = s.rotor_x_m + s.rotor_y_m + s.spin_dir      # rotor_wrench's layout
@@ -66,7 +68,7 @@ class Plant:
         self._alpha = None
         self._gain_effects = tuple(enumerate(gains))
         self._cmd_stale = False
-        self._k = k = plant_jit.new_k()
+        self._k = k = plant_jit.k_after(self.truth)
         s = self.snap
         k[plant_jit.KT], k[plant_jit.KQ] = s.thrust_coeff, s.torque_coeff
         k[plant_jit.GEO:plant_jit.GEO + 12] = self._geo
@@ -77,6 +79,7 @@ class Plant:
         k[plant_jit.N_GAINS] = len(gains)
         k[plant_jit.N_DRAG] = len(drags)
         self._drag_effects = tuple(enumerate(drags))
+        self._drag_last = [None] * len(drags)     # the coefficients last written to k
         esc = self.esc
         k[plant_jit.ESC:plant_jit.ESC + 6] = (esc.pwm_min_us, esc.inv_range, esc.cmd_min, esc.inv_live,
                                               esc.expo, esc.omega_max)
@@ -107,7 +110,7 @@ class Plant:
         evaluated here, once per control tick."""
         s = self.snap
         p0, p1, p2, p3 = pwm_us              # (no list comprehension: 400 Hz)
-        s.pwm_us = [float(round(p0)), float(round(p1)), float(round(p2)), float(round(p3))]
+        s.pwm_us = (float(round(p0)), float(round(p1)), float(round(p2)), float(round(p3)))
         if self._compiled:
             self._cmd_stale = True       # advance's kernel evaluates the ESC map
             return
@@ -220,7 +223,8 @@ class Plant:
         changes at the control rate, and the pack's state moves ~1e-6 per step.
         """
         if self._compiled and steps > 0:
-            self._advance_compiled(dt_s, steps)      # the kernel settles the battery too
+            p0, p1, p2, p3 = self.snap.pwm_us
+            self._advance_compiled(dt_s, steps, p0, p1, p2, p3)      # the kernel settles the battery too
             return
         self._in_advance = True
         try:
@@ -230,8 +234,30 @@ class Plant:
             self._in_advance = False
         self.update_battery()
 
-    def _advance_compiled(self, dt_s: float, steps: int) -> None:
-        k, s = self._k, self.snap
+    def control_tick(self, pwm_us, dt_s: float, steps: int, time_us: int) -> None:
+        """One control tick of the plant: latch the PWM (set_pwm), ``steps`` physics steps
+        (advance), and the clock re-anchored at the tick's end ``time_us`` (no float drift
+        over long runs). Compiled, it is one kernel call."""
+        if self._compiled and steps > 0:
+            p0, p1, p2, p3 = pwm_us
+            self._advance_compiled(dt_s, steps, p0, p1, p2, p3)
+        else:
+            self.set_pwm(pwm_us)
+            self.advance(dt_s, steps)
+        self.time_us = time_us
+        self.truth[plant_jit.O_T] = time_us * 1e-6
+
+    def _advance_compiled(self, dt_s: float, steps: int, p0, p1, p2, p3) -> None:
+        self._effects_to_kernel(dt_s)
+        plant_jit.advance_buffer(self.buffer, dt_s, steps, p0, p1, p2, p3)
+        self.body.integrated()
+        self._cmd_stale = False
+        self.snap.dt_s = dt_s
+
+    def _effects_to_kernel(self, dt_s: float) -> None:
+        """The effects' compiled forms for this tick into the kernel's constants (each written
+        only when it changed)."""
+        k = self._k
         lag = self._lag_effect
         if lag is not None:
             if not self._lag_in_kernel:
@@ -239,16 +265,17 @@ class Plant:
             a = lag.lag_alpha(dt_s)
             if a != self._alpha:
                 self._alpha = k[plant_jit.ALPHA] = a
-        for j, e in self._gain_effects:
-            k[plant_jit.GAINS + 2 * j], k[plant_jit.GAINS + 2 * j + 1] = e.rotor_gain(s)
+        if self._gain_effects:
+            s = self.snap
+            for j, e in self._gain_effects:
+                k[plant_jit.GAINS + 2 * j], k[plant_jit.GAINS + 2 * j + 1] = e.rotor_gain(s)
+        last = self._drag_last
         for j, e in self._drag_effects:
-            d = plant_jit.DRAG + 3 * j
-            k[d], k[d + 1], k[d + 2] = e.drag_coeffs()
-        p0, p1, p2, p3 = s.pwm_us
-        plant_jit.advance(k, self.truth, self.battery.state, dt_s, steps, p0, p1, p2, p3)
-        self.body.integrated()
-        self._cmd_stale = False
-        s.dt_s = dt_s
+            c = e.drag_coeffs()
+            if c != last[j]:
+                last[j] = c
+                d = plant_jit.DRAG + 3 * j
+                k[d], k[d + 1], k[d + 2] = c
 
     def _lag_to_kernel(self) -> None:
         k, state = self._k, self._lag_effect.state_rad_s
@@ -315,6 +342,8 @@ class Plant:
         s = self.snap
         pn, pe, pd, vn, ve, vd, q0, q1, q2, q3, p, q, r = self.body.state
         s.pn, s.pe, s.pd, s.vn, s.ve, s.vd = pn, pe, pd, vn, ve, vd
+        at = plant_jit.O_BODY + 6      # the attitude quaternion in the published truth, as the kernel's
+        self.truth[at:at + 4] = (q0, q1, q2, q3)
         s.p, s.q, s.r = p, q, r
         (s.r11, s.r12, s.r13, s.r21, s.r22, s.r23, s.r31, s.r32, s.r33,
          s.u, s.v, s.w) = body_rotation_uvw(q0, q1, q2, q3, vn, ve, vd)
