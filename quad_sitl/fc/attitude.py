@@ -74,7 +74,7 @@ class AttitudeControl:
     # CPython 3.11 keeps more than 30 instance attributes in a plain dict (slower loads and
     # stores); the attributes set in __init__ are slots. __dict__ stays for anything else.
     __slots__ = ("params", "_dt", "motors", "pid_roll", "pid_pitch", "pid_yaw", "_s", "_rate_s",
-                 "_rate_infos", "_rate_info_values", "_euler_target", "_ang_vel_body", "_att_body", "_gyro",
+                 "_euler_target", "_ang_vel_body", "_att_body", "_gyro",
                  "_thrust_angle", "_thrust_error_angle", "_feedforward_scalar", "_throttle_in", "angle_boost",
                  "_throttle_rpy_mix", "_throttle_rpy_mix_desired", "_althold_lean_angle_max",
                  "_landed_gain_ratio", "_landed_scale_key", "ang_p",
@@ -100,8 +100,6 @@ class AttitudeControl:
         self.dt = dt
         self.pid_roll, self.pid_pitch, self.pid_yaw = (
             Pid(rs, b, pk.RATE_INFO + i * pk.INFO_SIZE) for i, b in enumerate(pk.RATE_PID_BASES))
-        self._rate_infos = (self.pid_roll.info, self.pid_pitch.info, self.pid_yaw.info)
-        self._rate_info_values = pk.slice_reader(rs, pk.RATE_INFO, pk.RATE_INFO + 3 * pk.INFO_SIZE)
         self.use_sqrt_controller = True
         self._att_target = Q_IDENTITY
         self._euler_target = (0.0, 0.0, 0.0)
@@ -307,12 +305,6 @@ class AttitudeControl:
         tx, ty, tz = self._ang_vel_body
         pwm = motors.output_from_rate_pids(self._rate_s, tx, ty, tz, gyro_x, gyro_y, gyro_z,
                                            self._feedforward_scalar, batt_voltage_v, dt)
-        # the PID infos (fill_infos written out: 400 Hz)
-        r, p, y = self._rate_infos
-        (r.target, r.actual, r.error, r.P, r.I, r.D, r.FF, r.DFF, r.Dmod, r.slew_rate, r.flag_bits,
-         p.target, p.actual, p.error, p.P, p.I, p.D, p.FF, p.DFF, p.Dmod, p.slew_rate, p.flag_bits,
-         y.target, y.actual, y.error, y.P, y.I, y.D, y.FF, y.DFF, y.Dmod, y.slew_rate, y.flag_bits
-         ) = self._rate_info_values()
         self._gyro = (gyro_x, gyro_y, gyro_z)
         return pwm
 

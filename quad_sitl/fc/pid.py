@@ -49,32 +49,36 @@ class _PidGains:
         self.kdff, self.kpdmax = g("D_FF", self.kdff), g("PDMX", self.kpdmax)
 
 
+class _InfoField:
+    """One value of a PID's info block (Python float out); the kernel that runs the PID writes it."""
+
+    def __init__(self, k: int):
+        self.k = k
+
+    def __get__(self, obj, cls=None):
+        return self if obj is None else float(obj.state[obj.base + self.k])
+
+
 class PidInfo:
-    """AP_PIDInfo, the values a PIDx log message records: plain attributes copied from the
-    PID's info block after each update (``fill_infos``), the flags kept as the kernel's bit mask."""
+    """AP_PIDInfo, the values a PIDx log message records: a view of the PID's info block in its
+    kernel state (``state[base:base + INFO_SIZE]``, ``pid_kernel.INFO_FIELDS`` order), so the
+    kernel's writes are published without a copy; the flags are the kernel's bit mask. The
+    flight logger's pack kernel reads the block through ``state`` and ``base``."""
 
-    __slots__ = pk.INFO_FIELDS
+    __slots__ = ("state", "base")
 
-    def __init__(self):
-        self.target = self.actual = self.error = 0.0
-        self.P = self.I = self.D = self.FF = self.DFF = 0.0
-        self.Dmod = 1.0
-        self.slew_rate = self.flag_bits = 0.0
+    def __init__(self, state, base: int):
+        self.state, self.base = state, base
 
+    target, actual, error = _InfoField(pk.I_TARGET), _InfoField(pk.I_ACTUAL), _InfoField(pk.I_ERROR)
+    P, I, D = _InfoField(pk.I_P), _InfoField(pk.I_I), _InfoField(pk.I_D)
+    FF, DFF, Dmod = _InfoField(pk.I_FF), _InfoField(pk.I_DFF), _InfoField(pk.I_DMOD)
+    slew_rate, flag_bits = _InfoField(pk.I_SLEW), _InfoField(pk.I_FLAGS)
     flags = property(lambda s: int(s.flag_bits))
     limit = property(lambda s: bool(int(s.flag_bits) & FLAG_LIMIT))
     PD_limit = property(lambda s: bool(int(s.flag_bits) & FLAG_PD_SUM_LIMIT))
     reset = property(lambda s: bool(int(s.flag_bits) & FLAG_RESET))
     I_term_set = property(lambda s: bool(int(s.flag_bits) & FLAG_I_TERM_SET))
-
-
-def fill_infos(values, infos) -> None:
-    """Copy consecutive info blocks (a list of Python floats) into their PidInfo objects."""
-    k = 0
-    for i in infos:
-        (i.target, i.actual, i.error, i.P, i.I, i.D, i.FF, i.DFF, i.Dmod, i.slew_rate,
-         i.flag_bits) = values[k:k + pk.INFO_SIZE]
-        k += pk.INFO_SIZE
 
 
 class _Field:
@@ -110,19 +114,11 @@ class Pid(_PidGains):
             state = pk.new_state(pk.PID_SIZE + pk.INFO_SIZE)
         self._s, self._b, self._ib = state, base, info_base
         pk.init_block(state, base, info_base)
-        self.info = PidInfo()
-        self._info_values = pk.slice_reader(state, info_base, info_base + pk.INFO_SIZE)
+        self.info = PidInfo(state, info_base)
         self.kp, self.ki, self.kd, self.kff, self.imax = float(kp), float(ki), float(kd), float(ff), float(imax)
         self.filt_t_hz, self.filt_e_hz, self.filt_d_hz = float(filt_t_hz), float(filt_e_hz), float(filt_d_hz)
         self.slew_max, self.slew_tau, self.kdff, self.kpdmax = float(slew_max), float(slew_tau), float(kdff), \
             float(pdmax)
-
-    def refresh_info(self) -> None:
-        """Copy the kernel's log values into ``info`` (after an update by a kernel of another
-        component that runs this PID's block); fill_infos of one block, written out (400 Hz)."""
-        i = self.info
-        (i.target, i.actual, i.error, i.P, i.I, i.D, i.FF, i.DFF, i.Dmod, i.slew_rate,
-         i.flag_bits) = self._info_values()
 
     @property
     def imax(self) -> float:
@@ -134,15 +130,12 @@ class Pid(_PidGains):
 
     def update_all(self, target: float, measurement: float, dt: float, limit: bool = False,
                    pd_scale: float = 1.0, i_scale: float = 1.0) -> float:
-        out = pk.pid_update(self._s, self._b, self._ib, float(target), float(measurement), float(dt),
-                            bool(limit), float(pd_scale), float(i_scale))
-        fill_infos(self._info_values(), (self.info,))
-        return out
+        return pk.pid_update(self._s, self._b, self._ib, float(target), float(measurement), float(dt),
+                             bool(limit), float(pd_scale), float(i_scale))
 
     def update_error(self, error: float, dt: float, limit: bool = False) -> float:
         """Error-only input (target 0): as AC_PID::update_error."""
         out = self.update_all(0.0, -error, dt, limit)
-        self.info.target = self.info.actual = 0.0
         s, ib = self._s, self._ib
         s[ib + pk.I_TARGET] = s[ib + pk.I_ACTUAL] = 0.0
         return out

@@ -59,6 +59,7 @@ def init_block(s, base: int, info: int) -> None:
         s[base + k] = 0.0
     for k in range(INFO_SIZE):
         s[info + k] = 0.0
+    s[info + I_DMOD] = 1.0         # AP_PIDInfo's Dmod before the first update (the PIDx logs show it)
     s[base + STAU] = 1.0
     s[base + RESET_FILT] = 1.0
     s[base + ALPHA_DT] = -1.0
@@ -241,13 +242,6 @@ reset_rate_integrators = jit.kernel(_reset_rate_integrators)
 
 # --- state arrays (Python side) ----------------------------------------------------------------
 new_state = jit.new_state
-
-
-def slice_reader(s, start: int, stop: int):
-    """A no-argument callable returning s[start:stop] as a list of Python floats."""
-    if isinstance(s, list):
-        return lambda: s[start:stop]
-    return s[start:stop].tolist
 
 
 def read(s, start: int, n: int) -> tuple:

@@ -16,7 +16,7 @@ throttle). The integrators stop growing when the motors report a throttle limit.
 The per-tick arithmetic runs compiled (quad_sitl.fc.pos_z_kernel: ``input_vel_accel`` for the
 path, ``update_z`` for the controller) on the float64 state ``_s``;
 ``vel_pid``/``accel_pid`` are Pid objects on its two PID blocks (gains, resets, integrator), and
-``accel_pid.info`` is refreshed every tick for PIDA.
+``accel_pid.info`` is a view of its info block (PIDA).
 
 ``now_s`` must be advanced by the owner (FlightController sets it every tick) so that
 ``is_active_z`` can tell whether a mode ran the controller in the last 200 ms.
@@ -168,7 +168,6 @@ class PosControlZ:
             self._s, est.alt_m, est.climb_m_s, est.accel_ef_z, self.pos_target, self.vel_desired,
             self.accel_desired, self.speed_up, self.speed_down, self.accel_max, motors.get_throttle_hover(),
             motors.limit_throttle_lower, motors.limit_throttle_upper)
-        self.accel_pid.refresh_info()
         self.throttle_out = thr
         self.attitude.set_throttle_out(thr, True, THROTTLE_CUTOFF_HZ)
         return thr
