@@ -13,6 +13,7 @@ so it lives beside loop.py, not in ``quad_sitl.jit`` (which imports nothing of t
 from __future__ import annotations
 
 import importlib
+import tempfile
 import time
 
 from quad_sitl import jit
@@ -38,11 +39,17 @@ def warm_up(fly: bool = False) -> float:
             importlib.import_module(module)
         jit.load_cached()
         return time.perf_counter() - t0
+    from quad_sitl.logs.flight_logger import FlightLogger
     from quad_sitl.loop import Simulation
+    from quad_sitl.params.store import ParamStore
     from quad_sitl.sim import imu_jit
+    from quad_sitl.vehicle import load_vehicle
 
     jit.set_up_compiler()
-    sim = Simulation(seed=0)
+    log_dir = tempfile.TemporaryDirectory(prefix="quad_sitl_warm_up_")
+    params, vehicle = ParamStore(), load_vehicle(None)
+    # with a logger: run logs at 400 Hz, and its records are packed by a kernel
+    sim = Simulation(vehicle, params, seed=0, logger=FlightLogger(log_dir.name, params, vehicle))
     try:
         sim.run_for(3.0)                      # boot: gyro calibration, GPS fix
         for mode, throttle_us, seconds in WARM_UP_FLIGHT:
@@ -55,5 +62,6 @@ def warm_up(fly: bool = False) -> float:
         imu_jit.notch_update(imu_jit.new_state(), 0.0, 0.0, 0.0, 0.0, 0)   # the gyro notch (INS_HNTCH_ENABLE)
     finally:
         sim.close()
+        log_dir.cleanup()
     jit.mark_cache_complete()
     return time.perf_counter() - t0

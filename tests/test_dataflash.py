@@ -231,34 +231,6 @@ def test_writer_for_matches_write(tmp_path):
     assert fast["ATT"].__name__ == "write_ATT"
 
 
-GROUP = ("ATT", "RATE", "PIDR", "IMU", "RCOU")
-
-
-def test_group_writer_matches_write(tmp_path):
-    """One pack per group gives the bytes of one write per record, also when a value needs
-    the coercing slow path (the whole group then goes record by record)."""
-    a, b = tmp_path / "a.BIN", tmp_path / "b.BIN"
-    formats = {f.name: f for f in DATA_FORMATS}
-    with DataFlashWriter(a) as wa, DataFlashWriter(b, flush_bytes=1500) as wb:
-        group, headers = wb.group_writer(GROUP)
-        for k in range(40):
-            records = [sample_values(formats[n], k) for n in GROUP]
-            if k % 7 == 3:
-                records[4][2] = 70000 + k        # RCOU C2 beyond uint16: clamped
-                records[3][1] = float("nan")     # IMU I (uint8): NaN -> 0
-            flat = []
-            for h, vals in zip(headers, records):
-                flat += [h, *vals]
-            group(*flat)
-            for n, vals in zip(GROUP, records):
-                wa.write(n, *vals)
-        assert wa.coerced == wb.coerced == 2 * 6
-    assert a.read_bytes() == b.read_bytes()
-    assert headers[0] == bytes((0xA3, 0x95, ATT.msg_id))
-    with DataFlashWriter(tmp_path / "c.BIN") as wc, pytest.raises(ValueError):
-        wc.group_writer(("ATT", "SIM"))           # SIM has scaled (c, L) fields
-
-
 def test_start_params_messages_and_convenience(tmp_path):
     path = tmp_path / "p.BIN"
     with DataFlashWriter(path, time_us=1_000_000, params=[("ATC_RAT_RLL_P", 0.135, 0.135)],

@@ -58,7 +58,7 @@ class Recorder:
         self._update = fc.update
         fc.update = self.update
         tel = fc.telemetry
-        self._tel_names = tuple(n for n in type(tel).__slots__ if not n.startswith("pid_"))
+        self._tel_names = type(tel).FIELDS
         self.total = hashlib.sha256()
         self.block = hashlib.sha256()
         self.blocks: list[str] = []

@@ -1,4 +1,4 @@
-"""FlightLogger: the grouped 400 Hz records give the bytes of the record-by-record path."""
+"""FlightLogger: the 400 Hz records the pack kernel writes give the bytes of the record-by-record path."""
 
 from __future__ import annotations
 

@@ -152,7 +152,9 @@ def _outputs(fc, pwm):
     pids = [tuple(getattr(p, n) for n in ("target", "actual", "error", "P", "I", "D", "FF", "DFF",
                                            "Dmod", "slew_rate", "flags"))
             for p in (tel.pid_roll, tel.pid_pitch, tel.pid_yaw, tel.pid_accz)]
-    return (tuple(pwm), tuple(getattr(tel, n) for n in type(tel).__slots__ if not n.startswith("pid_")),
+    # FIELDS: the telemetry's values (a revision before it: its slots but the PID infos)
+    names = getattr(type(tel), "FIELDS", None) or [n for n in type(tel).__slots__ if not n.startswith("pid_")]
+    return (tuple(pwm), tuple(getattr(tel, n) for n in names),
             pids, (est.roll, est.pitch, est.yaw, est.alt_m, est.climb_m_s, est.pn, est.pe, est.vn, est.ve),
             (fc.armed, fc.mode_num, fc.land_complete, tuple(fc.messages), tuple(fc.events)))
 
@@ -279,6 +281,11 @@ def main() -> int:
             print(f"  ratio  {r[0]:9.3f} {r[1]:9.3f} {r[2]:9.3f} {r[3]:9.3f}")
         if not a.no_sim:
             reps = max(2, (a.repeat + 1) // 2)
+            if "ref" in impls and "_fc_ref.telemetry" not in sys.modules:
+                # the logger's pack kernel reads the telemetry array, which that FC does not have
+                print(f"\n{a.ref}'s FC predates the telemetry array: the tick breakdown is of the current tree "
+                      "only (compare whole trees by running this tool with each on PYTHONPATH)")
+                impls = {"new": impls["new"]}
             runs = {k: [] for k in impls}
             for _ in range(reps):
                 for k, cls in impls.items():
@@ -290,7 +297,7 @@ def main() -> int:
                 print("  " + f"{'':6s}" + "".join(f"{c:>9s}" for c in STAGES) + f"{'x real':>9s}")
                 for k, r in res.items():
                     print("  " + f"{k:6s}" + "".join(f"{v:9.1f}" for v in r[j]) + f"{2500.0 / r[j][-1]:9.1f}")
-                if a.ref:
+                if "ref" in res:
                     print("  ratio " + "".join(f"{n / o:9.3f}" for n, o in zip(res["new"][j], res["ref"][j])))
     return 0
 

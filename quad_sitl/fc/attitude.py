@@ -25,6 +25,7 @@ import math
 from mavlink_defs.params import group
 from quad_sitl.fc import attitude_kernel as ak
 from quad_sitl.fc import pid_kernel as pk
+from quad_sitl.fc import telemetry as T
 from quad_sitl.fc.control_math import (Q_IDENTITY, RAD2DEG, ang_vel_to_euler_rate, inv_sqrt_controller,
                                      lowpass_alpha, q_from_rotation_vector, q_mul, q_normalize, q_to_euler)
 from quad_sitl.fc.pid import Pid
@@ -455,12 +456,11 @@ class AttitudeControl:
         r, p, _ = self._euler_target
         return _hypot(r, p) * RAD2DEG, self._thrust_error_angle * RAD2DEG
 
-    def fill_telemetry(self, t) -> None:
-        """ATT desired angles (deg), RATE targets (rad/s), CTUN throttle in and angle boost."""
+    def fill_telemetry(self, values) -> None:
+        """ATT's desired angles (deg) into the telemetry array (fc/telemetry.py)."""
         r, p, y = self._euler_target
-        t.des_roll_deg, t.des_pitch_deg = r * RAD2DEG, p * RAD2DEG
-        t.des_yaw_deg = y * RAD2DEG % 360.0
-        t.rate_tar_x, t.rate_tar_y, t.rate_tar_z = self._ang_vel_body
-        t.thr_in = self._throttle_in
-        t.angle_boost = self.angle_boost
+        values[T.DES_ROLL_DEG], values[T.DES_PITCH_DEG] = r * RAD2DEG, p * RAD2DEG
+        values[T.DES_YAW_DEG] = y * RAD2DEG % 360.0
+
+    throttle_in = property(lambda self: self._throttle_in)     # CTUN.ThI
 

@@ -36,25 +36,10 @@ from quad_sitl.fc.rc_input import RcInput
 from quad_sitl.fc.servo_out import ServoOutputs
 from quad_sitl.fc.smart_rtl_path import SmartRTLPath
 from quad_sitl.fc.supervisors import Supervisors
+from quad_sitl.fc.telemetry import BARO_ALT_M, Telemetry
 from quad_sitl.geo import ne_from_latlon
 
 PARAM_GROUP = group("ARMING_RUDDER", "FS_CRASH_CHECK", "BATT_")    # what _load_cfg reads
-
-
-class Telemetry:
-    """Values for the logger and MAVLink, refreshed every tick (see docs/ARCHITECTURE.md)."""
-
-    __slots__ = ("des_roll_deg", "des_pitch_deg", "des_yaw_deg",
-                 "rate_tar_x", "rate_tar_y", "rate_tar_z", "rate_out_x", "rate_out_y", "rate_out_z",
-                 "acc_z_des", "acc_z", "thr_out",
-                 "pid_roll", "pid_pitch", "pid_yaw", "pid_accz",
-                 "thr_in", "angle_boost", "thr_hover", "des_alt_m", "alt_m", "baro_alt_m",
-                 "des_climb_m_s", "climb_m_s", "target_alt_m",
-                 "lift_max", "bat_volt_filt_v", "th_limit", "thr_av_max", "thr_out_motors", "fail_flags")
-
-    def __init__(self):
-        for name in self.__slots__:
-            setattr(self, name, 0.0)
 
 
 class FlightController(Supervisors):
@@ -92,10 +77,8 @@ class FlightController(Supervisors):
         self.arm_records = self.arming.records
         self.mission = Mission(self.messages)       # the stored mission (AUTO executes it)
         self.camera = Camera(params)
-        self.telemetry = Telemetry()
-        t = self.telemetry
-        t.pid_roll, t.pid_pitch = self.attitude.pid_roll.info, self.attitude.pid_pitch.info
-        t.pid_yaw, t.pid_accz = self.attitude.pid_yaw.info, self.pos_z.accel_pid.info
+        self.telemetry = Telemetry(self.attitude, self.motors, self.pos_z, self.est)
+        self.motors.publish_telemetry_to(self.telemetry.values)
         self.time_us = 0
         self.time_s = 0.0
         self.auto_armed = False
@@ -319,14 +302,12 @@ class FlightController(Supervisors):
                         acc_len)
 
     def _update_telemetry(self, frame) -> None:
-        t, est = self.telemetry, self.est
-        self.attitude.fill_telemetry(t)
-        self.motors.fill_telemetry(t)
-        self.pos_z.fill_telemetry(t)
-        t.acc_z = -est.accel_ef_z
-        t.alt_m = est.alt_m
-        t.baro_alt_m = frame.baro_alt_m
-        t.climb_m_s = est.climb_m_s
+        """The 400 Hz values Python computes into the telemetry array (the rate-and-output kernel
+        wrote its own; the rest is read from the components when asked)."""
+        values = self.telemetry.values
+        self.attitude.fill_telemetry(values)
+        self.pos_z.fill_telemetry(values)
+        values[BARO_ALT_M] = frame.baro_alt_m
 
     def _drain(self) -> None:
         am, ev = self.arming, self.events

@@ -85,6 +85,12 @@ class Estimator:
         st[k.CAL_SUM:k.CAL_FIRST + 6] = [0.0] * (k.CAL_FIRST + 6 - k.CAL_SUM)
         st[k.T_S] = 0.0
 
+    @property
+    def state(self):
+        """The kernel state (read it, do not write it): the last tick's outputs are at
+        ``estimator_kernel.OUT_EULER``, ``OUT_GYRO``, ``OUT_ACC_D``, ``POS`` and ``VEL``."""
+        return self._st
+
     # occasional readers: views of the state (Python floats)
     @property
     def bias_x(self):

@@ -54,7 +54,10 @@ FIX_HEAD, FIX_COUNT = 85, 86  # ring of recent fixes: oldest index, number held
 # a new fix, written by the Python side on the (5 Hz) ticks that have one: pending flag, fix
 # type, satellites, lat, lon (deg), vn, ve, vd (m/s); passing them every tick costs more
 GPS_IN = 87
-N_SCALARS = 95
+# this tick's outputs that the flight logger's pack kernel reads (step returns them too):
+# roll, pitch, yaw (rad), bias-corrected gyro x, y, z (rad/s), earth-frame accel down (m/s/s)
+OUT_EULER, OUT_GYRO, OUT_ACC_D = 95, 98, 101
+N_SCALARS = 102
 # history row: state minus corrections (pn pe pd vn ve vd), S (n e d), time the row is for
 HIST_W = 10
 HIST = N_SCALARS
@@ -344,6 +347,8 @@ def _step(st, dt_s, time_us, gx, gy, gz, ax, ay, az, mx, my, mz, baro_new, baro_
     st[r + 6], st[r + 7], st[r + 8], st[r + 9] = st[S_F], st[S_F + 1], st[S_F + 2], time_us + dt_us
     st[N_TICKS] = ticks + 1
     healthy = t_s >= BOOT_S and err2 < 0.01
+    st[OUT_EULER], st[OUT_EULER + 1], st[OUT_EULER + 2] = roll, pitch, yaw
+    st[OUT_GYRO], st[OUT_GYRO + 1], st[OUT_GYRO + 2], st[OUT_ACC_D] = gx, gy, gz, ad
     return (q0, q1, q2, q3, roll, pitch, yaw, gx, gy, gz, pn, pe, pd, vn, ve, vd, -pd, -vd, ad,
             healthy, gps_ok)
 

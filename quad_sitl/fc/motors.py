@@ -28,6 +28,7 @@ import math
 
 from mavlink_defs.params import group
 from quad_sitl.fc import motors_kernel as K
+from quad_sitl.fc import telemetry
 
 THST_HOVER_MIN = 0.125          # AP_MOTORS_THST_HOVER_MIN
 THST_HOVER_MAX = 0.6875         # AP_MOTORS_THST_HOVER_MAX
@@ -97,7 +98,7 @@ class MotorsMatrix:
                  "th_limit", "limit_roll_pitch", "limit_yaw", "limit_throttle_lower", "limit_throttle_upper",
                  "pwm", "_hover_param", "_throttle_hover", "spin_arm", "pwm_min", "pwm_max",
                  "yaw_headroom", "spool_time", "spool_down_time", "safe_time", "safe_disarm", "slew_up_time",
-                 "slew_dn_time", "hover_learn", "__dict__")
+                 "slew_dn_time", "hover_learn", "_telemetry_values", "__dict__")
 
     def __init__(self, params, frame: str = "quad_x", loop_rate_hz: float = 400.0):
         self.params = params
@@ -113,6 +114,7 @@ class MotorsMatrix:
         self.num_motors = len(geo)
         assert self.num_motors == K.NUM_MOTORS, "the output kernel is written for quads"
         self.lift_max = self.bat_volt_filt = 1.0     # (mirrored from the kernel state every output)
+        self._telemetry_values = telemetry.new_values(telemetry.SIZE)
         s = self._s = K.new_state(K.SIZE)
         s[K.ROLL_F:K.ROLL_F + 4] = self.roll_factor
         s[K.PITCH_F:K.PITCH_F + 4] = self.pitch_factor
@@ -248,17 +250,10 @@ class MotorsMatrix:
     throttle_avg_max = property(lambda self: self._throttle_avg_max)
     throttle_out = property(lambda self: self._throttle_out)
 
-    def fill_telemetry(self, t) -> None:
-        """RATE outputs and throttle, CTUN hover throttle, MOTB."""
-        t.rate_out_x, t.rate_out_y, t.rate_out_z = self._roll_in, self._pitch_in, self._yaw_in
-        t.thr_out = self._throttle_filter
-        t.thr_hover = self.get_throttle_hover()
-        t.lift_max = self.lift_max
-        t.bat_volt_filt_v = self.bat_volt_filt
-        t.th_limit = self.th_limit
-        t.thr_av_max = self._throttle_avg_max
-        t.thr_out_motors = self._throttle_out
-        t.fail_flags = float(self.fail_flags)
+    def publish_telemetry_to(self, values) -> None:
+        """The telemetry array (fc/telemetry.py) that output_from_rate_pids writes RATE's
+        targets, outputs and throttle into (by default one of the motors' own)."""
+        self._telemetry_values = values
 
     @property
     def fail_flags(self) -> int:
@@ -297,7 +292,7 @@ class MotorsMatrix:
         gyro, rad/s; held by this tick's limit flags) set roll/pitch/yaw, then ``output``: one
         compiled call. Returns the 4 motor PWM values."""
         (self._roll_in, self._pitch_in, self._yaw_in), out = K.rate_and_output(
-            rate_s, self._s, target_x, target_y, target_z, gyro_x, gyro_y, gyro_z, self.limit_roll_pitch,
+            rate_s, self._s, self._telemetry_values, target_x, target_y, target_z, gyro_x, gyro_y, gyro_z, self.limit_roll_pitch,
             self.limit_yaw, ff_scalar, self.armed, self.interlock, self._spool_desired, self._throttle_in,
             self._throttle_avg_max, self._throttle_filter_hz, batt_voltage_v, dt)
         return self._take(out)

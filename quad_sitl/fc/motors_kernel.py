@@ -22,6 +22,7 @@ import math
 from quad_sitl import jit
 from quad_sitl.fc import control_math
 from quad_sitl.fc import pid_kernel as pk
+from quad_sitl.fc import telemetry
 
 NUM_MOTORS = 4                 # every frame in motors.FRAMES is a quad
 BATT_VOLT_FILT_HZ = 0.5        # the battery-voltage filter of the compensation
@@ -319,16 +320,19 @@ def _output_step(s, armed, interlock, want, roll_in, pitch_in, yaw_in, throttle_
             llo, lhi, s[LIFT_MAX], s[BATT_FILT], s[BALANCED] != 0.0)
 
 
-def _rate_and_output(rate_s, s, target_x, target_y, target_z, gyro_x, gyro_y, gyro_z, limit_rp, limit_yaw,
-                     ff_scalar, armed, interlock, want, throttle_in, throttle_avg_max, throttle_filter_hz,
-                     voltage_v, dt):
+def _rate_and_output(rate_s, s, tel, target_x, target_y, target_z, gyro_x, gyro_y, gyro_z, limit_rp,
+                     limit_yaw, ff_scalar, armed, interlock, want, throttle_in, throttle_avg_max,
+                     throttle_filter_hz, voltage_v, dt):
     """The fast loop's inner chain in one call: the rate PIDs (``pid_kernel.rate_controller`` on
     the attitude controller's ``rate_s``, held by last tick's limit flags), then ``output_step``
-    on their outputs. Returns ((roll, pitch, yaw), output_step's tuple)."""
+    on their outputs; the targets, outputs and throttle go into the telemetry array ``tel``.
+    Returns ((roll, pitch, yaw), output_step's tuple)."""
     rpy = pk.rate_controller(rate_s, target_x, target_y, target_z, gyro_x, gyro_y, gyro_z, limit_rp, limit_yaw,
                              ff_scalar)
-    return rpy, output_step(s, armed, interlock, want, rpy[0], rpy[1], rpy[2], throttle_in, throttle_avg_max,
-                            throttle_filter_hz, voltage_v, dt)
+    out = output_step(s, armed, interlock, want, rpy[0], rpy[1], rpy[2], throttle_in, throttle_avg_max,
+                      throttle_filter_hz, voltage_v, dt)
+    telemetry.put_rate_loop(tel, target_x, target_y, target_z, rpy[0], rpy[1], rpy[2], s[THR_FILTER])
+    return rpy, out
 
 
 def _mix_series(s, roll, pitch, yaw, throttle, avg_max, thr_max, lift, batt_filt, out):

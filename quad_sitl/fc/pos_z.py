@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from mavlink_defs.params import group
 from quad_sitl.fc import pos_z_kernel as K
+from quad_sitl.fc import telemetry as T
 from quad_sitl.fc.pid import Pid
 
 THROTTLE_CUTOFF_HZ = 2.0      # POSCONTROL_THROTTLE_CUTOFF_FREQ_HZ
@@ -184,10 +185,9 @@ class PosControlZ:
         return 1.0 if 1.0 < r else r
 
     # --- telemetry (CTUN / PIDA) ------------------------------------------------------------------
-    def fill_telemetry(self, t) -> None:
-        t.acc_z_des = self.accel_target * 0.01
-        t.des_alt_m = t.target_alt_m = self.pos_target * 0.01
-        t.des_climb_m_s = self.vel_desired * 0.01
+    def fill_telemetry(self, values) -> None:
+        """RATE.ADes (m/s/s) into the telemetry array (fc/telemetry.py); CTUN reads the rest."""
+        values[T.ACC_Z_DES] = self.accel_target * 0.01
 
     @property
     def des_alt_m(self) -> float:

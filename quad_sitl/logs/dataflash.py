@@ -13,8 +13,9 @@ All other fields are stored as passed (see each format's UNIT/MULT chars).
 A value that does not fit (float in an int field, NaN, out of range) takes a
 slower path that rounds, maps NaN to 0 and clamps; `coerced` counts those.
 
-Durability: records go into a bytearray; `flush()` hands the whole buffer to
-the OS in one write (no fsync). The buffer only ever holds whole records, so
+Durability: records go into a fixed bytearray (`buffer`, the same memory as a
+uint8 array, which pack kernels write whole records into: `pack_kernel`, then
+`advance_to`); `flush()` hands the buffered bytes to the OS in one write (no fsync). The buffer only ever holds whole records, so
 a process killed with -9 leaves every flushed record readable; only a kill
 inside the write() call itself can cut the last record short, which readers
 treat as end of file. The caller drives flushing with `maybe_flush(time_us)`
@@ -33,12 +34,16 @@ import struct
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
+import numpy as np
+
 from mavlink_defs.log_formats import (
     ALL_FORMATS, FMT, FMTU, FORMAT_CHARS, FORMAT_SCALE, HEAD_BYTE1, HEAD_BYTE2, INT_CHARS, MSG,
     MULT, MULTS, MODE, EV, PARM, STRING_CHARS, UNIT, UNITS, LogFormat, validate_formats,
 )
 
 FLUSH_BYTES = 64 * 1024
+# buffer room past the flush size: what one write or packed group may add before the size check
+ROOM_BYTES = 4096
 FLUSH_INTERVAL_US = 500_000
 
 # pymavlink's DFReader._parse_next reads FMTU.FmtType from field 0 (TimeUS) and
@@ -65,7 +70,7 @@ def _exact_int(v) -> int | None:
 
 class _Spec:
     """One format, precompiled: header bytes, bound Struct.pack, fields to convert."""
-    __slots__ = ("fmt", "header", "pack", "length", "scales", "strings", "arrays", "convert",
+    __slots__ = ("fmt", "header", "pack", "pack_into", "length", "scales", "strings", "arrays", "convert",
                  "nfields")
 
     def __init__(self, fmt: LogFormat):
@@ -73,6 +78,8 @@ class _Spec:
         self.header = bytes((HEAD_BYTE1, HEAD_BYTE2, fmt.msg_id))
         body = struct.Struct("<" + "".join(FORMAT_CHARS[c][0] for c in fmt.fmt))
         self.pack = body.pack
+        # header and body straight into the buffer: pack_into(buffer, offset, header, *values)
+        self.pack_into = struct.Struct(f"<{len(self.header)}s" + body.format[1:]).pack_into
         self.length = len(self.header) + body.size     # FMT.Length counts the header
         self.scales = tuple((i, FORMAT_SCALE[c]) for i, c in enumerate(fmt.fmt) if c in FORMAT_SCALE)
         self.strings = tuple(i for i, c in enumerate(fmt.fmt) if c in STRING_CHARS)
@@ -122,9 +129,11 @@ class DataFlashWriter:
         self.coerced = 0                  # records that needed the coercing slow path
         self._formats: list[LogFormat] = []
         self._specs: dict[str, _Spec] = {}
-        self._buf = bytearray()
-        self._flushed = 0
         self._flush_bytes = int(flush_bytes)
+        self._mem = bytearray(max(self._flush_bytes, 0) + ROOM_BYTES)   # never resized
+        self.buffer = np.frombuffer(self._mem, np.uint8)    # the same memory, for pack kernels
+        self.used = 0                     # bytes buffered, whole records only
+        self._flushed = 0
         self._flush_interval_us = int(flush_interval_us)
         self._last_flush_us = self.time_us
         for f in formats:
@@ -157,67 +166,40 @@ class DataFlashWriter:
     def write(self, name: str, *values) -> None:
         """Append one `name` record; `values` in field order, TimeUS first."""
         spec = self._specs[name]
+        n = self.used
         try:
-            body = spec.pack(*(_convert(spec, values) if spec.convert else values))
+            spec.pack_into(self._mem, n, spec.header, *(_convert(spec, values) if spec.convert else values))
         except _PACK_ERRORS:
             body = self._pack_coerced(spec, values)    # _convert copied: values untouched
-        buf = self._buf
-        buf += spec.header
-        buf += body
-        if len(buf) >= self._flush_bytes:
-            self.flush()
+            self._mem[n:n + spec.length] = spec.header + body
+        self.advance_to(n + spec.length)
 
     def writer_for(self, name: str) -> Callable[..., None]:
         """A bound `write(name, ...)` for hot loops: skips the name lookup."""
         spec = self._specs[name]
-        header, pack, convert = spec.header, spec.pack, spec.convert
-        extend = self._buf.extend         # the buffer object is never replaced
-        buf = self._buf
-        limit = self._flush_bytes
+        header, pack_into, convert, length = spec.header, spec.pack_into, spec.convert, spec.length
+        mem, limit = self._mem, self._flush_bytes
         flush, coerced = self.flush, self._pack_coerced
 
         def write_record(*values) -> None:
+            n = self.used
             try:
-                body = pack(*(_convert(spec, values) if convert else values))
+                pack_into(mem, n, header, *(_convert(spec, values) if convert else values))
             except _PACK_ERRORS:
-                body = coerced(spec, values)
-            extend(header)
-            extend(body)
-            if len(buf) >= limit:
+                mem[n:n + length] = header + coerced(spec, values)
+            self.used = n = n + length
+            if n >= limit:
                 flush()
 
         write_record.__name__ = write_record.__qualname__ = f"write_{name}"
         return write_record
 
-    def group_writer(self, names: Sequence[str]) -> tuple[Callable[..., None], tuple[bytes, ...]]:
-        """One struct pack for records a hot loop always writes together, in this order.
-
-        Returns ``(write_group, headers)``: ``write_group(headers[0], *values_0, headers[1],
-        *values_1, ...)`` gives the same bytes as one write per record. A value the fast
-        path cannot pack sends the group through ``write`` record by record (coercing as
-        usual). The formats must need no conversion (no c/C/e/E/L, string or array fields)."""
-        specs = [self._specs[n] for n in names]
-        if any(sp.convert for sp in specs):
-            raise ValueError(f"group_writer: {names} has fields that need conversion")
-        pack = struct.Struct("<" + "".join(f"{len(sp.header)}s" + sp.pack.__self__.format[1:]
-                                           for sp in specs)).pack
-        extend, buf, limit = self._buf.extend, self._buf, self._flush_bytes
-        flush, write = self.flush, self.write
-        sizes = tuple((n, sp.nfields) for n, sp in zip(names, specs))
-
-        def write_group(*values) -> None:
-            try:
-                extend(pack(*values))
-            except _PACK_ERRORS:
-                i = 0
-                for name, n in sizes:
-                    write(name, *values[i + 1:i + 1 + n])
-                    i += 1 + n
-                return
-            if len(buf) >= limit:
-                flush()
-
-        return write_group, tuple(sp.header for sp in specs)
+    def advance_to(self, used: int) -> None:
+        """A pack kernel wrote whole records into ``buffer[self.used:used]``: keep them, and
+        flush once 64 KiB are buffered (as ``write`` does)."""
+        self.used = used
+        if used >= self._flush_bytes:
+            self.flush()
 
     def _pack_coerced(self, spec: _Spec, values: Sequence) -> bytes:
         """Slow path: round floats into int fields, NaN -> 0, clamp to the C type's range."""
@@ -282,7 +264,7 @@ class DataFlashWriter:
         """Record the sim time; flush if 0.5 s of sim time passed or 64 KiB are buffered."""
         self.time_us = time_us
         if (time_us - self._last_flush_us >= self._flush_interval_us
-                or len(self._buf) >= self._flush_bytes):
+                or self.used >= self._flush_bytes):
             self.flush()
             return True
         return False
@@ -290,17 +272,17 @@ class DataFlashWriter:
     def flush(self) -> None:
         """Hand every buffered (whole) record to the OS; no fsync."""
         self._last_flush_us = self.time_us
-        if not self._buf:
+        n = self.used
+        if not n:
             return
         if self._file is None:
             raise ValueError(f"{self.path}: write to a closed DataFlash log")
-        data = bytes(self._buf)
-        self._buf.clear()
-        view = memoryview(data)
+        view = memoryview(self._mem)[:n]
         while view:
             view = view[self._file.write(view):]
         self._file.flush()
-        self._flushed += len(data)
+        self._flushed += n
+        self.used = 0
 
     def close(self, fsync: bool = True) -> None:
         """Flush, optionally fsync, and close. Idempotent."""
@@ -321,7 +303,7 @@ class DataFlashWriter:
     @property
     def size(self) -> int:
         """Bytes written so far, buffered ones included."""
-        return self._flushed + len(self._buf)
+        return self._flushed + self.used
 
     @property
     def formats(self) -> tuple[LogFormat, ...]:

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from quad_sitl import FIRMWARE_STRING
 from quad_sitl.geo import latlon_from_ne
+from quad_sitl.logs import pack_kernel
 from quad_sitl.logs.dataflash import DataFlashWriter, LogDirectory
 
 # LOG_BITMASK bits (ArduCopter defines.h)
@@ -24,8 +25,8 @@ NO_CMD_RECORD = frozenset((203, 206))      # DO_DIGICAM_CONTROL, DO_SET_CAM_TRIG
 
 TICK_HZ = 400
 RAD2DEG = 180.0 / math.pi
-# the records written every tick with the default LOG_BITMASK, packed as one group
-EVERY_TICK = ("ATT", "RATE", "PIDR", "PIDP", "PIDY", "PIDA", "IMU", "RCOU")
+# the records written every tick with the default LOG_BITMASK, packed by one kernel call
+EVERY_TICK = tuple(pack_kernel.EVERY_TICK_LABELS)
 
 
 def _every(hz: int) -> int:
@@ -51,7 +52,8 @@ class FlightLogger:
         self._baro, self._gps, self._bat = w("BARO"), w("GPS"), w("BAT")
         self._motb, self._xkf1, self._vibe = w("MOTB"), w("XKF1"), w("VIBE")
         self._mag, self._sim, self._sim2, self._simx = w("MAG"), w("SIM"), w("SIM2"), w("SIMX")
-        self._group, self._group_headers = self.writer.group_writer(EVERY_TICK)
+        self._every_tick = pack_kernel.every_tick_layout()
+        self._pids = None          # (telemetry, its rate PIDs' state, their info bases) once bound
         self._ticks = 0
         self.vehicle = vehicle
         # Vehicle attributes go through a Python __getattr__: read the hot ones once
@@ -83,25 +85,15 @@ class FlightLogger:
         tel = fc.telemetry
         est = fc.est
         if self._all_every_tick:
-            # the default LOG_BITMASK's 400 Hz records (EVERY_TICK) in one pack
-            pwm = sim.servo_out_us
-            h_att, h_rate, h_pidr, h_pidp, h_pidy, h_pida, h_imu, h_rcou = self._group_headers
-            r, p, y, a = tel.pid_roll, tel.pid_pitch, tel.pid_yaw, tel.pid_accz
-            # attributes spelt out: faster than attrgetter plus unpacking
-            self._group(
-                h_att, t, tel.des_roll_deg, est.roll * RAD2DEG, tel.des_pitch_deg, est.pitch * RAD2DEG,
-                tel.des_yaw_deg % 360.0, (est.yaw * RAD2DEG) % 360.0, 3,
-                h_rate, t, tel.rate_tar_x * RAD2DEG, est.gyro_x * RAD2DEG, tel.rate_out_x,
-                tel.rate_tar_y * RAD2DEG, est.gyro_y * RAD2DEG, tel.rate_out_y,
-                tel.rate_tar_z * RAD2DEG, est.gyro_z * RAD2DEG, tel.rate_out_z,
-                tel.acc_z_des * 100.0, tel.acc_z * 100.0, tel.thr_out, tel.thr_out,
-                h_pidr, t, r.target, r.actual, r.error, r.P, r.I, r.D, r.FF, r.DFF, r.Dmod, r.slew_rate, r.flags,
-                h_pidp, t, p.target, p.actual, p.error, p.P, p.I, p.D, p.FF, p.DFF, p.Dmod, p.slew_rate, p.flags,
-                h_pidy, t, y.target, y.actual, y.error, y.P, y.I, y.D, y.FF, y.DFF, y.Dmod, y.slew_rate, y.flags,
-                h_pida, t, a.target, a.actual, a.error, a.P, a.I, a.D, a.FF, a.DFF, a.Dmod, a.slew_rate, a.flags,
-                h_imu, t, 0, frame.gyro_x, frame.gyro_y, frame.gyro_z, frame.acc_x, frame.acc_y,
-                frame.acc_z, 0, 0, frame.imu_temp_c, 1, 1, 400, 400,
-                h_rcou, t, round(pwm[0]), round(pwm[1]), round(pwm[2]), round(pwm[3]), 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
+            # the default LOG_BITMASK's 400 Hz records (EVERY_TICK) in one compiled call
+            pids = self._pids
+            if pids is None or pids[0] is not tel:
+                pids = self._bind_pids(tel)
+            w, g, a, pwm = self.writer, self._every_tick, tel.pid_accz, sim.servo_out_us
+            w.advance_to(pack_kernel.pack_every_tick(
+                w.buffer, w.used, g.layout, g.bounds, g.values, t, tel.values, est.state, pids[1], pids[2],
+                a.state, a.base, frame.gyro_x, frame.gyro_y, frame.gyro_z, frame.acc_x, frame.acc_y,
+                frame.acc_z, frame.imu_temp_c, pwm[0], pwm[1], pwm[2], pwm[3]))
         else:
             self._fast_records(n, t, tel, est, frame, sim)
         if n % 8 == 0:
@@ -124,6 +116,14 @@ class FlightLogger:
                       frame.gps_hdop, frame.gps_lat_deg, frame.gps_lon_deg, frame.gps_alt_m, spd, crs,
                       frame.gps_vd, 0.0, 1)
         self.writer.maybe_flush(t)
+
+    def _bind_pids(self, tel):
+        """The rate PIDs' info blocks, which the FC keeps in one kernel state."""
+        infos = (tel.pid_roll, tel.pid_pitch, tel.pid_yaw)
+        if any(i.state is not infos[0].state for i in infos):
+            raise ValueError("flight logger: the roll, pitch and yaw rate PIDs are not in one kernel state")
+        self._pids = (tel, infos[0].state, pack_kernel.int_array([i.base for i in infos]))
+        return self._pids
 
     def _fast_records(self, n, t, tel, est, frame, sim):
         """ATT, RATE, PIDx, IMU, RCOU one by one, at the rates a non-default mask asks for."""
