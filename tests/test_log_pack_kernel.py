@@ -52,7 +52,7 @@ def test_put_fields_gives_the_bytes_of_write(tmp_path):
             for n, r in zip(NUMERIC, records):
                 wa.write(n, *r)
             layout.values[:] = [float(x) for r in records for x in r]
-            wb.advance_to(pack_kernel.put_fields(wb.buffer, wb.used, layout.layout, layout.bounds, layout.values))
+            wb.advance_to(pack_kernel.put_fields(wb.buffer, wb.used, layout.plan))
         assert wa.coerced >= 30                 # the edge values did take the coercing path
     data = a.read_bytes()
     assert len(data) > 30 * layout.length and data == b.read_bytes()

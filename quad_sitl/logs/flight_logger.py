@@ -52,8 +52,8 @@ class FlightLogger:
         self._baro, self._gps, self._bat = w("BARO"), w("GPS"), w("BAT")
         self._motb, self._xkf1, self._vibe = w("MOTB"), w("XKF1"), w("VIBE")
         self._mag, self._sim, self._sim2, self._simx = w("MAG"), w("SIM"), w("SIM2"), w("SIMX")
-        self._every_tick = pack_kernel.every_tick_layout()
-        self._pids = None          # (telemetry, its rate PIDs' state, their info bases) once bound
+        self._every_tick_plan = pack_kernel.every_tick_layout().plan
+        self._pids = None          # (telemetry, rate PIDs' state, accel PID's state) once bound
         self._ticks = 0
         self.vehicle = vehicle
         # Vehicle attributes go through a Python __getattr__: read the hot ones once
@@ -89,11 +89,10 @@ class FlightLogger:
             pids = self._pids
             if pids is None or pids[0] is not tel:
                 pids = self._bind_pids(tel)
-            w, g, a, pwm = self.writer, self._every_tick, tel.pid_accz, sim.servo_out_us
+            w, pwm = self.writer, sim.servo_out_us
             w.advance_to(pack_kernel.pack_every_tick(
-                w.buffer, w.used, g.layout, g.bounds, g.values, t, tel.values, est.state, pids[1], pids[2],
-                a.state, a.base, frame.gyro_x, frame.gyro_y, frame.gyro_z, frame.acc_x, frame.acc_y,
-                frame.acc_z, frame.imu_temp_c, pwm[0], pwm[1], pwm[2], pwm[3]))
+                w.buffer, w.used, self._every_tick_plan, t, tel.values, est.state, pids[1], pids[2], frame.gyro_x, frame.gyro_y, frame.gyro_z, frame.acc_x, frame.acc_y, frame.acc_z, frame.imu_temp_c,
+                pwm[0], pwm[1], pwm[2], pwm[3]))
         else:
             self._fast_records(n, t, tel, est, frame, sim)
         if n % 8 == 0:
@@ -118,11 +117,13 @@ class FlightLogger:
         self.writer.maybe_flush(t)
 
     def _bind_pids(self, tel):
-        """The rate PIDs' info blocks, which the FC keeps in one kernel state."""
-        infos = (tel.pid_roll, tel.pid_pitch, tel.pid_yaw)
-        if any(i.state is not infos[0].state for i in infos):
-            raise ValueError("flight logger: the roll, pitch and yaw rate PIDs are not in one kernel state")
-        self._pids = (tel, infos[0].state, pack_kernel.int_array([i.base for i in infos]))
+        """The kernel states of the PID info blocks: the rate PIDs' and the accel PID's, where
+        pack_every_tick looks for them."""
+        rate = (tel.pid_roll, tel.pid_pitch, tel.pid_yaw)
+        if any(i.state is not rate[0].state for i in rate) or \
+                tuple(i.base for i in rate) != pack_kernel.RATE_PID_INFOS or tel.pid_accz.base != pack_kernel.zk.A_INFO:
+            raise ValueError("flight logger: the PID info blocks are not where pack_every_tick reads them")
+        self._pids = (tel, rate[0].state, tel.pid_accz.state)
         return self._pids
 
     def _fast_records(self, n, t, tel, est, frame, sim):

@@ -1,10 +1,10 @@
 """DataFlash records packed by a compiled kernel straight into the log writer's buffer.
 
 ``GroupLayout(names)`` derives, from the one declaration of each format in
-``mavlink_defs.log_formats``, where every field of records written back to back lands: the
-record headers, and per field its byte offset, kind (float32, float64,
-integer), size, integer range and scale (c/C/e/E/L). ``put_fields`` writes a float64 value per
-field with ``struct``'s semantics as ``DataFlashWriter.write`` applies them: float32 by C cast
+``mavlink_defs.log_formats``, where every field of records written back to back lands (one
+float64 ``plan`` array, so a kernel takes it as one argument): the record headers, and per
+field its byte offset, kind (float32, float64, integer), size, integer range and scale
+(c/C/e/E/L), beside the value to write. ``put_fields`` writes each field's float64 value with ``struct``'s semantics as ``DataFlashWriter.write`` applies them: float32 by C cast
 (round to nearest even), integers as ``round()`` (half to even) of value x scale, NaN as 0 and
 clamped to the C type (the writer's coercing path). Bytes are little-endian.
 
@@ -29,10 +29,15 @@ from mavlink_defs.log_formats import (
 from quad_sitl import jit
 from quad_sitl.fc import estimator_kernel as ek
 from quad_sitl.fc import pid_kernel as pk
+from quad_sitl.fc import pos_z_kernel as zk
 from quad_sitl.fc import telemetry as T
 
-F32, F64, INT, HEAD = 0, 1, 2, 3    # field kinds (GroupLayout.layout column 1); HEAD: a record header
+F32, F64, INT, HEAD = 0.0, 1.0, 2.0, 3.0     # KIND of a plan row; HEAD: a record header
+OFFSET, KIND, SIZE, LO, HI, SCALE, VALUE = range(7)     # GroupLayout.plan columns
 RAD2DEG = 180.0 / math.pi
+# where the PIDs' info blocks are: roll, pitch, yaw in the attitude controller's rate state,
+# the accel PID's in the Z controller's state (the logger checks its PIDs against these)
+RATE_PID_INFOS = (pk.RATE_INFO, pk.RATE_INFO + pk.INFO_SIZE, pk.RATE_INFO + 2 * pk.INFO_SIZE)
 
 # the fields pack_every_tick fills, per record, in order
 EVERY_TICK_LABELS = {
@@ -55,16 +60,16 @@ def _int_bounds(code: str) -> tuple[float, float]:
 
 
 class GroupLayout:
-    """Records ``names`` back to back, ``length`` bytes: ``layout`` (int64 rows: byte offset,
-    kind, size; one per field, then one per record header: offset, HEAD, msg id), ``bounds``
-    (float64 rows per field: lowest, highest, scale), ``values`` (a float64 scratch row, one
-    per field)."""
+    """Records ``names`` back to back, ``length`` bytes, as ``plan``: a float64 row per field
+    (columns OFFSET in the group, KIND, SIZE in bytes, the integer range LO..HI, SCALE, and
+    VALUE, the field's value for the next pack), then one per record header (OFFSET, HEAD, and
+    its msg id as SIZE). ``values`` is the VALUE column of the field rows (a view)."""
 
     def __init__(self, names):
-        length, rows, heads, bounds, labels = 0, [], [], [], []
+        length, rows, heads, labels = 0, [], [], []
         for name in names:
             f = FORMATS_BY_NAME[name]
-            heads.append((length, HEAD, f.msg_id))
+            heads.append((length, HEAD, f.msg_id, 0.0, 0.0, 0.0, 0.0))
             length += HEADER_LEN
             for ch, label in zip(f.fmt, f.labels.split(",")):
                 code = FORMAT_CHARS[ch][0]
@@ -73,14 +78,12 @@ class GroupLayout:
                 size = struct.calcsize("<" + code)
                 kind = F32 if code == "f" else F64 if code == "d" else INT
                 lo, hi = (0.0, 0.0) if kind != INT else _int_bounds(code)
-                rows.append((length, kind, size))
-                bounds.append((lo, hi, FORMAT_SCALE.get(ch, 1.0)))
+                rows.append((length, kind, size, lo, hi, FORMAT_SCALE.get(ch, 1.0), 0.0))
                 labels.append((name, label))
                 length += size
         self.names = tuple(names)
-        self.layout = np.array(rows + heads, np.int64)
-        self.bounds = np.array(bounds, np.float64)
-        self.values = np.zeros(len(rows))
+        self.plan = np.array(rows + heads, np.float64)
+        self.values = self.plan[:len(rows), VALUE]
         self.labels = tuple(labels)
         self.length = length
 
@@ -95,10 +98,6 @@ def every_tick_layout() -> GroupLayout:
     return GroupLayout(EVERY_TICK_LABELS)
 
 
-def int_array(values) -> np.ndarray:
-    return np.array(values, np.int64)
-
-
 @jit.helper
 def put_int(mem, at, size, b):
     """The low ``size`` bytes of the integer b, little-endian (two's complement)."""
@@ -107,27 +106,28 @@ def put_int(mem, at, size, b):
 
 
 @jit.helper
-def put_fields(mem, n, layout, bounds, values):
-    """The group at mem[n:]: every field's value, then the record headers; returns the end."""
-    nf = values.shape[0]
-    for i in range(nf):
-        at, kind, size = n + layout[i, 0], layout[i, 1], layout[i, 2]
-        v = values[i]
+def put_fields(mem, n, plan):
+    """The group at mem[n:]: every field's value, and the record headers; returns the end."""
+    end = n
+    for i in range(plan.shape[0]):
+        at, kind, size = n + np.int64(plan[i, OFFSET]), plan[i, KIND], np.int64(plan[i, SIZE])
+        if kind == HEAD:
+            mem[at], mem[at + 1], mem[at + 2] = HEAD_BYTE1, HEAD_BYTE2, size
+            continue
+        v = plan[i, VALUE]
         if kind == F32:
             put_int(mem, at, 4, np.float32(v).view(np.uint32))   # C cast, as struct's 'f'
         elif kind == F64:
             put_int(mem, at, 8, np.float64(v).view(np.int64))
         else:
-            x = v * bounds[i, 2]
+            x = v * plan[i, SCALE]
             if x != x:
                 x = 0.0
             x = float(round(x)) if abs(x) < 4.0e18 else x     # round() half to even, as the writer
-            lo, hi = bounds[i, 0], bounds[i, 1]
+            lo, hi = plan[i, LO], plan[i, HI]
             put_int(mem, at, size, np.int64(lo if x < lo else hi if x > hi else x))
-    for i in range(nf, layout.shape[0]):
-        at = n + layout[i, 0]
-        mem[at], mem[at + 1], mem[at + 2] = HEAD_BYTE1, HEAD_BYTE2, layout[i, 2]
-    return n + layout[nf - 1, 0] + layout[nf - 1, 2]        # the last record's last field ends it
+        end = max(end, at + size)
+    return end
 
 
 @jit.helper
@@ -138,8 +138,9 @@ def _put_pid(v, k, t, s, b):
     return k + 1 + pk.INFO_SIZE
 
 
-def _pack_every_tick(mem, n, layout, bounds, v, t, tel, est, rate_s, rate_bases, accz_s, accz_base,
-                     gyr_x, gyr_y, gyr_z, acc_x, acc_y, acc_z, imu_temp_c, pwm1, pwm2, pwm3, pwm4):
+def _pack_every_tick(mem, n, plan, t, tel, est, rate_s, accz_s, gyr_x, gyr_y, gyr_z, acc_x, acc_y, acc_z,
+                     imu_temp_c, pwm1, pwm2, pwm3, pwm4):
+    v = plan[:, VALUE]
     e, g = ek.OUT_EULER, ek.OUT_GYRO
     tf = float(t)
     v[0], v[1], v[2] = tf, tel[T.DES_ROLL_DEG], est[e] * RAD2DEG
@@ -151,9 +152,9 @@ def _pack_every_tick(mem, n, layout, bounds, v, t, tel, est, rate_s, rate_bases,
     v[18], v[19] = tel[T.ACC_Z_DES] * 100.0, -est[ek.OUT_ACC_D] * 100.0
     v[20] = v[21] = tel[T.THR_OUT]
     k = 22
-    for axis in range(3):
-        k = _put_pid(v, k, tf, rate_s, rate_bases[axis])
-    k = _put_pid(v, k, tf, accz_s, accz_base)
+    for b in RATE_PID_INFOS:
+        k = _put_pid(v, k, tf, rate_s, b)
+    k = _put_pid(v, k, tf, accz_s, zk.A_INFO)
     v[k], v[k + 1], v[k + 2], v[k + 3], v[k + 4] = tf, 0.0, gyr_x, gyr_y, gyr_z
     v[k + 5], v[k + 6], v[k + 7], v[k + 8], v[k + 9] = acc_x, acc_y, acc_z, 0.0, 0.0
     v[k + 10], v[k + 11], v[k + 12], v[k + 13], v[k + 14] = imu_temp_c, 1.0, 1.0, 400.0, 400.0
@@ -161,7 +162,7 @@ def _pack_every_tick(mem, n, layout, bounds, v, t, tel, est, rate_s, rate_bases,
     v[k], v[k + 1], v[k + 2], v[k + 3], v[k + 4] = tf, pwm1, pwm2, pwm3, pwm4
     for j in range(k + 5, k + 15):
         v[j] = 0.0
-    return put_fields(mem, n, layout, bounds, v)
+    return put_fields(mem, n, plan)
 
 
 pack_every_tick = jit.kernel(_pack_every_tick)
