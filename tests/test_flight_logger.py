@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from quad_sitl import jit
+from quad_sitl.logs import pack_kernel
 from quad_sitl.logs.flight_logger import EVERY_TICK, FlightLogger
 from quad_sitl.loop import Simulation
 from quad_sitl.params.store import ParamStore
@@ -29,3 +31,5 @@ def test_grouped_records_match_record_by_record(tmp_path):
     hdr = grouped.writer._specs
     for name in EVERY_TICK:
         assert a.count(hdr[name].header) >= 1200
+    if jit.available():                              # one signature: one compile on a first run
+        assert len(pack_kernel.pack_every_tick.signatures) == 1

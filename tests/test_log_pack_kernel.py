@@ -119,7 +119,7 @@ def test_telemetry_values_are_python_floats_from_their_owners():
 
 def test_pid_info_is_a_view_of_the_block():
     pid = Pid(kp=0.5, ki=0.1)
-    assert pid.info.Dmod == 1.0 and pid.info.P == 0.0       # AP_PIDInfo's start, as logged
+    assert pid.info.Dmod == 1.0 and pid.info.P == 0.0       # before the first update, as logged
     out = pid.update_all(1.0, 0.2, 0.0025)
     assert pid.info.P == pytest.approx(0.5 * 0.8) and pid.info.error == pytest.approx(0.8)
     assert out == pytest.approx(pid.info.P + pid.info.I)

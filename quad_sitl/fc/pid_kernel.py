@@ -59,7 +59,6 @@ def init_block(s, base: int, info: int) -> None:
         s[base + k] = 0.0
     for k in range(INFO_SIZE):
         s[info + k] = 0.0
-    s[info + I_DMOD] = 1.0         # AP_PIDInfo's Dmod before the first update (the PIDx logs show it)
     s[base + STAU] = 1.0
     s[base + RESET_FILT] = 1.0
     s[base + ALPHA_DT] = -1.0
