@@ -243,13 +243,6 @@ reset_rate_integrators = jit.kernel(_reset_rate_integrators)
 new_state = jit.new_state
 
 
-def slice_reader(s, start: int, stop: int):
-    """A no-argument callable returning s[start:stop] as a list of Python floats."""
-    if isinstance(s, list):
-        return lambda: s[start:stop]
-    return s[start:stop].tolist
-
-
 def read(s, start: int, n: int) -> tuple:
     """s[start:start+n] as a tuple of Python floats."""
     v = s[start:start + n]
