@@ -1,10 +1,15 @@
 #!/usr/bin/env python3
 """Per-tick cost of a hover in each flight mode (no logger): boot 3 s, ALT_HOLD, arm, climb
-3 s, centre the throttle, switch to the mode, then the best of 3 x 5 s of simulated time.
+4 s (LAND 10 s), centre the throttle, switch to the mode, then the best of 3 x 3 s of simulated time.
 The navigation modes run the XY position controller and their own mode code on top of
 ALT_HOLD's work; this shows what that costs.
 
-    python tools/bench_modes.py [MODE ...]        (default: ALT_HOLD LOITER POSHOLD BRAKE)
+Two figures per mode: the whole Simulation tick, and ``mode.run`` alone (the mode's
+``run`` wrapped in perf_counter calls during separate rounds; the wrapper's own cost,
+timed on an empty method the same way, is subtracted). LAND is descending throughout
+(it starts high enough to sink at 0.5-1.5 m/s throughout), GUIDED holds the point where it was entered.
+
+    python tools/bench_modes.py [MODE ...]  (default: ALT_HOLD LOITER GUIDED LAND POSHOLD BRAKE)
 """
 
 from __future__ import annotations
@@ -18,8 +23,33 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from quad_sitl.warm_up import warm_up  # noqa: E402
 from quad_sitl.loop import Simulation  # noqa: E402
 
+DEFAULT_MODES = ["ALT_HOLD", "LOITER", "GUIDED", "LAND", "POSHOLD", "BRAKE"]
+CLIMB_S = {"LAND": 10.0}      # LAND needs height to descend through both measurements
 
-def hover_cost_us(mode: str, seconds: float = 5.0, repeat: int = 3) -> float:
+
+class _RunTimer:
+    """Wraps a mode's bound ``run``: accumulates its wall time and call count."""
+
+    def __init__(self, run):
+        self.run, self.total_s, self.calls = run, 0.0, 0
+
+    def __call__(self, fc):
+        t0 = time.perf_counter()
+        self.run(fc)
+        self.total_s += time.perf_counter() - t0
+        self.calls += 1
+
+
+def _wrapper_overhead_s(n: int = 20000) -> float:
+    """Seconds one _RunTimer call costs around an empty run (subtracted from the mode's)."""
+    timer = _RunTimer(lambda fc: None)
+    for _ in range(n):
+        timer(None)
+    return timer.total_s / n
+
+
+def hover_cost_us(mode: str, seconds: float = 3.0, repeat: int = 3) -> tuple[float, float]:
+    """(us per Simulation tick, us per mode.run) in ``mode``, best of ``repeat`` rounds each."""
     s = Simulation(seed=1)
     s.run_for(3.0)
     s.set_mode("ALT_HOLD")
@@ -27,16 +57,27 @@ def hover_cost_us(mode: str, seconds: float = 5.0, repeat: int = 3) -> float:
     if not ok:
         raise SystemExit("arm failed: " + why)
     s.rc_channels[2] = 1800
-    s.run_for(3.0)
+    s.run_for(CLIMB_S.get(mode, 4.0))
     s.rc_channels[2] = 1500
-    s.run_for(2.0)
+    s.run_for(1.0)
     ok, why = s.set_mode(mode)
     if not ok:
         raise SystemExit(f"{mode}: {why}")
-    s.run_for(1.0)
-    best = min(_timed(s, seconds) for _ in range(repeat))
+    s.run_for(0.5)
+    ticks = seconds * 400
+    tick_us = min(_timed(s, seconds) for _ in range(repeat)) / ticks * 1e6
+    m = s.fc.mode
+    overhead_s = _wrapper_overhead_s()
+    runs = []
+    for _ in range(repeat):
+        m.run = timer = _RunTimer(type(m).run.__get__(m))
+        s.run_for(seconds)
+        del m.run
+        runs.append(timer.total_s / timer.calls - overhead_s)
+    if s.fc.mode is not m or not s.fc.armed:
+        raise SystemExit(f"{mode}: left the mode or disarmed during the measurement")
     s.close()
-    return best / (seconds * 400) * 1e6
+    return tick_us, min(runs) * 1e6
 
 
 def _timed(sim, seconds: float) -> float:
@@ -46,11 +87,12 @@ def _timed(sim, seconds: float) -> float:
 
 
 def main(argv=None) -> int:
-    modes = (argv if argv is not None else sys.argv[1:]) or ["ALT_HOLD", "LOITER", "POSHOLD", "BRAKE"]
+    modes = (argv if argv is not None else sys.argv[1:]) or DEFAULT_MODES
     warm_up()
     for mode in modes:
-        us = hover_cost_us(mode)
-        print(f"{mode:10s} {us:6.1f} us per tick  ({1e6 / (us * 400):5.0f}x real time, no logger)")
+        tick, run = hover_cost_us(mode)
+        print(f"{mode:10s} tick {tick:6.1f} us  mode.run {run:5.2f} us  "
+              f"({1e6 / (tick * 400):5.0f}x real time, no logger)")
     return 0
 
 
