@@ -254,3 +254,11 @@ def read(s, start: int, n: int) -> tuple:
     """s[start:start+n] as a tuple of Python floats."""
     v = s[start:start + n]
     return tuple(v if isinstance(v, list) else v.tolist())
+
+
+def state_value(i: int):
+    """A float attribute kept at ``_s[i]``, the owner's kernel state (the kernels read and
+    write it there; Python readers get a Python float)."""
+    def put(self, v):
+        self._s[i] = v
+    return property(lambda self: float(self._s[i]), put)

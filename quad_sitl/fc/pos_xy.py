@@ -34,6 +34,7 @@ import math
 from mavlink_defs.params import group
 from quad_sitl.fc import pos_xy_kernel as K
 from quad_sitl.fc.control_math import inv_sqrt_controller
+from quad_sitl.fc.pid_kernel import state_value
 from quad_sitl.fc.pos_xy_kernel import limit_length
 
 ACTIVE_TIMEOUT_S = 0.2          # POSCONTROL_ACTIVE_TIMEOUT_MS
@@ -79,13 +80,6 @@ class Pid2D:
     iy = property(lambda self: float(self._s[K.IY]))
 
 
-def _state_value(i: int):
-    """A float attribute kept in the kernel state (the kernel reads it every tick)."""
-    def put(self, v):
-        self._s[i] = v
-    return property(lambda self: float(self._s[i]), put)
-
-
 class PosControlXY:
     def __init__(self, params, dt: float):
         self.params = params
@@ -111,11 +105,11 @@ class PosControlXY:
         self._refresh()
         params.subscribe_group(PARAM_GROUP, self._refresh)
 
-    accel_max = _state_value(K.ACCEL_MAX)
-    jerk_max = _state_value(K.JERK_MAX)
-    corr_speed = _state_value(K.CORR_SPEED)
-    corr_accel = _state_value(K.CORR_ACCEL)
-    error_max = _state_value(K.ERROR_MAX)
+    accel_max = state_value(K.ACCEL_MAX)
+    jerk_max = state_value(K.JERK_MAX)
+    corr_speed = state_value(K.CORR_SPEED)
+    corr_accel = state_value(K.CORR_ACCEL)
+    error_max = state_value(K.ERROR_MAX)
     # controller targets the kernel keeps, for the occasional reader
     vel_target = property(lambda self: _pair(self._s, K.VEL_TARGET))
     accel_target = property(lambda self: _pair(self._s, K.ACCEL_TARGET))

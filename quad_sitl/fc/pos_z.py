@@ -14,7 +14,8 @@ The accel PID output is in 1/1000 of throttle per cm/s^2 error (PSC_ACCZ_IMAX 80
 throttle). The integrators stop growing when the motors report a throttle limit.
 
 The per-tick arithmetic runs compiled (quad_sitl.fc.pos_z_kernel: ``input_vel_accel`` for the
-path, ``update_z`` for the controller) on the float64 state ``_s``;
+path, ``update_z`` for the controller, ``climb_rate_step`` for both) on the float64 state ``_s``,
+which also holds the path, the limits and the targets (the attributes below read and write it);
 ``vel_pid``/``accel_pid`` are Pid objects on its two PID blocks (gains, resets, integrator), and
 ``accel_pid.info`` is refreshed every tick for PIDA.
 
@@ -27,12 +28,24 @@ from __future__ import annotations
 from mavlink_defs.params import group
 from quad_sitl.fc import pos_z_kernel as K
 from quad_sitl.fc.pid import Pid
+from quad_sitl.fc.pid_kernel import state_value
 
 THROTTLE_CUTOFF_HZ = 2.0      # POSCONTROL_THROTTLE_CUTOFF_FREQ_HZ
 RELAX_TC = 0.16               # POSCONTROL_RELAX_TC: throttle decay when relaxed (s)
 ACTIVE_TIMEOUT_S = 0.2        # POSCONTROL_ACTIVE_TIMEOUT_MS
 PARAM_GROUP = group("PSC_POSZ_", "PSC_VELZ_", "PSC_ACCZ_", "PSC_JERK_Z")   # what _refresh reads
 class PosControlZ:
+    # kinematic path and controller targets (cm, cm/s, cm/s^2, up positive), limits: kernel state
+    pos_target = state_value(K.POS_TARGET)
+    vel_desired = state_value(K.VEL_DESIRED)
+    accel_desired = state_value(K.ACCEL_DESIRED)
+    accel_target = state_value(K.ACCEL_TARGET)
+    throttle_out = state_value(K.THROTTLE_OUT)
+    speed_up = state_value(K.SPEED_UP)
+    speed_down = state_value(K.SPEED_DOWN)      # negative (down)
+    accel_max = state_value(K.ACCEL_MAX)
+    jerk_max = state_value(K.JERK_MAX)
+
     def __init__(self, params, dt: float):
         self.params = params
         self.dt = dt
@@ -45,14 +58,7 @@ class PosControlZ:
         self.est = self.motors = self.attitude = None
         self.now_s = 0.0
         self._last_update_s = -1e9
-        # kinematic path and controller targets (cm, cm/s, cm/s^2, up positive)
-        self.pos_target = 0.0
-        self.vel_desired = self.accel_desired = 0.0
-        self.accel_target = 0.0
-        self.throttle_out = 0.0
-        self.speed_up = 250.0
-        self.speed_down = -250.0    # negative (down)
-        self.accel_max = 250.0
+        self.speed_up, self.speed_down, self.accel_max = 250.0, -250.0, 250.0
         self._refresh()
         params.subscribe_group(PARAM_GROUP, self._refresh)
         self.set_max_speed_accel_z(-float(params.get("PILOT_SPEED_UP")),
@@ -84,12 +90,12 @@ class PosControlZ:
 
     def _update_jerk(self) -> None:
         # as AC_PosControl: the jerk must not be limited by the accel PID's filters
-        key = (self.jerk_z, getattr(self, "accel_max", 250.0), self.accel_pid.filt_t_hz, self.accel_pid.filt_e_hz)
+        key = (self.jerk_z, self.accel_max, self.accel_pid.filt_t_hz, self.accel_pid.filt_e_hz)
         if key == self._jerk_key:
             return
         self._jerk_key = key
         j = self.jerk_z
-        a = min(980.665, getattr(self, "accel_max", 250.0))
+        a = min(980.665, self.accel_max)
         for f in (self.accel_pid.filt_t_hz, self.accel_pid.filt_e_hz):
             if f > 0.0:
                 j = min(j, a * 6.283185307179586 * f / 5.0)
@@ -99,9 +105,7 @@ class PosControlZ:
     def input_vel_accel_z(self, vel: float, accel: float = 0.0, limit_output: bool = True) -> None:
         """Move the path forward, then shape its acceleration toward ``vel`` cm/s
         (pos_z_kernel.input_vel_accel: AC_PosControl input_vel_accel_U_cm)."""
-        self.pos_target, self.vel_desired, self.accel_desired = K.input_vel_accel(
-            self._s, float(vel), float(accel), bool(limit_output), self.pos_target, self.vel_desired,
-            self.accel_desired, self.accel_max, self.jerk_max)
+        K.input_vel_accel(self._s, float(vel), float(accel), bool(limit_output))
 
     def set_pos_target_z_from_climb_rate_cm(self, climb_cms: float) -> None:
         """Follow a climb rate (cm/s) smoothly (AC_PosControl set_pos_target_U_from_climb_rate_cm)."""
@@ -160,18 +164,33 @@ class PosControlZ:
         """Run position -> velocity -> acceleration -> throttle; returns the throttle sent."""
         if est is not None:
             self.bind(est, motors, attitude)
+        self._activate()
+        est, motors = self.est, self.motors
+        thr = K.update_z(self._s, est.alt_m, est.climb_m_s, est.accel_ef_z, motors.get_throttle_hover(),
+                         motors.limit_throttle_lower, motors.limit_throttle_upper)
+        self._throttle_to_attitude(thr)
+        return thr
+
+    def climb_rate_step(self, climb_cms: float) -> float:
+        """``set_pos_target_z_from_climb_rate_cm`` then ``update_z_controller``, in one compiled
+        call (a mode flying a climb rate; the path step does not read the controller's
+        inputs, so it may follow the mode's attitude request). Returns the throttle sent."""
+        self._activate()
+        est, motors = self.est, self.motors
+        thr = K.climb_rate_step(self._s, climb_cms, est.alt_m, est.climb_m_s, est.accel_ef_z,
+                                motors.get_throttle_hover(), motors.limit_throttle_lower,
+                                motors.limit_throttle_upper)
+        self._throttle_to_attitude(thr)
+        return thr
+
+    def _activate(self) -> None:
         if not self.now_s - self._last_update_s <= ACTIVE_TIMEOUT_S:      # is_active_z()
             self.init_z_controller()
         self._last_update_s = self.now_s
-        est, motors = self.est, self.motors
-        thr, self.pos_target, self.accel_target = K.update_z(
-            self._s, est.alt_m, est.climb_m_s, est.accel_ef_z, self.pos_target, self.vel_desired,
-            self.accel_desired, self.speed_up, self.speed_down, self.accel_max, motors.get_throttle_hover(),
-            motors.limit_throttle_lower, motors.limit_throttle_upper)
+
+    def _throttle_to_attitude(self, thr: float) -> None:
         self.accel_pid.refresh_info()
-        self.throttle_out = thr
         self.attitude.set_throttle_out(thr, True, THROTTLE_CUTOFF_HZ)
-        return thr
 
     # state the kernel keeps, for the occasional reader
     pos_error = property(lambda self: float(self._s[K.POS_ERROR]))

@@ -1,12 +1,14 @@
-"""The per-tick numeric core of PosControlZ in two compiled kernels.
+"""The per-tick numeric core of PosControlZ: compiled kernels over its float64 state ``s``.
 
 ``input_vel_accel``: the kinematic path moved forward and its acceleration shaped toward the
 requested climb rate (accel and jerk limits). ``update_z``: position error (bounded by the speed
 limits) -> sqrt controller -> velocity PID -> accel PID -> throttle, the vertical-controller
-health ratio. The two PIDs are AC_PID blocks in
-``pid_kernel``'s layout (slew limiter included) in the float64 array ``s``, run by
-``pid_kernel.pid_update``; ``quad_sitl.fc.pid.Pid`` objects on the same blocks give them their
-gains and resets. Tests: tests/test_fc_golden.py, tests/test_pos_z_kernel.py.
+health ratio. ``climb_rate_step``: both in one call (a mode flying a climb rate, 400 Hz).
+The path (POS_TARGET, VEL_DESIRED, ACCEL_DESIRED), the limits and the targets live in ``s``
+(PosControlZ's attributes read and write them there). The two PIDs are AC_PID blocks in
+``pid_kernel``'s layout (slew limiter included) in ``s``, run by ``pid_kernel.pid_update``;
+``quad_sitl.fc.pid.Pid`` objects on the same blocks give them their gains and resets.
+Tests: tests/test_fc_golden.py, tests/test_pos_z_kernel.py.
 """
 
 from __future__ import annotations
@@ -19,7 +21,10 @@ from quad_sitl.fc.pid_kernel import new_state  # noqa: F401 (re-export)
 
 # --- the controller, then the two PID blocks and their info blocks (pid_kernel layout) ------
 KP_POS, DT, POS_ERROR, VEL_TARGET, LIMIT_Z, VEL_Z_RATIO = range(6)
-V = 6                      # velocity PID block
+# the kinematic path and the controller's limits and outputs (cm, cm/s, cm/s^2, up positive)
+POS_TARGET, VEL_DESIRED, ACCEL_DESIRED, ACCEL_TARGET, SPEED_UP, SPEED_DOWN, ACCEL_MAX, JERK_MAX, THROTTLE_OUT = \
+    range(6, 15)
+V = 15                     # velocity PID block
 A = V + pk.PID_SIZE        # acceleration PID block
 V_INFO = A + pk.PID_SIZE
 A_INFO = V_INFO + pk.INFO_SIZE
@@ -45,21 +50,24 @@ def _shape_vel_accel(vel_input, accel_input, vel, accel, accel_min, accel_max, j
     return accel + da
 
 
-def _input_vel_accel(s, vel_input, accel_input, limit_output, pos_target, vel_desired, accel_desired, accel_max,
-                     jerk_max):
+def _input_vel_accel(s, vel_input, accel_input, limit_output):
     """update_pos_vel_accel (the path moves forward, not into a throttle limit), then
-    shape_vel_accel toward ``vel_input``. Returns (pos_target, vel_desired, accel_desired)."""
+    shape_vel_accel toward ``vel_input``; the path is in ``s``."""
     dt = s[DT]
     lim = s[LIMIT_Z]
+    accel_desired = s[ACCEL_DESIRED]
+    vel_desired = s[VEL_DESIRED]
     dv = accel_desired * dt
     if not (dv * lim > 0.0 and s[V + pk.ERROR] * lim > 0.0):
         vel_desired += dv
     dp = vel_desired * dt + 0.5 * accel_desired * dt * dt
     if not (dp * lim > 0.0 and s[POS_ERROR] * lim > 0.0):
-        pos_target += dp
+        s[POS_TARGET] += dp
+    accel_max = s[ACCEL_MAX]
     amin = -min(accel_max, ACCEL_DOWN_MAX)
-    return pos_target, vel_desired, _shape_vel_accel(vel_input, accel_input, vel_desired, accel_desired, amin,
-                                                     accel_max, jerk_max, dt, limit_output)
+    s[VEL_DESIRED] = vel_desired
+    s[ACCEL_DESIRED] = _shape_vel_accel(vel_input, accel_input, vel_desired, accel_desired, amin, accel_max,
+                                        s[JERK_MAX], dt, limit_output)
 
 
 def _bound_pos_error(s, curr_alt, pos_target, speed_up, speed_down, accel_max):
@@ -79,17 +87,18 @@ def _bound_pos_error(s, curr_alt, pos_target, speed_up, speed_down, accel_max):
     return err, pos_target
 
 
-def _update_z(s, alt_m, climb_m_s, accel_ef_z, pos_target, vel_desired, accel_desired, speed_up, speed_down,
-              accel_max, hover, lim_lo, lim_hi):
-    """Position -> velocity -> acceleration -> throttle. Returns (throttle, pos_target,
-    accel_target); the PIDs' log values are in their info blocks."""
+def _update_z(s, alt_m, climb_m_s, accel_ef_z, hover, lim_lo, lim_hi):
+    """Position -> velocity -> acceleration -> throttle (THROTTLE_OUT, returned); the position
+    target may move to the error bound; the PIDs' log values are in their info blocks."""
     dt = s[DT]
-    err, pos_target = _bound_pos_error(s, alt_m * 100.0, pos_target, speed_up, speed_down, accel_max)
-    vel_target = _sqrt_controller(err, s[KP_POS], accel_max, dt) + vel_desired
+    speed_down, accel_max = s[SPEED_DOWN], s[ACCEL_MAX]
+    err, s[POS_TARGET] = _bound_pos_error(s, alt_m * 100.0, s[POS_TARGET], s[SPEED_UP], speed_down, accel_max)
+    vel_target = _sqrt_controller(err, s[KP_POS], accel_max, dt) + s[VEL_DESIRED]
     s[VEL_TARGET] = vel_target
     limit = lim_lo or lim_hi
     accel_target = pk.pid_update(s, V, V_INFO, vel_target, climb_m_s * 100.0, dt, limit, 1.0, 1.0) \
-        + accel_desired
+        + s[ACCEL_DESIRED]
+    s[ACCEL_TARGET] = accel_target
     # get_throttle_hover(); the accel I term must always be able to cancel the hover throttle
     hover = THST_HOVER_MIN if hover < THST_HOVER_MIN else THST_HOVER_MAX if hover > THST_HOVER_MAX else hover
     if hover * 1000.0 > s[A + pk.IMAX]:
@@ -98,13 +107,21 @@ def _update_z(s, alt_m, climb_m_s, accel_ef_z, pos_target, vel_desired, accel_de
     s[LIMIT_Z] = 1.0 if lim_hi else -1.0 if lim_lo else 0.0
     r = s[VEL_Z_RATIO] + dt * 0.1 * (0.5 - s[V + pk.ERROR] / abs(speed_down))
     s[VEL_Z_RATIO] = 0.0 if r < 0.0 else 2.0 if r > 2.0 else r
-    return thr, pos_target, accel_target
+    s[THROTTLE_OUT] = thr
+    return thr
+
+
+def _climb_rate_step(s, climb_cms, alt_m, climb_m_s, accel_ef_z, hover, lim_lo, lim_hi):
+    """set_pos_target_U_from_climb_rate_cm then update_z_controller: the throttle."""
+    _input_vel_accel(s, climb_cms, 0.0, True)
+    return _update_z(s, alt_m, climb_m_s, accel_ef_z, hover, lim_lo, lim_hi)
 
 
 # compiled bottom-up: a kernel calls only kernels
 _sqrt_controller = jit.kernel(control_math.sqrt_controller)
 _inv_sqrt_controller = jit.kernel(control_math.inv_sqrt_controller)
 _bound_pos_error = jit.kernel(_bound_pos_error)
-update_z = jit.kernel(_update_z)
 _shape_vel_accel = jit.kernel(_shape_vel_accel)
-input_vel_accel = jit.kernel(_input_vel_accel)
+update_z = _update_z = jit.kernel(_update_z)
+input_vel_accel = _input_vel_accel = jit.kernel(_input_vel_accel)
+climb_rate_step = jit.kernel(_climb_rate_step)

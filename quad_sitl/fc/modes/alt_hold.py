@@ -61,8 +61,10 @@ class AltHold(Mode):
         climb = hi if hi < climb else climb
         st = self.state = self.get_alt_hold_state(fc, climb)
         if st == AltHoldState.FLYING:       # (get_alt_hold_state asked for THROTTLE_UNLIMITED)
-            pz.set_pos_target_z_from_climb_rate_cm(climb)
-        elif st == AltHoldState.MOTOR_STOPPED:
+            att.input_euler_angle_roll_pitch_euler_rate_yaw(roll, pitch, yaw_rate)
+            pz.climb_rate_step(climb)            # the path to the climb rate, then the controller
+            return
+        if st == AltHoldState.MOTOR_STOPPED:
             att.reset_rate_controller_I_terms()
             att.reset_yaw_target_and_rate(False)
             pz.relax_z_controller(0.0)           # throttle decays to zero
