@@ -5,11 +5,13 @@ The navigation modes run the XY position controller and their own mode code on t
 ALT_HOLD's work; this shows what that costs.
 
 Two figures per mode: the whole Simulation tick, and ``mode.run`` alone (the mode's
-``run`` wrapped in perf_counter calls during separate rounds; the wrapper's own cost,
-timed on an empty method the same way, is subtracted). LAND is descending throughout
+``run`` wrapped in clock calls during separate rounds; the wrapper's own cost, timed on an
+empty method the same way, is subtracted). The clock is this thread's CPU time
+(time.thread_time), so that time the process spends preempted on a loaded machine does not
+count; ``--wall`` times with perf_counter instead. LAND is descending throughout
 (it starts high enough to sink at 0.5-1.5 m/s throughout), GUIDED holds the point where it was entered.
 
-    python tools/bench_modes.py [MODE ...]  (default: ALT_HOLD LOITER GUIDED LAND POSHOLD BRAKE)
+    python tools/bench_modes.py [--wall] [MODE ...]  (default: ALT_HOLD LOITER GUIDED LAND POSHOLD BRAKE)
 """
 
 from __future__ import annotations
@@ -27,16 +29,19 @@ DEFAULT_MODES = ["ALT_HOLD", "LOITER", "GUIDED", "LAND", "POSHOLD", "BRAKE"]
 CLIMB_S = {"LAND": 10.0}      # LAND needs height to descend through both measurements
 
 
+clock = time.thread_time
+
+
 class _RunTimer:
-    """Wraps a mode's bound ``run``: accumulates its wall time and call count."""
+    """Wraps a mode's bound ``run``: accumulates its time on ``clock`` and its call count."""
 
     def __init__(self, run):
         self.run, self.total_s, self.calls = run, 0.0, 0
 
     def __call__(self, fc):
-        t0 = time.perf_counter()
+        t0 = clock()
         self.run(fc)
-        self.total_s += time.perf_counter() - t0
+        self.total_s += clock() - t0
         self.calls += 1
 
 
@@ -81,18 +86,23 @@ def hover_cost_us(mode: str, seconds: float = 3.0, repeat: int = 3) -> tuple[flo
 
 
 def _timed(sim, seconds: float) -> float:
-    t0 = time.perf_counter()
+    t0 = clock()
     sim.run_for(seconds)
-    return time.perf_counter() - t0
+    return clock() - t0
 
 
 def main(argv=None) -> int:
-    modes = (argv if argv is not None else sys.argv[1:]) or DEFAULT_MODES
+    global clock
+    args = list(argv if argv is not None else sys.argv[1:])
+    if "--wall" in args:
+        args.remove("--wall")
+        clock = time.perf_counter
+    modes = args or DEFAULT_MODES
     warm_up()
     for mode in modes:
         tick, run = hover_cost_us(mode)
         print(f"{mode:10s} tick {tick:6.1f} us  mode.run {run:5.2f} us  "
-              f"({1e6 / (tick * 400):5.0f}x real time, no logger)")
+              f"({1e6 / (tick * 400):5.0f}x real time, no logger; {'wall' if clock is time.perf_counter else 'CPU'})")
     return 0
 
 
