@@ -300,8 +300,9 @@ def test_inlined_kernels_match_the_helper_compositions():
         dt = 0.0025
         got = cm.shape_euler_angles_yaw_rate(roll, pitch, yaw_rate, er, ep, rate, acc, tc, ytc, rmax, dt)
         ax, ay, az = cm.euler_accel_limit(er, ep, *acc)
-        erx = cm.input_shaping_angle(cm.wrap_pi(roll - er), tc, ax, rate[0], dt)
-        ery = cm.input_shaping_angle(cm.wrap_pi(pitch - ep), tc, ay, rate[1], dt)
+        kp = 1.0 / max(tc, 0.01)       # input_shaping_angle: sqrt controller on the error, then the slew
+        erx = cm.input_shaping_ang_vel(rate[0], 0.0 + cm.sqrt_controller(cm.wrap_pi(roll - er), kp, ax, dt), ax, dt)
+        ery = cm.input_shaping_ang_vel(rate[1], 0.0 + cm.sqrt_controller(cm.wrap_pi(pitch - ep), kp, ay, dt), ay, dt)
         erz = cm.input_shaping_ang_vel(rate[2], yaw_rate, az, dt, ytc)
         w = cm.ang_vel_limit(*cm.euler_rate_to_ang_vel(er, ep, erx, ery, erz), *rmax)
         e = cm.ang_vel_to_euler_rate(er, ep, *w)

@@ -377,6 +377,12 @@ class AttitudeControl:
     def get_throttle_in(self) -> float:
         return self._throttle_in
 
+    @property
+    def kernel_state(self):
+        """The attitude kernel's state (attitude_kernel's layout: gains, shaping limits,
+        targets), for kernels that predict this controller's response (loiter_kernel)."""
+        return self._s
+
     def lean_angle_max_rad(self) -> float:
         return self.angle_max_rad
 

@@ -1,7 +1,7 @@
 """Control helpers of ArduPilot's AP_Math/control.cpp and AC_AttitudeControl, on plain floats.
 
 Behaviour follows ArduPilot (AP_Math/control.cpp ``sqrt_controller``, ``inv_sqrt_controller``;
-AC_AttitudeControl.cpp ``input_shaping_angle``, ``input_shaping_ang_vel``, ``ang_vel_limit``,
+AC_AttitudeControl.cpp ``input_shaping_ang_vel``, ``ang_vel_limit``,
 ``euler_accel_limit``, ``euler_rate_to_ang_vel``, ``thrust_vector_rotation_angles``); the code is
 our own. Quaternions are (w, x, y, z) tuples, body->NED (ArduPilot ``get_quat_body_to_ned``),
 Hamilton product, the same convention as ``quad_sitl.sim.rigid_body``. Vectors are 3-tuples.
@@ -54,19 +54,6 @@ def inv_sqrt_controller(output: float, p: float, d_max: float) -> float:
         return output / p
     stop = 0.5 * d_max / (p * p) + output * output / (2.0 * d_max)
     return stop if output > 0.0 else -stop
-
-
-def input_shaping_angle(error_angle: float, input_tc: float, accel_max: float, target_ang_vel: float,
-                        dt: float, desired_ang_vel: float = 0.0, max_ang_vel: float = 0.0) -> float:
-    """Angular velocity that brings an angle error to zero with limited deceleration
-    (``sqrt_controller`` with gain 1/input_tc) and limited acceleration (slew of the target)."""
-    desired_ang_vel += sqrt_controller(error_angle, 1.0 / max(input_tc, 0.01), accel_max, dt)
-    if max_ang_vel > 0.0:
-        if desired_ang_vel > max_ang_vel:
-            desired_ang_vel = max_ang_vel
-        elif desired_ang_vel < -max_ang_vel:
-            desired_ang_vel = -max_ang_vel
-    return input_shaping_ang_vel(target_ang_vel, desired_ang_vel, accel_max, dt, 0.0)
 
 
 def ang_vel_to_euler_rate(roll: float, pitch: float, wx: float, wy: float, wz: float):

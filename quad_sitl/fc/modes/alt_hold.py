@@ -29,14 +29,6 @@ class AltHold(Mode):
         self.p_tkoff_alt = min(max(float(p.get("PILOT_TKOFF_ALT")), 0.0), 1000.0)
         self._limits_dn = None          # set_max_speed_accel_z again
 
-    def _limits(self, fc) -> None:
-        """PosControlZ speed and accel limits; set again only when they change (the limits
-        are the pilot speeds: parameters, reloaded when one changes)."""
-        dn = fc.rc.speed_dn                                 # pilot_speed_dn(fc)
-        if dn != self._limits_dn:
-            fc.pos_z.set_max_speed_accel_z(-dn, self.p_speed_up, self.p_accel_z)
-            self._limits_dn = dn
-
     def start_takeoff(self, fc, alt_m: float, must_navigate: bool = True) -> bool:
         """NAV_TAKEOFF: only when the pilot may navigate (param3 != 0: has_user_takeoff is
         !must_navigate in ArduCopter's ALT_HOLD)."""
@@ -46,13 +38,13 @@ class AltHold(Mode):
         if not fc.pos_z.is_active_z():
             fc.pos_z.init_z_controller()
         self._limits_dn = None            # other modes set other limits: set ours again
-        self._limits(fc)
+        self.pilot_z_limits(fc)
         fc.attitude.rate_y_tc = float(fc.params.get("PILOT_Y_RATE_TC"))
         return True
 
     def run(self, fc) -> None:
         att, rc, pz = fc.attitude, fc.rc, fc.pos_z
-        self._limits(fc)
+        self.pilot_z_limits(fc)
         roll, pitch = rc.pilot_lean_angles(att)
         yaw_rate = rc.get_pilot_desired_yaw_rate()
         climb = rc.get_pilot_desired_climb_rate()

@@ -93,6 +93,8 @@ class Mode:
     # the parameters ``load_run_params`` caches (mavlink_defs.params.group); empty: none
     RUN_PARAMS: frozenset[str] = frozenset()
 
+    _limits_dn = None       # the pilot descent speed pilot_z_limits last set (None: set again)
+
     def __init__(self):
         self.takeoff = TakeOff()
         self.params = None
@@ -209,3 +211,12 @@ class Mode:
     @staticmethod
     def pilot_speed_dn(fc) -> float:
         return fc.rc.speed_dn
+
+    def pilot_z_limits(self, fc) -> None:
+        """PosControlZ limits of a pilot-flown climb rate (PILOT_SPEED_DN, the mode's cached
+        ``p_speed_up`` and ``p_accel_z``), set again only when they change: ``init`` and
+        ``load_run_params`` forget them (``_limits_dn = None``), other modes set others."""
+        dn = fc.rc.speed_dn
+        if dn != self._limits_dn:
+            fc.pos_z.set_max_speed_accel_z(-dn, self.p_speed_up, self.p_accel_z)
+            self._limits_dn = dn

@@ -18,16 +18,15 @@ import math
 
 from mavlink_defs import modes as M
 from mavlink_defs.params import group
-from quad_sitl.fc.control_math import input_shaping_angle, sqrt_controller, wrap_pi
+from quad_sitl import jit
+from quad_sitl.fc import loiter_kernel as K
 from quad_sitl.fc.modes.base import AltHoldState
 from quad_sitl.fc.modes.nav_base import NavMode
-from quad_sitl.fc.motors import DesiredSpoolState
 
 VEL_CORRECTION_MAX = 200.0     # cm/s: LOITER_VEL_CORRECTION_MAX
 POS_CORRECTION_MAX = 200.0     # cm: LOITER_POS_CORRECTION_MAX
 SPEED_MIN = 20.0               # cm/s: LOITER_SPEED_MIN
 ACTIVE_TIMEOUT_S = 0.2
-GRAVITY_CMSS = 980.665
 
 
 class Loiter(NavMode):
@@ -38,6 +37,7 @@ class Loiter(NavMode):
     def __init__(self):
         super().__init__()
         self.state = AltHoldState.MOTOR_STOPPED
+        self._s = jit.new_state(K.SIZE)      # AC_Loiter's state and parameters (loiter_kernel)
         self._reset_nav()
 
     def load_run_params(self) -> None:
@@ -50,14 +50,13 @@ class Loiter(NavMode):
         self.p_speed_up = float(p.get("PILOT_SPEED_UP"))
         self.p_accel_z = float(p.get("PILOT_ACCEL_Z"))
         self.p_tkoff_alt = min(max(float(p.get("PILOT_TKOFF_ALT")), 0.0), 1000.0)
+        self._limits_dn = None          # set_max_speed_accel_z again
+        s, lp = self._s, self.loit_params
+        s[K.SPEED_MAX], s[K.BRK_ACCEL], s[K.BRK_JERK], s[K.BRK_DELAY] = lp[0], lp[2], lp[3], lp[4]
 
     def _reset_nav(self) -> None:
-        self.desired_accel = [0.0, 0.0]      # cm/s^2 NE, from the sticks
-        self.predicted_accel = [0.0, 0.0]
-        self.pred_angle = [0.0, 0.0]         # predicted roll, pitch (rad)
-        self.pred_rate = [0.0, 0.0]
-        self.brake_accel = 0.0
-        self.brake_t = 0.0
+        """Desired and predicted accel, predicted attitude, braking: zero (brake time 0)."""
+        self._s[:K.SPEED_MAX] = [0.0] * K.SPEED_MAX
 
     # --- AC_Loiter --------------------------------------------------------------------------------
     def angle_max_rad(self, fc) -> float:
@@ -77,67 +76,28 @@ class Loiter(NavMode):
         px.set_correction_speed_accel_xy(VEL_CORRECTION_MAX, acc, POS_CORRECTION_MAX)
         px.relax_velocity_controller_xy()
         self._reset_nav()
-        self.predicted_accel[:] = px.accel_target
-        self.pred_angle[:] = (px.roll, px.pitch)
-        self.brake_t = fc.time_s
+        s = self._s
+        s[K.PREDICTED_ACCEL:K.PREDICTED_ACCEL + 2] = px.accel_target
+        s[K.PRED_ANGLE], s[K.PRED_ANGLE + 1] = px.roll, px.pitch
+        s[K.BRAKE_T] = fc.time_s
 
     def set_pilot_desired_acceleration(self, fc, roll: float, pitch: float) -> None:
-        px, att, dt = fc.pos_xy, fc.attitude, fc.dt
-        yaw = fc.est.yaw
-        self.desired_accel[:] = px.lean_angles_to_accel_xy(roll, pitch, yaw)
-        # predicted attitude response to the stick (AC_AttitudeControl::input_shaping_rate_predictor)
-        for i, target in enumerate((roll, pitch)):
-            err = wrap_pi(target - self.pred_angle[i])
-            if att.rate_ff_enabled:
-                self.pred_rate[i] = input_shaping_angle(err, att.input_tc, att.accel_max[i],
-                                                        self.pred_rate[i], dt)
-            else:
-                self.pred_rate[i] = att.ang_p[i] * err
-            self.pred_angle[i] += self.pred_rate[i] * dt
-        self.predicted_accel[:] = px.lean_angles_to_accel_xy(self.pred_angle[0], self.pred_angle[1], yaw)
+        """The sticks' desired accel and the predicted attitude response (loiter_kernel.pilot_accel)."""
+        K.pilot_accel(self._s, fc.attitude.kernel_state, roll, pitch, fc.est.yaw, fc.dt)
 
     def clear_pilot_desired_acceleration(self, fc) -> None:
         self.set_pilot_desired_acceleration(fc, 0.0, 0.0)
-        self.desired_accel[:] = (0.0, 0.0)
+        self._s[K.DESIRED_ACCEL] = self._s[K.DESIRED_ACCEL + 1] = 0.0
 
     def loiter_update(self, fc) -> None:
-        """AC_Loiter::calc_desired_velocity then the position controller."""
-        px, dt = fc.pos_xy, fc.dt
-        speed_max, _, brk_accel, brk_jerk, brk_delay, _ = self.loit_params
-        pilot_amax = GRAVITY_CMSS * math.tan(self.angle_max_rad(fc))
-        vx = px.vel_desired[0] + self.predicted_accel[0] * dt
-        vy = px.vel_desired[1] + self.predicted_accel[1] * dt
-        ax, ay = self.desired_accel
-        speed = math.hypot(vx, vy)
-        if speed > 0.0:
-            ux, uy = vx / speed, vy / speed
-            drag = pilot_amax * speed / speed_max
-            brake = 0.0
-            if ax == 0.0 and ay == 0.0:
-                if fc.time_s - self.brake_t > brk_delay:
-                    gain = px.vel_pid.kp * 0.5
-                    brake = min(max(sqrt_controller(speed, gain, brk_jerk, dt), 0.0), brk_accel)
-            else:
-                self.brake_t = fc.time_s
-            step = brk_jerk * dt
-            self.brake_accel += min(max(brake - self.brake_accel, -step), step)
-            ax -= ux * self.brake_accel
-            ay -= uy * self.brake_accel
-            speed = max(speed - (drag + self.brake_accel) * dt, 0.0)
-            vx, vy = ux * speed, uy * speed
-        else:
-            if ax != 0.0 or ay != 0.0:
-                self.brake_t = fc.time_s
-        if speed > speed_max:
-            vx, vy = vx * speed_max / speed, vy * speed_max / speed
-        tx, ty = px.pos_target[0] + vx * dt, px.pos_target[1] + vy * dt
-        px.set_pos_vel_accel_xy(tx, ty, vx, vy, ax, ay)
+        """AC_Loiter::calc_desired_velocity (loiter_kernel.desired_velocity) then the position controller."""
+        px = fc.pos_xy
+        (ptx, pty), (vdx, vdy) = px.pos_target, px.vel_desired
+        px.set_pos_vel_accel_xy(*K.desired_velocity(self._s, ptx, pty, vdx, vdy, fc.time_s, self.angle_max_rad(fc),
+                                                     px.vel_pid.kp, fc.dt))
         px.update_xy_controller(fc.time_s)
 
     # --- the mode ---------------------------------------------------------------------------------
-    def _limits_z(self, fc) -> None:
-        fc.pos_z.set_max_speed_accel_z(-self.pilot_speed_dn(fc), self.p_speed_up, self.p_accel_z)
-
     def start_takeoff(self, fc, alt_m: float, must_navigate: bool = True) -> bool:
         """NAV_TAKEOFF: the pilot takeoff to alt_m (POSHOLD inherits it)."""
         return self.do_user_takeoff(fc, alt_m)
@@ -146,7 +106,8 @@ class Loiter(NavMode):
         self.init_target(fc)
         if not fc.pos_z.is_active_z():
             fc.pos_z.init_z_controller()
-        self._limits_z(fc)
+        self._limits_dn = None            # other modes set other limits: set ours again
+        self.pilot_z_limits(fc)
         fc.attitude.rate_y_tc = float(fc.params.get("PILOT_Y_RATE_TC"))
         return True
 
@@ -154,7 +115,7 @@ class Loiter(NavMode):
         if self.ekf_failsafe(fc):
             return
         att, rc, pz, px = fc.attitude, fc.rc, fc.pos_z, fc.pos_xy
-        self._limits_z(fc)
+        self.pilot_z_limits(fc)
         yaw_rate = climb = 0.0
         if not rc.failsafe:
             roll, pitch = rc.get_pilot_desired_lean_angles(self.pilot_angle_max_rad(fc),
@@ -184,10 +145,12 @@ class Loiter(NavMode):
                 self.takeoff.start(fc, self.p_tkoff_alt)
             self.takeoff.do_pilot_takeoff(fc, climb)
             self.xy_update(fc)
-        else:
-            fc.motors.set_desired_spool_state(DesiredSpoolState.THROTTLE_UNLIMITED)
+        else:                               # flying (get_alt_hold_state asked for THROTTLE_UNLIMITED)
             self.xy_update(fc)
-            pz.set_pos_target_z_from_climb_rate_cm(climb)
+            roll, pitch = self.lean_angles(fc)
+            att.input_euler_angle_roll_pitch_euler_rate_yaw(roll, pitch, yaw_rate)
+            pz.climb_rate_step(climb)       # the z path to the climb rate, then the controller
+            return
         roll, pitch = self.lean_angles(fc)
         att.input_euler_angle_roll_pitch_euler_rate_yaw(roll, pitch, yaw_rate)
         pz.update_z_controller()

@@ -1,0 +1,88 @@
+"""AC_Loiter's per-tick arithmetic as compiled kernels over the float64 state ``s`` that the
+LOITER mode owns (layout below; POSHOLD shares it through its LOITER part).
+
+``pilot_accel``: the pilot's lean angles -> desired NE acceleration, and the predicted attitude
+response to them (AC_AttitudeControl::input_shaping_rate_predictor: input_shaping_angle, the
+attitude kernel's ``lean_rate`` and ``slew_to``, with the attitude controller's gains read from
+its kernel state ``att_s``) -> predicted acceleration.
+``desired_velocity``: AC_Loiter::calc_desired_velocity: the desired velocity integrates the
+predicted acceleration less a drag (full stick settles at LOIT_SPEED), braking after
+LOIT_BRK_DELAY with the sticks centred (sqrt controller, jerk LOIT_BRK_JERK, at most
+LOIT_BRK_ACCEL); returns the path (position, velocity, acceleration) for PosControlXY.
+Python's min/max are written out as comparisons (the same results) and ``hypot`` is
+pos_xy_kernel's, equal to CPython's math.hypot to the last bit.
+"""
+
+from __future__ import annotations
+
+import math
+
+from quad_sitl import jit
+from quad_sitl.fc import attitude_kernel as ak
+from quad_sitl.fc.attitude_kernel import lean_rate, slew_to, sqrt_controller, wrap_pi
+from quad_sitl.fc.pos_xy_kernel import GRAVITY_CMSS, _hypot, lean_angles_to_accel_xy
+
+# --- layout of the state ``s`` ----------------------------------------------------------------
+DESIRED_ACCEL, PREDICTED_ACCEL, PRED_ANGLE, PRED_RATE = 0, 2, 4, 6    # pairs: NE cm/s^2, roll/pitch rad
+BRAKE_ACCEL, BRAKE_T = 8, 9                # cm/s^2; s: when the sticks were last off centre
+SPEED_MAX, BRK_ACCEL, BRK_JERK, BRK_DELAY = 10, 11, 12, 13     # LOIT_SPEED (>= 20), LOIT_BRK_*
+SIZE = 14
+
+
+def _pilot_accel(s, att_s, roll, pitch, yaw, dt):
+    """set_pilot_desired_acceleration: desired accel of the lean angles (rad), the predicted
+    attitude one step on, and its acceleration."""
+    s[DESIRED_ACCEL], s[DESIRED_ACCEL + 1] = lean_angles_to_accel_xy(roll, pitch, yaw)
+    rate_ff = att_s[ak.RATE_FF] != 0.0
+    input_tc = att_s[ak.INPUT_TC]
+    kp = 1.0 / (0.01 if 0.01 > input_tc else input_tc)
+    for i in range(2):
+        err = (roll if i == 0 else pitch) - s[PRED_ANGLE + i]
+        if rate_ff:       # input_shaping_angle, as the attitude controller shapes its lean targets
+            accel = att_s[ak.ACCEL_MAX + i]
+            s[PRED_RATE + i] = slew_to(lean_rate(err, kp, accel, dt), s[PRED_RATE + i], accel, dt)
+        else:
+            s[PRED_RATE + i] = att_s[ak.ANG_P + i] * wrap_pi(err)
+        s[PRED_ANGLE + i] += s[PRED_RATE + i] * dt
+    s[PREDICTED_ACCEL], s[PREDICTED_ACCEL + 1] = lean_angles_to_accel_xy(s[PRED_ANGLE], s[PRED_ANGLE + 1], yaw)
+
+
+def _desired_velocity(s, ptx, pty, vdx, vdy, now_s, angle_max_rad, kp_vel, dt):
+    """calc_desired_velocity from the path's position and velocity; returns the new path
+    (position, velocity, acceleration: six floats, NE cm, cm/s, cm/s^2)."""
+    speed_max, brk_accel, brk_jerk = s[SPEED_MAX], s[BRK_ACCEL], s[BRK_JERK]
+    pilot_amax = GRAVITY_CMSS * math.tan(angle_max_rad)
+    vx = vdx + s[PREDICTED_ACCEL] * dt
+    vy = vdy + s[PREDICTED_ACCEL + 1] * dt
+    ax, ay = s[DESIRED_ACCEL], s[DESIRED_ACCEL + 1]
+    speed = _hypot(vx, vy)
+    if speed > 0.0:
+        ux, uy = vx / speed, vy / speed
+        drag = pilot_amax * speed / speed_max
+        brake = 0.0
+        if ax == 0.0 and ay == 0.0:
+            if now_s - s[BRAKE_T] > s[BRK_DELAY]:
+                b = sqrt_controller(speed, kp_vel * 0.5, brk_jerk, dt)
+                b = 0.0 if 0.0 > b else b
+                brake = brk_accel if brk_accel < b else b
+        else:
+            s[BRAKE_T] = now_s
+        step = brk_jerk * dt
+        d = brake - s[BRAKE_ACCEL]
+        d = -step if -step > d else d
+        s[BRAKE_ACCEL] += step if step < d else d
+        brake_accel = s[BRAKE_ACCEL]
+        ax -= ux * brake_accel
+        ay -= uy * brake_accel
+        speed = speed - (drag + brake_accel) * dt
+        speed = 0.0 if 0.0 > speed else speed
+        vx, vy = ux * speed, uy * speed
+    elif ax != 0.0 or ay != 0.0:
+        s[BRAKE_T] = now_s
+    if speed > speed_max:
+        vx, vy = vx * speed_max / speed, vy * speed_max / speed
+    return ptx + vx * dt, pty + vy * dt, vx, vy, ax, ay
+
+
+pilot_accel = jit.kernel(_pilot_accel)
+desired_velocity = jit.kernel(_desired_velocity)
