@@ -111,13 +111,6 @@ class PosControlZ:
         """Follow a climb rate (cm/s) smoothly (AC_PosControl set_pos_target_U_from_climb_rate_cm)."""
         self.input_vel_accel_z(climb_cms, 0.0, True)
 
-    def land_at_climb_rate_cm(self, climb_cms: float, ignore_descent_limit: bool) -> None:
-        """Descend; with ``ignore_descent_limit`` keep pushing down at the lower throttle limit
-        so that the throttle can reach zero and the land detector can trigger."""
-        self.input_vel_accel_z(climb_cms, 0.0, True)
-        if ignore_descent_limit and self._s[K.LIMIT_Z] < 0.0:
-            self._s[K.LIMIT_Z] = 0.0
-
     # --- state resets --------------------------------------------------------------------------
     def _z_accel_meas(self) -> float:
         return -self.est.accel_ef_z * 100.0  # NED, gravity removed -> cm/s^2 up
@@ -164,29 +157,32 @@ class PosControlZ:
         """Run position -> velocity -> acceleration -> throttle; returns the throttle sent."""
         if est is not None:
             self.bind(est, motors, attitude)
-        self._activate()
+        if not self.now_s - self._last_update_s <= ACTIVE_TIMEOUT_S:      # is_active_z()
+            self.init_z_controller()
+        self._last_update_s = self.now_s
         est, motors = self.est, self.motors
         thr = K.update_z(self._s, est.alt_m, est.climb_m_s, est.accel_ef_z, motors.get_throttle_hover(),
                          motors.limit_throttle_lower, motors.limit_throttle_upper)
         self._throttle_to_attitude(thr)
         return thr
 
-    def climb_rate_step(self, climb_cms: float) -> float:
+    def climb_rate_step(self, climb_cms: float, ignore_descent_limit: bool = False) -> float:
         """``set_pos_target_z_from_climb_rate_cm`` then ``update_z_controller``, in one compiled
         call (a mode flying a climb rate; the path step does not read the controller's
-        inputs, so it may follow the mode's attitude request). Returns the throttle sent."""
-        self._activate()
+        inputs, so it may follow the mode's attitude request). ``ignore_descent_limit``
+        (landing): the path keeps descending at the lower throttle limit so that the throttle
+        can reach zero and the land detector trigger. Returns the throttle sent."""
+        if not self.now_s - self._last_update_s <= ACTIVE_TIMEOUT_S:      # is_active_z()
+            # rare: the controller is re-initialised after the path step, as the two calls do
+            K.climb_path(self._s, float(climb_cms), bool(ignore_descent_limit))
+            return self.update_z_controller()
+        self._last_update_s = self.now_s
         est, motors = self.est, self.motors
-        thr = K.climb_rate_step(self._s, climb_cms, est.alt_m, est.climb_m_s, est.accel_ef_z,
-                                motors.get_throttle_hover(), motors.limit_throttle_lower,
+        thr = K.climb_rate_step(self._s, float(climb_cms), bool(ignore_descent_limit), est.alt_m, est.climb_m_s,
+                                est.accel_ef_z, motors.get_throttle_hover(), motors.limit_throttle_lower,
                                 motors.limit_throttle_upper)
         self._throttle_to_attitude(thr)
         return thr
-
-    def _activate(self) -> None:
-        if not self.now_s - self._last_update_s <= ACTIVE_TIMEOUT_S:      # is_active_z()
-            self.init_z_controller()
-        self._last_update_s = self.now_s
 
     def _throttle_to_attitude(self, thr: float) -> None:
         self.accel_pid.refresh_info()

@@ -3,7 +3,8 @@
 ``input_vel_accel``: the kinematic path moved forward and its acceleration shaped toward the
 requested climb rate (accel and jerk limits). ``update_z``: position error (bounded by the speed
 limits) -> sqrt controller -> velocity PID -> accel PID -> throttle, the vertical-controller
-health ratio. ``climb_rate_step``: both in one call (a mode flying a climb rate, 400 Hz).
+health ratio. ``climb_path`` is the path step of a climb rate (or a landing descent),
+``climb_rate_step`` it and ``update_z`` in one call (a mode flying a climb rate, 400 Hz).
 The path (POS_TARGET, VEL_DESIRED, ACCEL_DESIRED), the limits and the targets live in ``s``
 (PosControlZ's attributes read and write them there). The two PIDs are AC_PID blocks in
 ``pid_kernel``'s layout (slew limiter included) in ``s``, run by ``pid_kernel.pid_update``;
@@ -111,9 +112,18 @@ def _update_z(s, alt_m, climb_m_s, accel_ef_z, hover, lim_lo, lim_hi):
     return thr
 
 
-def _climb_rate_step(s, climb_cms, alt_m, climb_m_s, accel_ef_z, hover, lim_lo, lim_hi):
-    """set_pos_target_U_from_climb_rate_cm then update_z_controller: the throttle."""
+def _climb_path(s, climb_cms, ignore_descent_limit):
+    """set_pos_target_U_from_climb_rate_cm; land_at_climb_rate_cm with ``ignore_descent_limit``
+    (the path keeps descending at the lower throttle limit, so the throttle can reach zero and
+    the land detector trigger)."""
     _input_vel_accel(s, climb_cms, 0.0, True)
+    if ignore_descent_limit and s[LIMIT_Z] < 0.0:
+        s[LIMIT_Z] = 0.0
+
+
+def _climb_rate_step(s, climb_cms, ignore_descent_limit, alt_m, climb_m_s, accel_ef_z, hover, lim_lo, lim_hi):
+    """climb_path then update_z_controller: the throttle."""
+    _climb_path(s, climb_cms, ignore_descent_limit)
     return _update_z(s, alt_m, climb_m_s, accel_ef_z, hover, lim_lo, lim_hi)
 
 
@@ -124,4 +134,5 @@ _bound_pos_error = jit.kernel(_bound_pos_error)
 _shape_vel_accel = jit.kernel(_shape_vel_accel)
 update_z = _update_z = jit.kernel(_update_z)
 input_vel_accel = _input_vel_accel = jit.kernel(_input_vel_accel)
+climb_path = _climb_path = jit.kernel(_climb_path)
 climb_rate_step = jit.kernel(_climb_rate_step)

@@ -144,6 +144,5 @@ class Land(Mode):
             rate = sqrt_controller(alt_low - alt_cm, pz.kp_pos, pz.max_accel_z_cmss, fc.dt)
             rate = min(max(rate, v_max), -land_speed)
         self.descent_cms = rate
-        pz.land_at_climb_rate_cm(rate, ignore_limit)
-        pz.update_z_controller()
+        pz.climb_rate_step(rate, ignore_limit)     # land_at_climb_rate_cm, update_z_controller
         return rate
