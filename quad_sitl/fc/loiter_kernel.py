@@ -8,7 +8,8 @@ its kernel state ``att_s``) -> predicted acceleration.
 ``desired_velocity``: AC_Loiter::calc_desired_velocity: the desired velocity integrates the
 predicted acceleration less a drag (full stick settles at LOIT_SPEED), braking after
 LOIT_BRK_DELAY with the sticks centred (sqrt controller, jerk LOIT_BRK_JERK, at most
-LOIT_BRK_ACCEL); returns the path (position, velocity, acceleration) for PosControlXY.
+LOIT_BRK_ACCEL); it writes the path (position, velocity, acceleration) into PosControlXY's
+kernel state.
 Python's min/max are written out as comparisons (the same results) and ``hypot`` is
 pos_xy_kernel's, equal to CPython's math.hypot to the last bit.
 """
@@ -20,6 +21,7 @@ import math
 from quad_sitl import jit
 from quad_sitl.fc import attitude_kernel as ak
 from quad_sitl.fc.attitude_kernel import lean_rate, slew_to, sqrt_controller, wrap_pi
+from quad_sitl.fc import pos_xy_kernel as xk
 from quad_sitl.fc.pos_xy_kernel import GRAVITY_CMSS, _hypot, lean_angles_to_accel_xy
 
 # --- layout of the state ``s`` ----------------------------------------------------------------
@@ -47,10 +49,11 @@ def _pilot_accel(s, att_s, roll, pitch, yaw, dt):
     s[PREDICTED_ACCEL], s[PREDICTED_ACCEL + 1] = lean_angles_to_accel_xy(s[PRED_ANGLE], s[PRED_ANGLE + 1], yaw)
 
 
-def _desired_velocity(s, ptx, pty, vdx, vdy, now_s, angle_max_rad, kp_vel, dt):
-    """calc_desired_velocity from the path's position and velocity; returns the new path
-    (position, velocity, acceleration: six floats, NE cm, cm/s, cm/s^2)."""
+def _desired_velocity(s, xy_s, now_s, angle_max_rad, dt):
+    """calc_desired_velocity: the new path (position, velocity, acceleration) of PosControlXY,
+    whose kernel state ``xy_s`` holds it (and the velocity P gain of the braking)."""
     speed_max, brk_accel, brk_jerk = s[SPEED_MAX], s[BRK_ACCEL], s[BRK_JERK]
+    vdx, vdy = xy_s[xk.VEL_DESIRED], xy_s[xk.VEL_DESIRED + 1]
     pilot_amax = GRAVITY_CMSS * math.tan(angle_max_rad)
     vx = vdx + s[PREDICTED_ACCEL] * dt
     vy = vdy + s[PREDICTED_ACCEL + 1] * dt
@@ -62,7 +65,7 @@ def _desired_velocity(s, ptx, pty, vdx, vdy, now_s, angle_max_rad, kp_vel, dt):
         brake = 0.0
         if ax == 0.0 and ay == 0.0:
             if now_s - s[BRAKE_T] > s[BRK_DELAY]:
-                b = sqrt_controller(speed, kp_vel * 0.5, brk_jerk, dt)
+                b = sqrt_controller(speed, xy_s[xk.KP] * 0.5, brk_jerk, dt)
                 b = 0.0 if 0.0 > b else b
                 brake = brk_accel if brk_accel < b else b
         else:
@@ -81,7 +84,10 @@ def _desired_velocity(s, ptx, pty, vdx, vdy, now_s, angle_max_rad, kp_vel, dt):
         s[BRAKE_T] = now_s
     if speed > speed_max:
         vx, vy = vx * speed_max / speed, vy * speed_max / speed
-    return ptx + vx * dt, pty + vy * dt, vx, vy, ax, ay
+    xy_s[xk.POS_TARGET] += vx * dt
+    xy_s[xk.POS_TARGET + 1] += vy * dt
+    xy_s[xk.VEL_DESIRED], xy_s[xk.VEL_DESIRED + 1] = vx, vy
+    xy_s[xk.ACCEL_DESIRED], xy_s[xk.ACCEL_DESIRED + 1] = ax, ay
 
 
 pilot_accel = jit.kernel(_pilot_accel)

@@ -22,9 +22,10 @@ caller (``update_xy_controller(now_s)``) so that ``is_active_xy`` can tell wheth
 controller ran in the last 200 ms, as the Z controller does.
 
 The per-tick arithmetic runs compiled (quad_sitl.fc.pos_xy_kernel): the controller state, the
-velocity PID's state and the limits live in the float64 array ``_s``; the kinematic path
-(``pos_target``, ``vel_desired``, ``accel_desired``, lists of Python floats) stays here and goes
-through the kernel call. ``vel_target``, ``accel_target``, ``pos_error`` and ``limit`` read ``_s``.
+velocity PID's state, the limits, the kinematic path and the lean-angle outputs live in the
+float64 array ``_s``. ``pos_target``, ``vel_desired``, ``accel_desired`` (north, east tuples: set
+them whole, or through ``set_pos_vel_accel_xy``), ``roll``, ``pitch``, ``vel_target``,
+``accel_target``, ``pos_error`` and ``limit`` read it.
 """
 
 from __future__ import annotations
@@ -46,6 +47,13 @@ PARAM_GROUP = group("PSC_POSXY_P", "PSC_VELXY_", "PSC_JERK_XY", "PSC_ANGLE_MAX")
 
 def _pair(s, i: int) -> list:
     return [float(s[i]), float(s[i + 1])]
+
+
+def _path_pair(i: int):
+    """A (north, east) pair of the kernel state as a tuple attribute, set whole."""
+    def put(self, v):
+        self._s[i], self._s[i + 1] = v
+    return property(lambda self: (float(self._s[i]), float(self._s[i + 1])), put)
 
 
 class Pid2D:
@@ -90,11 +98,6 @@ class PosControlXY:
         self.est = self.attitude = None
         self.now_s = 0.0
         self._last_update_s = -1e9
-        # kinematic path (cm, cm/s, cm/s^2; x north, y east)
-        self.pos_target = [0.0, 0.0]
-        self.vel_desired = [0.0, 0.0]
-        self.accel_desired = [0.0, 0.0]
-        self.roll = self.pitch = 0.0       # lean-angle targets (rad)
         self.external_limit = False        # soften_for_landing_xy: no I growth this tick
         self.speed_max = 1000.0            # cm/s, path limits
         self.accel_max = 250.0
@@ -105,6 +108,12 @@ class PosControlXY:
         self._refresh()
         params.subscribe_group(PARAM_GROUP, self._refresh)
 
+    # kinematic path (cm, cm/s, cm/s^2; x north, y east) and lean-angle targets (rad)
+    pos_target = _path_pair(K.POS_TARGET)
+    vel_desired = _path_pair(K.VEL_DESIRED)
+    accel_desired = _path_pair(K.ACCEL_DESIRED)
+    roll = state_value(K.ROLL)
+    pitch = state_value(K.PITCH)
     accel_max = state_value(K.ACCEL_MAX)
     jerk_max = state_value(K.JERK_MAX)
     corr_speed = state_value(K.CORR_SPEED)
@@ -123,6 +132,12 @@ class PosControlXY:
         self.jerk_param = float(p.get("PSC_JERK_XY")) * 100.0
         self.psc_angle_max = s[K.PSC_ANGLE_MAX] = math.radians(float(p.get("PSC_ANGLE_MAX")))
         self.jerk_max = self.jerk_param
+
+    @property
+    def kernel_state(self):
+        """The kernel state (pos_xy_kernel's layout), for a planner kernel that writes the
+        path into it (loiter_kernel)."""
+        return self._s
 
     def bind(self, est, attitude) -> None:
         self.est, self.attitude = est, attitude
@@ -170,10 +185,10 @@ class PosControlXY:
         s = self._s
         px, py = self.curr_pos()
         vx, vy = self.curr_vel()
-        self.pos_target[:] = (px, py)
-        self.vel_desired[:] = (vx, vy)
+        self.pos_target = (px, py)
+        self.vel_desired = (vx, vy)
         s[K.VEL_TARGET], s[K.VEL_TARGET + 1] = vx, vy
-        self.accel_desired[:] = (0.0, 0.0)
+        self.accel_desired = (0.0, 0.0)
         r, p, _ = self.attitude.get_att_target_euler_rad()
         self.roll, self.pitch = r, p
         ax, ay = self.lean_angles_to_accel_xy(r, p, self.est.yaw)
@@ -186,8 +201,8 @@ class PosControlXY:
 
     def init_xy_controller_stopping_point(self) -> None:
         self.init_xy_controller()
-        self.pos_target[:] = self.stopping_point_xy()
-        self.vel_desired[:] = (0.0, 0.0)
+        self.pos_target = self.stopping_point_xy()
+        self.vel_desired = (0.0, 0.0)
 
     def relax_velocity_controller_xy(self) -> None:
         """Targets to the current position and velocity; a running controller's accel target
@@ -207,8 +222,9 @@ class PosControlXY:
         """Maybe landed: the position target drifts to the vehicle, the I term stops growing."""
         px, py = self.curr_pos()
         k = self.dt / (self.dt + RELAX_TC)
-        self.pos_target[0] += (px - self.pos_target[0]) * k
-        self.pos_target[1] += (py - self.pos_target[1]) * k
+        s = self._s
+        s[K.POS_TARGET] += (px - s[K.POS_TARGET]) * k
+        s[K.POS_TARGET + 1] += (py - s[K.POS_TARGET + 1]) * k
         self.external_limit = True
 
     def stopping_point_xy(self):
@@ -227,17 +243,34 @@ class PosControlXY:
 
     # --- inputs from the modes --------------------------------------------------------------------
     def set_pos_vel_accel_xy(self, px: float, py: float, vx: float, vy: float, ax: float, ay: float) -> None:
-        self.pos_target[:] = (px, py)
-        self.vel_desired[:] = (vx, vy)
-        self.accel_desired[:] = (ax, ay)
+        s = self._s
+        s[K.POS_TARGET], s[K.POS_TARGET + 1], s[K.VEL_DESIRED], s[K.VEL_DESIRED + 1] = px, py, vx, vy
+        s[K.ACCEL_DESIRED], s[K.ACCEL_DESIRED + 1] = ax, ay
 
     def input_vel_accel_xy(self, vx: float, vy: float, ax: float = 0.0, ay: float = 0.0,
                            limit_output: bool = True) -> None:
         """Follow a velocity (cm/s) with a feed-forward accel, jerk limited: the path moves
         forward (update_pos_vel_accel_xy), then its accel is shaped toward the velocity."""
-        pt, vd, ad = self.pos_target, self.vel_desired, self.accel_desired
-        pt[0], pt[1], vd[0], vd[1], ad[0], ad[1] = K.input_vel_accel_xy(
-            self._s, pt[0], pt[1], vd[0], vd[1], ad[0], ad[1], vx, vy, ax, ay, limit_output)
+        K.input_vel_accel_xy(self._s, vx, vy, ax, ay, limit_output)
+
+    def vel_step(self, vx: float, vy: float, ax: float, ay: float, limit_output: bool, now_s: float) -> None:
+        """``input_vel_accel_xy`` then ``update_xy_controller(now_s)``, in one compiled call."""
+        self.now_s = now_s
+        if not now_s - self._last_update_s <= ACTIVE_TIMEOUT_S:      # is_active_xy(): rare, two calls
+            self.input_vel_accel_xy(vx, vy, ax, ay, limit_output)
+            self.update_xy_controller()
+            return
+        self._last_update_s = now_s
+        est, att = self.est, self.attitude
+        K.vel_step(self._s, vx, vy, ax, ay, limit_output, est.pn, est.pe, est.vn, est.ve, est.yaw,
+                   att.get_althold_lean_angle_max_rad(), att.angle_max_rad, self._take_external_limit())
+
+    def _take_external_limit(self) -> bool:
+        """soften_for_landing_xy's flag, for this tick's controller run only."""
+        external_limit = self.external_limit
+        if external_limit:
+            self.external_limit = False
+        return external_limit
 
     # --- the controller -------------------------------------------------------------------------------
     def update_xy_controller(self, now_s: float | None = None) -> None:
@@ -247,13 +280,9 @@ class PosControlXY:
         if not self.now_s - self._last_update_s <= ACTIVE_TIMEOUT_S:      # is_active_xy()
             self.init_xy_controller()
         self._last_update_s = self.now_s
-        est, att, pt, vd, ad = self.est, self.attitude, self.pos_target, self.vel_desired, self.accel_desired
-        external_limit = self.external_limit
-        if external_limit:
-            self.external_limit = False
-        pt[0], pt[1], self.roll, self.pitch = K.update_xy(
-            self._s, pt[0], pt[1], vd[0], vd[1], ad[0], ad[1], est.pn, est.pe, est.vn, est.ve, est.yaw,
-            att.get_althold_lean_angle_max_rad(), att.angle_max_rad, external_limit)
+        est, att = self.est, self.attitude
+        K.update_xy(self._s, est.pn, est.pe, est.vn, est.ve, est.yaw, att.get_althold_lean_angle_max_rad(),
+                    att.angle_max_rad, self._take_external_limit())
 
     def yaw_target(self):
         """Heading of the desired velocity (rad) when faster than 5 % of the speed limit, else None."""

@@ -4,8 +4,9 @@
 limited to the lean-angle limit (along-track sacrificed first) -> roll and pitch through the yaw.
 ``input_vel_accel_xy``: the kinematic path moved forward (not into an accel limit), then the
 desired accel shaped toward a requested velocity within the accel and jerk limits.
-The controller state and limits live in the float64 array ``s`` (layout below); the path
-(pos_target, vel_desired, accel_desired) stays on the Python side and goes in and out as floats.
+``vel_step``: both in one call. The controller state, the limits, the path (pos_target,
+vel_desired, accel_desired) and the lean-angle outputs live in the float64 array ``s`` (layout
+below); PosControlXY's attributes read and write them there.
 
 Bit-identical to the plain-Python PosControlXY it replaced (tests/test_pos_xy_kernel.py,
 tests/test_fc_golden.py): the same operations in the same order, Python's min/max written out
@@ -32,7 +33,9 @@ VEL_TARGET, ACCEL_TARGET, POS_ERROR, LIMIT = 8, 10, 12, 14       # (north, east)
 P = 16                                                           # the velocity PID's block
 KP, KI, KD, KFF, IMAX, FLT_E, FLT_D, PID_DT, AE, AD = range(P, P + 10)
 EX, EY, DX, DY, IX, IY, RESET = range(P + 10, P + 17)            # filtered error, derivative, I
-SIZE = P + 17
+POS_TARGET, VEL_DESIRED, ACCEL_DESIRED = P + 17, P + 19, P + 21   # the path (north, east) pairs
+ROLL, PITCH = P + 23, P + 24                                     # lean-angle targets (rad)
+SIZE = P + 25
 
 
 def _square_error(x, hi):
@@ -213,11 +216,13 @@ def accel_limit_cmss(s, althold_lean_max, angle_max):
     return GRAVITY_CMSS * math.tan(lean_max if lean_max < althold_lean_max else althold_lean_max)
 
 
-def _update_xy(s, ptx, pty, vdx, vdy, adx, ady, pn, pe, vn, ve, yaw, althold_lean_max, angle_max,
-               external_limit):
-    """Position -> velocity -> acceleration -> lean angles. Returns (pos_target north, east
-    (pulled back to the bounded error), roll, pitch)."""
+def _update_xy(s, pn, pe, vn, ve, yaw, althold_lean_max, angle_max, external_limit):
+    """Position -> velocity -> acceleration -> lean angles (ROLL, PITCH); the position target
+    is pulled back to the bounded error."""
     dt = s[DT]
+    ptx, pty = s[POS_TARGET], s[POS_TARGET + 1]
+    vdx, vdy = s[VEL_DESIRED], s[VEL_DESIRED + 1]
+    adx, ady = s[ACCEL_DESIRED], s[ACCEL_DESIRED + 1]
     px, py = pn * 100.0, pe * 100.0
     # position: bounded error, target pulled back to it
     ex, ey = ptx - px, pty - py
@@ -228,7 +233,7 @@ def _update_xy(s, ptx, pty, vdx, vdy, adx, ady, pn, pe, vn, ve, yaw, althold_lea
         emax = error_max if error_max < emax else emax
     ex, ey, cut = _limit_length(ex, ey, emax)
     if cut:
-        ptx, pty = px + ex, py + ey
+        s[POS_TARGET], s[POS_TARGET + 1] = px + ex, py + ey
     s[POS_ERROR], s[POS_ERROR + 1] = ex, ey
     cx, cy = _sqrt_controller_xy(ex, ey, kp_pos, corr_accel, dt)
     tvx, tvy = cx + vdx, cy + vdy
@@ -248,15 +253,15 @@ def _update_xy(s, ptx, pty, vdx, vdy, adx, ady, pn, pe, vn, ve, yaw, althold_lea
     else:
         s[LIMIT], s[LIMIT + 1] = 0.0, 0.0
     s[ACCEL_TARGET], s[ACCEL_TARGET + 1] = ax, ay
-    roll, pitch = _accel_to_lean(ax, ay, yaw)
-    return ptx, pty, roll, pitch
+    s[ROLL], s[PITCH] = _accel_to_lean(ax, ay, yaw)
 
 
-def _input_vel_accel_xy(s, ptx, pty, vdx, vdy, adx, ady, vx_in, vy_in, ax_in, ay_in, limit_output):
+def _input_vel_accel_xy(s, vx_in, vy_in, ax_in, ay_in, limit_output):
     """update_pos_vel_accel_xy (the path moves forward, not further into an accel limit), then
-    shape_vel_accel_xy toward the input velocity. Returns the new (pos_target, vel_desired,
-    accel_desired) as six floats."""
+    shape_vel_accel_xy toward the input velocity; the path is in ``s``."""
     dt = s[DT]
+    vdx, vdy = s[VEL_DESIRED], s[VEL_DESIRED + 1]
+    adx, ady = s[ACCEL_DESIRED], s[ACCEL_DESIRED + 1]
     lx, ly = s[LIMIT], s[LIMIT + 1]
     dpx, dpy = vdx * dt + 0.5 * adx * dt * dt, vdy * dt + 0.5 * ady * dt * dt
     dvx, dvy = adx * dt, ady * dt
@@ -269,12 +274,19 @@ def _input_vel_accel_xy(s, ptx, pty, vdx, vdy, adx, ady, vx_in, vy_in, ax_in, ay
         if dvx * ux + dvy * uy > 0.0 and s[EX] * ux + s[EY] * uy > 0.0:
             d = dvx * ux + dvy * uy
             dvx, dvy = dvx - ux * d, dvy - uy * d
-    ptx += dpx
-    pty += dpy
+    s[POS_TARGET] += dpx
+    s[POS_TARGET + 1] += dpy
     vdx, vdy = vdx + dvx, vdy + dvy
-    adx, ady = _shape_vel_accel_xy(vx_in, vy_in, ax_in, ay_in, vdx, vdy, adx, ady, s[ACCEL_MAX], s[JERK_MAX],
-                                   dt, limit_output)
-    return ptx, pty, vdx, vdy, adx, ady
+    s[VEL_DESIRED], s[VEL_DESIRED + 1] = vdx, vdy
+    s[ACCEL_DESIRED], s[ACCEL_DESIRED + 1] = _shape_vel_accel_xy(vx_in, vy_in, ax_in, ay_in, vdx, vdy, adx, ady,
+                                                                 s[ACCEL_MAX], s[JERK_MAX], dt, limit_output)
+
+
+def _vel_step(s, vx_in, vy_in, ax_in, ay_in, limit_output, pn, pe, vn, ve, yaw, althold_lean_max, angle_max,
+              external_limit):
+    """input_vel_accel_xy then update_xy, in one call."""
+    _input_vel_accel_xy(s, vx_in, vy_in, ax_in, ay_in, limit_output)
+    _update_xy(s, pn, pe, vn, ve, yaw, althold_lean_max, angle_max, external_limit)
 
 
 # compiled bottom-up: a kernel calls only kernels
@@ -288,5 +300,6 @@ _pid2d_update = jit.kernel(_pid2d_update)
 _accel_to_lean = jit.kernel(accel_to_lean)      # accel_to_lean stays plain: the Python side's is rare
 lean_angles_to_accel_xy = jit.kernel(lean_angles_to_accel_xy)
 _accel_limit_cmss = accel_limit_cmss = jit.kernel(accel_limit_cmss)
-update_xy = jit.kernel(_update_xy)
-input_vel_accel_xy = jit.kernel(_input_vel_accel_xy)
+update_xy = _update_xy = jit.kernel(_update_xy)
+input_vel_accel_xy = _input_vel_accel_xy = jit.kernel(_input_vel_accel_xy)
+vel_step = jit.kernel(_vel_step)

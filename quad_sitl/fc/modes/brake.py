@@ -57,8 +57,7 @@ class Brake(NavMode):
         fc.motors.set_desired_spool_state(DesiredSpoolState.THROTTLE_UNLIMITED)
         if fc.land_complete_maybe:
             px.soften_for_landing_xy()
-        px.input_vel_accel_xy(0.0, 0.0, 0.0, 0.0)
-        px.update_xy_controller(fc.time_s)
+        px.vel_step(0.0, 0.0, 0.0, 0.0, True, fc.time_s)
         fc.attitude.input_euler_angle_roll_pitch_euler_rate_yaw(px.roll, px.pitch, 0.0)
         pz.set_pos_target_z_from_climb_rate_cm(0.0)
         pz.update_z_controller()

@@ -167,13 +167,13 @@ class Guided(NavMode):
             if fc.time_s - self.vel_cmd_s > GUIDED_TIMEOUT_S:
                 self.vel_cmd = (0.0, 0.0, 0.0)
             vx, vy, vz = self.vel_cmd
-            px.input_vel_accel_xy(vx, vy, 0.0, 0.0, False)
             pz.input_vel_accel_z(vz, 0.0, False)
+            px.vel_step(vx, vy, 0.0, 0.0, False, fc.time_s)
         else:
             if fc.land_complete_maybe:
                 px.soften_for_landing_xy()
             fc.wpnav.update_wpnav()
-        px.update_xy_controller(fc.time_s)
+            px.update_xy_controller(fc.time_s)
         if self.yaw_rate is not None:
             self._yaw_rate_step(fc)
         if self.yaw_offset != 0.0 and self.yaw_fixed is not None:
@@ -200,9 +200,8 @@ class Guided(NavMode):
             return
         fc.motors.set_desired_spool_state(DesiredSpoolState.THROTTLE_UNLIMITED)
         px, pz = fc.pos_xy, fc.pos_z
-        px.input_vel_accel_xy(0.0, 0.0, 0.0, 0.0, False)
         pz.input_vel_accel_z(0.0, 0.0, False)
-        px.update_xy_controller(fc.time_s)
+        px.vel_step(0.0, 0.0, 0.0, 0.0, False, fc.time_s)
         self.attitude_from_pos(fc, self.auto_yaw(fc) if self.yaw_fixed is None else self.yaw_fixed)
         pz.update_z_controller()
 

@@ -106,8 +106,7 @@ class Land(Mode):
             px = fc.pos_xy
             if fc.land_complete_maybe:
                 px.soften_for_landing_xy()
-            px.input_vel_accel_xy(vn, ve, 0.0, 0.0)
-            px.update_xy_controller(fc.time_s)
+            px.vel_step(vn, ve, 0.0, 0.0, True, fc.time_s)
             roll, pitch = px.roll, px.pitch
         self.land_run_vertical_control(fc, self.land_pause)
         att.input_euler_angle_roll_pitch_euler_rate_yaw(roll, pitch, yaw_rate)

@@ -92,9 +92,7 @@ class Loiter(NavMode):
     def loiter_update(self, fc) -> None:
         """AC_Loiter::calc_desired_velocity (loiter_kernel.desired_velocity) then the position controller."""
         px = fc.pos_xy
-        (ptx, pty), (vdx, vdy) = px.pos_target, px.vel_desired
-        px.set_pos_vel_accel_xy(*K.desired_velocity(self._s, ptx, pty, vdx, vdy, fc.time_s, self.angle_max_rad(fc),
-                                                     px.vel_pid.kp, fc.dt))
+        K.desired_velocity(self._s, px.kernel_state, fc.time_s, self.angle_max_rad(fc), fc.dt)
         px.update_xy_controller(fc.time_s)
 
     # --- the mode ---------------------------------------------------------------------------------

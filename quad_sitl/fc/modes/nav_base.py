@@ -85,8 +85,7 @@ class NavMode(Mode):
         fc.motors.set_desired_spool_state(DesiredSpoolState.THROTTLE_UNLIMITED)
         if fc.land_complete_maybe:
             px.soften_for_landing_xy()
-        px.input_vel_accel_xy(0.0, 0.0, 0.0, 0.0)
-        px.update_xy_controller(fc.time_s)
+        px.vel_step(0.0, 0.0, 0.0, 0.0, True, fc.time_s)
         self.attitude_from_pos(fc, yaw)
 
     def ground(self, fc) -> None:
