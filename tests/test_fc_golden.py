@@ -1,11 +1,13 @@
 """Golden trace of the flight controller: guards "no behaviour change" while the FC is optimised.
 
-Two fixed-seed closed-loop flights (quad_sitl.loop.Simulation(seed=7), no logger):
+Three fixed-seed closed-loop flights (quad_sitl.loop.Simulation(seed=7), no logger):
   alt_hold  boot 3 s, ALT_HOLD, arm, climb, roll/pitch doublets, yaw turns, combined sticks,
             parameter changes in flight (cached gains must refresh), descent, LAND to disarm
   manual    non-default params (rate slew limiter, battery compensation, PD limit, mode switch):
             STABILIZE with rudder arming, ACRO rate doublets, ALT_HOLD via the RC mode switch,
             descent to the ground and rudder disarm
+  nav       the position modes: LOITER with stick moves and braking, GUIDED hold, a goto and a
+            velocity command, LAND with position hold to disarm
 
 Every tick we hash what the FC hands out: the 4 PWMs, all of ``fc.telemetry`` (PID infos
 included), the estimator outputs, the FC state flags and its message/event queues
@@ -200,7 +202,39 @@ def fly_manual() -> tuple[dict, dict]:
     return rec.result(), {"rudder_armed": armed, "switch_mode": mode, "disarmed": not sim.fc.armed}
 
 
-FLIGHTS = {"alt_hold": fly_alt_hold, "manual": fly_manual}
+def fly_nav() -> tuple[dict, dict]:
+    sim = Simulation(seed=7)
+    rec = Recorder(sim)
+    sim.run_for(3.0)
+    assert sim.set_mode("ALT_HOLD")[0]
+    ok, why = sim.arm()
+    assert ok, why
+    _sticks(sim, thr=1800)                             # take off and climb
+    sim.run_for(3.0)
+    _sticks(sim, thr=1500)
+    sim.run_for(0.5)
+    assert sim.set_mode("LOITER")[0]
+    _sticks(sim, roll=1750, thr=1600)                  # lean, climb, then brake and hold
+    sim.run_for(2.0)
+    _sticks(sim, pitch=1300, yaw=1650)
+    sim.run_for(1.5)
+    _sticks(sim)
+    sim.run_for(2.5)
+    fc = sim.fc
+    assert sim.set_mode("GUIDED")[0]                   # hold at the stopping point
+    sim.run_for(1.0)
+    assert fc.mode.set_destination_ned(fc, fc.est.pn + 6.0, fc.est.pe - 4.0, -fc.est.alt_m - 1.0)
+    sim.run_for(5.0)
+    assert fc.mode.set_velocity_ned(fc, -1.0, 1.5, 0.5)
+    sim.run_for(2.0)
+    top = fc.est.alt_m
+    assert sim.set_mode("LAND")[0]
+    landed = sim.run_until(lambda s: not s.fc.armed, 30.0)
+    sim.run_for(0.5)
+    return rec.result(), {"top_alt_m": top, "disarmed_by_land": landed}
+
+
+FLIGHTS = {"alt_hold": fly_alt_hold, "manual": fly_manual, "nav": fly_nav}
 
 
 def _first_diff(a: str, b: str) -> int | None:
