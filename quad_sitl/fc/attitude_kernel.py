@@ -142,6 +142,16 @@ def lean_rate(error: float, kp: float, accel_max: float, dt: float) -> float:
 
 
 @jitable
+def input_shaping_angle(error_angle: float, input_tc: float, accel_max: float, target_ang_vel: float,
+                        dt: float) -> float:
+    """AC_AttitudeControl::input_shaping_angle without a desired rate or a rate limit: the
+    angular velocity that brings an angle error to zero with limited deceleration (sqrt
+    controller, gain 1/input_tc) and limited acceleration (``target_ang_vel`` slewed)."""
+    kp = 1.0 / (0.01 if 0.01 > input_tc else input_tc)                 # 1 / max(input_tc, 0.01)
+    return slew_to(lean_rate(error_angle, kp, accel_max, dt), target_ang_vel, accel_max, dt)
+
+
+@jitable
 def slew_to(desired: float, rate: float, accel_max: float, dt: float) -> float:
     """``desired`` at most accel_max*dt away from ``rate`` (no limit if accel_max <= 0)."""
     if accel_max > 0.0:

@@ -1,14 +1,14 @@
 """Control helpers of ArduPilot's AP_Math/control.cpp and AC_AttitudeControl, on plain floats.
 
 Behaviour follows ArduPilot (AP_Math/control.cpp ``sqrt_controller``, ``inv_sqrt_controller``;
-AC_AttitudeControl.cpp ``input_shaping_ang_vel``, ``ang_vel_limit``,
+AC_AttitudeControl.cpp ``input_shaping_angle``, ``input_shaping_ang_vel``, ``ang_vel_limit``,
 ``euler_accel_limit``, ``euler_rate_to_ang_vel``, ``thrust_vector_rotation_angles``); the code is
 our own. Quaternions are (w, x, y, z) tuples, body->NED (ArduPilot ``get_quat_body_to_ned``),
 Hamilton product, the same convention as ``quad_sitl.sim.rigid_body``. Vectors are 3-tuples.
 
 The helpers the compiled 400 Hz kernels use are written in the kernel files (numba's cache only
 notices edits in the file it compiled) and re-exported here: ``lowpass_alpha`` from
-``pid_kernel``; ``wrap_pi``, ``sqrt_controller``, ``input_shaping_ang_vel``, ``ang_vel_limit``,
+``pid_kernel``; ``wrap_pi``, ``sqrt_controller``, ``input_shaping_angle``, ``input_shaping_ang_vel``, ``ang_vel_limit``,
 ``euler_accel_limit``, ``euler_rate_to_ang_vel``, ``q_mul``, ``q_inv_mul``, ``q_from_rotation_vector``,
 ``q_normalize``, ``q_from_euler``, ``shape_euler_angles_yaw_rate`` and ``thrust_heading_split``
 from ``attitude_kernel``. They stay plain Python functions here.
@@ -19,9 +19,9 @@ from __future__ import annotations
 import math
 
 from quad_sitl.fc.attitude_kernel import (  # noqa: F401 - re-exported
-    ang_vel_limit, euler_accel_limit, euler_rate_to_ang_vel, input_shaping_ang_vel, q_from_euler,
-    q_from_rotation_vector, q_inv_mul, q_mul, q_normalize, q_rotate, shape_euler_angles_yaw_rate, slew_to,
-    sqrt_controller, thrust_heading_split, wrap_pi)
+    ang_vel_limit, euler_accel_limit, euler_rate_to_ang_vel, input_shaping_ang_vel, input_shaping_angle,
+    q_from_euler, q_from_rotation_vector, q_inv_mul, q_mul, q_normalize, q_rotate, shape_euler_angles_yaw_rate,
+    slew_to, sqrt_controller, thrust_heading_split, wrap_pi)
 from quad_sitl.fc.pid_kernel import lowpass_alpha  # noqa: F401 - re-exported
 
 _sqrt = math.sqrt

@@ -2,9 +2,9 @@
 LOITER mode owns (layout below; POSHOLD shares it through its LOITER part).
 
 ``pilot_accel``: the pilot's lean angles -> desired NE acceleration, and the predicted attitude
-response to them (AC_AttitudeControl::input_shaping_rate_predictor: input_shaping_angle, the
-attitude kernel's ``lean_rate`` and ``slew_to``, with the attitude controller's gains read from
-its kernel state ``att_s``) -> predicted acceleration.
+response to them (AC_AttitudeControl::input_shaping_rate_predictor: the attitude kernel's
+input_shaping_angle with the attitude controller's gains, read from its kernel state
+``att_s``) -> predicted acceleration.
 ``desired_velocity``: AC_Loiter::calc_desired_velocity: the desired velocity integrates the
 predicted acceleration less a drag (full stick settles at LOIT_SPEED), braking after
 LOIT_BRK_DELAY with the sticks centred (sqrt controller, jerk LOIT_BRK_JERK, at most
@@ -20,7 +20,7 @@ import math
 
 from quad_sitl import jit
 from quad_sitl.fc import attitude_kernel as ak
-from quad_sitl.fc.attitude_kernel import lean_rate, slew_to, sqrt_controller, wrap_pi
+from quad_sitl.fc.attitude_kernel import input_shaping_angle, sqrt_controller, wrap_pi
 from quad_sitl.fc import pos_xy_kernel as xk
 from quad_sitl.fc.pos_xy_kernel import GRAVITY_CMSS, _hypot, lean_angles_to_accel_xy
 
@@ -36,13 +36,11 @@ def _pilot_accel(s, att_s, roll, pitch, yaw, dt):
     attitude one step on, and its acceleration."""
     s[DESIRED_ACCEL], s[DESIRED_ACCEL + 1] = lean_angles_to_accel_xy(roll, pitch, yaw)
     rate_ff = att_s[ak.RATE_FF] != 0.0
-    input_tc = att_s[ak.INPUT_TC]
-    kp = 1.0 / (0.01 if 0.01 > input_tc else input_tc)
     for i in range(2):
         err = (roll if i == 0 else pitch) - s[PRED_ANGLE + i]
-        if rate_ff:       # input_shaping_angle, as the attitude controller shapes its lean targets
-            accel = att_s[ak.ACCEL_MAX + i]
-            s[PRED_RATE + i] = slew_to(lean_rate(err, kp, accel, dt), s[PRED_RATE + i], accel, dt)
+        if rate_ff:
+            s[PRED_RATE + i] = input_shaping_angle(err, att_s[ak.INPUT_TC], att_s[ak.ACCEL_MAX + i],
+                                                   s[PRED_RATE + i], dt)
         else:
             s[PRED_RATE + i] = att_s[ak.ANG_P + i] * wrap_pi(err)
         s[PRED_ANGLE + i] += s[PRED_RATE + i] * dt
