@@ -41,7 +41,7 @@ class AutoTuneMode(AltHold):
 
     def run(self, fc) -> None:
         att, rc, pz = fc.attitude, fc.rc, fc.pos_z
-        self._limits(fc)
+        self.pilot_z_limits(fc)
         if not fc.motors.armed:
             fc.motors.set_desired_spool_state(DesiredSpoolState.GROUND_IDLE)
             att.set_throttle_out(0.0, True, 0.0)
