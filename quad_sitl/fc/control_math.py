@@ -8,7 +8,7 @@ Hamilton product, the same convention as ``quad_sitl.sim.rigid_body``. Vectors a
 
 The helpers the compiled 400 Hz kernels use are written in the kernel files (numba's cache only
 notices edits in the file it compiled) and re-exported here: ``lowpass_alpha`` from
-``pid_kernel``; ``wrap_pi``, ``sqrt_controller``, ``input_shaping_ang_vel``, ``ang_vel_limit``,
+``pid_kernel``; ``wrap_pi``, ``sqrt_controller``, ``input_shaping_angle``, ``input_shaping_ang_vel``, ``ang_vel_limit``,
 ``euler_accel_limit``, ``euler_rate_to_ang_vel``, ``q_mul``, ``q_inv_mul``, ``q_from_rotation_vector``,
 ``q_normalize``, ``q_from_euler``, ``shape_euler_angles_yaw_rate`` and ``thrust_heading_split``
 from ``attitude_kernel``. They stay plain Python functions here.
@@ -19,9 +19,9 @@ from __future__ import annotations
 import math
 
 from quad_sitl.fc.attitude_kernel import (  # noqa: F401 - re-exported
-    ang_vel_limit, euler_accel_limit, euler_rate_to_ang_vel, input_shaping_ang_vel, q_from_euler,
-    q_from_rotation_vector, q_inv_mul, q_mul, q_normalize, q_rotate, shape_euler_angles_yaw_rate, slew_to,
-    sqrt_controller, thrust_heading_split, wrap_pi)
+    ang_vel_limit, euler_accel_limit, euler_rate_to_ang_vel, input_shaping_ang_vel, input_shaping_angle,
+    q_from_euler, q_from_rotation_vector, q_inv_mul, q_mul, q_normalize, q_rotate, shape_euler_angles_yaw_rate,
+    slew_to, sqrt_controller, thrust_heading_split, wrap_pi)
 from quad_sitl.fc.pid_kernel import lowpass_alpha  # noqa: F401 - re-exported
 
 _sqrt = math.sqrt
@@ -54,19 +54,6 @@ def inv_sqrt_controller(output: float, p: float, d_max: float) -> float:
         return output / p
     stop = 0.5 * d_max / (p * p) + output * output / (2.0 * d_max)
     return stop if output > 0.0 else -stop
-
-
-def input_shaping_angle(error_angle: float, input_tc: float, accel_max: float, target_ang_vel: float,
-                        dt: float, desired_ang_vel: float = 0.0, max_ang_vel: float = 0.0) -> float:
-    """Angular velocity that brings an angle error to zero with limited deceleration
-    (``sqrt_controller`` with gain 1/input_tc) and limited acceleration (slew of the target)."""
-    desired_ang_vel += sqrt_controller(error_angle, 1.0 / max(input_tc, 0.01), accel_max, dt)
-    if max_ang_vel > 0.0:
-        if desired_ang_vel > max_ang_vel:
-            desired_ang_vel = max_ang_vel
-        elif desired_ang_vel < -max_ang_vel:
-            desired_ang_vel = -max_ang_vel
-    return input_shaping_ang_vel(target_ang_vel, desired_ang_vel, accel_max, dt, 0.0)
 
 
 def ang_vel_to_euler_rate(roll: float, pitch: float, wx: float, wy: float, wz: float):
