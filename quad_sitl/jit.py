@@ -16,10 +16,16 @@ those stamps, the cache's index files, the numba build and each kernel's signatu
 ``__pycache__/kernel_cache_complete.pkl`` (dropped with the caches, and when a kernel file new
 to the cache is imported). ``cache_complete()`` is then true until any of them changes, and
 ``load_cached()`` loads those signatures from the cache without flying anything.
+
+numba itself is imported at the first kernel, not with this module, so a first run checks the
+cache without it and compiles in child processes (quad_sitl.warm_up): what LLVM keeps of each
+compile is never given back, so a child compiles within a memory limit (``CompileLimit``) and
+hands the rest on to the next.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import pickle
@@ -27,22 +33,33 @@ import sys
 import time
 from pathlib import Path
 
-try:
-    if os.environ.get("QUAD_SITL_NO_JIT"):
-        raise ImportError("disabled by QUAD_SITL_NO_JIT")
-    import numba
-except ImportError:  # pragma: no cover - exercised with QUAD_SITL_NO_JIT
-    numba = None
+# numba (and LLVM with it: 65 MB of RSS) is imported at the first kernel, not with this module
+WANTED = not os.environ.get("QUAD_SITL_NO_JIT") and importlib.util.find_spec("numba") is not None
+numba = None
+_numba_tried = False
+
+
+def _numba():
+    """numba, imported once; None with QUAD_SITL_NO_JIT or when it fails to import."""
+    global numba, _numba_tried
+    if WANTED and not _numba_tried:
+        _numba_tried = True
+        try:
+            import numba as imported
+        except ImportError:  # pragma: no cover - a broken install runs the plain kernels
+            imported = None
+        numba = imported
+    return numba
 
 
 def available() -> bool:
-    return numba is not None
+    return _numba() is not None
 
 
 def new_state(n: int):
     """A zeroed kernel state of n floats: a float64 array for the compiled kernels, a list of
     Python floats without numba (so the plain kernels compute with floats, not numpy scalars)."""
-    if numba is None:
+    if _numba() is None:
         return [0.0] * n
     import numpy as np
     return np.zeros(n)
@@ -96,21 +113,32 @@ def _cache_index_files() -> list[str]:
 
 
 def _build() -> dict:
-    """What a cached kernel was compiled for: another numba, Python or cache dir recompiles."""
-    return {"numba": numba.__version__ if numba is not None else None, "python": sys.version,
-            "numba_cache_dir": os.environ.get("NUMBA_CACHE_DIR", "")}
+    """What a cached kernel was compiled for: another numba, Python or cache dir recompiles
+    (numba's version read from its metadata, so a check imports no numba)."""
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        numba_version = version("numba") if WANTED else None
+    except PackageNotFoundError:
+        numba_version = None
+    return {"numba": numba_version, "python": sys.version, "numba_cache_dir": os.environ.get("NUMBA_CACHE_DIR", "")}
 
 
 def _name(dispatcher) -> str:
     return f"{dispatcher.py_func.__module__}:{dispatcher.py_func.__qualname__}"
 
 
-def mark_cache_complete() -> None:
-    """Record that every kernel compiled so far is in the cache, with its signatures (after
-    a warm-up flight): the numba types pickle as numba's own cache index does."""
-    signatures = {_name(k): list(k.signatures) for k in KERNELS if k.signatures}
+def signatures_so_far() -> dict:
+    """Per kernel name, the signatures this process compiled or loaded."""
+    return {_name(k): list(k.signatures) for k in KERNELS if k.signatures}
+
+
+def mark_cache_complete(signatures: dict | None = None) -> None:
+    """Record that every kernel compiled so far (or ``signatures``, from compile children) is in
+    the cache, with its signatures (after a warm-up flight). The numba types pickle as numba's own
+    cache index does, apart from the rest, so checking the record imports no numba."""
+    signatures = signatures_so_far() if signatures is None else signatures
     record = {"build": _build(), "stamps": _read_stamps() or {}, "index_files": _cache_index_files(),
-              "signatures": signatures}
+              "kernels": sorted(signatures), "signatures": pickle.dumps(signatures)}
     _write_atomic(_complete_file(), pickle.dumps(record))
 
 
@@ -134,7 +162,18 @@ def _complete_record() -> dict | None:
 
 
 def cache_complete() -> bool:
-    return numba is None or _complete_record() is not None
+    return not WANTED or _complete_record() is not None
+
+
+def cached_signatures() -> dict:
+    """Per kernel name, the signatures the complete cache holds (numba types: imports numba)."""
+    record = _complete_record()
+    if record is None or _numba() is None:
+        return {}
+    try:
+        return pickle.loads(record["signatures"])
+    except Exception:     # torn or from another numba: nothing recorded
+        return {}
 
 
 # numba sets up its compiler context at the first load or compile of any kernel, importing all
@@ -157,7 +196,7 @@ def set_up_compiler() -> None:
     """numba's compiler context, without scipy.linalg unless something imported it already.
     Once per process: every kernel's first call from Python runs it."""
     global _compiler_ready
-    if numba is None or _compiler_ready:
+    if _numba() is None or _compiler_ready:
         return
     _compiler_ready = True
     from numba.core.registry import cpu_target
@@ -175,22 +214,46 @@ def set_up_compiler() -> None:
 def cached_kernel_modules() -> list[str]:
     """The modules whose kernels the complete cache holds (import them before load_cached)."""
     record = _complete_record() or {}
-    return sorted({name.split(":")[0] for name in record.get("signatures", {})})
+    return sorted({name.split(":")[0] for name in record.get("kernels", ())})
 
 
 def load_cached() -> int:
     """Load every signature the complete cache records for the kernels defined so far: a
     cache hit each (no compile) instead of a load at the kernel's first call. How many."""
-    record = _complete_record()
-    if numba is None or record is None:
-        return 0
+    signatures = cached_signatures()
     n = 0
     for k in KERNELS:
-        for sig in record["signatures"].get(_name(k), ()):
+        for sig in signatures.get(_name(k), ()):
             if sig not in k.signatures:
                 k.compile(sig)
                 n += 1
     return n
+
+
+def cache_writable() -> bool:
+    """Whether this process can record the cache (not a read-only install)."""
+    return os.access(STAMP_FILE.parent if STAMP_FILE.parent.exists() else PACKAGE_DIR, os.W_OK)
+
+
+class CompileLock:
+    """One process at a time compiles the package's kernels (an flock on __pycache__/
+    kernel_compile.lock, released if its holder dies): a second first run waits, then finds the
+    cache complete. Where it cannot lock (no fcntl, a read-only tree) it does not wait."""
+
+    def __enter__(self):
+        self._file = None
+        try:
+            import fcntl
+            STAMP_FILE.parent.mkdir(exist_ok=True)
+            self._file = open(STAMP_FILE.with_name("kernel_compile.lock"), "a")
+            fcntl.flock(self._file, fcntl.LOCK_EX)
+        except (ImportError, OSError):
+            pass
+        return self
+
+    def __exit__(self, *exc):
+        if self._file is not None:
+            self._file.close()          # releases the lock
 
 
 def drop_cached_kernels() -> int:
@@ -220,26 +283,28 @@ def _check_stamps() -> dict:
     return {}
 
 
-_stamps = _check_stamps() if numba is not None else {}
+_stamps = _check_stamps() if WANTED else {}
 
 
 def _stamp_source(fn) -> None:
     path = fn.__code__.co_filename
     stamp = _stamp(path)
-    if _stamps.get(path) != stamp:          # a kernel file new to the cache: not complete any more
+    if _stamps.get(path) == stamp:
+        return
+    fresh = _read_stamps() or {}             # other processes (compile children) may have added files meanwhile
+    if fresh.get(path) != stamp:             # a kernel file new to the cache: not complete any more
         _forget_complete()
-        fresh = _read_stamps() or {}         # other processes may have added files meanwhile
         fresh.update(_stamps)
         fresh[path] = stamp
-        _stamps.update(fresh)
-        _write_stamps(_stamps)
+        _write_stamps(fresh)
+    _stamps.update(fresh)
 
 
 def helper(fn):
     """``fn`` itself, which kernels may call as well (numba's register_jitable): a plain
     function for Python callers (floats or arrays), compiled into each kernel that calls it.
     Its file is stamped as a kernel's is, so an edit to it rebuilds those kernels."""
-    if numba is None:
+    if _numba() is None:
         return fn
     _stamp_source(fn)
     from numba.extending import register_jitable
@@ -248,6 +313,85 @@ def helper(fn):
 
 _dispatcher_class = None
 _first_calls_s = [0.0]       # wall seconds kernels' first calls spent loading or compiling
+
+
+def rss_mb() -> float | None:
+    """This process's resident set now (Linux /proc; None elsewhere)."""
+    try:
+        with open("/proc/self/status") as status:
+            for line in status:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return None
+
+
+class CompileLimit:
+    """A compile child's memory limit (quad_sitl.warm_up). A compile adds to the process what LLVM
+    keeps of it (up to ~27 MB for the plant kernel here) and none of it is given back, so a compile
+    starts only while the RSS plus the largest addition seen so far stays within ``limit_mb``;
+    otherwise the kernel is left to the next child (``deferred``) and this call runs the plain
+    function, as does every kernel call inside it. The first compile of a child always starts."""
+
+    FIRST_GUESS_MB = 30.0       # the largest kernel's addition, until one is measured
+
+    def __init__(self, limit_mb: float):
+        self.limit_mb = limit_mb
+        self.largest_mb = self.FIRST_GUESS_MB
+        self.started = 0
+        self.deferred: dict[str, list] = {}
+        self.plain_depth = 0
+
+    def room(self) -> bool:
+        rss = rss_mb()
+        return self.started == 0 or rss is None or rss + self.largest_mb <= self.limit_mb
+
+    def defer(self, dispatcher, sig) -> None:
+        sigs = self.deferred.setdefault(_name(dispatcher), [])
+        if sig not in sigs:
+            sigs.append(sig)
+
+    def run(self, compile_fn):
+        """compile_fn(), measuring what it added."""
+        self.started += 1
+        before = rss_mb()
+        try:
+            return compile_fn()
+        finally:
+            after = rss_mb()
+            if before is not None and after is not None:
+                self.largest_mb = max(self.largest_mb, after - before)
+
+
+_limit: CompileLimit | None = None
+
+
+def limit_compiles(limit_mb: float) -> CompileLimit:
+    """From now on, compile only within ``limit_mb`` of RSS (a compile child)."""
+    global _limit
+    _limit = CompileLimit(limit_mb)
+    return _limit
+
+
+def compile_within_limit(dispatcher, sig) -> bool:
+    """Compile (or load) one signature if the limit leaves room; else defer it. Whether it ran."""
+    if _limit is not None and not _limit.room():
+        _limit.defer(dispatcher, sig)
+        return False
+    if _limit is None:
+        dispatcher.compile(sig)
+    else:
+        _limit.run(lambda: dispatcher.compile(sig))
+    return True
+
+
+def kernel_named(name: str):
+    """The dispatcher of ``module:qualname`` (importing its module), or None."""
+    import importlib
+
+    importlib.import_module(name.split(":")[0])
+    return next((k for k in KERNELS if _name(k) == name), None)
 
 
 def compiled_so_far() -> tuple[int, float]:
@@ -291,12 +435,30 @@ def _kernel_dispatcher_class():
                 self._cache = KernelCache(self.py_func)
 
             def _compile_for_args(self, *args, **kws):
-                """A call from Python with new argument types: load or compile that signature."""
+                """A call from Python with new argument types: load or compile that signature
+                (in a compile child over its limit: run the plain function, compile it later)."""
+                if _limit is not None and not kws:
+                    if _limit.plain_depth == 0 and _limit.room():
+                        return _limit.run(lambda: self._timed_compile_for_args(*args))
+                    if _limit.plain_depth == 0:
+                        _limit.defer(self, tuple(self.typeof_pyval(a) for a in args))
+                    return self._plain_call
+                return self._timed_compile_for_args(*args, **kws)
+
+            def _timed_compile_for_args(self, *args, **kws):
                 t0 = time.perf_counter()
                 try:
                     return super()._compile_for_args(*args, **kws)
                 finally:
                     _first_calls_s[0] += time.perf_counter() - t0
+
+            def _plain_call(self, *args):
+                """The plain function, and every kernel it calls too (a deferred compile)."""
+                _limit.plain_depth += 1
+                try:
+                    return self.py_func(*args)
+                finally:
+                    _limit.plain_depth -= 1
 
             def get_call_template(self, args, kws):
                 return super().get_call_template(tuple(types.unliteral(a) for a in args),
@@ -309,7 +471,7 @@ def _kernel_dispatcher_class():
 def kernel(fn):
     """``fn`` compiled with numba (nopython, cached), or ``fn`` itself without numba. A function
     made a kernel twice (two modules calling one helper) is one dispatcher, compiled once."""
-    if numba is None:
+    if _numba() is None:
         return fn
     for known in KERNELS:
         if known.py_func is fn:

@@ -6,49 +6,18 @@ is what ``fly`` reports."""
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-
 import numpy as np
 import pytest
 
+from jit_script import NESTED_KERNELS, load_kernels_module
 from quad_sitl import jit
 
 pytestmark = pytest.mark.skipif(not jit.available(), reason="numba not available")
 
-SOURCE = '''
-from quad_sitl import jit
-
-
-def _twice(s, k):
-    return 2.0 * s[k]
-
-
-twice = jit.kernel(_twice)
-
-
-def _sum_of_three(s):
-    return twice(s, 0) + twice(s, 1) + twice(s, 2)
-
-
-sum_of_three = jit.kernel(_sum_of_three)
-same = jit.kernel(_twice)
-'''
-
-
 @pytest.fixture
 def kernels_module(tmp_path, monkeypatch):
     """A module of two kernels in a temporary file, stamped and listed apart from the package's."""
-    monkeypatch.setattr(jit, "STAMP_FILE", tmp_path / "__pycache__" / "kernel_sources.json")
-    monkeypatch.setattr(jit, "_stamps", {})
-    monkeypatch.setattr(jit, "KERNELS", [])
-    path = tmp_path / "kernels_under_test.py"
-    path.write_text(SOURCE)
-    spec = importlib.util.spec_from_file_location("kernels_under_test", path)
-    module = importlib.util.module_from_spec(spec)
-    monkeypatch.setitem(sys.modules, "kernels_under_test", module)
-    spec.loader.exec_module(module)
-    return module
+    return load_kernels_module("kernels_under_test", NESTED_KERNELS, tmp_path, monkeypatch)
 
 
 def test_constant_arguments_from_a_kernel_compile_one_signature(kernels_module):

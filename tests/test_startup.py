@@ -66,11 +66,12 @@ def test_run_imports_nothing_heavy(tmp_path):
 
 
 LAZY_FLY = """
-import json, sys
+import json, resource, sys
 from quad_sitl import jit
 from quad_sitl.cli.main import main
 code = main(["fly", sys.argv[1], "--json"])
-print(json.dumps({"code": code, "warm_up": "quad_sitl.warm_up" in sys.modules,
+children = resource.getrusage(resource.RUSAGE_CHILDREN)
+print(json.dumps({"code": code, "children_cpu_s": children.ru_utime + children.ru_stime,
                   "loaded": sum(len(k.signatures) for k in jit.KERNELS), "compiled": jit.compiled_so_far()[0],
                   "compiler_set_up": jit.compiler_set_up()}))
 """
@@ -78,15 +79,15 @@ print(json.dumps({"code": code, "warm_up": "quad_sitl.warm_up" in sys.modules,
 
 @pytest.mark.skipif(not jit.available(), reason="numba not available")
 def test_fly_loads_only_the_kernels_its_flight_calls(tmp_path):
-    """No warm-up flight, nothing compiled, numba's compiler never set up: each kernel the boot
-    calls is loaded from the cache at its first call, and only those."""
-    recorded = sum(len(sigs) for sigs in jit._complete_record()["signatures"].values())   # the warm-up's
+    """No warm-up flight, no compile child, nothing compiled, numba's compiler never set up: each
+    kernel the boot calls is loaded from the cache at its first call, and only those."""
+    recorded = sum(len(sigs) for sigs in jit.cached_signatures().values())               # the warm-up's
     scenario = tmp_path / "boot.toml"
     scenario.write_text('name = "boot"\nduration_s = 0.5\n')                              # on the ground
     done = subprocess.run([sys.executable, "-c", LAZY_FLY, str(scenario)], cwd=REPO, capture_output=True,
                           text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
     seen = json.loads(done.stdout.splitlines()[-1])
-    assert seen["code"] == 0 and not seen["warm_up"] and seen["compiled"] == 0
+    assert seen["code"] == 0 and seen["children_cpu_s"] == 0.0 and seen["compiled"] == 0
     assert not seen["compiler_set_up"]                  # loading a cached kernel needs no compiler context
     assert 0 < seen["loaded"] < recorded, (seen, recorded)      # no flight controllers for a disarmed boot

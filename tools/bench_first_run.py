@@ -6,9 +6,14 @@ of this tree (no __pycache__: no byte code, no numba cache), so it compiles ever
 
 Per run: a new temporary copy of the files git tracks (and untracked ones it does not ignore),
 then the command, timed from outside as tools/bench_startup.py does: wall and CPU seconds to
-the first tick, the whole process's wall and CPU seconds and its peak RSS (ru_maxrss of the
-child), and the signatures it compiled with the wall seconds fly printed for them (fly compiles
-each kernel at its first call, so most of the compile falls after the first tick).
+the first tick, the whole process's wall and CPU seconds (its compile children's included) and
+its peak RSS (ru_maxrss from wait4: the largest of fly and its children). A cold fly compiles the
+kernels in child processes before its flight (quad_sitl.warm_up.compile_in_children) and prints
+them: ``compile_children``, their wall and CPU seconds, the largest child's peak RSS
+(``children_peak_rss_mb``), fly's own RSS meanwhile (``fly_rss_while_compiling_mb``: the two
+together are what the machine holds at once) and fly's own peak (``fly_peak_rss_mb``);
+``compiled_signatures`` and ``compile_wall_s`` are what fly compiled itself, at first calls
+(none, unless the children failed).
 ``compile_cpu_s`` is the cold process's CPU seconds minus those of the warm run in the same copy
 (byte code and kernels cached): what the first run costs beyond every later one. NUMBA_CACHE_DIR is unset for the child,
 so numba caches inside the copy. Then the same command once more in that copy: the warm figures
@@ -30,7 +35,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_startup import ROOT, machine, print_report, spread, time_fly  # noqa: E402
 
 KEYS = ("first_tick_s", "first_tick_cpu_s", "process_wall_s", "cpu_s", "peak_rss_mb", "compiled_signatures",
-        "compile_wall_s", "compile_cpu_s")
+        "compile_wall_s", "compile_cpu_s", "compile_children", "children_wall_s", "children_cpu_s",
+        "children_peak_rss_mb", "fly_rss_while_compiling_mb", "fly_peak_rss_mb")
 
 
 def fresh_copy(dest: Path) -> Path:

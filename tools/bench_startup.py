@@ -42,6 +42,8 @@ ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "examples" / "scenarios" / "hover.toml"
 TIMEOUT_S = 600.0          # the untimed first run may compile the kernels
 COMPILED_NOTE = re.compile(r"compiled (\d+) kernel signatures in ([0-9.]+) s")
+CHILDREN_NOTE = re.compile(r"compiled the flight kernels in (\d+) child processes in ([0-9.]+) s, ([0-9.]+) CPU s"
+                           r".*?peak RSS ([0-9, ]+) MB, this process (\d+) MB meanwhile, (\d+) MB at most")
 
 
 def child_env(root: Path = ROOT) -> dict:
@@ -114,7 +116,21 @@ def time_fly(root: Path = ROOT) -> dict:
             "cpu_s": usage.ru_utime + usage.ru_stime, "peak_rss_mb": usage.ru_maxrss / 1024.0,
             "reported_speed_x": result["speedup"], "flight_wall_s": result["wall_time_s"],
             "sim_s": result["sim_time_s"], "compiled_signatures": int(compiled[1]) if compiled else 0,
-            "compile_wall_s": float(compiled[2]) if compiled else 0.0}
+            "compile_wall_s": float(compiled[2]) if compiled else 0.0, **compile_children(err)}
+
+
+def compile_children(stderr: bytes) -> dict:
+    """What fly printed of its compile children (a first run): how many, their wall and CPU seconds,
+    the largest child peak RSS, fly's own RSS meanwhile and its own peak (wait4's ru_maxrss is the
+    largest of the process and its children); zeros on a warm run."""
+    note = CHILDREN_NOTE.search(stderr.decode(errors="replace"))
+    if note is None:
+        return {"compile_children": 0, "children_wall_s": 0.0, "children_cpu_s": 0.0, "children_peak_rss_mb": 0.0,
+                "fly_rss_while_compiling_mb": 0.0, "fly_peak_rss_mb": 0.0}
+    peaks = [float(v) for v in note[4].split(",")]
+    return {"compile_children": int(note[1]), "children_wall_s": float(note[2]), "children_cpu_s": float(note[3]),
+            "children_peak_rss_mb": max(peaks), "fly_rss_while_compiling_mb": float(note[5]),
+            "fly_peak_rss_mb": float(note[6])}
 
 
 def _is_heartbeat(data: bytes) -> bool:

@@ -10,9 +10,6 @@ import sys
 import tempfile
 from pathlib import Path
 
-import numpy as np
-
-from quad_sitl.analysis import bench
 from quad_sitl.errors import EXIT_BAD_INPUT, EXIT_OK, InputError
 
 DEFAULT_PLOT = "bench_fit.png"
@@ -27,18 +24,21 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     fit.add_argument("--plot", metavar="PATH", default=DEFAULT_PLOT,
                      help=f"PNG plot to write (default: {DEFAULT_PLOT} in the current directory)")
     fit.add_argument("--json", action="store_true", help="print the report as JSON instead of a table")
-    fit.add_argument("--radius-m", type=float, default=bench.RADIUS_11IN_M,
+    fit.add_argument("--radius-m", type=float, default=None,
                      help="prop radius for C_T and C_D, m (default: 11-inch prop, 0.1397)")
     fit.set_defaults(func=run)
     return p
 
 
 def run(args: argparse.Namespace) -> int:
+    from quad_sitl.analysis import bench     # numpy: imported here, not by every command's start-up
+
+    radius_m = bench.RADIUS_11IN_M if args.radius_m is None else args.radius_m
     try:
-        if not args.radius_m > 0:  # also rejects NaN
-            raise InputError("--radius-m", None, args.radius_m, "a positive radius in metres")
+        if not radius_m > 0:  # also rejects NaN
+            raise InputError("--radius-m", None, radius_m, "a positive radius in metres")
         data = bench.read_bench_csv(args.csv)
-        report = bench.bench_report(data, radius_m=args.radius_m)
+        report = bench.bench_report(data, radius_m=radius_m)
         report["plot"] = str(save_plot(data, report, Path(args.plot)))
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -90,8 +90,11 @@ def print_table(report: dict) -> None:
 
 def save_plot(data: dict, report: dict, path: Path) -> Path:
     """Write the PNG atomically: temp file in the target dir, then os.replace."""
+    import numpy as np
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
+
+    from quad_sitl.analysis import bench
 
     # Figure + Agg canvas directly: no pyplot global state, no display needed.
     fig = Figure(figsize=(10, 4.5))

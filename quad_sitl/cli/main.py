@@ -53,12 +53,19 @@ def run_fly(args: argparse.Namespace) -> int:
     from quad_sitl.scenario.runner import Scenario
 
     speedup = parse_speedup(args.speedup)
+    from quad_sitl.warm_up import compile_in_children, describe
+
+    # A first run on this machine compiles the kernels in child processes first, before this
+    # process imports any (the scenario's mode names do): it never sets up LLVM, which keeps
+    # ~140 MB. Each kernel is then loaded from the cache at its first call (or, should the
+    # children fail, compiled then: its wall time counts in the speed).
+    children = compile_in_children(announce=sys.stderr)
     scenario = Scenario.from_file(args.scenario)      # all validation happens here
-    # Each kernel is loaded from the cache, or compiled, at its first call: a first run on this
-    # machine compiles only what this flight calls (its wall time counts in the speed it reports).
     result = scenario.run(log_dir=args.log_dir, speedup=speedup, seed=args.seed, progress=args.progress)
     from quad_sitl import jit
 
+    if children:
+        print(describe(children), file=sys.stderr, flush=True)
     compiled, first_calls_s = jit.compiled_so_far()
     if compiled:
         print(f"compiled {compiled} kernel signatures in {first_calls_s:.1f} s of this flight (first run on "
