@@ -308,7 +308,7 @@ def helper(fn):
         return fn
     _stamp_source(fn)
     from numba.extending import register_jitable
-    return register_jitable(fn)
+    return register_jitable(cache=True)(fn)
 
 
 _dispatcher_class = None
