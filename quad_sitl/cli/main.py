@@ -50,16 +50,17 @@ def parse_speedup(text: str) -> float | None:
 
 
 def run_fly(args: argparse.Namespace) -> int:
-    from quad_sitl.scenario.runner import Scenario
-
-    speedup = parse_speedup(args.speedup)
     from quad_sitl.warm_up import compile_in_children, describe
 
+    speedup = parse_speedup(args.speedup)
     # A first run on this machine compiles the kernels in child processes first, before this
     # process imports any (the scenario's mode names do): it never sets up LLVM, which keeps
-    # ~140 MB. Each kernel is then loaded from the cache at its first call (or, should the
-    # children fail, compiled then: its wall time counts in the speed).
+    # ~140 MB, and the less it holds meanwhile, the more each child may. Each kernel is then
+    # loaded from the cache at its first call (or, should the children fail, compiled then: its
+    # wall time counts in the speed).
     children = compile_in_children(announce=sys.stderr)
+    from quad_sitl.scenario.runner import Scenario
+
     scenario = Scenario.from_file(args.scenario)      # all validation happens here
     result = scenario.run(log_dir=args.log_dir, speedup=speedup, seed=args.seed, progress=args.progress)
     from quad_sitl import jit
