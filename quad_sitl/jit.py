@@ -34,7 +34,8 @@ import time
 from pathlib import Path
 
 # numba (and LLVM with it: 65 MB of RSS) is imported at the first kernel, not with this module
-WANTED = not os.environ.get("QUAD_SITL_NO_JIT") and importlib.util.find_spec("numba") is not None
+_NUMBA_SPEC = None if os.environ.get("QUAD_SITL_NO_JIT") else importlib.util.find_spec("numba")
+WANTED = _NUMBA_SPEC is not None
 numba = None
 _numba_tried = False
 
@@ -112,15 +113,24 @@ def _cache_index_files() -> list[str]:
     return sorted(str(f) for f in PACKAGE_DIR.rglob("__pycache__/*.nbi"))
 
 
-def _build() -> dict:
-    """What a cached kernel was compiled for: another numba, Python or cache dir recompiles
-    (numba's version read from its metadata, so a check imports no numba)."""
+def _numba_version() -> str | None:
+    """numba's version without importing it: the name of its dist-info directory beside the
+    package (importlib.metadata costs 60 ms of a warm start-up here), else its metadata."""
+    if not WANTED:
+        return None
+    beside = Path(_NUMBA_SPEC.origin).parent.parent
+    for info in beside.glob("numba-*.dist-info"):
+        return info.name[len("numba-"):-len(".dist-info")]
     from importlib.metadata import PackageNotFoundError, version
     try:
-        numba_version = version("numba") if WANTED else None
+        return version("numba")
     except PackageNotFoundError:
-        numba_version = None
-    return {"numba": numba_version, "python": sys.version, "numba_cache_dir": os.environ.get("NUMBA_CACHE_DIR", "")}
+        return None
+
+
+def _build() -> dict:
+    """What a cached kernel was compiled for: another numba, Python or cache dir recompiles."""
+    return {"numba": _numba_version(), "python": sys.version, "numba_cache_dir": os.environ.get("NUMBA_CACHE_DIR", "")}
 
 
 def _name(dispatcher) -> str:
