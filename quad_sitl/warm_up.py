@@ -4,7 +4,7 @@
 as a stall at the first arm that a ground station would see; ``quad-sitl fly`` calls
 ``compile_in_children`` and then loads each kernel at its first call. On a cold cache the
 kernels are compiled in child processes, one after another (``python -m quad_sitl.warm_up``),
-while this process, which never sets up LLVM, waits with its ~30 MB: what LLVM keeps of a
+while this process, which never sets up LLVM, waits with its 16-45 MB: what LLVM keeps of a
 compile (140 MB for the whole tick) is never given back, so one process compiling everything
 peaked at 291 MB. The first child flies a short throwaway flight through the modes, which
 compiles every kernel the tick calls until its memory limit (``jit.CompileLimit``: it then runs
@@ -44,7 +44,7 @@ MAX_CHILDREN = 16            # each compiles at least one kernel; more means som
 
 def warm_up(fly: bool = False) -> float:
     """Make every per-tick kernel ready in this process: load them from a complete cache, after
-    compiling them in child processes if it is not (about 17 CPU s here on a first run), so a
+    compiling them in child processes if it is not (28-32 CPU s here at load 5-9 on a first run), so a
     paced run pays that up front instead of as a stall at the first arm. If the children fail,
     or ``fly`` (the test of what the flight compiles), this process flies the warm-up flight
     itself. Returns the wall seconds it took."""
@@ -99,7 +99,7 @@ def compile_in_children(announce=None) -> list[dict]:
         if jit.cache_complete():              # another process compiled them while we waited
             return children
         if announce is not None:
-            print("compiling the flight kernels (first run on this machine; about 20 CPU s) ...",
+            print("compiling the flight kernels (first run on this machine; about 30 CPU s) ...",
                   file=announce, flush=True)
         with tempfile.TemporaryDirectory(prefix="quad_sitl_compile_") as tmp:
             state = Path(tmp) / "deferred.pkl"
@@ -115,7 +115,8 @@ def _run_child(state: Path) -> dict:
     env = dict(os.environ)
     root = str(jit.PACKAGE_DIR.parent)        # the child imports this very tree
     env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-    cmd = [sys.executable, "-m", "quad_sitl.warm_up", str(state), "--limit-mb", f"{PEAK_RSS_GOAL_MB - min(beside_mb, BESIDE_AT_MOST_MB):.0f}"]
+    limit_mb = PEAK_RSS_GOAL_MB - min(beside_mb, BESIDE_AT_MOST_MB)
+    cmd = [sys.executable, "-m", "quad_sitl.warm_up", str(state), "--limit-mb", f"{limit_mb:.0f}"]
     t0 = time.perf_counter()
     proc = subprocess.Popen(cmd, cwd=root, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL)
     _, status, usage = os.wait4(proc.pid, 0)
