@@ -50,15 +50,23 @@ def parse_speedup(text: str) -> float | None:
 
 
 def run_fly(args: argparse.Namespace) -> int:
-    from quad_sitl.scenario.runner import Scenario
+    from quad_sitl.warm_up import compile_in_children, describe
 
     speedup = parse_speedup(args.speedup)
+    # A first run on this machine compiles the kernels in child processes first, before this
+    # process imports any (the scenario's mode names do): it never sets up LLVM, which keeps
+    # ~140 MB, and the less it holds meanwhile, the more each child may. Each kernel is then
+    # loaded from the cache at its first call (or, should the children fail, compiled then: its
+    # wall time counts in the speed).
+    children = compile_in_children(announce=sys.stderr)
+    from quad_sitl.scenario.runner import Scenario
+
     scenario = Scenario.from_file(args.scenario)      # all validation happens here
-    # Each kernel is loaded from the cache, or compiled, at its first call: a first run on this
-    # machine compiles only what this flight calls (its wall time counts in the speed it reports).
     result = scenario.run(log_dir=args.log_dir, speedup=speedup, seed=args.seed, progress=args.progress)
     from quad_sitl import jit
 
+    if children:
+        print(describe(children), file=sys.stderr, flush=True)
     compiled, first_calls_s = jit.compiled_so_far()
     if compiled:
         print(f"compiled {compiled} kernel signatures in {first_calls_s:.1f} s of this flight (first run on "
