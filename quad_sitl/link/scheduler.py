@@ -60,8 +60,8 @@ class Scheduler:
     is called before the first link is set up."""
 
     stream_budget_msgs_s = STREAM_BUDGET_MSGS_S
+    _work_at = 0                    # the server's next tick with work (a wake sooner brings it forward)
     _streams_dirty = True
-    _streamed_ids: frozenset = frozenset()
 
     def streams_changed(self) -> None:
         """A link came, went, was muted or changed an interval: share the stream budget again."""
@@ -74,13 +74,6 @@ class Scheduler:
         cap = fair_share(asked, self.stream_budget_msgs_s)
         for link, rate in zip(links, asked):
             link.stream_stretch = rate / cap if rate > cap else 1.0
-        self._streamed_ids = frozenset(mid for link in links for mid in link.intervals)
-
-    def streamed(self, mid: int) -> bool:
-        """Does some link that is not muted send ``mid`` periodically (cached between changes)?"""
-        if self._streams_dirty:
-            self._share_budget()
-        return mid in self._streamed_ids
 
     # --- the wake heap: (time us, tie-break, link), one valid entry per link ------------------
     def _reset_wakes(self) -> None:
@@ -94,6 +87,8 @@ class Scheduler:
         if at >= link.next_wake:
             return
         link.next_wake = at
+        if at < self._work_at:
+            self._work_at = at              # the server works at that tick
         heap = self._wakes
         if len(heap) > 4 * len(self.links) + 64:     # mostly superseded entries (rates changed often): rebuild
             heap[:] = [(l.next_wake, next(self._wake_seq), l) for l in self.links if l.next_wake < NEVER_US]

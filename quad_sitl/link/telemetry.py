@@ -78,9 +78,6 @@ class Telemetry:
 
     def __init__(self, server):
         self.server = server
-        self._mean = [0.0, 0.0, -G]
-        self._sq = [0.0, 0.0, 0.0]
-        self.clip = [0, 0, 0]
         self._rtc_offset_us = None
         self._prearm = (None, True)      # (time_us checked, result)
         self._esc_count = 0              # ESC telemetry packets sent (ESC_TELEMETRY_1_TO_4.count)
@@ -90,18 +87,10 @@ class Telemetry:
         """The GPS has given the date: SYSTEM_TIME carries the Unix time."""
         return self._rtc_offset_us is not None
 
-    # per tick: vibration metric (AP_InertialSensor::calc_vibration_and_clipping) and the RTC
-    def update(self, now_us: int) -> None:
+    def update_rtc(self, now_us: int) -> None:
+        """The RTC from the first GPS time seen (the server's work ticks: within 10 ms of it)."""
         f = self.server.sim.frame
-        if f is None:
-            return
-        for i, a in enumerate((f.acc_x, f.acc_y, f.acc_z)):
-            self._mean[i] += 0.0729 * (a - self._mean[i])            # 5 Hz floor filter at 400 Hz
-            d = a - self._mean[i]
-            self._sq[i] += 0.0305 * (d * d - self._sq[i])            # 2 Hz filter
-            if abs(a) > 15.5 * G:
-                self.clip[i] += 1
-        if self._rtc_offset_us is None and getattr(f, "gps_week", 0):
+        if f is not None and getattr(f, "gps_week", 0):
             gps_s = f.gps_week * 604800 + f.gps_week_ms / 1000.0
             self._rtc_offset_us = int((gps_s + GPS_UNIX_OFFSET_S) * 1e6) - now_us
 
@@ -363,8 +352,10 @@ class Telemetry:
         return link.mav.ekf_status_report_encode(flags, *var, 0.0, 0.0)
 
     def vibration(self, link):
-        v = [math.sqrt(max(x, 0.0)) for x in self._sq]
-        return link.mav.vibration_encode(self.server.time_us, v[0], v[1], v[2], *(c & 0xFFFFFFFF for c in self.clip))
+        """GCS_MAVLINK::send_vibration: the levels the VIBE record logs (ins.get_vibration_levels,
+        the sensors' one filter); no accel clipping is simulated, so the counts are 0, as VIBE's."""
+        vx, vy, vz = self.server.sim.sensors.vibration_levels()
+        return link.mav.vibration_encode(self.server.time_us, vx, vy, vz, 0, 0, 0)
 
     def esc_telemetry_1_to_4(self, link):
         """The simulated ESCs on outputs 1..4 (SITL's SIM_ESC_TELEM): rpm of each rotor, the pack

@@ -25,7 +25,7 @@ from quad_sitl.link.vehicle_state import home, home_set
 
 R = mavlink2
 MAX_INTERVAL_US = 60_000_000
-_VIBRATION = R.MAVLINK_MSG_ID_VIBRATION
+HOME_CHECK_US = 100_000          # home (re)set is noticed within 0.1 s of sim time
 _SR_INDEX = {sr_param(ch, s): (ch, s) for ch in range(7) for s in STREAMS}
 
 
@@ -41,7 +41,7 @@ class Streams(Protocol):
         self._ids = {s.name: tuple(i for i in (to_msg_id(m) for m in s.messages) if i is not None) for s in STREAMS}
         self._mirroring = False
         self._home_seen = None
-        self._ticks = 0
+        self._home_check_at = 0
         sub = getattr(server.params, "subscribe", None)
         self._unsubscribe = sub(self._on_param) if callable(sub) else None
 
@@ -179,18 +179,11 @@ class Streams(Protocol):
 
     # --- per tick -----------------------------------------------------------------------
     def update(self, now_us: int) -> None:
-        if self._vibe_wanted():
-            self.telemetry.update(now_us)
-        self._ticks += 1
-        if self._ticks % 40 == 0:
-            self._watch_home()
-
-    def _vibe_wanted(self) -> bool:
-        """The vibration filters run only while some link streams VIBRATION (or the RTC is unset);
-        a muted link gets no streams, so its request does not count."""
         if not self.telemetry.rtc_known:
-            return True
-        return self.server.streamed(_VIBRATION)
+            self.telemetry.update_rtc(now_us)
+        if now_us >= self._home_check_at:
+            self._home_check_at = now_us + HOME_CHECK_US
+            self._watch_home()
 
     def _watch_home(self) -> None:
         """HOME_POSITION + GPS_GLOBAL_ORIGIN to every link when home is (re)set, as send_home_all."""
