@@ -158,9 +158,10 @@ class LogTransfer(Protocol):
         self.server.statustext(MAV_SEVERITY_INFO, text, link=link)
 
     # --- sending --------------------------------------------------------------------------
-    def update(self, now_us: int) -> None:
+    def update(self, now_us: int) -> bool:
         if self.link is not None:
             self._pump()
+        return self.link is not None            # a transfer is pumped every tick
 
     def _pump(self) -> None:
         link = self.link
