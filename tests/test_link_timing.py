@@ -1,6 +1,6 @@
-"""The link's timing in sim time, lockstep (the test ticks the Simulation itself): the server
-works only on ticks where something is due, and a ground station still sees HEARTBEAT once a
-sim second, stream intervals to the tick, and a command's ACK within POLL_MAX_TICKS ticks;
+"""The link's timing in sim time, lockstep (the test ticks the Simulation itself): a ground
+station sees HEARTBEAT once a sim second, stream intervals to the tick, and a command's ACK
+within POLL_MAX_TICKS ticks (the guard for making the server's idle ticks cheaper);
 VIBRATION carries the sensors' vibration levels (the VIBE record's), not a second filter.
 """
 

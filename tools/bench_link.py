@@ -7,7 +7,7 @@ in GUIDED, takes off to 10 m and then only reads. The `run` loop is built in thi
 the real ``quad-sitl run --speedup max`` arguments (400 Hz DataFlash log on). Once it hovers,
 blocks of --block-s sim seconds alternate, --rounds times:
 
-- ``run``: ``Runner.run_ticks``, the loop `quad-sitl run` runs (server tick hook, pacing checks);
+- ``run``: the loop `quad-sitl run` runs (server tick hook, pacing and reboot checks);
 - ``bare``: ``Simulation.tick`` with the server's hook taken out (the client sees a pause);
 - ``hook``: the server's tick hook alone, in ``thread_time`` calls, minus what those calls cost
   (an empty wrapper, ``clock``): the link's CPU per tick, free of the load's noise.

@@ -130,9 +130,6 @@ class Runner:
         self._speedup_param = float(self.params.get("SIM_SPEEDUP"))
         self.reboots = 0
         self.pacer = None
-        self._panel = None
-        self._end_us = None
-        self._pacer_changed = False     # SIM_SPEEDUP made a new pacer: run_ticks rebinds its pace
 
     def _make_params(self, wipe: bool):
         from quad_sitl.params.files import load_param_file
@@ -176,16 +173,8 @@ class Runner:
         self.sim = self._make_sim()
         self.server.attach(self.sim)
         self.reboots += 1
-        self._start_pacer()
-
-    def _start_pacer(self) -> None:
-        """A new pacer whose start is now (sim time and wall clock); run_ticks rebinds to it."""
         from quad_sitl.loop import Pacer
-
         self.pacer = Pacer(self.speedup)
-        self.pacer.pace(self.sim.time_us)
-        self.server.pace_hint(self.speedup)     # how often its sockets are polled
-        self._pacer_changed = True
 
     def _follow_speedup(self) -> None:
         """SIM_SPEEDUP set (PARAM_SET, a defaults file at a reboot): pace to it from now on.
@@ -193,75 +182,56 @@ class Runner:
         value = float(self.params.get("SIM_SPEEDUP"))
         if value != self._speedup_param:
             self._speedup_param = value
+            from quad_sitl.loop import Pacer
             self.speedup = value
-            self._start_pacer()
+            self.pacer = Pacer(value)
 
     def _on_signal(self, signum, frame) -> None:
         if self.stop_reason is not None:      # second signal: stop waiting for the loop
             raise KeyboardInterrupt
         self.stop_reason = signal.Signals(signum).name
 
-    def run_ticks(self, count: int | None = None) -> int:
-        """Tick (paced, rebooting when asked) until a stop reason (signal, --duration-s) or
-        ``count`` ticks; the ticks run. The loop tests only what can stop it: a flat-out run
-        reads no clock here."""
-        n = 0
-        panel, pace = self._panel, self.pacer.pace if self.speedup is not None else None
-        while self.stop_reason is None and (count is None or n < count):
-            sim = self.sim
-            sim.tick()
-            if pace is not None:
-                pace(sim.time_us)
-            n += 1
-            if self.server.reboot_requested:
-                self.reboot()
-                self._end_us = None if self._end_us is None else max(self._end_us - sim.time_us, 0)
-            if self._pacer_changed:
-                self._pacer_changed = False
-                pace = self.pacer.pace if self.speedup is not None else None
-            if self._end_us is not None and self.sim.time_us >= self._end_us:
-                self.stop_reason = "duration"
-            if panel is not None and n % PANEL_EVERY_TICKS == 0:
-                panel.maybe_refresh()
-        return n
+    def loop(self) -> int:
+        from quad_sitl.loop import Pacer
 
-    def start(self) -> None:
-        """Start the clock (and the panel, signals) before ``run_ticks``."""
         a = self.args
-        self._start_pacer()
-        self._panel = None
+        self.pacer = Pacer(self.speedup)
+        panel = None
         if not a.quiet and sys.stdout.isatty():
             from quad_sitl.cli.status_panel import StatusPanel
-            self._panel = StatusPanel(self)
-            self._panel.start()
+            panel = StatusPanel(self)
+            panel.start()
         elif not a.quiet:
             print(f"quad-sitl run: {self.vehicle.name}, links "
                   + ", ".join(ep.describe() for ep in self.server.endpoints)
                   + (f", log {self.log_path}" if self.log_path else ""), flush=True)
-        self._end_us = None if a.duration_s is None else int(round(a.duration_s * 1e6))
-
-    def finish(self) -> float:
-        """Stop the panel, close links, simulation and params; the speed achieved."""
-        if self._panel is not None:
-            self._panel.stop()
-        achieved = self.pacer.achieved(self.sim.time_us)
-        self.server.close()
-        self.sim.close()
-        self.params.close()
-        return achieved
-
-    def loop(self) -> int:
-        a = self.args
-        self.start()
         old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        end_us = None if a.duration_s is None else int(round(a.duration_s * 1e6))
+        n = 0
         try:
-            self.run_ticks()
+            while self.stop_reason is None:
+                sim = self.sim
+                sim.tick()
+                self.pacer.pace(sim.time_us)
+                if self.server.reboot_requested:
+                    self.reboot()
+                    end_us = None if end_us is None else max(end_us - sim.time_us, 0)
+                if end_us is not None and self.sim.time_us >= end_us:
+                    self.stop_reason = "duration"
+                n += 1
+                if panel is not None and n % PANEL_EVERY_TICKS == 0:
+                    panel.maybe_refresh()
         except KeyboardInterrupt:
             self.stop_reason = self.stop_reason or "SIGINT"
         finally:
             for s, h in old.items():
                 signal.signal(s, h)
-            achieved = self.finish()
+            if panel is not None:
+                panel.stop()
+            achieved = self.pacer.achieved(self.sim.time_us)
+            self.server.close()
+            self.sim.close()
+            self.params.close()
         if not a.quiet:
             target = "max" if self.speedup is None else f"{self.speedup:g}x"
             print(f"quad-sitl run: stopped ({self.stop_reason}) at {self.sim.time_s:.2f} s sim time, "

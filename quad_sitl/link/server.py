@@ -1,17 +1,15 @@
 """MavlinkServer: endpoints + parsing + routing + protocol units + a per-link message scheduler.
 
-Installed as a tick hook (``sim.tick_hooks.append(server.tick)``). A tick with nothing due
-(no input poll, scheduled message, link refresh, busy unit or queued packet) costs one
-comparison; on the others (``_work``) it
-1. polls every endpoint (bounded bytes per link; every ``poll_ticks`` ticks of sim time: 4 =
-   10 ms flat out, every tick when paced at --speedup 5 or less, ``pace_hint``) into the links'
+Installed as a tick hook (``sim.tick_hooks.append(server.tick)``); each 400 Hz tick it
+1. polls every endpoint (bounded bytes per link; at most every POLL_MAX_TICKS ticks, and every
+   tick when the ticks are POLL_PERIOD_S of wall time apart, as paced runs are) into the links'
    backlogs, parses them with each link's own pymavlink instance (robust parsing) within one
    CPU-time budget for all input (a share of the sim's own time: hostile bytes cannot slow the
    sim), counts bad data / CRC / unknown ids / signature rejects;
 2. routes messages addressed to us (target_system 0 or SYSID_THISMAV; target_component 0 or
    ours) to the protocol units listing their type; others are only counted;
-3. sends the flight controller's new STATUSTEXTs, runs every unit's ``update(now_us)`` (ten times a
-   sim second, on every tick with input, and every tick while one says it is busy) and the scheduler (HEARTBEAT 1 Hz, stream rates, SET_MESSAGE_INTERVAL), then flushes the queues.
+3. sends the flight controller's new STATUSTEXTs, runs every unit's ``update(now_us)`` and the
+   scheduler (HEARTBEAT 1 Hz, stream rates, SET_MESSAGE_INTERVAL), then flushes the queues.
 Nothing here blocks, reads the wall clock for sim purposes, or lets an exception escape.
 """
 
@@ -44,14 +42,9 @@ INPUT_SHARE = 0.03          # of the sim's CPU time all input handling together 
 INPUT_BURST_S = 0.01        # ... with bursts of this much (a 349-param upload is ~6 ms of parsing)
 INPUT_PHASE_S = 0.001       # busy input waits until the budget holds this much (about one parse chunk), so
                             # a phase's fixed cost (poll, clocks, bookkeeping) is paid rarely, not every poll
-POLL_MAX_TICKS = 4          # the sockets are polled every 4 ticks (10 ms of sim time, lockstep): a command's ACK
-                            # leaves at most 10 ms of sim time after it arrived ...
-POLL_PERIOD_S = 0.0005      # ... or about this much wall time apart when paced (--speedup 1-5: every tick)
-STARVED_POLL_TICKS = 16     # while the input budget is short (hostile input), only the light endpoints are looked
-                            # at, every 16 ticks (40 ms of sim time): what an attack costs beyond the budget
-REFRESH_US = 100_000        # links' rates, noise and housekeeping: ten times a sim second
-UPDATE_IDLE_US = 100_000    # the units' updates when idle: ten times a sim second, and on every tick with input
-                            # or while one is busy (a transfer, a calibration)
+POLL_MAX_TICKS = 4          # the sockets are polled at least every 4 ticks (10 ms of sim time, lockstep; 8 while
+                            # the input budget is short: only the light endpoints are polled then) ...
+POLL_PERIOD_S = 0.0005      # ... and on any tick this much wall time after the last poll (--speedup 1-5: every tick)
 
 
 def _classify(reason: str) -> str:
@@ -86,6 +79,7 @@ class MavlinkServer(Scheduler, FcMessages):
         self._builders: dict = {}
         self._defaults: dict = {}
         self._statustext_id = 0
+        self._ticks = 0
         self._unsubscribe = None
         self._fd_versions = None
         self._poller = self._light_poller = None
@@ -98,11 +92,8 @@ class MavlinkServer(Scheduler, FcMessages):
         self.input_cpu_s = 0.0          # sim-thread CPU time they took, all of it (the budget's share is checked on this)
         self._light_handlers_s = 0.0    # of the current phase: light links' handlers (not charged)
         self._starved_until = 0.0       # while set, the budget is short of a phase: wall time it may have refilled
-        self.poll_ticks = POLL_MAX_TICKS
-        self._poll_at = self._refresh_at = 0    # sim us of the next input poll and link refresh
-        self._work_at = 0               # sim us of the next tick with work (0: the next tick)
-        self._update_at = 0             # sim us of the units' next idle update
-        self._updating = False          # a unit was busy at the last update: update every tick
+        self._since_poll = POLL_MAX_TICKS
+        self._polled_at = 0.0
         self._backlogged: dict = {}     # links with input read but not parsed yet (an ordered set)
         self._reset_wakes()
         self.attach(sim)
@@ -127,7 +118,6 @@ class MavlinkServer(Scheduler, FcMessages):
                 self._unsubscribe()
         self.sim = sim
         self.reboot_requested = False
-        self._poll_at = self._refresh_at = self._work_at = self._update_at = 0   # its clock starts again at 0
         self._msg_list, self._msg_seen, self._msg_last = None, 0, None
         self._builders, self._defaults = {}, {}
         self._unsubscribe = sim.params.subscribe(self._on_param) if hasattr(sim.params, "subscribe") else None
@@ -212,7 +202,6 @@ class MavlinkServer(Scheduler, FcMessages):
         """Pack ``msg`` for this link (its seq, v1/v2, signing) and queue it; False if impossible."""
         if link.closed or (link.mavlink1 and msg.id > 255):
             return False
-        self._work_at = 0                       # flushed at the next tick (sooner when sent from _work)
         try:
             wire.send(link.mav, msg, link.mavlink1)
         except Exception:
@@ -273,52 +262,39 @@ class MavlinkServer(Scheduler, FcMessages):
                 poller.register(fd, select.POLLIN | select.POLLPRI)
         return poller
 
-    def pace_hint(self, speedup: float | None) -> None:
-        """The run's --speedup (None: flat out): poll about every POLL_PERIOD_S of wall time, at
-        least every POLL_MAX_TICKS ticks of sim time."""
-        ticks = POLL_MAX_TICKS if speedup is None else int(speedup * POLL_PERIOD_S * 1e6 / TICK_US)
-        self.poll_ticks = max(1, min(POLL_MAX_TICKS, ticks))
-        self._work_at = 0
+    def _input_due(self) -> bool:
+        """Poll now? Every POLL_MAX_TICKS ticks, or sooner when POLL_PERIOD_S of wall time has
+        passed: a paced run answers within the tick, a flat-out one within 4 ticks (well under
+        a millisecond of the ground station's time), and a quiet tick costs no syscall."""
+        self._since_poll += 1
+        wall = time.perf_counter()
+        every = POLL_MAX_TICKS * 2 if self._starved_until else POLL_MAX_TICKS
+        if self._since_poll < every and wall - self._polled_at < POLL_PERIOD_S:
+            return False
+        self._since_poll, self._polled_at = 0, wall
+        return True
 
     def tick(self, sim=None) -> None:
-        if self.sim.time_us >= self._work_at:
-            self._work(self.sim.time_us)
-
-    def _work(self, now: int) -> None:
-        """Input when a poll is due, FC texts, the units, due messages, the 0.1 s refresh, the
-        flush; then the time of the next tick with work."""
-        polls = self.polls
-        if now >= self._poll_at:
+        now = self.sim.time_us
+        if self._input_due():
             self._take_input(now)
-            self._poll_at = now + TICK_US * (max(STARVED_POLL_TICKS, self.poll_ticks) if self._starved_until
-                                             else self.poll_ticks)
         if not self._fc_sink:
             self._drain_fc_messages()
-        if self._updating or now >= self._update_at or self.polls != polls:
-            self._updating = self._run_updaters(now)
-            self._update_at = now + UPDATE_IDLE_US
+        self._run_updaters(now)
         self._run_schedule(now)
-        if now >= self._refresh_at:
-            self._refresh_at = now + REFRESH_US
+        self._ticks += 1
+        if self._ticks % 40 == 0:
             self._refresh_links(now)
-        if self._flush() or self._updating or not self._fc_sink:
-            self._work_at = now + TICK_US
-        else:
-            wake = self._wakes[0][0] if self._wakes else NEVER_US
-            self._work_at = min(self._poll_at, self._refresh_at, self._update_at, wake)
+        self._flush()
 
-    def _run_updaters(self, now: int) -> bool:
-        """Every unit's update; True when one has work for the next tick too."""
-        busy = False
+    def _run_updaters(self, now: int) -> None:
         for name, update in self._updaters:
             try:
-                if update(now):
-                    busy = True
+                update(now)
             except Exception:
                 self.internal_errors += 1
                 self.handler_errors.append(("-", name + ".update", traceback.format_exc()))
                 log.exception("%s.update", name)
-        return busy
 
     def _refresh_links(self, now: int) -> None:
         """Ten times a sim second: endpoint housekeeping (expiry), rates, noise and signing state."""
@@ -333,10 +309,8 @@ class MavlinkServer(Scheduler, FcMessages):
                 if signing:
                     self.signing.refresh(link)
 
-    def _flush(self) -> bool:
-        """Send what was queued, endpoint by endpoint; a quiet endpoint costs one test. True when
-        a write was cut short (the rest goes at the next tick)."""
-        left = False
+    def _flush(self) -> None:
+        """Send what was queued, endpoint by endpoint; a quiet endpoint costs one test."""
         for ep in self.endpoints:
             if not ep.tx_links:
                 continue
@@ -345,8 +319,6 @@ class MavlinkServer(Scheduler, FcMessages):
             except Exception:
                 self.internal_errors += 1
                 log.exception("flushing %s", ep.spec)
-            left = left or bool(ep.tx_links)
-        return left
 
     def _take_input(self, now: int) -> None:
         """Read the quiet endpoints, parse what waits, then read the busy ones (parsed at the

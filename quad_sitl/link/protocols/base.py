@@ -2,7 +2,7 @@
 
 A unit declares the message types it handles; the server routes every message addressed to us
 (target_system 0 or ours) to the units listing its type, in registry order, then calls every
-unit's ``update(now_us)`` (see there how often). A unit never blocks and never raises into the sim: the
+unit's ``update(now_us)`` once per tick. A unit never blocks and never raises into the sim: the
 server catches, counts (``link.stats.errors["handler"]``) and logs any exception.
 
 Per-link state goes in ``link.data[self.name]``; per-vehicle state in the instance (a reboot
@@ -33,10 +33,8 @@ class Protocol:
     def handle(self, link, msg) -> None:
         """One decoded message addressed to us, of a type in ``handles``."""
 
-    def update(self, now_us: int) -> bool | None:
-        """After the input of a tick was handled: on every tick that had input, at least ten
-        times a sim second (server.UPDATE_IDLE_US), and on every tick while the last call
-        returned True (a transfer or calibration in progress)."""
+    def update(self, now_us: int) -> None:
+        """Once per 400 Hz tick, after all input of this tick was handled."""
 
     def on_link(self, link) -> None:
         """A new link (new UDP peer, accepted TCP client, opened port)."""

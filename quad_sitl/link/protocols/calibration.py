@@ -328,9 +328,8 @@ class Calibration(Protocol):
             0.0, 0, 0, 1.0)
 
     # --- per tick ----------------------------------------------------------------------------------
-    def update(self, now_us: int) -> bool:
+    def update(self, now_us: int) -> None:
         if self._accel is not None and self.server.sim.frame is not None:
             self._accel_tick(self._accel, now_us)
         if self._mag is not None and self.server.sim.frame is not None:
             self._mag_tick(self._mag)
-        return self._accel is not None or self._mag is not None    # every sample counts

@@ -382,11 +382,10 @@ class Ftp(Protocol):
             pacer = link.data[self.name] = Pacer(*self.RATE_BYTES_S)
         return pacer
 
-    def update(self, now_us: int) -> bool:
+    def update(self, now_us: int) -> None:
         if self.core.sessions:
             self._pump()
             self.core.expire(_wall_us())
-        return bool(self.core.sessions)         # a burst read is pumped every tick
 
     def on_link_closed(self, link) -> None:
         origin = id(link)

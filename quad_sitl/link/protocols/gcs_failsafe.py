@@ -19,7 +19,7 @@ from mavlink_defs import modes as M
 from quad_sitl.link.protocols.base import Protocol
 
 RTL_ACTIONS = (1, 2, 3, 6)
-CHECK_PERIOD_US = 100_000        # 10 Hz
+CHECK_EVERY_TICKS = 40           # 10 Hz
 
 
 class GcsFailsafe(Protocol):
@@ -31,7 +31,7 @@ class GcsFailsafe(Protocol):
         self.last_heartbeat_us = None
         self.active = False
         self.triggers = 0
-        self._check_at = 0
+        self._ticks = 0
 
     def handle(self, link, msg) -> None:
         try:
@@ -42,9 +42,9 @@ class GcsFailsafe(Protocol):
             self.last_heartbeat_us = self.server.time_us
 
     def update(self, now_us: int) -> None:
-        if now_us < self._check_at or self.last_heartbeat_us is None:
+        self._ticks += 1
+        if self._ticks % CHECK_EVERY_TICKS or self.last_heartbeat_us is None:
             return
-        self._check_at = now_us + CHECK_PERIOD_US
         p, fc = self.server.params, self.server.fc
         enable = int(p.get("FS_GCS_ENABLE"))
         lost = now_us - self.last_heartbeat_us > float(p.get("FS_GCS_TIMEOUT")) * 1e6

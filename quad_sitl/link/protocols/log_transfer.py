@@ -158,10 +158,9 @@ class LogTransfer(Protocol):
         self.server.statustext(MAV_SEVERITY_INFO, text, link=link)
 
     # --- sending --------------------------------------------------------------------------
-    def update(self, now_us: int) -> bool:
+    def update(self, now_us: int) -> None:
         if self.link is not None:
             self._pump()
-        return self.link is not None            # a transfer is pumped every tick
 
     def _pump(self) -> None:
         link = self.link

@@ -225,7 +225,7 @@ class Params(Protocol):
         self._echo[name] = None
 
     # --- per tick ------------------------------------------------------------------------------
-    def update(self, now_us: int) -> bool:
+    def update(self, now_us: int) -> None:
         self._texts = 0
         self._sync_layout()
         if self._echo:
@@ -237,7 +237,7 @@ class Params(Protocol):
                 self.broadcast_value(name)
                 n += 1
         if not self._lists:
-            return bool(self._echo)
+            return
         count = len(self.names)
         for link in list(self._lists):
             if link.closed:
@@ -255,7 +255,6 @@ class Params(Protocol):
                 del self._lists[link]
             else:
                 self._lists[link] = i
-        return True                             # a list (or an echo) goes on at the next tick
 
     def listing(self, link) -> bool:
         """True while a PARAM_REQUEST_LIST is being answered on ``link``."""
