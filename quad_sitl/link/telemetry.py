@@ -88,7 +88,7 @@ class Telemetry:
         return self._rtc_offset_us is not None
 
     def update_rtc(self, now_us: int) -> None:
-        """The RTC from the first GPS time seen (the server's work ticks: within 10 ms of it)."""
+        """The RTC from the first GPS time seen (the units' update runs every tick: the tick it arrives)."""
         f = self.server.sim.frame
         if f is not None and getattr(f, "gps_week", 0):
             gps_s = f.gps_week * 604800 + f.gps_week_ms / 1000.0
