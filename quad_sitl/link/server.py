@@ -23,6 +23,7 @@ from collections import deque
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from quad_sitl.link import wire
 from quad_sitl.link.endpoints import open_endpoint
 from quad_sitl.link.fc_messages import FcMessages
 from quad_sitl.link.links import IDLE_SHARE, InputClock, ParseBudget
@@ -202,7 +203,7 @@ class MavlinkServer(Scheduler, FcMessages):
         if link.closed or (link.mavlink1 and msg.id > 255):
             return False
         try:
-            link.mav.send(msg, force_mavlink1=link.mavlink1)
+            wire.send(link.mav, msg, link.mavlink1)
         except Exception:
             link.stats.tx_errors += 1
             self.internal_errors += 1
