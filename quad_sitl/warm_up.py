@@ -71,6 +71,7 @@ def fly_warm_up_flight() -> None:
     from quad_sitl.logs.flight_logger import FlightLogger
     from quad_sitl.loop import Simulation
     from quad_sitl.params.store import ParamStore
+    from quad_sitl.scenario.trace import Trace
     from quad_sitl.sim import imu_jit
     from quad_sitl.vehicle import load_vehicle
 
@@ -87,6 +88,7 @@ def fly_warm_up_flight() -> None:
             sim.rc_channels[2] = throttle_us
             sim.run_for(seconds)
         sim.plant.step(sim.physics_dt_s)      # the per-substep path of plants with Python-only effects
+        Trace(()).record(sim)                 # fly's per-tick scenario record
         imu_jit.notch_update(imu_jit.new_state(), 0.0, 0.0, 0.0, 0.0, 0)   # the gyro notch (INS_HNTCH_ENABLE)
     finally:
         sim.close()
